@@ -1,0 +1,230 @@
+"""Expression trees, shared by the AST and the Model.
+
+The parser produces these nodes with :class:`Name` leaves; name resolution (``rulec.model``) replaces every
+``Name`` by a :class:`Ref` that says what the name denotes, and lowers comparison chains to ``and`` of
+binary comparisons. All nodes are frozen and carry their source span.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Literal
+
+from rulec.diagnostics import Span
+
+RefKind = Literal["param", "state", "input", "let", "region", "event", "mode", "constant"]
+FUNCTIONS: dict[str, int | tuple[int, int]] = {
+    "sin": 1, "cos": 1, "tan": 1, "atan2": 2, "sqrt": 1, "abs": 1, "min": (2, 8), "max": (2, 8),
+    "clip": 3, "hypot": 2, "floor": 1, "round": 1, "wrap": 1,
+}  # fmt: skip
+CONSTANTS: dict[str, float] = {"pi": 3.141592653589793}
+
+
+@dataclass(frozen=True, slots=True)
+class Expr:
+    span: Span = field(compare=False, repr=False)
+
+    def children(self) -> tuple[Expr, ...]:
+        return ()
+
+    def walk(self) -> Iterator[Expr]:
+        """Every node of the tree, this one first."""
+        yield self
+        for child in self.children():
+            yield from child.walk()
+
+
+@dataclass(frozen=True, slots=True)
+class Num(Expr):
+    value: float
+    text: str = field(default="", compare=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Bool(Expr):
+    value: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Name(Expr):
+    """An unresolved identifier (AST only)."""
+
+    id: str
+
+
+@dataclass(frozen=True, slots=True)
+class Ref(Expr):
+    """A resolved identifier (Model only)."""
+
+    kind: RefKind
+    name: str
+
+
+@dataclass(frozen=True, slots=True)
+class Call(Expr):
+    fn: str
+    args: tuple[Expr, ...]
+
+    def children(self) -> tuple[Expr, ...]:
+        return self.args
+
+
+@dataclass(frozen=True, slots=True)
+class Neg(Expr):
+    arg: Expr
+
+    def children(self) -> tuple[Expr, ...]:
+        return (self.arg,)
+
+
+ArithOp = Literal["+", "-", "*", "/", "^"]
+CompareOp = Literal["<", "<=", ">", ">=", "==", "!="]
+
+
+@dataclass(frozen=True, slots=True)
+class Arith(Expr):
+    op: ArithOp
+    left: Expr
+    right: Expr
+
+    def children(self) -> tuple[Expr, ...]:
+        return (self.left, self.right)
+
+
+@dataclass(frozen=True, slots=True)
+class Compare(Expr):
+    """``a < b <= c``: ``ops[i]`` sits between ``operands[i]`` and ``operands[i+1]``."""
+
+    ops: tuple[CompareOp, ...]
+    operands: tuple[Expr, ...]
+
+    def children(self) -> tuple[Expr, ...]:
+        return self.operands
+
+
+@dataclass(frozen=True, slots=True)
+class Not(Expr):
+    arg: Expr
+
+    def children(self) -> tuple[Expr, ...]:
+        return (self.arg,)
+
+
+@dataclass(frozen=True, slots=True)
+class And(Expr):
+    left: Expr
+    right: Expr
+
+    def children(self) -> tuple[Expr, ...]:
+        return (self.left, self.right)
+
+
+@dataclass(frozen=True, slots=True)
+class Or(Expr):
+    left: Expr
+    right: Expr
+
+    def children(self) -> tuple[Expr, ...]:
+        return (self.left, self.right)
+
+
+@dataclass(frozen=True, slots=True)
+class Implies(Expr):
+    left: Expr
+    right: Expr
+
+    def children(self) -> tuple[Expr, ...]:
+        return (self.left, self.right)
+
+
+@dataclass(frozen=True, slots=True)
+class Cond(Expr):
+    """``then if test else orelse``."""
+
+    then: Expr
+    test: Expr
+    orelse: Expr
+
+    def children(self) -> tuple[Expr, ...]:
+        return (self.then, self.test, self.orelse)
+
+
+@dataclass(frozen=True, slots=True)
+class InMode(Expr):
+    """``in MODE`` in a property: the mode chosen at this step is MODE."""
+
+    mode: str
+    mode_span: Span = field(compare=False, repr=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Next(Expr):
+    """``next(e)`` in a property: ``e`` one step later."""
+
+    arg: Expr
+
+    def children(self) -> tuple[Expr, ...]:
+        return (self.arg,)
+
+
+def refs(expr: Expr, kind: RefKind | None = None) -> list[Ref]:
+    """The references in a resolved expression, in source order, optionally of one kind."""
+    return [n for n in expr.walk() if isinstance(n, Ref) and (kind is None or n.kind == kind)]
+
+
+PRECEDENCE = {
+    Cond: 1, Implies: 2, Or: 3, And: 4, Not: 5, Compare: 6, "+": 7, "-": 7, "*": 8, "/": 8,
+    Neg: 9, "^": 10,
+}  # fmt: skip
+
+
+def _prec(e: Expr) -> int:
+    if isinstance(e, Arith):
+        return PRECEDENCE[e.op]
+    return PRECEDENCE.get(type(e), 11)
+
+
+def unparse(e: Expr) -> str:
+    """Source text of an expression in the rule language, parenthesised only where needed."""
+
+    def sub(child: Expr, min_prec: int) -> str:
+        text = unparse(child)
+        return f"({text})" if _prec(child) < min_prec else text
+
+    match e:
+        case Num(value=v, text=t):
+            return t or repr(v)
+        case Bool(value=v):
+            return "true" if v else "false"
+        case Name(id=i) | Ref(name=i):
+            return i
+        case Call(fn=fn, args=args):
+            return f"{fn}({', '.join(unparse(a) for a in args)})"
+        case Neg(arg=a):
+            return "-" + sub(a, 9)
+        case Arith(op="^", left=lhs, right=rhs):
+            return f"{sub(lhs, 11)} ^ {sub(rhs, 9)}"
+        case Arith(op=op, left=lhs, right=rhs):
+            p = PRECEDENCE[op]
+            return f"{sub(lhs, p)} {op} {sub(rhs, p + 1)}"
+        case Compare(ops=ops, operands=xs):
+            parts = [sub(xs[0], 7)]
+            for op, x in zip(ops, xs[1:], strict=True):
+                parts += [op, sub(x, 7)]
+            return " ".join(parts)
+        case Not(arg=a):
+            return "not " + sub(a, 5)
+        case And(left=lhs, right=rhs):
+            return f"{sub(lhs, 4)} and {sub(rhs, 5)}"
+        case Or(left=lhs, right=rhs):
+            return f"{sub(lhs, 3)} or {sub(rhs, 4)}"
+        case Implies(left=lhs, right=rhs):
+            return f"{sub(lhs, 3)} implies {sub(rhs, 2)}"
+        case Cond(then=t, test=c, orelse=o):
+            return f"{sub(t, 2)} if {sub(c, 2)} else {sub(o, 1)}"
+        case InMode(mode=m):
+            return f"in {m}"
+        case Next(arg=a):
+            return f"next({unparse(a)})"
+    raise TypeError(f"cannot print {type(e).__name__}")

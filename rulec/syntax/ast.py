@@ -1,0 +1,192 @@
+"""The abstract syntax tree of a ruleset: one frozen node per declaration, each with its span.
+
+The AST says what was written, nothing more: names are unresolved and nothing is checked. Only the
+analysis stage (``rulec.model``) reads it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from rulec.diagnostics import Span
+from rulec.expr import Expr
+
+
+@dataclass(frozen=True, slots=True)
+class Ident:
+    """A name as written, with its span."""
+
+    name: str
+    span: Span = field(compare=False, repr=False)
+
+
+@dataclass(frozen=True, slots=True)
+class Node:
+    span: Span = field(compare=False, repr=False)
+
+
+@dataclass(frozen=True, slots=True)
+class ParamItem(Node):
+    name: Ident
+    value: Expr
+
+
+@dataclass(frozen=True, slots=True)
+class Require(Node):
+    expr: Expr
+
+
+@dataclass(frozen=True, slots=True)
+class Period(Node):
+    expr: Expr
+
+
+@dataclass(frozen=True, slots=True)
+class Accuracy(Node):
+    expr: Expr
+
+
+@dataclass(frozen=True, slots=True)
+class StateDecl(Node):
+    names: tuple[Ident, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class InputDecl(Node):
+    name: Ident
+    domain: tuple[Expr, ...] | None
+
+
+@dataclass(frozen=True, slots=True)
+class Pose(Node):
+    x: Expr
+    y: Expr
+    heading: Expr
+
+
+@dataclass(frozen=True, slots=True)
+class Der(Node):
+    state: Ident
+    expr: Expr
+
+
+@dataclass(frozen=True, slots=True)
+class Dynamics(Node):
+    equations: tuple[Der, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Let(Node):
+    name: Ident
+    expr: Expr
+
+
+@dataclass(frozen=True, slots=True)
+class Sector(Node):
+    r0: Expr
+    r1: Expr
+    b0: Expr
+    b1: Expr
+
+
+@dataclass(frozen=True, slots=True)
+class Disc(Node):
+    radius: Expr
+
+
+@dataclass(frozen=True, slots=True)
+class Box(Node):
+    a0: Expr
+    a1: Expr
+    l0: Expr
+    l1: Expr
+
+
+Shape = Sector | Disc | Box
+
+
+@dataclass(frozen=True, slots=True)
+class RegionDecl(Node):
+    name: Ident
+    shape: Shape
+
+
+@dataclass(frozen=True, slots=True)
+class EventDecl(Node):
+    name: Ident
+    expr: Expr
+
+
+@dataclass(frozen=True, slots=True)
+class Assign(Node):
+    name: Ident
+    expr: Expr
+
+
+@dataclass(frozen=True, slots=True)
+class ModeDecl(Node):
+    name: Ident
+    initial: bool
+    assigns: tuple[Assign, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class RuleDecl(Node):
+    source: Ident | None  # None for `*`
+    source_span: Span
+    target: Ident
+    guard: Expr
+
+
+@dataclass(frozen=True, slots=True)
+class SensorVisibility(Node):
+    range: Expr
+    fov: Expr | None
+
+
+@dataclass(frozen=True, slots=True)
+class TableRow(Node):
+    region: Ident
+    sees: tuple[Ident, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class TableVisibility(Node):
+    rows: tuple[TableRow, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class AgentDecl(Node):
+    name: Ident
+    assigns: tuple[Assign, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class TestDecl(Node):
+    description: str
+    agent: Ident | None
+    mode: Ident
+    see: tuple[Ident, ...]
+    state: tuple[Assign, ...]
+    expect: Ident
+
+
+@dataclass(frozen=True, slots=True)
+class PropertyDecl(Node):
+    name: Ident
+    expr: Expr
+
+
+Decl = (
+    ParamItem | Require | Period | Accuracy | StateDecl | InputDecl | Pose | Dynamics | Let
+    | RegionDecl | EventDecl | ModeDecl | RuleDecl | SensorVisibility | TableVisibility | AgentDecl
+    | TestDecl | PropertyDecl
+)  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True)
+class Ruleset(Node):
+    name: Ident
+    description: str
+    decls: tuple[Decl, ...]
+    file: str

@@ -1,0 +1,492 @@
+"""Parse: rules text → AST (:class:`rulec.syntax.ast.Ruleset`) and syntax diagnostics.
+
+The grammar is ``grammars/rulec.lark`` (LALR(1)). After a syntax error the parser resynchronises at the
+next line that starts with a declaration keyword, so one run reports every broken declaration. Input that
+is not text, too large or too deeply nested is refused with a diagnostic, never an exception.
+"""
+
+from __future__ import annotations
+
+import re
+from functools import cache
+from importlib import resources
+from typing import Any
+
+import lark
+from lark import Lark, Token, Transformer, Tree, v_args
+
+from rulec import expr as ex
+from rulec.diagnostics import Diagnostic, Span
+from rulec.syntax import ast
+
+MAX_BYTES = 4 * 1024 * 1024
+MAX_DEPTH = 200
+DECL_KEYWORDS = (
+    "param require period accuracy state input pose dynamics let region event mode rule visibility "
+    "agent test property"
+).split()
+KEYWORDS = frozenset(
+    "ruleset param state input dynamics der pose heading let region sector disc box range bearing "
+    "radius ahead left event mode initial rule when visibility sensor fov table from sees agent test "
+    "expect see property always next implies and or not if else in true false deg require period "
+    "accuracy".split()
+)
+
+EXPRESSION_START = frozenset({"NAME", "NUMBER", "LPAR", "MINUS", "TRUE", "FALSE", "_IN", "NEXT", "NOT"})
+TOKEN_NAMES = {
+    "NAME": "a name", "NUMBER": "a number", "STRING": "a string", "COMPOP": "a comparison",
+    "LPAR": "`(`", "RPAR": "`)`", "LBRACE": "`{`", "RBRACE": "`}`", "COMMA": "`,`", "EQUAL": "`=`",
+    "COLON": "`:`", "PLUS": "`+`", "MINUS": "`-`", "STAR": "`*`", "SLASH": "`/`", "CIRCUMFLEX": "`^`",
+    "__ANON_0": "`->`", "__ANON_1": "`..`", "_IN": "`in`", "INITIAL": "`initial`",
+    "$END": "the end of the file",
+}  # fmt: skip
+
+
+@cache
+def _parser() -> Lark:
+    text = resources.files("rulec").joinpath("grammars/rulec.lark").read_text(encoding="utf-8")
+    return Lark(
+        text, parser="lalr", lexer="basic", start=["start", "decls", "header"],
+        propagate_positions=True,
+        maybe_placeholders=True,
+    )  # fmt: skip
+
+
+def _describe(term: str) -> str:
+    if term in TOKEN_NAMES:
+        return TOKEN_NAMES[term]
+    try:
+        pattern = _parser().get_terminal(term).pattern
+    except KeyError:
+        return term
+    if isinstance(pattern, lark.lexer.PatternStr):
+        return f"`{pattern.value}`"
+    return term.lower()
+
+
+def _expected(names: set[str] | frozenset[str]) -> str:
+    if {"NAME", "NUMBER", "LPAR"} <= set(names):
+        rest = sorted(
+            _describe(n) for n in names
+            if n not in EXPRESSION_START and not n.startswith("__ANON")
+        )  # fmt: skip
+        return " or ".join(["an expression", *rest][:3])
+    words = sorted({_describe(n) for n in names})
+    if len(words) > 8:
+        return "a declaration" if "`param`" in words else ", ".join(words[:8]) + ", ..."
+    return " or ".join(words) if len(words) <= 2 else ", ".join(words[:-1]) + " or " + words[-1]
+
+
+def _token_text(tok: Token) -> str:
+    if tok.type == "$END":
+        return "end of the file"
+    text = str(tok)
+    return f"`{text[:40]}`" if text else f"`{tok.type}`"
+
+
+def _point(file: str, line: int, column: int, width: int = 1) -> Span:
+    return Span(file, line, column, line, column + max(1, width))
+
+
+def _syntax_diagnostic(
+    err: lark.exceptions.UnexpectedInput, file: str, text: str, following: Token | None = None
+) -> Diagnostic:
+    """A lark error → a diagnostic; ``following`` is the token after the text, if it was cut."""
+    if isinstance(err, lark.exceptions.UnexpectedToken):
+        tok = err.token
+        if tok.type == "$END" and following is not None:
+            tok = following
+        if tok.type == "$END":
+            lines = text.splitlines() or [""]
+            span = _point(file, len(lines), len(lines[-1]) + 1)
+        else:
+            span = _point(file, tok.line or 1, tok.column or 1, len(str(tok)))
+        expected = _expected(err.expected)
+        hint = None
+        if following is None and "NAME" in err.expected and str(tok) in KEYWORDS:
+            hint = f"`{tok}` is a reserved word and cannot be used as a name"
+        message = f"unexpected {_token_text(tok)}; expected {expected}"
+        return Diagnostic("syntax", "error", message, span, hint)
+    if isinstance(err, lark.exceptions.UnexpectedCharacters):
+        ch = text[err.pos_in_stream] if err.pos_in_stream < len(text) else ""
+        shown = repr(ch)[1:-1] if not ch.isprintable() or ch == "'" else ch
+        span = _point(file, err.line, err.column)
+        hint = "strings are written in double quotes" if ch == "'" else None
+        return Diagnostic("syntax", "error", f"unexpected character `{shown}`", span, hint)
+    lines = text.splitlines() or [""]
+    span = _point(file, len(lines), len(lines[-1]) + 1)
+    return Diagnostic("syntax", "error", "unexpected end of the file", span)
+
+
+def _depth_problem(text: str, file: str) -> Diagnostic | None:
+    """Reject nesting deeper than MAX_DEPTH before the parser builds a tree that deep."""
+    depth = 0
+    line, col = 1, 0
+    for ch in text:
+        col += 1
+        if ch == "\n":
+            line, col = line + 1, 0
+        elif ch in "({":
+            depth += 1
+            if depth > MAX_DEPTH:
+                msg = f"nesting deeper than {MAX_DEPTH} levels of parentheses or braces"
+                return Diagnostic("syntax", "error", msg, _point(file, line, col))
+        elif ch in ")}":
+            depth = max(0, depth - 1)
+    return None
+
+
+def _tree_depth_ok(tree: Tree[Token]) -> bool:
+    stack: list[tuple[Tree[Token], int]] = [(tree, 1)]
+    while stack:
+        node, d = stack.pop()
+        if d > 4 * MAX_DEPTH:
+            return False
+        stack.extend((c, d + 1) for c in node.children if isinstance(c, Tree))
+    return True
+
+
+def decode(data: bytes, file: str) -> tuple[str | None, Diagnostic | None]:
+    """Source bytes → text, or a diagnostic saying where the bytes stop being UTF-8 text."""
+    if len(data) > MAX_BYTES:
+        msg = f"file is {len(data)} bytes; rulesets are limited to {MAX_BYTES} bytes"
+        return None, Diagnostic("syntax", "error", msg, _point(file, 1, 1))
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        before = data[: e.start].decode("utf-8", "replace")
+        line = before.count("\n") + 1
+        col = len(before) - (before.rfind("\n") + 1) + 1
+        msg = f"file is not UTF-8 text (byte 0x{data[e.start]:02x})"
+        return None, Diagnostic("syntax", "error", msg, _point(file, line, col))
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    return text, None
+
+
+def parse(text: str, file: str = "<string>") -> tuple[ast.Ruleset | None, list[Diagnostic]]:
+    """Rules text → AST and syntax diagnostics. The AST is None if the header could not be read."""
+    if (problem := _depth_problem(text, file)) is not None:
+        return None, [problem]
+    try:
+        tree = _parser().parse(text, start="start")
+    except lark.exceptions.UnexpectedInput:
+        return _parse_chunks(text, file)
+    if not _tree_depth_ok(tree):
+        return None, [_too_deep(file)]
+    return _Build(file).transform(tree), []
+
+
+def _too_deep(file: str) -> Diagnostic:
+    msg = f"expression nested deeper than {4 * MAX_DEPTH} levels"
+    return Diagnostic("syntax", "error", msg, _point(file, 1, 1))
+
+
+def _parse_chunks(text: str, file: str) -> tuple[ast.Ruleset | None, list[Diagnostic]]:
+    """Parse each top-level declaration on its own, so every broken one is reported."""
+    diagnostics: list[Diagnostic] = []
+    decls: list[ast.Decl] = []
+    header: ast.Ruleset | None = None
+    builder = _Build(file)
+    pieces = _split_declarations(text)
+    for index, (line, col, chunk) in enumerate(pieces):
+        padded = "\n" * (line - 1) + " " * (col - 1) + chunk
+        start = "header" if index == 0 else "decls"
+        if index == 0 and not chunk.strip(" \t\r\n"):
+            continue
+        try:
+            tree = _parser().parse(padded, start=start)
+        except lark.exceptions.UnexpectedInput as err:
+            if len(diagnostics) < 50:
+                following = None
+                if index + 1 < len(pieces):
+                    nline, ncol, nchunk = pieces[index + 1]
+                    word = nchunk.split(None, 1)[0]
+                    following = Token(word.upper(), word, line=nline, column=ncol)
+                diagnostics.append(_syntax_diagnostic(err, file, padded, following))
+            continue
+        if not _tree_depth_ok(tree):
+            diagnostics.append(_too_deep(file))
+            continue
+        built = builder.transform(tree)
+        if isinstance(built, ast.Ruleset):
+            header = built
+        else:
+            decls.extend(built)
+    if header is None:
+        header = _recover_header(text, file)
+    if header is None:
+        if not any(d.span and d.span.line <= 1 for d in diagnostics) or not diagnostics:
+            msg = "expected `ruleset NAME` at the start of the file"
+            diagnostics.insert(0, Diagnostic("syntax", "error", msg, _point(file, 1, 1)))
+        return None, diagnostics
+    return ast.Ruleset(header.span, header.name, header.description, tuple(decls), file), diagnostics
+
+
+_SCAN = re.compile(r'"(?:[^"\\\n]|\\.)*"?|#[^\n]*|[A-Za-z_][A-Za-z0-9_]*|\n|[(){}]')
+_INSIDE_BLOCKS = frozenset({"mode", "state", "agent"})
+
+
+def _split_declarations(text: str) -> list[tuple[int, int, str]]:
+    """Cut the text before every declaration keyword at nesting depth 0 (or at the start of a line).
+
+    Returns (line, column, text) pieces; the first piece is whatever precedes the first declaration.
+    """
+    cuts = [0]
+    depth, line_start, at_line_start = 0, 0, True
+    for m in _SCAN.finditer(text):
+        tok = m.group()
+        if tok == "\n":
+            line_start, at_line_start = m.end(), True
+            continue
+        first_on_line = at_line_start and not text[line_start : m.start()].strip()
+        at_line_start = False
+        if tok in "({":
+            depth += 1
+        elif tok in ")}":
+            depth = max(0, depth - 1)
+        elif tok in DECL_KEYWORDS and (
+            depth == 0 or (first_on_line and tok not in _INSIDE_BLOCKS)
+        ):
+            depth = 0
+            cuts.append(m.start())
+    cuts.append(len(text))
+    pieces = []
+    for a, b in zip(cuts, cuts[1:], strict=False):
+        line = text.count("\n", 0, a) + 1
+        col = a - (text.rfind("\n", 0, a) + 1) + 1
+        pieces.append((line, col, text[a:b]))
+    return pieces
+
+
+def _recover_header(text: str, file: str) -> ast.Ruleset | None:
+    m = re.match(r"((?:\s*#[^\n]*\n)*\s*)ruleset[ \t]+([A-Za-z_][A-Za-z0-9_]*)", text)
+    if m is None:
+        return None
+    before = text[: m.start(2)]
+    line = before.count("\n") + 1
+    col = len(before) - (before.rfind("\n") + 1) + 1
+    span = _point(file, line, col, len(m.group(2)))
+    return ast.Ruleset(span, ast.Ident(m.group(2), span), "", (), file)
+
+
+def _unquote(tok: Token) -> str:
+    body = str(tok)[1:-1]
+    return re.sub(r"\\(.)", r"\1", body)
+
+
+@v_args(meta=True, inline=True)
+class _Build(Transformer[Token, Any]):
+    """lark tree → AST nodes. Each method is named after a grammar rule or alias."""
+
+    def __init__(self, file: str) -> None:
+        super().__init__()
+        self.file = file
+
+    def _span(self, meta: Any) -> Span:
+        if getattr(meta, "empty", True):
+            return Span(self.file, 1, 1, 1, 2)
+        return Span(self.file, meta.line, meta.column, meta.end_line, meta.end_column)
+
+    def _tok(self, tok: Token) -> Span:
+        text = str(tok)
+        end_line = (tok.line or 1) + text.count("\n")
+        end_col = (tok.column or 1) + len(text) if "\n" not in text else len(text.rsplit("\n")[-1]) + 1
+        return Span(self.file, tok.line or 1, tok.column or 1, end_line, end_col)
+
+    def _id(self, tok: Token) -> ast.Ident:
+        return ast.Ident(str(tok), self._tok(tok))
+
+    # --- structure -------------------------------------------------------------------------------
+    def start(self, meta: Any, header: ast.Ruleset, *decls: Any) -> ast.Ruleset:
+        return ast.Ruleset(header.span, header.name, header.description, _flatten(decls), self.file)
+
+    def decls(self, meta: Any, *decls: Any) -> tuple[ast.Decl, ...]:
+        return _flatten(decls)
+
+    def header(self, meta: Any, ruleset: ast.Ruleset) -> ast.Ruleset:
+        return ruleset
+
+    def ruleset_decl(self, meta: Any, name: Token, desc: Token | None) -> ast.Ruleset:
+        text = _unquote(desc) if desc is not None else ""
+        return ast.Ruleset(self._tok(name), self._id(name), text, (), self.file)
+
+    def param_decl(self, meta: Any, *items: ast.ParamItem) -> tuple[ast.ParamItem, ...]:
+        return items
+
+    def param_item(self, meta: Any, name: Token, value: ex.Expr) -> ast.ParamItem:
+        return ast.ParamItem(self._span(meta), self._id(name), value)
+
+    def require_decl(self, meta: Any, e: ex.Expr) -> ast.Require:
+        return ast.Require(self._span(meta), e)
+
+    def period_decl(self, meta: Any, e: ex.Expr) -> ast.Period:
+        return ast.Period(self._span(meta), e)
+
+    def accuracy_decl(self, meta: Any, e: ex.Expr) -> ast.Accuracy:
+        return ast.Accuracy(self._span(meta), e)
+
+    def state_decl(self, meta: Any, *names: Token) -> ast.StateDecl:
+        return ast.StateDecl(self._span(meta), tuple(self._id(n) for n in names))
+
+    def input_decl(self, meta: Any, name: Token, *domain: ex.Expr | None) -> ast.InputDecl:
+        values = tuple(d for d in domain if d is not None)
+        return ast.InputDecl(self._span(meta), self._id(name), values if values else None)
+
+    def pose_decl(self, meta: Any, x: ex.Expr, y: ex.Expr, h: ex.Expr) -> ast.Pose:
+        return ast.Pose(self._span(meta), x, y, h)
+
+    def dynamics_decl(self, meta: Any, *eqs: ast.Der) -> ast.Dynamics:
+        return ast.Dynamics(self._span(meta), eqs)
+
+    def der_item(self, meta: Any, name: Token, e: ex.Expr) -> ast.Der:
+        return ast.Der(self._span(meta), self._id(name), e)
+
+    def let_decl(self, meta: Any, name: Token, e: ex.Expr) -> ast.Let:
+        return ast.Let(self._span(meta), self._id(name), e)
+
+    def region_decl(self, meta: Any, name: Token, shape: ast.Shape) -> ast.RegionDecl:
+        return ast.RegionDecl(self._span(meta), self._id(name), shape)
+
+    def sector(self, meta: Any, r0: ex.Expr, r1: ex.Expr, b0: ex.Expr, b1: ex.Expr) -> ast.Sector:
+        return ast.Sector(self._span(meta), r0, r1, b0, b1)
+
+    def disc(self, meta: Any, r: ex.Expr) -> ast.Disc:
+        return ast.Disc(self._span(meta), r)
+
+    def box(self, meta: Any, a0: ex.Expr, a1: ex.Expr, l0: ex.Expr, l1: ex.Expr) -> ast.Box:
+        return ast.Box(self._span(meta), a0, a1, l0, l1)
+
+    def event_decl(self, meta: Any, name: Token, e: ex.Expr) -> ast.EventDecl:
+        return ast.EventDecl(self._span(meta), self._id(name), e)
+
+    def mode_decl(self, meta: Any, name: Token, initial: Token | None, *assigns: ast.Assign) -> Any:
+        return ast.ModeDecl(self._span(meta), self._id(name), initial is not None, assigns)
+
+    def assign(self, meta: Any, name: Token, e: ex.Expr) -> ast.Assign:
+        return ast.Assign(self._span(meta), self._id(name), e)
+
+    def wildcard(self, meta: Any) -> Span:
+        return self._span(meta)
+
+    def rule_decl(self, meta: Any, src: Token | Span, target: Token, guard: ex.Expr) -> Any:
+        if isinstance(src, Token):
+            source, source_span = self._id(src), self._tok(src)
+        else:
+            source, source_span = None, src
+        return ast.RuleDecl(self._span(meta), source, source_span, self._id(target), guard)
+
+    def visibility_sensor(self, meta: Any, rng: ex.Expr, fov: ex.Expr | None) -> Any:
+        return ast.SensorVisibility(self._span(meta), rng, fov)
+
+    def visibility_table(self, meta: Any, *rows: ast.TableRow) -> ast.TableVisibility:
+        return ast.TableVisibility(self._span(meta), rows)
+
+    def table_row(self, meta: Any, region: Token, *sees: Token) -> ast.TableRow:
+        return ast.TableRow(self._span(meta), self._id(region), tuple(self._id(s) for s in sees))
+
+    def agent_decl(self, meta: Any, name: Token, *assigns: ast.Assign) -> ast.AgentDecl:
+        return ast.AgentDecl(self._span(meta), self._id(name), assigns)
+
+    def test_decl(self, meta: Any, desc: Token, *parts: Any) -> ast.TestDecl:
+        found: dict[str, Any] = {"agent": None, "see": (), "state": ()}
+        for kind, value in parts:
+            found[kind] = value
+        return ast.TestDecl(
+            self._span(meta), _unquote(desc), found["agent"], found["mode"], found["see"],
+            found["state"], found["expect"],
+        )  # fmt: skip
+
+    def test_agent(self, meta: Any, name: Token) -> tuple[str, ast.Ident]:
+        return "agent", self._id(name)
+
+    def test_mode(self, meta: Any, name: Token) -> tuple[str, ast.Ident]:
+        return "mode", self._id(name)
+
+    def test_see(self, meta: Any, *names: Token) -> tuple[str, tuple[ast.Ident, ...]]:
+        return "see", tuple(self._id(n) for n in names)
+
+    def test_state(self, meta: Any, *assigns: ast.Assign) -> tuple[str, tuple[ast.Assign, ...]]:
+        return "state", assigns
+
+    def test_expect(self, meta: Any, name: Token) -> tuple[str, ast.Ident]:
+        return "expect", self._id(name)
+
+    def property_decl(self, meta: Any, name: Token, e: ex.Expr) -> ast.PropertyDecl:
+        return ast.PropertyDecl(self._span(meta), self._id(name), e)
+
+    # --- expressions -----------------------------------------------------------------------------
+    def number(self, meta: Any, tok: Token) -> ex.Num:
+        return ex.Num(self._span(meta), float(tok), str(tok))
+
+    def number_deg(self, meta: Any, tok: Token) -> ex.Num:
+        return ex.Num(self._span(meta), float(tok) * 3.141592653589793 / 180.0, f"{tok} deg")
+
+    def true(self, meta: Any) -> ex.Bool:
+        return ex.Bool(self._span(meta), True)
+
+    def false(self, meta: Any) -> ex.Bool:
+        return ex.Bool(self._span(meta), False)
+
+    def name(self, meta: Any, tok: Token) -> ex.Name:
+        return ex.Name(self._tok(tok), str(tok))
+
+    def call(self, meta: Any, fn: Token, *args: ex.Expr | None) -> ex.Call:
+        return ex.Call(self._span(meta), str(fn), tuple(a for a in args if a is not None))
+
+    def in_mode(self, meta: Any, mode: Token) -> ex.InMode:
+        return ex.InMode(self._span(meta), str(mode), self._tok(mode))
+
+    def next_(self, meta: Any, e: ex.Expr) -> ex.Next:
+        return ex.Next(self._span(meta), e)
+
+    def cond(self, meta: Any, then: ex.Expr, test: ex.Expr, orelse: ex.Expr) -> ex.Cond:
+        return ex.Cond(self._span(meta), then, test, orelse)
+
+    def implies(self, meta: Any, a: ex.Expr, b: ex.Expr) -> ex.Implies:
+        return ex.Implies(self._span(meta), a, b)
+
+    def or_(self, meta: Any, a: ex.Expr, b: ex.Expr) -> ex.Or:
+        return ex.Or(self._span(meta), a, b)
+
+    def and_(self, meta: Any, a: ex.Expr, b: ex.Expr) -> ex.And:
+        return ex.And(self._span(meta), a, b)
+
+    def not_(self, meta: Any, a: ex.Expr) -> ex.Not:
+        return ex.Not(self._span(meta), a)
+
+    def compare(self, meta: Any, *parts: Any) -> ex.Compare:
+        operands = tuple(parts[0::2])
+        ops = tuple(str(p) for p in parts[1::2])
+        return ex.Compare(self._span(meta), ops, operands)  # type: ignore[arg-type]
+
+    def _arith(self, meta: Any, op: ex.ArithOp, a: ex.Expr, b: ex.Expr) -> ex.Arith:
+        return ex.Arith(self._span(meta), op, a, b)
+
+    def add(self, meta: Any, a: ex.Expr, b: ex.Expr) -> ex.Arith:
+        return self._arith(meta, "+", a, b)
+
+    def sub(self, meta: Any, a: ex.Expr, b: ex.Expr) -> ex.Arith:
+        return self._arith(meta, "-", a, b)
+
+    def mul(self, meta: Any, a: ex.Expr, b: ex.Expr) -> ex.Arith:
+        return self._arith(meta, "*", a, b)
+
+    def div(self, meta: Any, a: ex.Expr, b: ex.Expr) -> ex.Arith:
+        return self._arith(meta, "/", a, b)
+
+    def pow(self, meta: Any, a: ex.Expr, b: ex.Expr) -> ex.Arith:
+        return self._arith(meta, "^", a, b)
+
+    def neg(self, meta: Any, a: ex.Expr) -> ex.Neg:
+        return ex.Neg(self._span(meta), a)
+
+
+def _flatten(items: Any) -> tuple[ast.Decl, ...]:
+    out: list[ast.Decl] = []
+    for item in items:
+        if isinstance(item, tuple):
+            out.extend(item)
+        else:
+            out.append(item)
+    return tuple(out)
