@@ -1,0 +1,73 @@
+"""The public entry points, each one stage or a short list of stages of :mod:`rulec.pipeline`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rulec.diagnostics import SEVERITY_ORDER, Diagnostic, render, sort_key
+from rulec.model import Model
+from rulec.pipeline import FrontEnd, front_end
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """The findings of ``rulec check`` on one file (LANGUAGE.md §7)."""
+
+    file: str
+    ruleset: str | None
+    diagnostics: tuple[Diagnostic, ...]
+    sources: dict[str, str]
+
+    @property
+    def ok(self) -> bool:
+        return not any(d.severity == "error" for d in self.diagnostics)
+
+    def count(self, severity: str) -> int:
+        return sum(1 for d in self.diagnostics if d.severity == severity)
+
+    def to_json(self) -> dict[str, Any]:
+        ordered = sorted(self.diagnostics, key=sort_key)
+        return {"ruleset": self.ruleset, "ok": self.ok, "findings": [d.to_json() for d in ordered]}
+
+    def to_text(self) -> str:
+        """Findings grouped by severity, errors first, then a summary line."""
+        out: list[str] = []
+        for severity in sorted(SEVERITY_ORDER, key=SEVERITY_ORDER.__getitem__):
+            group = sorted((d for d in self.diagnostics if d.severity == severity), key=sort_key)
+            out += [render(d, self.sources) + "\n" for d in group]
+        e, w, i = self.count("error"), self.count("warning"), self.count("info")
+        verdict = "ok" if self.ok else "FAILED"
+        name = f" ({self.ruleset})" if self.ruleset else ""
+        out.append(f"{self.file}{name}: {verdict}: {_n(e, 'error')}, {_n(w, 'warning')}, "
+                   f"{_n(i, 'note')}")  # fmt: skip
+        return "\n".join(out)
+
+
+def _n(k: int, word: str) -> str:
+    return f"{k} {word}{'' if k == 1 else 's'}"
+
+
+def load(path: str | Path) -> Model:
+    """A ruleset file → its Model. Raises :class:`rulec.diagnostics.RulecError` on errors."""
+    return front_end(path).require_model()
+
+
+def check_front_end(fe: FrontEnd, static_only: bool = False) -> CheckReport:
+    """FrontEnd → CheckReport: the static diagnostics, then (if there are none) the Z3 checks."""
+    diagnostics = list(fe.diagnostics)
+    if fe.ok and fe.model is not None and not static_only:
+        from rulec.check import check_model
+
+        diagnostics += check_model(fe.model)
+    name = fe.tree.name.name if fe.tree is not None else None
+    return CheckReport(fe.file, name, tuple(diagnostics), fe.sources)
+
+
+def check_file(path: str | Path, static_only: bool = False) -> CheckReport:
+    """A ruleset file → CheckReport."""
+    return check_front_end(front_end(path), static_only)
+
+
+check = check_file

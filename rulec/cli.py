@@ -1,0 +1,110 @@
+"""The `rulec` command: argument parsing only; every command calls the API.
+
+Exit status: 0 without errors, 1 when a ruleset (or a test, or a scenario) has errors, 2 for a usage or
+I/O problem.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from rulec import __version__
+from rulec.diagnostics import Diagnostic, render_all
+
+EXIT_OK, EXIT_ERRORS, EXIT_USAGE = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="rulec", description="Compile, check and run cooperation rules for robot "
+                "teams, and detect the robots that break them.")  # fmt: skip
+    p.add_argument("--version", action="version", version=f"rulec {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    c = sub.add_parser("check", help="check rulesets: static errors and Z3 proofs",
+                       description="Check rulesets: static errors, consistency of the rules "
+                       "(Z3), dead rules, unreachable modes, chattering, properties.")  # fmt: skip
+    c.add_argument("files", nargs="+", metavar="FILE", help="ruleset files (.rules)")
+    c.add_argument("--format", choices=("text", "json"), default="text", help="output format")
+    c.add_argument("--static-only", action="store_true", help="skip the Z3 checks")
+    c.set_defaults(run=cmd_check)
+
+    d = sub.add_parser("dump", help="print the semantic model of a ruleset",
+                       description="Print the semantic model of a ruleset readably.")  # fmt: skip
+    d.add_argument("file", metavar="FILE")
+    d.add_argument("--stage", choices=("ast", "model"), default="model",
+                   help="which intermediate result to print")  # fmt: skip
+    d.set_defaults(run=cmd_dump)
+    return p
+
+
+def _print_diagnostics(diags: Sequence[Diagnostic], sources: dict[str, str]) -> None:
+    if diags:
+        print(render_all(diags, sources))
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from rulec.api import check_file
+
+    status = EXIT_OK
+    reports = []
+    for file in args.files:
+        if not Path(file).is_file():
+            print(f"rulec: error: {file}: no such file", file=sys.stderr)
+            status = EXIT_USAGE
+            continue
+        report = check_file(file, static_only=args.static_only)
+        reports.append(report)
+        if not report.ok and status != EXIT_USAGE:
+            status = EXIT_ERRORS
+    if args.format == "json":
+        payload = [r.to_json() for r in reports]
+        print(json.dumps(payload[0] if len(payload) == 1 else payload, indent=2))
+    else:
+        for r in reports:
+            print(r.to_text())
+    return status
+
+
+def cmd_dump(args: argparse.Namespace) -> int:
+    from rulec.dump import dump_ast, dump_model
+    from rulec.pipeline import front_end
+
+    if not Path(args.file).is_file():
+        print(f"rulec: error: {args.file}: no such file", file=sys.stderr)
+        return EXIT_USAGE
+    fe = front_end(args.file)
+    if args.stage == "ast" and fe.tree is not None:
+        print(dump_ast(fe.tree))
+    elif fe.model is not None and fe.ok:
+        print(dump_model(fe.model))
+    if not fe.ok:
+        _print_diagnostics(fe.diagnostics, fe.sources)
+        return EXIT_ERRORS
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        status: int = args.run(args)
+    except KeyboardInterrupt:
+        print("rulec: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return EXIT_OK
+    return status
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,741 @@
+"""Analyse: AST → Model, with every static error of LANGUAGE.md §3 as a diagnostic.
+
+The passes run in order: ``collect_symbols`` (one namespace, duplicates), ``resolve`` (names → refs, types,
+what each context may read), ``order_definitions`` (params, lets and events without cycles),
+``evaluate_agents`` (parameter values per agent type), then the structural checks (dynamics, decoders,
+initial mode, rules, visibility, tests, input domains, requires). Errors are collected, never raised;
+the Model is returned only when there are none.
+"""
+
+from __future__ import annotations
+
+import graphlib
+import hashlib
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import TypeVar
+
+from rulec import expr as ex
+from rulec.diagnostics import Diagnostic, Sink, Span, did_you_mean
+from rulec.model import ir
+from rulec.model.evaluate import Env, evaluate
+from rulec.syntax import ast
+
+Kind = str
+ALL_KINDS = frozenset({"param", "state", "input", "let", "region", "event", "mode", "constant"})
+KIND_WORDS = {
+    "param": "a parameter", "state": "a state", "input": "an input", "let": "a `let` quantity",
+    "region": "a region", "event": "an event", "mode": "a mode", "constant": "a constant",
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Context:
+    """Where an expression stands: what it may read, and what type it must have."""
+
+    what: str  # "a parameter value", "an event", ...
+    allowed: frozenset[Kind]
+    expect: ir.Type | None  # None: any of real and boolean
+    properties: bool = False  # `in MODE` and next(...) allowed
+
+    def reject(self, kind: Kind) -> tuple[str, str]:
+        """The code and the reason why ``kind`` may not be read here."""
+        if kind in {"state", "input", "let", "region", "event"} and self.allowed <= CONST:
+            return "not-constant", "may use only parameters and numbers"
+        return "type", f"may read only {_kinds(self.allowed)}"
+
+
+CONST = frozenset({"param", "constant"})
+OWN = CONST | {"state", "let"}
+DYNAMIC = OWN | {"input"}
+CONDITION = OWN | {"region", "event"}
+PROPERTY = frozenset({"region", "event", "constant", "param"})
+
+C_CONST = Context("a constant expression", CONST, "real")
+C_REQUIRE = Context("a `require` constraint", CONST, "boolean")
+C_LET = Context("a `let` quantity", OWN, None)
+C_DYNAMICS = Context("a `der` equation", DYNAMIC, "real")
+C_POSE = Context("the pose", DYNAMIC, "real")
+C_DECODER = Context("a decoder", OWN, "real")
+C_EVENT = Context("an event", CONDITION, "boolean")
+C_GUARD = Context("a rule's guard", CONDITION, "boolean")
+C_PROPERTY = Context("a property", PROPERTY, "boolean", properties=True)
+
+
+def _kinds(kinds: Iterable[Kind]) -> str:
+    order = ["param", "state", "let", "input", "region", "event"]
+    words = [KIND_WORDS[k].split(" ", 1)[1].strip("`") + "s" for k in order if k in kinds]
+    words = [w.replace("`let` quantitys", "lets").replace("let` quantitys", "lets") for w in words]
+    return ", ".join(words[:-1]) + " and " + words[-1] if len(words) > 1 else "".join(words)
+
+
+@dataclass
+class Symbol:
+    name: str
+    kind: Kind
+    span: Span
+
+
+@dataclass
+class Analysis:
+    """Mutable working state of one analysis; the Model is built from it at the end."""
+
+    tree: ast.Ruleset
+    sink: Sink = field(default_factory=Sink)
+    symbols: dict[str, Symbol] = field(default_factory=dict)
+    types: dict[str, ir.Type] = field(default_factory=dict)  # lets: inferred type
+    singles: dict[str, ast.Decl] = field(default_factory=dict)
+
+    def error(self, code: str, message: str, span: Span | None, hint: str | None = None) -> None:
+        self.sink.error(code, message, span, hint)
+
+
+def analyse(tree: ast.Ruleset, source: str = "") -> tuple[ir.Model | None, list[Diagnostic]]:
+    """AST → Model and diagnostics. The Model is None when any error was found."""
+    a = Analysis(tree)
+    collect_symbols(a)
+    parts = build_parts(a)
+    if a.sink.has_errors:
+        return None, a.sink.items
+    model = ir.Model(
+        name=tree.name.name,
+        description=tree.description,
+        file=tree.file,
+        source_sha256=hashlib.sha256(source.encode("utf-8")).hexdigest(),
+        **parts,
+    )
+    check_values(a, model)
+    return (None if a.sink.has_errors else model), a.sink.items
+
+
+# --- symbols ------------------------------------------------------------------------------------
+
+SINGLE = {
+    ast.Period: "period", ast.Accuracy: "accuracy", ast.Pose: "pose", ast.Dynamics: "dynamics",
+    ast.SensorVisibility: "visibility", ast.TableVisibility: "visibility",
+}  # fmt: skip
+
+
+def _declared_names(decl: ast.Decl) -> list[tuple[ast.Ident, Kind]]:
+    match decl:
+        case ast.ParamItem(name=n):
+            return [(n, "param")]
+        case ast.StateDecl(names=ns):
+            return [(n, "state") for n in ns]
+        case ast.InputDecl(name=n):
+            return [(n, "input")]
+        case ast.Let(name=n):
+            return [(n, "let")]
+        case ast.RegionDecl(name=n):
+            return [(n, "region")]
+        case ast.EventDecl(name=n):
+            return [(n, "event")]
+        case ast.ModeDecl(name=n):
+            return [(n, "mode")]
+    return []
+
+
+def collect_symbols(a: Analysis) -> None:
+    """One global namespace for params, states, inputs, lets, regions, events and modes."""
+    for decl in a.tree.decls:
+        if type(decl) in SINGLE:
+            word = SINGLE[type(decl)]
+            if word in a.singles:
+                first = a.singles[word].span
+                a.error("duplicate-name", f"a second `{word}` declaration", decl.span,
+                        f"the first is at line {first.line}; keep one")  # fmt: skip
+            else:
+                a.singles[word] = decl
+        for ident, kind in _declared_names(decl):
+            _declare(a, ident, kind)
+    names: dict[str, Span] = {}
+    for decl in a.tree.decls:
+        if isinstance(decl, ast.AgentDecl | ast.PropertyDecl):
+            n = decl.name
+            if n.name in names or (isinstance(decl, ast.AgentDecl) and n.name == ir.DEFAULT_AGENT):
+                where = names.get(n.name)
+                hint = f"the first is at line {where.line}" if where else "`default` is built in"
+                a.error("duplicate-name", f"`{n.name}` is declared twice", n.span, hint)
+            names[n.name] = n.span
+
+
+def _declare(a: Analysis, ident: ast.Ident, kind: Kind) -> None:
+    if ident.name in a.symbols:
+        first = a.symbols[ident.name]
+        a.error("duplicate-name",
+                f"`{ident.name}` is already declared as {KIND_WORDS[first.kind]}", ident.span,
+                f"the first declaration is at line {first.span.line}; rename one of them")  # fmt: skip
+    elif ident.name in ex.FUNCTIONS or ident.name in ex.CONSTANTS:
+        what = "function" if ident.name in ex.FUNCTIONS else "constant"
+        a.error("duplicate-name", f"`{ident.name}` is a built-in {what}", ident.span,
+                "choose another name")  # fmt: skip
+    else:
+        a.symbols[ident.name] = Symbol(ident.name, kind, ident.span)
+
+
+# --- resolution and types -----------------------------------------------------------------------
+
+
+@dataclass
+class Resolver:
+    """Resolves one expression in one context, reporting every problem in it."""
+
+    a: Analysis
+    ctx: Context
+    deps: set[tuple[Kind, str]] = field(default_factory=set)
+
+    def __call__(self, e: ex.Expr) -> tuple[ex.Expr, ir.Type | None]:
+        resolved, typ = self.visit(e)
+        if typ is not None and self.ctx.expect is not None and typ != self.ctx.expect:
+            self.mismatch(e, self.ctx.expect, typ)
+        return resolved, typ
+
+    def mismatch(self, e: ex.Expr, want: ir.Type, got: ir.Type, what: str | None = None) -> None:
+        text = ex.unparse(e)
+        text = text if len(text) <= 40 else text[:37] + "..."
+        if want == "boolean":
+            msg = f"expected a condition (boolean) in {what or self.ctx.what}, found a number"
+            hint = "compare it, e.g. `x > 0`"
+        else:
+            found = "a condition" if got == "boolean" else f"a {got}"
+            if isinstance(e, ex.Name) and self.a.symbols.get(e.id, None):
+                sym = self.a.symbols[e.id]
+                if sym.kind == "region":
+                    found = "a region (its sub-event is a boolean)"
+            msg = f"expected a number in {what or self.ctx.what}, found {found}: `{text}`"
+            hint = None
+        self.a.error("type", msg, e.span, hint)
+
+    def expect(self, e: ex.Expr, want: ir.Type, what: str) -> ex.Expr:
+        resolved, typ = self.visit(e)
+        if typ is not None and typ != want:
+            self.mismatch(e, want, typ, what)
+        return resolved
+
+    def visit(self, e: ex.Expr) -> tuple[ex.Expr, ir.Type | None]:
+        match e:
+            case ex.Num():
+                return e, "real"
+            case ex.Bool():
+                return e, "boolean"
+            case ex.Name(id=name):
+                return self.name(e, name)
+            case ex.Call(fn=fn, args=args):
+                return self.call(e, fn, args)
+            case ex.Neg(arg=x):
+                return ex.Neg(e.span, self.expect(x, "real", "arithmetic")), "real"
+            case ex.Arith(op=op, left=lhs, right=rhs):
+                left = self.expect(lhs, "real", "arithmetic")
+                return ex.Arith(e.span, op, left, self.expect(rhs, "real", "arithmetic")), "real"
+            case ex.Compare(ops=ops, operands=xs):
+                return self.compare(e, ops, xs), "boolean"
+            case ex.Not(arg=x):
+                return ex.Not(e.span, self.expect(x, "boolean", "`not`")), "boolean"
+            case ex.And(left=lhs, right=rhs) | ex.Or(left=lhs, right=rhs):
+                word = "`and`" if isinstance(e, ex.And) else "`or`"
+                left, right = self.expect(lhs, "boolean", word), self.expect(rhs, "boolean", word)
+                node = ex.And(e.span, left, right) if isinstance(e, ex.And) else ex.Or(
+                    e.span, left, right)  # fmt: skip
+                return node, "boolean"
+            case ex.Implies(left=lhs, right=rhs):
+                left, right = (self.expect(x, "boolean", "`implies`") for x in (lhs, rhs))
+                return ex.Implies(e.span, left, right), "boolean"
+            case ex.Cond(then=t, test=c, orelse=o):
+                return self.cond(e, t, c, o)
+            case ex.InMode():
+                return self.in_mode(e), "boolean"
+            case ex.Next(arg=x):
+                if not self.ctx.properties:
+                    self.a.error("type", f"`next` is allowed only in properties, not in "
+                                 f"{self.ctx.what}", e.span)  # fmt: skip
+                return ex.Next(e.span, self.expect(x, "boolean", "`next`")), "boolean"
+        raise TypeError(type(e).__name__)
+
+    def name(self, e: ex.Expr, name: str) -> tuple[ex.Expr, ir.Type | None]:
+        if name in ex.CONSTANTS:
+            return ex.Ref(e.span, "constant", name), "real"
+        sym = self.a.symbols.get(name)
+        if sym is None:
+            candidates = [s.name for s in self.a.symbols.values() if s.kind in self.ctx.allowed]
+            hint = did_you_mean(name, [*candidates, *ex.CONSTANTS])
+            if name in ex.FUNCTIONS:
+                hint = f"`{name}` is a function: call it as `{name}(...)`"
+            self.a.error("undefined-name", f"undefined name `{name}`", e.span, hint)
+            return e, None
+        if sym.kind == "mode":
+            hint = f"write `in {name}`" if self.ctx.properties else None
+            self.a.error("type", f"`{name}` is a mode, not a value; {self.ctx.what} "
+                         f"may read only {_kinds(self.ctx.allowed)}", e.span, hint)  # fmt: skip
+            return e, None
+        if sym.kind not in self.ctx.allowed:
+            code, why = self.ctx.reject(sym.kind)
+            self.a.error(code, f"`{name}` is {KIND_WORDS[sym.kind]}, but {self.ctx.what} {why}",
+                         e.span)  # fmt: skip
+            return e, None
+        self.deps.add((sym.kind, name))
+        typ: ir.Type | None = "real"
+        if sym.kind in ("region", "event"):
+            typ = "boolean"
+        elif sym.kind == "let":
+            typ = self.a.types.get(name)
+        return ex.Ref(e.span, sym.kind, name), typ  # type: ignore[arg-type]
+
+    def call(self, e: ex.Expr, fn: str, args: tuple[ex.Expr, ...]) -> tuple[ex.Expr, ir.Type]:
+        resolved = tuple(self.expect(x, "real", f"the arguments of `{fn}`") for x in args)
+        arity = ex.FUNCTIONS.get(fn)
+        if arity is None:
+            hint = did_you_mean(fn, ex.FUNCTIONS)
+            if fn in self.a.symbols:
+                hint = f"`{fn}` is {KIND_WORDS[self.a.symbols[fn].kind]}, not a function"
+            self.a.error("undefined-name", f"unknown function `{fn}`", e.span, hint)
+            return e, "real"
+        lo, hi = (arity, arity) if isinstance(arity, int) else arity
+        if not lo <= len(args) <= hi:
+            want = str(lo) if lo == hi else f"{lo} to {hi}"
+            self.a.error("type", f"`{fn}` takes {want} argument{'s' if hi > 1 else ''}, "
+                         f"not {len(args)}", e.span)  # fmt: skip
+        return ex.Call(e.span, fn, resolved), "real"
+
+    def compare(self, e: ex.Expr, ops: tuple[ex.CompareOp, ...], xs: tuple[ex.Expr, ...]) -> ex.Expr:
+        operands = [self.expect(x, "real", "a comparison") for x in xs]
+        pairs: list[ex.Expr] = [
+            ex.Compare(e.span, (op,), (operands[i], operands[i + 1])) for i, op in enumerate(ops)
+        ]
+        out = pairs[0]
+        for p in pairs[1:]:
+            out = ex.And(e.span, out, p)
+        return out
+
+    def cond(self, e: ex.Expr, t: ex.Expr, c: ex.Expr, o: ex.Expr) -> tuple[ex.Expr, ir.Type | None]:
+        test = self.expect(c, "boolean", "the condition of `if`")
+        then, t_type = self.visit(t)
+        orelse, o_type = self.visit(o)
+        if t_type and o_type and t_type != o_type:
+            self.a.error("type", "the two branches of `if ... else` have different types "
+                         f"({t_type} and {o_type})", e.span)  # fmt: skip
+        return ex.Cond(e.span, then, test, orelse), t_type or o_type
+
+    def in_mode(self, e: ex.InMode) -> ex.Expr:
+        if not self.ctx.properties:
+            self.a.error("type", f"`in MODE` is allowed only in properties, not in "
+                         f"{self.ctx.what}", e.span)  # fmt: skip
+            return e
+        sym = self.a.symbols.get(e.mode)
+        if sym is None or sym.kind != "mode":
+            modes = [s.name for s in self.a.symbols.values() if s.kind == "mode"]
+            self.a.error("undefined-name", f"unknown mode `{e.mode}`", e.mode_span,
+                         did_you_mean(e.mode, modes))  # fmt: skip
+        return e
+
+
+# --- building the parts of the Model ------------------------------------------------------------
+
+
+T = TypeVar("T")
+
+
+def _of(a: Analysis, cls: type[T]) -> list[T]:
+    return [d for d in a.tree.decls if isinstance(d, cls)]
+
+
+def build_parts(a: Analysis) -> dict[str, object]:
+    """Resolve every declaration; returns the fields of the Model (valid only without errors)."""
+    params, param_deps = _build_params(a)
+    lets = _build_lets(a)
+    states = tuple(ir.State(n.name, n.span) for d in _of(a, ast.StateDecl) for n in d.names)
+    inputs = tuple(_build_input(a, d) for d in _of(a, ast.InputDecl))
+    regions = _build_regions(a)
+    events, event_order = _build_events(a)
+    modes = _build_modes(a, inputs)
+    return dict(
+        params=params,
+        agents=_build_agents(a, params, param_deps),
+        requires=tuple(ir.Require(_resolve(a, d.expr, C_REQUIRE), d.span)
+                       for d in _of(a, ast.Require)),  # fmt: skip
+        period=_single_const(a, "period", ast.Period),
+        accuracy=_single_const(a, "accuracy", ast.Accuracy),
+        states=states,
+        inputs=inputs,
+        pose=_build_pose(a),
+        dynamics=_build_dynamics(a, states),
+        lets=lets,
+        regions=regions,
+        events=events,
+        event_order=event_order,
+        modes=modes,
+        initial_mode=_initial_mode(a, modes),
+        rules=_build_rules(a, modes),
+        visibility=_build_visibility(a, regions),
+        tests=tuple(_build_test(a, d) for d in _of(a, ast.TestDecl)),
+        properties=tuple(ir.Property(d.name.name, _resolve(a, d.expr, C_PROPERTY), d.span)
+                         for d in _of(a, ast.PropertyDecl)),  # fmt: skip
+    )
+
+
+def _resolve(a: Analysis, e: ex.Expr, ctx: Context, deps: set[tuple[Kind, str]] | None = None) -> ex.Expr:
+    r = Resolver(a, ctx)
+    out, _ = r(e)
+    if deps is not None:
+        deps |= r.deps
+    return out
+
+
+def _topological(
+    a: Analysis, kind: str, items: Mapping[str, tuple[Span, set[str]]]
+) -> list[str] | None:
+    """Order definitions so each comes after what it reads; report a cycle as an error."""
+    sorter = graphlib.TopologicalSorter({n: deps & items.keys() for n, (_, deps) in items.items()})
+    try:
+        return list(sorter.static_order())
+    except graphlib.CycleError as err:
+        cycle = err.args[1]
+        first = cycle[0]
+        path = " → ".join(f"`{n}`" for n in cycle)
+        a.error("cyclic-definition", f"{kind} `{first}` is defined in terms of itself: {path}",
+                items[first][0], "break the cycle")  # fmt: skip
+        return None
+
+
+def _build_params(a: Analysis) -> tuple[dict[str, ir.Param], dict[str, set[str]]]:
+    raw: dict[str, ir.Param] = {}
+    deps: dict[str, set[str]] = {}
+    for d in _of(a, ast.ParamItem):
+        if a.symbols.get(d.name.name, Symbol("", "", d.span)).span != d.name.span:
+            continue  # a duplicate, already reported
+        found: set[tuple[Kind, str]] = set()
+        raw[d.name.name] = ir.Param(d.name.name, _resolve(a, d.value, C_CONST, found), d.span)
+        deps[d.name.name] = {n for k, n in found if k == "param"}
+    order = _topological(a, "parameter", {n: (raw[n].span, deps[n]) for n in raw}) or list(raw)
+    return {n: raw[n] for n in order}, deps
+
+
+def _build_lets(a: Analysis) -> dict[str, ir.Let]:
+    decls = {d.name.name: d for d in _of(a, ast.Let)}
+    deps = {n: {s for s in _names_in(d.expr) if _kind(a, s) == "let"} for n, d in decls.items()}
+    order = _topological(a, "`let`", {n: (decls[n].span, deps[n]) for n in decls}) or list(decls)
+    lets: dict[str, ir.Let] = {}
+    for n in order:
+        r = Resolver(a, C_LET)
+        e, typ = r(decls[n].expr)
+        a.types[n] = typ or "real"
+        lets[n] = ir.Let(n, e, decls[n].span)
+    return lets
+
+
+def _names_in(e: ex.Expr) -> set[str]:
+    return {n.id for n in e.walk() if isinstance(n, ex.Name)}
+
+
+def _kind(a: Analysis, name: str) -> Kind | None:
+    sym = a.symbols.get(name)
+    return sym.kind if sym else None
+
+
+def _build_input(a: Analysis, d: ast.InputDecl) -> ir.Input:
+    domain = tuple(_resolve(a, v, C_CONST) for v in d.domain) if d.domain else None
+    return ir.Input(d.name.name, domain, d.span)
+
+
+def _build_regions(a: Analysis) -> dict[str, ir.Region]:
+    out: dict[str, ir.Region] = {}
+    for d in _of(a, ast.RegionDecl):
+        s = d.shape
+        c = (lambda e: _resolve(a, e, C_CONST))  # noqa: E731
+        shape: ir.Shape
+        if isinstance(s, ast.Sector):
+            shape = ir.Sector(c(s.r0), c(s.r1), c(s.b0), c(s.b1))
+        elif isinstance(s, ast.Disc):
+            shape = ir.Disc(c(s.radius))
+        else:
+            shape = ir.Box(c(s.a0), c(s.a1), c(s.l0), c(s.l1))
+        if d.name.name not in out:
+            out[d.name.name] = ir.Region(d.name.name, len(out), shape, d.span)
+    return out
+
+
+def _build_events(a: Analysis) -> tuple[dict[str, ir.Event], tuple[str, ...]]:
+    decls = {d.name.name: d for d in _of(a, ast.EventDecl)}
+    deps = {n: {s for s in _names_in(d.expr) if _kind(a, s) == "event"} for n, d in decls.items()}
+    order = _topological(a, "event", {n: (decls[n].span, deps[n]) for n in decls}) or list(decls)
+    events = {n: ir.Event(n, _resolve(a, decls[n].expr, C_EVENT), decls[n].span) for n in order}
+    return events, tuple(decls)
+
+
+def _single_const(a: Analysis, word: str, cls: type[ast.Period | ast.Accuracy]) -> ex.Expr:
+    decl = a.singles.get(word)
+    if isinstance(decl, cls):
+        return _resolve(a, decl.expr, C_CONST)
+    a.error("missing-declaration", f"the ruleset has no `{word}`", a.tree.name.span,
+            f"add e.g. `{word} 1.0`")  # fmt: skip
+    return ex.Num(a.tree.span, 1.0)
+
+
+def _build_pose(a: Analysis) -> ir.Pose:
+    decl = a.singles.get("pose")
+    if not isinstance(decl, ast.Pose):
+        a.error("missing-declaration", "the ruleset has no `pose`", a.tree.name.span,
+                "add e.g. `pose x, y heading psi`: regions are drawn in this frame")  # fmt: skip
+        zero = ex.Num(a.tree.span, 0.0)
+        return ir.Pose(zero, zero, zero, a.tree.span)
+    x, y, h = (_resolve(a, e, C_POSE) for e in (decl.x, decl.y, decl.heading))
+    return ir.Pose(x, y, h, decl.span)
+
+
+def _build_dynamics(a: Analysis, states: tuple[ir.State, ...]) -> dict[str, ex.Expr]:
+    decl = a.singles.get("dynamics")
+    equations = list(decl.equations) if isinstance(decl, ast.Dynamics) else []
+    seen: dict[str, ast.Der] = {}
+    for eq in equations:
+        name = eq.state.name
+        if _kind(a, name) != "state":
+            what = f" (it is {KIND_WORDS[k]})" if (k := _kind(a, name)) else ""
+            states_ = [s.name for s in states]
+            a.error("undefined-name", f"`der {name}`: `{name}` is not a state{what}",
+                    eq.state.span, did_you_mean(name, states_))  # fmt: skip
+        elif name in seen:
+            a.error("missing-dynamics", f"state `{name}` has a second `der` equation",
+                    eq.state.span, f"the first is at line {seen[name].span.line}; keep one")  # fmt: skip
+        else:
+            seen[name] = eq
+    for s in states:
+        if s.name not in seen:
+            where = "in the `dynamics` block" if decl else "(the ruleset has no `dynamics` block)"
+            a.error("missing-dynamics", f"state `{s.name}` has no `der {s.name} = ...` equation "
+                    f"{where}", s.span)  # fmt: skip
+    return {s.name: _resolve(a, seen[s.name].expr, C_DYNAMICS) for s in states if s.name in seen}
+
+
+def _build_modes(a: Analysis, inputs: tuple[ir.Input, ...]) -> dict[str, ir.Mode]:
+    modes: dict[str, ir.Mode] = {}
+    input_names = [i.name for i in inputs]
+    for d in _of(a, ast.ModeDecl):
+        decoder: dict[str, ex.Expr] = {}
+        spans: dict[str, Span] = {}
+        for asg in d.assigns:
+            n = asg.name.name
+            if _kind(a, n) != "input":
+                what = f"; it is {KIND_WORDS[k]}" if (k := _kind(a, n)) else ""
+                a.error("undefined-name", f"mode `{d.name.name}` assigns `{n}`, which is not an "
+                        f"input{what}", asg.name.span, did_you_mean(n, input_names))  # fmt: skip
+            elif n in decoder:
+                a.error("duplicate-name", f"mode `{d.name.name}` assigns `{n}` twice",
+                        asg.name.span)  # fmt: skip
+            else:
+                decoder[n] = _resolve(a, asg.expr, C_DECODER)
+                spans[n] = asg.span
+        for i in inputs:
+            if i.name not in decoder:
+                a.error("unassigned-input", f"mode `{d.name.name}` does not assign input "
+                        f"`{i.name}`", d.name.span, f"add `{i.name} = ...` to its block")  # fmt: skip
+        if d.name.name not in modes:
+            modes[d.name.name] = ir.Mode(
+                d.name.name, d.initial, ir.frozen_map({i.name: decoder[i.name] for i in inputs
+                                                       if i.name in decoder}),
+                d.span, ir.frozen_map(spans),
+            )  # fmt: skip
+    return modes
+
+
+def _initial_mode(a: Analysis, modes: Mapping[str, ir.Mode]) -> str:
+    initial = [m for m in modes.values() if m.initial]
+    if len(initial) == 1:
+        return initial[0].name
+    if not modes:
+        a.error("initial-mode", "the ruleset declares no mode", a.tree.name.span,
+                "add e.g. `mode Idle initial { ... }`")  # fmt: skip
+    elif not initial:
+        first = next(iter(modes.values()))
+        a.error("initial-mode", "no mode is marked `initial`", first.span,
+                f"write `mode {first.name} initial {{ ... }}`")  # fmt: skip
+    else:
+        for m in initial[1:]:
+            a.error("initial-mode", f"mode `{m.name}` is a second initial mode (the first is "
+                    f"`{initial[0].name}`)", m.span, "exactly one mode is initial")  # fmt: skip
+    return ""
+
+
+def _mode_ref(a: Analysis, ident: ast.Ident, modes: Mapping[str, ir.Mode], role: str) -> bool:
+    if ident.name in modes:
+        return True
+    k = _kind(a, ident.name)
+    what = f" (`{ident.name}` is {KIND_WORDS[k]})" if k else ""
+    a.error("undefined-name", f"{role} names unknown mode `{ident.name}`{what}", ident.span,
+            did_you_mean(ident.name, modes))  # fmt: skip
+    return False
+
+
+def _build_rules(a: Analysis, modes: Mapping[str, ir.Mode]) -> tuple[ir.Rule, ...]:
+    rules: list[ir.Rule] = []
+    for d in _of(a, ast.RuleDecl):
+        ok = _mode_ref(a, d.target, modes, "rule")
+        if d.source is not None:
+            ok = _mode_ref(a, d.source, modes, "rule") and ok
+        guard = _resolve(a, d.guard, C_GUARD)
+        if not ok:
+            continue
+        sources = (d.source.name,) if d.source else tuple(m for m in modes if m != d.target.name)
+        rules.append(ir.Rule(len(rules), sources, d.source is None, d.target.name, guard, d.span,
+                             d.guard.span))  # fmt: skip
+    return tuple(rules)
+
+
+def _build_visibility(a: Analysis, regions: Mapping[str, ir.Region]) -> ir.Visibility | None:
+    decl = a.singles.get("visibility")
+    if isinstance(decl, ast.SensorVisibility):
+        fov = _resolve(a, decl.fov, C_CONST) if decl.fov is not None else None
+        return ir.SensorVisibility(_resolve(a, decl.range, C_CONST), fov, decl.span)
+    if not isinstance(decl, ast.TableVisibility):
+        return None
+    rows: dict[str, frozenset[str]] = {}
+    for row in decl.rows:
+        names = [row.region, *row.sees]
+        for ident in names:
+            if ident.name not in regions:
+                a.error("undefined-name", f"the visibility table names unknown region "
+                        f"`{ident.name}`", ident.span, did_you_mean(ident.name, regions))  # fmt: skip
+        if row.region.name in rows:
+            a.error("duplicate-name", f"a second row `from {row.region.name}` in the visibility "
+                    "table", row.region.span)  # fmt: skip
+        rows[row.region.name] = frozenset(s.name for s in row.sees)
+    return ir.TableVisibility(ir.frozen_map(rows), decl.span)
+
+
+def _build_test(a: Analysis, d: ast.TestDecl) -> ir.Test:
+    agents = [x.name.name for x in _of(a, ast.AgentDecl)]
+    agent = ir.DEFAULT_AGENT
+    if d.agent is not None:
+        agent = d.agent.name
+        if agent not in agents and agent != ir.DEFAULT_AGENT:
+            a.error("undefined-name", f"test names unknown agent type `{agent}`", d.agent.span,
+                    did_you_mean(agent, agents))  # fmt: skip
+    modes = {x.name.name for x in _of(a, ast.ModeDecl)}
+    for ident in (d.mode, d.expect):
+        if ident.name not in modes:
+            a.error("undefined-name", f"test names unknown mode `{ident.name}`", ident.span,
+                    did_you_mean(ident.name, modes))  # fmt: skip
+    regions = [x.name.name for x in _of(a, ast.RegionDecl)]
+    for ident in d.see:
+        if ident.name not in regions:
+            a.error("undefined-name", f"test sees unknown region `{ident.name}`", ident.span,
+                    did_you_mean(ident.name, regions))  # fmt: skip
+    state: dict[str, ex.Expr] = {}
+    states = [n.name for x in _of(a, ast.StateDecl) for n in x.names]
+    for asg in d.state:
+        if asg.name.name not in states:
+            a.error("undefined-name", f"test sets unknown state `{asg.name.name}`", asg.name.span,
+                    did_you_mean(asg.name.name, states))  # fmt: skip
+        state[asg.name.name] = _resolve(a, asg.expr, C_CONST)
+    return ir.Test(d.description, agent, d.mode.name, frozenset(i.name for i in d.see),
+                   ir.frozen_map(state), d.expect.name, d.span)  # fmt: skip
+
+
+# --- agent types and values ---------------------------------------------------------------------
+
+
+def _build_agents(
+    a: Analysis, params: Mapping[str, ir.Param], deps: Mapping[str, set[str]]
+) -> dict[str, ir.AgentType]:
+    agents = {ir.DEFAULT_AGENT: _agent_values(a, ir.DEFAULT_AGENT, params, {}, deps, None)}
+    for d in _of(a, ast.AgentDecl):
+        overrides: dict[str, ex.Expr] = {}
+        for asg in d.assigns:
+            if asg.name.name not in params:
+                a.error("undefined-name", f"agent `{d.name.name}` overrides unknown parameter "
+                        f"`{asg.name.name}`", asg.name.span, did_you_mean(asg.name.name, params))  # fmt: skip
+                continue
+            if asg.name.name in overrides:
+                a.error("duplicate-name", f"agent `{d.name.name}` overrides `{asg.name.name}` "
+                        "twice", asg.name.span)  # fmt: skip
+            overrides[asg.name.name] = _resolve(a, asg.expr, C_CONST)
+        if d.name.name not in agents:
+            agents[d.name.name] = _agent_values(a, d.name.name, params, overrides, deps, d.span)
+    return agents
+
+
+def _agent_values(
+    a: Analysis,
+    name: str,
+    params: Mapping[str, ir.Param],
+    overrides: Mapping[str, ex.Expr],
+    deps: Mapping[str, set[str]],
+    span: Span | None,
+) -> ir.AgentType:
+    """Evaluate every parameter in dependency order, the agent's overrides in place of defaults."""
+    exprs = {n: overrides.get(n, p.expr) for n, p in params.items()}
+    graph = {n: {r.name for r in ex.refs(e, "param")} for n, e in exprs.items()}
+    try:
+        order = list(graphlib.TopologicalSorter(graph).static_order())
+    except graphlib.CycleError:
+        if overrides:
+            a.error("cyclic-definition", f"the overrides of agent `{name}` make parameters "
+                    "depend on themselves", span)  # fmt: skip
+        return ir.AgentType(name, ir.frozen_map(), ir.frozen_map(), span)
+    values: dict[str, float] = {}
+    for n in order:
+        if n not in exprs:
+            continue
+        values[n] = _const_value(a, exprs[n], values, f"parameter `{n}`", name)
+    ordered = {n: values[n] for n in params if n in values}
+    over = {n: values[n] for n in overrides if n in values}
+    return ir.AgentType(name, ir.frozen_map(over), ir.frozen_map(ordered), span)
+
+
+def _const_value(
+    a: Analysis, e: ex.Expr, values: Mapping[str, float], what: str, agent: str
+) -> float:
+    if any(isinstance(n, ex.Name) for n in e.walk()):
+        return math.nan  # unresolved: already reported
+    try:
+        v = float(evaluate(e, Env(values)))
+    except (KeyError, TypeError):
+        return math.nan
+    if not math.isfinite(v):
+        for_agent = "" if agent == ir.DEFAULT_AGENT else f" for agent `{agent}`"
+        a.error("bad-value", f"{what} evaluates to {v}{for_agent}: `{ex.unparse(e)}`", e.span,
+                "a constant must be a finite number")  # fmt: skip
+    return v
+
+
+def check_values(a: Analysis, model: ir.Model) -> None:
+    """Checks that need parameter values: requires, period and accuracy, input domains."""
+    for agent in model.agents.values():
+        vals = agent.values
+        suffix = "" if agent.name == ir.DEFAULT_AGENT else f" for agent `{agent.name}`"
+        for req in model.requires:
+            if not evaluate(req.expr, Env(vals)):
+                shown = ", ".join(f"{r.name} = {vals[r.name]:g}" for r in ex.refs(req.expr, "param"))
+                a.error("require-violated", f"`require {ex.unparse(req.expr)}` does not hold"
+                        f"{suffix} ({shown})", req.span)  # fmt: skip
+        for word, e in (("period", model.period), ("accuracy", model.accuracy)):
+            v = _const_value(a, e, vals, f"`{word}`", agent.name)
+            if math.isfinite(v) and v <= 0:
+                a.error("bad-value", f"`{word}` must be positive, not {v:g}{suffix}", e.span)
+        _check_input_domains(a, model, agent)
+
+
+def _leaves(e: ex.Expr) -> Iterable[ex.Expr]:
+    """The values a decoder expression may take: the branches of its conditionals."""
+    if isinstance(e, ex.Cond):
+        yield from _leaves(e.then)
+        yield from _leaves(e.orelse)
+    else:
+        yield e
+
+
+def _check_input_domains(a: Analysis, model: ir.Model, agent: ir.AgentType) -> None:
+    suffix = "" if agent.name == ir.DEFAULT_AGENT else f" for agent `{agent.name}`"
+    for inp in model.inputs:
+        if inp.domain is None:
+            continue
+        domain = [float(evaluate(v, Env(agent.values))) for v in inp.domain]
+        for mode in model.modes.values():
+            for leaf in _leaves(mode.decoder[inp.name]):
+                if any(r.kind not in ("param", "constant") for r in ex.refs(leaf)):
+                    continue
+                v = float(evaluate(leaf, Env(agent.values)))
+                if not any(math.isclose(v, d, rel_tol=1e-9, abs_tol=1e-12) for d in domain):
+                    shown = ", ".join(f"{d:g}" for d in domain)
+                    a.error("input-domain", f"mode `{mode.name}` sets `{inp.name}` to "
+                            f"`{ex.unparse(leaf)}` = {v:g}{suffix}, outside its domain "
+                            f"{{{shown}}}", leaf.span)  # fmt: skip

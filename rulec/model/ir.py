@@ -1,0 +1,232 @@
+"""The Model: the typed, resolved, immutable meaning of one ruleset.
+
+It is the only thing the checker, the code generator and the simulator read. Expressions are
+:mod:`rulec.expr` trees whose names are all :class:`~rulec.expr.Ref` leaves; comparison chains are
+lowered to ``and``; ``deg`` is already converted. Parameter values are evaluated for every agent type
+(``default`` included); parameter *expressions* stay available so the checker can reason symbolically.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Literal, TypeVar
+
+from rulec.diagnostics import Span
+from rulec.expr import Expr
+
+DEFAULT_AGENT = "default"
+Type = Literal["real", "boolean", "region", "mode"]
+
+
+K = TypeVar("K")
+V = TypeVar("V")
+
+
+def frozen_map(items: Mapping[K, V] | None = None) -> Mapping[K, V]:
+    """A read-only view of a copy of ``items``, preserving order."""
+    return MappingProxyType(dict(items or {}))
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    expr: Expr
+    span: Span
+
+
+@dataclass(frozen=True)
+class AgentType:
+    """A named set of parameter values: the defaults with the type's overrides applied."""
+
+    name: str
+    overrides: Mapping[str, float]
+    values: Mapping[str, float]
+    span: Span | None
+
+
+@dataclass(frozen=True)
+class Require:
+    expr: Expr  # over params only
+    span: Span
+
+
+@dataclass(frozen=True)
+class State:
+    name: str
+    span: Span
+
+
+@dataclass(frozen=True)
+class Input:
+    name: str
+    domain: tuple[Expr, ...] | None  # constant expressions, if the domain is finite
+    span: Span
+
+
+@dataclass(frozen=True)
+class Pose:
+    x: Expr
+    y: Expr
+    heading: Expr
+    span: Span
+
+
+@dataclass(frozen=True)
+class Let:
+    name: str
+    expr: Expr  # over params, states and earlier lets
+    span: Span
+
+
+@dataclass(frozen=True)
+class Sector:
+    """Annular sector: ``r0 <= |p| < r1`` and bearing in ``[b0, b1)`` degrees (may wrap)."""
+
+    r0: Expr
+    r1: Expr
+    b0: Expr
+    b1: Expr
+
+
+@dataclass(frozen=True)
+class Disc:
+    radius: Expr
+
+
+@dataclass(frozen=True)
+class Box:
+    """``a0 <= ahead < a1`` and ``l0 <= left < l1`` in the body frame."""
+
+    a0: Expr
+    a1: Expr
+    l0: Expr
+    l1: Expr
+
+
+Shape = Sector | Disc | Box
+
+
+@dataclass(frozen=True)
+class Region:
+    name: str
+    index: int
+    shape: Shape  # constant expressions (params only)
+    span: Span
+
+
+@dataclass(frozen=True)
+class Event:
+    """A detector condition c_l: a boolean expression over regions, own state and other events."""
+
+    name: str
+    expr: Expr
+    span: Span
+
+
+@dataclass(frozen=True)
+class Mode:
+    name: str
+    initial: bool
+    decoder: Mapping[str, Expr]  # input name → feedback law over params, states, lets
+    span: Span
+    assign_spans: Mapping[str, Span] = field(default_factory=frozen_map)
+
+
+@dataclass(frozen=True)
+class Rule:
+    """One written rule. ``sources`` is every mode it leaves (all but ``target`` for ``*``)."""
+
+    index: int
+    sources: tuple[str, ...]
+    wildcard: bool
+    target: str
+    guard: Expr
+    span: Span
+    guard_span: Span
+
+
+@dataclass(frozen=True)
+class SensorVisibility:
+    range: Expr  # constant
+    fov: Expr | None  # constant, radians; None for all around
+    span: Span
+
+
+@dataclass(frozen=True)
+class TableVisibility:
+    rows: Mapping[str, frozenset[str]]  # region of the target in which the observer is → visible
+    span: Span
+
+
+Visibility = SensorVisibility | TableVisibility
+
+
+@dataclass(frozen=True)
+class Test:
+    description: str
+    agent: str
+    mode: str
+    see: frozenset[str]
+    state: Mapping[str, Expr]  # constant expressions; states not given are 0
+    expect: str
+    span: Span
+
+
+@dataclass(frozen=True)
+class Property:
+    name: str
+    expr: Expr  # events, regions, `in MODE`, next(...)
+    span: Span
+
+
+@dataclass(frozen=True)
+class Model:
+    name: str
+    description: str
+    file: str
+    source_sha256: str
+    params: Mapping[str, Param]  # in dependency order
+    agents: Mapping[str, AgentType]  # "default" first
+    requires: tuple[Require, ...]
+    period: Expr
+    accuracy: Expr
+    states: tuple[State, ...]
+    inputs: tuple[Input, ...]
+    pose: Pose
+    dynamics: Mapping[str, Expr]  # state → derivative, in state order
+    lets: Mapping[str, Let]  # in dependency order
+    regions: Mapping[str, Region]  # in declaration order
+    events: Mapping[str, Event]  # in dependency order
+    event_order: tuple[str, ...]  # declaration order
+    modes: Mapping[str, Mode]  # in declaration order
+    initial_mode: str
+    rules: tuple[Rule, ...]
+    visibility: Visibility | None
+    tests: tuple[Test, ...]
+    properties: tuple[Property, ...]
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.states)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        return tuple(i.name for i in self.inputs)
+
+    @property
+    def mode_names(self) -> tuple[str, ...]:
+        return tuple(self.modes)
+
+    @property
+    def region_names(self) -> tuple[str, ...]:
+        return tuple(self.regions)
+
+    def rules_from(self, mode: str) -> tuple[Rule, ...]:
+        """The rules that may fire in ``mode``, in source order."""
+        return tuple(r for r in self.rules if mode in r.sources)
+
+    def values(self, agent: str = DEFAULT_AGENT) -> Mapping[str, float]:
+        """Parameter values of an agent type."""
+        return self.agents[agent].values
