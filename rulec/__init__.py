@@ -5,6 +5,6 @@ The public API: :func:`load` (a ruleset file → its Model), :func:`check` (→ 
 
 __version__ = "0.1.0"
 
-from rulec.api import check, load  # noqa: E402
+from rulec.api import check, load
 
 __all__ = ["__version__", "check", "load"]

@@ -40,8 +40,9 @@ class CheckReport:
         e, w, i = self.count("error"), self.count("warning"), self.count("info")
         verdict = "ok" if self.ok else "FAILED"
         name = f" ({self.ruleset})" if self.ruleset else ""
-        out.append(f"{self.file}{name}: {verdict}: {_n(e, 'error')}, {_n(w, 'warning')}, "
-                   f"{_n(i, 'note')}")  # fmt: skip
+        out.append(
+            f"{self.file}{name}: {verdict}: {_n(e, 'error')}, {_n(w, 'warning')}, {_n(i, 'note')}"
+        )
         return "\n".join(out)
 
 

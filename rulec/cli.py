@@ -1,7 +1,7 @@
 """The `rulec` command: argument parsing only; every command calls the API.
 
-Exit status: 0 without errors, 1 when a ruleset (or a test, or a scenario) has errors, 2 for a usage or
-I/O problem.
+Exit status: 0 without errors, 1 when a ruleset (or a test, or a scenario) has errors, 2 for a usage
+or I/O problem.
 """
 
 from __future__ import annotations
@@ -25,25 +25,38 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="rulec", description="Compile, check and run cooperation rules for robot "
-                "teams, and detect the robots that break them.")  # fmt: skip
+    p = _Parser(
+        prog="rulec",
+        description="Compile, check and run cooperation rules for robot "
+        "teams, and detect the robots that break them.",
+    )
     p.add_argument("--version", action="version", version=f"rulec {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
-    c = sub.add_parser("check", help="check rulesets: static errors and Z3 proofs",
-                       description="Check rulesets: static errors, consistency of the rules "
-                       "(Z3), dead rules, unreachable modes, chattering, properties.")  # fmt: skip
+    c = sub.add_parser(
+        "check",
+        help="check rulesets: static errors and Z3 proofs",
+        description="Check rulesets: static errors, consistency of the rules "
+        "(Z3), dead rules, unreachable modes, chattering, properties.",
+    )
     c.add_argument("files", nargs="+", metavar="FILE", help="ruleset files (.rules)")
     c.add_argument("--format", choices=("text", "json"), default="text", help="output format")
     c.add_argument("--static-only", action="store_true", help="skip the Z3 checks")
     c.set_defaults(run=cmd_check)
 
-    d = sub.add_parser("dump", help="print the semantic model of a ruleset",
-                       description="Print the semantic model of a ruleset readably.")  # fmt: skip
+    d = sub.add_parser(
+        "dump",
+        help="print the semantic model of a ruleset",
+        description="Print the semantic model of a ruleset readably.",
+    )
     d.add_argument("file", metavar="FILE")
-    d.add_argument("--stage", choices=("ast", "model"), default="model",
-                   help="which intermediate result to print")  # fmt: skip
+    d.add_argument(
+        "--stage",
+        choices=("ast", "model"),
+        default="model",
+        help="which intermediate result to print",
+    )
     d.set_defaults(run=cmd_dump)
     return p
 

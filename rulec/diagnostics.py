@@ -1,9 +1,9 @@
 """Diagnostics: one finding type for every stage, and its rendering.
 
-Every message rulec prints about a ruleset is a :class:`Diagnostic`: a stable code (LANGUAGE.md §7), a
-severity, a message, the source span it is about, optionally related spans (both rules of a conflict), a
-hint and a counterexample. ``render`` prints it as ``FILE:LINE:COL: error[CODE]: message`` followed by the
-source line and a caret under the offending text.
+Every message rulec prints about a ruleset is a :class:`Diagnostic`: a stable code (LANGUAGE.md §7),
+a severity, a message, the source span it is about, optionally related spans (both rules of a
+conflict), a hint and a counterexample. ``render`` prints it as ``FILE:LINE:COL: error[CODE]:
+message`` followed by the source line and a caret under the offending text.
 """
 
 from __future__ import annotations
@@ -63,7 +63,12 @@ class Diagnostic:
             out["hint"] = self.hint
         if self.related:
             out["related"] = [
-                {"file": r.span.file, "line": r.span.line, "column": r.span.column, "label": r.label}
+                {
+                    "file": r.span.file,
+                    "line": r.span.line,
+                    "column": r.span.column,
+                    "label": r.label,
+                }
                 for r in self.related
             ]
         if self.counterexample is not None:

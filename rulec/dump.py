@@ -31,15 +31,19 @@ def _show(v: Any) -> str:
     if isinstance(v, tuple):
         return "(" + ", ".join(_show(x) for x in v) + ")"
     if dataclasses.is_dataclass(v) and not isinstance(v, type):
-        inner = ", ".join(f"{f.name}={_show(getattr(v, f.name))}" for f in dataclasses.fields(v)
-                          if f.name != "span")  # fmt: skip
+        inner = ", ".join(
+            f"{f.name}={_show(getattr(v, f.name))}"
+            for f in dataclasses.fields(v)
+            if f.name != "span"
+        )
         return f"{type(v).__name__}({inner})"
     return repr(v)
 
 
 def _shape(s: ir.Shape) -> str:
     if isinstance(s, ir.Sector):
-        return f"sector(range {unparse(s.r0)} .. {unparse(s.r1)}, bearing {unparse(s.b0)} .. {unparse(s.b1)})"
+        radii = f"range {unparse(s.r0)} .. {unparse(s.r1)}"
+        return f"sector({radii}, bearing {unparse(s.b0)} .. {unparse(s.b1)})"
     if isinstance(s, ir.Disc):
         return f"disc(radius {unparse(s.radius)})"
     return f"box(ahead {unparse(s.a0)} .. {unparse(s.a1)}, left {unparse(s.l0)} .. {unparse(s.l1)})"
@@ -47,20 +51,23 @@ def _shape(s: ir.Shape) -> str:
 
 def dump_model(m: ir.Model) -> str:
     """Model → a readable listing: every part with its resolved expressions and values."""
-    out = [f"ruleset {m.name}: {m.description}" if m.description else f"ruleset {m.name}",
-           f"  source  {m.file} (sha256 {m.source_sha256[:16]}...)"]  # fmt: skip
+    out = [
+        f"ruleset {m.name}: {m.description}" if m.description else f"ruleset {m.name}",
+        f"  source  {m.file} (sha256 {m.source_sha256[:16]}...)",
+    ]
     out.append("parameters (default" + "".join(f", {a}" for a in list(m.agents)[1:]) + ")")
     for p in m.params.values():
         vals = "  ".join(f"{a.values[p.name]:g}" for a in m.agents.values())
         out.append(f"  {p.name:<14} = {unparse(p.expr):<24} -> {vals}")
-    for r in m.requires:
-        out.append(f"  require {unparse(r.expr)}")
+    out += [f"  require {unparse(req.expr)}" for req in m.requires]
     out.append(f"period {unparse(m.period)}   accuracy {unparse(m.accuracy)}")
     out.append(f"states  {', '.join(m.state_names)}")
     for i in m.inputs:
         dom = " in {" + ", ".join(unparse(v) for v in i.domain) + "}" if i.domain else ""
         out.append(f"input   {i.name}{dom}")
-    out.append(f"pose    ({unparse(m.pose.x)}, {unparse(m.pose.y)}) heading {unparse(m.pose.heading)}")
+    out.append(
+        f"pose    ({unparse(m.pose.x)}, {unparse(m.pose.y)}) heading {unparse(m.pose.heading)}"
+    )
     out.append("dynamics")
     out += [f"  der {s} = {unparse(e)}" for s, e in m.dynamics.items()]
     out += [f"let {n.name} = {unparse(n.expr)}" for n in m.lets.values()]

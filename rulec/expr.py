@@ -1,8 +1,8 @@
 """Expression trees, shared by the AST and the Model.
 
-The parser produces these nodes with :class:`Name` leaves; name resolution (``rulec.model``) replaces every
-``Name`` by a :class:`Ref` that says what the name denotes, and lowers comparison chains to ``and`` of
-binary comparisons. All nodes are frozen and carry their source span.
+The parser produces these nodes with :class:`Name` leaves; name resolution (``rulec.model``)
+replaces every ``Name`` by a :class:`Ref` that says what the name denotes, and lowers comparison
+chains to ``and`` of binary comparisons. All nodes are frozen and carry their source span.
 """
 
 from __future__ import annotations
@@ -15,9 +15,20 @@ from rulec.diagnostics import Span
 
 RefKind = Literal["param", "state", "input", "let", "region", "event", "mode", "constant"]
 FUNCTIONS: dict[str, int | tuple[int, int]] = {
-    "sin": 1, "cos": 1, "tan": 1, "atan2": 2, "sqrt": 1, "abs": 1, "min": (2, 8), "max": (2, 8),
-    "clip": 3, "hypot": 2, "floor": 1, "round": 1, "wrap": 1,
-}  # fmt: skip
+    "sin": 1,
+    "cos": 1,
+    "tan": 1,
+    "atan2": 2,
+    "sqrt": 1,
+    "abs": 1,
+    "min": (2, 8),
+    "max": (2, 8),
+    "clip": 3,
+    "hypot": 2,
+    "floor": 1,
+    "round": 1,
+    "wrap": 1,
+}
 CONSTANTS: dict[str, float] = {"pi": 3.141592653589793}
 
 
@@ -174,9 +185,19 @@ def refs(expr: Expr, kind: RefKind | None = None) -> list[Ref]:
 
 
 PRECEDENCE = {
-    Cond: 1, Implies: 2, Or: 3, And: 4, Not: 5, Compare: 6, "+": 7, "-": 7, "*": 8, "/": 8,
-    Neg: 9, "^": 10,
-}  # fmt: skip
+    Cond: 1,
+    Implies: 2,
+    Or: 3,
+    And: 4,
+    Not: 5,
+    Compare: 6,
+    "+": 7,
+    "-": 7,
+    "*": 8,
+    "/": 8,
+    Neg: 9,
+    "^": 10,
+}
 
 
 def _prec(e: Expr) -> int:
@@ -210,8 +231,8 @@ def unparse(e: Expr) -> str:
             return f"{sub(lhs, p)} {op} {sub(rhs, p + 1)}"
         case Compare(ops=ops, operands=xs):
             parts = [sub(xs[0], 7)]
-            for op, x in zip(ops, xs[1:], strict=True):
-                parts += [op, sub(x, 7)]
+            for cmp, x in zip(ops, xs[1:], strict=True):
+                parts += [cmp, sub(x, 7)]
             return " ".join(parts)
         case Not(arg=a):
             return "not " + sub(a, 5)

@@ -48,7 +48,9 @@ def read(path: str | Path) -> tuple[str | None, Diagnostic | None]:
         data = Path(path).read_bytes()
     except OSError as err:
         reason = err.strerror or str(err)
-        return None, Diagnostic("io", "error", f"cannot read {name}: {reason}", Span(name, 1, 1, 1, 2))
+        return None, Diagnostic(
+            "io", "error", f"cannot read {name}: {reason}", Span(name, 1, 1, 1, 2)
+        )
     return decode(data, name)
 
 
@@ -59,9 +61,18 @@ def front_end_text(text: str, file: str = "<string>") -> FrontEnd:
         return FrontEnd(file, text, None, None, tuple(diagnostics))
     model, more = analyse(tree, text)
     if diagnostics:  # a partial tree: its analysis may only add noise about what failed to parse
-        more = [d for d in more if d.code not in ("undefined-name", "missing-declaration",
-                                                  "missing-dynamics", "unassigned-input",
-                                                  "initial-mode")]  # fmt: skip
+        more = [
+            d
+            for d in more
+            if d.code
+            not in (
+                "undefined-name",
+                "missing-declaration",
+                "missing-dynamics",
+                "unassigned-input",
+                "initial-mode",
+            )
+        ]
         model = None
     return FrontEnd(file, text, tree, model, tuple(diagnostics) + tuple(more))
 

@@ -1,10 +1,10 @@
 """Analyse: AST → Model, with every static error of LANGUAGE.md §3 as a diagnostic.
 
-The passes run in order: ``collect_symbols`` (one namespace, duplicates), ``resolve`` (names → refs, types,
-what each context may read), ``order_definitions`` (params, lets and events without cycles),
-``evaluate_agents`` (parameter values per agent type), then the structural checks (dynamics, decoders,
-initial mode, rules, visibility, tests, input domains, requires). Errors are collected, never raised;
-the Model is returned only when there are none.
+The passes run in order: ``collect_symbols`` (one namespace, duplicates), ``resolve`` (names → refs,
+types, what each context may read), ``order_definitions`` (params, lets and events without cycles),
+``evaluate_agents`` (parameter values per agent type), then the structural checks (dynamics,
+decoders, initial mode, rules, visibility, tests, input domains, requires). Errors are collected,
+never raised; the Model is returned only when there are none.
 """
 
 from __future__ import annotations
@@ -25,9 +25,15 @@ from rulec.syntax import ast
 Kind = str
 ALL_KINDS = frozenset({"param", "state", "input", "let", "region", "event", "mode", "constant"})
 KIND_WORDS = {
-    "param": "a parameter", "state": "a state", "input": "an input", "let": "a `let` quantity",
-    "region": "a region", "event": "an event", "mode": "a mode", "constant": "a constant",
-}  # fmt: skip
+    "param": "a parameter",
+    "state": "a state",
+    "input": "an input",
+    "let": "a `let` quantity",
+    "region": "a region",
+    "event": "an event",
+    "mode": "a mode",
+    "constant": "a constant",
+}
 
 
 @dataclass(frozen=True)
@@ -95,16 +101,9 @@ def analyse(tree: ast.Ruleset, source: str = "") -> tuple[ir.Model | None, list[
     """AST → Model and diagnostics. The Model is None when any error was found."""
     a = Analysis(tree)
     collect_symbols(a)
-    parts = build_parts(a)
+    model = build_model(a, hashlib.sha256(source.encode("utf-8")).hexdigest())
     if a.sink.has_errors:
         return None, a.sink.items
-    model = ir.Model(
-        name=tree.name.name,
-        description=tree.description,
-        file=tree.file,
-        source_sha256=hashlib.sha256(source.encode("utf-8")).hexdigest(),
-        **parts,
-    )
     check_values(a, model)
     return (None if a.sink.has_errors else model), a.sink.items
 
@@ -112,9 +111,13 @@ def analyse(tree: ast.Ruleset, source: str = "") -> tuple[ir.Model | None, list[
 # --- symbols ------------------------------------------------------------------------------------
 
 SINGLE = {
-    ast.Period: "period", ast.Accuracy: "accuracy", ast.Pose: "pose", ast.Dynamics: "dynamics",
-    ast.SensorVisibility: "visibility", ast.TableVisibility: "visibility",
-}  # fmt: skip
+    ast.Period: "period",
+    ast.Accuracy: "accuracy",
+    ast.Pose: "pose",
+    ast.Dynamics: "dynamics",
+    ast.SensorVisibility: "visibility",
+    ast.TableVisibility: "visibility",
+}
 
 
 def _declared_names(decl: ast.Decl) -> list[tuple[ast.Ident, Kind]]:
@@ -143,8 +146,12 @@ def collect_symbols(a: Analysis) -> None:
             word = SINGLE[type(decl)]
             if word in a.singles:
                 first = a.singles[word].span
-                a.error("duplicate-name", f"a second `{word}` declaration", decl.span,
-                        f"the first is at line {first.line}; keep one")  # fmt: skip
+                a.error(
+                    "duplicate-name",
+                    f"a second `{word}` declaration",
+                    decl.span,
+                    f"the first is at line {first.line}; keep one",
+                )
             else:
                 a.singles[word] = decl
         for ident, kind in _declared_names(decl):
@@ -163,13 +170,20 @@ def collect_symbols(a: Analysis) -> None:
 def _declare(a: Analysis, ident: ast.Ident, kind: Kind) -> None:
     if ident.name in a.symbols:
         first = a.symbols[ident.name]
-        a.error("duplicate-name",
-                f"`{ident.name}` is already declared as {KIND_WORDS[first.kind]}", ident.span,
-                f"the first declaration is at line {first.span.line}; rename one of them")  # fmt: skip
+        a.error(
+            "duplicate-name",
+            f"`{ident.name}` is already declared as {KIND_WORDS[first.kind]}",
+            ident.span,
+            f"the first declaration is at line {first.span.line}; rename one of them",
+        )
     elif ident.name in ex.FUNCTIONS or ident.name in ex.CONSTANTS:
         what = "function" if ident.name in ex.FUNCTIONS else "constant"
-        a.error("duplicate-name", f"`{ident.name}` is a built-in {what}", ident.span,
-                "choose another name")  # fmt: skip
+        a.error(
+            "duplicate-name",
+            f"`{ident.name}` is a built-in {what}",
+            ident.span,
+            "choose another name",
+        )
     else:
         a.symbols[ident.name] = Symbol(ident.name, kind, ident.span)
 
@@ -235,8 +249,11 @@ class Resolver:
             case ex.And(left=lhs, right=rhs) | ex.Or(left=lhs, right=rhs):
                 word = "`and`" if isinstance(e, ex.And) else "`or`"
                 left, right = self.expect(lhs, "boolean", word), self.expect(rhs, "boolean", word)
-                node = ex.And(e.span, left, right) if isinstance(e, ex.And) else ex.Or(
-                    e.span, left, right)  # fmt: skip
+                node = (
+                    ex.And(e.span, left, right)
+                    if isinstance(e, ex.And)
+                    else ex.Or(e.span, left, right)
+                )
                 return node, "boolean"
             case ex.Implies(left=lhs, right=rhs):
                 left, right = (self.expect(x, "boolean", "`implies`") for x in (lhs, rhs))
@@ -247,8 +264,11 @@ class Resolver:
                 return self.in_mode(e), "boolean"
             case ex.Next(arg=x):
                 if not self.ctx.properties:
-                    self.a.error("type", f"`next` is allowed only in properties, not in "
-                                 f"{self.ctx.what}", e.span)  # fmt: skip
+                    self.a.error(
+                        "type",
+                        f"`next` is allowed only in properties, not in {self.ctx.what}",
+                        e.span,
+                    )
                 return ex.Next(e.span, self.expect(x, "boolean", "`next`")), "boolean"
         raise TypeError(type(e).__name__)
 
@@ -265,13 +285,19 @@ class Resolver:
             return e, None
         if sym.kind == "mode":
             hint = f"write `in {name}`" if self.ctx.properties else None
-            self.a.error("type", f"`{name}` is a mode, not a value; {self.ctx.what} "
-                         f"may read only {_kinds(self.ctx.allowed)}", e.span, hint)  # fmt: skip
+            self.a.error(
+                "type",
+                f"`{name}` is a mode, not a value; {self.ctx.what} "
+                f"may read only {_kinds(self.ctx.allowed)}",
+                e.span,
+                hint,
+            )
             return e, None
         if sym.kind not in self.ctx.allowed:
             code, why = self.ctx.reject(sym.kind)
-            self.a.error(code, f"`{name}` is {KIND_WORDS[sym.kind]}, but {self.ctx.what} {why}",
-                         e.span)  # fmt: skip
+            self.a.error(
+                code, f"`{name}` is {KIND_WORDS[sym.kind]}, but {self.ctx.what} {why}", e.span
+            )
             return e, None
         self.deps.add((sym.kind, name))
         typ: ir.Type | None = "real"
@@ -293,11 +319,16 @@ class Resolver:
         lo, hi = (arity, arity) if isinstance(arity, int) else arity
         if not lo <= len(args) <= hi:
             want = str(lo) if lo == hi else f"{lo} to {hi}"
-            self.a.error("type", f"`{fn}` takes {want} argument{'s' if hi > 1 else ''}, "
-                         f"not {len(args)}", e.span)  # fmt: skip
+            self.a.error(
+                "type",
+                f"`{fn}` takes {want} argument{'s' if hi > 1 else ''}, not {len(args)}",
+                e.span,
+            )
         return ex.Call(e.span, fn, resolved), "real"
 
-    def compare(self, e: ex.Expr, ops: tuple[ex.CompareOp, ...], xs: tuple[ex.Expr, ...]) -> ex.Expr:
+    def compare(
+        self, e: ex.Expr, ops: tuple[ex.CompareOp, ...], xs: tuple[ex.Expr, ...]
+    ) -> ex.Expr:
         operands = [self.expect(x, "real", "a comparison") for x in xs]
         pairs: list[ex.Expr] = [
             ex.Compare(e.span, (op,), (operands[i], operands[i + 1])) for i, op in enumerate(ops)
@@ -307,25 +338,35 @@ class Resolver:
             out = ex.And(e.span, out, p)
         return out
 
-    def cond(self, e: ex.Expr, t: ex.Expr, c: ex.Expr, o: ex.Expr) -> tuple[ex.Expr, ir.Type | None]:
+    def cond(
+        self, e: ex.Expr, t: ex.Expr, c: ex.Expr, o: ex.Expr
+    ) -> tuple[ex.Expr, ir.Type | None]:
         test = self.expect(c, "boolean", "the condition of `if`")
         then, t_type = self.visit(t)
         orelse, o_type = self.visit(o)
         if t_type and o_type and t_type != o_type:
-            self.a.error("type", "the two branches of `if ... else` have different types "
-                         f"({t_type} and {o_type})", e.span)  # fmt: skip
+            self.a.error(
+                "type",
+                f"the two branches of `if ... else` have different types ({t_type} and {o_type})",
+                e.span,
+            )
         return ex.Cond(e.span, then, test, orelse), t_type or o_type
 
     def in_mode(self, e: ex.InMode) -> ex.Expr:
         if not self.ctx.properties:
-            self.a.error("type", f"`in MODE` is allowed only in properties, not in "
-                         f"{self.ctx.what}", e.span)  # fmt: skip
+            self.a.error(
+                "type", f"`in MODE` is allowed only in properties, not in {self.ctx.what}", e.span
+            )
             return e
         sym = self.a.symbols.get(e.mode)
         if sym is None or sym.kind != "mode":
             modes = [s.name for s in self.a.symbols.values() if s.kind == "mode"]
-            self.a.error("undefined-name", f"unknown mode `{e.mode}`", e.mode_span,
-                         did_you_mean(e.mode, modes))  # fmt: skip
+            self.a.error(
+                "undefined-name",
+                f"unknown mode `{e.mode}`",
+                e.mode_span,
+                did_you_mean(e.mode, modes),
+            )
         return e
 
 
@@ -339,8 +380,8 @@ def _of(a: Analysis, cls: type[T]) -> list[T]:
     return [d for d in a.tree.decls if isinstance(d, cls)]
 
 
-def build_parts(a: Analysis) -> dict[str, object]:
-    """Resolve every declaration; returns the fields of the Model (valid only without errors)."""
+def build_model(a: Analysis, sha256: str) -> ir.Model:
+    """Resolve every declaration into the Model (meaningful only if no error was reported)."""
     params, param_deps = _build_params(a)
     lets = _build_lets(a)
     states = tuple(ir.State(n.name, n.span) for d in _of(a, ast.StateDecl) for n in d.names)
@@ -348,11 +389,16 @@ def build_parts(a: Analysis) -> dict[str, object]:
     regions = _build_regions(a)
     events, event_order = _build_events(a)
     modes = _build_modes(a, inputs)
-    return dict(
+    return ir.Model(
+        name=a.tree.name.name,
+        description=a.tree.description,
+        file=a.tree.file,
+        source_sha256=sha256,
         params=params,
         agents=_build_agents(a, params, param_deps),
-        requires=tuple(ir.Require(_resolve(a, d.expr, C_REQUIRE), d.span)
-                       for d in _of(a, ast.Require)),  # fmt: skip
+        requires=tuple(
+            ir.Require(_resolve(a, d.expr, C_REQUIRE), d.span) for d in _of(a, ast.Require)
+        ),
         period=_single_const(a, "period", ast.Period),
         accuracy=_single_const(a, "accuracy", ast.Accuracy),
         states=states,
@@ -368,12 +414,16 @@ def build_parts(a: Analysis) -> dict[str, object]:
         rules=_build_rules(a, modes),
         visibility=_build_visibility(a, regions),
         tests=tuple(_build_test(a, d) for d in _of(a, ast.TestDecl)),
-        properties=tuple(ir.Property(d.name.name, _resolve(a, d.expr, C_PROPERTY), d.span)
-                         for d in _of(a, ast.PropertyDecl)),  # fmt: skip
+        properties=tuple(
+            ir.Property(d.name.name, _resolve(a, d.expr, C_PROPERTY), d.span)
+            for d in _of(a, ast.PropertyDecl)
+        ),
     )
 
 
-def _resolve(a: Analysis, e: ex.Expr, ctx: Context, deps: set[tuple[Kind, str]] | None = None) -> ex.Expr:
+def _resolve(
+    a: Analysis, e: ex.Expr, ctx: Context, deps: set[tuple[Kind, str]] | None = None
+) -> ex.Expr:
     r = Resolver(a, ctx)
     out, _ = r(e)
     if deps is not None:
@@ -392,8 +442,12 @@ def _topological(
         cycle = err.args[1]
         first = cycle[0]
         path = " → ".join(f"`{n}`" for n in cycle)
-        a.error("cyclic-definition", f"{kind} `{first}` is defined in terms of itself: {path}",
-                items[first][0], "break the cycle")  # fmt: skip
+        a.error(
+            "cyclic-definition",
+            f"{kind} `{first}` is defined in terms of itself: {path}",
+            items[first][0],
+            "break the cycle",
+        )
         return None
 
 
@@ -441,8 +495,11 @@ def _build_regions(a: Analysis) -> dict[str, ir.Region]:
     out: dict[str, ir.Region] = {}
     for d in _of(a, ast.RegionDecl):
         s = d.shape
-        c = (lambda e: _resolve(a, e, C_CONST))  # noqa: E731
         shape: ir.Shape
+
+        def c(e: ex.Expr) -> ex.Expr:
+            return _resolve(a, e, C_CONST)
+
         if isinstance(s, ast.Sector):
             shape = ir.Sector(c(s.r0), c(s.r1), c(s.b0), c(s.b1))
         elif isinstance(s, ast.Disc):
@@ -466,16 +523,24 @@ def _single_const(a: Analysis, word: str, cls: type[ast.Period | ast.Accuracy]) 
     decl = a.singles.get(word)
     if isinstance(decl, cls):
         return _resolve(a, decl.expr, C_CONST)
-    a.error("missing-declaration", f"the ruleset has no `{word}`", a.tree.name.span,
-            f"add e.g. `{word} 1.0`")  # fmt: skip
+    a.error(
+        "missing-declaration",
+        f"the ruleset has no `{word}`",
+        a.tree.name.span,
+        f"add e.g. `{word} 1.0`",
+    )
     return ex.Num(a.tree.span, 1.0)
 
 
 def _build_pose(a: Analysis) -> ir.Pose:
     decl = a.singles.get("pose")
     if not isinstance(decl, ast.Pose):
-        a.error("missing-declaration", "the ruleset has no `pose`", a.tree.name.span,
-                "add e.g. `pose x, y heading psi`: regions are drawn in this frame")  # fmt: skip
+        a.error(
+            "missing-declaration",
+            "the ruleset has no `pose`",
+            a.tree.name.span,
+            "add e.g. `pose x, y heading psi`: regions are drawn in this frame",
+        )
         zero = ex.Num(a.tree.span, 0.0)
         return ir.Pose(zero, zero, zero, a.tree.span)
     x, y, h = (_resolve(a, e, C_POSE) for e in (decl.x, decl.y, decl.heading))
@@ -491,18 +556,29 @@ def _build_dynamics(a: Analysis, states: tuple[ir.State, ...]) -> dict[str, ex.E
         if _kind(a, name) != "state":
             what = f" (it is {KIND_WORDS[k]})" if (k := _kind(a, name)) else ""
             states_ = [s.name for s in states]
-            a.error("undefined-name", f"`der {name}`: `{name}` is not a state{what}",
-                    eq.state.span, did_you_mean(name, states_))  # fmt: skip
+            a.error(
+                "undefined-name",
+                f"`der {name}`: `{name}` is not a state{what}",
+                eq.state.span,
+                did_you_mean(name, states_),
+            )
         elif name in seen:
-            a.error("missing-dynamics", f"state `{name}` has a second `der` equation",
-                    eq.state.span, f"the first is at line {seen[name].span.line}; keep one")  # fmt: skip
+            a.error(
+                "missing-dynamics",
+                f"state `{name}` has a second `der` equation",
+                eq.state.span,
+                f"the first is at line {seen[name].span.line}; keep one",
+            )
         else:
             seen[name] = eq
     for s in states:
         if s.name not in seen:
             where = "in the `dynamics` block" if decl else "(the ruleset has no `dynamics` block)"
-            a.error("missing-dynamics", f"state `{s.name}` has no `der {s.name} = ...` equation "
-                    f"{where}", s.span)  # fmt: skip
+            a.error(
+                "missing-dynamics",
+                f"state `{s.name}` has no `der {s.name} = ...` equation {where}",
+                s.span,
+            )
     return {s.name: _resolve(a, seen[s.name].expr, C_DYNAMICS) for s in states if s.name in seen}
 
 
@@ -516,24 +592,35 @@ def _build_modes(a: Analysis, inputs: tuple[ir.Input, ...]) -> dict[str, ir.Mode
             n = asg.name.name
             if _kind(a, n) != "input":
                 what = f"; it is {KIND_WORDS[k]}" if (k := _kind(a, n)) else ""
-                a.error("undefined-name", f"mode `{d.name.name}` assigns `{n}`, which is not an "
-                        f"input{what}", asg.name.span, did_you_mean(n, input_names))  # fmt: skip
+                a.error(
+                    "undefined-name",
+                    f"mode `{d.name.name}` assigns `{n}`, which is not an input{what}",
+                    asg.name.span,
+                    did_you_mean(n, input_names),
+                )
             elif n in decoder:
-                a.error("duplicate-name", f"mode `{d.name.name}` assigns `{n}` twice",
-                        asg.name.span)  # fmt: skip
+                a.error(
+                    "duplicate-name", f"mode `{d.name.name}` assigns `{n}` twice", asg.name.span
+                )
             else:
                 decoder[n] = _resolve(a, asg.expr, C_DECODER)
                 spans[n] = asg.span
         for i in inputs:
             if i.name not in decoder:
-                a.error("unassigned-input", f"mode `{d.name.name}` does not assign input "
-                        f"`{i.name}`", d.name.span, f"add `{i.name} = ...` to its block")  # fmt: skip
+                a.error(
+                    "unassigned-input",
+                    f"mode `{d.name.name}` does not assign input `{i.name}`",
+                    d.name.span,
+                    f"add `{i.name} = ...` to its block",
+                )
         if d.name.name not in modes:
             modes[d.name.name] = ir.Mode(
-                d.name.name, d.initial, ir.frozen_map({i.name: decoder[i.name] for i in inputs
-                                                       if i.name in decoder}),
-                d.span, ir.frozen_map(spans),
-            )  # fmt: skip
+                d.name.name,
+                d.initial,
+                ir.frozen_map({i.name: decoder[i.name] for i in inputs if i.name in decoder}),
+                d.span,
+                ir.frozen_map(spans),
+            )
     return modes
 
 
@@ -541,17 +628,30 @@ def _initial_mode(a: Analysis, modes: Mapping[str, ir.Mode]) -> str:
     initial = [m for m in modes.values() if m.initial]
     if len(initial) == 1:
         return initial[0].name
+    names = {d.name.name: d.name.span for d in _of(a, ast.ModeDecl)}
     if not modes:
-        a.error("initial-mode", "the ruleset declares no mode", a.tree.name.span,
-                "add e.g. `mode Idle initial { ... }`")  # fmt: skip
+        a.error(
+            "initial-mode",
+            "the ruleset declares no mode",
+            a.tree.name.span,
+            "add e.g. `mode Idle initial { ... }`",
+        )
     elif not initial:
         first = next(iter(modes.values()))
-        a.error("initial-mode", "no mode is marked `initial`", first.span,
-                f"write `mode {first.name} initial {{ ... }}`")  # fmt: skip
+        a.error(
+            "initial-mode",
+            "no mode is marked `initial`",
+            names[first.name],
+            f"write `mode {first.name} initial {{ ... }}`",
+        )
     else:
         for m in initial[1:]:
-            a.error("initial-mode", f"mode `{m.name}` is a second initial mode (the first is "
-                    f"`{initial[0].name}`)", m.span, "exactly one mode is initial")  # fmt: skip
+            a.error(
+                "initial-mode",
+                f"mode `{m.name}` is a second initial mode (the first is `{initial[0].name}`)",
+                names[m.name],
+                "exactly one mode is initial",
+            )
     return ""
 
 
@@ -560,8 +660,12 @@ def _mode_ref(a: Analysis, ident: ast.Ident, modes: Mapping[str, ir.Mode], role:
         return True
     k = _kind(a, ident.name)
     what = f" (`{ident.name}` is {KIND_WORDS[k]})" if k else ""
-    a.error("undefined-name", f"{role} names unknown mode `{ident.name}`{what}", ident.span,
-            did_you_mean(ident.name, modes))  # fmt: skip
+    a.error(
+        "undefined-name",
+        f"{role} names unknown mode `{ident.name}`{what}",
+        ident.span,
+        did_you_mean(ident.name, modes),
+    )
     return False
 
 
@@ -575,8 +679,11 @@ def _build_rules(a: Analysis, modes: Mapping[str, ir.Mode]) -> tuple[ir.Rule, ..
         if not ok:
             continue
         sources = (d.source.name,) if d.source else tuple(m for m in modes if m != d.target.name)
-        rules.append(ir.Rule(len(rules), sources, d.source is None, d.target.name, guard, d.span,
-                             d.guard.span))  # fmt: skip
+        rules.append(
+            ir.Rule(
+                len(rules), sources, d.source is None, d.target.name, guard, d.span, d.guard.span
+            )
+        )
     return tuple(rules)
 
 
@@ -592,11 +699,18 @@ def _build_visibility(a: Analysis, regions: Mapping[str, ir.Region]) -> ir.Visib
         names = [row.region, *row.sees]
         for ident in names:
             if ident.name not in regions:
-                a.error("undefined-name", f"the visibility table names unknown region "
-                        f"`{ident.name}`", ident.span, did_you_mean(ident.name, regions))  # fmt: skip
+                a.error(
+                    "undefined-name",
+                    f"the visibility table names unknown region `{ident.name}`",
+                    ident.span,
+                    did_you_mean(ident.name, regions),
+                )
         if row.region.name in rows:
-            a.error("duplicate-name", f"a second row `from {row.region.name}` in the visibility "
-                    "table", row.region.span)  # fmt: skip
+            a.error(
+                "duplicate-name",
+                f"a second row `from {row.region.name}` in the visibility table",
+                row.region.span,
+            )
         rows[row.region.name] = frozenset(s.name for s in row.sees)
     return ir.TableVisibility(ir.frozen_map(rows), decl.span)
 
@@ -607,27 +721,50 @@ def _build_test(a: Analysis, d: ast.TestDecl) -> ir.Test:
     if d.agent is not None:
         agent = d.agent.name
         if agent not in agents and agent != ir.DEFAULT_AGENT:
-            a.error("undefined-name", f"test names unknown agent type `{agent}`", d.agent.span,
-                    did_you_mean(agent, agents))  # fmt: skip
+            a.error(
+                "undefined-name",
+                f"test names unknown agent type `{agent}`",
+                d.agent.span,
+                did_you_mean(agent, agents),
+            )
     modes = {x.name.name for x in _of(a, ast.ModeDecl)}
     for ident in (d.mode, d.expect):
         if ident.name not in modes:
-            a.error("undefined-name", f"test names unknown mode `{ident.name}`", ident.span,
-                    did_you_mean(ident.name, modes))  # fmt: skip
+            a.error(
+                "undefined-name",
+                f"test names unknown mode `{ident.name}`",
+                ident.span,
+                did_you_mean(ident.name, modes),
+            )
     regions = [x.name.name for x in _of(a, ast.RegionDecl)]
     for ident in d.see:
         if ident.name not in regions:
-            a.error("undefined-name", f"test sees unknown region `{ident.name}`", ident.span,
-                    did_you_mean(ident.name, regions))  # fmt: skip
+            a.error(
+                "undefined-name",
+                f"test sees unknown region `{ident.name}`",
+                ident.span,
+                did_you_mean(ident.name, regions),
+            )
     state: dict[str, ex.Expr] = {}
     states = [n.name for x in _of(a, ast.StateDecl) for n in x.names]
     for asg in d.state:
         if asg.name.name not in states:
-            a.error("undefined-name", f"test sets unknown state `{asg.name.name}`", asg.name.span,
-                    did_you_mean(asg.name.name, states))  # fmt: skip
+            a.error(
+                "undefined-name",
+                f"test sets unknown state `{asg.name.name}`",
+                asg.name.span,
+                did_you_mean(asg.name.name, states),
+            )
         state[asg.name.name] = _resolve(a, asg.expr, C_CONST)
-    return ir.Test(d.description, agent, d.mode.name, frozenset(i.name for i in d.see),
-                   ir.frozen_map(state), d.expect.name, d.span)  # fmt: skip
+    return ir.Test(
+        d.description,
+        agent,
+        d.mode.name,
+        frozenset(i.name for i in d.see),
+        ir.frozen_map(state),
+        d.expect.name,
+        d.span,
+    )
 
 
 # --- agent types and values ---------------------------------------------------------------------
@@ -641,12 +778,19 @@ def _build_agents(
         overrides: dict[str, ex.Expr] = {}
         for asg in d.assigns:
             if asg.name.name not in params:
-                a.error("undefined-name", f"agent `{d.name.name}` overrides unknown parameter "
-                        f"`{asg.name.name}`", asg.name.span, did_you_mean(asg.name.name, params))  # fmt: skip
+                a.error(
+                    "undefined-name",
+                    f"agent `{d.name.name}` overrides unknown parameter `{asg.name.name}`",
+                    asg.name.span,
+                    did_you_mean(asg.name.name, params),
+                )
                 continue
             if asg.name.name in overrides:
-                a.error("duplicate-name", f"agent `{d.name.name}` overrides `{asg.name.name}` "
-                        "twice", asg.name.span)  # fmt: skip
+                a.error(
+                    "duplicate-name",
+                    f"agent `{d.name.name}` overrides `{asg.name.name}` twice",
+                    asg.name.span,
+                )
             overrides[asg.name.name] = _resolve(a, asg.expr, C_CONST)
         if d.name.name not in agents:
             agents[d.name.name] = _agent_values(a, d.name.name, params, overrides, deps, d.span)
@@ -668,8 +812,11 @@ def _agent_values(
         order = list(graphlib.TopologicalSorter(graph).static_order())
     except graphlib.CycleError:
         if overrides:
-            a.error("cyclic-definition", f"the overrides of agent `{name}` make parameters "
-                    "depend on themselves", span)  # fmt: skip
+            a.error(
+                "cyclic-definition",
+                f"the overrides of agent `{name}` make parameters depend on themselves",
+                span,
+            )
         return ir.AgentType(name, ir.frozen_map(), ir.frozen_map(), span)
     values: dict[str, float] = {}
     for n in order:
@@ -692,8 +839,12 @@ def _const_value(
         return math.nan
     if not math.isfinite(v):
         for_agent = "" if agent == ir.DEFAULT_AGENT else f" for agent `{agent}`"
-        a.error("bad-value", f"{what} evaluates to {v}{for_agent}: `{ex.unparse(e)}`", e.span,
-                "a constant must be a finite number")  # fmt: skip
+        a.error(
+            "bad-value",
+            f"{what} evaluates to {v}{for_agent}: `{ex.unparse(e)}`",
+            e.span,
+            "a constant must be a finite number",
+        )
     return v
 
 
@@ -704,9 +855,14 @@ def check_values(a: Analysis, model: ir.Model) -> None:
         suffix = "" if agent.name == ir.DEFAULT_AGENT else f" for agent `{agent.name}`"
         for req in model.requires:
             if not evaluate(req.expr, Env(vals)):
-                shown = ", ".join(f"{r.name} = {vals[r.name]:g}" for r in ex.refs(req.expr, "param"))
-                a.error("require-violated", f"`require {ex.unparse(req.expr)}` does not hold"
-                        f"{suffix} ({shown})", req.span)  # fmt: skip
+                shown = ", ".join(
+                    f"{r.name} = {vals[r.name]:g}" for r in ex.refs(req.expr, "param")
+                )
+                a.error(
+                    "require-violated",
+                    f"`require {ex.unparse(req.expr)}` does not hold{suffix} ({shown})",
+                    req.span,
+                )
         for word, e in (("period", model.period), ("accuracy", model.accuracy)):
             v = _const_value(a, e, vals, f"`{word}`", agent.name)
             if math.isfinite(v) and v <= 0:
@@ -736,6 +892,11 @@ def _check_input_domains(a: Analysis, model: ir.Model, agent: ir.AgentType) -> N
                 v = float(evaluate(leaf, Env(agent.values)))
                 if not any(math.isclose(v, d, rel_tol=1e-9, abs_tol=1e-12) for d in domain):
                     shown = ", ".join(f"{d:g}" for d in domain)
-                    a.error("input-domain", f"mode `{mode.name}` sets `{inp.name}` to "
-                            f"`{ex.unparse(leaf)}` = {v:g}{suffix}, outside its domain "
-                            f"{{{shown}}}", leaf.span)  # fmt: skip
+                    text = ex.unparse(leaf)
+                    value = "" if text == f"{v:g}" else f" = {v:g}"
+                    a.error(
+                        "input-domain",
+                        f"mode `{mode.name}` sets `{inp.name}` to `{text}`"
+                        f"{value}, outside its domain {{{shown}}}{suffix}",
+                        leaf.span,
+                    )

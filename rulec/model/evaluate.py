@@ -1,8 +1,8 @@
 """A reference interpreter of Model expressions, one scalar situation at a time.
 
-This is the semantics of LANGUAGE.md §4 written as plainly as possible. The analyser uses it to evaluate
-constants; the tests use it as the oracle that generated code must agree with. Arithmetic follows IEEE
-754 like numpy (``1/0`` is ``inf``), so both sides agree on edge cases.
+This is the semantics of LANGUAGE.md §4 written as plainly as possible. The analyser uses it to
+evaluate constants; the tests use it as the oracle that generated code must agree with. Arithmetic
+follows IEEE 754 like numpy (``1/0`` is ``inf``), so both sides agree on edge cases.
 """
 
 from __future__ import annotations
@@ -230,7 +230,7 @@ def simulate(
     agent: str = DEFAULT_AGENT,
     substeps: int = 20,
 ) -> list[dict[str, float]]:
-    """Samples of one period under ``mode``: fixed-step RK4 with ``substeps`` steps (substeps+1 samples)."""
+    """Samples of one period under ``mode``: fixed-step RK4, ``substeps`` steps, all the samples."""
     period = float(evaluate(model.period, Env(model.values(agent))))
     h = period / substeps
     q = {s: float(state.get(s, 0.0)) for s in model.state_names}

@@ -2,8 +2,9 @@
 
 It is the only thing the checker, the code generator and the simulator read. Expressions are
 :mod:`rulec.expr` trees whose names are all :class:`~rulec.expr.Ref` leaves; comparison chains are
-lowered to ``and``; ``deg`` is already converted. Parameter values are evaluated for every agent type
-(``default`` included); parameter *expressions* stay available so the checker can reason symbolically.
+lowered to ``and``; ``deg`` is already converted. Parameter values are evaluated for every agent
+type (``default`` included); parameter *expressions* stay available so the checker can reason
+symbolically.
 """
 
 from __future__ import annotations

@@ -133,9 +133,9 @@ class ModeDecl(Node):
 @dataclass(frozen=True, slots=True)
 class RuleDecl(Node):
     source: Ident | None  # None for `*`
-    source_span: Span
-    target: Ident
-    guard: Expr
+    source_span: Span = field(compare=False, repr=False)
+    target: Ident = field(kw_only=True)
+    guard: Expr = field(kw_only=True)
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,10 +178,25 @@ class PropertyDecl(Node):
 
 
 Decl = (
-    ParamItem | Require | Period | Accuracy | StateDecl | InputDecl | Pose | Dynamics | Let
-    | RegionDecl | EventDecl | ModeDecl | RuleDecl | SensorVisibility | TableVisibility | AgentDecl
-    | TestDecl | PropertyDecl
-)  # fmt: skip
+    ParamItem
+    | Require
+    | Period
+    | Accuracy
+    | StateDecl
+    | InputDecl
+    | Pose
+    | Dynamics
+    | Let
+    | RegionDecl
+    | EventDecl
+    | ModeDecl
+    | RuleDecl
+    | SensorVisibility
+    | TableVisibility
+    | AgentDecl
+    | TestDecl
+    | PropertyDecl
+)
 
 
 @dataclass(frozen=True, slots=True)

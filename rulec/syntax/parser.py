@@ -1,12 +1,14 @@
 """Parse: rules text → AST (:class:`rulec.syntax.ast.Ruleset`) and syntax diagnostics.
 
-The grammar is ``grammars/rulec.lark`` (LALR(1)). After a syntax error the parser resynchronises at the
-next line that starts with a declaration keyword, so one run reports every broken declaration. Input that
-is not text, too large or too deeply nested is refused with a diagnostic, never an exception.
+The grammar is ``grammars/rulec.lark`` (LALR(1)). After a syntax error the parser resynchronises at
+the next line that starts with a declaration keyword, so one run reports every broken declaration.
+Input that is not text, too large or too deeply nested is refused with a diagnostic, never an
+exception.
 """
 
 from __future__ import annotations
 
+import itertools
 import re
 from functools import cache
 from importlib import resources
@@ -21,35 +23,118 @@ from rulec.syntax import ast
 
 MAX_BYTES = 4 * 1024 * 1024
 MAX_DEPTH = 200
-DECL_KEYWORDS = (
-    "param require period accuracy state input pose dynamics let region event mode rule visibility "
-    "agent test property"
-).split()
+DECL_KEYWORDS = [
+    "param",
+    "require",
+    "period",
+    "accuracy",
+    "state",
+    "input",
+    "pose",
+    "dynamics",
+    "let",
+    "region",
+    "event",
+    "mode",
+    "rule",
+    "visibility",
+    "agent",
+    "test",
+    "property",
+]
 KEYWORDS = frozenset(
-    "ruleset param state input dynamics der pose heading let region sector disc box range bearing "
-    "radius ahead left event mode initial rule when visibility sensor fov table from sees agent test "
-    "expect see property always next implies and or not if else in true false deg require period "
-    "accuracy".split()
+    [
+        "ruleset",
+        "param",
+        "state",
+        "input",
+        "dynamics",
+        "der",
+        "pose",
+        "heading",
+        "let",
+        "region",
+        "sector",
+        "disc",
+        "box",
+        "range",
+        "bearing",
+        "radius",
+        "ahead",
+        "left",
+        "event",
+        "mode",
+        "initial",
+        "rule",
+        "when",
+        "visibility",
+        "sensor",
+        "fov",
+        "table",
+        "from",
+        "sees",
+        "agent",
+        "test",
+        "expect",
+        "see",
+        "property",
+        "always",
+        "next",
+        "implies",
+        "and",
+        "or",
+        "not",
+        "if",
+        "else",
+        "in",
+        "true",
+        "false",
+        "deg",
+        "require",
+        "period",
+        "accuracy",
+    ]
 )
 
-EXPRESSION_START = frozenset({"NAME", "NUMBER", "LPAR", "MINUS", "TRUE", "FALSE", "_IN", "NEXT", "NOT"})
+EXPRESSION_START = frozenset(
+    {"NAME", "NUMBER", "LPAR", "MINUS", "TRUE", "FALSE", "_IN", "NEXT", "NOT"}
+)
 TOKEN_NAMES = {
-    "NAME": "a name", "NUMBER": "a number", "STRING": "a string", "COMPOP": "a comparison",
-    "LPAR": "`(`", "RPAR": "`)`", "LBRACE": "`{`", "RBRACE": "`}`", "COMMA": "`,`", "EQUAL": "`=`",
-    "COLON": "`:`", "PLUS": "`+`", "MINUS": "`-`", "STAR": "`*`", "SLASH": "`/`", "CIRCUMFLEX": "`^`",
-    "__ANON_0": "`->`", "__ANON_1": "`..`", "_IN": "`in`", "INITIAL": "`initial`",
+    "NAME": "a name",
+    "NUMBER": "a number",
+    "STRING": "a string",
+    "COMPOP": "a comparison",
+    "LPAR": "`(`",
+    "RPAR": "`)`",
+    "LBRACE": "`{`",
+    "RBRACE": "`}`",
+    "COMMA": "`,`",
+    "EQUAL": "`=`",
+    "COLON": "`:`",
+    "PLUS": "`+`",
+    "MINUS": "`-`",
+    "STAR": "`*`",
+    "SLASH": "`/`",
+    "CIRCUMFLEX": "`^`",
+    "__ANON_0": "`->`",
+    "__ANON_1": "`..`",
+    "_IN": "`in`",
+    "INITIAL": "`initial`",
     "$END": "the end of the file",
-}  # fmt: skip
+}
 
 
 @cache
 def _parser() -> Lark:
     text = resources.files("rulec").joinpath("grammars/rulec.lark").read_text(encoding="utf-8")
     return Lark(
-        text, parser="lalr", lexer="basic", start=["start", "decls", "header"],
+        text,
+        parser="lalr",
+        lexer="basic",
+        start=["start", "decls", "header"],
         propagate_positions=True,
         maybe_placeholders=True,
-    )  # fmt: skip
+    )
 
 
 def _describe(term: str) -> str:
@@ -67,9 +152,8 @@ def _describe(term: str) -> str:
 def _expected(names: set[str] | frozenset[str]) -> str:
     if {"NAME", "NUMBER", "LPAR"} <= set(names):
         rest = sorted(
-            _describe(n) for n in names
-            if n not in EXPRESSION_START and not n.startswith("__ANON")
-        )  # fmt: skip
+            _describe(n) for n in names if n not in EXPRESSION_START and not n.startswith("__ANON")
+        )
         return " or ".join(["an expression", *rest][:3])
     words = sorted({_describe(n) for n in names})
     if len(words) > 8:
@@ -108,7 +192,8 @@ def _syntax_diagnostic(
         message = f"unexpected {_token_text(tok)}; expected {expected}"
         return Diagnostic("syntax", "error", message, span, hint)
     if isinstance(err, lark.exceptions.UnexpectedCharacters):
-        ch = text[err.pos_in_stream] if err.pos_in_stream < len(text) else ""
+        pos = err.pos_in_stream or 0
+        ch = text[pos] if pos < len(text) else ""
         shown = repr(ch)[1:-1] if not ch.isprintable() or ch == "'" else ch
         span = _point(file, err.line, err.column)
         hint = "strings are written in double quotes" if ch == "'" else None
@@ -140,7 +225,7 @@ def _tree_depth_ok(tree: Tree[Token]) -> bool:
     stack: list[tuple[Tree[Token], int]] = [(tree, 1)]
     while stack:
         node, d = stack.pop()
-        if d > 4 * MAX_DEPTH:
+        if d > MAX_DEPTH:
             return False
         stack.extend((c, d + 1) for c in node.children if isinstance(c, Tree))
     return True
@@ -178,7 +263,7 @@ def parse(text: str, file: str = "<string>") -> tuple[ast.Ruleset | None, list[D
 
 
 def _too_deep(file: str) -> Diagnostic:
-    msg = f"expression nested deeper than {4 * MAX_DEPTH} levels"
+    msg = f"expression nested deeper than {MAX_DEPTH} levels"
     return Diagnostic("syntax", "error", msg, _point(file, 1, 1))
 
 
@@ -220,7 +305,9 @@ def _parse_chunks(text: str, file: str) -> tuple[ast.Ruleset | None, list[Diagno
             msg = "expected `ruleset NAME` at the start of the file"
             diagnostics.insert(0, Diagnostic("syntax", "error", msg, _point(file, 1, 1)))
         return None, diagnostics
-    return ast.Ruleset(header.span, header.name, header.description, tuple(decls), file), diagnostics
+    return ast.Ruleset(
+        header.span, header.name, header.description, tuple(decls), file
+    ), diagnostics
 
 
 _SCAN = re.compile(r'"(?:[^"\\\n]|\\.)*"?|#[^\n]*|[A-Za-z_][A-Za-z0-9_]*|\n|[(){}]')
@@ -233,7 +320,8 @@ def _split_declarations(text: str) -> list[tuple[int, int, str]]:
     Returns (line, column, text) pieces; the first piece is whatever precedes the first declaration.
     """
     cuts = [0]
-    depth, line_start, at_line_start = 0, 0, True
+    parens = braces = 0
+    line_start, at_line_start = 0, True
     for m in _SCAN.finditer(text):
         tok = m.group()
         if tok == "\n":
@@ -241,18 +329,22 @@ def _split_declarations(text: str) -> list[tuple[int, int, str]]:
             continue
         first_on_line = at_line_start and not text[line_start : m.start()].strip()
         at_line_start = False
-        if tok in "({":
-            depth += 1
-        elif tok in ")}":
-            depth = max(0, depth - 1)
+        if tok == "(":
+            parens += 1
+        elif tok == ")":
+            parens = max(0, parens - 1)
+        elif tok == "{":
+            braces += 1
+        elif tok == "}":
+            braces = max(0, braces - 1)
         elif tok in DECL_KEYWORDS and (
-            depth == 0 or (first_on_line and tok not in _INSIDE_BLOCKS)
+            parens == braces == 0 or (first_on_line and (braces == 0 or tok not in _INSIDE_BLOCKS))
         ):
-            depth = 0
+            parens = braces = 0
             cuts.append(m.start())
     cuts.append(len(text))
     pieces = []
-    for a, b in zip(cuts, cuts[1:], strict=False):
+    for a, b in itertools.pairwise(cuts):
         line = text.count("\n", 0, a) + 1
         col = a - (text.rfind("\n", 0, a) + 1) + 1
         pieces.append((line, col, text[a:b]))
@@ -291,7 +383,9 @@ class _Build(Transformer[Token, Any]):
     def _tok(self, tok: Token) -> Span:
         text = str(tok)
         end_line = (tok.line or 1) + text.count("\n")
-        end_col = (tok.column or 1) + len(text) if "\n" not in text else len(text.rsplit("\n")[-1]) + 1
+        end_col = (
+            (tok.column or 1) + len(text) if "\n" not in text else len(text.rsplit("\n")[-1]) + 1
+        )
         return Span(self.file, tok.line or 1, tok.column or 1, end_line, end_col)
 
     def _id(self, tok: Token) -> ast.Ident:
@@ -374,7 +468,9 @@ class _Build(Transformer[Token, Any]):
             source, source_span = self._id(src), self._tok(src)
         else:
             source, source_span = None, src
-        return ast.RuleDecl(self._span(meta), source, source_span, self._id(target), guard)
+        return ast.RuleDecl(
+            self._span(meta), source, source_span, target=self._id(target), guard=guard
+        )
 
     def visibility_sensor(self, meta: Any, rng: ex.Expr, fov: ex.Expr | None) -> Any:
         return ast.SensorVisibility(self._span(meta), rng, fov)
@@ -393,9 +489,14 @@ class _Build(Transformer[Token, Any]):
         for kind, value in parts:
             found[kind] = value
         return ast.TestDecl(
-            self._span(meta), _unquote(desc), found["agent"], found["mode"], found["see"],
-            found["state"], found["expect"],
-        )  # fmt: skip
+            self._span(meta),
+            _unquote(desc),
+            found["agent"],
+            found["mode"],
+            found["see"],
+            found["state"],
+            found["expect"],
+        )
 
     def test_agent(self, meta: Any, name: Token) -> tuple[str, ast.Ident]:
         return "agent", self._id(name)
