@@ -1,0 +1,389 @@
+"""Load: scenario TOML (LANGUAGE.md §6) → :class:`Scenario`, checked against the ruleset's Model.
+
+Every problem is a diagnostic with the scenario file, the line and column of the offending key and
+what was expected; nothing is raised at the user but :class:`ScenarioError` carrying them all.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from rulec.diagnostics import Diagnostic, RulecError, Span, did_you_mean
+from rulec.model import DEFAULT_AGENT, Model
+
+BEHAVIOURS: dict[str, dict[str, type | tuple[type, ...]]] = {
+    "cooperative": {},
+    "stuck": {"mode": str, "from": (int, float)},
+    "force": {"mode": str, "from": (int, float)},
+    "swap": {"mode": str, "instead": str},
+    "delay": {"periods": int},
+    "bias": {"heading_deg": (int, float), "from": (int, float)},
+}
+OPTIONAL = {"from": 0.0}
+
+
+class ScenarioError(RulecError):
+    """A scenario file with problems; carries every diagnostic."""
+
+
+@dataclass(frozen=True)
+class Behaviour:
+    kind: str = "cooperative"
+    mode: str | None = None
+    start: float = 0.0  # `from`, seconds
+    instead: str | None = None
+    periods: int = 0
+    heading: float = 0.0  # radians
+
+    @property
+    def misbehaving(self) -> bool:
+        return self.kind != "cooperative"
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    name: str
+    type: str
+    state: Mapping[str, float]
+    params: Mapping[str, float]  # overrides on top of the agent type's values, radians
+    mode: str | None
+    behaviour: Behaviour
+
+
+@dataclass(frozen=True)
+class Scenario:
+    file: str
+    ruleset: Path
+    duration: float
+    seed: int
+    substeps: int
+    noise: float
+    comm_range: float | None
+    links: tuple[tuple[str, str], ...] | None
+    agents: tuple[AgentSpec, ...]
+    description: str = ""
+    expect: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(a.name for a in self.agents)
+
+
+@dataclass
+class _Reader:
+    file: str
+    text: str
+    problems: list[Diagnostic] = field(default_factory=list)
+
+    def where(self, *keys: str) -> Span:
+        """The position of the last of ``keys`` found in order in the text (best effort)."""
+        pos, line, col = 0, 1, 1
+        for key in keys:
+            m = re.compile(rf"(?m)(^|[\s{{,\[])({re.escape(key)})\s*=").search(self.text, pos)
+            if m is None:
+                m2 = re.compile(rf"(?m)^\s*\[+\s*{re.escape(key)}\s*\]+").search(self.text, pos)
+                if m2 is None:
+                    continue
+                start = m2.start() + len(m2.group()) - len(m2.group().lstrip())
+                pos = m2.end()
+            else:
+                start, pos = m.start(2), m.end(2)
+            line = self.text.count("\n", 0, start) + 1
+            col = start - (self.text.rfind("\n", 0, start) + 1) + 1
+        return Span(self.file, line, col, line, col + 1)
+
+    def error(self, message: str, *keys: str, hint: str | None = None) -> None:
+        self.problems.append(Diagnostic("scenario", "error", message, self.where(*keys), hint))
+
+    def number(
+        self, table: Mapping[str, Any], key: str, default: float | None, *path: str
+    ) -> float:
+        value = table.get(key, default)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            if key in table or default is None:
+                self.error(f"`{key}` must be a number, not {_show(value)}", *path, key)
+            return float(default or 0.0)
+        if not math.isfinite(value):
+            self.error(f"`{key}` must be finite, not {value}", *path, key)
+            return float(default or 0.0)
+        return float(value)
+
+
+def _show(value: Any) -> str:
+    if value is None:
+        return "missing"
+    return f"{type(value).__name__} {value!r}"[:60]
+
+
+TOP_KEYS = {
+    "ruleset",
+    "duration",
+    "seed",
+    "substeps",
+    "sensing",
+    "communication",
+    "agent",
+    "description",
+    "expect",
+}
+
+
+def load_scenario(path: str | Path, model_loader: Any = None) -> tuple[Scenario, Model]:
+    """A scenario file → (Scenario, the Model of its ruleset). Raises ScenarioError on problems."""
+    from rulec.pipeline import front_end
+
+    file = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise ScenarioError(
+            [Diagnostic("io", "error", f"cannot read {file}: {err}", Span(file, 1, 1, 1, 2))]
+        ) from None
+    r = _Reader(file, text)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        m = re.search(r"\(at line (\d+), column (\d+)\)", str(err))
+        line, col = (int(m.group(1)), int(m.group(2))) if m else (1, 1)
+        msg = re.sub(r"\s*\(at line \d+, column \d+\)", "", str(err))
+        raise ScenarioError(
+            [
+                Diagnostic(
+                    "scenario",
+                    "error",
+                    f"not valid TOML: {msg}",
+                    Span(file, line, col, line, col + 1),
+                )
+            ],
+            {file: text},
+        ) from None
+    for key in data:
+        if key not in TOP_KEYS:
+            r.error(f"unknown key `{key}`", key, hint=did_you_mean(key, TOP_KEYS))
+    rel = data.get("ruleset")
+    if not isinstance(rel, str):
+        r.error("`ruleset` must name the ruleset file, relative to the scenario", "ruleset")
+        raise ScenarioError(r.problems, {file: text})
+    ruleset = (Path(path).parent / rel).resolve()
+    fe = front_end(ruleset)
+    if not fe.ok or fe.model is None:
+        r.error(f"the ruleset {rel} has errors (run `rulec check {ruleset}`)", "ruleset")
+        raise ScenarioError([*r.problems, *fe.diagnostics], {file: text, **fe.sources})
+    model = fe.model
+    scenario = _read(r, data, ruleset, model)
+    if r.problems:
+        raise ScenarioError(r.problems, {file: text})
+    return scenario, model
+
+
+def _read(r: _Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> Scenario:
+    duration = r.number(data, "duration", None)
+    if duration <= 0:
+        r.error("`duration` must be positive", "duration")
+    seed = data.get("seed", 0)
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        r.error("`seed` must be a non-negative integer", "seed")
+        seed = 0
+    substeps = data.get("substeps", 20)
+    if not isinstance(substeps, int) or isinstance(substeps, bool) or not 1 <= substeps <= 1000:
+        r.error("`substeps` must be an integer from 1 to 1000", "substeps")
+        substeps = 20
+    sensing = _table(r, data, "sensing")
+    noise = r.number(sensing, "noise", 0.0, "sensing")
+    if noise < 0:
+        r.error("`noise` must be zero or positive", "sensing", "noise")
+    agents = _agents(r, data, model)
+    comm_range, links = _communication(r, data, {a.name for a in agents})
+    desc = data.get("description", "")
+    expect = data.get("expect", {})
+    return Scenario(
+        r.file,
+        ruleset,
+        duration,
+        seed,
+        substeps,
+        noise,
+        comm_range,
+        links,
+        tuple(agents),
+        desc if isinstance(desc, str) else "",
+        expect if isinstance(expect, dict) else {},
+    )
+
+
+def _table(r: _Reader, data: Mapping[str, Any], key: str) -> Mapping[str, Any]:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        r.error(f"`{key}` must be a table", key)
+        return {}
+    return value
+
+
+def _communication(
+    r: _Reader, data: Mapping[str, Any], names: set[str]
+) -> tuple[float | None, tuple[tuple[str, str], ...] | None]:
+    comm = _table(r, data, "communication")
+    if "links" in comm:
+        links = comm["links"]
+        ok = isinstance(links, list) and all(
+            isinstance(x, list) and len(x) == 2 and all(isinstance(n, str) for n in x)
+            for x in links
+        )
+        if not ok:
+            r.error("`links` must be a list of pairs of agent names", "communication", "links")
+            return None, ()
+        for a, b in links:
+            for n in (a, b):
+                if n not in names:
+                    r.error(
+                        f"link names unknown agent `{n}`",
+                        "communication",
+                        "links",
+                        hint=did_you_mean(n, names),
+                    )
+        return None, tuple((a, b) for a, b in links)
+    rng = r.number(comm, "range", math.inf, "communication")
+    return rng, None
+
+
+def _agents(r: _Reader, data: Mapping[str, Any], model: Model) -> list[AgentSpec]:
+    raw = data.get("agent", [])
+    if not isinstance(raw, list) or not raw:
+        r.error("the scenario needs at least one `[[agent]]`", "agent")
+        return []
+    out: list[AgentSpec] = []
+    seen: set[str] = set()
+    for i, entry in enumerate(raw):
+        if not isinstance(entry, dict):
+            r.error("each `[[agent]]` must be a table", "agent")
+            continue
+        spec = _agent(r, entry, i, model)
+        if spec.name in seen:
+            r.error(f"two agents are named `{spec.name}`", "agent", "name")
+        seen.add(spec.name)
+        out.append(spec)
+    return out
+
+
+AGENT_KEYS = {"name", "type", "state", "params", "behavior", "behaviour", "mode"}
+
+
+def _agent(r: _Reader, entry: Mapping[str, Any], index: int, model: Model) -> AgentSpec:
+    name = entry.get("name", f"A{index + 1}")
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]{1,40}", name):
+        r.error("an agent's `name` must be 1 to 40 letters, digits, `_`, `.` or `-`", "name")
+        name = f"A{index + 1}"
+    at = ("agent", "name") if "name" in entry else ("agent",)
+    for key in entry:
+        if key not in AGENT_KEYS:
+            r.error(
+                f"agent `{name}`: unknown key `{key}`", *at, key, hint=did_you_mean(key, AGENT_KEYS)
+            )
+    typ = entry.get("type", DEFAULT_AGENT)
+    if typ not in model.agents:
+        r.error(
+            f"agent `{name}`: unknown agent type `{typ}`",
+            *at,
+            "type",
+            hint=did_you_mean(str(typ), model.agents),
+        )
+        typ = DEFAULT_AGENT
+    state = _values(r, entry.get("state", {}), model.state_names, f"agent `{name}`: state", at)
+    params = _values(r, entry.get("params", {}), tuple(model.params), f"agent `{name}`: params", at)
+    mode = entry.get("mode")
+    if mode is not None and mode not in model.modes:
+        r.error(
+            f"agent `{name}`: unknown mode `{mode}`",
+            *at,
+            "mode",
+            hint=did_you_mean(str(mode), model.modes),
+        )
+        mode = None
+    beh = entry.get("behavior", entry.get("behaviour", {"kind": "cooperative"}))
+    return AgentSpec(name, typ, state, params, mode, _behaviour(r, beh, model, name, at))
+
+
+def _values(
+    r: _Reader, raw: Any, allowed: tuple[str, ...], what: str, at: tuple[str, ...]
+) -> dict[str, float]:
+    """A table of numbers; keys ending in `_deg` are converted to radians."""
+    if not isinstance(raw, dict):
+        r.error(f"{what} must be a table of numbers", *at)
+        return {}
+    out: dict[str, float] = {}
+    for key, value in raw.items():
+        base, scale = (key[:-4], math.pi / 180) if key.endswith("_deg") else (key, 1.0)
+        if base not in allowed:
+            r.error(f"{what}: unknown name `{base}`", *at, key, hint=did_you_mean(base, allowed))
+            continue
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+        ):
+            r.error(f"{what}: `{key}` must be a finite number, not {_show(value)}", *at, key)
+            continue
+        out[base] = float(value) * scale
+    return out
+
+
+def _behaviour(r: _Reader, raw: Any, model: Model, name: str, at: tuple[str, ...]) -> Behaviour:
+    where = (*at, "behavior")
+    if not isinstance(raw, dict) or raw.get("kind") not in BEHAVIOURS:
+        kind = raw.get("kind") if isinstance(raw, dict) else raw
+        r.error(
+            f"agent `{name}`: unknown behaviour {_show(kind)}",
+            *where,
+            hint="one of " + ", ".join(BEHAVIOURS),
+        )
+        return Behaviour()
+    kind = raw["kind"]
+    spec = BEHAVIOURS[kind]
+    for key in raw:
+        if key != "kind" and key not in spec:
+            r.error(
+                f"agent `{name}`: behaviour `{kind}` takes no `{key}`",
+                *where,
+                key,
+                hint=("it takes " + ", ".join(f"`{k}`" for k in spec)) if spec else None,
+            )
+    for key, typ in spec.items():
+        if key not in raw and key not in OPTIONAL:
+            r.error(f"agent `{name}`: behaviour `{kind}` needs `{key}`", *where)
+        elif key in raw and (not isinstance(raw[key], typ) or isinstance(raw[key], bool)):
+            r.error(
+                f"agent `{name}`: behaviour `{kind}`: `{key}` has the wrong type "
+                f"({_show(raw[key])})",
+                *where,
+                key,
+            )
+    for key in ("mode", "instead"):
+        if key in raw and isinstance(raw[key], str) and raw[key] not in model.modes:
+            r.error(
+                f"agent `{name}`: unknown mode `{raw[key]}`",
+                *where,
+                key,
+                hint=did_you_mean(raw[key], model.modes),
+            )
+    periods = raw.get("periods", 0)
+    if kind == "delay" and isinstance(periods, int) and periods < 1:
+        r.error(f"agent `{name}`: `periods` must be at least 1", *where, "periods")
+
+    def num(key: str) -> float:
+        v = raw.get(key, OPTIONAL.get(key, 0.0))
+        return float(v) if isinstance(v, int | float) and not isinstance(v, bool) else 0.0
+
+    return Behaviour(
+        kind,
+        raw.get("mode") if isinstance(raw.get("mode"), str) else None,
+        num("from"),
+        raw.get("instead") if isinstance(raw.get("instead"), str) else None,
+        periods if isinstance(periods, int) else 0,
+        math.radians(num("heading_deg")),
+    )
