@@ -366,8 +366,11 @@ def test_theorem_1_consensus_on_the_true_sub_events_within_optimal_rounds(case: 
     assert int(result.rounds_coverage) == bound  # the coverage needs exactly the bound
     assert int(result.rounds) <= bound <= diameter(case.a) == nx_diameter(case.a)
     np.testing.assert_array_equal(consensus(case, max_rounds=bound).x, truth)
+    # With all-zero estimates, known is the coverage bit alone: complete after bound rounds only.
+    zeros = np.zeros_like(case.x0)
+    assert logical_consensus(zeros, case.v, case.a, max_rounds=bound).known.all()
     if bound > 0:
-        assert not consensus(case, max_rounds=bound - 1).known.all()
+        assert not logical_consensus(zeros, case.v, case.a, max_rounds=bound - 1).known.all()
 
 
 @PROPERTY
