@@ -1,0 +1,188 @@
+"""HTML report: a run, its plots as PNG bytes and the accuracy → one self-contained page.
+
+The page needs nothing else: images are base64 data URIs, the CSS is inline, there is no script
+and no link. Every text that comes from the scenario or the ruleset is escaped with html.escape.
+"""
+
+from __future__ import annotations
+
+import base64
+from collections.abc import Iterable, Mapping
+from html import escape
+from pathlib import PurePath
+from string import Template
+
+from rulec.report.consensus import ConsensusSummary, summarise_consensus
+from rulec.report.figures import VERDICT_COLOURS
+from rulec.report.monitors import select_monitors
+from rulec.sim.result import REPUTATIONS, RunResult
+
+PAGE = Template("""<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>$title</title>
+<style>
+$css
+</style>
+</head>
+<body>
+$body
+</body>
+</html>
+""")
+
+CSS = """body { font-family: sans-serif; margin: 2em auto; max-width: 1400px; color: #222; }
+table { border-collapse: collapse; margin: 0.5em 0 1.5em; }
+th, td { border: 1px solid #bbb; padding: 0.3em 0.7em; text-align: center; }
+th { background: #f0f0f0; }
+td.self { color: #888; }
+.first { display: block; font-size: 0.8em; }
+.description { white-space: pre-wrap; }
+.legend span { display: inline-block; padding: 0.2em 0.6em; margin-right: 0.4em; }
+figure { margin: 1em 0; }
+figure img { max-width: 100%; border: 1px solid #ddd; }"""
+
+
+def render_html(
+    result: RunResult, images: Mapping[str, bytes], accuracy: float | None = None
+) -> str:
+    """Run, PNGs by name ("trajectories", "monitors", "consensus"), accuracy → the page's text."""
+    sections = [
+        _overview(result, accuracy),
+        _agents(result),
+        _verdict_matrix(result),
+        _consensus(result, images["consensus"]),
+        _trajectories(images["trajectories"]),
+        _monitors(result, images["monitors"]),
+    ]
+    title = f"rulec report: {PurePath(result.scenario_file).name}"
+    body = "\n".join([f"<h1>{escape(title)}</h1>", *sections])
+    return PAGE.substitute(title=escape(title), css=_css(), body=body)
+
+
+def _css() -> str:
+    """→ the page's style sheet, with one class per reputation in its colour."""
+    rules = [f".rep-{r} {{ background: {VERDICT_COLOURS[r]}55; }}" for r in REPUTATIONS]
+    return "\n".join([CSS, *rules])
+
+
+def _overview(result: RunResult, accuracy: float | None) -> str:
+    """Run, accuracy → a table of the run's settings, then the scenario's description."""
+    items = [
+        ("Scenario", result.scenario_file),
+        ("Ruleset", f"{result.ruleset_name} ({result.ruleset_file})"),
+        ("Periods", f"{result.periods} × {result.period:g} s, {result.substeps} substeps"),
+        ("Accuracy", "not given" if accuracy is None else f"{accuracy:g} m"),
+        ("Misbehaving", ", ".join(n for n in result.names if n in result.misbehaving) or "none"),
+    ]
+    rows = "".join(f"<tr><th>{escape(k)}</th><td>{escape(v)}</td></tr>" for k, v in items)
+    description = f'<p class="description">{escape(result.description)}</p>'
+    return f'<table class="overview">{rows}</table>\n' + (description if result.description else "")
+
+
+def _agents(result: RunResult) -> str:
+    """Run → a table of the agents: name, type, and whether it misbehaves."""
+    rows = [
+        [escape(name), escape(kind), _yes_no(name in result.misbehaving)]
+        for name, kind in zip(result.names, result.types, strict=True)
+    ]
+    return _section("Agents", _table(["Agent", "Type", "Misbehaving"], rows, "agents"))
+
+
+def _yes_no(misbehaving: bool) -> str:
+    """Whether an agent misbehaves → the content of its cell in the agents table."""
+    return '<span class="rep-misbehaving">yes</span>' if misbehaving else "no"
+
+
+def _verdict_matrix(result: RunResult) -> str:
+    """Run → the reputation held by each observer (row) of each target (column) at the end."""
+    head = "".join(f"<th>{escape(n)}</th>" for n in result.names)
+    lines = [f"<tr><th>observer \\ target</th>{head}</tr>"]
+    for obs in result.names:
+        cells = "".join(_verdict_cell(result, obs, t) for t in result.names)
+        lines.append(f"<tr><th>{escape(obs)}</th>{cells}</tr>")
+    legend = "".join(f'<span class="rep-{r}">{r}</span>' for r in REPUTATIONS)
+    table = '<table id="verdict-matrix">\n' + "\n".join(lines) + "\n</table>"
+    return _section("Verdicts", f'<p class="legend">{legend}</p>\n{table}')
+
+
+def _verdict_cell(result: RunResult, observer: str, target: str) -> str:
+    """Run, observer, target → the matrix cell: the reputation, and when it was first detected."""
+    if observer == target:
+        return '<td class="self">—</td>'
+    reputation, first = result.reputation(observer, target)
+    title = escape(f"{observer} watching {target}")
+    when = "" if first is None else f"period {first} (t = {first * result.period:g} s)"
+    detail = f'<span class="first">from {when}</span>' if when else ""
+    rep = escape(reputation)
+    return f'<td class="rep rep-{rep}" title="{title}">{rep}{detail}</td>'
+
+
+def _consensus(result: RunResult, png: bytes) -> str:
+    """Run, its consensus plot → per target, rounds used beside the diameter and optimal bound."""
+    summaries = summarise_consensus(result)
+    if not summaries:
+        return _section("Consensus", "<p>No consensus rounds were recorded.</p>")
+    head = [
+        "Target",
+        "Periods",
+        "Rounds max",
+        "Rounds mean",
+        "Diameter max",
+        "Diameter mean",
+        "Optimal max",
+        "Optimal mean",
+    ]
+    table = _table(head, [_consensus_row(s) for s in summaries], "consensus")
+    caption = "Rounds used per period against the graph diameter and the optimal bound."
+    return _section("Consensus", table + "\n" + _figure(png, "Consensus rounds", caption))
+
+
+def _consensus_row(s: ConsensusSummary) -> list[str]:
+    """One target's summary → the cells of its row."""
+    pairs = (s.rounds, s.diameter, s.optimal)
+    numbers = [text for top, mean in pairs for text in (str(top), f"{mean:.2f}")]
+    return [escape(s.target), str(s.periods), *numbers]
+
+
+def _trajectories(png: bytes) -> str:
+    """The trajectories plot → its section."""
+    caption = "True paths of the agents, goals and waypoints in black; misbehaving robots in red."
+    return _section("Trajectories", _figure(png, "Trajectories", caption))
+
+
+def _monitors(result: RunResult, png: bytes) -> str:
+    """Run, the monitors plot → its section, saying which monitors it shows."""
+    shown = select_monitors(result)
+    which = (
+        "The monitors watching a misbehaving robot"
+        if any(t.target in result.misbehaving for t in shown)
+        else f"The {len(shown)} most observed monitors (none watches a misbehaving robot)"
+    )
+    caption = (
+        f"{which}: the measured path of the target against the predicted path of every "
+        "candidate mode; below, the best candidate's Hausdorff distance and the verdicts."
+    )
+    return _section("Monitors", _figure(png, "Monitors", caption))
+
+
+def _table(head: Iterable[str], rows: Iterable[list[str]], css_id: str) -> str:
+    """Header texts, rows of already escaped cells, an id → an HTML table."""
+    lines = ["<tr>" + "".join(f"<th>{escape(h)}</th>" for h in head) + "</tr>"]
+    lines += ["<tr>" + "".join(f"<td>{c}</td>" for c in row) + "</tr>" for row in rows]
+    return f'<table id="{css_id}">\n' + "\n".join(lines) + "\n</table>"
+
+
+def _figure(png: bytes, alt: str, caption: str) -> str:
+    """PNG bytes, alternative text, caption → a figure with the image as a data URI."""
+    data = base64.b64encode(png).decode("ascii")
+    return (
+        f'<figure><img alt="{escape(alt)}" src="data:image/png;base64,{data}">'
+        f"<figcaption>{escape(caption)}</figcaption></figure>"
+    )
+
+
+def _section(heading: str, content: str) -> str:
+    """Heading, content → a section of the page."""
+    return f"<section>\n<h2>{escape(heading)}</h2>\n{content}\n</section>"

@@ -1,0 +1,120 @@
+"""The result of one simulated run: everything the report, the JSON outputs and the tests read.
+
+Arrays are indexed by period k (t_k = k·T), by agent in scenario order, and by mode in the order of
+the ruleset's declarations. A monitor is one (observer, target) pair.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+REPUTATIONS = ("cooperative", "uncertain", "misbehaving", "unobserved")
+
+
+@dataclass(frozen=True)
+class MonitorTrace:
+    """What observer ``observer`` concluded about ``target`` in every period.
+
+    ``verdicts[k]`` is one of "cooperative", "uncertain", "misbehaving" or "unobserved";
+    ``candidates[k, m]`` whether mode m was predicted; ``distances[k, m]`` the Hausdorff distance
+    between the prediction for mode m and the measured path (NaN where m was not a candidate);
+    ``consensus_decided[k]`` whether the verdict differs from the one the observer would have
+    reached on its own measurements alone; ``predicted[k, m]`` the predicted positions of the
+    target for mode m over period k, (substeps+1, 2), NaN where not a candidate; ``measured[k]``
+    the positions of the target as measured by the observer over period k.
+    """
+
+    observer: str
+    target: str
+    verdicts: tuple[str, ...]
+    candidates: NDArray[np.bool_]
+    distances: NDArray[np.float64]
+    consensus_decided: NDArray[np.bool_]
+    predicted: NDArray[np.float64]
+    measured: NDArray[np.float64]
+
+    @property
+    def reputation(self) -> tuple[str, int | None]:
+        """(reputation, first misbehaving period) as in LANGUAGE.md §4.10."""
+        observed = [k for k, v in enumerate(self.verdicts) if v != "unobserved"]
+        if not observed:
+            return "unobserved", None
+        bad = [k for k in observed if self.verdicts[k] == "misbehaving"]
+        if bad:
+            return "misbehaving", bad[0]
+        return self.verdicts[observed[-1]], None
+
+
+@dataclass(frozen=True)
+class ConsensusRecord:
+    period: int
+    target: str
+    rounds: int
+    diameter: int
+    optimal: int
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One run of a scenario.
+
+    ``positions`` are the true positions at every integration sample, (periods·substeps + 1, N, 2);
+    ``modes[k, i]`` the mode agent i was in during period k (index into ``mode_names``);
+    ``goals[i]`` a goal or waypoint of agent i to draw, if its parameters have one (gx, gy).
+    """
+
+    scenario_file: str
+    ruleset_name: str
+    ruleset_file: str
+    period: float
+    substeps: int
+    names: tuple[str, ...]
+    types: tuple[str, ...]
+    mode_names: tuple[str, ...]
+    misbehaving: frozenset[str]
+    positions: NDArray[np.float64]
+    modes: NDArray[np.int64]
+    goals: tuple[tuple[float, float] | None, ...]
+    monitors: Mapping[tuple[str, str], MonitorTrace]
+    consensus: tuple[ConsensusRecord, ...]
+    log: tuple[Mapping[str, Any], ...] = field(default=())
+    description: str = ""
+
+    @property
+    def periods(self) -> int:
+        return int(self.modes.shape[0])
+
+    def reputation(self, observer: str, target: str) -> tuple[str, int | None]:
+        trace = self.monitors.get((observer, target))
+        return trace.reputation if trace is not None else ("unobserved", None)
+
+    def verdicts_json(self) -> dict[str, Any]:
+        """The contents of verdicts.json (LANGUAGE.md §7)."""
+        verdicts = []
+        for obs in self.names:
+            for tgt in self.names:
+                if obs == tgt:
+                    continue
+                rep, first = self.reputation(obs, tgt)
+                item: dict[str, Any] = {"observer": obs, "target": tgt, "reputation": rep}
+                if first is not None:
+                    item["first_detection_period"] = first
+                verdicts.append(item)
+        consensus = [
+            {"period": c.period, "target": c.target, "rounds": c.rounds, "diameter": c.diameter,
+             "optimal": c.optimal}
+            for c in self.consensus
+        ]  # fmt: skip
+        return {
+            "scenario": self.scenario_file,
+            "ruleset": self.ruleset_name,
+            "periods": self.periods,
+            "agents": list(self.names),
+            "verdicts": verdicts,
+            "consensus": consensus,
+        }
