@@ -1,0 +1,186 @@
+"""Simulate: scenario file → :class:`~rulec.sim.result.RunResult`, the stages in order.
+
+    load_scenario → load_monitor → World (truth) ┐
+                                                 ├─ every period: world.step → comm graph →
+                                                 └─ monitors.step (sensing, lower approximation,
+                                                    consensus, prediction, verification, verdicts)
+
+A run is reproducible from its seed: one ``numpy.random.Generator`` feeds all the noise.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rulec.model import Model
+from rulec.runtime.verify import VERDICTS
+from rulec.sim.comm import adjacency, comm_graph
+from rulec.sim.monitors import Monitors, PeriodVerdicts
+from rulec.sim.result import ConsensusRecord, MonitorTrace, RunResult
+from rulec.sim.scenario import Scenario, load_scenario
+from rulec.sim.world import Snapshot, World, _position_states
+
+
+@dataclass
+class Options:
+    """How much a run records: everything for a report, little for a benchmark or a campaign."""
+
+    keep_predictions: bool = True
+    record_bounds: bool = True
+    log: bool = True
+
+
+def simulate_file(path: str | Path, options: Options | None = None) -> RunResult:
+    """A scenario file → the result of running it."""
+    scenario, model = load_scenario(path)
+    return simulate(scenario, model, options)
+
+
+def simulate(scenario: Scenario, model: Model, options: Options | None = None,
+             progress: Callable[[int, int], None] | None = None) -> RunResult:  # fmt: skip
+    """A loaded scenario and its Model → RunResult."""
+    from rulec.api import load_monitor
+
+    opts = options or Options()
+    monitor = load_monitor(scenario.ruleset)
+    world = World(scenario, model, monitor)
+    monitors = Monitors(monitor.core, monitor.predictor, world.P, scenario.noise,
+                        _position_states(model), opts.keep_predictions, opts.record_bounds,
+                        _start_knowledge(scenario, monitor.core))  # fmt: skip
+    rng = np.random.default_rng(scenario.seed)
+    periods = max(1, int(math.floor(scenario.duration / world.period + 1e-9)))
+    snaps: list[Snapshot] = []
+    steps: list[PeriodVerdicts] = []
+    for k in range(periods):
+        snap = world.step(k)
+        g = comm_graph(scenario.names, snap.pose[:, :2], scenario.comm_range, scenario.links)
+        steps.append(monitors.step(snap, adjacency(g, scenario.names), rng))
+        snaps.append(snap)
+        if progress is not None:
+            progress(k + 1, periods)
+    return _result(scenario, model, monitor, world, snaps, steps, opts)
+
+
+def _start_knowledge(scenario: Scenario, core: Any) -> np.ndarray:
+    """What observers know of each agent's mode before t_0: the initial mode, unless the scenario
+    starts the agent elsewhere (then any mode)."""
+    start = np.zeros((len(scenario.agents), len(core.MODES)), dtype=bool)
+    for i, a in enumerate(scenario.agents):
+        if a.mode is None:
+            start[i, core.INITIAL_MODE] = True
+        else:
+            start[i] = True
+    return start
+
+
+def _result(
+    scenario: Scenario,
+    model: Model,
+    monitor: Any,
+    world: World,
+    snaps: list[Snapshot],
+    steps: list[PeriodVerdicts],
+    opts: Options,
+) -> RunResult:
+    names = scenario.names
+    positions = np.concatenate(
+        [snaps[0].positions[:, :1]] + [s.positions[:, 1:] for s in snaps], axis=1
+    ).transpose(1, 0, 2)
+    modes = np.stack([s.mode for s in snaps])
+    values = [model.values(a.type) | dict(a.params) for a in scenario.agents]
+    goals = tuple((v["gx"], v["gy"]) if "gx" in v and "gy" in v else None for v in values)
+    consensus = tuple(
+        ConsensusRecord(k, names[h], r, d, o)
+        for k, st in enumerate(steps)
+        for h, (r, d, o) in sorted(st.rounds.items())
+    )
+    log = tuple(_log_record(k, s, st, names, monitor) for k, (s, st) in
+                enumerate(zip(snaps, steps, strict=True))) if opts.log else ()  # fmt: skip
+    return RunResult(
+        scenario_file=scenario.file,
+        ruleset_name=model.name,
+        ruleset_file=model.file,
+        period=world.period,
+        substeps=scenario.substeps,
+        names=names,
+        types=tuple(a.type for a in scenario.agents),
+        mode_names=tuple(monitor.core.MODES),
+        misbehaving=frozenset(a.name for a in scenario.agents if a.behaviour.misbehaving),
+        positions=positions,
+        modes=modes,
+        goals=goals,
+        monitors=_traces(steps, names, len(monitor.core.MODES), scenario.substeps),
+        consensus=consensus,
+        log=log,
+        description=scenario.description,
+    )
+
+
+def _traces(
+    steps: list[PeriodVerdicts], names: tuple[str, ...], nm: int, substeps: int
+) -> dict[tuple[str, str], MonitorTrace]:
+    """Per (observer, target) pair, its verdict and evidence in every period."""
+    pairs = sorted({(int(o), int(t)) for st in steps for o, t in zip(st.observer, st.target,
+                                                                        strict=True)})  # fmt: skip
+    K = len(steps)
+    out: dict[tuple[str, str], MonitorTrace] = {}
+    for o, t in pairs:
+        verdicts = ["unobserved"] * K
+        cand = np.zeros((K, nm), dtype=bool)
+        dist = np.full((K, nm), np.nan)
+        decided = np.zeros(K, dtype=bool)
+        pred = np.full((K, nm, substeps + 1, 2), np.nan)
+        meas = np.full((K, substeps + 1, 2), np.nan)
+        for k, st in enumerate(steps):
+            rows = np.nonzero((st.observer == o) & (st.target == t))[0]
+            if rows.size == 0:
+                continue
+            r = int(rows[0])
+            verdicts[k] = VERDICTS[int(st.verdict[r])]
+            cand[k] = st.candidates[r]
+            dist[k] = np.where(st.candidates[r], st.distances[r], np.nan)
+            decided[k] = st.verdict[r] != st.alone[r]
+            if st.predicted is not None:
+                pred[k] = np.where(st.candidates[r][:, None, None], st.predicted[r], np.nan)
+            meas[k] = st.measured[r]
+        out[(names[o], names[t])] = MonitorTrace(names[o], names[t], tuple(verdicts), cand, dist,
+                                                 decided, pred, meas)  # fmt: skip
+    return out
+
+
+def _log_record(
+    k: int, snap: Snapshot, st: PeriodVerdicts, names: tuple[str, ...], monitor: Any
+) -> dict[str, Any]:
+    core = monitor.core
+    regions = core.REGIONS
+    mon = []
+    for r in range(st.observer.size):
+        cand = [core.MODES[m] for m in np.nonzero(st.candidates[r])[0]]
+        mon.append({
+            "observer": names[int(st.observer[r])],
+            "target": names[int(st.target[r])],
+            "agreed": {regions[j]: (bool(st.agreed[r, j]) if st.known[r, j] else None)
+                       for j in range(len(regions))},
+            "candidates": cand,
+            "distances": {core.MODES[m]: float(st.distances[r, m])
+                          for m in np.nonzero(st.candidates[r])[0]},
+            "verdict": VERDICTS[int(st.verdict[r])],
+            "verdict_alone": VERDICTS[int(st.alone[r])],
+        })  # fmt: skip
+    return {
+        "period": k,
+        "modes": {n: core.MODES[int(m)] for n, m in zip(names, snap.mode, strict=True)},
+        "rules_chose": {n: core.MODES[int(m)] for n, m in zip(names, snap.rules_mode,
+                                                               strict=True)},  # fmt: skip
+        "subevents": {n: [regions[j] for j in np.nonzero(snap.subevents[i])[0]]
+                      for i, n in enumerate(names)},  # fmt: skip
+        "consensus": {names[h]: {"rounds": r, "diameter": d, "optimal": o}
+                      for h, (r, d, o) in sorted(st.rounds.items())},  # fmt: skip
+        "monitors": mon,
+    }

@@ -1,0 +1,190 @@
+"""World: the true motion of a team — agents of the ruleset's types following (or breaking) the rules.
+
+Input: a Scenario, its Model and the generated monitor module of the ruleset. Each period
+:meth:`World.step` computes every agent's sub-events from the true positions of the others, the
+mode the rules choose, the mode the agent actually enters (its behaviour, LANGUAGE.md §6), and the
+motion over the period through the generated dynamics and RK4 integrator. Everything is vectorised
+over agents; behaviours act through boolean masks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rulec import expr as ex
+from rulec.model import Model
+from rulec.sim.scenario import Scenario, ScenarioError
+from rulec.sim.spatial import neighbour_slots
+
+Array = NDArray[np.float64]
+
+
+@dataclass
+class Behaviours:
+    """The behaviours of a team as arrays over agents (what each one does instead of the rules)."""
+
+    kind: NDArray[np.str_]
+    mode: NDArray[np.int64]  # stuck/force: the mode; swap: the mode replaced (-1: none)
+    instead: NDArray[np.int64]  # swap: the mode entered instead
+    start: Array  # seconds
+    periods: NDArray[np.int64]  # delay
+    heading: Array  # bias, radians
+
+    @classmethod
+    def of(cls, scenario: Scenario, modes: tuple[str, ...]) -> Behaviours:
+        bs = [a.behaviour for a in scenario.agents]
+        idx = {m: i for i, m in enumerate(modes)}
+        return cls(
+            kind=np.array([b.kind for b in bs]),
+            mode=np.array([idx.get(b.mode or "", -1) for b in bs], dtype=np.int64),
+            instead=np.array([idx.get(b.instead or "", -1) for b in bs], dtype=np.int64),
+            start=np.array([b.start for b in bs], dtype=float),
+            periods=np.array([b.periods for b in bs], dtype=np.int64),
+            heading=np.array([b.heading for b in bs], dtype=float),
+        )
+
+
+@dataclass
+class Snapshot:
+    """The world at t_k, before and after the cooperation managers ran."""
+
+    k: int
+    state: Array  # (N, NS) at t_k
+    pose: Array  # (N, 3) at t_k (inputs of the previous mode)
+    subevents: NDArray[np.bool_]  # (N, NR)
+    rules_mode: NDArray[np.int64]  # what the rules choose
+    mode: NDArray[np.int64]  # what each agent does
+    samples: Array  # (N, substeps + 1, NS) over [t_k, t_k+1]
+    positions: Array  # (N, substeps + 1, 2)
+
+
+@dataclass
+class World:
+    scenario: Scenario
+    model: Model
+    monitor: Any
+    P: Array = field(init=False)
+    state: Array = field(init=False)
+    mode: NDArray[np.int64] = field(init=False)
+    period: float = field(init=False)
+    behaviours: Behaviours = field(init=False)
+    reach: float = field(init=False)
+    history: list[tuple[NDArray[np.bool_], Array]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        core = self.monitor.core
+        sc = self.scenario
+        self.P = np.stack([core.param_row(a.type, dict(a.params)) for a in sc.agents])
+        self.state = np.array(
+            [[a.state.get(s, 0.0) for s in core.STATES] for a in sc.agents], dtype=float
+        ).reshape(len(sc.agents), len(core.STATES))
+        self.mode = np.array(
+            [core.MODES.index(a.mode) if a.mode else core.INITIAL_MODE for a in sc.agents],
+            dtype=np.int64,
+        )
+        periods = np.asarray(core.period(self.P), dtype=float)
+        if not np.allclose(periods, periods[0]):
+            raise ScenarioError([_problem(sc, "the agents' types have different periods")])
+        self.period = float(periods[0])
+        self.behaviours = Behaviours.of(sc, tuple(core.MODES))
+        self.reach = float(np.max(core.region_max_distances(np.zeros((len(sc.agents), 2)),
+                                                            self.P)))  # fmt: skip
+        if np.any(self.behaviours.kind == "bias") and _position_states(self.model) is None:
+            raise ScenarioError([_problem(sc, "a `bias` behaviour needs a pose whose x and y are "
+                                          "states")])  # fmt: skip
+
+    def step(self, k: int) -> Snapshot:
+        """Advance the world over period k: sense, decide, move."""
+        core = self.monitor.core
+        pose = core.pose_in_mode(self.mode, self.state, self.P)
+        slots, mask = neighbour_slots(pose[:, :2], self.reach)
+        S = core.subevents(pose, pose[slots, :2], mask, self.P)
+        self.history.append((S, self.state.copy()))
+        rules_mode = core.step(self.mode, S, self.state, self.P)
+        mode = self._behave(k, rules_mode)
+        samples = self._integrate(k, mode)
+        positions = core.positions(mode[:, None], samples, self.P[:, None, :])
+        snap = Snapshot(k, self.state, pose, S, rules_mode, mode, samples, positions)
+        self.state = samples[:, -1].copy()
+        self.mode = mode
+        return snap
+
+    def _behave(self, k: int, rules_mode: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The mode every agent enters at t_k, given what the rules choose."""
+        b, t = self.behaviours, k * self.period
+        mode = rules_mode.copy()
+        active = t >= b.start - 1e-9
+        stuck = (b.kind == "stuck") & active
+        mode[stuck] = b.mode[stuck]
+        first = (b.kind == "force") & active & (t - b.start < self.period - 1e-9)
+        mode[first] = b.mode[first]
+        swap = (b.kind == "swap") & (rules_mode == b.mode)
+        mode[swap] = b.instead[swap]
+        for i in np.nonzero(b.kind == "delay")[0]:
+            late = k - int(b.periods[i])
+            if late < 0:
+                mode[i] = self.mode[i]
+            else:
+                S_late, Q_late = self.history[late]
+                mode[i] = self.monitor.core.step(self.mode[i : i + 1], S_late[i : i + 1],
+                                                 Q_late[i : i + 1], self.P[i : i + 1])[0]  # fmt: skip
+        return mode
+
+    def _integrate(self, k: int, mode: NDArray[np.int64]) -> Array:
+        """RK4 over the period; a `bias` agent's velocity is turned by its heading bias."""
+        core = self.monitor.core
+        samples: Array = core.simulate(mode, self.state, self.P, self.scenario.substeps)
+        b = self.behaviours
+        biased = np.nonzero((b.kind == "bias") & (k * self.period >= b.start - 1e-9))[0]
+        if biased.size:
+            samples[biased] = _rk4_biased(core, mode[biased], self.state[biased], self.P[biased],
+                                          b.heading[biased], self.period, self.scenario.substeps,
+                                          _position_states(self.model) or (0, 1))  # fmt: skip
+        return samples
+
+
+def _rk4_biased(
+    core: Any, mode: Any, Q: Array, P: Array, bias: Array, T: float, n: int, xy: tuple[int, int]
+) -> Array:
+    """The same RK4 as the generated one, with the position derivatives rotated by ``bias``."""
+    c, s = np.cos(bias)[:, None], np.sin(bias)[:, None]
+    ix, iy = xy
+
+    def f(q: Array) -> Array:
+        d = np.array(core.deriv(mode, q, P), dtype=float)
+        dx, dy = d[:, ix].copy(), d[:, iy].copy()
+        d[:, ix] = c[:, 0] * dx - s[:, 0] * dy
+        d[:, iy] = s[:, 0] * dx + c[:, 0] * dy
+        return d
+
+    h = T / n
+    out = np.empty((Q.shape[0], n + 1, Q.shape[1]))
+    q = Q.astype(float)
+    out[:, 0] = q
+    for j in range(n):
+        k1 = f(q)
+        k2 = f(q + h / 2 * k1)
+        k3 = f(q + h / 2 * k2)
+        k4 = f(q + h * k3)
+        q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out[:, j + 1] = q
+    return out
+
+
+def _position_states(model: Model) -> tuple[int, int] | None:
+    """Indices of the states that are the pose's x and y, if they are plain states."""
+    px, py = model.pose.x, model.pose.y
+    if isinstance(px, ex.Ref) and isinstance(py, ex.Ref) and px.kind == py.kind == "state":
+        names = model.state_names
+        return names.index(px.name), names.index(py.name)
+    return None
+
+
+def _problem(sc: Scenario, message: str) -> Any:
+    from rulec.diagnostics import Diagnostic, Span
+
+    return Diagnostic("scenario", "error", message, Span(sc.file, 1, 1, 1, 2))
