@@ -72,3 +72,24 @@ def check_file(path: str | Path, static_only: bool = False) -> CheckReport:
 
 
 check = check_file
+
+
+def compile_file(
+    path: str | Path, out_dir: str | Path, source_path: str | None = None
+) -> list[Path]:
+    """A ruleset file → its monitor package written to ``out_dir``; the files written.
+
+    Generated code names its source ``source_path``, by default the path relative to the working
+    directory (or the bare file name): never an absolute path. Raises RulecError on errors.
+    """
+    from rulec.codegen import display_path, generate, write
+
+    model = front_end(path).require_model()
+    return write(generate(model, source_path or display_path(path)), out_dir)
+
+
+def load_monitor(path: str | Path) -> Any:
+    """A ruleset file → its generated monitor package, compiled on demand (cached)."""
+    from rulec.codegen.loader import load_monitor as _load_monitor
+
+    return _load_monitor(path)

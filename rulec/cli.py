@@ -58,6 +58,28 @@ def _parser() -> argparse.ArgumentParser:
         help="which intermediate result to print",
     )
     d.set_defaults(run=cmd_dump)
+
+    k = sub.add_parser("compile", help="compile a ruleset into a monitor package",
+                       description="Compile a ruleset into a Python package (numpy and "
+                       "rulec.runtime only): encoder, automaton, predictor, verifier.")  # fmt: skip
+    k.add_argument("file", metavar="FILE", help="ruleset file (.rules)")
+    k.add_argument("-o", "--output", required=True, metavar="DIR", help="package directory")
+    k.set_defaults(run=cmd_compile)
+
+    t = sub.add_parser("test", help="run the test blocks of rulesets",
+                       description="Run the `test` blocks of rulesets against their generated "
+                       "monitors; exit status 1 if any fails.")  # fmt: skip
+    t.add_argument("files", nargs="+", metavar="FILE", help="ruleset files (.rules)")
+    t.set_defaults(run=cmd_test)
+    g = sub.add_parser(
+        "graph",
+        help="draw the mode automaton of a ruleset",
+        description="Write the mode automaton of a ruleset: DOT always, and SVG or PNG by the "
+        "output's extension (with Graphviz `dot` if it is on PATH, else with matplotlib).",
+    )
+    g.add_argument("file", metavar="FILE", help="ruleset file (.rules)")
+    g.add_argument("-o", "--output", required=True, metavar="OUT", help="a .dot, .svg or .png file")
+    g.set_defaults(run=cmd_graph)
     return p
 
 
@@ -104,6 +126,69 @@ def cmd_dump(args: argparse.Namespace) -> int:
     if not fe.ok:
         _print_diagnostics(fe.diagnostics, fe.sources)
         return EXIT_ERRORS
+    return EXIT_OK
+
+
+def cmd_compile(args: argparse.Namespace) -> int:
+    from rulec.api import compile_file
+    from rulec.diagnostics import RulecError
+
+    if not Path(args.file).is_file():
+        print(f"rulec: error: {args.file}: no such file", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        written = compile_file(args.file, args.output)
+    except RulecError as err:
+        _print_diagnostics(err.diagnostics, err.sources)
+        return EXIT_ERRORS
+    print(f"{args.file}: wrote {len(written)} files to {args.output}")
+    return EXIT_OK
+
+
+def cmd_test(args: argparse.Namespace) -> int:
+    from rulec.diagnostics import RulecError
+    from rulec.testing.runner import run_tests
+
+    status, passed, failed = EXIT_OK, 0, 0
+    for file in args.files:
+        if not Path(file).is_file():
+            print(f"rulec: error: {file}: no such file", file=sys.stderr)
+            status = EXIT_USAGE
+            continue
+        try:
+            outcomes = run_tests(file)
+        except RulecError as err:
+            _print_diagnostics(err.diagnostics, err.sources)
+            status = max(status, EXIT_ERRORS)
+            continue
+        for o in outcomes:
+            print(o.report())
+        passed += sum(o.passed for o in outcomes)
+        failed += sum(not o.passed for o in outcomes)
+    print(f"{passed} passed, {failed} failed")
+    return max(status, EXIT_ERRORS if failed else EXIT_OK)
+
+
+def cmd_graph(args: argparse.Namespace) -> int:
+    from rulec.automaton import write_graph
+    from rulec.pipeline import front_end
+
+    if not Path(args.file).is_file():
+        print(f"rulec: error: {args.file}: no such file", file=sys.stderr)
+        return EXIT_USAGE
+    if Path(args.output).suffix.lower() not in (".dot", ".svg", ".png"):
+        print(f"rulec: error: {args.output}: use a .dot, .svg or .png output", file=sys.stderr)
+        return EXIT_USAGE
+    fe = front_end(args.file)
+    if fe.model is None or not fe.ok:
+        _print_diagnostics(fe.diagnostics, fe.sources)
+        return EXIT_ERRORS
+    try:
+        written, how = write_graph(fe.model, args.output)
+    except OSError as err:
+        print(f"rulec: error: {args.output}: {err.strerror or err}", file=sys.stderr)
+        return EXIT_USAGE
+    print(f"wrote {' and '.join(str(w) for w in written)}, {how}")
     return EXIT_OK
 
 

@@ -2,4 +2,12 @@
 
 Only numpy and the standard library may be imported here (never the compiler, lark, z3, networkx or
 jinja2), so that a generated package runs with `numpy` and `rulec.runtime` alone.
+
+Modules: ``consensus`` (logical consensus, eq. 8), ``geometry`` (regions in the body frame),
+``kleene`` (three-valued knowledge, case splits), ``integrate`` (RK4), ``verify`` (Hausdorff
+distance, verdicts), ``numeric`` (the rule language's functions), ``names`` (scalar look-ups).
 """
+
+from rulec.runtime import consensus, geometry, integrate, kleene, names, numeric, verify
+
+__all__ = ["consensus", "geometry", "integrate", "kleene", "names", "numeric", "verify"]

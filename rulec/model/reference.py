@@ -1,0 +1,155 @@
+"""Reference semantics beyond :mod:`rulec.model.evaluate`, written plainly, one situation at a time.
+
+The oracle of the code generator's tests: region membership and sub-events (LANGUAGE.md §4.1), and
+the exact successor set (§4.8) by brute force over every completion of the unknowns.
+
+Region membership compares squared distances (``r0**2 <= a*a + l*l < r1**2``) and bearings as
+``degrees(atan2(left, ahead)) mod 360`` in ``[b0, b1)`` (wrapping; full when ``b1 - b0 >= 360``).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Iterable, Mapping
+
+from rulec import expr as ex
+from rulec.model.evaluate import Env, evaluate
+from rulec.model.ir import DEFAULT_AGENT, Box, Disc, Model, Sector
+
+
+def _mod360(x: float) -> float:
+    r = x % 360.0
+    return r - 360.0 if r >= 360.0 else r
+
+
+def in_bearing(brg: float, b0: float, b1: float) -> bool:
+    """Bearing (degrees, [0, 360)) in the half-open, possibly wrapping interval [b0, b1)."""
+    if b1 - b0 >= 360.0:
+        return True
+    return _mod360(brg - b0 % 360.0) < (b1 - b0) % 360.0
+
+
+def in_region(
+    model: Model, region: str, ahead: float, left: float, agent: str = DEFAULT_AGENT
+) -> bool:
+    """The body-frame point (ahead, left) lies in the region of an agent of type ``agent``."""
+    shape = model.regions[region].shape
+    env = Env(model.values(agent))
+
+    def v(e: ex.Expr) -> float:
+        return float(evaluate(e, env))
+
+    d2 = ahead * ahead + left * left
+    if isinstance(shape, Disc):
+        return v(shape.radius) > 0 and d2 < v(shape.radius) ** 2
+    if isinstance(shape, Box):
+        return v(shape.a0) <= ahead < v(shape.a1) and v(shape.l0) <= left < v(shape.l1)
+    assert isinstance(shape, Sector)
+    r0, r1 = v(shape.r0), v(shape.r1)
+    if not ((r0 <= 0 or d2 >= r0 * r0) and r1 > 0 and d2 < r1 * r1):
+        return False
+    brg = _mod360(math.atan2(left, ahead) * (180.0 / math.pi))
+    return in_bearing(brg, v(shape.b0), v(shape.b1))
+
+
+def body(pose: tuple[float, float, float], xy: tuple[float, float]) -> tuple[float, float]:
+    """A world point in the body frame of ``pose``."""
+    dx, dy = xy[0] - pose[0], xy[1] - pose[1]
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return dx * c + dy * s, dy * c - dx * s
+
+
+def subevents(
+    model: Model,
+    pose: tuple[float, float, float],
+    others: Iterable[tuple[float, float]],
+    agent: str = DEFAULT_AGENT,
+) -> dict[str, bool]:
+    """s_j = some other agent lies in region j placed at ``pose``."""
+    rel = [body(pose, p) for p in others]
+    return {r: any(in_region(model, r, a, lf, agent) for a, lf in rel) for r in model.regions}
+
+
+def _free_evaluate(e: ex.Expr, env: Env, free: Mapping[ex.Expr, bool]) -> bool:
+    """A condition where the comparisons in ``free`` take their assigned values."""
+    if isinstance(e, ex.Compare) and e in free:
+        return free[e]
+    match e:
+        case ex.Not(arg=a):
+            return not _free_evaluate(a, env, free)
+        case ex.And(left=lhs, right=rhs):
+            return _free_evaluate(lhs, env, free) and _free_evaluate(rhs, env, free)
+        case ex.Or(left=lhs, right=rhs):
+            return _free_evaluate(lhs, env, free) or _free_evaluate(rhs, env, free)
+        case ex.Implies(left=lhs, right=rhs):
+            return (not _free_evaluate(lhs, env, free)) or _free_evaluate(rhs, env, free)
+        case ex.Cond(then=t, test=c, orelse=o):
+            return _free_evaluate(t if _free_evaluate(c, env, free) else o, env, free)
+        case ex.Ref(kind="event", name=n) if env.model is not None:
+            return _free_evaluate(env.model.events[n].expr, env, free)
+        case ex.Ref(kind="let", name=n) if env.model is not None:
+            return _free_evaluate(env.model.lets[n].expr, env, free)
+    return bool(evaluate(e, env))
+
+
+def _comparisons(model: Model, exprs: Iterable[ex.Expr], unknown: set[str]) -> list[ex.Expr]:
+    """Comparisons in the conditions (through events and lets) that read an unknown state."""
+    found: list[ex.Expr] = []
+    todo = list(exprs)
+    while todo:
+        for node in todo.pop().walk():
+            if isinstance(node, ex.Ref) and node.kind == "event":
+                todo.append(model.events[node.name].expr)
+            elif isinstance(node, ex.Ref) and node.kind == "let":
+                todo.append(model.lets[node.name].expr)
+            elif (
+                isinstance(node, ex.Compare) and node not in found and _reads(model, node, unknown)
+            ):
+                found.append(node)
+    return found
+
+
+def _reads(model: Model, e: ex.Expr, states: set[str]) -> bool:
+    for r in ex.refs(e):
+        if r.kind == "state" and r.name in states:
+            return True
+        if r.kind == "let" and _reads(model, model.lets[r.name].expr, states):
+            return True
+        if r.kind == "event" and _reads(model, model.events[r.name].expr, states):
+            return True
+    return False
+
+
+def successors(
+    model: Model,
+    modes: Iterable[str],
+    subevents: Mapping[str, bool | None],
+    state: Mapping[str, float | None],
+    agent: str = DEFAULT_AGENT,
+) -> set[str]:
+    """Every δ(m, completion) for m in ``modes``, by brute force over all completions.
+
+    Unknown sub-events are None (missing ones are False); a state given as None is unknown, and
+    every comparison reading an unknown state is a free boolean.
+    """
+    unknown_s = [r for r in model.regions if r in subevents and subevents[r] is None]
+    unknown_q = {s for s, v in state.items() if v is None}
+    q = {s: float(v) for s, v in state.items() if v is not None}
+    out: set[str] = set()
+    for mode in modes:
+        rules = model.rules_from(mode)
+        free = _comparisons(model, [r.guard for r in rules], unknown_q)
+        for s_vals in itertools.product((False, True), repeat=len(unknown_s)):
+            s = {r: bool(subevents.get(r)) for r in model.regions} | dict(
+                zip(unknown_s, s_vals, strict=True)
+            )
+            for c_vals in itertools.product((False, True), repeat=len(free)):
+                env = Env(model.values(agent), model, state=q, subevents=s)
+                assignment = dict(zip(free, c_vals, strict=True))
+                fired = [r for r in rules if _free_evaluate(r.guard, env, assignment)]
+                out.add(fired[0].target if fired else mode)
+    return out
+
+
+__all__ = ["body", "in_bearing", "in_region", "subevents", "successors"]
