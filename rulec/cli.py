@@ -80,6 +80,23 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("file", metavar="FILE", help="ruleset file (.rules)")
     g.add_argument("-o", "--output", required=True, metavar="OUT", help="a .dot, .svg or .png file")
     g.set_defaults(run=cmd_graph)
+
+    m = sub.add_parser(
+        "simulate",
+        help="run scenarios: a team, its monitors, consensus and verdicts",
+        description="Simulate scenarios (TOML): robots of the ruleset's agent types, some "
+        "misbehaving, a monitor on every robot, the logical consensus between them. Writes "
+        "verdicts.json, log.jsonl, plots and report.html; exit status 1 if a scenario's [expect] "
+        "does not hold.",
+    )
+    m.add_argument("files", nargs="+", metavar="SCENARIO", help="scenario files (.toml)")
+    m.add_argument(
+        "--out",
+        default="out",
+        metavar="DIR",
+        help="output folder (one subfolder per scenario if several; default: out)",
+    )
+    m.set_defaults(run=cmd_simulate)
     return p
 
 
@@ -190,6 +207,33 @@ def cmd_graph(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     print(f"wrote {' and '.join(str(w) for w in written)}, {how}")
     return EXIT_OK
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from rulec.diagnostics import RulecError
+    from rulec.sim.run import run_scenario
+
+    status = EXIT_OK
+    for file in args.files:
+        if not Path(file).is_file():
+            print(f"rulec: error: {file}: no such file", file=sys.stderr)
+            status = EXIT_USAGE
+            continue
+        out = Path(args.out) if len(args.files) == 1 else Path(args.out) / Path(file).stem
+        try:
+            summary, problems = run_scenario(file, out)
+        except RulecError as err:
+            _print_diagnostics(err.diagnostics, err.sources)
+            status = max(status, EXIT_ERRORS)
+            continue
+        except OSError as err:
+            print(f"rulec: error: {out}: {err.strerror or err}", file=sys.stderr)
+            status = EXIT_USAGE
+            continue
+        print(summary)
+        if problems:
+            status = max(status, EXIT_ERRORS)
+    return status
 
 
 def main(argv: Sequence[str] | None = None) -> int:

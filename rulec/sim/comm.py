@@ -35,14 +35,14 @@ def comm_graph(
 
 def adjacency(g: nx.Graph, names: Sequence[str]) -> NDArray[np.bool_]:
     """The (N, N) boolean adjacency matrix of ``g`` in the order of ``names``, no self loops."""
-    a = nx.to_numpy_array(g, nodelist=list(names), dtype=bool, weight=None)
+    a: NDArray[np.bool_] = nx.to_numpy_array(g, nodelist=list(names), dtype=bool, weight=None)
     np.fill_diagonal(a, False)
-    return a.astype(bool)
+    return a
 
 
 def range_adjacency(positions: NDArray[np.float64], comm_range: float) -> NDArray[np.bool_]:
     """(N, 2) positions → adjacency of agents closer than ``comm_range`` (no graph object)."""
     diff = positions[:, None, :] - positions[None, :, :]
-    a = np.einsum("ijk,ijk->ij", diff, diff) < comm_range * comm_range
+    a: NDArray[np.bool_] = np.einsum("ijk,ijk->ij", diff, diff) < comm_range * comm_range
     np.fill_diagonal(a, False)
     return a

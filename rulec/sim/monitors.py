@@ -104,9 +104,19 @@ class Monitors:
         alone = ver.verdict(close & alone_p, alone_f)
         within = close & poss
         self._store(obs, tgt, n_agents, np.where(within.any(axis=1)[:, None], within, True))
-        return PeriodVerdicts(obs, tgt, verdict, alone, poss, np.where(poss, distances, np.inf),
-                              agreed, known, predicted if self.keep_predictions else None,
-                              measured, rounds)  # fmt: skip
+        return PeriodVerdicts(
+            obs,
+            tgt,
+            verdict,
+            alone,
+            poss,
+            np.where(poss, distances, np.inf),
+            agreed,
+            known,
+            predicted if self.keep_predictions else None,
+            measured,
+            rounds,
+        )
 
     # --- sensing ---------------------------------------------------------------------------------
 
@@ -126,8 +136,9 @@ class Monitors:
             rel = _to_body(pose[tgt], pose[obs, :2])
             ok = self.core.in_regions(rel, self.P[tgt]).any(axis=-1)
         else:
-            ok = self.core.measurable(pose[obs], self.P[obs], pose[tgt], self.P[tgt],
-                                      pose[tgt, None, :2])[:, 0]  # fmt: skip
+            ok = self.core.measurable(
+                pose[obs], self.P[obs], pose[tgt], self.P[tgt], pose[tgt, None, :2]
+            )[:, 0]
         order = np.lexsort((obs[ok], tgt[ok]))
         return obs[ok][order], tgt[ok][order]
 
@@ -154,7 +165,7 @@ class Monitors:
         used = used & (seen | itself)
         xy = xy_true + np.where(itself[..., None], 0.0, self._noise(rng, xy_true.shape))
         V = self.core.visibility(tpose, self.P[tgt], pose[obs], self.P[obs], self.margin)
-        return tuple(self.core.lower(tpose, self.P[tgt], V, xy, used, 2 * self.margin))  # type: ignore[return-value]
+        return tuple(self.core.lower(tpose, self.P[tgt], V, xy, used, 2 * self.margin))
 
     def _broadcast_state(self, snap: Snapshot, tgt: Int, xy: Float) -> Float:
         q0 = snap.state[tgt].copy()
@@ -208,8 +219,11 @@ class Monitors:
             if self.record_bounds:
                 k = int(count[t])
                 a = A[t, :k, :k]
-                rounds[h] = (int(res.rounds[t]), cons.diameter(a),
-                             cons.optimal_rounds(V[t, :k], a)[0])  # fmt: skip
+                rounds[h] = (
+                    int(res.rounds[t]),
+                    cons.diameter(a),
+                    cons.optimal_rounds(V[t, :k], a)[0],
+                )
             else:
                 rounds[h] = (int(res.rounds[t]), -1, -1)
         return np.asarray(res.x)[row, slot], np.asarray(res.known)[row, slot], rounds

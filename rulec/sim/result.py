@@ -37,6 +37,7 @@ class MonitorTrace:
     consensus_decided: NDArray[np.bool_]
     predicted: NDArray[np.float64]
     measured: NDArray[np.float64]
+    alone: tuple[str, ...] = ()  # the verdicts from the observer's own knowledge only
 
     @property
     def reputation(self) -> tuple[str, int | None]:
@@ -106,10 +107,15 @@ class RunResult:
                     item["first_detection_period"] = first
                 verdicts.append(item)
         consensus = [
-            {"period": c.period, "target": c.target, "rounds": c.rounds, "diameter": c.diameter,
-             "optimal": c.optimal}
+            {
+                "period": c.period,
+                "target": c.target,
+                "rounds": c.rounds,
+                "diameter": c.diameter,
+                "optimal": c.optimal,
+            }
             for c in self.consensus
-        ]  # fmt: skip
+        ]
         return {
             "scenario": self.scenario_file,
             "ruleset": self.ruleset_name,

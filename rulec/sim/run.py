@@ -36,25 +36,79 @@ class Options:
     log: bool = True
 
 
+def run_scenario(path: str | Path, out: Path) -> tuple[str, list[str]]:
+    """A scenario file → its report in ``out``; (a text summary, the unmet expectations)."""
+    from rulec.report import write_report
+    from rulec.sim.expect import check_expectations
+
+    scenario, model = load_scenario(path)
+    result = simulate(scenario, model)
+    write_report(result, out, _accuracy(model))
+    problems = check_expectations(scenario.expect, result)
+    return summarise(result, problems, out), problems
+
+
+def _accuracy(model: Model) -> float:
+    from rulec.model.evaluate import Env, evaluate
+
+    return float(evaluate(model.accuracy, Env(model.values())))
+
+
+def summarise(result: RunResult, problems: list[str], out: Path) -> str:
+    """The verdict matrix and the expectations as text."""
+    names = result.names
+    width = max(8, *(len(n) for n in names)) + 2
+    lines = [
+        f"{result.scenario_file}: {result.periods} periods of {result.period:g} s, "
+        f"{len(names)} agents ({', '.join(sorted(result.misbehaving)) or 'none'} "
+        "misbehaving)",
+        "observer \\ target".ljust(width + 4) + "".join(n.ljust(width + 6) for n in names),
+    ]
+    for o in names:
+        row = o.ljust(width + 4)
+        for t in names:
+            rep, first = result.reputation(o, t) if o != t else ("-", None)
+            cell = rep if first is None else f"{rep}@{first}"
+            row += cell.ljust(width + 6)
+        lines.append(row.rstrip())
+    if problems:
+        lines += ["expectations NOT met:", *(f"  - {p}" for p in problems)]
+    else:
+        lines.append("expectations met")
+    lines.append(f"report: {out / 'report.html'}")
+    return "\n".join(lines)
+
+
 def simulate_file(path: str | Path, options: Options | None = None) -> RunResult:
     """A scenario file → the result of running it."""
     scenario, model = load_scenario(path)
     return simulate(scenario, model, options)
 
 
-def simulate(scenario: Scenario, model: Model, options: Options | None = None,
-             progress: Callable[[int, int], None] | None = None) -> RunResult:  # fmt: skip
+def simulate(
+    scenario: Scenario,
+    model: Model,
+    options: Options | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> RunResult:
     """A loaded scenario and its Model → RunResult."""
     from rulec.api import load_monitor
 
     opts = options or Options()
     monitor = load_monitor(scenario.ruleset)
     world = World(scenario, model, monitor)
-    monitors = Monitors(monitor.core, monitor.predictor, world.P, scenario.noise,
-                        _position_states(model), opts.keep_predictions, opts.record_bounds,
-                        _start_knowledge(scenario, monitor.core))  # fmt: skip
+    monitors = Monitors(
+        monitor.core,
+        monitor.predictor,
+        world.P,
+        scenario.noise,
+        _position_states(model),
+        opts.keep_predictions,
+        opts.record_bounds,
+        _start_knowledge(scenario, monitor.core),
+    )
     rng = np.random.default_rng(scenario.seed)
-    periods = max(1, int(math.floor(scenario.duration / world.period + 1e-9)))
+    periods = max(1, math.floor(scenario.duration / world.period + 1e-9))
     snaps: list[Snapshot] = []
     steps: list[PeriodVerdicts] = []
     for k in range(periods):
@@ -93,15 +147,21 @@ def _result(
         [snaps[0].positions[:, :1]] + [s.positions[:, 1:] for s in snaps], axis=1
     ).transpose(1, 0, 2)
     modes = np.stack([s.mode for s in snaps])
-    values = [model.values(a.type) | dict(a.params) for a in scenario.agents]
+    values = [{**model.values(a.type), **a.params} for a in scenario.agents]
     goals = tuple((v["gx"], v["gy"]) if "gx" in v and "gy" in v else None for v in values)
     consensus = tuple(
         ConsensusRecord(k, names[h], r, d, o)
         for k, st in enumerate(steps)
         for h, (r, d, o) in sorted(st.rounds.items())
     )
-    log = tuple(_log_record(k, s, st, names, monitor) for k, (s, st) in
-                enumerate(zip(snaps, steps, strict=True))) if opts.log else ()  # fmt: skip
+    log = (
+        tuple(
+            _log_record(k, s, st, names, monitor)
+            for k, (s, st) in enumerate(zip(snaps, steps, strict=True))
+        )
+        if opts.log
+        else ()
+    )
     return RunResult(
         scenario_file=scenario.file,
         ruleset_name=model.name,
@@ -126,12 +186,14 @@ def _traces(
     steps: list[PeriodVerdicts], names: tuple[str, ...], nm: int, substeps: int
 ) -> dict[tuple[str, str], MonitorTrace]:
     """Per (observer, target) pair, its verdict and evidence in every period."""
-    pairs = sorted({(int(o), int(t)) for st in steps for o, t in zip(st.observer, st.target,
-                                                                        strict=True)})  # fmt: skip
+    pairs = sorted(
+        {(int(o), int(t)) for st in steps for o, t in zip(st.observer, st.target, strict=True)}
+    )
     K = len(steps)
     out: dict[tuple[str, str], MonitorTrace] = {}
     for o, t in pairs:
         verdicts = ["unobserved"] * K
+        alone = ["unobserved"] * K
         cand = np.zeros((K, nm), dtype=bool)
         dist = np.full((K, nm), np.nan)
         decided = np.zeros(K, dtype=bool)
@@ -143,14 +205,16 @@ def _traces(
                 continue
             r = int(rows[0])
             verdicts[k] = VERDICTS[int(st.verdict[r])]
+            alone[k] = VERDICTS[int(st.alone[r])]
             cand[k] = st.candidates[r]
             dist[k] = np.where(st.candidates[r], st.distances[r], np.nan)
             decided[k] = st.verdict[r] != st.alone[r]
             if st.predicted is not None:
                 pred[k] = np.where(st.candidates[r][:, None, None], st.predicted[r], np.nan)
             meas[k] = st.measured[r]
-        out[(names[o], names[t])] = MonitorTrace(names[o], names[t], tuple(verdicts), cand, dist,
-                                                 decided, pred, meas)  # fmt: skip
+        out[(names[o], names[t])] = MonitorTrace(
+            names[o], names[t], tuple(verdicts), cand, dist, decided, pred, meas, tuple(alone)
+        )
     return out
 
 
@@ -162,25 +226,33 @@ def _log_record(
     mon = []
     for r in range(st.observer.size):
         cand = [core.MODES[m] for m in np.nonzero(st.candidates[r])[0]]
-        mon.append({
-            "observer": names[int(st.observer[r])],
-            "target": names[int(st.target[r])],
-            "agreed": {regions[j]: (bool(st.agreed[r, j]) if st.known[r, j] else None)
-                       for j in range(len(regions))},
-            "candidates": cand,
-            "distances": {core.MODES[m]: float(st.distances[r, m])
-                          for m in np.nonzero(st.candidates[r])[0]},
-            "verdict": VERDICTS[int(st.verdict[r])],
-            "verdict_alone": VERDICTS[int(st.alone[r])],
-        })  # fmt: skip
+        mon.append(
+            {
+                "observer": names[int(st.observer[r])],
+                "target": names[int(st.target[r])],
+                "agreed": {
+                    regions[j]: (bool(st.agreed[r, j]) if st.known[r, j] else None)
+                    for j in range(len(regions))
+                },
+                "candidates": cand,
+                "distances": {
+                    core.MODES[m]: float(st.distances[r, m])
+                    for m in np.nonzero(st.candidates[r])[0]
+                },
+                "verdict": VERDICTS[int(st.verdict[r])],
+                "verdict_alone": VERDICTS[int(st.alone[r])],
+            }
+        )
     return {
         "period": k,
         "modes": {n: core.MODES[int(m)] for n, m in zip(names, snap.mode, strict=True)},
-        "rules_chose": {n: core.MODES[int(m)] for n, m in zip(names, snap.rules_mode,
-                                                               strict=True)},  # fmt: skip
-        "subevents": {n: [regions[j] for j in np.nonzero(snap.subevents[i])[0]]
-                      for i, n in enumerate(names)},  # fmt: skip
-        "consensus": {names[h]: {"rounds": r, "diameter": d, "optimal": o}
-                      for h, (r, d, o) in sorted(st.rounds.items())},  # fmt: skip
+        "rules_chose": {n: core.MODES[int(m)] for n, m in zip(names, snap.rules_mode, strict=True)},
+        "subevents": {
+            n: [regions[j] for j in np.nonzero(snap.subevents[i])[0]] for i, n in enumerate(names)
+        },
+        "consensus": {
+            names[h]: {"rounds": r, "diameter": d, "optimal": o}
+            for h, (r, d, o) in sorted(st.rounds.items())
+        },
         "monitors": mon,
     }

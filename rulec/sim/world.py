@@ -1,4 +1,4 @@
-"""World: the true motion of a team — agents of the ruleset's types following (or breaking) the rules.
+"""World: the true motion of a team, agents of the ruleset's types following or breaking the rules.
 
 Input: a Scenario, its Model and the generated monitor module of the ruleset. Each period
 :meth:`World.step` computes every agent's sub-events from the true positions of the others, the
@@ -91,11 +91,11 @@ class World:
             raise ScenarioError([_problem(sc, "the agents' types have different periods")])
         self.period = float(periods[0])
         self.behaviours = Behaviours.of(sc, tuple(core.MODES))
-        self.reach = float(np.max(core.region_max_distances(np.zeros((len(sc.agents), 2)),
-                                                            self.P)))  # fmt: skip
+        self.reach = float(np.max(core.region_max_distances(np.zeros((len(sc.agents), 2)), self.P)))
         if np.any(self.behaviours.kind == "bias") and _position_states(self.model) is None:
-            raise ScenarioError([_problem(sc, "a `bias` behaviour needs a pose whose x and y are "
-                                          "states")])  # fmt: skip
+            raise ScenarioError(
+                [_problem(sc, "a `bias` behaviour needs a pose whose x and y are states")]
+            )
 
     def step(self, k: int) -> Snapshot:
         """Advance the world over period k: sense, decide, move."""
@@ -130,8 +130,9 @@ class World:
                 mode[i] = self.mode[i]
             else:
                 S_late, Q_late = self.history[late]
-                mode[i] = self.monitor.core.step(self.mode[i : i + 1], S_late[i : i + 1],
-                                                 Q_late[i : i + 1], self.P[i : i + 1])[0]  # fmt: skip
+                mode[i] = self.monitor.core.step(
+                    self.mode[i : i + 1], S_late[i : i + 1], Q_late[i : i + 1], self.P[i : i + 1]
+                )[0]
         return mode
 
     def _integrate(self, k: int, mode: NDArray[np.int64]) -> Array:
@@ -141,9 +142,16 @@ class World:
         b = self.behaviours
         biased = np.nonzero((b.kind == "bias") & (k * self.period >= b.start - 1e-9))[0]
         if biased.size:
-            samples[biased] = _rk4_biased(core, mode[biased], self.state[biased], self.P[biased],
-                                          b.heading[biased], self.period, self.scenario.substeps,
-                                          _position_states(self.model) or (0, 1))  # fmt: skip
+            samples[biased] = _rk4_biased(
+                core,
+                mode[biased],
+                self.state[biased],
+                self.P[biased],
+                b.heading[biased],
+                self.period,
+                self.scenario.substeps,
+                _position_states(self.model) or (0, 1),
+            )
         return samples
 
 
