@@ -1,0 +1,124 @@
+"""Every shipped scenario is judged as it says; runs are reproducible; bad scenarios are refused
+with the file, line and column of the problem."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from rulec.cli import main
+from rulec.diagnostics import render_all
+from rulec.sim.expect import check_expectations
+from rulec.sim.run import simulate
+from rulec.sim.scenario import ScenarioError, load_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_shipped_scenario_is_judged_as_it_says(path: Path) -> None:
+    scenario, model = load_scenario(path)
+    assert scenario.expect, "every shipped scenario states what it must show"
+    result = simulate(scenario, model)
+    assert check_expectations(scenario.expect, result) == []
+    cooperative = {a.name for a in scenario.agents if not a.behaviour.misbehaving}
+    for (obs, tgt), trace in result.monitors.items():
+        if tgt in cooperative:
+            assert trace.reputation[0] != "misbehaving", f"{obs} falsely flags {tgt}"
+
+
+def test_the_paper_experiment() -> None:
+    scenario, model = load_scenario(ROOT / "scenarios" / "planet_a2_fast.toml")
+    result = simulate(scenario, model)
+    flagged = {k for k, t in result.monitors.items() if t.reputation[0] == "misbehaving"}
+    assert flagged == {("A1", "A2"), ("A3", "A2"), ("A4", "A2")}
+    assert result.types == ("default", "Locomove", "Skywalker", "default")
+
+
+def test_runs_are_reproducible_from_the_seed(tmp_path: Path) -> None:
+    path = ROOT / "scenarios" / "example1_stuck.toml"
+    for name in ("a", "b"):
+        assert main(["simulate", str(path), "--out", str(tmp_path / name)]) == 0
+    for f in ("verdicts.json", "log.jsonl", "report.html", "trajectories.png", "monitors.png"):
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
+
+
+def test_verdicts_json_follows_the_contract(tmp_path: Path) -> None:
+    assert main(["simulate", str(SCENARIOS[0]), "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "verdicts.json").read_text())
+    assert list(data) == ["scenario", "ruleset", "periods", "agents", "verdicts", "consensus"]
+    reps = {"cooperative", "uncertain", "misbehaving", "unobserved"}
+    for v in data["verdicts"]:
+        assert {"observer", "target", "reputation"} <= v.keys() and v["reputation"] in reps
+    for c in data["consensus"]:
+        assert {"period", "target", "rounds", "diameter"} <= c.keys()
+        assert 0 <= c["rounds"] <= c["diameter"]
+
+
+def test_consensus_rounds_stay_within_the_optimal_bound() -> None:
+    scenario, model = load_scenario(ROOT / "scenarios" / "planet_a2_fast.toml")
+    result = simulate(scenario, model)
+    assert result.consensus
+    for c in result.consensus:
+        assert 0 <= c.rounds <= c.diameter
+        assert c.optimal <= c.diameter
+
+
+BASE = """ruleset = "../rulesets/example1.rules"
+duration = 10.0
+seed = 1
+
+[sensing]
+noise = 0.5
+
+[communication]
+range = 5000.0
+
+[[agent]]
+name = "A1"
+state = { x = 0.0, y = 0.0 }
+
+[[agent]]
+name = "A2"
+state = { x = 900.0, y = 0.0 }
+params = { psi0_deg = 180 }
+"""
+
+BAD = {
+    "toml": (BASE.replace("duration = 10.0", "duration = = 10"), 2, "not valid TOML"),
+    "unknown key": ("speed = 3\n" + BASE, 1, "unknown key `speed`"),
+    "agent key": (BASE + "speed = 3\n", 19, "agent `A2`: unknown key `speed`"),
+    "agent type": (BASE.replace('name = "A2"', 'name = "A2"\ntype = "Jet"'), 17,
+                   "agent `A2`: unknown agent type `Jet`"),
+    "state name": (BASE.replace("x = 900.0", "z = 900.0"), 17, "agent `A2`: state: unknown name "
+                   "`z`"),
+    "behaviour": (BASE + 'behavior = { kind = "sleepy" }\n', 19,
+                  "agent `A2`: unknown behaviour str 'sleepy'"),
+    "mode": (BASE + 'behavior = { kind = "stuck", mode = "Up", from = 1.0 }\n', 19,
+             "agent `A2`: unknown mode `Up`"),
+    "missing": (BASE + 'behavior = { kind = "swap", mode = "Left" }\n', 19,
+                "agent `A2`: behaviour `swap` needs `instead`"),
+    "duration": (BASE.replace("duration = 10.0", "duration = -1.0"), 2,
+                 "`duration` must be positive"),
+    "link": (BASE.replace("range = 5000.0", 'links = [["A1", "A9"]]'), 9,
+             "link names unknown agent `A9`"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_scenario_is_refused_with_its_position(case: str, tmp_path: Path) -> None:
+    text, line, message = BAD[case]
+    path = tmp_path / "scenarios" / "bad.toml"
+    path.parent.mkdir()
+    (tmp_path / "rulesets").symlink_to(ROOT / "rulesets")
+    path.write_text(text)
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    first = err.value.diagnostics[0]
+    assert first.message.startswith(message), render_all(err.value.diagnostics, err.value.sources)
+    assert first.span is not None and first.span.line == line
+    assert main(["simulate", str(path), "--out", str(tmp_path / "out")]) == 1
+    assert not (tmp_path / "out").exists()
