@@ -1,11 +1,69 @@
-"""Check: Model → findings proved with Z3 (consistency, dead rules, reachability, properties)."""
+"""Check: Model → findings proved with Z3 (consistency, dead rules, reachability, properties).
+
+The stages, each a module named for the findings it produces:
+
+    regions     empty-region                   closed form, at every agent type's values
+    visibility  unmonitorable                  visibility table or sensor footprints
+    rules       dead-rule, conflict, redundant one Z3 session per valuation of the parameters
+    decoders    input-domain
+    reach       unreachable-mode, chattering
+    properties  property-proved, property-violated
+    (all)       solver-unknown                 whenever Z3 cannot decide: nothing is claimed
+
+:mod:`~rulec.check.encode` turns Model expressions into Z3 terms, :mod:`~rulec.check.geometry`
+and :mod:`~rulec.check.witness` the regions, and :mod:`~rulec.check.session` solves goals,
+realising every "sat" with witness points and confirming over-approximated ones with the reference
+interpreter.
+Z3 is imported only when ``check_model`` runs.
+"""
 
 from __future__ import annotations
 
-from rulec.diagnostics import Diagnostic
+from typing import TYPE_CHECKING
+
+from rulec.diagnostics import Diagnostic, sort_key
 from rulec.model import Model
 
+if TYPE_CHECKING:
+    from rulec.check.session import CheckOptions
 
-def check_model(model: Model) -> list[Diagnostic]:
+
+def check_model(model: Model, options: CheckOptions | None = None) -> list[Diagnostic]:
     """Model → the findings of every Z3 check, in source order."""
-    return []
+    from rulec.check import decoders, properties, reach, regions, report, rules, visibility
+    from rulec.check.encode import regions_of, valuations
+    from rulec.check.session import CheckOptions, Session
+
+    opts = options or CheckOptions()
+    out = regions.check_empty_regions(model)
+    if out:  # an empty region would only make the other checks noisy
+        return sorted(out, key=sort_key)
+    out += visibility.check_visibility(model, opts)
+    relevant = regions_of(
+        model, [r.guard for r in model.rules] + [p.expr for p in model.properties]
+    )
+    found, sessions = [], []
+    for valuation in valuations(model):
+        session = Session(model, valuation, opts)
+        for fact in session.geometry.initial_facts(relevant):
+            session.learn(fact)
+        diagnostics = rules.check_rules(session) + decoders.check_decoders(session)
+        more, reachable = reach.check_reach(session)
+        diagnostics += more + reach.check_chattering(session, reachable)
+        found.append((valuation, diagnostics))
+        sessions.append((valuation, session, reachable))
+    out += _unique(report.merge(found, list(model.agents)))
+    out += properties.check_properties(sessions)
+    return sorted(out, key=sort_key)
+
+
+def _unique(diagnostics: list[Diagnostic]) -> list[Diagnostic]:
+    """One solver-unknown finding per place: several queries about one rule say one thing."""
+    seen: set[object] = set()
+    out = []
+    for d in diagnostics:
+        key = (d.code, d.span) if d.code == "solver-unknown" else id(d)
+        if key not in seen:
+            seen.add(key)
+            out.append(d)
+    return out

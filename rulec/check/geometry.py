@@ -1,0 +1,257 @@
+"""Geometry: region shapes → numeric shapes, closed-form facts, and Z3 membership constraints.
+
+A point is (ahead, left) in the agent's body frame. Membership, as read here (LANGUAGE.md §3):
+
+- a sector holds p when ``r0 <= |p| < r1`` and its bearing ``atan2(left, ahead)`` in degrees,
+  taken in [0, 360), lies in ``[b0, b1)``; the interval runs counter-clockwise from ``b0`` and may
+  wrap (``315 .. 45`` is 90 degrees wide); ``b1 - b0 >= 360`` is the full circle; ``b0 == b1`` is
+  empty. The origin has bearing 0, as ``atan2(0, 0) = 0``.
+- a disc is ``sector(range 0 .. R, bearing 0 .. 360)``; a box holds p when ``a0 <= ahead < a1`` and
+  ``l0 <= left < l1``.
+
+Z3 encodes a bearing bound b without trigonometry: the half-plane test of p against the unit vector
+(cos b, sin b), computed numerically (exactly at multiples of 90 degrees).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import z3
+
+from rulec.check.encode import Encoder, Term, num
+from rulec.expr import Expr
+from rulec.model.evaluate import Env, evaluate
+from rulec.model.ir import Box, Disc, Region, Sector, Shape
+
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class NumSector:
+    """An annular sector with known bounds: radii, start bearing in [0, 360) and width (degrees)."""
+
+    r0: float
+    r1: float
+    start: float
+    width: float
+
+
+@dataclass(frozen=True)
+class NumBox:
+    a0: float
+    a1: float
+    l0: float
+    l1: float
+
+
+NumShape = NumSector | NumBox
+
+
+def bearing_interval(b0: float, b1: float) -> tuple[float, float]:
+    """Bearing bounds in degrees → (start in [0, 360), width in [0, 360])."""
+    width = b1 - b0
+    if width >= 360:
+        return b0 % 360.0, 360.0
+    return b0 % 360.0, (width % 360.0 if width != 0 else 0.0)
+
+
+def numeric_shape(shape: Shape, values: Mapping[str, float]) -> NumShape:
+    """A region shape and parameter values → its numeric shape."""
+
+    def v(e: Expr) -> float:
+        return float(evaluate(e, Env(values)))
+
+    if isinstance(shape, Disc):
+        return NumSector(0.0, v(shape.radius), 0.0, 360.0)
+    if isinstance(shape, Sector):
+        return NumSector(v(shape.r0), v(shape.r1), *bearing_interval(v(shape.b0), v(shape.b1)))
+    return NumBox(v(shape.a0), v(shape.a1), v(shape.l0), v(shape.l1))
+
+
+def in_bearing(bearing: float, start: float, width: float) -> bool:
+    """A bearing in degrees lies in the half-open interval [start, start + width) modulo 360."""
+    return width >= 360 or (bearing - start) % 360.0 < width
+
+
+def contains(s: NumShape, p: Point) -> bool:
+    """Whether the point lies in the shape (floats, as a runtime would compute it)."""
+    a, left = p
+    if isinstance(s, NumBox):
+        return s.a0 <= a < s.a1 and s.l0 <= left < s.l1
+    r = math.hypot(a, left)
+    return s.r0 <= r < s.r1 and in_bearing(
+        math.degrees(math.atan2(left, a)) % 360.0, s.start, s.width
+    )
+
+
+def robustly(s: NumShape, p: Point, inside: bool) -> bool:
+    """The point and its four close neighbours are all inside (or all outside) the shape."""
+    d = 1e-6 * max(1.0, abs(p[0]), abs(p[1]))
+    near = [p, (p[0] + d, p[1]), (p[0] - d, p[1]), (p[0], p[1] + d), (p[0], p[1] - d)]
+    return all(contains(s, q) == inside for q in near)
+
+
+def empty_reason(s: NumShape) -> str | None:
+    """Why a numeric shape contains no point, or None when it contains some."""
+    if isinstance(s, NumBox):
+        if s.a1 <= s.a0:
+            return f"`ahead {_g(s.a0)} .. {_g(s.a1)}` is empty"
+        if s.l1 <= s.l0:
+            return f"`left {_g(s.l0)} .. {_g(s.l1)}` is empty"
+        return None
+    if s.r1 <= max(s.r0, 0.0):
+        return f"the range {_g(s.r0)} .. {_g(s.r1)} contains no distance"
+    if s.width == 0:
+        return f"the bearing interval starting at {_g(s.start)} has zero width"
+    return None
+
+
+def _g(x: float) -> str:
+    return f"{x:g}"
+
+
+def _interval_within(s: NumSector, t: NumSector) -> bool:
+    if t.width >= 360:
+        return True
+    if s.width >= 360:
+        return False
+    return (s.start - t.start) % 360.0 + s.width <= t.width
+
+
+def contained(s: NumShape, t: NumShape) -> bool | None:
+    """Closed form of ``s ⊆ t`` for nonempty shapes of one kind; None where it has none."""
+    if isinstance(s, NumBox) and isinstance(t, NumBox):
+        return t.a0 <= s.a0 and s.a1 <= t.a1 and t.l0 <= s.l0 and s.l1 <= t.l1
+    if not (isinstance(s, NumSector) and isinstance(t, NumSector)):
+        return None
+    radial = (t.r0 <= 0 if s.r0 <= 0 else t.r0 <= s.r0) and s.r1 <= t.r1
+    origin = s.r0 <= 0 and in_bearing(0.0, s.start, s.width)
+    origin_ok = not origin or (t.r0 <= 0 and in_bearing(0.0, t.start, t.width))
+    return radial and _interval_within(s, t) and origin_ok
+
+
+FRACTIONS = (0.5, 0.25, 0.75, 0.1, 0.9, 0.02, 0.98)
+AROUND = (0.0, 0.25, 0.5, 0.75, 0.125, 0.375, 0.625, 0.875)  # bearings of a full circle
+
+
+def samples(s: NumShape) -> list[Point]:
+    """Interior points of a nonempty shape, the most central first (ahead first on a circle)."""
+    if isinstance(s, NumBox):
+        return [
+            (s.a0 + fa * (s.a1 - s.a0), s.l0 + fl * (s.l1 - s.l0))
+            for fa in FRACTIONS
+            for fl in FRACTIONS
+        ]
+    r0 = max(s.r0, 0.0)
+    out = []
+    for fr in FRACTIONS:
+        r = r0 + fr * (s.r1 - r0)
+        for fb in AROUND if s.width >= 360 else FRACTIONS:
+            out.append(polar(r, s.start + fb * s.width))
+    return out
+
+
+def polar(r: float, bearing: float) -> Point:
+    """A distance and a bearing in degrees → (ahead, left), exact on the axes."""
+    b = math.radians(bearing)
+    return r * _snap(math.cos(b)), r * _snap(math.sin(b))
+
+
+def _snap(x: float) -> float:
+    return 0.0 if abs(x) < 1e-12 else x
+
+
+def boundary(s: NumShape, step_deg: float = 5.0) -> list[Point]:
+    """Points of the shape's closure whose convex hull is (nearly) the shape's: for visibility."""
+    if isinstance(s, NumBox):
+        return [(s.a0, s.l0), (s.a1, s.l0), (s.a1, s.l1), (s.a0, s.l1)]
+    n = max(2, math.ceil(s.width / step_deg) + 1)
+    angles = [s.start + s.width * i / (n - 1) for i in range(n)]
+    radii = [s.r1] + ([max(s.r0, 0.0)] if s.r0 > 0 else [])
+    out = [polar(r, b) for r in radii for b in angles]
+    return out if s.r0 > 0 or s.width >= 360 else [*out, (0.0, 0.0)]
+
+
+# --- Z3 membership ------------------------------------------------------------------------------
+
+
+def unit(deg: float) -> tuple[Term, Term]:
+    """The unit vector at a bearing in degrees, exact at multiples of 90."""
+    d = deg % 360.0
+    exact = {0.0: (1, 0), 90.0: (0, 1), 180.0: (-1, 0), 270.0: (0, -1)}
+    if d in exact:
+        c, s = exact[d]
+        return z3.RealVal(c), z3.RealVal(s)
+    return num(math.cos(math.radians(d))), num(math.sin(math.radians(d)))
+
+
+def _cross(u: tuple[Term, Term], a: Term, left: Term) -> Term:
+    return u[0] * left - u[1] * a
+
+
+def _ccw(u: tuple[Term, Term], a: Term, left: Term) -> Term:
+    """p lies in the half-open half-turn [u, u + 180) counter-clockwise of u (p ≠ 0)."""
+    c = _cross(u, a, left)
+    return z3.Or(c > 0, z3.And(c == 0, u[0] * a + u[1] * left > 0))
+
+
+def bearing_member(start: float, width: float, a: Term, left: Term, margin: float) -> Term:
+    """Z3: the bearing of (a, left) lies in [start, start + width); margin > 0 shrinks the wedge
+    by that distance from its edges, margin < 0 grows it; margin 0 is the exact half-open test."""
+    if width >= 360:
+        return z3.BoolVal(True)
+    if width == 0:
+        return z3.BoolVal(False)
+    u0, u1 = unit(start), unit(start + width)
+    if margin != 0:
+        m = num(margin)
+        if width <= 180:
+            return z3.And(_cross(u0, a, left) >= m, _cross(u1, a, left) <= -m)
+        return z3.Not(z3.And(_cross(u1, a, left) >= -m, _cross(u0, a, left) <= m))
+    origin = z3.And(a == 0, left == 0)
+    zero_in = in_bearing(0.0, start, width)
+    if width <= 180:
+        wedge = z3.And(_ccw(u0, a, left), z3.Not(_ccw(u1, a, left)))
+        return z3.Or(wedge, origin) if zero_in else wedge
+    wedge = z3.Not(z3.And(_ccw(u1, a, left), z3.Not(_ccw(u0, a, left))))
+    return wedge if zero_in else z3.And(wedge, z3.Not(origin))
+
+
+def _radial(r0: Term, r1: Term, sq: Term, margin: float) -> Term:
+    """Z3: r0 <= |p| < r1 (margin > 0: at least that far inside; < 0: that far outside)."""
+    if margin == 0:
+        return z3.And(z3.Or(r0 <= 0, r0 * r0 <= sq), r1 > 0, sq < r1 * r1)
+    lo, hi = r0 + num(margin), r1 - num(margin)
+    return z3.And(z3.Or(lo <= 0, lo * lo <= sq), hi >= 0, sq <= hi * hi)
+
+
+def member(enc: Encoder, region: Region, a: Term, left: Term, margin: float = 0.0) -> Term:
+    """Z3: the point (a, left) lies in the region (see :func:`bearing_member` for the margin)."""
+    shape, sq = region.shape, a * a + left * left
+    if isinstance(shape, Box):
+        a0, a1, l0, l1 = (enc.term(e) for e in (shape.a0, shape.a1, shape.l0, shape.l1))
+        if margin == 0:
+            return z3.And(a0 <= a, a < a1, l0 <= left, left < l1)
+        m = num(margin)
+        return z3.And(a0 + m <= a, a <= a1 - m, l0 + m <= left, left <= l1 - m)
+    if isinstance(shape, Disc):
+        return _radial(z3.RealVal(0), enc.term(shape.radius), sq, margin)
+    values = enc.valuation.values
+    start, width = bearing_interval(
+        float(evaluate(shape.b0, Env(values))), float(evaluate(shape.b1, Env(values)))
+    )
+    radial = _radial(enc.term(shape.r0), enc.term(shape.r1), sq, margin)
+    return z3.And(radial, bearing_member(start, width, a, left, margin))
+
+
+def scale(shapes: list[NumShape]) -> float:
+    """A length typical of the shapes, for margins."""
+    sizes = [abs(x) for s in shapes for x in _bounds(s) if math.isfinite(x)]
+    return max([1.0, *sizes])
+
+
+def _bounds(s: NumShape) -> tuple[float, ...]:
+    return (s.r0, s.r1) if isinstance(s, NumSector) else (s.a0, s.a1, s.l0, s.l1)

@@ -1,0 +1,307 @@
+"""Properties: ``property NAME: always P`` → ``property-proved`` (info) or ``property-violated``.
+
+They are checked on the discrete abstraction (LANGUAGE.md §3): at every step k the sub-events and
+own state are free inputs (constrained only by region geometry), σ_{-1} is the initial mode and
+σ_k = δ(σ_{k-1}, c_k), δ taking the first enabled rule in source order. P at step k reads c_k, σ_k
+(``in MODE``) and, through ``next``, the steps after k.
+
+For k = 0, 1, …: the base case asks for a run from the initial mode that violates P at step k
+(found: violated, with the run); the induction step asks for a path σ_{-1} … σ_k of pairwise
+distinct modes, σ_{-1} reachable, along which P holds at steps 0 … k-1 and fails at k (none: P holds
+on every run, proved by k-induction with k + 1 transitions). As the modes are finite the simple-path
+constraint makes this complete, but only up to ``induction_depth``; then bounded model checking goes
+on to ``bmc_depth`` and "no violation" is reported as bounded, which is not a proof.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import z3
+
+from rulec import expr as ex
+from rulec.check import report
+from rulec.check.encode import Encoder, Term, Valuation, next_depth, regions_of
+from rulec.check.reach import _select, delta_term
+from rulec.check.session import Goal, Outcome, Session, Situation, delta, holds
+from rulec.diagnostics import Diagnostic
+from rulec.model.ir import Model, Property
+
+
+class Unrolling:
+    """One path of the automaton: an encoder and a mode variable σ_k per step."""
+
+    def __init__(self, session: Session, name: str, start: Term) -> None:
+        self.session, self.name = session, name
+        self.sigmas: list[Term] = [start]  # σ_{-1}, σ_0, …
+
+    def tag(self, k: int) -> str:
+        return f"@{self.name}{k}"
+
+    def sigma(self, k: int) -> Term:
+        """σ_k (k ≥ -1), made with its transition on first use."""
+        while len(self.sigmas) <= k + 1:
+            self.enc(len(self.sigmas) - 1)
+        return self.sigmas[k + 1]
+
+    def enc(self, k: int) -> Encoder:
+        """The encoder of step k, whose ``in MODE`` reads σ_k and ``next`` step k + 1."""
+        if self.tag(k) in self.session.encoders:
+            return self.session.encoders[self.tag(k)]
+        previous = self.sigma(k - 1)
+        mode = z3.Int(f"σ:{self.name}{k}")
+        enc = self.session.encoder(self.tag(k), mode, lambda: self.enc(k + 1))
+        step = {enc.mode_index[m]: delta_term(enc, m) for m in self.session.model.modes}
+        self.session.solver.add(mode == _select(previous, step))
+        self.sigmas.append(mode)
+        return enc
+
+    def holds(self, prop: Property, k: int) -> Term:
+        return self.enc(k).term(prop.expr)
+
+    def tags(self, upto: int) -> tuple[str, ...]:
+        return tuple(self.tag(k) for k in range(upto + 1))
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The result for one property under one valuation: proved, bounded, violated or unknown."""
+
+    kind: str
+    diagnostic: Diagnostic
+
+
+class Prover:
+    """Proves or refutes the properties of one session, sharing its two unrollings."""
+
+    def __init__(self, session: Session, reachable: set[str]) -> None:
+        self.session = session
+        model = session.model
+        idx = {m: i for i, m in enumerate(model.modes)}
+        self.base = Unrolling(session, "b", z3.IntVal(idx[model.initial_mode]))
+        start = z3.Int("σ:i-1")
+        session.solver.add(z3.Or(*(start == idx[m] for m in model.modes if m in reachable)))
+        self.step = Unrolling(session, "i", start)
+        self.regions = regions_of(model, [r.guard for r in model.rules])
+
+    def prove(self, prop: Property) -> Verdict:
+        """A property → its verdict (see the module docstring)."""
+        opts = self.session.options
+        d, k = next_depth(prop.expr), -1
+        for k in range(opts.induction_depth):
+            base = self.session.solve(self.base_goal(prop, k, d))
+            if base.status != "unsat":
+                return self.refuted(prop, k, d, base)
+            step = self.session.solve(self.step_goal(prop, k, d))
+            if step.status == "unsat":
+                return Verdict("proved", proved(prop, f"proved by k-induction (k = {k + 1})"))
+            if step.status == "unknown":
+                break
+        return self.bounded(prop, k + 1, d)
+
+    def bounded(self, prop: Property, start: int, d: int) -> Verdict:
+        """Bounded model checking from step ``start`` to ``bmc_depth``."""
+        depth = max(self.session.options.bmc_depth, start - 1)
+        for k in range(start, depth + 1):
+            base = self.session.solve(self.base_goal(prop, k, d))
+            if base.status != "unsat":
+                return self.refuted(prop, k, d, base)
+        tried = self.session.options.induction_depth
+        method = (
+            f"bounded to depth {depth}: no run violates it within {depth + 1} steps, but "
+            f"k-induction (up to k = {tried}) did not prove it, so this is not a proof"
+        )
+        return Verdict("bounded", proved(prop, method, bounded=True))
+
+    def refuted(self, prop: Property, k: int, d: int, outcome: Outcome) -> Verdict:
+        if outcome.status == "unknown" or outcome.situation is None:
+            what = f"whether property `{prop.name}` holds at step {k}"
+            return Verdict("unknown", report.unknown(prop.span, what, outcome.reason))
+        return Verdict("violated", violated(self, prop, k, d, outcome.situation))
+
+    def base_goal(self, prop: Property, k: int, d: int) -> Goal:
+        """A run from the initial mode violating P at step k."""
+        return self._goal(self.base, [z3.Not(self.base.holds(prop, k))], prop, k + d, k)
+
+    def step_goal(self, prop: Property, k: int, d: int) -> Goal:
+        """A simple path from a reachable mode with P at steps 0 … k-1 and not at k."""
+        u = self.step
+        terms = [u.holds(prop, j) for j in range(k)] + [z3.Not(u.holds(prop, k))]
+        terms.append(z3.Distinct(*(u.sigma(j) for j in range(-1, k + 1))))
+        return self._goal(u, terms, prop, k + d, None)
+
+    def _goal(
+        self, u: Unrolling, terms: list[Term], prop: Property, last: int, at: int | None
+    ) -> Goal:
+        encs = [u.enc(j) for j in range(last + 1)]
+        approx = any(
+            e.approx(prop.expr) or any(e.approx(r.guard) for r in self.session.model.rules)
+            for e in encs
+        )
+        extras = {f"σ{j}": u.sigma(j) for j in range(last + 1)}
+        extras |= {
+            f"{j}:{n}": encs[j].term(ev.expr)
+            for j in range(last + 1)
+            for n, ev in self.session.model.events.items()
+        }
+        regions = self.regions | regions_of(self.session.model, [prop.expr])
+        return Goal(
+            tuple(terms), regions, u.tags(last), approx, self._replay(prop, u, last, at), extras
+        )
+
+    def _replay(
+        self, prop: Property, u: Unrolling, last: int, at: int | None
+    ) -> Callable[[Situation], bool] | None:
+        if at is None:
+            return None
+        model, tags = self.session.model, u.tags(last)
+        return lambda sit: replay(model, prop, sit, tags, at)
+
+
+# --- checking a run with the interpreter --------------------------------------------------------
+
+
+def replay(model: Model, prop: Property, sit: Situation, tags: Sequence[str], at: int) -> bool:
+    """Whether the run of the situation, replayed by the interpreter, violates P at step ``at``."""
+    mode, modes = model.initial_mode, []
+    for tag in tags:
+        mode = delta(model, mode, sit.env(model, tag))
+        modes.append(mode)
+    return not value(model, prop.expr, sit, tags, modes, at)
+
+
+def value(
+    model: Model, e: ex.Expr, sit: Situation, tags: Sequence[str], modes: list[str], k: int
+) -> bool:
+    """A property expression at step k of a replayed run."""
+
+    def at(x: ex.Expr, j: int = k) -> bool:
+        return value(model, x, sit, tags, modes, j)
+
+    match e:
+        case ex.Next(arg=a):
+            return at(a, k + 1)
+        case ex.InMode(mode=m):
+            return modes[k] == m
+        case ex.Not(arg=a):
+            return not at(a)
+        case ex.And(left=a, right=b):
+            return at(a) and at(b)
+        case ex.Or(left=a, right=b):
+            return at(a) or at(b)
+        case ex.Implies(left=a, right=b):
+            return (not at(a)) or at(b)
+        case ex.Cond(then=t, test=c, orelse=o):
+            return at(t) if at(c) else at(o)
+    return holds(e, sit.env(model, tags[k]))
+
+
+# --- findings -----------------------------------------------------------------------------------
+
+
+def proved(prop: Property, method: str, bounded: bool = False) -> Diagnostic:
+    what = f"property `{prop.name}` holds" if not bounded else f"property `{prop.name}` is"
+    return Diagnostic("property-proved", "info", f"{what}: {method}", prop.span)
+
+
+def violated(p: Prover, prop: Property, k: int, d: int, sit: Situation) -> Diagnostic:
+    """The finding for a violated property, with the run as a table and as JSON."""
+    model = p.session.model
+    tags = p.base.tags(k + d)
+    states = report.refs_states(model, [prop.expr, *(r.guard for r in model.rules)])
+    modes, events = run_of(model, sit, tags)
+    steps = [
+        {
+            "step": j,
+            "mode": modes[j],
+            "events": events[j],
+            "subevents": dict(sit.steps[t].subevents),
+            "state": {s: sit.steps[t].state[s] for s in states},
+        }
+        for j, t in enumerate(tags)
+    ]
+    counterexample = {
+        "property": prop.name,
+        "violated_at": k,
+        "initial": model.initial_mode,
+        "steps": steps,
+    } | ({"params": dict(sit.symbolic)} if sit.symbolic else {})
+    return Diagnostic(
+        "property-violated",
+        "error",
+        f"property `{prop.name}` is violated at step {k} of the run below"
+        f"{report.off_defaults(model, sit)}",
+        prop.span,
+        "each row is one period: the events c(t_k) and the mode δ chose; fix the rules or the "
+        "property",
+        (),
+        counterexample,
+        tuple(run_table(model, steps, k)),
+    )
+
+
+def run_of(
+    model: Model, sit: Situation, tags: Sequence[str]
+) -> tuple[list[str], list[dict[str, bool]]]:
+    """The modes and events of each step: Z3's values, or the interpreter's for a repaired run."""
+    if sit.repaired:
+        modes, mode = [], model.initial_mode
+        for tag in tags:
+            mode = delta(model, mode, sit.env(model, tag))
+            modes.append(mode)
+        return modes, [report.events_at(model, sit, t) for t in tags]
+    names = list(model.modes)
+    modes = [names[int(sit.values[f"σ{j}"])] for j in range(len(tags))]
+    events = [
+        {n: bool(sit.values[f"{j}:{n}"]) for n in model.event_order} for j in range(len(tags))
+    ]
+    return modes, events
+
+
+def run_table(model: Model, steps: list[dict[str, object]], k: int) -> list[str]:
+    """The run of a counterexample → an aligned table, one row per step."""
+    events = list(model.event_order)
+    header = ["step", "mode", *events, "occupied"]
+    rows = [["-1", model.initial_mode, *([""] * len(events)), ""]]
+    for s in steps:
+        ev, sub = s["events"], s["subevents"]
+        assert isinstance(ev, dict) and isinstance(sub, dict)
+        mark = " <- violated" if s["step"] == k else ""
+        occupied = ", ".join(r for r, v in sub.items() if v) or "-"
+        rows.append(
+            [
+                str(s["step"]),
+                str(s["mode"]),
+                *(report.boolean(ev[e]) for e in events),
+                occupied + mark,
+            ]
+        )
+    return ["run from the initial mode:", *("  " + line for line in report.table(header, rows))]
+
+
+def check_properties(found: Sequence[tuple[Valuation, Session, set[str]]]) -> list[Diagnostic]:
+    """Sessions of every valuation with their reachable modes → one finding per property."""
+    if not found:
+        return []
+    model = found[0][1].model
+    provers = [(v, Prover(s, reach)) for v, s, reach in found]
+    out = []
+    for prop in model.properties:
+        verdicts = [(v, p.prove(prop)) for v, p in provers]
+        out.append(combine(verdicts, len(model.agents)))
+    return out
+
+
+RANK = {"violated": 0, "unknown": 1, "bounded": 2, "proved": 3}
+
+
+def combine(verdicts: list[tuple[Valuation, Verdict]], agents: int) -> Diagnostic:
+    """Verdicts of every valuation → the weakest one, saying for which agent types it holds."""
+    worst = min(verdicts, key=lambda x: RANK[x[1].kind])[1]
+    who = [a for v, x in verdicts if x.kind == worst.kind for a in v.agents]
+    d = worst.diagnostic
+    if len(who) < agents and worst.kind in ("violated", "unknown"):
+        word = "agent type" if len(who) == 1 else "agent types"
+        d = replace(d, message=f"{d.message} (for {word} {report.names(who)})")
+    return d

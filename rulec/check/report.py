@@ -1,0 +1,182 @@
+"""Report: what Z3 found → readable details (small aligned tables) and JSON counterexamples.
+
+Also the two findings every family may produce (``solver-unknown``), and ``merge``: the findings of
+every valuation → one list, a finding that holds only for some agent types saying for which.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import replace
+from typing import Any
+
+from rulec import expr as ex
+from rulec.check.encode import Valuation
+from rulec.check.session import Situation
+from rulec.diagnostics import Diagnostic, Related, Span
+from rulec.model.evaluate import evaluate
+from rulec.model.ir import Model, Rule
+
+
+def table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
+    """Rows of cells → lines of left-aligned columns, two spaces apart."""
+    body = [list(header), *(list(r) for r in rows)]
+    widths = [max(len(r[i]) for r in body if i < len(r)) for i in range(len(header))]
+    return ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=False)).rstrip() for r in body]
+
+
+def number(x: float) -> str:
+    """A value as a person writes it: 150, 0.5, -3.14159, 1.5e-07."""
+    if math.isfinite(x) and x == round(x) and abs(x) < 1e15:
+        return str(int(x))
+    return f"{x:.6g}"
+
+
+def boolean(b: bool) -> str:
+    return "true" if b else "false"
+
+
+def rule_name(rule: Rule) -> str:
+    """`A -> B` (or `* -> B`) as written."""
+    source = "*" if rule.wildcard else rule.sources[0]
+    return f"`{source} -> {rule.target}`"
+
+
+def names(items: Iterable[str], limit: int = 6) -> str:
+    """`a`, `b` and `c` (at most ``limit`` names, then "and N more")."""
+    xs = [f"`{x}`" for x in items]
+    if len(xs) > limit:
+        xs = [*xs[:limit], f"{len(xs) - limit} more"]
+    return ", ".join(xs[:-1]) + " and " + xs[-1] if len(xs) > 1 else "".join(xs)
+
+
+def related(rule: Rule, label: str) -> Related:
+    return Related(rule.span, label)
+
+
+# --- situations ---------------------------------------------------------------------------------
+
+
+def events_at(model: Model, sit: Situation, tag: str = "") -> dict[str, bool]:
+    """Every event's value in one step of a situation (the reference interpreter)."""
+    env = sit.env(model, tag)
+    return {n: bool(evaluate(model.events[n].expr, env)) for n in model.event_order}
+
+
+def situation_json(
+    model: Model, sit: Situation, states: Iterable[str], tag: str = ""
+) -> dict[str, Any]:
+    """One step of a situation → its JSON form (sub-events, state, witness points, parameters)."""
+    step = sit.steps[tag]
+    out: dict[str, Any] = {
+        "subevents": dict(step.subevents),
+        "state": {s: step.state[s] for s in states},
+        "events": events_at(model, sit, tag),
+        "witnesses": {r: {"ahead": p[0], "left": p[1]} for r, p in step.witnesses.items()},
+    }
+    if sit.symbolic:
+        out["params"] = dict(sit.symbolic)
+    return out
+
+
+def situation_lines(
+    model: Model, sit: Situation, states: Sequence[str], tag: str = ""
+) -> list[str]:
+    """One step of a situation → detail lines: occupied regions with witness points, state,
+    events, and the parameter values Z3 chose."""
+    step = sit.steps[tag]
+    out = _witness_lines(step.subevents, step.witnesses)
+    if states:
+        out += table(["state", "value"], [[s, number(step.state[s])] for s in states])
+    shown = [f"{n} = {boolean(v)}" for n, v in events_at(model, sit, tag).items()]
+    if shown:
+        out.append("events: " + ", ".join(shown))
+    out += parameter_lines(model, sit)
+    return out
+
+
+def off_defaults(model: Model, sit: Situation) -> str:
+    """A message suffix when Z3 needed parameter values other than the defaults ("" otherwise)."""
+    defaults = model.values()
+    if all(defaults.get(n) == v for n, v in sit.symbolic.items()):
+        return ""
+    return ", for parameter values the `require` constraints allow (not the defaults)"
+
+
+def parameter_lines(model: Model, sit: Situation) -> list[str]:
+    """The parameter values Z3 chose, when they are not the defaults."""
+    defaults = model.values()
+    if all(defaults.get(n) == v for n, v in sit.symbolic.items()):
+        return []
+    chosen = ", ".join(f"{n} = {number(v)}" for n, v in sit.symbolic.items())
+    usual = ", ".join(f"{n} = {number(defaults[n])}" for n in sit.symbolic)
+    return [f"with {chosen}: the `require` constraints allow these values (defaults: {usual})"]
+
+
+def _witness_lines(subevents: dict[str, bool] | Any, witnesses: Any) -> list[str]:
+    if not witnesses:
+        return ["every region is empty"]
+    rows = [[r, number(p[0]), number(p[1])] for r, p in witnesses.items()]
+    out = table(["occupied", "ahead", "left"], rows)
+    more = [r for r, v in subevents.items() if v and r not in witnesses]
+    if more:
+        out.append("the points above also lie in " + names(more, 8))
+    out.append("every other region is empty")
+    return out
+
+
+# --- findings -----------------------------------------------------------------------------------
+
+
+def unknown(span: Span | None, what: str, reason: str) -> Diagnostic:
+    """A solver-unknown finding: what could not be decided, and why."""
+    return Diagnostic(
+        "solver-unknown",
+        "warning",
+        f"Z3 could not decide {what} ({reason}); nothing is claimed about it",
+        span,
+        "simplify the expressions involved (sin, cos, tan, atan2, wrap, sqrt and division by a "
+        "variable are over-approximated), or check the claim by a `test`",
+    )
+
+
+def merge(
+    found: Sequence[tuple[Valuation, Sequence[Diagnostic]]], agents: Sequence[str]
+) -> list[Diagnostic]:
+    """Findings of every valuation → one list; a finding of only some agent types says which."""
+    groups: dict[tuple[Any, ...], tuple[Diagnostic, list[str]]] = {}
+    for valuation, diagnostics in found:
+        for d in diagnostics:
+            key = (d.code, d.span, tuple(r.span for r in d.related), _core(d.message))
+            _, who = groups.setdefault(key, (d, []))
+            who += [a for a in valuation.agents if a not in who]
+    out = []
+    for d, who in groups.values():
+        if len(who) < len(agents):
+            word = "agent type" if len(who) == 1 else "agent types"
+            d = replace(d, message=f"{d.message} (for {word} {names(who)})")
+        out.append(d)
+    return out
+
+
+def _core(message: str) -> str:
+    """The part of a message that does not depend on the counterexample's numbers."""
+    return message.split(":", 1)[0]
+
+
+def refs_states(model: Model, exprs: Iterable[ex.Expr]) -> list[str]:
+    """The states that expressions read, through lets and events, in declaration order."""
+    seen: set[tuple[str, str]] = set()
+    found: set[str] = set()
+    todo = list(exprs)
+    while todo:
+        for r in ex.refs(todo.pop()):
+            if r.kind == "state":
+                found.add(r.name)
+            elif r.kind in ("let", "event") and (r.kind, r.name) not in seen:
+                seen.add((r.kind, r.name))
+                todo.append(
+                    model.lets[r.name].expr if r.kind == "let" else model.events[r.name].expr
+                )
+    return [s for s in model.state_names if s in found]

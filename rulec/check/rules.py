@@ -1,0 +1,190 @@
+"""Rules: guards of one valuation → ``dead-rule``, ``conflict`` and ``redundant`` findings.
+
+Every rule is checked once, every pair of rules that leave a common mode once (a ``*`` rule leaves
+every mode but its target, so its pairs are checked once for all those modes):
+
+- ``dead-rule`` (warning): the guard can never hold, region geometry included;
+- ``conflict`` (error): two rules to different modes can be enabled together (LANGUAGE.md §4.3);
+- ``redundant`` (warning): two rules to the same mode overlap; the message says whether one is
+  subsumed by the other (then it can be deleted) or they only overlap (then they can be merged).
+"""
+
+from __future__ import annotations
+
+import z3
+
+from rulec import expr as ex
+from rulec.check import report
+from rulec.check.encode import regions_of
+from rulec.check.session import Outcome, Session, claims_goal
+from rulec.check.witness import Cover
+from rulec.diagnostics import Diagnostic, Related
+from rulec.model.ir import Model, Rule
+
+
+def rule_pairs(model: Model) -> dict[tuple[int, int], list[str]]:
+    """Pairs of rules (by index, in source order) → the modes both leave."""
+    pairs: dict[tuple[int, int], list[str]] = {}
+    for mode in model.modes:
+        out = model.rules_from(mode)
+        for k, first in enumerate(out):
+            for second in out[k + 1 :]:
+                pairs.setdefault((first.index, second.index), []).append(mode)
+    return pairs
+
+
+def check_rules(session: Session) -> list[Diagnostic]:
+    """One valuation → dead-rule, conflict, redundant and solver-unknown findings."""
+    out, dead = check_dead(session)
+    rules = session.model.rules
+    for (i, j), modes in rule_pairs(session.model).items():
+        if i in dead or j in dead:
+            continue
+        out += check_pair(session, rules[i], rules[j], modes)
+    return out
+
+
+# --- dead rules ---------------------------------------------------------------------------------
+
+
+def check_dead(session: Session) -> tuple[list[Diagnostic], set[int]]:
+    """Every rule whose guard can never hold → dead-rule findings, and their indices."""
+    out: list[Diagnostic] = []
+    dead: set[int] = set()
+    for rule in session.model.rules:
+        result = session.solve(claims_goal(session, [(rule.guard, True)]))
+        if result.status == "unsat":
+            dead.add(rule.index)
+            out.append(dead_rule(session, rule))
+        elif result.status == "unknown":
+            out.append(
+                report.unknown(
+                    rule.span,
+                    f"whether the guard of rule {report.rule_name(rule)} can hold",
+                    result.reason,
+                )
+            )
+    return out, dead
+
+
+def dead_rule(session: Session, rule: Rule) -> Diagnostic:
+    """The finding for a rule whose guard is unsatisfiable, naming the geometry it needed."""
+    used = geometry_needed(session, rule.guard)
+    why = f", given the region geometry: {'; '.join(used)}" if used else ""
+    return Diagnostic(
+        "dead-rule",
+        "warning",
+        f"rule {report.rule_name(rule)} can never fire: its guard `{ex.unparse(rule.guard)}` "
+        f"never holds{why}",
+        rule.guard_span,
+        "a guard should hold in some situation; fix the guard, or delete the rule",
+    )
+
+
+def geometry_needed(session: Session, guard: ex.Expr) -> list[str]:
+    """The region facts that make a guard unsatisfiable (none if it is so without them)."""
+    enc, regions = session.encoder(""), regions_of(session.model, [guard])
+    solver = z3.Solver()
+    solver.set("timeout", session.options.timeout_ms)
+    solver.add(enc.term(guard), *(session.base.term(r.expr) for r in session.model.requires))
+    solver.add(*(c for e in session.encoders.values() for c in e.side))
+    if solver.check() != z3.sat:
+        return []
+    facts = [f for f in session.facts if f.always and {f.region, *f.by} <= regions]
+    marks = [z3.Bool(f"fact:{k}") for k in range(len(facts))]
+    for mark, fact in zip(marks, facts, strict=True):
+        covered = z3.Or(*(enc.subevent(b) for b in fact.by))
+        solver.add(z3.Implies(mark, z3.Implies(enc.subevent(fact.region), covered)))
+    if solver.check(*marks) != z3.unsat:
+        return ["(facts learnt about several regions at once)"]
+    core = {m.get_id() for m in solver.unsat_core()}
+    return [describe(f) for m, f in zip(marks, facts, strict=True) if m.get_id() in core]
+
+
+def describe(fact: Cover) -> str:
+    """A cover fact → words."""
+    if not fact.by:
+        return f"`{fact.region}` is empty"
+    return f"`{fact.region}` lies inside " + " ∪ ".join(f"`{b}`" for b in fact.by)
+
+
+# --- pairs --------------------------------------------------------------------------------------
+
+
+def check_pair(session: Session, first: Rule, second: Rule, modes: list[str]) -> list[Diagnostic]:
+    """Two rules leaving common modes → a conflict or redundant finding, if they overlap."""
+    result = session.solve(claims_goal(session, [(first.guard, True), (second.guard, True)]))
+    if result.status == "unknown":
+        what = (
+            f"whether rules {report.rule_name(first)} (line {first.span.line}) and "
+            f"{report.rule_name(second)} can be enabled together"
+        )
+        return [report.unknown(second.span, what, result.reason)]
+    if result.status == "unsat" or result.situation is None:
+        return []
+    if first.target != second.target:
+        return [conflict(session, first, second, modes, result)]
+    return [redundant(session, first, second, modes)]
+
+
+def conflict(
+    session: Session, first: Rule, second: Rule, modes: list[str], result: Outcome
+) -> Diagnostic:
+    """The conflict finding, with its counterexample in JSON and as a table."""
+    assert result.situation is not None
+    model, sit = session.model, result.situation
+    states = report.refs_states(model, [first.guard, second.guard])
+    where = f"mode `{modes[0]}`" if len(modes) == 1 else f"modes {report.names(modes)}"
+    counterexample = {
+        "mode": modes[0],
+        "modes": modes,
+        "rules": [first.span.line, second.span.line],
+    } | report.situation_json(model, sit, states)
+    details = [f"counterexample, in {where}:"]
+    details += ["  " + line for line in report.situation_lines(model, sit, states)]
+    return Diagnostic(
+        "conflict",
+        "error",
+        f"rules {report.rule_name(first)} (line {first.span.line}) and "
+        f"{report.rule_name(second)} (line {second.span.line}) can be enabled together in {where}, "
+        f"but lead to different modes{report.off_defaults(model, sit)}; at most one rule out of a "
+        "mode may be enabled",
+        second.span,
+        f"make the guards exclusive, e.g. add `and not ({ex.unparse(first.guard)})` to this rule "
+        f"if the rule of line {first.span.line} should win (it is the one that fires now)",
+        (Related(first.span, "enabled together with this rule"),),
+        counterexample,
+        tuple(details),
+    )
+
+
+def redundant(session: Session, first: Rule, second: Rule, modes: list[str]) -> Diagnostic:
+    """The redundant finding: subsumption where one guard implies the other, else overlap."""
+    where = f"mode `{modes[0]}`" if len(modes) == 1 else f"modes {report.names(modes)}"
+    g1, g2 = ex.unparse(first.guard), ex.unparse(second.guard)
+    if implies(session, second.guard, first.guard):
+        how = f"the rule of line {second.span.line} is subsumed: whenever its guard holds, so does "
+        how += f"the guard of line {first.span.line}"
+        hint = f"delete the rule of line {second.span.line}"
+    elif implies(session, first.guard, second.guard):
+        how = f"the rule of line {first.span.line} is subsumed: whenever its guard holds, so does "
+        how += f"the guard of line {second.span.line}"
+        hint = f"delete the rule of line {first.span.line}"
+    else:
+        how = "their guards overlap"
+        hint = f"merge them into one rule with the guard `({g1}) or ({g2})`"
+    return Diagnostic(
+        "redundant",
+        "warning",
+        f"rules {report.rule_name(first)} (line {first.span.line}) and "
+        f"{report.rule_name(second)} (line {second.span.line}) both lead to `{first.target}` in "
+        f"{where} and can be enabled together: {how}",
+        second.span,
+        hint,
+        (Related(first.span, "overlaps with this rule"),),
+    )
+
+
+def implies(session: Session, a: ex.Expr, b: ex.Expr) -> bool:
+    """Proved: whenever ``a`` holds, ``b`` holds."""
+    return session.solve(claims_goal(session, [(a, True), (b, False)])).status == "unsat"

@@ -1,0 +1,176 @@
+"""Witness: region facts and witness points, on a Z3 solver of their own (pure geometry).
+
+``initial_facts`` → the facts derived up front between the regions the rules read: an empty region
+is never occupied (``s_A → false``), and A ⊆ B gives ``s_A → s_B`` (disjointness gives nothing: two
+agents may occupy two disjoint regions). ``witness`` → for one occupied region and the regions that
+must stay empty, a point in the first and in none of the others, or the subset of the others that
+covers it (a new fact ``s_A → s_B1 ∨ … ∨ s_Bn``), or None when Z3 cannot tell.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+import z3
+
+from rulec import expr as ex
+from rulec.check import geometry as geo
+from rulec.check.encode import Encoder, Term, Valuation, num, shape_exprs, to_float
+from rulec.model.ir import Model
+
+
+@dataclass(frozen=True)
+class Cover:
+    """A fact: every point of ``region`` lies in one of ``by`` (``by`` empty: the region is empty).
+
+    ``always`` says it holds for every parameter value the requires allow; otherwise it holds at
+    the values checked, and is used in its parametric form (a witness point per step)."""
+
+    region: str
+    by: tuple[str, ...]
+    always: bool = True
+
+
+class Geometry:
+    """Region shapes of one valuation, a solver for geometric questions, and their answers."""
+
+    def __init__(self, model: Model, valuation: Valuation, timeout_ms: int) -> None:
+        self.model, self.valuation = model, valuation
+        self.solver = z3.Solver()
+        self.solver.set("timeout", timeout_ms)
+        self.enc = Encoder(model, valuation, tag="#geometry")
+        self.point = (z3.Real("w:ahead"), z3.Real("w:left"))
+        self.numeric = self.shapes_at(valuation.values)
+        self.margin = 1e-6 * geo.scale(list(self.numeric.values()))
+        self._cache: dict[tuple[object, ...], geo.Point | Cover | None] = {}
+
+    def symbolic(self, region: str) -> bool:
+        """Whether the region's shape depends on parameters that Z3 leaves free."""
+        exprs = shape_exprs(self.model.regions[region].shape)
+        return not all(self.valuation.is_known(r.name) for e in exprs for r in ex.refs(e, "param"))
+
+    def shapes_at(self, params: Mapping[str, float]) -> dict[str, geo.NumShape]:
+        """Parameter values → the numeric shape of every region."""
+        return {n: geo.numeric_shape(r.shape, params) for n, r in self.model.regions.items()}
+
+    def member(self, region: str, point: tuple[Term, Term], margin: float = 0.0) -> Term:
+        """Z3: the point lies in the region (margin as in :func:`geometry.bearing_member`)."""
+        return geo.member(self.enc, self.model.regions[region], point[0], point[1], margin)
+
+    def requires(self) -> list[Term]:
+        return [self.enc.term(r.expr) for r in self.model.requires] + self.enc.side
+
+    # --- facts ---
+
+    def initial_facts(self, regions: Iterable[str]) -> list[Cover]:
+        """Regions the rules read → emptiness and pairwise containment facts."""
+        names = sorted(regions, key=lambda n: self.model.regions[n].index)
+        facts = [Cover(n, ()) for n in names if self.always_empty(n)]
+        empty = {f.region for f in facts}
+        live = [n for n in names if n not in empty]
+        facts += [Cover(a, (b,)) for a in live for b in live if a != b and self.within(a, b)]
+        return facts
+
+    def always_empty(self, region: str) -> bool:
+        """The region contains no point for any parameter value checked."""
+        if not self.symbolic(region):
+            return geo.empty_reason(self.numeric[region]) is not None
+        if geo.empty_reason(self.numeric[region]) is None:
+            return False
+        return self._unsat([self.member(region, self.point)], with_requires=True)
+
+    def within(self, a: str, b: str) -> bool:
+        """Proved: region a ⊆ region b for every parameter value checked."""
+        s, t = self.numeric[a], self.numeric[b]
+        closed = geo.contained(s, t)
+        if closed is False or (closed is None and self._refuted(s, t)):
+            return False
+        if closed and not (self.symbolic(a) or self.symbolic(b)):
+            return True
+        inside = [self.member(a, self.point), z3.Not(self.member(b, self.point))]
+        return self._unsat(inside, with_requires=True)
+
+    def _refuted(self, s: geo.NumShape, t: geo.NumShape) -> bool:
+        return any(geo.robustly(s, p, True) and geo.robustly(t, p, False) for p in geo.samples(s))
+
+    def covers_always(self, region: str, by: Sequence[str]) -> bool:
+        """Proved: ``by`` covers ``region`` for every parameter value the requires allow."""
+        outside = [z3.Not(self.member(b, self.point)) for b in by]
+        return self._unsat([self.member(region, self.point), *outside], with_requires=True)
+
+    def _unsat(self, terms: list[Term], with_requires: bool) -> bool:
+        self.solver.push()
+        try:
+            self.solver.add(*terms, *(self.requires() if with_requires else []), *self.enc.side)
+            return bool(self.solver.check() == z3.unsat)
+        finally:
+            self.solver.pop()
+
+    # --- witnesses ---
+
+    def witness(
+        self, region: str, empty: Sequence[str], params: Mapping[str, float]
+    ) -> geo.Point | Cover | None:
+        """A point of ``region`` in none of ``empty`` at these parameter values; or the subset of
+        ``empty`` covering the region there; or None if Z3 cannot tell."""
+        key = (region, frozenset(empty), tuple(sorted(params.items())))
+        if key not in self._cache:
+            self._cache[key] = self._numeric_witness(region, empty, params) or self._z3_witness(
+                region, empty, params
+            )
+        return self._cache[key]
+
+    def _numeric_witness(
+        self, region: str, empty: Sequence[str], params: Mapping[str, float]
+    ) -> geo.Point | None:
+        shapes = self.numeric if params == self.valuation.values else self.shapes_at(params)
+        for p in geo.samples(shapes[region]):
+            if geo.robustly(shapes[region], p, True) and not any(
+                not geo.robustly(shapes[k], p, False) for k in empty
+            ):
+                return p
+        return None
+
+    def _z3_witness(
+        self, region: str, empty: Sequence[str], params: Mapping[str, float]
+    ) -> geo.Point | Cover | None:
+        fixed = [z3.Real(f"p:{n}") == num(params[n]) for n in self.valuation.symbolic]
+        robust = [self.member(region, self.point, self.margin)]
+        robust += [z3.Not(self.member(k, self.point, -self.margin)) for k in empty]
+        point = self._point([*fixed, *robust])
+        if point is not None:
+            return point
+        return self._exact_witness(region, empty, fixed)
+
+    def _point(self, terms: list[Term]) -> geo.Point | None:
+        self.solver.push()
+        try:
+            self.solver.add(*terms, *self.enc.side)
+            if self.solver.check() != z3.sat:
+                return None
+            m = self.solver.model()
+            return tuple(to_float(m.eval(v, model_completion=True)) for v in self.point)  # type: ignore[return-value]
+        finally:
+            self.solver.pop()
+
+    def _exact_witness(
+        self, region: str, empty: Sequence[str], fixed: list[Term]
+    ) -> geo.Point | Cover | None:
+        marks = {z3.Bool(f"w:empty:{k}"): k for k in empty}
+        self.solver.push()
+        try:
+            self.solver.add(*fixed, self.member(region, self.point), *self.enc.side)
+            self.solver.add(
+                *(z3.Implies(t, z3.Not(self.member(k, self.point))) for t, k in marks.items())
+            )
+            result = self.solver.check(*marks)
+            if result == z3.sat:
+                m = self.solver.model()
+                return tuple(to_float(m.eval(v, model_completion=True)) for v in self.point)  # type: ignore[return-value]
+            if result == z3.unsat:
+                core = {str(t) for t in self.solver.unsat_core()}
+                return Cover(region, tuple(k for t, k in marks.items() if str(t) in core), False)
+            return None
+        finally:
+            self.solver.pop()

@@ -1,0 +1,122 @@
+"""Tests of rulec.check.properties: k-induction, bounded claims, and honesty about the unprovable.
+
+A chain of modes M0 → M1 → … → M6, one step per period while ``go`` holds, lets a violation sit at a
+chosen depth: with a bounded model checking depth below it the finding must say "bounded" (an info,
+never a proof by induction); with the default depths it is found, with its run.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from rulec.check import check_model
+from rulec.check.session import CheckOptions
+from rulec.diagnostics import Diagnostic
+from rulec.model import evaluate as ev
+from rulec.pipeline import front_end_text
+
+CHAIN = 7
+HEADER = """ruleset chain
+param r = 10
+period 1.0
+accuracy 1.0
+state x
+input u in {0, 1}
+pose x, 0 heading 0
+dynamics {
+  der x = u
+}
+region near = disc(radius r)
+event go = near
+"""
+
+
+def chain(prop: str, extra: str = "") -> str:
+    modes = [f"mode M{i}{' initial' if i == 0 else ''} {{ u = 0 }}" for i in range(CHAIN)]
+    rules = [f"rule M{i} -> M{i + 1} when go" for i in range(CHAIN - 1)]
+    return HEADER + extra + "\n".join([*modes, *rules, f"property p: always {prop}"]) + "\n"
+
+
+def verdict(text: str, options: CheckOptions | None = None) -> Diagnostic:
+    model = front_end_text(text, "chain.rules").require_model()
+    found = [d for d in check_model(model, options) if d.code.startswith(("property", "solver"))]
+    assert len(found) == 1, found
+    return found[0]
+
+
+def test_a_deep_violation_beyond_the_bound_is_only_a_bounded_claim() -> None:
+    options = CheckOptions(induction_depth=2, bmc_depth=3)
+    d = verdict(chain("(not in M6)"), options)
+    assert (d.code, d.severity) == ("property-proved", "info")
+    assert d.message == (
+        "property `p` is: bounded to depth 3: no run violates it within 4 steps, but k-induction "
+        "(up to k = 2) did not prove it, so this is not a proof"
+    )
+    assert "k-induction (k =" not in d.message
+
+
+def test_the_deep_violation_is_found_with_enough_depth() -> None:
+    d = verdict(chain("(not in M6)"))
+    assert d.code == "property-violated"
+    assert d.message == "property `p` is violated at step 5 of the run below"
+    cx: dict[str, Any] = dict(d.counterexample or {})
+    assert [s["mode"] for s in cx["steps"]] == [f"M{i}" for i in range(1, CHAIN)]
+    assert all(s["events"]["go"] for s in cx["steps"])
+    assert d.details[-1].split() == ["5", "M6", "true", "near", "<-", "violated"]
+
+
+def test_a_true_property_needing_deeper_induction_is_proved_with_its_k() -> None:
+    # M6 is only reached after M5: "in M6 implies not next(in M0)" holds (M6 has no rules out).
+    d = verdict(chain("(in M6 implies next(in M6))"))
+    assert d.code == "property-proved"
+    assert d.message.startswith("property `p` holds: proved by k-induction (k = ")
+
+
+@pytest.mark.parametrize(
+    "event",
+    [
+        "sin(x) ^ 2 + cos(x) ^ 2 > 1.5",  # true of no x, but sin and cos are only bounded
+        "wrap(x) > 3.14159266",  # never, as pi < 3.14159266, but Z3 bounds pi by 3.1415927
+    ],
+)
+def test_a_property_z3_cannot_prove_is_solver_unknown_never_proved(event: str) -> None:
+    d = verdict(chain("(not odd)", f"event odd = {event}\n"))
+    assert d.code == "solver-unknown"
+    assert d.message.startswith("Z3 could not decide whether property `p` holds at step 0")
+
+
+def test_a_bound_of_an_approximated_function_is_a_real_proof() -> None:
+    d = verdict(chain("(not odd)", "event odd = wrap(x) > 3.15 or sin(x) < -1\n"))
+    assert d.message == "property `p` holds: proved by k-induction (k = 1)"
+
+
+def test_a_bounded_or_unknown_claim_is_never_reported_as_a_proof() -> None:
+    options = CheckOptions(induction_depth=1, bmc_depth=2)
+    for prop in ["(not in M6)", "(not in M5)", "(in M4 implies next(in M5))"]:
+        d = verdict(chain(prop), options)
+        assert d.code in ("property-proved", "solver-unknown", "property-violated")
+        if d.code == "property-proved":
+            assert "not a proof" in d.message
+
+
+def test_a_violation_found_through_an_approximation_is_confirmed_by_the_interpreter() -> None:
+    text = chain("(not odd)", "event odd = sin(x) > 0.5\n")
+    d = verdict(text)
+    assert d.code == "property-violated"
+    model = front_end_text(text, "chain.rules").require_model()
+    step = (d.counterexample or {})["steps"][0]
+    assert ev.events(model, step["subevents"], step["state"])["odd"]
+
+
+def test_example1_no_cruise_near_is_proved_by_induction() -> None:
+    from pathlib import Path
+
+    from rulec.api import check_file
+
+    path = Path(__file__).resolve().parent.parent / "rulesets" / "example1.rules"
+    found = [d for d in check_file(path).diagnostics if d.code == "property-proved"]
+    assert [d.message for d in found] == [
+        "property `no_cruise_near` holds: proved by k-induction (k = 1)"
+    ]
