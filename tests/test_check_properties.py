@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 
 from rulec.check import check_model
-from rulec.check.session import CheckOptions
+from rulec.check.context import CheckOptions
 from rulec.diagnostics import Diagnostic
 from rulec.model import evaluate as ev
 from rulec.pipeline import front_end_text

@@ -4,14 +4,14 @@ The stages, each a module named for the findings it produces:
 
     regions     empty-region                   closed form, at every agent type's values
     visibility  unmonitorable                  visibility table or sensor footprints
-    rules       dead-rule, conflict, redundant one Z3 session per valuation of the parameters
+    rules       dead-rule, conflict, redundant one Z3 ctx per valuation of the parameters
     decoders    input-domain
     reach       unreachable-mode, chattering
     properties  property-proved, property-violated
     (all)       solver-unknown                 whenever Z3 cannot decide: nothing is claimed
 
 :mod:`~rulec.check.encode` turns Model expressions into Z3 terms, :mod:`~rulec.check.geometry`
-and :mod:`~rulec.check.witness` the regions, and :mod:`~rulec.check.session` solves goals,
+and :mod:`~rulec.check.witness` the regions, and :mod:`~rulec.check.context` solves goals,
 realising every "sat" with witness points and confirming over-approximated ones with the reference
 interpreter.
 Z3 is imported only when ``check_model`` runs.
@@ -25,14 +25,14 @@ from rulec.diagnostics import Diagnostic, sort_key
 from rulec.model import Model
 
 if TYPE_CHECKING:
-    from rulec.check.session import CheckOptions
+    from rulec.check.context import CheckOptions
 
 
 def check_model(model: Model, options: CheckOptions | None = None) -> list[Diagnostic]:
     """Model → the findings of every Z3 check, in source order."""
     from rulec.check import decoders, properties, reach, regions, report, rules, visibility
+    from rulec.check.context import CheckContext, CheckOptions
     from rulec.check.encode import regions_of, valuations
-    from rulec.check.session import CheckOptions, Session
 
     opts = options or CheckOptions()
     out = regions.check_empty_regions(model)
@@ -42,18 +42,18 @@ def check_model(model: Model, options: CheckOptions | None = None) -> list[Diagn
     relevant = regions_of(
         model, [r.guard for r in model.rules] + [p.expr for p in model.properties]
     )
-    found, sessions = [], []
+    found, contexts = [], []
     for valuation in valuations(model):
-        session = Session(model, valuation, opts)
-        for fact in session.geometry.initial_facts(relevant):
-            session.learn(fact)
-        diagnostics = rules.check_rules(session) + decoders.check_decoders(session)
-        more, reachable = reach.check_reach(session)
-        diagnostics += more + reach.check_chattering(session, reachable)
+        ctx = CheckContext(model, valuation, opts)
+        for fact in ctx.geometry.initial_facts(relevant):
+            ctx.learn(fact)
+        diagnostics = rules.check_rules(ctx) + decoders.check_decoders(ctx)
+        more, reachable = reach.check_reach(ctx)
+        diagnostics += more + reach.check_chattering(ctx, reachable)
         found.append((valuation, diagnostics))
-        sessions.append((valuation, session, reachable))
+        contexts.append((valuation, ctx, reachable))
     out += _unique(report.merge(found, list(model.agents)))
-    out += properties.check_properties(sessions)
+    out += properties.check_properties(contexts)
     return sorted(out, key=sort_key)
 
 

@@ -14,8 +14,8 @@ import z3
 
 from rulec import expr as ex
 from rulec.check import report
+from rulec.check.context import CheckContext, Goal, Situation
 from rulec.check.encode import num
-from rulec.check.session import Goal, Session, Situation
 from rulec.diagnostics import Diagnostic
 from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Input, Mode
@@ -47,27 +47,27 @@ def in_domain(value: float, domain: list[float]) -> bool:
     return any(math.isclose(value, d, rel_tol=TOLERANCE, abs_tol=1e-12) for d in domain)
 
 
-def check_decoders(session: Session) -> list[Diagnostic]:
+def check_decoders(ctx: CheckContext) -> list[Diagnostic]:
     """One valuation → an input-domain finding per decoder that can leave its domain."""
     out: list[Diagnostic] = []
-    for inp in session.model.inputs:
+    for inp in ctx.model.inputs:
         if inp.domain is None:
             continue
-        for mode in session.model.modes.values():
+        for mode in ctx.model.modes.values():
             e = mode.decoder[inp.name]
             if not all(constant(leaf) for leaf in leaves(e)):
-                out += check_decoder(session, mode, inp, e)
+                out += check_decoder(ctx, mode, inp, e)
     return out
 
 
-def domain_goal(session: Session, e: ex.Expr, inp: Input) -> Goal:
+def domain_goal(ctx: CheckContext, e: ex.Expr, inp: Input) -> Goal:
     """A state in which the decoder's value is none of the domain's."""
     assert inp.domain is not None
-    enc, model = session.base, session.model
+    enc, model = ctx.base, ctx.model
     value = enc.term(e)
     terms = []
     for d in inp.domain:
-        tol = num(TOLERANCE * max(1.0, abs(float(evaluate(d, Env(session.valuation.values))))))
+        tol = num(TOLERANCE * max(1.0, abs(float(evaluate(d, Env(ctx.valuation.values))))))
         terms.append(z3.Or(value - enc.term(d) > tol, enc.term(d) - value > tol))
 
     def validate(sit: Situation) -> bool:
@@ -79,21 +79,21 @@ def domain_goal(session: Session, e: ex.Expr, inp: Input) -> Goal:
     return Goal(tuple(terms), frozenset(), ("",), approx, validate)
 
 
-def check_decoder(session: Session, mode: Mode, inp: Input, e: ex.Expr) -> list[Diagnostic]:
+def check_decoder(ctx: CheckContext, mode: Mode, inp: Input, e: ex.Expr) -> list[Diagnostic]:
     """One decoder → its input-domain finding, if some state takes it out of the domain."""
-    result = session.solve(domain_goal(session, e, inp))
+    result = ctx.solve(domain_goal(ctx, e, inp))
     span = mode.assign_spans.get(inp.name, e.span)
     if result.status == "unknown":
         what = f"whether mode `{mode.name}` keeps input `{inp.name}` in its domain"
         return [report.unknown(span, what, result.reason)]
     if result.status != "sat" or result.situation is None:
         return []
-    return [outside(session, mode, inp, e, result.situation)]
+    return [outside(ctx, mode, inp, e, result.situation)]
 
 
-def outside(session: Session, mode: Mode, inp: Input, e: ex.Expr, sit: Situation) -> Diagnostic:
+def outside(ctx: CheckContext, mode: Mode, inp: Input, e: ex.Expr, sit: Situation) -> Diagnostic:
     """The finding: the branch, its value, the state, and the domain."""
-    model = session.model
+    model = ctx.model
     env = sit.env(model)
     leaf = selected(e, env)
     value = float(evaluate(e, env))

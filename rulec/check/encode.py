@@ -11,7 +11,7 @@ Functions are encoded exactly where Z3 can (``abs min max clip floor round hypot
 and otherwise as fresh reals with sound bounds (``sin cos ∈ [-1, 1]``, ``sqrt ≥ 0`` and its square
 where defined, ``atan2 wrap ∈ (-pi, pi]``, ``tan`` free), as is a division by a non-constant. Such a
 term is *approximate*: "unsat" over it is still a proof, but a "sat" must be confirmed by evaluating
-the Model on Z3's values (:mod:`rulec.check.session` does).
+the Model on Z3's values (:mod:`rulec.check.context` does).
 """
 
 from __future__ import annotations
@@ -180,7 +180,7 @@ def next_depth(e: ex.Expr) -> int:
 class Encoder:
     """Model expressions → z3 terms for one step (``tag``) under one valuation.
 
-    ``side`` collects the constraints of fresh function values; the session adds them at its base
+    ``side`` collects the constraints of fresh function values; the ctx adds them at its base
     level. ``mode`` (a z3 Int: the index of σ_k) and ``next_step`` serve ``in MODE`` and ``next``.
     """
 

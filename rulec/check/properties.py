@@ -22,9 +22,9 @@ import z3
 
 from rulec import expr as ex
 from rulec.check import report
+from rulec.check.context import CheckContext, Goal, Outcome, Situation, delta, holds
 from rulec.check.encode import Encoder, Term, Valuation, next_depth, regions_of
 from rulec.check.reach import _select, delta_term
-from rulec.check.session import Goal, Outcome, Session, Situation, delta, holds
 from rulec.diagnostics import Diagnostic
 from rulec.model.ir import Model, Property
 
@@ -32,8 +32,8 @@ from rulec.model.ir import Model, Property
 class Unrolling:
     """One path of the automaton: an encoder and a mode variable σ_k per step."""
 
-    def __init__(self, session: Session, name: str, start: Term) -> None:
-        self.session, self.name = session, name
+    def __init__(self, ctx: CheckContext, name: str, start: Term) -> None:
+        self.ctx, self.name = ctx, name
         self.sigmas: list[Term] = [start]  # σ_{-1}, σ_0, …
 
     def tag(self, k: int) -> str:
@@ -47,13 +47,13 @@ class Unrolling:
 
     def enc(self, k: int) -> Encoder:
         """The encoder of step k, whose ``in MODE`` reads σ_k and ``next`` step k + 1."""
-        if self.tag(k) in self.session.encoders:
-            return self.session.encoders[self.tag(k)]
+        if self.tag(k) in self.ctx.encoders:
+            return self.ctx.encoders[self.tag(k)]
         previous = self.sigma(k - 1)
         mode = z3.Int(f"σ:{self.name}{k}")
-        enc = self.session.encoder(self.tag(k), mode, lambda: self.enc(k + 1))
-        step = {enc.mode_index[m]: delta_term(enc, m) for m in self.session.model.modes}
-        self.session.solver.add(mode == _select(previous, step))
+        enc = self.ctx.encoder(self.tag(k), mode, lambda: self.enc(k + 1))
+        step = {enc.mode_index[m]: delta_term(enc, m) for m in self.ctx.model.modes}
+        self.ctx.solver.add(mode == _select(previous, step))
         self.sigmas.append(mode)
         return enc
 
@@ -73,27 +73,27 @@ class Verdict:
 
 
 class Prover:
-    """Proves or refutes the properties of one session, sharing its two unrollings."""
+    """Proves or refutes the properties of one ctx, sharing its two unrollings."""
 
-    def __init__(self, session: Session, reachable: set[str]) -> None:
-        self.session = session
-        model = session.model
+    def __init__(self, ctx: CheckContext, reachable: set[str]) -> None:
+        self.ctx = ctx
+        model = ctx.model
         idx = {m: i for i, m in enumerate(model.modes)}
-        self.base = Unrolling(session, "b", z3.IntVal(idx[model.initial_mode]))
+        self.base = Unrolling(ctx, "b", z3.IntVal(idx[model.initial_mode]))
         start = z3.Int("σ:i-1")
-        session.solver.add(z3.Or(*(start == idx[m] for m in model.modes if m in reachable)))
-        self.step = Unrolling(session, "i", start)
+        ctx.solver.add(z3.Or(*(start == idx[m] for m in model.modes if m in reachable)))
+        self.step = Unrolling(ctx, "i", start)
         self.regions = regions_of(model, [r.guard for r in model.rules])
 
     def prove(self, prop: Property) -> Verdict:
         """A property → its verdict (see the module docstring)."""
-        opts = self.session.options
+        opts = self.ctx.options
         d, k = next_depth(prop.expr), -1
         for k in range(opts.induction_depth):
-            base = self.session.solve(self.base_goal(prop, k, d))
+            base = self.ctx.solve(self.base_goal(prop, k, d))
             if base.status != "unsat":
                 return self.refuted(prop, k, d, base)
-            step = self.session.solve(self.step_goal(prop, k, d))
+            step = self.ctx.solve(self.step_goal(prop, k, d))
             if step.status == "unsat":
                 return Verdict("proved", proved(prop, f"proved by k-induction (k = {k + 1})"))
             if step.status == "unknown":
@@ -102,12 +102,12 @@ class Prover:
 
     def bounded(self, prop: Property, start: int, d: int) -> Verdict:
         """Bounded model checking from step ``start`` to ``bmc_depth``."""
-        depth = max(self.session.options.bmc_depth, start - 1)
+        depth = max(self.ctx.options.bmc_depth, start - 1)
         for k in range(start, depth + 1):
-            base = self.session.solve(self.base_goal(prop, k, d))
+            base = self.ctx.solve(self.base_goal(prop, k, d))
             if base.status != "unsat":
                 return self.refuted(prop, k, d, base)
-        tried = self.session.options.induction_depth
+        tried = self.ctx.options.induction_depth
         method = (
             f"bounded to depth {depth}: no run violates it within {depth + 1} steps, but "
             f"k-induction (up to k = {tried}) did not prove it, so this is not a proof"
@@ -136,16 +136,16 @@ class Prover:
     ) -> Goal:
         encs = [u.enc(j) for j in range(last + 1)]
         approx = any(
-            e.approx(prop.expr) or any(e.approx(r.guard) for r in self.session.model.rules)
+            e.approx(prop.expr) or any(e.approx(r.guard) for r in self.ctx.model.rules)
             for e in encs
         )
         extras = {f"σ{j}": u.sigma(j) for j in range(last + 1)}
         extras |= {
             f"{j}:{n}": encs[j].term(ev.expr)
             for j in range(last + 1)
-            for n, ev in self.session.model.events.items()
+            for n, ev in self.ctx.model.events.items()
         }
-        regions = self.regions | regions_of(self.session.model, [prop.expr])
+        regions = self.regions | regions_of(self.ctx.model, [prop.expr])
         return Goal(
             tuple(terms), regions, u.tags(last), approx, self._replay(prop, u, last, at), extras
         )
@@ -155,7 +155,7 @@ class Prover:
     ) -> Callable[[Situation], bool] | None:
         if at is None:
             return None
-        model, tags = self.session.model, u.tags(last)
+        model, tags = self.ctx.model, u.tags(last)
         return lambda sit: replay(model, prop, sit, tags, at)
 
 
@@ -207,7 +207,7 @@ def proved(prop: Property, method: str, bounded: bool = False) -> Diagnostic:
 
 def violated(p: Prover, prop: Property, k: int, d: int, sit: Situation) -> Diagnostic:
     """The finding for a violated property, with the run as a table and as JSON."""
-    model = p.session.model
+    model = p.ctx.model
     tags = p.base.tags(k + d)
     states = report.refs_states(model, [prop.expr, *(r.guard for r in model.rules)])
     modes, events = run_of(model, sit, tags)
@@ -280,8 +280,8 @@ def run_table(model: Model, steps: list[dict[str, object]], k: int) -> list[str]
     return ["run from the initial mode:", *("  " + line for line in report.table(header, rows))]
 
 
-def check_properties(found: Sequence[tuple[Valuation, Session, set[str]]]) -> list[Diagnostic]:
-    """Sessions of every valuation with their reachable modes → one finding per property."""
+def check_properties(found: Sequence[tuple[Valuation, CheckContext, set[str]]]) -> list[Diagnostic]:
+    """Contexts of every valuation with their reachable modes → one finding per property."""
     if not found:
         return []
     model = found[0][1].model

@@ -19,32 +19,32 @@ from collections.abc import Callable, Iterable
 import z3
 
 from rulec.check import report
-from rulec.check.encode import Encoder, Term, regions_of
-from rulec.check.session import (
+from rulec.check.context import (
+    CheckContext,
     Goal,
-    Session,
     Situation,
     Status,
     claims_goal,
     delta,
     first_rule,
 )
+from rulec.check.encode import Encoder, Term, regions_of
 from rulec.diagnostics import Diagnostic, Related
 from rulec.model.ir import Model, Rule
 
 Edges = dict[str, list[tuple[Rule, Status]]]
 
 
-def transitions(session: Session) -> tuple[Edges, list[Diagnostic]]:
+def transitions(ctx: CheckContext) -> tuple[Edges, list[Diagnostic]]:
     """Every mode → the rules out of it with whether each can be δ's choice there."""
     edges: Edges = {}
     unknown: list[Diagnostic] = []
-    for mode in session.model.modes:
+    for mode in ctx.model.modes:
         earlier: list[Rule] = []
         edges[mode] = []
-        for rule in session.model.rules_from(mode):
+        for rule in ctx.model.rules_from(mode):
             claims = [(rule.guard, True), *((r.guard, False) for r in earlier)]
-            result = session.solve(claims_goal(session, claims))
+            result = ctx.solve(claims_goal(ctx, claims))
             edges[mode].append((rule, result.status))
             earlier.append(rule)
             if result.status == "unknown":
@@ -66,11 +66,11 @@ def reachable(model: Model, edges: Edges) -> set[str]:
     return seen
 
 
-def check_reach(session: Session) -> tuple[list[Diagnostic], set[str]]:
+def check_reach(ctx: CheckContext) -> tuple[list[Diagnostic], set[str]]:
     """One valuation → unreachable-mode findings (and solver-unknown), and the reachable modes."""
-    edges, out = transitions(session)
-    seen = reachable(session.model, edges)
-    out += [unreachable(session.model, m) for m in session.model.modes if m not in seen]
+    edges, out = transitions(ctx)
+    seen = reachable(ctx.model, edges)
+    out += [unreachable(ctx.model, m) for m in ctx.model.modes if m not in seen]
     return out, seen
 
 
@@ -129,10 +129,10 @@ def moves_to(enc: Encoder, fire: dict[str, dict[int, Term]], a: str, b: str) -> 
     return z3.Or(*(t for i, t in fire[a].items() if rules[i].target == b))
 
 
-def chatter_goal(session: Session, modes: list[str], blocked: list[list[str]]) -> Goal:
+def chatter_goal(ctx: CheckContext, modes: list[str], blocked: list[list[str]]) -> Goal:
     """A goal: one situation and a set S of ``modes`` with δ(S) ⊆ S and no mode of S fixed by δ;
     such a set holds a cycle of δ of length ≥ 2 (and a cycle is such a set)."""
-    enc, rules = session.encoder(""), session.model.rules
+    enc, rules = ctx.encoder(""), ctx.model.rules
     fire = {m: fire_terms(enc, m) for m in modes}
     on = {m: z3.Bool(f"cycle:{m}") for m in modes}
     terms = [z3.Or(*on.values())]
@@ -143,15 +143,15 @@ def chatter_goal(session: Session, modes: list[str], blocked: list[list[str]]) -
             z3.Implies(z3.And(on[m], t), on.get(target, z3.BoolVal(False))) for target, t in leave
         ]
     terms += [z3.Not(z3.And(*(moves_to(enc, fire, a, b) for a, b in _edges(c)))) for c in blocked]
-    guards = [r.guard for m in modes for r in session.model.rules_from(m)]
+    guards = [r.guard for m in modes for r in ctx.model.rules_from(m)]
     extras = {f"on:{m}": on[m] for m in modes}
     extras |= {f"rule:{r.index}": enc.term(r.guard) for r in rules if r.guard in guards}
     return Goal(
         tuple(terms),
-        regions_of(session.model, guards),
+        regions_of(ctx.model, guards),
         ("",),
         any(enc.approx(g) for g in guards),
-        _cycle_check(session, modes, blocked),
+        _cycle_check(ctx, modes, blocked),
         extras,
     )
 
@@ -161,27 +161,27 @@ def _edges(cycle: list[str]) -> list[tuple[str, str]]:
 
 
 def _cycle_check(
-    session: Session, modes: list[str], blocked: list[list[str]]
+    ctx: CheckContext, modes: list[str], blocked: list[list[str]]
 ) -> Callable[[Situation], bool]:
     def validate(sit: Situation) -> bool:
-        cycle, env = cycle_of(session, sit, modes), sit.env(session.model)
+        cycle, env = cycle_of(ctx, sit, modes), sit.env(ctx.model)
         if len(cycle) < 2 or any(set(_edges(cycle)) == set(_edges(b)) for b in blocked):
             return False
-        return all(delta(session.model, a, env) == b for a, b in _edges(cycle))
+        return all(delta(ctx.model, a, env) == b for a, b in _edges(cycle))
 
     return validate
 
 
-def cycle_of(session: Session, sit: Situation, modes: list[str]) -> list[str]:
+def cycle_of(ctx: CheckContext, sit: Situation, modes: list[str]) -> list[str]:
     """The cycle of δ under the situation: through Z3's start mode x0 by Z3's values, or (for a
     repaired situation) any cycle of the interpreter's δ among ``modes``; [] if there is none."""
-    names = list(session.model.modes)
+    names = list(ctx.model.modes)
     if not sit.repaired:
-        step = {m: fired_target(session, sit, m) for m in modes if sit.values[f"on:{m}"]}
+        step = {m: fired_target(ctx, sit, m) for m in modes if sit.values[f"on:{m}"]}
         start = next(iter(step), None)
         return _rotate(names, _walk(step, start)) if start else []
-    env = sit.env(session.model)
-    step = {m: delta(session.model, m, env) for m in modes}
+    env = sit.env(ctx.model)
+    step = {m: delta(ctx.model, m, env) for m in modes}
     cycles = [_walk(step, m) for m in modes]
     return next((_rotate(names, c) for c in cycles if len(c) > 1), [])
 
@@ -202,17 +202,17 @@ def _rotate(names: list[str], cycle: list[str]) -> list[str]:
     return cycle[first:] + cycle[:first]
 
 
-def check_chattering(session: Session, modes: Iterable[str]) -> list[Diagnostic]:
+def check_chattering(ctx: CheckContext, modes: Iterable[str]) -> list[Diagnostic]:
     """Reachable modes → a chattering finding per cycle found (up to ``max_cycles``)."""
-    order = [m for m in session.model.modes if m in set(modes)]
+    order = [m for m in ctx.model.modes if m in set(modes)]
     if len(order) < 2:
         return []
     out: list[Diagnostic] = []
     blocked: list[list[str]] = []
-    for _ in range(session.options.max_cycles):
-        result = session.solve(chatter_goal(session, order, blocked))
+    for _ in range(ctx.options.max_cycles):
+        result = ctx.solve(chatter_goal(ctx, order, blocked))
         if result.status == "unknown":
-            first = session.model.modes[order[0]]
+            first = ctx.model.modes[order[0]]
             out.append(
                 report.unknown(
                     first.span, "whether some situation makes the modes cycle", result.reason
@@ -220,31 +220,31 @@ def check_chattering(session: Session, modes: Iterable[str]) -> list[Diagnostic]
             )
         if result.status != "sat" or result.situation is None:
             break
-        cycle = cycle_of(session, result.situation, order)
+        cycle = cycle_of(ctx, result.situation, order)
         blocked.append(cycle)
-        out.append(chattering(session, cycle, result.situation))
+        out.append(chattering(ctx, cycle, result.situation))
     return out
 
 
-def fired_target(session: Session, sit: Situation, mode: str) -> str:
+def fired_target(ctx: CheckContext, sit: Situation, mode: str) -> str:
     """δ(mode) by the values Z3 gave the guards."""
-    rule = next((r for r in session.model.rules_from(mode) if sit.values[f"rule:{r.index}"]), None)
+    rule = next((r for r in ctx.model.rules_from(mode) if sit.values[f"rule:{r.index}"]), None)
     return rule.target if rule else mode
 
 
-def fired(session: Session, sit: Situation, mode: str) -> Rule:
+def fired(ctx: CheckContext, sit: Situation, mode: str) -> Rule:
     """The rule δ picks in a mode, by the values Z3 gave the guards (or the interpreter's)."""
     if sit.repaired:
-        rule = first_rule(session.model, mode, sit.env(session.model))
+        rule = first_rule(ctx.model, mode, sit.env(ctx.model))
         assert rule is not None
         return rule
-    return next(r for r in session.model.rules_from(mode) if sit.values[f"rule:{r.index}"])
+    return next(r for r in ctx.model.rules_from(mode) if sit.values[f"rule:{r.index}"])
 
 
-def chattering(session: Session, cycle: list[str], sit: Situation) -> Diagnostic:
+def chattering(ctx: CheckContext, cycle: list[str], sit: Situation) -> Diagnostic:
     """The finding for one cycle, with the situation that keeps it going."""
-    model = session.model
-    rules = [fired(session, sit, m) for m in cycle]
+    model = ctx.model
+    rules = [fired(ctx, sit, m) for m in cycle]
     states = report.refs_states(model, [r.guard for r in rules])
     path = " → ".join([*cycle, cycle[0]])
     listed = ", ".join(f"{report.rule_name(r)} (line {r.span.line})" for r in rules)

@@ -15,8 +15,8 @@ import z3
 
 from rulec import expr as ex
 from rulec.check import report
+from rulec.check.context import CheckContext, Outcome, claims_goal
 from rulec.check.encode import regions_of
-from rulec.check.session import Outcome, Session, claims_goal
 from rulec.check.witness import Cover
 from rulec.diagnostics import Diagnostic, Related
 from rulec.model.ir import Model, Rule
@@ -33,29 +33,29 @@ def rule_pairs(model: Model) -> dict[tuple[int, int], list[str]]:
     return pairs
 
 
-def check_rules(session: Session) -> list[Diagnostic]:
+def check_rules(ctx: CheckContext) -> list[Diagnostic]:
     """One valuation → dead-rule, conflict, redundant and solver-unknown findings."""
-    out, dead = check_dead(session)
-    rules = session.model.rules
-    for (i, j), modes in rule_pairs(session.model).items():
+    out, dead = check_dead(ctx)
+    rules = ctx.model.rules
+    for (i, j), modes in rule_pairs(ctx.model).items():
         if i in dead or j in dead:
             continue
-        out += check_pair(session, rules[i], rules[j], modes)
+        out += check_pair(ctx, rules[i], rules[j], modes)
     return out
 
 
 # --- dead rules ---------------------------------------------------------------------------------
 
 
-def check_dead(session: Session) -> tuple[list[Diagnostic], set[int]]:
+def check_dead(ctx: CheckContext) -> tuple[list[Diagnostic], set[int]]:
     """Every rule whose guard can never hold → dead-rule findings, and their indices."""
     out: list[Diagnostic] = []
     dead: set[int] = set()
-    for rule in session.model.rules:
-        result = session.solve(claims_goal(session, [(rule.guard, True)]))
+    for rule in ctx.model.rules:
+        result = ctx.solve(claims_goal(ctx, [(rule.guard, True)]))
         if result.status == "unsat":
             dead.add(rule.index)
-            out.append(dead_rule(session, rule))
+            out.append(dead_rule(ctx, rule))
         elif result.status == "unknown":
             out.append(
                 report.unknown(
@@ -67,9 +67,9 @@ def check_dead(session: Session) -> tuple[list[Diagnostic], set[int]]:
     return out, dead
 
 
-def dead_rule(session: Session, rule: Rule) -> Diagnostic:
+def dead_rule(ctx: CheckContext, rule: Rule) -> Diagnostic:
     """The finding for a rule whose guard is unsatisfiable, naming the geometry it needed."""
-    used = geometry_needed(session, rule.guard)
+    used = geometry_needed(ctx, rule.guard)
     why = f", given the region geometry: {'; '.join(used)}" if used else ""
     return Diagnostic(
         "dead-rule",
@@ -81,16 +81,16 @@ def dead_rule(session: Session, rule: Rule) -> Diagnostic:
     )
 
 
-def geometry_needed(session: Session, guard: ex.Expr) -> list[str]:
+def geometry_needed(ctx: CheckContext, guard: ex.Expr) -> list[str]:
     """The region facts that make a guard unsatisfiable (none if it is so without them)."""
-    enc, regions = session.encoder(""), regions_of(session.model, [guard])
+    enc, regions = ctx.encoder(""), regions_of(ctx.model, [guard])
     solver = z3.Solver()
-    solver.set("timeout", session.options.timeout_ms)
-    solver.add(enc.term(guard), *(session.base.term(r.expr) for r in session.model.requires))
-    solver.add(*(c for e in session.encoders.values() for c in e.side))
+    solver.set("timeout", ctx.options.timeout_ms)
+    solver.add(enc.term(guard), *(ctx.base.term(r.expr) for r in ctx.model.requires))
+    solver.add(*(c for e in ctx.encoders.values() for c in e.side))
     if solver.check() != z3.sat:
         return []
-    facts = [f for f in session.facts if f.always and {f.region, *f.by} <= regions]
+    facts = [f for f in ctx.facts if f.always and {f.region, *f.by} <= regions]
     marks = [z3.Bool(f"fact:{k}") for k in range(len(facts))]
     for mark, fact in zip(marks, facts, strict=True):
         covered = z3.Or(*(enc.subevent(b) for b in fact.by))
@@ -111,9 +111,9 @@ def describe(fact: Cover) -> str:
 # --- pairs --------------------------------------------------------------------------------------
 
 
-def check_pair(session: Session, first: Rule, second: Rule, modes: list[str]) -> list[Diagnostic]:
+def check_pair(ctx: CheckContext, first: Rule, second: Rule, modes: list[str]) -> list[Diagnostic]:
     """Two rules leaving common modes → a conflict or redundant finding, if they overlap."""
-    result = session.solve(claims_goal(session, [(first.guard, True), (second.guard, True)]))
+    result = ctx.solve(claims_goal(ctx, [(first.guard, True), (second.guard, True)]))
     if result.status == "unknown":
         what = (
             f"whether rules {report.rule_name(first)} (line {first.span.line}) and "
@@ -123,16 +123,16 @@ def check_pair(session: Session, first: Rule, second: Rule, modes: list[str]) ->
     if result.status == "unsat" or result.situation is None:
         return []
     if first.target != second.target:
-        return [conflict(session, first, second, modes, result)]
-    return [redundant(session, first, second, modes)]
+        return [conflict(ctx, first, second, modes, result)]
+    return [redundant(ctx, first, second, modes)]
 
 
 def conflict(
-    session: Session, first: Rule, second: Rule, modes: list[str], result: Outcome
+    ctx: CheckContext, first: Rule, second: Rule, modes: list[str], result: Outcome
 ) -> Diagnostic:
     """The conflict finding, with its counterexample in JSON and as a table."""
     assert result.situation is not None
-    model, sit = session.model, result.situation
+    model, sit = ctx.model, result.situation
     states = report.refs_states(model, [first.guard, second.guard])
     where = f"mode `{modes[0]}`" if len(modes) == 1 else f"modes {report.names(modes)}"
     counterexample = {
@@ -158,15 +158,15 @@ def conflict(
     )
 
 
-def redundant(session: Session, first: Rule, second: Rule, modes: list[str]) -> Diagnostic:
+def redundant(ctx: CheckContext, first: Rule, second: Rule, modes: list[str]) -> Diagnostic:
     """The redundant finding: subsumption where one guard implies the other, else overlap."""
     where = f"mode `{modes[0]}`" if len(modes) == 1 else f"modes {report.names(modes)}"
     g1, g2 = ex.unparse(first.guard), ex.unparse(second.guard)
-    if implies(session, second.guard, first.guard):
+    if implies(ctx, second.guard, first.guard):
         how = f"the rule of line {second.span.line} is subsumed: whenever its guard holds, so does "
         how += f"the guard of line {first.span.line}"
         hint = f"delete the rule of line {second.span.line}"
-    elif implies(session, first.guard, second.guard):
+    elif implies(ctx, first.guard, second.guard):
         how = f"the rule of line {first.span.line} is subsumed: whenever its guard holds, so does "
         how += f"the guard of line {second.span.line}"
         hint = f"delete the rule of line {first.span.line}"
@@ -185,6 +185,6 @@ def redundant(session: Session, first: Rule, second: Rule, modes: list[str]) -> 
     )
 
 
-def implies(session: Session, a: ex.Expr, b: ex.Expr) -> bool:
+def implies(ctx: CheckContext, a: ex.Expr, b: ex.Expr) -> bool:
     """Proved: whenever ``a`` holds, ``b`` holds."""
-    return session.solve(claims_goal(session, [(a, True), (b, False)])).status == "unsat"
+    return ctx.solve(claims_goal(ctx, [(a, True), (b, False)])).status == "unsat"

@@ -23,8 +23,8 @@ import z3
 
 from rulec.check import geometry as geo
 from rulec.check import report
+from rulec.check.context import CheckOptions
 from rulec.check.encode import num
-from rulec.check.session import CheckOptions
 from rulec.diagnostics import Diagnostic
 from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Model, Region, SensorVisibility, TableVisibility

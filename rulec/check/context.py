@@ -1,6 +1,6 @@
-"""Session: one Z3 solver per valuation, the region facts, and solving a goal with refinement.
+"""CheckContext: one Z3 solver per valuation, the region facts, and solving a goal with refinement.
 
-``Session.solve(goal)`` → an :class:`Outcome`:
+``CheckContext.solve(goal)`` → an :class:`Outcome`:
 
 1. push, assert the goal, check (with a timeout), read the model, pop;
 2. realise every step's sub-events: a witness point for each occupied region, lying in no region the
@@ -98,7 +98,7 @@ class _Raw:
     values: dict[str, Any]
 
 
-class Session:
+class CheckContext:
     """The solver of one valuation: encoders per step, facts, and ``solve``."""
 
     def __init__(self, model: Model, valuation: Valuation, options: CheckOptions) -> None:
@@ -315,11 +315,11 @@ def delta(model: Model, mode: str, env: Env) -> str:
     return rule.target if rule else mode
 
 
-def claims_goal(session: Session, claims: Sequence[Claim], tag: str = "") -> Goal:
+def claims_goal(ctx: CheckContext, claims: Sequence[Claim], tag: str = "") -> Goal:
     """Conditions that must hold (or fail) together → a goal checked by the interpreter."""
-    enc = session.encoder(tag)
+    enc = ctx.encoder(tag)
     terms = tuple(enc.term(e) if want else z3.Not(enc.term(e)) for e, want in claims)
-    model = session.model
+    model = ctx.model
 
     def validate(sit: Situation) -> bool:
         env = sit.env(model, tag)
