@@ -59,7 +59,7 @@ def check_front_end(fe: FrontEnd, static_only: bool = False) -> CheckReport:
     """FrontEnd → CheckReport: the static diagnostics, then (if there are none) the Z3 checks."""
     diagnostics = list(fe.diagnostics)
     if fe.ok and fe.model is not None and not static_only:
-        from rulec.check import check_model
+        from rulec.checker import check_model
 
         diagnostics += check_model(fe.model)
     name = fe.tree.name.name if fe.tree is not None else None

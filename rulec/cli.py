@@ -97,7 +97,39 @@ def _parser() -> argparse.ArgumentParser:
         help="output folder (one subfolder per scenario if several; default: out)",
     )
     m.set_defaults(run=cmd_simulate)
+
+    r = sub.add_parser(
+        "campaign",
+        help="run many random scenarios of a ruleset: false alarms, detection, latency",
+        description="Simulate many random scenarios of a ruleset (random teams, geometries, "
+        "noise levels, one misbehaving robot of each behaviour or none) on all cores, and print "
+        "the false alarms, the detection rate and latency per behaviour and the share of "
+        "verdicts decided by consensus; with --out, also campaign.json and PNG plots.",
+    )
+    r.add_argument("ruleset", metavar="RULESET", help="ruleset file (.rules): planet or example1")
+    r.add_argument("--runs", type=int, default=100, metavar="N", help="number of runs (100)")
+    r.add_argument("--seed", type=int, default=0, metavar="S", help="campaign seed (0)")
+    r.add_argument("--jobs", type=int, default=None, metavar="J", help="workers (all cores)")
+    r.add_argument(
+        "--noise-max",
+        type=float,
+        default=None,
+        metavar="SIGMA",
+        help="largest noise std-dev (default: the ruleset's accuracy / 10)",
+    )
+    r.add_argument("--out", default=None, metavar="DIR", help="write campaign.json and plots")
+    r.set_defaults(run=cmd_campaign)
     return p
+
+
+def _unreadable(file: str) -> bool:
+    """Say so and return True if ``file`` is not there or is a folder."""
+    path = Path(file)
+    if path.exists() and not path.is_dir():
+        return False
+    why = "is a folder" if path.is_dir() else "no such file"
+    print(f"rulec: error: {file}: {why}", file=sys.stderr)
+    return True
 
 
 def _print_diagnostics(diags: Sequence[Diagnostic], sources: dict[str, str]) -> None:
@@ -111,15 +143,14 @@ def cmd_check(args: argparse.Namespace) -> int:
     status = EXIT_OK
     reports = []
     for file in args.files:
-        if not Path(file).is_file():
-            print(f"rulec: error: {file}: no such file", file=sys.stderr)
+        if _unreadable(file):
             status = EXIT_USAGE
             continue
         report = check_file(file, static_only=args.static_only)
         reports.append(report)
         if not report.ok and status != EXIT_USAGE:
             status = EXIT_ERRORS
-    if args.format == "json":
+    if args.format == "json" and reports:
         payload = [r.to_json() for r in reports]
         print(json.dumps(payload[0] if len(payload) == 1 else payload, indent=2))
     else:
@@ -132,8 +163,7 @@ def cmd_dump(args: argparse.Namespace) -> int:
     from rulec.dump import dump_ast, dump_model
     from rulec.pipeline import front_end
 
-    if not Path(args.file).is_file():
-        print(f"rulec: error: {args.file}: no such file", file=sys.stderr)
+    if _unreadable(args.file):
         return EXIT_USAGE
     fe = front_end(args.file)
     if args.stage == "ast" and fe.tree is not None:
@@ -150,14 +180,19 @@ def cmd_compile(args: argparse.Namespace) -> int:
     from rulec.api import compile_file
     from rulec.diagnostics import RulecError
 
-    if not Path(args.file).is_file():
-        print(f"rulec: error: {args.file}: no such file", file=sys.stderr)
+    if _unreadable(args.file):
         return EXIT_USAGE
+    from rulec.codegen import OutputError
+
     try:
         written = compile_file(args.file, args.output)
     except RulecError as err:
         _print_diagnostics(err.diagnostics, err.sources)
         return EXIT_ERRORS
+    except (OutputError, OSError) as err:
+        reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        print(f"rulec: error: {args.output}: {reason}", file=sys.stderr)
+        return EXIT_USAGE
     print(f"{args.file}: wrote {len(written)} files to {args.output}")
     return EXIT_OK
 
@@ -168,8 +203,7 @@ def cmd_test(args: argparse.Namespace) -> int:
 
     status, passed, failed = EXIT_OK, 0, 0
     for file in args.files:
-        if not Path(file).is_file():
-            print(f"rulec: error: {file}: no such file", file=sys.stderr)
+        if _unreadable(file):
             status = EXIT_USAGE
             continue
         try:
@@ -190,8 +224,7 @@ def cmd_graph(args: argparse.Namespace) -> int:
     from rulec.automaton import write_graph
     from rulec.pipeline import front_end
 
-    if not Path(args.file).is_file():
-        print(f"rulec: error: {args.file}: no such file", file=sys.stderr)
+    if _unreadable(args.file):
         return EXIT_USAGE
     if Path(args.output).suffix.lower() not in (".dot", ".svg", ".png"):
         print(f"rulec: error: {args.output}: use a .dot, .svg or .png output", file=sys.stderr)
@@ -215,8 +248,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     status = EXIT_OK
     for file in args.files:
-        if not Path(file).is_file():
-            print(f"rulec: error: {file}: no such file", file=sys.stderr)
+        if _unreadable(file):
             status = EXIT_USAGE
             continue
         out = Path(args.out) if len(args.files) == 1 else Path(args.out) / Path(file).stem
@@ -234,6 +266,41 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if problems:
             status = max(status, EXIT_ERRORS)
     return status
+
+
+def cmd_campaign(args: argparse.Namespace) -> int:
+    from rulec.diagnostics import RulecError
+    from rulec.sim.campaign import run_campaign
+
+    if not Path(args.ruleset).is_file():
+        print(f"rulec: error: {args.ruleset}: no such file", file=sys.stderr)
+        return EXIT_USAGE
+    bad_noise = args.noise_max is not None and not args.noise_max >= 0
+    if args.runs < 1 or (args.jobs is not None and args.jobs < 1) or args.seed < 0 or bad_noise:
+        print(
+            "rulec: error: --runs and --jobs must be positive, --seed and --noise-max >= 0",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
+    try:
+        result = run_campaign(args.ruleset, args.runs, args.seed, args.jobs, True, args.noise_max)
+    except RulecError as err:
+        _print_diagnostics(err.diagnostics, err.sources)
+        return EXIT_ERRORS
+    except ValueError as err:
+        print(f"rulec: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    print(result.table())
+    for run in result.false_alarm_runs:
+        print(f"false alarm: run {run.index} ({run.description}): {run.false_alarms}")
+    if args.out is not None:
+        try:
+            files = result.write(Path(args.out))
+        except OSError as err:
+            print(f"rulec: error: {args.out}: {err.strerror or err}", file=sys.stderr)
+            return EXIT_USAGE
+        print(f"wrote {', '.join(str(f) for f in files)}")
+    return EXIT_OK
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,4 +1,4 @@
-"""Cross-check of rulec.check against brute force, on random small rulesets (hypothesis).
+"""Cross-check of rulec.checker against brute force, on random small rulesets (hypothesis).
 
 The rulesets' guards and properties read sub-events only, over five regions whose arrangement is
 known independently: nested discs, an annulus, a half-plane sector and a box. The cells of the
@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rulec import expr as ex
-from rulec.check import check_model
+from rulec.checker import check_model
 from rulec.model import evaluate as ev
 from rulec.model.ir import Model
 from rulec.pipeline import front_end_text

@@ -1,4 +1,4 @@
-"""Tests of rulec.check.encode: Z3 terms agree with the reference interpreter.
+"""Tests of rulec.checker.encode: Z3 terms agree with the reference interpreter.
 
 Exact encodings (arithmetic, abs, min, max, clip, floor, round, if-else, comparisons) must give the
 interpreter's value at every point; over-approximations (sin, cos, tan, atan2, sqrt, wrap) must
@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rulec import expr as ex
-from rulec.check.encode import Encoder, num, to_float, valuations
+from rulec.checker.encode import Encoder, num, to_float, valuations
 from rulec.model import evaluate as ev
 from rulec.model.ir import Model
 from rulec.pipeline import front_end_text

@@ -1,4 +1,4 @@
-"""Tests of rulec.check: the table of bad rulesets and their good twins in tests/data/check.
+"""Tests of rulec.checker: the table of bad rulesets and their good twins in tests/data/check.
 
 Each ``NAME.bad.rules`` marks the findings it must produce with ``# expect: CODE[, CODE]`` on their
 line: the checker must report exactly those errors and warnings. Each ``NAME.good.rules``, a near

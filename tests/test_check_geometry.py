@@ -1,4 +1,4 @@
-"""Tests of rulec.check.geometry, witness and visibility: shapes, membership, facts, footprints.
+"""Tests of rulec.checker.geometry, witness and visibility: shapes, membership, facts, footprints.
 
 Oracles: a table of points on the boundaries (the half-open reading of LANGUAGE.md §3), an
 independent atan2 membership, brute force for the smallest enclosing circle, and the closed form of
@@ -15,10 +15,10 @@ import z3
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from rulec.check import geometry as geo
-from rulec.check.encode import Encoder, num, valuations
-from rulec.check.visibility import enclosing_radius, fits_sector
-from rulec.check.witness import Cover, Geometry
+from rulec.checker import geometry as geo
+from rulec.checker.encode import Encoder, num, valuations
+from rulec.checker.visibility import enclosing_radius, fits_sector
+from rulec.checker.witness import Cover, Geometry
 from rulec.diagnostics import Span
 from rulec.expr import Num
 from rulec.model.ir import Box, Model, Region, Sector

@@ -1,4 +1,4 @@
-"""Tests of rulec.check.properties: k-induction, bounded claims, and honesty about the unprovable.
+"""Tests of rulec.checker.properties: k-induction, bounded claims, and honesty about the unprovable.
 
 A chain of modes M0 → M1 → … → M6, one step per period while ``go`` holds, lets a violation sit at a
 chosen depth: with a bounded model checking depth below it the finding must say "bounded" (an info,
@@ -11,8 +11,8 @@ from typing import Any
 
 import pytest
 
-from rulec.check import check_model
-from rulec.check.context import CheckOptions
+from rulec.checker import check_model
+from rulec.checker.context import CheckOptions
 from rulec.diagnostics import Diagnostic
 from rulec.model import evaluate as ev
 from rulec.pipeline import front_end_text

@@ -54,7 +54,7 @@ def test_check_exits_1_on_a_conflict(capsys: pytest.CaptureFixture[str]) -> None
 
 def test_z3_is_imported_only_by_the_checks() -> None:
     code = (
-        "import sys, rulec, rulec.api, rulec.cli, rulec.check, rulec.automaton\n"
+        "import sys, rulec, rulec.api, rulec.cli, rulec.checker, rulec.automaton\n"
         "assert 'z3' not in sys.modules\n"
         "from rulec.api import check_file\n"
         f"check_file({str(ROOT / 'rulesets' / 'example1.rules')!r})\n"

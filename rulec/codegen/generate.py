@@ -77,6 +77,8 @@ def columns(n: int, dtype: str, items: list[tuple[str, Doc]], indent: str) -> li
 
 def guarded(lines: list[str], result: str = "out") -> str:
     """Lines run under ``np.errstate(all="ignore")`` (IEEE semantics), then ``return result``."""
+    if not any(line.strip() and not line.strip().startswith("#") for line in lines):
+        return block([*lines, f"{I1}return {result}"])
     return block([f'{I1}with np.errstate(all="ignore"):', *lines, f"{I1}return {result}"])
 
 

@@ -388,6 +388,7 @@ def build_model(a: Analysis, sha256: str) -> ir.Model:
     inputs = tuple(_build_input(a, d) for d in _of(a, ast.InputDecl))
     regions = _build_regions(a)
     events, event_order = _build_events(a)
+    check_inlined_depth(a, lets, events)
     modes = _build_modes(a, inputs)
     return ir.Model(
         name=a.tree.name.name,
@@ -517,6 +518,41 @@ def _build_events(a: Analysis) -> tuple[dict[str, ir.Event], tuple[str, ...]]:
     order = _topological(a, "event", {n: (decls[n].span, deps[n]) for n in decls}) or list(decls)
     events = {n: ir.Event(n, _resolve(a, decls[n].expr, C_EVENT), decls[n].span) for n in order}
     return events, tuple(decls)
+
+
+MAX_INLINED_DEPTH = 160
+
+
+def _depth(e: ex.Expr, known: Mapping[tuple[str, str], int]) -> int:
+    """Nesting depth of an expression with the lets and events it reads written out in place."""
+    deepest, stack = 0, [(e, 1)]
+    while stack:
+        node, d = stack.pop()
+        if isinstance(node, ex.Ref):
+            d += known.get((node.kind, node.name), 0)
+        deepest = max(deepest, d)
+        stack.extend((c, d + 1) for c in node.children())
+    return deepest
+
+
+def check_inlined_depth(
+    a: Analysis, lets: Mapping[str, ir.Let], events: Mapping[str, ir.Event]
+) -> None:
+    """Refuse definitions that, written out, nest deeper than later stages can follow."""
+    known: dict[tuple[str, str], int] = {}
+    for kind, items in (("let", lets), ("event", events)):
+        for name, item in items.items():  # dependency order
+            known[(kind, name)] = _depth(item.expr, known)
+            if known[(kind, name)] > MAX_INLINED_DEPTH:
+                a.error(
+                    "bad-value",
+                    f"{kind} `{name}` nests {known[(kind, name)]} levels deep "
+                    f"once the definitions it reads are written out (at most "
+                    f"{MAX_INLINED_DEPTH})",
+                    item.span,
+                    "flatten the chain of definitions",
+                )
+                return
 
 
 def _single_const(a: Analysis, word: str, cls: type[ast.Period | ast.Accuracy]) -> ex.Expr:

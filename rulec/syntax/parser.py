@@ -221,14 +221,15 @@ def _depth_problem(text: str, file: str) -> Diagnostic | None:
     return None
 
 
-def _tree_depth_ok(tree: Tree[Token]) -> bool:
+def _too_deep_at(tree: Tree[Token]) -> Tree[Token] | None:
+    """The first node nested deeper than MAX_DEPTH (found without recursion), or None."""
     stack: list[tuple[Tree[Token], int]] = [(tree, 1)]
     while stack:
         node, d = stack.pop()
         if d > MAX_DEPTH:
-            return False
+            return node
         stack.extend((c, d + 1) for c in node.children if isinstance(c, Tree))
-    return True
+    return None
 
 
 def decode(data: bytes, file: str) -> tuple[str | None, Diagnostic | None]:
@@ -257,14 +258,17 @@ def parse(text: str, file: str = "<string>") -> tuple[ast.Ruleset | None, list[D
         tree = _parser().parse(text, start="start")
     except lark.exceptions.UnexpectedInput:
         return _parse_chunks(text, file)
-    if not _tree_depth_ok(tree):
-        return None, [_too_deep(file)]
+    if (deep := _too_deep_at(tree)) is not None:
+        return None, [_too_deep(file, deep)]
     return _Build(file).transform(tree), []
 
 
-def _too_deep(file: str) -> Diagnostic:
+def _too_deep(file: str, node: Tree[Token]) -> Diagnostic:
+    meta = node.meta
+    line, col = (meta.line, meta.column) if not getattr(meta, "empty", True) else (1, 1)
     msg = f"expression nested deeper than {MAX_DEPTH} levels"
-    return Diagnostic("syntax", "error", msg, _point(file, 1, 1))
+    hint = "split it into `let` or `event` definitions"
+    return Diagnostic("syntax", "error", msg, _point(file, line, col), hint)
 
 
 def _parse_chunks(text: str, file: str) -> tuple[ast.Ruleset | None, list[Diagnostic]]:
@@ -290,8 +294,8 @@ def _parse_chunks(text: str, file: str) -> tuple[ast.Ruleset | None, list[Diagno
                     following = Token(word.upper(), word, line=nline, column=ncol)
                 diagnostics.append(_syntax_diagnostic(err, file, padded, following))
             continue
-        if not _tree_depth_ok(tree):
-            diagnostics.append(_too_deep(file))
+        if (deep := _too_deep_at(tree)) is not None:
+            diagnostics.append(_too_deep(file, deep))
             continue
         built = builder.transform(tree)
         if isinstance(built, ast.Ruleset):

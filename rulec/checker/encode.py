@@ -11,7 +11,7 @@ Functions are encoded exactly where Z3 can (``abs min max clip floor round hypot
 and otherwise as fresh reals with sound bounds (``sin cos ∈ [-1, 1]``, ``sqrt ≥ 0`` and its square
 where defined, ``atan2 wrap ∈ (-pi, pi]``, ``tan`` free), as is a division by a non-constant. Such a
 term is *approximate*: "unsat" over it is still a proof, but a "sat" must be confirmed by evaluating
-the Model on Z3's values (:mod:`rulec.check.context` does).
+the Model on Z3's values (:mod:`rulec.checker.context` does).
 """
 
 from __future__ import annotations

@@ -10,8 +10,8 @@ The stages, each a module named for the findings it produces:
     properties  property-proved, property-violated
     (all)       solver-unknown                 whenever Z3 cannot decide: nothing is claimed
 
-:mod:`~rulec.check.encode` turns Model expressions into Z3 terms, :mod:`~rulec.check.geometry`
-and :mod:`~rulec.check.witness` the regions, and :mod:`~rulec.check.context` solves goals,
+:mod:`~rulec.checker.encode` turns Model expressions into Z3 terms, :mod:`~rulec.checker.geometry`
+and :mod:`~rulec.checker.witness` the regions, and :mod:`~rulec.checker.context` solves goals,
 realising every "sat" with witness points and confirming over-approximated ones with the reference
 interpreter.
 Z3 is imported only when ``check_model`` runs.
@@ -25,14 +25,14 @@ from rulec.diagnostics import Diagnostic, sort_key
 from rulec.model import Model
 
 if TYPE_CHECKING:
-    from rulec.check.context import CheckOptions
+    from rulec.checker.context import CheckOptions
 
 
 def check_model(model: Model, options: CheckOptions | None = None) -> list[Diagnostic]:
     """Model → the findings of every Z3 check, in source order."""
-    from rulec.check import decoders, properties, reach, regions, report, rules, visibility
-    from rulec.check.context import CheckContext, CheckOptions
-    from rulec.check.encode import regions_of, valuations
+    from rulec.checker import decoders, properties, reach, regions, report, rules, visibility
+    from rulec.checker.context import CheckContext, CheckOptions
+    from rulec.checker.encode import regions_of, valuations
 
     opts = options or CheckOptions()
     out = regions.check_empty_regions(model)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import z3
 
-from rulec.check.encode import Encoder, Term, num
+from rulec.checker.encode import Encoder, Term, num
 from rulec.expr import Expr
 from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Box, Disc, Region, Sector, Shape

@@ -18,8 +18,8 @@ from collections.abc import Callable, Iterable
 
 import z3
 
-from rulec.check import report
-from rulec.check.context import (
+from rulec.checker import report
+from rulec.checker.context import (
     CheckContext,
     Goal,
     Situation,
@@ -28,7 +28,7 @@ from rulec.check.context import (
     delta,
     first_rule,
 )
-from rulec.check.encode import Encoder, Term, regions_of
+from rulec.checker.encode import Encoder, Term, regions_of
 from rulec.diagnostics import Diagnostic, Related
 from rulec.model.ir import Model, Rule
 

@@ -12,8 +12,8 @@ from dataclasses import replace
 from typing import Any
 
 from rulec import expr as ex
-from rulec.check.context import Situation
-from rulec.check.encode import Valuation
+from rulec.checker.context import Situation
+from rulec.checker.encode import Valuation
 from rulec.diagnostics import Diagnostic, Related, Span
 from rulec.model.evaluate import evaluate
 from rulec.model.ir import Model, Rule

@@ -4,7 +4,7 @@
 
 1. push, assert the goal, check (with a timeout), read the model, pop;
 2. realise every step's sub-events: a witness point for each occupied region, lying in no region the
-   model leaves empty (:mod:`rulec.check.witness`). Where there is none, the empty regions cover the
+   model leaves empty (:mod:`rulec.checker.witness`). Where there is none, the empty regions cover the
    occupied one: that fact of geometry is learnt for good and the goal solved again;
 3. where the goal's encoding over-approximates a function, the goal's own check re-evaluates the
    Model on the values found (the reference interpreter): if that fails, the outcome is ``unknown``.
@@ -23,9 +23,9 @@ from typing import Any, Literal
 import z3
 
 from rulec import expr as ex
-from rulec.check import geometry as geo
-from rulec.check.encode import Encoder, Term, Valuation, num, regions_of, to_float
-from rulec.check.witness import Cover, Geometry
+from rulec.checker import geometry as geo
+from rulec.checker.encode import Encoder, Term, Valuation, num, regions_of, to_float
+from rulec.checker.witness import Cover, Geometry
 from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Model, Rule
 

@@ -13,9 +13,9 @@ from collections.abc import Iterator
 import z3
 
 from rulec import expr as ex
-from rulec.check import report
-from rulec.check.context import CheckContext, Goal, Situation
-from rulec.check.encode import num
+from rulec.checker import report
+from rulec.checker.context import CheckContext, Goal, Situation
+from rulec.checker.encode import num
 from rulec.diagnostics import Diagnostic
 from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Input, Mode

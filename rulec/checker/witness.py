@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import z3
 
 from rulec import expr as ex
-from rulec.check import geometry as geo
-from rulec.check.encode import Encoder, Term, Valuation, num, shape_exprs, to_float
+from rulec.checker import geometry as geo
+from rulec.checker.encode import Encoder, Term, Valuation, num, shape_exprs, to_float
 from rulec.model.ir import Model
 
 

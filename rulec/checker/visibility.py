@@ -21,10 +21,10 @@ from collections.abc import Sequence
 
 import z3
 
-from rulec.check import geometry as geo
-from rulec.check import report
-from rulec.check.context import CheckOptions
-from rulec.check.encode import num
+from rulec.checker import geometry as geo
+from rulec.checker import report
+from rulec.checker.context import CheckOptions
+from rulec.checker.encode import num
 from rulec.diagnostics import Diagnostic
 from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Model, Region, SensorVisibility, TableVisibility

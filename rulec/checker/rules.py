@@ -14,10 +14,10 @@ from __future__ import annotations
 import z3
 
 from rulec import expr as ex
-from rulec.check import report
-from rulec.check.context import CheckContext, Outcome, claims_goal
-from rulec.check.encode import regions_of
-from rulec.check.witness import Cover
+from rulec.checker import report
+from rulec.checker.context import CheckContext, Outcome, claims_goal
+from rulec.checker.encode import regions_of
+from rulec.checker.witness import Cover
 from rulec.diagnostics import Diagnostic, Related
 from rulec.model.ir import Model, Rule
 

@@ -1,14 +1,14 @@
 """Regions: region shapes at every agent type's values → ``empty-region`` findings.
 
-Emptiness has a closed form (:func:`rulec.check.geometry.empty_reason`): a range with no distance,
+Emptiness has a closed form (:func:`rulec.checker.geometry.empty_reason`): a range with no distance,
 a bearing interval of zero width, a box side of no length. An empty region's sub-event is always
 false, which is never what a rule means.
 """
 
 from __future__ import annotations
 
-from rulec.check import geometry as geo
-from rulec.check import report
+from rulec.checker import geometry as geo
+from rulec.checker import report
 from rulec.diagnostics import Diagnostic
 from rulec.model.ir import Model, Region
 

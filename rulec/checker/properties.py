@@ -21,10 +21,10 @@ from dataclasses import dataclass, replace
 import z3
 
 from rulec import expr as ex
-from rulec.check import report
-from rulec.check.context import CheckContext, Goal, Outcome, Situation, delta, holds
-from rulec.check.encode import Encoder, Term, Valuation, next_depth, regions_of
-from rulec.check.reach import _select, delta_term
+from rulec.checker import report
+from rulec.checker.context import CheckContext, Goal, Outcome, Situation, delta, holds
+from rulec.checker.encode import Encoder, Term, Valuation, next_depth, regions_of
+from rulec.checker.reach import _select, delta_term
 from rulec.diagnostics import Diagnostic
 from rulec.model.ir import Model, Property
 

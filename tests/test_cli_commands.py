@@ -1,0 +1,88 @@
+"""The command line and the public API on edge cases: degenerate rulesets, output folders, help."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import rulec
+from rulec.cli import main
+from rulec.pipeline import front_end_text
+
+ROOT = Path(__file__).resolve().parent.parent
+
+DEGENERATE = {
+    "bare": "ruleset bare\nperiod 1\naccuracy 1\npose 0, 0 heading 0\nmode M initial {}\n",
+    "no state": "ruleset b2\nperiod 1\naccuracy 1\npose 0, 0 heading 0\n"
+    "region r = disc(radius 5)\nmode M initial {}\nmode N {}\nrule M -> N when r\n"
+    "rule * -> M when not r\n",
+    "input only": "ruleset b3\nparam k = 2\nperiod 1\naccuracy 1\ninput u in {0, k}\nstate x\n"
+    "dynamics { der x = u }\npose x, 0 heading 0\nmode M initial { u = k }\n",
+    "box and field of view": "ruleset b4\nparam R = 50\nperiod 0.5\naccuracy 1\n"
+    "state x, y, h\ndynamics { der x = cos(h)\n der y = sin(h)\n der h = 0 }\n"
+    "pose x, y heading h\nregion f = box(ahead 0 .. 10, left -2 .. 2)\n"
+    "visibility { sensor range R fov 90 deg }\nmode M initial {}\nmode S {}\n"
+    "rule M -> S when f\nrule S -> M when not f\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(DEGENERATE))
+def test_degenerate_rulesets_check_compile_and_run(name: str, tmp_path: Path) -> None:
+    path = tmp_path / "r.rules"
+    path.write_text(DEGENERATE[name])
+    assert rulec.check(path).ok
+    m = rulec.load_monitor(path)
+    first = m.MODES[0]
+    assert m.step(first, {}, {}) in m.MODES
+    assert m.simulate(first, {}).shape == (21, len(m.core.STATES))
+    unknown = {r: None for r in m.REGIONS}
+    assert m.step(first, {}, {}) in m.successors({first}, unknown, {})
+
+
+def test_check_stays_callable_after_the_checker_is_imported() -> None:
+    import rulec.checker  # noqa: F401
+
+    assert callable(rulec.check)
+    assert rulec.check(ROOT / "rulesets" / "example1.rules").ok
+
+
+def test_long_definition_chains_are_refused_with_a_diagnostic() -> None:
+    chain = "".join(f"event e{i} = e{i - 1} or r\n" for i in range(1, 400))
+    src = "ruleset x\nperiod 1\naccuracy 1\npose 0, 0 heading 0\nmode M initial {}\n"
+    src += "region r = disc(radius 1)\nevent e0 = r\n" + chain
+    fe = front_end_text(src, "x.rules")
+    assert [d.code for d in fe.diagnostics] == ["bad-value"]
+    assert "once the definitions it reads are written out" in fe.diagnostics[0].message
+
+
+def test_compile_refuses_a_folder_that_holds_other_files(tmp_path: Path) -> None:
+    keep = tmp_path / "notes.txt"
+    keep.write_text("mine")
+    rules = str(ROOT / "rulesets" / "example1.rules")
+    assert main(["compile", rules, "-o", str(tmp_path)]) == 2
+    assert main(["compile", rules, "-o", str(keep)]) == 2
+    assert keep.read_text() == "mine" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "notes.txt"
+    ]
+    out = tmp_path / "pkg"
+    assert main(["compile", rules, "-o", str(out)]) == 0
+    assert main(["compile", rules, "-o", str(out)]) == 0  # recompiling over itself is fine
+
+
+@pytest.mark.parametrize("command", ["check", "dump", "compile", "test", "graph", "simulate"])
+def test_every_command_has_help(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        main([command, "--help"])
+    assert exit_.value.code == 0
+    assert "usage: rulec " + command in capsys.readouterr().out
+
+
+def test_version_and_usage_errors(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0 and rulec.__version__ in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_:
+        main(["frobnicate"])
+    assert exit_.value.code == 2
+    assert main(["check", str(ROOT / "no-such.rules")]) == 2
