@@ -16,7 +16,7 @@ import random
 import time
 from collections import Counter
 
-from rulec.check import check_model
+from rulec.checker import check_model
 from rulec.pipeline import front_end_text
 
 SIZES = [(3, 8, 6), (5, 16, 20), (10, 24, 50), (15, 32, 100), (20, 48, 180), (30, 64, 300)]
