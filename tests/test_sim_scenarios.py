@@ -105,7 +105,29 @@ BAD = {
                  "`duration` must be positive"),
     "link": (BASE.replace("range = 5000.0", 'links = [["A1", "A9"]]'), 9,
              "link names unknown agent `A9`"),
+    "sensing key": (BASE.replace("noise = 0.5", "noize = 0.5"), 6,
+                    "`[sensing]`: unknown key `noize`"),
+    "require": (BASE.replace("params = { psi0_deg = 180 }", "params = { d1 = 700 }"), 18,
+                "agent `A2`: its params break `require 0 < d1 and d1 < d2`"),
+    "deg twice": (BASE.replace("params = { psi0_deg = 180 }",
+                               "params = { psi0_deg = 180, psi0 = 1 }"), 18,
+                  "agent `A2`: params: `psi0` is given twice"),
+    "expect verdict": (BASE + '[expect]\nnever = [["A1", "A2", "misbehavng"]]\n', 20,
+                       "`never`: unknown verdict str 'misbehavng'"),
+    "expect agent": (BASE + "[expect]\nmisbehaving = { A7 = [] }\n", 20,
+                     "`misbehaving`: unknown agent str 'A7'"),
+    "expect key": (BASE + "[expect]\nbogus = 1\n", 20, "`[expect]`: unknown key `bogus`"),
+    "too long": (BASE.replace("duration = 10.0", "duration = 1e300"), 2, "`duration` 1e+300 s"),
 }  # fmt: skip
+
+
+def test_without_a_communication_table_nobody_talks(tmp_path: Path) -> None:
+    path = tmp_path / "scenarios" / "quiet.toml"
+    path.parent.mkdir()
+    (tmp_path / "rulesets").symlink_to(ROOT / "rulesets")
+    path.write_text(BASE.replace("[communication]\nrange = 5000.0\n", ""))
+    scenario, _ = load_scenario(path)
+    assert scenario.links == () and scenario.comm_range is None
 
 
 @pytest.mark.parametrize("case", sorted(BAD))

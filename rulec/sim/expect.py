@@ -7,7 +7,9 @@ Keys (all optional):
 - ``verdict_seen = [[OBSERVER, TARGET, VERDICT], ...]``: in some period the pair had this verdict;
 - ``never = [[OBSERVER, TARGET, VERDICT], ...]``: in no period did it;
 - ``consensus_decided = [[OBSERVER, TARGET, ALONE, TEAM], ...]``: in some period the observer's
-  own knowledge gave ALONE and the team's consensus TEAM.
+  own knowledge gave ALONE and the team's consensus TEAM;
+- ``rounds_seen = [[TARGET, ROUNDS], ...]``: in some period the consensus about TARGET took at
+  least ROUNDS rounds (information crossed that many hops).
 """
 
 from __future__ import annotations
@@ -38,6 +40,12 @@ def check_expectations(expect: Mapping[str, Any], result: RunResult) -> list[str
         if (alone, team) not in pairs:
             problems.append(
                 f"{obs} on {tgt}: no period was `{alone}` alone and `{team}` with the team"
+            )
+    for tgt, rounds in expect.get("rounds_seen", []):
+        most = max((c.rounds for c in result.consensus if c.target == tgt), default=0)
+        if most < rounds:
+            problems.append(
+                f"the consensus about {tgt} never took {rounds} rounds (at most {most})"
             )
     return problems
 

@@ -195,13 +195,15 @@ def _read(r: _Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> S
         r.error("`substeps` must be an integer from 1 to 1000", "substeps")
         substeps = 20
     sensing = _table(r, data, "sensing")
+    _known_keys(r, sensing, {"noise"}, "sensing")
     noise = r.number(sensing, "noise", 0.0, "sensing")
     if noise < 0:
         r.error("`noise` must be zero or positive", "sensing", "noise")
     agents = _agents(r, data, model)
     comm_range, links = _communication(r, data, {a.name for a in agents})
     desc = data.get("description", "")
-    expect = data.get("expect", {})
+    expect = _expect(r, _table(r, data, "expect"), {a.name for a in agents}, tuple(model.modes))
+    _check_length(r, duration, model)
     return Scenario(
         r.file,
         ruleset,
@@ -213,8 +215,102 @@ def _read(r: _Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> S
         links,
         tuple(agents),
         desc if isinstance(desc, str) else "",
-        expect if isinstance(expect, dict) else {},
+        expect,
     )
+
+
+def _known_keys(r: _Reader, table: Mapping[str, Any], allowed: set[str], where: str) -> None:
+    for key in table:
+        if key not in allowed:
+            r.error(
+                f"`[{where}]`: unknown key `{key}`",
+                where,
+                key,
+                hint=did_you_mean(key, allowed)
+                or "it takes " + ", ".join(f"`{k}`" for k in sorted(allowed)),
+            )
+
+
+MAX_PERIODS = 100_000
+VERDICT_NAMES = ("cooperative", "uncertain", "misbehaving", "unobserved")
+EXPECT_KEYS = {"misbehaving", "verdict_seen", "never", "consensus_decided", "rounds_seen"}
+
+
+def _check_length(r: _Reader, duration: float, model: Model) -> None:
+    from rulec.model.evaluate import Env, evaluate
+
+    period = float(evaluate(model.period, Env(model.values())))
+    if duration / period > MAX_PERIODS:
+        r.error(
+            f"`duration` {duration:g} s is {duration / period:.3g} periods of {period:g} s; at "
+            f"most {MAX_PERIODS} are simulated",
+            "duration",
+        )
+
+
+def _expect(
+    r: _Reader, raw: Mapping[str, Any], names: set[str], modes: tuple[str, ...]
+) -> dict[str, Any]:
+    """The `[expect]` table, checked: agent names exist, verdict names are verdicts."""
+    _known_keys(r, raw, EXPECT_KEYS, "expect")
+    out: dict[str, Any] = {}
+    mis = raw.get("misbehaving", None)
+    if mis is not None:
+        ok = isinstance(mis, dict) and all(
+            isinstance(v, list) and all(isinstance(o, str) for o in v) for v in mis.values()
+        )
+        if not ok:
+            r.error(
+                "`misbehaving` must map target names to lists of observer names",
+                "expect",
+                "misbehaving",
+            )
+        else:
+            for who in [*mis, *(o for v in mis.values() for o in v)]:
+                _agent_name(r, who, names, "misbehaving")
+            out["misbehaving"] = mis
+    shapes = {"verdict_seen": 3, "never": 3, "consensus_decided": 4, "rounds_seen": 2}
+    for key, width in shapes.items():
+        if key not in raw:
+            continue
+        rows = raw[key]
+        if not isinstance(rows, list) or not all(
+            isinstance(x, list) and len(x) == width for x in rows
+        ):
+            r.error(f"`{key}` must be a list of {width}-item lists", "expect", key)
+            continue
+        for row in rows:
+            _expect_row(r, key, row, names)
+        out[key] = rows
+    return out
+
+
+def _expect_row(r: _Reader, key: str, row: list[Any], names: set[str]) -> None:
+    if key == "rounds_seen":
+        _agent_name(r, row[0], names, key)
+        if not isinstance(row[1], int) or isinstance(row[1], bool):
+            r.error(f"`{key}`: the number of rounds must be an integer", "expect", key)
+        return
+    for who in row[:2]:
+        _agent_name(r, who, names, key)
+    for verdict in row[2:]:
+        if verdict not in VERDICT_NAMES:
+            r.error(
+                f"`{key}`: unknown verdict {_show(verdict)}",
+                "expect",
+                key,
+                hint=did_you_mean(str(verdict), VERDICT_NAMES),
+            )
+
+
+def _agent_name(r: _Reader, who: Any, names: set[str], key: str) -> None:
+    if who not in names:
+        r.error(
+            f"`{key}`: unknown agent {_show(who)}",
+            "expect",
+            key,
+            hint=did_you_mean(str(who), names),
+        )
 
 
 def _table(r: _Reader, data: Mapping[str, Any], key: str) -> Mapping[str, Any]:
@@ -228,7 +324,12 @@ def _table(r: _Reader, data: Mapping[str, Any], key: str) -> Mapping[str, Any]:
 def _communication(
     r: _Reader, data: Mapping[str, Any], names: set[str]
 ) -> tuple[float | None, tuple[tuple[str, str], ...] | None]:
+    if "communication" not in data:
+        return None, ()  # no table: the robots do not communicate
     comm = _table(r, data, "communication")
+    _known_keys(r, comm, {"range", "links"}, "communication")
+    if "links" in comm and "range" in comm:
+        r.error("give either `range` or `links`, not both", "communication", "links")
     if "links" in comm:
         links = comm["links"]
         ok = isinstance(links, list) and all(
@@ -306,7 +407,45 @@ def _agent(r: _Reader, entry: Mapping[str, Any], index: int, model: Model) -> Ag
         )
         mode = None
     beh = entry.get("behavior", entry.get("behaviour", {"kind": "cooperative"}))
+    _check_requires(r, model, typ, params, name, at)
     return AgentSpec(name, typ, state, params, mode, _behaviour(r, beh, model, name, at))
+
+
+def agent_values(model: Model, typ: str, overrides: Mapping[str, float]) -> dict[str, float]:
+    """An agent type's parameter values with scenario overrides; dependent ones recomputed."""
+    from rulec.model.evaluate import Env, evaluate
+
+    fixed = {**model.agents[typ].overrides, **overrides}
+    values: dict[str, float] = {}
+    for name, param in model.params.items():  # dependency order
+        values[name] = fixed[name] if name in fixed else float(evaluate(param.expr, Env(values)))
+    return values
+
+
+def _check_requires(
+    r: _Reader,
+    model: Model,
+    typ: str,
+    params: Mapping[str, float],
+    name: str,
+    at: tuple[str, ...],
+) -> None:
+    """The ruleset's `require` constraints must hold for the agent's parameters."""
+    from rulec import expr as ex
+    from rulec.model.evaluate import Env, evaluate
+
+    if not params:
+        return
+    values = agent_values(model, typ, params)
+    for req in model.requires:
+        if not evaluate(req.expr, Env(values)):
+            shown = ", ".join(f"{p.name} = {values[p.name]:g}" for p in ex.refs(req.expr, "param"))
+            r.error(
+                f"agent `{name}`: its params break `require {ex.unparse(req.expr)}` "
+                f"({shown}, line {req.span.line} of the ruleset)",
+                *at,
+                "params",
+            )
 
 
 def _values(
@@ -319,6 +458,9 @@ def _values(
     out: dict[str, float] = {}
     for key, value in raw.items():
         base, scale = (key[:-4], math.pi / 180) if key.endswith("_deg") else (key, 1.0)
+        if base in out:
+            r.error(f"{what}: `{base}` is given twice (with and without `_deg`)", *at, key)
+            continue
         if base not in allowed:
             r.error(f"{what}: unknown name `{base}`", *at, key, hint=did_you_mean(base, allowed))
             continue
