@@ -58,13 +58,17 @@ def test_verdicts_json_follows_the_contract(tmp_path: Path) -> None:
         assert 0 <= c["rounds"] <= c["diameter"]
 
 
-def test_consensus_rounds_stay_within_the_optimal_bound() -> None:
-    scenario, model = load_scenario(ROOT / "scenarios" / "planet_a2_fast.toml")
+@pytest.mark.parametrize("name", ["planet_a2_fast", "example1_relay"])
+def test_consensus_rounds_stay_within_the_diameter(name: str) -> None:
+    scenario, model = load_scenario(ROOT / "scenarios" / f"{name}.toml")
     result = simulate(scenario, model)
     assert result.consensus
     for c in result.consensus:
         assert 0 <= c.rounds <= c.diameter
         assert c.optimal <= c.diameter
+    if name == "example1_relay":  # the sub-event that convicts H crosses two hops
+        first = [c for c in result.consensus if c.target == "H" and c.period == 0]
+        assert [(c.rounds, c.optimal, c.diameter) for c in first] == [(2, 2, 3)]
 
 
 BASE = """ruleset = "../rulesets/example1.rules"

@@ -22,14 +22,15 @@ def test_shipped_ruleset_is_clean(path: Path) -> None:
     assert fe.diagnostics == ()
 
 
-def test_example1_is_exactly_the_contract_example() -> None:
-    contract = Path(__file__).resolve().parents[2] / "shared" / "design" / "LANGUAGE.md"
-    if not contract.exists():
-        pytest.skip("the language contract is not beside the repository")
-    text = contract.read_text(encoding="utf-8")
-    example = text.split("## 5. Example")[1].split("```")[1].removeprefix("\n")
-    shipped = (Path(__file__).resolve().parent.parent / "rulesets" / "example1.rules").read_text()
-    assert shipped == example
+def _section5_example(doc: Path) -> str:
+    text = doc.read_text(encoding="utf-8")
+    return text.split("## 5. Example")[1].split("```")[1].removeprefix("\n")
+
+
+def test_example1_is_exactly_the_reference_example() -> None:
+    repo = Path(__file__).resolve().parent.parent
+    shipped = (repo / "rulesets" / "example1.rules").read_text(encoding="utf-8")
+    assert shipped == _section5_example(repo / "docs" / "LANGUAGE.md")
 
 
 @pytest.mark.parametrize("path", RULESETS, ids=lambda p: p.name)

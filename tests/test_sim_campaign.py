@@ -1,0 +1,232 @@
+"""Campaigns, the swarm generator and the optimised simulation pipeline.
+
+The pipeline was optimised for speed without changing a single number: the shipped scenarios must
+give byte-identical verdicts.json and log.jsonl files to those of the unoptimised simulator
+(their digests are below), and every faster path must agree exactly with the reference one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from rulec.api import load_monitor
+from rulec.cli import main
+from rulec.pipeline import load
+from rulec.runtime import verify as ver
+from rulec.sim import comm
+from rulec.sim.campaign import (
+    CampaignResult,
+    run_campaign,
+    scenario_for,
+    simulate_loaded,
+    summarise_run,
+    swarm,
+)
+from rulec.sim.monitors import Monitors, _hausdorff, step_together
+from rulec.sim.run import Options, _start_knowledge, simulate
+from rulec.sim.world import World, _position_states
+
+ROOT = Path(__file__).resolve().parent.parent
+PLANET = ROOT / "rulesets" / "planet.rules"
+EXAMPLE1 = ROOT / "rulesets" / "example1.rules"
+
+# sha256 (first 16 hex digits) of verdicts.json without its "scenario" key, and of log.jsonl,
+# as written by `rulec simulate scenarios/*.toml` before the pipeline was optimised.
+REFERENCE = {
+    "example1_cooperative": ("30dc91446ddfbd9b", "ba857b34db024a37"),
+    "example1_stuck": ("d1f74303e2dde9ec", "b09a6bb77e5394ab"),
+    "planet_a2_fast": ("d569a3e1e4034b3e", "bff693fffacc576a"),
+}
+
+
+def _digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+@pytest.fixture(scope="module")
+def planet_campaign() -> tuple[CampaignResult, CampaignResult]:
+    """A 12-run planet campaign, in this process and in two workers."""
+    return run_campaign(PLANET, 12, seed=3, jobs=1), run_campaign(PLANET, 12, seed=3, jobs=2)
+
+
+# --- campaigns ------------------------------------------------------------------------------------
+
+
+def test_campaign_is_independent_of_the_number_of_jobs(
+    planet_campaign: tuple[CampaignResult, CampaignResult],
+) -> None:
+    one, two = planet_campaign
+    assert [r.index for r in one.runs] == list(range(12))
+    assert one.runs == two.runs
+    assert one.rows() == two.rows()
+
+
+def test_campaign_has_no_false_alarms(
+    planet_campaign: tuple[CampaignResult, CampaignResult],
+) -> None:
+    runs = planet_campaign[0].runs
+    assert any(r.behaviour == "none" for r in runs)
+    assert [r.false_alarms for r in runs] == [()] * len(runs)
+    assert all(r.premature is None for r in runs)
+
+
+def test_campaign_covers_teams_noise_and_behaviours(
+    planet_campaign: tuple[CampaignResult, CampaignResult],
+) -> None:
+    runs = planet_campaign[0].runs
+    assert {r.agents for r in runs} <= {3, 4, 5, 6}
+    assert all(0.0 <= r.noise <= 0.6 for r in runs)
+    assert len({r.behaviour for r in runs}) >= 4
+    assert any(r.detection is not None for r in runs)
+    for r in runs:
+        if r.detection is not None:
+            assert r.manifested and r.latency is not None and r.latency >= 0
+
+
+def test_example1_campaign_and_its_outputs(tmp_path: Path) -> None:
+    result = run_campaign(EXAMPLE1, 6, seed=1, jobs=1)
+    assert [r.false_alarms for r in result.runs] == [()] * 6
+    assert {r.agents for r in result.runs} <= {2, 3}
+    files = result.write(tmp_path)
+    assert {f.name for f in files} == {
+        "campaign.json",
+        "campaign.txt",
+        "campaign_detection.png",
+        "campaign_noise.png",
+    }
+    data = json.loads((tmp_path / "campaign.json").read_text())
+    assert data["rows"][-1]["behaviour"] == "all" and data["rows"][-1]["runs"] == 6
+    assert (tmp_path / "campaign_noise.png").read_bytes()[:4] == b"\x89PNG"
+    assert result.table().count("\n| ") == len(result.rows()) + 1
+
+
+def test_campaign_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["campaign", str(EXAMPLE1), "--runs", "2", "--jobs", "1", "--out", str(tmp_path)]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "| all | 2 |" in out and (tmp_path / "campaign.json").is_file()
+    assert main(["campaign", str(tmp_path / "missing.rules"), "--runs", "2"]) == 2
+    assert main(["campaign", str(EXAMPLE1), "--runs", "0"]) == 2
+
+
+def test_a_run_summary_matches_the_run_result() -> None:
+    """The campaign's own bookkeeping gives the reputations of rulec.sim.run.simulate."""
+    model, monitor = load(PLANET), load_monitor(PLANET)
+    for index in range(4):
+        scenario = scenario_for(model, PLANET, 3, index)
+        result = simulate(scenario, model, Options(False, False, False))
+        world, snaps, steps = simulate_loaded(scenario, model, monitor)
+        summary = summarise_run(index, scenario, world, snaps, steps)
+        flagged = {
+            (o, t): first
+            for (o, t), trace in result.monitors.items()
+            for rep, first in [trace.reputation]
+            if rep == "misbehaving"
+        }
+        culprits = result.misbehaving
+        assert {(o, t): k for o, t, k in summary.false_alarms} == {
+            pair: k for pair, k in flagged.items() if pair[1] not in culprits
+        }
+        decided = sum(int(tr.consensus_decided.sum()) for tr in result.monitors.values())
+        assert sum(summary.decided) == decided
+
+
+# --- the swarm generator --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("n", [100, 1000])
+def test_swarm_density_and_share_of_misbehaving(n: int) -> None:
+    model = load(PLANET)
+    sc = swarm(PLANET, model, n, seed=2)
+    assert len(sc.agents) == n
+    assert sum(a.behaviour.misbehaving for a in sc.agents) == n // 100
+    xy = np.array([[a.state["x"], a.state["y"]] for a in sc.agents])
+    cells = np.floor(xy / 500.0).astype(int)
+    assert len({tuple(c) for c in cells}) == n  # one per 500 m × 500 m cell
+    cols = math.ceil(math.sqrt(n))
+    area = cols * math.ceil(n / cols) * 500.0**2
+    assert 0.95 <= n / area * 500.0**2 <= 1.0
+    assert cells.min() >= 0 and cells[:, 0].max() < cols
+
+
+# --- the optimised pipeline gives the same numbers ------------------------------------------------
+
+
+def test_shipped_scenarios_give_the_reference_outputs(tmp_path: Path) -> None:
+    files = sorted(str(p) for p in (ROOT / "scenarios").glob("*.toml"))
+    assert main(["simulate", *files, "--out", str(tmp_path)]) == 0
+    for name, (verdicts, log) in REFERENCE.items():
+        data = json.loads((tmp_path / name / "verdicts.json").read_text())
+        data.pop("scenario")
+        assert _digest(json.dumps(data, sort_keys=True).encode()) == verdicts, name
+        assert _digest((tmp_path / name / "log.jsonl").read_bytes()) == log, name
+
+
+def _pipelines(scenario: Any, model: Any, monitor: Any, keep: bool) -> tuple[Any, ...]:
+    def make() -> tuple[World, Monitors]:
+        world = World(scenario, model, monitor)
+        start = _start_knowledge(scenario, monitor.core)
+        xy = _position_states(model)
+        m = Monitors(
+            monitor.core, monitor.predictor, world.P, scenario.noise, xy, keep, keep, start
+        )
+        return world, m
+
+    return make(), make()
+
+
+FIELDS = ("verdict", "alone", "candidates", "distances", "agreed", "known", "measured")
+
+
+@pytest.mark.parametrize("keep", [True, False])
+def test_one_batch_pipeline_equals_the_reference_steps(keep: bool) -> None:
+    """step_together (one RK4 batch, range links, lazy alone-only paths) = world.step, then
+    monitors.step on the networkx adjacency, on a swarm large enough to group by mode."""
+    model, monitor = load(PLANET), load_monitor(PLANET)
+    sc = swarm(PLANET, model, 300, seed=4)
+    (w1, m1), (w2, m2) = _pipelines(sc, model, monitor, keep)
+    r1, r2 = np.random.default_rng(5), np.random.default_rng(5)
+    for k in range(3):
+        snap1 = w1.step(k)
+        g = comm.comm_graph(sc.names, snap1.pose[:, :2], sc.comm_range, sc.links)
+        v1 = m1.step(snap1, comm.adjacency(g, sc.names), r1)
+        snap2, v2 = step_together(w2, m2, k, lambda xy: comm.RangeLinks(xy, 1500.0), r2)
+        assert np.array_equal(snap1.positions, snap2.positions)
+        for f in FIELDS:
+            assert np.array_equal(getattr(v1, f), getattr(v2, f)), (k, f)
+        assert v1.rounds == v2.rounds
+        if keep:
+            assert v1.predicted is not None and v2.predicted is not None
+            assert np.array_equal(v1.predicted, v2.predicted, equal_nan=True)
+
+
+def test_range_links_equal_the_graph() -> None:
+    rng = np.random.default_rng(0)
+    for n in (5, 80, 400):
+        xy = rng.uniform(0, 40 * n, (n, 2))
+        names = [str(i) for i in range(n)]
+        dense = comm.adjacency(comm.comm_graph(names, xy, 900.0, None), names)
+        d = np.hypot(*(xy[:, None] - xy[None]).transpose(2, 0, 1))
+        expected = (d < 900.0) & ~np.eye(n, dtype=bool)
+        assert np.array_equal(dense, expected)
+        assert np.array_equal(comm.range_adjacency(xy, 900.0), expected)
+        members = np.stack([rng.permutation(n)[:6] for _ in range(20)])
+        members[::3, -2:] = -1
+        assert np.array_equal(
+            comm.RangeLinks(xy, 900.0).among(members), comm.MatrixLinks(expected).among(members)
+        )
+
+
+def test_hausdorff_equals_the_runtime_one() -> None:
+    rng = np.random.default_rng(1)
+    a = np.cumsum(rng.normal(0, 2, (300, 21, 2)), axis=1)
+    b = a + rng.normal(0, 1, a.shape)
+    assert np.array_equal(_hausdorff(a, b), ver.hausdorff(a, b))
+    assert _hausdorff(a[:0], b[:0]).shape == (0,)
