@@ -31,12 +31,24 @@ from rulec.model.ir import Model, Region, SensorVisibility, TableVisibility
 
 
 def check_visibility(model: Model, options: CheckOptions) -> list[Diagnostic]:
-    """The Model → unmonitorable findings under its visibility model (none without one)."""
+    """The Model → unmonitorable findings under its visibility model (one, without a model)."""
     if isinstance(model.visibility, TableVisibility):
         return check_table(model, model.visibility)
     if isinstance(model.visibility, SensorVisibility):
         return check_sensor(model, model.visibility, options)
-    return []
+    if not model.regions:
+        return []
+    first = next(iter(model.regions.values()))
+    return [
+        Diagnostic(
+            "unmonitorable",
+            "info",
+            "the ruleset has no `visibility`, so no observer can measure any region: every "
+            "sub-event stays unknown to the monitors",
+            first.span,
+            "add `visibility { sensor range R }` or a `visibility table { ... }`",
+        )
+    ]
 
 
 def check_table(model: Model, table: TableVisibility) -> list[Diagnostic]:

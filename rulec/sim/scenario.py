@@ -176,6 +176,13 @@ def load_scenario(path: str | Path, model_loader: Any = None) -> tuple[Scenario,
         r.error(f"the ruleset {rel} has errors (run `rulec check {ruleset}`)", "ruleset")
         raise ScenarioError([*r.problems, *fe.diagnostics], {file: text, **fe.sources})
     model = fe.model
+    if model.visibility is None:
+        r.error(
+            f"the ruleset {rel} has no `visibility`, so its monitors cannot know what an "
+            "observer measures",
+            "ruleset",
+            hint="add a `visibility` declaration to it",
+        )
     scenario = _read(r, data, ruleset, model)
     if r.problems:
         raise ScenarioError(r.problems, {file: text})
