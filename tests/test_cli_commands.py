@@ -86,3 +86,14 @@ def test_version_and_usage_errors(capsys: pytest.CaptureFixture[str]) -> None:
         main(["frobnicate"])
     assert exit_.value.code == 2
     assert main(["check", str(ROOT / "no-such.rules")]) == 2
+
+
+def test_simulate_refuses_a_ruleset_without_visibility(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "r.rules").write_text(DEGENERATE["no state"])
+    scenario = tmp_path / "s.toml"
+    scenario.write_text('ruleset = "r.rules"\nduration = 5.0\n[[agent]]\nname = "A"\n')
+    assert main(["simulate", str(scenario), "--out", str(tmp_path / "out")]) == 1
+    assert "has no `visibility`" in capsys.readouterr().out
+    assert not (tmp_path / "out").exists()
