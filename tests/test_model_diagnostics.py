@@ -18,6 +18,7 @@ def rep(old: str, new: str) -> str:
 
 
 SOURCES = {
+    "bad-value-region": rep("disc(radius r)", "disc(radius 1e400)"),
     "syntax-missing-expr": rep("param v = 10, r = 100", "param v = , r = 100"),
     "syntax-bad-char": rep("period 1.0", "period 1.0 $"),
     "syntax-keyword-as-name": BASE + "param range = 3\n",
@@ -52,6 +53,13 @@ SOURCES = {
 }
 
 EXPECTED = {
+    "bad-value-region": (
+        "bad-value",
+        12,
+        27,
+        "a bound of region `near` evaluates to inf: `1e400`",
+        "a constant must be a finite number",
+    ),
     "syntax-missing-expr": ("syntax", 2, 11, "unexpected `,`; expected an expression", None),
     "syntax-bad-char": ("syntax", 3, 12, "unexpected character `$`", None),
     "syntax-keyword-as-name": (

@@ -904,6 +904,33 @@ def check_values(a: Analysis, model: ir.Model) -> None:
             if math.isfinite(v) and v <= 0:
                 a.error("bad-value", f"`{word}` must be positive, not {v:g}{suffix}", e.span)
         _check_input_domains(a, model, agent)
+        for what, e in _constant_exprs(model):
+            _const_value(a, e, vals, what, agent.name)
+
+
+def _constant_exprs(model: ir.Model) -> Iterable[tuple[str, ex.Expr]]:
+    """Every constant expression besides parameters, period and accuracy, with what it is."""
+    for r in model.regions.values():
+        shape = r.shape
+        parts = (
+            (shape.radius,)
+            if isinstance(shape, ir.Disc)
+            else (
+                (shape.r0, shape.r1, shape.b0, shape.b1)
+                if isinstance(shape, ir.Sector)
+                else (shape.a0, shape.a1, shape.l0, shape.l1)
+            )
+        )
+        yield from ((f"a bound of region `{r.name}`", e) for e in parts)
+    for i in model.inputs:
+        yield from ((f"a value of input `{i.name}`", e) for e in i.domain or ())
+    vis = model.visibility
+    if isinstance(vis, ir.SensorVisibility):
+        yield "the sensor range", vis.range
+        if vis.fov is not None:
+            yield "the field of view", vis.fov
+    for t in model.tests:
+        yield from ((f'state `{n}` of test "{t.description}"', e) for n, e in t.state.items())
 
 
 def _leaves(e: ex.Expr) -> Iterable[ex.Expr]:
