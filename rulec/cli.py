@@ -132,6 +132,12 @@ def _unreadable(file: str) -> bool:
     return True
 
 
+def _print_warnings(diags: Sequence[Diagnostic], sources: dict[str, str]) -> None:
+    """Warnings go to standard error, so that standard output stays the report."""
+    if diags:
+        print(render_all(diags, sources), file=sys.stderr)
+
+
 def _print_diagnostics(diags: Sequence[Diagnostic], sources: dict[str, str]) -> None:
     if diags:
         print(render_all(diags, sources))
@@ -253,7 +259,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             continue
         out = Path(args.out) if len(args.files) == 1 else Path(args.out) / Path(file).stem
         try:
-            summary, problems = run_scenario(file, out)
+            summary, problems = run_scenario(file, out, warn=_print_warnings)
         except RulecError as err:
             _print_diagnostics(err.diagnostics, err.sources)
             status = max(status, EXIT_ERRORS)
@@ -291,8 +297,14 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         print(f"rulec: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     print(result.table())
-    for run in result.false_alarm_runs:
-        print(f"false alarm: run {run.index} ({run.description}): {run.false_alarms}")
+    alarms = result.false_alarm_runs
+    for run in alarms[:10]:
+        pairs = ", ".join(f"{o} on {t} at period {k}" for o, t, k in run.false_alarms[:5])
+        more = len(run.false_alarms) - 5
+        tail = f" and {more} more" if more > 0 else ""
+        print(f"false alarm: run {run.index} ({run.description}): {pairs}{tail}")
+    if len(alarms) > 10:
+        print(f"... and {len(alarms) - 10} more runs with false alarms (see campaign.json)")
     if args.out is not None:
         try:
             files = result.write(Path(args.out))

@@ -36,12 +36,19 @@ class Options:
     log: bool = True
 
 
-def run_scenario(path: str | Path, out: Path) -> tuple[str, list[str]]:
-    """A scenario file → its report in ``out``; (a text summary, the unmet expectations)."""
+def run_scenario(
+    path: str | Path, out: Path, warn: Callable[[Any, dict[str, str]], None] | None = None
+) -> tuple[str, list[str]]:
+    """A scenario file → its report in ``out``; (a text summary, the unmet expectations).
+
+    ``warn`` receives the scenario's warnings (diagnostics) and its sources before the run.
+    """
     from rulec.report import write_report
     from rulec.sim.expect import check_expectations
 
     scenario, model = load_scenario(path)
+    if warn is not None and scenario.warnings:
+        warn(scenario.warnings, {scenario.file: Path(scenario.file).read_text(encoding="utf-8")})
     result = simulate(scenario, model)
     write_report(result, out, _accuracy(model))
     problems = check_expectations(scenario.expect, result)

@@ -69,6 +69,7 @@ class Scenario:
     agents: tuple[AgentSpec, ...]
     description: str = ""
     expect: Mapping[str, Any] = field(default_factory=dict)
+    warnings: tuple[Diagnostic, ...] = ()
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -207,6 +208,7 @@ def _read(r: _Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> S
     if noise < 0:
         r.error("`noise` must be zero or positive", "sensing", "noise")
     agents = _agents(r, data, model)
+    warnings = _noise_warning(r, noise, model, {a.type for a in agents})
     comm_range, links = _communication(r, data, {a.name for a in agents})
     desc = data.get("description", "")
     expect = _expect(r, _table(r, data, "expect"), {a.name for a in agents}, tuple(model.modes))
@@ -223,6 +225,7 @@ def _read(r: _Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> S
         tuple(agents),
         desc if isinstance(desc, str) else "",
         expect,
+        warnings,
     )
 
 
@@ -241,6 +244,24 @@ def _known_keys(r: _Reader, table: Mapping[str, Any], allowed: set[str], where: 
 MAX_PERIODS = 100_000
 VERDICT_NAMES = ("cooperative", "uncertain", "misbehaving", "unobserved")
 EXPECT_KEYS = {"misbehaving", "verdict_seen", "never", "consensus_decided", "rounds_seen"}
+
+
+def _noise_warning(
+    r: _Reader, noise: float, model: Model, types: set[str]
+) -> tuple[Diagnostic, ...]:
+    """A warning when measurement noise alone can push a path out of the accuracy."""
+    from rulec.model.evaluate import Env, evaluate
+
+    worst = 2 * 3 * noise * math.sqrt(2)  # start point and one sample, 3σ each, 2-D
+    acc = min(float(evaluate(model.accuracy, Env(model.values(t)))) for t in types or {"default"})
+    if worst <= acc:
+        return ()
+    msg = (
+        f"noise {noise:g} gives measured paths up to {worst:.3g} (3σ at the start and at a "
+        f"sample) from the truth, more than the accuracy {acc:g}: expect false alarms"
+    )
+    hint = f"keep the noise at most {acc / (6 * math.sqrt(2)):.3g}, or raise the accuracy"
+    return (Diagnostic("scenario", "warning", msg, r.where("sensing", "noise"), hint),)
 
 
 def _check_length(r: _Reader, duration: float, model: Model) -> None:
