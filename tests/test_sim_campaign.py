@@ -104,7 +104,9 @@ def test_example1_campaign_and_its_outputs(tmp_path: Path) -> None:
     data = json.loads((tmp_path / "campaign.json").read_text())
     assert data["rows"][-1]["behaviour"] == "all" and data["rows"][-1]["runs"] == 6
     assert (tmp_path / "campaign_noise.png").read_bytes()[:4] == b"\x89PNG"
-    assert result.table().count("\n| ") == len(result.rows()) + 1
+    table = result.table()
+    assert all(f"| {row['behaviour']} | {row['runs']} |" in table for row in result.rows())
+    assert "| first deviation" in table
 
 
 def test_campaign_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -160,13 +162,33 @@ def test_swarm_density_and_share_of_misbehaving(n: int) -> None:
 
 
 def test_shipped_scenarios_give_the_reference_outputs(tmp_path: Path) -> None:
-    files = sorted(str(p) for p in (ROOT / "scenarios").glob("*.toml"))
+    files = [str(ROOT / "scenarios" / f"{name}.toml") for name in REFERENCE]
     assert main(["simulate", *files, "--out", str(tmp_path)]) == 0
     for name, (verdicts, log) in REFERENCE.items():
         data = json.loads((tmp_path / name / "verdicts.json").read_text())
         data.pop("scenario")
         assert _digest(json.dumps(data, sort_keys=True).encode()) == verdicts, name
         assert _digest((tmp_path / name / "log.jsonl").read_bytes()) == log, name
+
+
+@pytest.mark.parametrize(
+    "path", sorted((ROOT / "scenarios").glob("*.toml")), ids=lambda p: Path(p).stem
+)
+def test_campaign_runner_equals_simulate_on_every_scenario(path: Path) -> None:
+    """simulate_loaded (one RK4 batch per period, Links) = rulec.sim.run.simulate (World.step,
+    Monitors.step on the networkx adjacency), verdict by verdict, alone ones included."""
+    from rulec.sim.scenario import load_scenario
+
+    scenario, model = load_scenario(path)
+    result = simulate(scenario, model, Options(False, False, False))
+    _, _, steps = simulate_loaded(scenario, model, load_monitor(scenario.ruleset))
+    for trace in result.monitors.values():
+        o, t = scenario.names.index(trace.observer), scenario.names.index(trace.target)
+        got = []
+        for st in steps:
+            rows = np.flatnonzero((st.observer == o) & (st.target == t))
+            got.append(ver.VERDICTS[st.verdict[rows[0]]] if rows.size else "unobserved")
+        assert tuple(got) == trace.verdicts, (trace.observer, trace.target)
 
 
 def _pipelines(scenario: Any, model: Any, monitor: Any, keep: bool) -> tuple[Any, ...]:

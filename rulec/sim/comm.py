@@ -1,21 +1,110 @@
-"""Communication: agent positions → the communication graph (networkx) and its adjacency matrix.
+"""Communication: agent positions → who talks to whom.
 
-Links come from a range (agents closer than it communicate) or from an explicit list of pairs. The
-graph is rebuilt every period from the true positions; the consensus reads its adjacency matrix.
+Links come from a range (agents closer than it communicate) or from an explicit list of pairs.
+Two views of the same links:
+
+- :func:`comm_graph` / :func:`adjacency`: the networkx graph and its dense (N, N) matrix, for
+  report-sized runs;
+- :class:`Links` (:func:`links`): adjacency *within groups* of agents, (T, W) → (T, W, W), which is
+  all the consensus needs (the observers of each target). :class:`RangeLinks` computes it from
+  positions, in O(T·W²) memory, so a swarm of 10,000 robots never builds an N×N matrix.
+
+Both views give the same links: a range link is ``hypot(p_a − p_b) < range``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
 
 import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
+from rulec.sim.spatial import neighbour_slots
+
+Bool = NDArray[np.bool_]
+Float = NDArray[np.float64]
+Int = NDArray[np.int64]
+SLACK = 1e-9  # relative widening of the grid query; the exact test is applied afterwards
+
+
+class Links(Protocol):
+    """The communication links among groups of agents."""
+
+    def among(self, members: Int) -> Bool:
+        """Groups (T, W) of agent indices, -1 for padding → (T, W, W) adjacency within each
+        group: symmetric, no self loops, False in padded rows and columns."""
+        ...
+
+
+@dataclass(frozen=True)
+class MatrixLinks:
+    """Links given by a dense (N, N) symmetric adjacency matrix without self loops."""
+
+    matrix: Bool
+
+    def among(self, members: Int) -> Bool:
+        """Groups (T, W) → (T, W, W) adjacency, read from the matrix."""
+        valid = members >= 0
+        safe = np.where(valid, members, 0)
+        a: Bool = self.matrix[safe[:, :, None], safe[:, None, :]]
+        return a & valid[:, :, None] & valid[:, None, :] & _no_loops(members.shape[1])
+
+
+@dataclass(frozen=True)
+class RangeLinks:
+    """Links between agents closer than ``comm_range``, from their (N, 2) positions."""
+
+    positions: Float
+    comm_range: float
+
+    def among(self, members: Int) -> Bool:
+        """Groups (T, W) → (T, W, W): ``hypot(p_a − p_b) < comm_range`` within each group."""
+        valid = members >= 0
+        p = self.positions[np.where(valid, members, 0)]
+        d = np.hypot(p[:, :, None, 0] - p[:, None, :, 0], p[:, :, None, 1] - p[:, None, :, 1])
+        near: Bool = d < self.comm_range
+        return near & valid[:, :, None] & valid[:, None, :] & _no_loops(members.shape[1])
+
+
+def _no_loops(width: int) -> Bool:
+    """(W, W) True off the diagonal."""
+    return ~np.eye(width, dtype=bool)
+
+
+def links(
+    names: Sequence[str],
+    positions: Float,
+    comm_range: float | None,
+    pairs: Sequence[tuple[str, str]] | None,
+) -> Links:
+    """A scenario's communication (range or explicit pairs) at the given positions → Links."""
+    if pairs is not None or comm_range is None:
+        return MatrixLinks(adjacency(comm_graph(names, positions, comm_range, pairs), names))
+    return RangeLinks(np.asarray(positions, dtype=float), float(comm_range))
+
+
+def range_pairs(positions: Float, comm_range: float) -> tuple[Int, Int]:
+    """(N, 2) positions → the pairs (i, j), i < j, with ``hypot(p_i − p_j) < comm_range``, in
+    row-major order; found with the spatial grid (no N×N matrix unless the range is infinite)."""
+    n = positions.shape[0]
+    if n < 2 or not comm_range > 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    slots, mask = neighbour_slots(positions, comm_range * (1 + SLACK))
+    i = np.repeat(np.arange(n), slots.shape[1])[mask.ravel()]
+    j = slots.ravel()[mask.ravel()]
+    d = np.hypot(positions[i, 0] - positions[j, 0], positions[i, 1] - positions[j, 1])
+    keep = (i < j) & (d < comm_range)
+    i, j = i[keep], j[keep]
+    order = np.lexsort((j, i))
+    return i[order], j[order]
+
 
 def comm_graph(
     names: Sequence[str],
-    positions: NDArray[np.float64],
+    positions: Float,
     comm_range: float | None,
     links: Sequence[tuple[str, str]] | None,
 ) -> nx.Graph:
@@ -27,22 +116,22 @@ def comm_graph(
         return g
     if comm_range is None or len(names) < 2:
         return g
-    d = np.hypot(*(positions[:, None, :] - positions[None, :, :]).transpose(2, 0, 1))
-    i, j = np.nonzero(np.triu(d < comm_range, k=1))
+    i, j = range_pairs(np.asarray(positions, dtype=float), comm_range)
     g.add_edges_from((names[a], names[b]) for a, b in zip(i.tolist(), j.tolist(), strict=True))
     return g
 
 
-def adjacency(g: nx.Graph, names: Sequence[str]) -> NDArray[np.bool_]:
+def adjacency(g: nx.Graph, names: Sequence[str]) -> Bool:
     """The (N, N) boolean adjacency matrix of ``g`` in the order of ``names``, no self loops."""
-    a: NDArray[np.bool_] = nx.to_numpy_array(g, nodelist=list(names), dtype=bool, weight=None)
+    a: Bool = nx.to_numpy_array(g, nodelist=list(names), dtype=bool, weight=None)
     np.fill_diagonal(a, False)
     return a
 
 
-def range_adjacency(positions: NDArray[np.float64], comm_range: float) -> NDArray[np.bool_]:
+def range_adjacency(positions: Float, comm_range: float) -> Bool:
     """(N, 2) positions → adjacency of agents closer than ``comm_range`` (no graph object)."""
-    diff = positions[:, None, :] - positions[None, :, :]
-    a: NDArray[np.bool_] = np.einsum("ijk,ijk->ij", diff, diff) < comm_range * comm_range
-    np.fill_diagonal(a, False)
+    n = positions.shape[0]
+    a: Bool = np.zeros((n, n), dtype=bool)
+    i, j = range_pairs(positions, comm_range)
+    a[i, j] = a[j, i] = True
     return a

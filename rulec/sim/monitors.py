@@ -1,26 +1,41 @@
 """Monitors: what every robot concludes each period about every neighbour it measures.
 
-Input per period: the true world (a :class:`~rulec.sim.world.Snapshot`), the communication
-adjacency and a seeded random generator. For every observer–target pair (i, h) in one batch:
+Input per period: the true world (a :class:`~rulec.sim.world.Snapshot`), the communication links
+(a dense adjacency matrix or :class:`~rulec.sim.comm.Links`) and a seeded random generator. For
+every observer–target pair (i, h) in one batch:
 
 1. **sensing**: i measures the positions of the agents in its footprint with Gaussian noise (its
    own position exactly); the target's heading and its other states come from its broadcast (the
    paper's trusted platform), its position is measured;
 2. **lower approximation** and visibility V (LANGUAGE.md §4.5–6), with the noise margin;
-3. **logical consensus** per target among its observers over the communication graph (§4.7);
-4. **prediction**: the exact successors of the modes the target may be in (§4.8);
+3. **logical consensus** per target among its observers over the communication graph (§4.7),
+   batched over all targets;
+4. **prediction**: the exact successors of the modes the target may be in (§4.8), and their paths;
 5. **verification**: Hausdorff distance of each candidate's path to the measured path (§4.9);
 6. **verdict** of the period (§4.10), and the same verdict from i's own knowledge alone, to tell
    which verdicts only the consensus decided.
 
 The monitors reach the generated module only through its API (``core``, ``predictor``) and each
-other only through the consensus. Nothing loops over agents in Python except the grouping of pairs
-by target for the consensus.
+other only through the consensus. Nothing loops over agents or pairs in Python, and memory grows
+with the number of pairs, never with N²:
+
+- the lower approximation is evaluated on the (pair, measured agent) entries in use only;
+- the consensus reads the links within each target's group of observers (``Links.among``);
+- only candidate paths are integrated (one row per pair and candidate mode) and compared, in
+  cache-sized blocks; the modes possible alone but not after consensus are predicted only where
+  they can change the verdict alone (unless the predictions are kept for a report);
+- :func:`step_together` integrates the world's motion and the predictions in one RK4 batch.
+
+Each of these gives the same numbers as the direct computation (tests/test_sim_campaign.py). An
+optional ``timings`` dict accumulates the wall time of each stage (:data:`STAGES`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from time import perf_counter
 from typing import Any
 
 import numpy as np
@@ -28,13 +43,18 @@ from numpy.typing import NDArray
 
 from rulec.runtime import consensus as cons
 from rulec.runtime import verify as ver
+from rulec.sim.comm import Links, MatrixLinks
 from rulec.sim.spatial import neighbour_slots
-from rulec.sim.world import Snapshot
+from rulec.sim.world import Decision, Snapshot, World, integrate_by_mode, positions_by_mode
 
 Bool = NDArray[np.bool_]
 Float = NDArray[np.float64]
 Int = NDArray[np.int64]
+Rng = np.random.Generator
 SQRT2 = float(np.sqrt(2.0))
+STAGES = ("pairs", "sensing", "lower", "consensus", "successors", "prediction", "verification")
+"""The stages timed by ``Monitors``; :func:`step_together` adds world, comm, motion+prediction."""
+CHUNK = 64  # candidate paths per block of the Hausdorff distance (its buffers stay in cache)
 
 
 @dataclass(frozen=True)
@@ -54,6 +74,32 @@ class PeriodVerdicts:
     rounds: dict[int, tuple[int, int, int]]  # target → (rounds, diameter, optimal)
 
 
+@dataclass(frozen=True)
+class Sensed:
+    """What the observers of one period measured and know, before the candidates' paths."""
+
+    obs: Int  # (B,)
+    tgt: Int  # (B,)
+    noise: Float  # (B, S + 1, 2) the error of each measured position of the target's path
+    q0: Float  # (B, NS) the target's state at t_k, position measured
+    alone: tuple[Bool, Bool]  # (possible, forced) from the observer's own knowledge
+    team: tuple[Bool, Bool]  # (possible, forced) after consensus
+    agreed: Bool  # (B, NR)
+    known: Bool  # (B, NR)
+    rounds: dict[int, tuple[int, int, int]]
+
+
+@contextmanager
+def stage(timings: dict[str, float] | None, name: str) -> Iterator[None]:
+    """Add the wall time of the block to ``timings[name]`` (nothing if timings is None)."""
+    if timings is None:
+        yield
+        return
+    t0 = perf_counter()
+    yield
+    timings[name] = timings.get(name, 0.0) + perf_counter() - t0
+
+
 @dataclass
 class Monitors:
     """The monitors of a whole team and what they remember: the modes each target may be in."""
@@ -67,55 +113,143 @@ class Monitors:
     record_bounds: bool = True
     start: Bool | None = None  # (N, NM): what observers know of each agent's mode before t_0
     keys: Int = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    timings: dict[str, float] | None = None  # stage → accumulated seconds, if given
     memory: Bool = field(init=False)
     table: bool = field(init=False)
+    sensor_reach: float = field(init=False)
+    region_reach: float = field(init=False)
 
     def __post_init__(self) -> None:
         self.memory = np.zeros((0, len(self.core.MODES)), dtype=bool)
         self.table = self.core.VISIBILITY == "table"
+        zero = np.zeros((self.P.shape[0], 2))
+        self.region_reach = float(np.max(self.core.region_max_distances(zero, self.P), initial=0.0))
+        if self.table:
+            self.sensor_reach = self.region_reach
+        else:
+            R, _ = self.core._footprint(self.P)
+            self.sensor_reach = float(np.max(R, initial=0.0))
 
     @property
     def margin(self) -> float:
         """3 standard deviations of a measured position (2-D), LANGUAGE.md §4.6."""
         return 3.0 * self.noise * SQRT2
 
-    def step(self, snap: Snapshot, adjacency: Bool, rng: np.random.Generator) -> PeriodVerdicts:
-        """One period of every monitor."""
-        obs, tgt = self._pairs(snap)
-        n_agents = snap.pose.shape[0]
-        b = obs.size
-        pose = snap.pose
-        noise_t = self._noise(rng, (b, snap.positions.shape[1], 2))
-        measured = snap.positions[tgt] + noise_t
-        tpose = pose[tgt].copy()
-        tpose[:, :2] = measured[:, 0]
-        x0, exact = self._lower(snap, obs, tgt, tpose, rng)
-        agreed, known, rounds = self._consensus(obs, tgt, x0, exact, adjacency, n_agents)
-        q0 = self._broadcast_state(snap, tgt, measured[:, 0])
-        x_val, x_known = self._conditions(q0, tgt)
-        prev = self._remember(obs, tgt, n_agents, snap.k)
-        alone_p, alone_f = self.predictor.successors(prev, x0, exact, x_val, x_known)
-        poss, forced = self.predictor.successors(prev, agreed, known, x_val, x_known)
-        Pt = self.P[tgt]
-        predicted = self.core.predict(alone_p, q0, Pt, measured.shape[1] - 1)
-        distances = np.where(alone_p, ver.hausdorff(predicted, measured[:, None]), np.inf)
-        close = distances <= np.asarray(self.core.accuracy(Pt))[:, None]
-        verdict = ver.verdict(close & poss, forced)
-        alone = ver.verdict(close & alone_p, alone_f)
-        within = close & poss
-        self._store(obs, tgt, n_agents, np.where(within.any(axis=1)[:, None], within, True))
+    def step(self, snap: Snapshot, adjacency: Bool | Links, rng: Rng) -> PeriodVerdicts:
+        """One period of every monitor: the world, the links (a dense (N, N) adjacency or
+        Links) and the noise generator → the verdicts of every measured pair."""
+        links = MatrixLinks(adjacency) if isinstance(adjacency, np.ndarray) else adjacency
+        substeps = snap.samples.shape[1] - 1
+        sensed = self.sense(snap, snap.positions[:, 0], links, rng, substeps)
+        with stage(self.timings, "prediction"):
+            paths = self.paths(sensed, *self.candidates(sensed))
+        return self.verify(sensed, snap.positions, paths)
+
+    def sense(self, d: Decision, start: Float, links: Links, rng: Rng, substeps: int) -> Sensed:
+        """Stages 1–3 and the successors of stage 4: the world at t_k, the true positions (N, 2)
+        where the period's paths start, the links and the noise generator → the pairs, their
+        measurement errors, lower approximation, consensus and possible modes (alone, team)."""
+        with stage(self.timings, "pairs"):
+            obs, tgt = self._pairs(d)
+        with stage(self.timings, "sensing"):
+            noise = self._noise(rng, (obs.size, substeps + 1, 2))
+            tpose = d.pose[tgt].copy()
+            tpose[:, :2] = start[tgt] + noise[:, 0]
+        with stage(self.timings, "lower"):
+            x0, exact = self._lower(d, obs, tgt, tpose, rng)
+        with stage(self.timings, "consensus"):
+            agreed, known, rounds = self._consensus(obs, tgt, x0, exact, links)
+        with stage(self.timings, "successors"):
+            q0 = self._broadcast_state(d, tgt, tpose[:, :2])
+            x_val, x_known = self._conditions(q0, tgt)
+            prev = self._remember(obs, tgt, d.pose.shape[0], d.k)
+            alone = self.predictor.successors(prev, x0, exact, x_val, x_known)
+            team = self.predictor.successors(prev, agreed, known, x_val, x_known)
+        return Sensed(obs, tgt, noise, q0, alone, team, agreed, known, rounds)
+
+    def candidates(self, sensed: Sensed) -> tuple[Int, Int]:
+        """(rows, modes) (C,) of the paths to predict first: the pairs' modes possible after
+        consensus (and alone); all those possible alone if the predictions are kept."""
+        alone, team = sensed.alone[0], sensed.team[0]
+        rows, modes = np.nonzero(alone if self.keep_predictions else alone & team)
+        return rows, modes
+
+    def paths(self, sensed: Sensed, rows: Int, modes: Int) -> Float:
+        """Candidates (rows, modes) (C,) → their predicted paths (C, S + 1, 2) from the targets'
+        measured states."""
+        Pc = self.P[sensed.tgt[rows]]
+        steps = sensed.noise.shape[1] - 1
+        samples = integrate_by_mode(self.core, modes, sensed.q0[rows], Pc, steps)
+        return positions_by_mode(self.core, modes, samples, Pc, self.position_states)
+
+    def verify(self, sensed: Sensed, positions: Float, paths: Float) -> PeriodVerdicts:
+        """Stages 5–6: the true positions (N, S + 1, 2) of the period and the paths (C, S + 1, 2)
+        of :meth:`candidates` → the verdicts; the candidates within accuracy are remembered.
+
+        The verdict alone needs the paths of the modes possible alone but not after consensus
+        only where they can change it (:meth:`_needed`); those are predicted here."""
+        with stage(self.timings, "verification"):
+            measured = positions[sensed.tgt] + sensed.noise
+            rows, modes = self.candidates(sensed)
+            distances = np.full(sensed.alone[0].shape, np.inf)
+            distances[rows, modes] = _hausdorff(paths, measured[rows])
+            more_rows, more_modes = np.nonzero(self._needed(sensed, distances))
+        if more_rows.size:
+            with stage(self.timings, "prediction"):
+                more = self.paths(sensed, more_rows, more_modes)
+            with stage(self.timings, "verification"):
+                distances[more_rows, more_modes] = _hausdorff(more, measured[more_rows])
+        with stage(self.timings, "verification"):
+            return self._verdicts(sensed, distances, measured, rows, modes, paths)
+
+    def _close(self, sensed: Sensed, distances: Float) -> Bool:
+        """Distances (B, NM) → within the accuracy of the target."""
+        close: Bool = distances <= np.asarray(self.core.accuracy(self.P[sensed.tgt]))[:, None]
+        return close
+
+    def _needed(self, sensed: Sensed, distances: Float) -> Bool:
+        """(B, NM): the modes possible alone, not yet predicted, whose distance can change the
+        verdict alone (LANGUAGE.md §4.10, :func:`rulec.runtime.verify.verdict`): it is
+        `cooperative` if a close candidate is forced, else `uncertain` if one is close, else
+        `misbehaving`. Skipping a mode is therefore exact where a predicted close candidate is
+        forced, or where one is close and no unpredicted mode is forced."""
+        (possible, forced), team = sensed.alone, sensed.team[0]
+        rest = possible & ~team if not self.keep_predictions else np.zeros_like(possible)
+        close = self._close(sensed, distances) & possible
+        cooperative = np.any(close & forced, axis=1, keepdims=True)
+        uncertain = np.any(close, axis=1, keepdims=True) & ~np.any(
+            rest & forced, axis=1, keepdims=True
+        )
+        needed: Bool = rest & ~(cooperative | uncertain)
+        return needed
+
+    def _verdicts(
+        self, sensed: Sensed, distances: Float, measured: Float, rows: Int, modes: Int, paths: Float
+    ) -> PeriodVerdicts:
+        """Distances (B, NM) of the candidates → the verdicts of the period; remember the
+        candidates within accuracy."""
+        obs, tgt = sensed.obs, sensed.tgt
+        (alone_p, alone_f), (poss, forced) = sensed.alone, sensed.team
+        close = self._close(sensed, distances)
+        within: Bool = close & poss
+        some = np.any(within, axis=1, keepdims=True)
+        self._store(obs, tgt, self.P.shape[0], np.where(some, within, True))
+        predicted = None
+        if self.keep_predictions:
+            predicted = np.full((*alone_p.shape, *paths.shape[1:]), np.nan)
+            predicted[rows, modes] = paths
         return PeriodVerdicts(
             obs,
             tgt,
-            verdict,
-            alone,
+            ver.verdict(within, forced),
+            ver.verdict(close & alone_p, alone_f),
             poss,
             np.where(poss, distances, np.inf),
-            agreed,
-            known,
-            predicted if self.keep_predictions else None,
+            sensed.agreed,
+            sensed.known,
+            predicted,
             measured,
-            rounds,
+            sensed.rounds,
         )
 
     # --- sensing ---------------------------------------------------------------------------------
@@ -125,11 +259,11 @@ class Monitors:
             return np.zeros(shape)
         return rng.normal(0.0, self.noise, shape)
 
-    def _pairs(self, snap: Snapshot) -> tuple[Int, Int]:
-        """Every (observer, target) pair in which the observer measures the target."""
-        pose = snap.pose
-        reach = self._reach()
-        slots, mask = neighbour_slots(pose[:, :2], reach)
+    def _pairs(self, d: Decision) -> tuple[Int, Int]:
+        """Every (observer, target) pair in which the observer measures the target, sorted by
+        target, then observer."""
+        pose = d.pose
+        slots, mask = neighbour_slots(pose[:, :2], self.sensor_reach)
         obs = np.repeat(np.arange(pose.shape[0]), slots.shape[1])[mask.ravel()]
         tgt = slots.ravel()[mask.ravel()]
         if self.table:
@@ -142,33 +276,47 @@ class Monitors:
         order = np.lexsort((obs[ok], tgt[ok]))
         return obs[ok][order], tgt[ok][order]
 
-    def _reach(self) -> float:
-        zero = np.zeros((self.P.shape[0], 2))
-        reach = float(np.max(self.core.region_max_distances(zero, self.P), initial=0.0))
-        if self.table:
-            return reach
-        R, _ = self.core._footprint(self.P)
-        return float(np.max(R, initial=0.0))
-
-    def _lower(
-        self, snap: Snapshot, obs: Int, tgt: Int, tpose: Float, rng: np.random.Generator
-    ) -> tuple[Bool, Bool]:
-        """Lower approximation (B, NR) and where it is exact, from each observer's measurements."""
-        pose = snap.pose
-        zero = np.zeros((pose.shape[0], 2))
-        reach = float(np.max(self.core.region_max_distances(zero, self.P), initial=0.0))
-        slots, mask = neighbour_slots(pose[:, :2], reach + self.margin)
-        cand, used = slots[tgt], mask[tgt]
-        xy_true = pose[cand, :2]
-        itself = cand == obs[:, None]
-        seen = self.core.measurable(pose[obs], self.P[obs], tpose, self.P[tgt], xy_true)
-        used = used & (seen | itself)
-        xy = xy_true + np.where(itself[..., None], 0.0, self._noise(rng, xy_true.shape))
+    def _lower(self, d: Decision, obs: Int, tgt: Int, tpose: Float, rng: Rng) -> tuple[Bool, Bool]:
+        """Lower approximation (B, NR) and where it is exact, from each observer's measurements
+        of the agents within the regions' reach of the target (the noise is drawn for the padded
+        slots of every pair; only the slots measured are evaluated)."""
+        pose = d.pose
+        slots, mask = neighbour_slots(pose[:, :2], self.region_reach + self.margin)
+        cand = slots[tgt]
+        noise = self._noise(rng, (*cand.shape, 2))
+        row, slot = np.nonzero(mask[tgt])
+        other = cand[row, slot]
+        o, h = obs[row], tgt[row]
+        seen = self.core.measurable(
+            pose[o], self.P[o], tpose[row], self.P[h], pose[other, None, :2]
+        )
+        itself = other == o
+        keep = seen[:, 0] | itself
+        row, slot, other, itself = row[keep], slot[keep], other[keep], itself[keep]
+        xy = pose[other, None, :2] + np.where(itself[:, None, None], 0.0, noise[row, slot, None])
         V = self.core.visibility(tpose, self.P[tgt], pose[obs], self.P[obs], self.margin)
-        return tuple(self.core.lower(tpose, self.P[tgt], V, xy, used, 2 * self.margin))
+        return self._lower_rows(tpose, tgt, V, row, xy)
 
-    def _broadcast_state(self, snap: Snapshot, tgt: Int, xy: Float) -> Float:
-        q0 = snap.state[tgt].copy()
+    def _lower_rows(
+        self, tpose: Float, tgt: Int, V: Bool, row: Int, xy: Float
+    ) -> tuple[Bool, Bool]:
+        """``core.lower`` with one measured agent per row — positions xy (E, 1, 2) seen in pairs
+        ``row`` (E,), sorted — OR-ed per pair → (x, exact) (B, NR)."""
+        n = row.size
+        ones = np.ones((n, 1), dtype=bool)
+        everywhere = np.ones((n, V.shape[1]), dtype=bool)
+        x_e, exact_e = self.core.lower(
+            tpose[row], self.P[tgt[row]], everywhere, xy, ones, 2 * self.margin
+        )
+        x, near = np.zeros_like(V), np.zeros_like(V)
+        if n:
+            first = np.flatnonzero(np.r_[True, row[1:] != row[:-1]])
+            x[row[first]] = np.logical_or.reduceat(x_e, first, axis=0)
+            near[row[first]] = np.logical_or.reduceat(~exact_e, first, axis=0)
+        return x, V & ~near
+
+    def _broadcast_state(self, d: Decision, tgt: Int, xy: Float) -> Float:
+        q0 = d.state[tgt].copy()
         if self.position_states is not None:
             ix, iy = self.position_states
             q0[:, ix], q0[:, iy] = xy[:, 0], xy[:, 1]
@@ -178,7 +326,7 @@ class Monitors:
         """Own-state conditions at the measured state, unknown where the noise can flip them."""
         Pt = self.P[tgt]
         x_val = np.asarray(self.core.conditions(q0, Pt), dtype=bool)
-        if self.position_states is None or self.noise <= 0:
+        if self.position_states is None or self.noise <= 0 or x_val.shape[-1] == 0:
             return x_val, np.ones_like(x_val)
         ix, iy = self.position_states
         known = np.ones_like(x_val)
@@ -193,10 +341,11 @@ class Monitors:
     # --- consensus -------------------------------------------------------------------------------
 
     def _consensus(
-        self, obs: Int, tgt: Int, x0: Bool, exact: Bool, adjacency: Bool, n_agents: int
+        self, obs: Int, tgt: Int, x0: Bool, exact: Bool, links: Links
     ) -> tuple[Bool, Bool, dict[int, tuple[int, int, int]]]:
         """Per target, the logical consensus among the robots that measure it (pairs sorted by
-        target): the agreed sub-events and what is known, per pair; rounds per target."""
+        target), all targets in one batch: the agreed sub-events and what is known, per pair;
+        rounds per target."""
         if obs.size == 0:
             return x0, exact, {}
         targets, start, count = np.unique(tgt, return_index=True, return_counts=True)
@@ -209,24 +358,24 @@ class Monitors:
         X[row, slot], V[row, slot] = x0, exact
         members = np.full((targets.size, width), -1, dtype=np.int64)
         members[row, slot] = obs
-        valid = members >= 0
-        safe = np.where(valid, members, 0)
-        A = adjacency[safe[:, :, None], safe[:, None, :]] & valid[:, :, None] & valid[:, None, :]
-        A &= ~np.eye(width, dtype=bool)[None]
+        A = links.among(members)
         res = cons.logical_consensus(X, V, A)
-        rounds = {}
-        for t, h in enumerate(targets.tolist()):
-            if self.record_bounds:
-                k = int(count[t])
-                a = A[t, :k, :k]
-                rounds[h] = (
-                    int(res.rounds[t]),
-                    cons.diameter(a),
-                    cons.optimal_rounds(V[t, :k], a)[0],
-                )
-            else:
-                rounds[h] = (int(res.rounds[t]), -1, -1)
+        rounds = self._rounds(targets, count, res.rounds, V, A)
         return np.asarray(res.x)[row, slot], np.asarray(res.known)[row, slot], rounds
+
+    def _rounds(
+        self, targets: Int, count: Int, rounds: Int, V: Bool, A: Bool
+    ) -> dict[int, tuple[int, int, int]]:
+        """Target → (rounds, diameter, optimal rounds); the bounds only if ``record_bounds``
+        (else -1)."""
+        if not self.record_bounds:
+            return {h: (r, -1, -1) for h, r in zip(targets.tolist(), rounds.tolist(), strict=True)}
+        out = {}
+        for t, h in enumerate(targets.tolist()):
+            k = int(count[t])
+            a = A[t, :k, :k]
+            out[h] = (int(rounds[t]), cons.diameter(a), cons.optimal_rounds(V[t, :k], a)[0])
+        return out
 
     # --- memory: the modes each target may be in ------------------------------------------------
 
@@ -248,6 +397,59 @@ class Monitors:
         keys = obs * n + tgt
         order = np.argsort(keys)
         self.keys, self.memory = keys[order], modes[order]
+
+
+def step_together(
+    world: World, monitors: Monitors, k: int, comm: Callable[[Float], Links], rng: Rng
+) -> tuple[Snapshot, PeriodVerdicts]:
+    """Period k of a world and its monitors, the same numbers as ``world.step(k)`` then
+    ``monitors.step(snap, comm(snap.pose[:, :2]), rng)``, with one RK4 batch for the world's
+    motion and the monitors' predictions (half the Python-level integration steps).
+
+    ``comm``: positions (N, 2) at t_k → the links. Stage timings (world, comm, motion and
+    prediction, and the monitors' own) go to ``monitors.timings``.
+    """
+    core, n, t = world.monitor.core, world.P.shape[0], monitors.timings
+    with stage(t, "world"):
+        d = world.decide(k)
+        start = world.start(d)
+    with stage(t, "comm"):
+        links = comm(d.pose[:, :2])
+    sensed = monitors.sense(d, start, links, rng, world.scenario.substeps)
+    with stage(t, "motion+prediction"):
+        rows, modes = monitors.candidates(sensed)
+        mode = np.concatenate([d.mode, modes])
+        Q0 = np.concatenate([d.state, sensed.q0[rows]])
+        P = np.concatenate([world.P, monitors.P[sensed.tgt[rows]]])
+        samples = integrate_by_mode(core, mode, Q0, P, world.scenario.substeps)
+        samples[:n] = world.bias(d, samples[:n])
+        positions = positions_by_mode(core, mode, samples, P, world.xy)
+    with stage(t, "world"):
+        snap = world.move(d, samples[:n].copy(), positions[:n].copy())
+    return snap, monitors.verify(sensed, snap.positions, positions[n:])
+
+
+def _hausdorff(a: Float, b: Float) -> Float:
+    """Paths a, b (C, S, 2) → their Hausdorff distances (C,), in blocks of CHUNK rows.
+
+    The same numbers as :func:`rulec.runtime.verify.hausdorff` (squared distances summed in the
+    same order; the square root, being monotone, is taken after the min and max), on contiguous
+    coordinates and reused buffers that stay in cache.
+    """
+    ax, ay, bx, by = (np.ascontiguousarray(p[..., i]) for p in (a, b) for i in (0, 1))
+    out = np.empty(a.shape[0])
+    block = (min(CHUNK, a.shape[0]), a.shape[1], b.shape[1])
+    dx, dy = np.empty(block), np.empty(block)
+    for lo in range(0, a.shape[0], CHUNK):
+        rows = slice(lo, lo + CHUNK)
+        x, y = dx[: out[rows].size], dy[: out[rows].size]
+        np.subtract(ax[rows, :, None], bx[rows, None, :], out=x)
+        np.subtract(ay[rows, :, None], by[rows, None, :], out=y)
+        np.multiply(x, x, out=x)
+        np.multiply(y, y, out=y)
+        np.add(x, y, out=x)
+        out[rows] = np.maximum(x.min(axis=2).max(axis=1), x.min(axis=1).max(axis=1))
+    return np.sqrt(out)
 
 
 def _to_body(pose: Float, xy: Float) -> Float:

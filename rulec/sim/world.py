@@ -5,6 +5,13 @@ Input: a Scenario, its Model and the generated monitor module of the ruleset. Ea
 mode the rules choose, the mode the agent actually enters (its behaviour, LANGUAGE.md §6), and the
 motion over the period through the generated dynamics and RK4 integrator. Everything is vectorised
 over agents; behaviours act through boolean masks.
+
+``step`` is three parts, so that the motion can be integrated in one batch with other paths (the
+monitors' predictions, :func:`rulec.sim.monitors.step_together`): :meth:`World.decide` (up to the
+modes entered), the generated RK4 (:func:`integrate_by_mode`) corrected by :meth:`World.bias`, and
+:meth:`World.move`. Large batches are integrated one mode at a time in cache-sized blocks, since
+the generated decoder evaluates every present mode's law on the whole batch; the numbers are the
+same, every operation being elementwise.
 """
 
 from __future__ import annotations
@@ -21,6 +28,8 @@ from rulec.sim.scenario import Scenario, ScenarioError
 from rulec.sim.spatial import neighbour_slots
 
 Array = NDArray[np.float64]
+GROUP_MIN = 1024  # from this batch size on, one mode at a time is faster (measured)
+BLOCK = 8192  # and blocks of at most this many rows keep the RK4's arrays in cache
 
 
 @dataclass
@@ -49,8 +58,8 @@ class Behaviours:
 
 
 @dataclass
-class Snapshot:
-    """The world at t_k, before and after the cooperation managers ran."""
+class Decision:
+    """The world at t_k once the cooperation managers ran, before the motion of period k."""
 
     k: int
     state: Array  # (N, NS) at t_k
@@ -58,6 +67,12 @@ class Snapshot:
     subevents: NDArray[np.bool_]  # (N, NR)
     rules_mode: NDArray[np.int64]  # what the rules choose
     mode: NDArray[np.int64]  # what each agent does
+
+
+@dataclass
+class Snapshot(Decision):
+    """The world at t_k, before and after the cooperation managers ran, and its motion."""
+
     samples: Array  # (N, substeps + 1, NS) over [t_k, t_k+1]
     positions: Array  # (N, substeps + 1, 2)
 
@@ -73,6 +88,7 @@ class World:
     period: float = field(init=False)
     behaviours: Behaviours = field(init=False)
     reach: float = field(init=False)
+    xy: tuple[int, int] | None = field(init=False)  # the states that are the pose's x and y
     history: list[tuple[NDArray[np.bool_], Array]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -92,7 +108,8 @@ class World:
         self.period = float(periods[0])
         self.behaviours = Behaviours.of(sc, tuple(core.MODES))
         self.reach = float(np.max(core.region_max_distances(np.zeros((len(sc.agents), 2)), self.P)))
-        if np.any(self.behaviours.kind == "bias") and _position_states(self.model) is None:
+        self.xy = _position_states(self.model)
+        if np.any(self.behaviours.kind == "bias") and self.xy is None:
             raise ScenarioError(
                 [_problem(sc, "a `bias` behaviour needs a pose whose x and y are states")]
             )
@@ -100,18 +117,33 @@ class World:
     def step(self, k: int) -> Snapshot:
         """Advance the world over period k: sense, decide, move."""
         core = self.monitor.core
+        d = self.decide(k)
+        raw = integrate_by_mode(core, d.mode, d.state, self.P, self.scenario.substeps)
+        samples = self.bias(d, raw)
+        return self.move(d, samples, positions_by_mode(core, d.mode, samples, self.P, self.xy))
+
+    def decide(self, k: int) -> Decision:
+        """Period k up to the decision: every agent's sub-events, the rules' choice and the mode
+        it enters."""
+        core = self.monitor.core
         pose = core.pose_in_mode(self.mode, self.state, self.P)
         slots, mask = neighbour_slots(pose[:, :2], self.reach)
         S = core.subevents(pose, pose[slots, :2], mask, self.P)
         self.history.append((S, self.state.copy()))
         rules_mode = core.step(self.mode, S, self.state, self.P)
-        mode = self._behave(k, rules_mode)
-        samples = self._integrate(k, mode)
-        positions = core.positions(mode[:, None], samples, self.P[:, None, :])
-        snap = Snapshot(k, self.state, pose, S, rules_mode, mode, samples, positions)
+        return Decision(k, self.state, pose, S, rules_mode, self._behave(k, rules_mode))
+
+    def start(self, d: Decision) -> Array:
+        """The positions (N, 2) at t_k in the modes entered: the first sample of the motion."""
+        core = self.monitor.core
+        return positions_by_mode(core, d.mode, d.state[:, None, :], self.P, self.xy)[:, 0]
+
+    def move(self, d: Decision, samples: Array, positions: Array) -> Snapshot:
+        """The decision and its motion — samples (N, S + 1, NS) from :meth:`bias` and their
+        positions (N, S + 1, 2) — → the snapshot of period k; the world moves to t_k+1."""
         self.state = samples[:, -1].copy()
-        self.mode = mode
-        return snap
+        self.mode = d.mode
+        return Snapshot(d.k, d.state, d.pose, d.subevents, d.rules_mode, d.mode, samples, positions)
 
     def _behave(self, k: int, rules_mode: NDArray[np.int64]) -> NDArray[np.int64]:
         """The mode every agent enters at t_k, given what the rules choose."""
@@ -135,24 +167,66 @@ class World:
                 )[0]
         return mode
 
-    def _integrate(self, k: int, mode: NDArray[np.int64]) -> Array:
-        """RK4 over the period; a `bias` agent's velocity is turned by its heading bias."""
-        core = self.monitor.core
-        samples: Array = core.simulate(mode, self.state, self.P, self.scenario.substeps)
+    def bias(self, d: Decision, samples: Array) -> Array:
+        """The generated RK4 samples of every agent in its mode → the true ones: a `bias` agent
+        (once active) is integrated again with its velocity turned by its heading bias."""
         b = self.behaviours
-        biased = np.nonzero((b.kind == "bias") & (k * self.period >= b.start - 1e-9))[0]
+        biased = np.nonzero((b.kind == "bias") & (d.k * self.period >= b.start - 1e-9))[0]
         if biased.size:
             samples[biased] = _rk4_biased(
-                core,
-                mode[biased],
-                self.state[biased],
+                self.monitor.core,
+                d.mode[biased],
+                d.state[biased],
                 self.P[biased],
                 b.heading[biased],
                 self.period,
                 self.scenario.substeps,
-                _position_states(self.model) or (0, 1),
+                self.xy or (0, 1),
             )
         return samples
+
+
+def integrate_by_mode(core: Any, mode: NDArray[np.int64], Q0: Array, P: Array, n: int) -> Array:
+    """Modes (B,), states (B, NS), params (B, NP) → the generated RK4 samples (B, n + 1, NS).
+
+    The generated decoder evaluates the law of every mode present in a batch on the whole batch;
+    a large batch is therefore integrated one mode at a time, in cache-sized blocks (the same
+    numbers: every operation is elementwise), a small one in one call (fewer Python-level steps).
+    """
+    return _by_mode(mode, lambda m, i: core.simulate(m, Q0[i], P[i], n))
+
+
+def positions_by_mode(
+    core: Any, mode: NDArray[np.int64], samples: Array, P: Array, xy: tuple[int, int] | None
+) -> Array:
+    """Modes (B,), samples (B, S, NS), params (B, NP) → positions (B, S, 2) of the poses.
+
+    ``xy``: the states that are the pose's x and y (:func:`_position_states`), if they are: then
+    the positions are those states, the values the generated ``positions`` copies, without
+    evaluating the decoder at every sample. Otherwise ``core.positions`` under each mode's
+    decoder, grouped by mode as in :func:`integrate_by_mode`.
+    """
+    if xy is not None:
+        return np.array(samples[..., list(xy)], dtype=float)
+    return _by_mode(mode, lambda m, i: core.positions(m[:, None], samples[i], P[i][:, None, :]))
+
+
+def _by_mode(mode: NDArray[np.int64], f: Any) -> Array:
+    """f(modes, rows) over the whole batch if it is small, else over blocks of one mode and at
+    most BLOCK rows (rows: a full slice or an index array), put back in batch order."""
+    if mode.size < GROUP_MIN:
+        return np.asarray(f(mode, slice(None)), dtype=float)
+    blocks = [
+        block
+        for m in np.unique(mode).tolist()
+        for rows in [np.flatnonzero(mode == m)]
+        for block in np.array_split(rows, -(-rows.size // BLOCK))
+    ]
+    results = [np.asarray(f(mode[g], g), dtype=float) for g in blocks]
+    out = np.empty((mode.size, *results[0].shape[1:]))
+    for g, r in zip(blocks, results, strict=True):
+        out[g] = r
+    return out
 
 
 def _rk4_biased(

@@ -1,0 +1,742 @@
+"""Campaigns: a ruleset and a number of runs → many random scenarios, simulated on all cores, and
+what the monitors achieved over them (false alarms, detection rate and latency, consensus).
+
+    run_campaign(ruleset, runs, seed, jobs) → CampaignResult
+        run i: scenario_for(model, ruleset, seed, i)   random team, geometry, noise, culprit
+               simulate_loaded(...)                     the pipeline of rulec.sim.run.simulate
+               summarise_run(...)                       → RunSummary (small, picklable)
+    CampaignResult.table() / .write(out)                text table, campaign.json, PNG plots
+
+Every run's scenario and noise come from ``numpy.random.default_rng([seed, i])``, so a campaign
+is reproducible and its results do not depend on the number of worker processes. Each worker
+loads the ruleset's model and monitor once.
+
+Scenarios are built per ruleset by a generator (:data:`GENERATORS`): for ``planet`` 3–6 UAVs of
+random types whose routes meet head-on, crossing or overtaking; for ``example1`` 2–3 aircraft on
+nominal tracks that meet head-on or crossing. One robot misbehaves (``stuck``, ``force``,
+``swap``, ``delay`` or ``bias``, LANGUAGE.md §6) or none does; the sensing noise σ takes one of
+five levels from 0 to accuracy/10 (its 3σ√2 margin is then 0.42·accuracy; ``noise_max`` changes
+the top level). :func:`swarm` builds the large teams of the scale benchmark.
+
+Definitions used in the table:
+
+- *false alarm*: an observer ends with the reputation `misbehaving` for a cooperative robot;
+- *manifested*: the culprit's mode differed from the rules' choice in some period, or its heading
+  bias was active; the *deviation* is the first such period;
+- *detected*: some observer judged the culprit `misbehaving` in a period ≥ the deviation;
+  *latency* = that period − the deviation (0: caught in the period it deviated); a `misbehaving`
+  verdict on the culprit before its deviation is *premature* (it still behaved);
+- *consensus-decided*: a verdict that differs from the one the observer reaches on its own
+  knowledge alone (``MonitorTrace.consensus_decided``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rulec.model import Model
+from rulec.runtime.verify import MISBEHAVING, VERDICTS
+from rulec.sim.comm import Links, links
+from rulec.sim.monitors import Monitors, PeriodVerdicts, step_together
+from rulec.sim.run import Options, _start_knowledge
+from rulec.sim.scenario import AgentSpec, Behaviour, Scenario
+from rulec.sim.world import Snapshot, World, _position_states
+
+KINDS = ("none", "stuck", "force", "swap", "delay", "bias")
+NOISE_LEVELS = (0.0, 0.25, 0.5, 0.75, 1.0)  # × the largest noise σ (default accuracy / 10)
+FAST = Options(keep_predictions=False, record_bounds=False, log=False)
+BLOCK = 4  # runs per task sent to a worker
+Rng = np.random.Generator
+
+
+# --- scenario generators ----------------------------------------------------------------------
+
+
+Track = tuple[float, tuple[float, float]]  # heading (rad), start (x, y)
+
+
+def _ahead(p: tuple[float, float], heading: float, d: float) -> tuple[float, float]:
+    """A point, a heading (rad) and a distance → the point that far ahead."""
+    return p[0] + d * math.cos(heading), p[1] + d * math.sin(heading)
+
+
+def _tracks(
+    rng: Rng, speeds: Sequence[float], geometry: str, t_conflict: float, spacing: float
+) -> list[Track]:
+    """Straight tracks through a common area, one per speed: the first two meet in ``geometry``
+    at about t_conflict (head-on, crossing at 60–120 deg, or overtaking: same heading, the second
+    starting 10–25 s of closing speed behind the alert radius ``spacing / 2``); the others pass
+    near the area at about the same time, with any heading, starting ``spacing`` from the rest."""
+    centre = (float(rng.uniform(-500, 500)), float(rng.uniform(-500, 500)))
+    ref = float(rng.uniform(-math.pi, math.pi))
+    turn = {"head-on": math.pi, "overtaking": 0.0}.get(
+        geometry, float(rng.choice((-1, 1)) * rng.uniform(math.radians(60), math.radians(120)))
+    )
+    tracks = []
+    for i in range(2):
+        run_in = speeds[i] * (t_conflict + float(rng.uniform(-3, 3)))
+        tracks.append(_track(centre, ref + turn * i, float(rng.uniform(-40, 40)), run_in))
+    if geometry == "overtaking":
+        gap = spacing / 2 + abs(speeds[1] - speeds[0]) * float(rng.uniform(10, 25))
+        tracks[1] = (ref, _ahead(tracks[0][1], ref, -gap))
+    for v in speeds[2:]:
+        for _ in range(100):
+            heading = float(rng.uniform(-math.pi, math.pi))
+            t = t_conflict + float(rng.uniform(-10, 10))
+            track = _track(centre, heading, float(rng.uniform(-150, 150)), v * t)
+            if min(math.dist(track[1], other) for _, other in tracks) >= spacing:
+                break
+        tracks.append(track)
+    return tracks
+
+
+def _track(centre: tuple[float, float], heading: float, lateral: float, run_in: float) -> Track:
+    """A track ``lateral`` to the left of the centre, starting ``run_in`` before it."""
+    point = _ahead(centre, heading + math.pi / 2, lateral)
+    return heading, _ahead(point, heading, -run_in)
+
+
+def _misbehaviour(rng: Rng, kind: str, modes: Sequence[str], before: float) -> Behaviour:
+    """A behaviour of ``kind`` with random parameters: modes of the ruleset, a start time in
+    [0, before), 1–3 periods of delay, a heading bias of ±10–30 deg."""
+    start = float(rng.uniform(0.0, max(before, 1e-9)))
+    if kind in ("stuck", "force"):
+        return Behaviour(kind, str(rng.choice(modes)), start)
+    if kind == "swap":
+        a, b = rng.choice(len(modes), 2, replace=False)
+        return Behaviour(kind, modes[int(a)], instead=modes[int(b)])
+    if kind == "delay":
+        return Behaviour(kind, periods=int(rng.integers(1, 4)))
+    if kind == "bias":
+        sign = float(rng.choice((-1.0, 1.0)))
+        return Behaviour(kind, start=start, heading=sign * math.radians(rng.uniform(10, 30)))
+    return Behaviour()
+
+
+@dataclass(frozen=True)
+class Draft:
+    """What a ruleset's generator decides: the agents (all cooperative), the duration, the
+    communication range, the geometry and when the conflict is (s)."""
+
+    agents: tuple[AgentSpec, ...]
+    duration: float
+    comm_range: float
+    geometry: str
+    conflict: float
+
+
+def _planet(model: Model, rng: Rng) -> Draft:
+    """3–6 UAVs of random types at cruise speed towards waypoints beyond a common area; the first
+    two meet head-on, crossing or overtaking (the faster from behind, closing from the ring)."""
+    n = int(rng.integers(3, 7))
+    geometry = str(rng.choice(("head-on", "crossing", "overtaking")))
+    types = [str(t) for t in rng.choice(list(model.agents), n)]
+    if geometry == "overtaking":
+        types[:2] = _slow_first(types[:2], model)
+    speed = [float(model.values(t)["v_cruise"]) for t in types]
+    t_conflict = float(rng.uniform(30, 50))
+    spacing = 2 * float(model.values()["d_alert"])
+    agents = []
+    for i, (heading, (x, y)) in enumerate(_tracks(rng, speed, geometry, t_conflict, spacing)):
+        goal = _ahead((x, y), heading, 6000.0)
+        state = {"x": x, "y": y, "psi": heading, "v": speed[i]}
+        params = {"gx": goal[0], "gy": goal[1]}
+        agents.append(AgentSpec(f"A{i + 1}", types[i], state, params, None, Behaviour()))
+    comm = float(rng.uniform(1000, 3000))
+    return Draft(tuple(agents), t_conflict + 60.0, comm, geometry, t_conflict)
+
+
+def _slow_first(types: list[str], model: Model) -> list[str]:
+    """Two agent types → the pair ordered slower first, made different if they are equal."""
+    speed = {t: float(model.values(t)["v_cruise"]) for t in model.agents}
+    if speed[types[0]] == speed[types[1]]:
+        others = [t for t in model.agents if speed[t] != speed[types[0]]]
+        types = [types[0], others[0]] if others else types
+    return sorted(types, key=speed.__getitem__)
+
+
+def _example1(model: Model, rng: Rng) -> Draft:
+    """2–3 aircraft of Example 1 on straight nominal tracks (x0, y0, psi0: the start and the
+    heading) through a common area; the first two meet head-on or crossing."""
+    n = int(rng.integers(2, 4))
+    geometry = str(rng.choice(("head-on", "crossing")))
+    v = float(model.values()["v"])
+    t_conflict = float(rng.uniform(25, 45))
+    spacing = float(model.values()["d2"]) + 100.0
+    agents = []
+    for i, (heading, (x, y)) in enumerate(_tracks(rng, [v] * n, geometry, t_conflict, spacing)):
+        params = {"x0": x, "y0": y, "psi0": heading}
+        agents.append(
+            AgentSpec(f"A{i + 1}", "default", {"x": x, "y": y}, params, None, Behaviour())
+        )
+    comm = float(rng.uniform(1000, 5000))
+    return Draft(tuple(agents), t_conflict + 60.0, comm, geometry, t_conflict)
+
+
+GENERATORS: dict[str, Callable[[Model, Rng], Draft]] = {"planet": _planet, "example1": _example1}
+
+
+def accuracy_of(model: Model) -> float:
+    """The ruleset's verification accuracy (m)."""
+    from rulec.model.evaluate import Env, evaluate
+
+    return float(evaluate(model.accuracy, Env(model.values())))
+
+
+def scenario_for(
+    model: Model, ruleset: Path, seed: int, index: int, noise_max: float | None = None
+) -> Scenario:
+    """Run ``index`` of the campaign ``seed`` → its random Scenario (team, geometry, noise σ
+    from 0 to ``noise_max``, default accuracy / 10, seed of the noise, one culprit of a random
+    behaviour or none)."""
+    if model.name not in GENERATORS:
+        known = ", ".join(sorted(GENERATORS))
+        raise ValueError(f"no scenario generator for ruleset `{model.name}` (known: {known})")
+    rng = np.random.default_rng([seed, index])
+    draft = GENERATORS[model.name](model, rng)
+    kind = str(rng.choice(KINDS))
+    culprit = int(rng.integers(len(draft.agents)))
+    behaviour = _misbehaviour(rng, kind, model.mode_names, max(draft.conflict - 5.0, 0.0))
+    agents = tuple(
+        AgentSpec(a.name, a.type, a.state, a.params, a.mode, behaviour) if i == culprit else a
+        for i, a in enumerate(draft.agents)
+    )
+    top = accuracy_of(model) / 10.0 if noise_max is None else noise_max
+    noise = float(rng.choice(NOISE_LEVELS)) * top
+    return Scenario(
+        file=f"<campaign {model.name} seed {seed} run {index}>",
+        ruleset=ruleset,
+        duration=draft.duration,
+        seed=int(rng.integers(2**31)),
+        substeps=20,
+        noise=noise,
+        comm_range=draft.comm_range,
+        links=None,
+        agents=agents,
+        description=f"{draft.geometry}; {describe(behaviour, agents[culprit].name)}",
+    )
+
+
+def describe(b: Behaviour, name: str) -> str:
+    """A behaviour → a short text (``A2 stuck Right from 12.0 s``)."""
+    if not b.misbehaving:
+        return "all cooperative"
+    detail = {
+        "stuck": f"{b.mode} from {b.start:.1f} s",
+        "force": f"{b.mode} at {b.start:.1f} s",
+        "swap": f"{b.mode} -> {b.instead}",
+        "delay": f"{b.periods} periods",
+        "bias": f"{math.degrees(b.heading):+.1f} deg from {b.start:.1f} s",
+    }[b.kind]
+    return f"{name} {b.kind} {detail}"
+
+
+def swarm(
+    ruleset: Path,
+    model: Model,
+    n: int,
+    seed: int = 0,
+    cell: float = 500.0,
+    noise: float = 0.5,
+    comm_range: float = 1500.0,
+    duration: float = 60.0,
+) -> Scenario:
+    """N robots of a planet-like ruleset (states x, y, psi, v; params gx, gy) at constant density:
+    one per ``cell`` × ``cell`` square of a near-square grid (a random position inside it), random
+    types, headings and waypoints 2–6 km away, and round(N / 100) of them misbehaving."""
+    rng = np.random.default_rng([seed, n])
+    cols = math.ceil(math.sqrt(n))
+    rows = math.ceil(n / cols)
+    cells = rng.permutation(cols * rows)[:n]
+    x = (cells % cols + rng.uniform(0.1, 0.9, n)) * cell
+    y = (cells // cols + rng.uniform(0.1, 0.9, n)) * cell
+    psi = rng.uniform(-math.pi, math.pi, n)
+    bearing = psi + rng.uniform(-math.pi / 4, math.pi / 4, n)
+    reach = rng.uniform(2000.0, 6000.0, n)
+    types = [str(t) for t in rng.choice(list(model.agents), n)]
+    bad = set(rng.choice(n, round(n / 100), replace=False).tolist())
+    agents = []
+    for i in range(n):
+        kind = str(rng.choice(KINDS[1:])) if i in bad else "none"
+        speed = float(model.values(types[i])["v_cruise"])
+        agents.append(
+            AgentSpec(
+                f"U{i}",
+                types[i],
+                {"x": float(x[i]), "y": float(y[i]), "psi": float(psi[i]), "v": speed},
+                {
+                    "gx": float(x[i] + reach[i] * math.cos(bearing[i])),
+                    "gy": float(y[i] + reach[i] * math.sin(bearing[i])),
+                },
+                None,
+                _misbehaviour(rng, kind, model.mode_names, duration / 2),
+            )
+        )
+    return Scenario(
+        f"<swarm of {n}>", ruleset, duration, seed, 20, noise, comm_range, None, tuple(agents)
+    )
+
+
+# --- one run ------------------------------------------------------------------------------------
+
+
+def simulate_loaded(
+    scenario: Scenario, model: Model, monitor: Any, options: Options = FAST
+) -> tuple[World, list[Snapshot], list[PeriodVerdicts]]:
+    """A scenario with its model and loaded monitor → (world, snapshots, verdicts per period).
+
+    The stages and the use of the random generator of :func:`rulec.sim.run.simulate`, so the
+    same scenario gives the same verdicts, through :func:`rulec.sim.monitors.step_together`
+    (one RK4 batch per period) and :func:`rulec.sim.comm.links`.
+    """
+    world = World(scenario, model, monitor)
+    monitors = Monitors(
+        monitor.core,
+        monitor.predictor,
+        world.P,
+        scenario.noise,
+        _position_states(model),
+        options.keep_predictions,
+        options.record_bounds,
+        _start_knowledge(scenario, monitor.core),
+    )
+    rng = np.random.default_rng(scenario.seed)
+    periods = max(1, math.floor(scenario.duration / world.period + 1e-9))
+
+    def comm(xy: NDArray[np.float64]) -> Links:
+        return links(scenario.names, xy, scenario.comm_range, scenario.links)
+
+    snaps, steps = [], []
+    for k in range(periods):
+        snap, verdicts = step_together(world, monitors, k, comm, rng)
+        snaps.append(snap)
+        steps.append(verdicts)
+    return world, snaps, steps
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What one run of a campaign showed (see the module docstring for the definitions)."""
+
+    index: int
+    seed: int
+    agents: int
+    noise: float
+    behaviour: str  # one of KINDS
+    description: str
+    periods: int
+    manifested: bool
+    deviation: int | None  # first period the culprit departed from the rules
+    deviated: str  # how it first departed: "RULES->ACTUAL" modes, or "bias"
+    detection: int | None  # first misbehaving verdict on the culprit, ≥ deviation
+    premature: int | None  # first misbehaving verdict on the culprit before its deviation
+    false_alarms: tuple[tuple[str, str, int], ...]  # (observer, target, first period)
+    verdicts: int  # judged (observer, target, period) triples
+    decided: tuple[int, int, int]  # consensus-decided verdicts, by team verdict
+    detection_by_consensus: bool | None  # no observer flagging first would have alone
+    seconds: float = field(default=0.0, compare=False)
+
+    @property
+    def latency(self) -> int | None:
+        """Periods from the deviation to the detection."""
+        if self.detection is None or self.deviation is None:
+            return None
+        return self.detection - self.deviation
+
+
+def verdict_cube(steps: Sequence[PeriodVerdicts], n: int) -> tuple[NDArray[Any], NDArray[Any]]:
+    """Verdicts per period → (team, alone) codes (K, N observers, N targets), -1 unobserved."""
+    team = np.full((len(steps), n, n), -1, dtype=np.int64)
+    alone = team.copy()
+    for k, st in enumerate(steps):
+        team[k, st.observer, st.target] = st.verdict
+        alone[k, st.observer, st.target] = st.alone
+    return team, alone
+
+
+def summarise_run(
+    index: int,
+    scenario: Scenario,
+    world: World,
+    snaps: Sequence[Snapshot],
+    steps: Sequence[PeriodVerdicts],
+) -> RunSummary:
+    """One simulated run → its RunSummary."""
+    names = scenario.names
+    team, alone = verdict_cube(steps, len(names))
+    flagged = team == MISBEHAVING
+    culprits = [i for i, a in enumerate(scenario.agents) if a.behaviour.misbehaving]
+    false_alarms = tuple(
+        (names[o], names[t], int(np.argmax(flagged[:, o, t])))
+        for o, t in zip(*np.nonzero(flagged.any(axis=0)), strict=True)
+        if t not in culprits
+    )
+    kind, deviation, detection, premature, by_consensus = "none", None, None, None, None
+    how = ""
+    if culprits:
+        c = culprits[0]
+        kind = scenario.agents[c].behaviour.kind
+        deviation, how = _deviation(world, snaps, c)
+        hits = np.nonzero(flagged[:, :, c].any(axis=1))[0]
+        early = hits[hits < deviation] if deviation is not None else hits
+        late = hits[hits >= deviation] if deviation is not None else hits[:0]
+        premature = int(early[0]) if early.size else None
+        if late.size:
+            detection = int(late[0])
+            flaggers = flagged[detection, :, c]
+            by_consensus = bool(not (alone[detection, flaggers, c] == MISBEHAVING).any())
+    judged = team >= 0
+    decided = judged & (team != alone)
+    by_team = [int((decided & (team == v)).sum()) for v in range(len(VERDICTS))]
+    return RunSummary(
+        index=index,
+        seed=scenario.seed,
+        agents=len(names),
+        noise=scenario.noise,
+        behaviour=kind,
+        description=scenario.description,
+        periods=len(steps),
+        manifested=deviation is not None,
+        deviation=deviation,
+        deviated=how,
+        detection=detection,
+        premature=premature,
+        false_alarms=false_alarms,
+        verdicts=int(judged.sum()),
+        decided=(by_team[0], by_team[1], by_team[2]),
+        detection_by_consensus=by_consensus,
+    )
+
+
+def _deviation(world: World, snaps: Sequence[Snapshot], c: int) -> tuple[int | None, str]:
+    """The first period in which robot c's mode differed from the rules' choice or its heading
+    bias was active (the World's own test), and how (``Goal->Fast``: the rules chose Goal, it
+    flew Fast; ``bias``); (None, "") if never."""
+    b, modes = world.behaviours, world.monitor.core.MODES
+    for k, snap in enumerate(snaps):
+        if b.kind[c] == "bias" and k * world.period >= b.start[c] - 1e-9:
+            return k, "bias"
+        if snap.mode[c] != snap.rules_mode[c]:
+            return k, f"{modes[snap.rules_mode[c]]}->{modes[snap.mode[c]]}"
+    return None, ""
+
+
+# --- the campaign ---------------------------------------------------------------------------------
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _load(ruleset: Path) -> tuple[Model, Any]:
+    """The ruleset's model and monitor, loaded once per process."""
+    key = str(ruleset)
+    if key not in _WORKER:
+        from rulec.api import load_monitor
+        from rulec.pipeline import load
+
+        _WORKER[key] = (load(ruleset), load_monitor(ruleset))
+    cached: tuple[Model, Any] = _WORKER[key]
+    return cached
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What every run of a campaign shares: the ruleset, the seed and the largest noise σ."""
+
+    ruleset: Path
+    seed: int
+    noise_max: float | None = None
+
+
+def run_one(plan: Plan, index: int) -> RunSummary:
+    """Run ``index`` of a campaign → its summary (in any process)."""
+    model, monitor = _load(plan.ruleset)
+    t0 = time.perf_counter()
+    scenario = scenario_for(model, plan.ruleset, plan.seed, index, plan.noise_max)
+    world, snaps, steps = simulate_loaded(scenario, model, monitor)
+    summary = summarise_run(index, scenario, world, snaps, steps)
+    return RunSummary(**{**asdict(summary), "seconds": time.perf_counter() - t0})
+
+
+def _run_block(plan: Plan, indices: Sequence[int]) -> list[RunSummary]:
+    """A block of runs in one worker (fewer round trips than one task per run)."""
+    return [run_one(plan, i) for i in indices]
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """The runs of a campaign, in run order, and how it was run."""
+
+    ruleset: str
+    seed: int
+    jobs: int
+    accuracy: float
+    runs: tuple[RunSummary, ...]
+    wall: float = field(default=0.0, compare=False)
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One aggregate row per behaviour (in KINDS order, those present) and one for all."""
+        groups = [(k, [r for r in self.runs if r.behaviour == k]) for k in KINDS]
+        out = [aggregate(k, rs) for k, rs in groups if rs]
+        return [*out, aggregate("all", list(self.runs))]
+
+    def deviation_rows(self) -> list[dict[str, Any]]:
+        """Per way of first departing from the rules (``Goal->Fast``, ``bias``, ...): manifested
+        runs, detected ones and the rate, most frequent first."""
+        manifested = [r for r in self.runs if r.manifested]
+        out = []
+        for how in sorted({r.deviated for r in manifested}):
+            rs = [r for r in manifested if r.deviated == how]
+            hit = sum(r.detection is not None for r in rs)
+            row = {"deviated": how, "manifested": len(rs), "detected": hit}
+            out.append({**row, "detection_rate": hit / len(rs)})
+        return sorted(out, key=lambda r: -r["manifested"])
+
+    @property
+    def false_alarm_runs(self) -> list[RunSummary]:
+        """Runs in which some cooperative robot was ended up flagged."""
+        return [r for r in self.runs if r.false_alarms]
+
+    def table(self) -> str:
+        """The campaign as a text table (the README's table)."""
+        return format_table(self)
+
+    def to_json(self) -> dict[str, Any]:
+        """Everything as plain JSON: how it was run, the aggregate rows and every run."""
+        return {
+            "ruleset": self.ruleset,
+            "seed": self.seed,
+            "jobs": self.jobs,
+            "wall_seconds": round(self.wall, 3),
+            "accuracy": self.accuracy,
+            "rows": self.rows(),
+            "deviation_rows": self.deviation_rows(),
+            "runs": [{**asdict(r), "latency": r.latency} for r in self.runs],
+        }
+
+    def write(self, out: Path) -> list[Path]:
+        """campaign.json, campaign.txt and the plots into ``out``; the files written."""
+        out.mkdir(parents=True, exist_ok=True)
+        files = [out / "campaign.json", out / "campaign.txt"]
+        files[0].write_text(json.dumps(self.to_json(), indent=1) + "\n", encoding="utf-8")
+        files[1].write_text(self.table() + "\n", encoding="utf-8")
+        return files + write_plots(self, out)
+
+
+def aggregate(kind: str, runs: Sequence[RunSummary]) -> dict[str, Any]:
+    """Runs of one behaviour → counts, detection rate over manifested runs, latency statistics,
+    false alarms and the share of consensus-decided verdicts."""
+    culprit = [r for r in runs if r.behaviour != "none"]
+    manifested = [r for r in culprit if r.manifested]
+    detected = [r for r in manifested if r.detection is not None]
+    lat = np.array([r.latency for r in detected], dtype=float)
+    verdicts = sum(r.verdicts for r in runs)
+    decided = np.sum([r.decided for r in runs], axis=0) if runs else np.zeros(3)
+    return {
+        "behaviour": kind,
+        "runs": len(runs),
+        "misbehaving_runs": len(culprit),
+        "manifested": len(manifested),
+        "detected": len(detected),
+        "detection_rate": len(detected) / len(manifested) if manifested else None,
+        "latency_mean": float(lat.mean()) if lat.size else None,
+        "latency_median": float(np.median(lat)) if lat.size else None,
+        "latency_max": int(lat.max()) if lat.size else None,
+        "by_consensus": sum(bool(r.detection_by_consensus) for r in detected),
+        "premature": sum(r.premature is not None for r in culprit),
+        "false_alarm_runs": sum(bool(r.false_alarms) for r in runs),
+        "false_alarm_pairs": sum(len(r.false_alarms) for r in runs),
+        "verdicts": verdicts,
+        "decided": [int(d) for d in decided],
+        "decided_share": float(np.sum(decided)) / verdicts if verdicts else 0.0,
+    }
+
+
+def format_table(c: CampaignResult) -> str:
+    """A CampaignResult → a Markdown table with a title line and the notes it needs."""
+    noise = sorted({r.noise for r in c.runs})
+    head = (
+        f"campaign {c.ruleset}: {len(c.runs)} runs, seed {c.seed}, {c.jobs} jobs, "
+        f"{c.wall:.0f} s wall; noise σ {noise[0]:g}–{noise[-1]:g} m "
+        f"(accuracy {c.accuracy:g} m)"
+    )
+    cols = (
+        "| behaviour | runs | manifested | detected | rate | latency mean / median / max "
+        "| by consensus | premature | false alarms (runs / pairs) | consensus-decided verdicts |"
+    )
+    lines = [head, "", cols, _rule(cols), *(_table_row(row) for row in c.rows())]
+    how = "| first deviation (rules' mode -> flown) | manifested runs | detected | rate |"
+    lines += ["", how, _rule(how)]
+    for r in c.deviation_rows():
+        rate = f"{100 * r['detection_rate']:.1f} %"
+        lines.append(f"| {r['deviated']} | {r['manifested']} | {r['detected']} | {rate} |")
+    return "\n".join(lines)
+
+
+def _rule(cols: str) -> str:
+    """The Markdown separator line for a header line."""
+    return "|" + "---|" * (cols.count("|") - 1)
+
+
+def _table_row(r: dict[str, Any]) -> str:
+    """One aggregate row → its Markdown line."""
+    if r["misbehaving_runs"]:
+        rate = "-" if r["detection_rate"] is None else f"{100 * r['detection_rate']:.1f} %"
+        lat = (
+            "-"
+            if r["latency_mean"] is None
+            else f"{r['latency_mean']:.2f} / {r['latency_median']:g} / {r['latency_max']}"
+        )
+        det = (str(r["manifested"]), str(r["detected"]), rate, lat, str(r["by_consensus"]))
+        pre = str(r["premature"])
+    else:
+        det, pre = ("-", "-", "-", "-", "-"), "-"
+    d = r["decided"]
+    share = f"{100 * r['decided_share']:.2f} % (→ coop {d[0]}, unc {d[1]}, mis {d[2]})"
+    fa = f"{r['false_alarm_runs']} / {r['false_alarm_pairs']}"
+    return "| " + " | ".join((r["behaviour"], str(r["runs"]), *det, pre, fa, share)) + " |"
+
+
+# --- plots --------------------------------------------------------------------------------------
+
+
+def write_plots(c: CampaignResult, out: Path) -> list[Path]:
+    """The campaign's PNGs into ``out``: detection by behaviour, and by noise level."""
+    from rulec.report.figures import render
+
+    files = [out / "campaign_detection.png", out / "campaign_noise.png"]
+    files[0].write_bytes(render(lambda fig: _draw_detection(fig, c), 11.0, 4.0))
+    files[1].write_bytes(render(lambda fig: _draw_noise(fig, c), 11.0, 4.0))
+    return files
+
+
+def _draw_detection(fig: Any, c: CampaignResult) -> None:
+    """Detection rate over manifested runs, and latency, per behaviour."""
+    rows = [r for r in c.rows() if r["behaviour"] not in ("none", "all")]
+    names = [r["behaviour"] for r in rows]
+    ax1, ax2 = fig.subplots(1, 2)
+    rates = [100 * (r["detection_rate"] or 0.0) for r in rows]
+    _bars(ax1, names, rates, [f"{r['detected']}/{r['manifested']}" for r in rows], "#1f77b4")
+    ax1.set_ylim(0, 110)
+    ax1.set_ylabel("detected / manifested runs [%]")
+    ax1.set_title(f"{c.ruleset}: detection rate ({len(c.runs)} runs)")
+    lat = [[r.latency for r in c.runs if r.behaviour == k and r.latency is not None] for k in names]
+    ax2.boxplot([x or [0] for x in lat], tick_labels=names)
+    ax2.set_ylabel("latency [periods from the deviation]")
+    ax2.set_title("first misbehaving verdict by any observer")
+
+
+def _bars(ax: Any, names: list[str], values: list[float], labels: list[str], colour: str) -> None:
+    """A bar chart with a label on top of every bar."""
+    bars = ax.bar(names, values, color=colour)
+    for bar, label in zip(bars, labels, strict=True):
+        top = (bar.get_x() + bar.get_width() / 2, bar.get_height())
+        ax.annotate(label, top, ha="center", va="bottom", fontsize=8)
+
+
+def _draw_noise(fig: Any, c: CampaignResult) -> None:
+    """False alarms, detection rate and consensus-decided verdicts per noise level."""
+    levels = sorted({r.noise for r in c.runs})
+    groups = [aggregate(f"{s:g}", [r for r in c.runs if r.noise == s]) for s in levels]
+    names = [f"{s:.2f}" for s in levels]
+    ax1, ax2, ax3 = fig.subplots(1, 3)
+    alarms = [g["false_alarm_pairs"] for g in groups]
+    counts = [f"{g['false_alarm_pairs']} / {g['runs']}" for g in groups]
+    _bars(ax1, names, alarms, counts, "#d62728")
+    ax1.set_ylim(0, max(1, *alarms) * 1.2)
+    ax1.set_title("false alarms (pairs / runs at that σ)")
+    rates = [100 * (g["detection_rate"] or 0.0) for g in groups]
+    _bars(ax2, names, rates, [f"{x:.0f}" for x in rates], "#1f77b4")
+    ax2.set_ylim(0, 110)
+    ax2.set_title("detection rate [% of manifested]")
+    share = [100 * g["decided_share"] for g in groups]
+    _bars(ax3, names, share, [f"{x:.1f}" for x in share], "#2ca02c")
+    ax3.set_title("verdicts decided by consensus [%]")
+    for ax in (ax1, ax2, ax3):
+        ax.set_xlabel(f"noise σ [m] (accuracy {c.accuracy:g} m)")
+
+
+class Progress:
+    """A one-line progress bar on a stream: done/total, elapsed and remaining time."""
+
+    def __init__(self, total: int, stream: TextIO | None = None, label: str = "") -> None:
+        self.total, self.done, self.label = total, 0, label
+        self.stream = sys.stderr if stream is None else stream
+        self.t0 = self.last = time.perf_counter()
+
+    def advance(self, k: int = 1) -> None:
+        """k more done; redraw at most 10 times a second (and at the end)."""
+        self.done += k
+        now = time.perf_counter()
+        if now - self.last >= 0.1 or self.done >= self.total:
+            self.last = now
+            self.stream.write("\r" + self.line(now - self.t0))
+            if self.done >= self.total:
+                self.stream.write("\n")
+            self.stream.flush()
+
+    def line(self, elapsed: float) -> str:
+        """The bar for ``elapsed`` seconds."""
+        frac = self.done / self.total if self.total else 1.0
+        bar = "#" * round(30 * frac)
+        eta = elapsed / frac - elapsed if frac > 0 else math.inf
+        return (
+            f"{self.label}[{bar:<30}] {self.done}/{self.total} {elapsed:5.0f} s, {eta:4.0f} s left"
+        )
+
+
+def run_campaign(
+    ruleset: str | Path,
+    runs: int,
+    seed: int = 0,
+    jobs: int | None = None,
+    progress: bool = False,
+    noise_max: float | None = None,
+) -> CampaignResult:
+    """A ruleset file and a number of runs → the CampaignResult (runs in order; the same for any
+    ``jobs``, default os.cpu_count(); jobs = 1 runs in this process). ``noise_max``: the
+    largest noise σ (default accuracy / 10); ``progress``: a progress bar on stderr."""
+    plan = Plan(Path(ruleset).resolve(), seed, noise_max)
+    model, _ = _load(plan.ruleset)
+    if model.name not in GENERATORS:
+        scenario_for(model, plan.ruleset, seed, 0)  # raises with the list of known rulesets
+    jobs = max(1, jobs or os.cpu_count() or 1)
+    bar = Progress(runs, label=f"{model.name} ") if progress else None
+    t0 = time.perf_counter()
+    summaries = sorted(_execute(plan, runs, jobs, bar), key=lambda r: r.index)
+    wall = time.perf_counter() - t0
+    return CampaignResult(model.name, seed, jobs, accuracy_of(model), tuple(summaries), wall)
+
+
+def _execute(plan: Plan, runs: int, jobs: int, bar: Progress | None) -> Iterator[RunSummary]:
+    """The runs' summaries, in completion order, in this process or in ``jobs`` workers."""
+    if jobs == 1 or runs <= 1:
+        for i in range(runs):
+            yield run_one(plan, i)
+            if bar is not None:
+                bar.advance()
+        return
+    blocks = [list(range(lo, min(lo + BLOCK, runs))) for lo in range(0, runs, BLOCK)]
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures: list[Future[list[RunSummary]]] = [pool.submit(_run_block, plan, b) for b in blocks]
+        try:
+            for fut in as_completed(futures):
+                done = fut.result()
+                if bar is not None:
+                    bar.advance(len(done))
+                yield from done
+        except BaseException:
+            pool.shutdown(cancel_futures=True)
+            raise
