@@ -41,7 +41,7 @@ def test_degenerate_rulesets_check_compile_and_run(name: str, tmp_path: Path) ->
 
 
 def test_check_stays_callable_after_the_checker_is_imported() -> None:
-    import rulec.checker  # noqa: F401
+    import rulec.checker
 
     assert callable(rulec.check)
     assert rulec.check(ROOT / "rulesets" / "example1.rules").ok

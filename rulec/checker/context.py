@@ -3,9 +3,9 @@
 ``CheckContext.solve(goal)`` → an :class:`Outcome`:
 
 1. push, assert the goal, check (with a timeout), read the model, pop;
-2. realise every step's sub-events: a witness point for each occupied region, lying in no region the
-   model leaves empty (:mod:`rulec.checker.witness`). Where there is none, the empty regions cover the
-   occupied one: that fact of geometry is learnt for good and the goal solved again;
+2. realise every step's sub-events: a witness point for each occupied region, lying in no region
+   the model leaves empty (:mod:`rulec.checker.witness`). Where there is none, the empty regions
+   cover the occupied one: that fact of geometry is learnt for good and the goal solved again;
 3. where the goal's encoding over-approximates a function, the goal's own check re-evaluates the
    Model on the values found (the reference interpreter): if that fails, the outcome is ``unknown``.
 
