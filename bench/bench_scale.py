@@ -30,6 +30,7 @@ import numpy as np
 from rulec.api import load_monitor
 from rulec.pipeline import load
 from rulec.sim.comm import RangeLinks
+from rulec.sim.knowledge import corner_decidable
 from rulec.sim.monitors import Monitors, stage, step_together
 from rulec.sim.run import _start_knowledge
 from rulec.sim.scenario import Scenario
@@ -56,6 +57,7 @@ def setup(n: int, seed: int = 0) -> tuple[Scenario, World, Monitors]:
         record_bounds=False,
         start=_start_knowledge(scenario, monitor.core),
         timings={},
+        corner_decidable=corner_decidable(model),
     )
     return scenario, world, monitors
 

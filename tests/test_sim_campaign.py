@@ -29,6 +29,7 @@ from rulec.sim.campaign import (
     summarise_run,
     swarm,
 )
+from rulec.sim.knowledge import corner_decidable
 from rulec.sim.monitors import Monitors, _hausdorff, step_together
 from rulec.sim.run import Options, _start_knowledge, simulate
 from rulec.sim.world import World, _position_states
@@ -37,12 +38,14 @@ ROOT = Path(__file__).resolve().parent.parent
 PLANET = ROOT / "rulesets" / "planet.rules"
 EXAMPLE1 = ROOT / "rulesets" / "example1.rules"
 
-# sha256 (first 16 hex digits) of verdicts.json without its "scenario" key, and of log.jsonl,
-# as written by `rulec simulate scenarios/*.toml` before the pipeline was optimised.
+# sha256 (first 16 hex digits) of verdicts.json without its "scenario" key, and of log.jsonl, as
+# written by `rulec simulate scenarios/*.toml`. Optimisations must leave them as they are; a change
+# of the monitors' semantics that alters them is deliberate, and then these figures are updated
+# from a fresh `rulec simulate scenarios/*.toml --out DIR`.
 REFERENCE = {
     "example1_cooperative": ("30dc91446ddfbd9b", "ba857b34db024a37"),
     "example1_stuck": ("d1f74303e2dde9ec", "b09a6bb77e5394ab"),
-    "planet_a2_fast": ("d569a3e1e4034b3e", "bff693fffacc576a"),
+    "planet_a2_fast": ("d569a3e1e4034b3e", "242f3d79ce00812c"),
 }
 
 
@@ -197,7 +200,15 @@ def _pipelines(scenario: Any, model: Any, monitor: Any, keep: bool) -> tuple[Any
         start = _start_knowledge(scenario, monitor.core)
         xy = _position_states(model)
         m = Monitors(
-            monitor.core, monitor.predictor, world.P, scenario.noise, xy, keep, keep, start
+            monitor.core,
+            monitor.predictor,
+            world.P,
+            scenario.noise,
+            xy,
+            keep,
+            keep,
+            start,
+            corner_decidable=corner_decidable(model),
         )
         return world, m
 

@@ -49,6 +49,7 @@ from numpy.typing import NDArray
 from rulec.model import Model
 from rulec.runtime.verify import MISBEHAVING, VERDICTS
 from rulec.sim.comm import Links, links
+from rulec.sim.knowledge import corner_decidable
 from rulec.sim.monitors import Monitors, PeriodVerdicts, step_together
 from rulec.sim.run import Options, _start_knowledge
 from rulec.sim.scenario import AgentSpec, Behaviour, Scenario
@@ -311,6 +312,7 @@ def simulate_loaded(
         options.keep_predictions,
         options.record_bounds,
         _start_knowledge(scenario, monitor.core),
+        corner_decidable=corner_decidable(model),
     )
     rng = np.random.default_rng(scenario.seed)
     periods = max(1, math.floor(scenario.duration / world.period + 1e-9))

@@ -40,6 +40,15 @@ def condition_readings(model: Model, position: tuple[str, str]) -> tuple[Reading
     return tuple(out)
 
 
+def corner_decidable(model: Model) -> tuple[bool, ...] | None:
+    """Per condition, whether the corner test decides it exactly (None: the pose's x and y are
+    not plain states, so no condition on the position can be decided)."""
+    px, py = model.pose.x, model.pose.y
+    if not (isinstance(px, ex.Ref) and isinstance(py, ex.Ref) and px.kind == py.kind == "state"):
+        return None
+    return tuple(r is not Reading.OTHER for r in condition_readings(model, (px.name, py.name)))
+
+
 def _inline(model: Model, e: ex.Expr) -> ex.Expr:
     """``e`` with every `let` written out (iteratively, lets are acyclic)."""
     while any(r.kind == "let" for r in ex.refs(e)):

@@ -114,6 +114,9 @@ class Monitors:
     start: Bool | None = None  # (N, NM): what observers know of each agent's mode before t_0
     keys: Int = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     timings: dict[str, float] | None = None  # stage → accumulated seconds, if given
+    # Per own-state condition, whether the corner test decides it (rulec.sim.knowledge); None:
+    # none is decided while there is noise.
+    corner_decidable: tuple[bool, ...] | None = None
     memory: Bool = field(init=False)
     table: bool = field(init=False)
     sensor_reach: float = field(init=False)
@@ -163,7 +166,8 @@ class Monitors:
             q0 = self._broadcast_state(d, tgt, tpose[:, :2])
             x_val, x_known = self._conditions(q0, tgt)
             prev = self._remember(obs, tgt, d.pose.shape[0], d.k)
-            alone = self.predictor.successors(prev, x0, exact, x_val, x_known)
+            # A measured 1 is exact too (a lower approximation is never a false 1).
+            alone = self.predictor.successors(prev, x0, exact | x0, x_val, x_known)
             team = self.predictor.successors(prev, agreed, known, x_val, x_known)
         return Sensed(obs, tgt, noise, q0, alone, team, agreed, known, rounds)
 
@@ -287,9 +291,9 @@ class Monitors:
         row, slot = np.nonzero(mask[tgt])
         other = cand[row, slot]
         o, h = obs[row], tgt[row]
-        seen = self.core.measurable(
-            pose[o], self.P[o], tpose[row], self.P[h], pose[other, None, :2]
-        )
+        # What the observer's sensors pick up depends on where things truly are (the target's
+        # true pose places a table's regions); how they are judged uses the measured pose.
+        seen = self.core.measurable(pose[o], self.P[o], pose[h], self.P[h], pose[other, None, :2])
         itself = other == o
         keep = seen[:, 0] | itself
         row, slot, other, itself = row[keep], slot[keep], other[keep], itself[keep]
@@ -329,7 +333,8 @@ class Monitors:
         if self.position_states is None or self.noise <= 0 or x_val.shape[-1] == 0:
             return x_val, np.ones_like(x_val)
         ix, iy = self.position_states
-        known = np.ones_like(x_val)
+        decidable = self.corner_decidable or (False,) * x_val.shape[-1]
+        known = np.broadcast_to(np.array(decidable, dtype=bool), x_val.shape).copy()
         for dx in (-1.0, 1.0):
             for dy in (-1.0, 1.0):
                 q = q0.copy()

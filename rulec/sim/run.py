@@ -21,6 +21,7 @@ import numpy as np
 from rulec.model import Model
 from rulec.runtime.verify import VERDICTS
 from rulec.sim.comm import adjacency, comm_graph
+from rulec.sim.knowledge import corner_decidable
 from rulec.sim.monitors import Monitors, PeriodVerdicts
 from rulec.sim.result import ConsensusRecord, MonitorTrace, RunResult
 from rulec.sim.scenario import Scenario, load_scenario
@@ -113,6 +114,7 @@ def simulate(
         opts.keep_predictions,
         opts.record_bounds,
         _start_knowledge(scenario, monitor.core),
+        corner_decidable=corner_decidable(model),
     )
     rng = np.random.default_rng(scenario.seed)
     periods = max(1, math.floor(scenario.duration / world.period + 1e-9))
