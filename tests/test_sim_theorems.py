@@ -100,6 +100,11 @@ def test_theorems_1_and_2(sit: dict[str, Any], misbehave: bool) -> None:
     assert np.asarray(team[0])[:, chosen].all()
     if not misbehave:
         assert (np.asarray(team[2]) == ver.COOPERATIVE).all()
+        return
+    # The deviation is detected exactly when its path leaves the accuracy of the rules' choice.
+    paths = core.predict(np.ones((1, len(core.MODES)), dtype=bool), Q1, P1)[0]
+    apart = ver.hausdorff(paths[actual], paths[chosen]) > float(core.accuracy(P1)[0])
+    assert (np.asarray(team[2]) == ver.MISBEHAVING).all() == bool(apart)
 
 
 @settings(max_examples=60, deadline=None)
