@@ -248,16 +248,34 @@ def cmd_graph(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _output_folders(files: Sequence[str], out: Path) -> list[Path]:
+    """One output folder per scenario: ``out`` itself for one, else a subfolder per file stem
+    (numbered where two files share a stem)."""
+    if len(files) == 1:
+        return [out]
+    stems = [Path(f).stem for f in files]
+    seen: dict[str, int] = {}
+    folders = []
+    for stem in stems:
+        seen[stem] = seen.get(stem, 0) + 1
+        name = stem if stems.count(stem) == 1 else f"{stem}-{seen[stem]}"
+        folders.append(out / name)
+    return folders
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from rulec.diagnostics import RulecError
     from rulec.sim.run import run_scenario
 
     status = EXIT_OK
-    for file in args.files:
+    outs = _output_folders(args.files, Path(args.out))
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        print(f"rulec: error: {args.out}: exists and is not a folder", file=sys.stderr)
+        return EXIT_USAGE
+    for file, out in zip(args.files, outs, strict=True):
         if _unreadable(file):
             status = EXIT_USAGE
             continue
-        out = Path(args.out) if len(args.files) == 1 else Path(args.out) / Path(file).stem
         try:
             summary, problems = run_scenario(file, out, warn=_print_warnings)
         except RulecError as err:

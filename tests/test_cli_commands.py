@@ -97,3 +97,18 @@ def test_simulate_refuses_a_ruleset_without_visibility(
     assert main(["simulate", str(scenario), "--out", str(tmp_path / "out")]) == 1
     assert "has no `visibility`" in capsys.readouterr().out
     assert not (tmp_path / "out").exists()
+
+
+def test_simulate_writes_one_folder_per_scenario_and_refuses_a_file(tmp_path: Path) -> None:
+    from rulec.cli import _output_folders
+
+    assert _output_folders(["a/x.toml", "b/x.toml", "c/y.toml"], tmp_path) == [
+        tmp_path / "x-1",
+        tmp_path / "x-2",
+        tmp_path / "y",
+    ]
+    target = tmp_path / "file"
+    target.write_text("keep")
+    scenario = str(ROOT / "scenarios" / "example1_stuck.toml")
+    assert main(["simulate", scenario, "--out", str(target)]) == 2
+    assert target.read_text() == "keep"
