@@ -30,11 +30,9 @@ import numpy as np
 from rulec.api import load_monitor
 from rulec.pipeline import load
 from rulec.sim.comm import RangeLinks
-from rulec.sim.knowledge import corner_decidable
-from rulec.sim.monitors import Monitors, stage, step_together
-from rulec.sim.run import _start_knowledge
+from rulec.sim.monitors import Monitors, monitors_for, stage, step_together
 from rulec.sim.scenario import Scenario
-from rulec.sim.world import World, _position_states
+from rulec.sim.world import World
 
 ROOT = Path(__file__).resolve().parent.parent
 RULESET = ROOT / "rulesets" / "planet.rules"
@@ -47,18 +45,7 @@ def setup(n: int, seed: int = 0) -> tuple[Scenario, World, Monitors]:
     model, monitor = load(RULESET), load_monitor(RULESET)
     scenario = swarm(RULESET, model, n, seed)
     world = World(scenario, model, monitor)
-    monitors = Monitors(
-        monitor.core,
-        monitor.predictor,
-        world.P,
-        scenario.noise,
-        _position_states(model),
-        keep_predictions=False,
-        record_bounds=False,
-        start=_start_knowledge(scenario, monitor.core),
-        timings={},
-        corner_decidable=corner_decidable(model),
-    )
+    monitors = monitors_for(world, monitor, False, False, timings={})
     return scenario, world, monitors
 
 

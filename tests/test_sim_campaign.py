@@ -29,10 +29,9 @@ from rulec.sim.campaign import (
     summarise_run,
     swarm,
 )
-from rulec.sim.knowledge import corner_decidable
-from rulec.sim.monitors import Monitors, _hausdorff, step_together
-from rulec.sim.run import Options, _start_knowledge, simulate
-from rulec.sim.world import World, _position_states
+from rulec.sim.monitors import Monitors, _hausdorff, monitors_for, step_together
+from rulec.sim.run import Options, simulate
+from rulec.sim.world import World
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANET = ROOT / "rulesets" / "planet.rules"
@@ -197,19 +196,7 @@ def test_campaign_runner_equals_simulate_on_every_scenario(path: Path) -> None:
 def _pipelines(scenario: Any, model: Any, monitor: Any, keep: bool) -> tuple[Any, ...]:
     def make() -> tuple[World, Monitors]:
         world = World(scenario, model, monitor)
-        start = _start_knowledge(scenario, monitor.core)
-        xy = _position_states(model)
-        m = Monitors(
-            monitor.core,
-            monitor.predictor,
-            world.P,
-            scenario.noise,
-            xy,
-            keep,
-            keep,
-            start,
-            corner_decidable=corner_decidable(model),
-        )
+        m = monitors_for(world, monitor, keep, keep)
         return world, m
 
     return make(), make()

@@ -49,11 +49,10 @@ from numpy.typing import NDArray
 from rulec.model import Model
 from rulec.runtime.verify import MISBEHAVING, VERDICTS
 from rulec.sim.comm import Links, links
-from rulec.sim.knowledge import corner_decidable
-from rulec.sim.monitors import Monitors, PeriodVerdicts, step_together
-from rulec.sim.run import Options, _start_knowledge
+from rulec.sim.monitors import PeriodVerdicts, monitors_for, step_together
+from rulec.sim.run import Options
 from rulec.sim.scenario import AgentSpec, Behaviour, Scenario
-from rulec.sim.world import Snapshot, World, _position_states
+from rulec.sim.world import Snapshot, World
 
 KINDS = ("none", "stuck", "force", "swap", "delay", "bias")
 NOISE_LEVELS = (0.0, 0.25, 0.5, 0.75, 1.0)  # × the largest noise σ (default accuracy / 10)
@@ -303,17 +302,7 @@ def simulate_loaded(
     (one RK4 batch per period) and :func:`rulec.sim.comm.links`.
     """
     world = World(scenario, model, monitor)
-    monitors = Monitors(
-        monitor.core,
-        monitor.predictor,
-        world.P,
-        scenario.noise,
-        _position_states(model),
-        options.keep_predictions,
-        options.record_bounds,
-        _start_knowledge(scenario, monitor.core),
-        corner_decidable=corner_decidable(model),
-    )
+    monitors = monitors_for(world, monitor, options.keep_predictions, options.record_bounds)
     rng = np.random.default_rng(scenario.seed)
     periods = max(1, math.floor(scenario.duration / world.period + 1e-9))
 

@@ -45,7 +45,14 @@ from rulec.runtime import consensus as cons
 from rulec.runtime import verify as ver
 from rulec.sim.comm import Links, MatrixLinks
 from rulec.sim.spatial import neighbour_slots
-from rulec.sim.world import Decision, Snapshot, World, integrate_by_mode, positions_by_mode
+from rulec.sim.world import (
+    Decision,
+    Snapshot,
+    World,
+    _position_states,
+    integrate_by_mode,
+    positions_by_mode,
+)
 
 Bool = NDArray[np.bool_]
 Float = NDArray[np.float64]
@@ -462,3 +469,39 @@ def _to_body(pose: Float, xy: Float) -> Float:
     d = xy - pose[..., :2]
     c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
     return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+
+
+def start_knowledge(scenario: Any, core: Any) -> Bool:
+    """What observers know of each agent's mode before t_0 (N, NM): the initial mode, unless the
+    scenario starts the agent elsewhere (then any mode)."""
+    start = np.zeros((len(scenario.agents), len(core.MODES)), dtype=bool)
+    for i, a in enumerate(scenario.agents):
+        if a.mode is None:
+            start[i, core.INITIAL_MODE] = True
+        else:
+            start[i] = True
+    return start
+
+
+def monitors_for(
+    world: World,
+    monitor: Any,
+    keep_predictions: bool = True,
+    record_bounds: bool = True,
+    timings: dict[str, float] | None = None,
+) -> Monitors:
+    """The monitors of a world's team, built from its scenario and Model."""
+    from rulec.sim.knowledge import corner_decidable
+
+    return Monitors(
+        monitor.core,
+        monitor.predictor,
+        world.P,
+        world.scenario.noise,
+        _position_states(world.model),
+        keep_predictions,
+        record_bounds,
+        start_knowledge(world.scenario, monitor.core),
+        timings=timings,
+        corner_decidable=corner_decidable(world.model),
+    )

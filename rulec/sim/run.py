@@ -21,11 +21,10 @@ import numpy as np
 from rulec.model import Model
 from rulec.runtime.verify import VERDICTS
 from rulec.sim.comm import adjacency, comm_graph
-from rulec.sim.knowledge import corner_decidable
-from rulec.sim.monitors import Monitors, PeriodVerdicts
+from rulec.sim.monitors import PeriodVerdicts, monitors_for
 from rulec.sim.result import ConsensusRecord, MonitorTrace, RunResult
 from rulec.sim.scenario import Scenario, load_scenario
-from rulec.sim.world import Snapshot, World, _position_states
+from rulec.sim.world import Snapshot, World
 
 
 @dataclass
@@ -105,17 +104,7 @@ def simulate(
     opts = options or Options()
     monitor = load_monitor(scenario.ruleset)
     world = World(scenario, model, monitor)
-    monitors = Monitors(
-        monitor.core,
-        monitor.predictor,
-        world.P,
-        scenario.noise,
-        _position_states(model),
-        opts.keep_predictions,
-        opts.record_bounds,
-        _start_knowledge(scenario, monitor.core),
-        corner_decidable=corner_decidable(model),
-    )
+    monitors = monitors_for(world, monitor, opts.keep_predictions, opts.record_bounds)
     rng = np.random.default_rng(scenario.seed)
     periods = max(1, math.floor(scenario.duration / world.period + 1e-9))
     snaps: list[Snapshot] = []
@@ -128,18 +117,6 @@ def simulate(
         if progress is not None:
             progress(k + 1, periods)
     return _result(scenario, model, monitor, world, snaps, steps, opts)
-
-
-def _start_knowledge(scenario: Scenario, core: Any) -> np.ndarray:
-    """What observers know of each agent's mode before t_0: the initial mode, unless the scenario
-    starts the agent elsewhere (then any mode)."""
-    start = np.zeros((len(scenario.agents), len(core.MODES)), dtype=bool)
-    for i, a in enumerate(scenario.agents):
-        if a.mode is None:
-            start[i, core.INITIAL_MODE] = True
-        else:
-            start[i] = True
-    return start
 
 
 def _result(
