@@ -31,6 +31,7 @@ conditions, NG guards = rules, NM modes; K agents around, N samples)::
     core.simulate(mode (...), Q0 (..., NS), P, substeps=20) -> (..., substeps + 1, NS)  RK4
     core.pose(Q, U, P) -> (..., 3); core.pose_in_mode(mode, Q, P) -> (..., 3)
     core.visibility(target_pose, P_target, observer_pose, P_observer, margin) -> (..., NR) bool
+    core.footprint(P_observer) -> (R, fov)                    with `visibility { sensor ... }`
     core.measurable(observer_pose, P_observer, target_pose, P_target, xy (..., K, 2)) -> (..., K)
     core.lower(target_pose, P_target, V, xy (B, K, 2), mask (B, K), margin) -> (x, exact) (B, NR)
     predictor.successors(M (B, NM), S_val, S_known (B, NR), X_val, X_known (B, NX))

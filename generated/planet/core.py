@@ -504,7 +504,7 @@ def pose_in_mode(mode: Array, Q: Array, P: Array) -> Array:
 # --- observation: visibility, lower approximation -------------------------------------------------
 
 
-def _footprint(P_observer: Array) -> tuple[Array, Array]:
+def footprint(P_observer: Array) -> tuple[Array, Array]:
     """Sensor range R (...) and full field of view (...) of observers (radians; 2 pi: all round)."""
     with np.errstate(all="ignore"):
         # sensor rulesets/planet.rules:136
@@ -528,7 +528,7 @@ def visibility(
     tp, op = np.asarray(target_pose, dtype=float), np.asarray(observer_pose, dtype=float)
     o = _geo.to_body(tp, op[..., :2])
     m = np.asarray(margin, dtype=float)[..., None]
-    R, fov = _footprint(np.asarray(P_observer, dtype=float))
+    R, fov = footprint(np.asarray(P_observer, dtype=float))
     far = region_max_distances(o, P_target)
     out = _geo.safe_max_distance(far, R[..., None]) + m <= R[..., None]
     need = fov < 2 * np.pi
@@ -548,7 +548,7 @@ def measurable(
     """Points xy (..., K, 2) that the observer measures -> (..., K) bool: inside its footprint."""
     op = np.asarray(observer_pose, dtype=float)
     p = np.asarray(xy, dtype=float)
-    R, fov = _footprint(np.asarray(P_observer, dtype=float))
+    R, fov = footprint(np.asarray(P_observer, dtype=float))
     dx, dy = p[..., 0] - op[..., None, 0], p[..., 1] - op[..., None, 1]
     off = np.abs(_num.wrap(np.arctan2(dy, dx) - op[..., None, 2]))
     in_fov = (off <= fov[..., None] / 2) | (fov[..., None] >= 2 * np.pi)

@@ -36,6 +36,7 @@ guards (one per rule), NM modes, K agents around, N samples per period::
     core.pose(Q, U, P) -> (..., 3)           core.pose_in_mode(mode, Q, P) -> (..., 3)
     core.visibility(target_pose (..., 3), P_target, observer_pose (..., 3), P_observer,
                     margin=0.0) -> V (..., NR) bool
+    core.footprint(P_observer) -> (R (...), fov (...))   sensor range, field of view
     core.measurable(observer_pose, P_observer, target_pose, P_target, xy (..., K, 2)) -> (..., K)
     core.lower(target_pose (B, 3), P_target, V (B, NR), xy (B, K, 2), mask (B, K), margin)
         -> (x (B, NR), exact (B, NR))

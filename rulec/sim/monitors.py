@@ -137,7 +137,7 @@ class Monitors:
         if self.table:
             self.sensor_reach = self.region_reach
         else:
-            R, _ = self.core._footprint(self.P)
+            R, _ = self.core.footprint(self.P)
             self.sensor_reach = float(np.max(R, initial=0.0))
 
     @property
