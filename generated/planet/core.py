@@ -589,13 +589,7 @@ def predict(M: Array, Q0: Array, P: Array, substeps: int = SUBSTEPS) -> Array:
 
     Only the candidates are integrated (one batch of all candidate pairs); others are NaN.
     """
-    M = np.asarray(M, dtype=bool)
-    b, k = np.nonzero(M)
-    P = np.asarray(P, dtype=float)
-    traj = simulate(k, np.asarray(Q0, dtype=float)[b], P[b], substeps)
-    out = np.full((*M.shape, substeps + 1, 2), np.nan)
-    out[b, k] = positions(k[:, None], traj, P[b][:, None, :])
-    return out
+    return _ver.predict(simulate, positions, M, Q0, P, substeps)
 
 
 def verify(
@@ -606,12 +600,4 @@ def verify(
     ``distance`` (B, N_MODES): Hausdorff distance between predicted and measured samples over
     the period (inf for non-candidates); ``within`` = distance <= accuracy (eq. 9).
     """
-    measured = np.asarray(measured_xy, dtype=float)
-    steps = measured.shape[-2] - 1 if substeps is None else substeps
-    M = np.asarray(M, dtype=bool)
-    b, k = np.nonzero(M)
-    predicted = predict(M, Q0, P, steps)[b, k]
-    distance = np.full(M.shape, np.inf)
-    distance[b, k] = _ver.hausdorff(predicted, measured[b])
-    within = distance <= accuracy(np.asarray(P, dtype=float))[..., None]
-    return within, distance
+    return _ver.verify(predict, accuracy, M, Q0, P, measured_xy, substeps)

@@ -5,9 +5,19 @@ jinja2), so that a generated package runs with `numpy` and `rulec.runtime` alone
 
 Modules: ``consensus`` (logical consensus, eq. 8), ``geometry`` (regions in the body frame),
 ``kleene`` (three-valued knowledge, case splits), ``integrate`` (RK4), ``verify`` (Hausdorff
-distance, verdicts), ``numeric`` (the rule language's functions), ``names`` (scalar look-ups).
+distance, verdicts), ``numeric`` (the rule language's functions), ``names`` (scalar look-ups),
+``scalar`` (the scalar layer of §8).
 """
 
-from rulec.runtime import consensus, geometry, integrate, kleene, names, numeric, verify
+from rulec.runtime import consensus, geometry, integrate, kleene, names, numeric, scalar, verify
 
-__all__ = ["consensus", "geometry", "integrate", "kleene", "names", "numeric", "verify"]
+__all__ = [
+    "consensus",
+    "geometry",
+    "integrate",
+    "kleene",
+    "names",
+    "numeric",
+    "scalar",
+    "verify",
+]
