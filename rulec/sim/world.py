@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from rulec import expr as ex
 from rulec.model import Model
+from rulec.runtime.integrate import rk4
 from rulec.sim.scenario import Scenario, ScenarioError
 from rulec.sim.spatial import neighbour_slots
 
@@ -232,7 +233,8 @@ def _by_mode(mode: NDArray[np.int64], f: Any) -> Array:
 def _rk4_biased(
     core: Any, mode: Any, Q: Array, P: Array, bias: Array, T: float, n: int, xy: tuple[int, int]
 ) -> Array:
-    """The same RK4 as the generated one, with the position derivatives rotated by ``bias``."""
+    """The generated closed loop integrated by the same RK4 (``rulec.runtime.integrate``), with
+    the position derivatives rotated by ``bias``."""
     c, s = np.cos(bias)[:, None], np.sin(bias)[:, None]
     ix, iy = xy
 
@@ -243,17 +245,7 @@ def _rk4_biased(
         d[:, iy] = s[:, 0] * dx + c[:, 0] * dy
         return d
 
-    h = T / n
-    out = np.empty((Q.shape[0], n + 1, Q.shape[1]))
-    q = Q.astype(float)
-    out[:, 0] = q
-    for j in range(n):
-        k1 = f(q)
-        k2 = f(q + h / 2 * k1)
-        k3 = f(q + h / 2 * k2)
-        k4 = f(q + h * k3)
-        q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        out[:, j + 1] = q
+    out: Array = rk4(f, Q, np.full(Q.shape[0], T / n), n)
     return out
 
 
