@@ -6,11 +6,23 @@ own state are free inputs (constrained only by region geometry), σ_{-1} is the 
 (``in MODE``) and, through ``next``, the steps after k.
 
 For k = 0, 1, …: the base case asks for a run from the initial mode that violates P at step k
-(found: violated, with the run); the induction step asks for a path σ_{-1} … σ_k of pairwise
-distinct modes, σ_{-1} reachable, along which P holds at steps 0 … k-1 and fails at k (none: P holds
-on every run, proved by k-induction with k + 1 transitions). As the modes are finite the simple-path
-constraint makes this complete, but only up to ``induction_depth``; then bounded model checking goes
-on to ``bmc_depth`` and "no violation" is reported as bounded, which is not a proof.
+(found: violated, with the run); the induction step asks for a path from a reachable mode along
+which P holds at steps 0 … k-1 and fails at k, with pairwise distinct *states* (none: P holds on
+every run, proved by k-induction with k + 1 transitions).
+
+The induction's state is the mode a step starts from, s_j = σ_{j-1}: everything else a step reads
+(sub-events, own state) is a free input of that step, and parameters are the same at every step.
+P at step j is a function of s_j and the inputs of steps j … j + d (d the ``next`` depth), so the
+step case constrains s_0 … s_k = σ_{-1} … σ_{k-1} to be distinct, never σ_k: a step may stay in
+its mode. Sound: take a run whose first violation, at step n, is earliest over all runs. If
+n < k the base case has found it. Otherwise s_{n-k} … s_n are distinct — were s_a = s_b (a < b),
+dropping steps a … b-1 would give a run (inputs are free, so the cut path is a run) whose steps
+from b on, and so the violation, come b - a steps earlier — and P holds at steps n-k … n-1, so
+the step case is satisfiable. Complete up to the depth: with R reachable modes a path of k + 1 > R
+distinct states does not exist, so every property that holds is proved at some k ≤ R, and every
+violation is found at its shortest depth (the base cases run in order of k). Beyond
+``induction_depth`` bounded model checking goes on to ``bmc_depth`` and "no violation" is reported
+as bounded, which is not a proof.
 """
 
 from __future__ import annotations
@@ -25,6 +37,7 @@ from rulec.checker import report
 from rulec.checker.context import CheckContext, Goal, Outcome, Situation, delta, holds
 from rulec.checker.encode import Encoder, Term, Valuation, next_depth, regions_of
 from rulec.checker.reach import _select, delta_term
+from rulec.checker.replay import Mismatch, internal_error, replayer
 from rulec.diagnostics import Diagnostic
 from rulec.model.ir import Model, Property
 
@@ -66,7 +79,8 @@ class Unrolling:
 
 @dataclass(frozen=True)
 class Verdict:
-    """The result for one property under one valuation: proved, bounded, violated or unknown."""
+    """The result for one property under one valuation: proved, bounded, violated, unknown, or
+    internal (a violation whose run did not replay)."""
 
     kind: str
     diagnostic: Diagnostic
@@ -84,6 +98,7 @@ class Prover:
         ctx.solver.add(z3.Or(*(start == idx[m] for m in model.modes if m in reachable)))
         self.step = Unrolling(ctx, "i", start)
         self.regions = regions_of(model, [r.guard for r in model.rules])
+        self.replayer = replayer(ctx)
 
     def prove(self, prop: Property) -> Verdict:
         """A property → its verdict (see the module docstring)."""
@@ -118,7 +133,7 @@ class Prover:
         if outcome.status == "unknown" or outcome.situation is None:
             what = f"whether property `{prop.name}` holds at step {k}"
             return Verdict("unknown", report.unknown(prop.span, what, outcome.reason))
-        return Verdict("violated", violated(self, prop, k, d, outcome.situation))
+        return violated(self, prop, k, d, outcome.situation)
 
     def base_goal(self, prop: Property, k: int, d: int) -> Goal:
         """A run from the initial mode violating P at step k."""
@@ -128,7 +143,8 @@ class Prover:
         """A simple path from a reachable mode with P at steps 0 … k-1 and not at k."""
         u = self.step
         terms = [u.holds(prop, j) for j in range(k)] + [z3.Not(u.holds(prop, k))]
-        terms.append(z3.Distinct(*(u.sigma(j) for j in range(-1, k + 1))))
+        if k > 0:  # the induction's states are σ_{-1} … σ_{k-1}: the modes the steps start from
+            terms.append(z3.Distinct(*(u.sigma(j) for j in range(-1, k))))
         return self._goal(u, terms, prop, k + d, None)
 
     def _goal(
@@ -205,21 +221,27 @@ def proved(prop: Property, method: str, bounded: bool = False) -> Diagnostic:
     return Diagnostic("property-proved", "info", f"{what}: {method}", prop.span)
 
 
-def violated(p: Prover, prop: Property, k: int, d: int, sit: Situation) -> Diagnostic:
-    """The finding for a violated property, with the run as a table and as JSON."""
+def violated(p: Prover, prop: Property, k: int, d: int, sit: Situation) -> Verdict:
+    """The finding for a violated property, with the run (replayed) as a table and as JSON."""
     model = p.ctx.model
     tags = p.base.tags(k + d)
+    try:
+        run = p.replayer.run(sit, tags)
+        if value(model, prop.expr, sit, tags, [s.mode for s in run], k):
+            raise Mismatch(f"the replayed run satisfies the property at step {k}")
+    except Mismatch as e:
+        what = f"a run that violates property `{prop.name}`"
+        return Verdict("internal", internal_error(prop.span, what, str(e)))
     states = report.refs_states(model, [prop.expr, *(r.guard for r in model.rules)])
-    modes, events = run_of(model, sit, tags)
     steps = [
         {
             "step": j,
-            "mode": modes[j],
-            "events": events[j],
-            "subevents": dict(sit.steps[t].subevents),
-            "state": {s: sit.steps[t].state[s] for s in states},
+            "mode": s.mode,
+            "events": s.events,
+            "subevents": dict(sit.steps[s.tag].subevents),
+            "state": {n: sit.steps[s.tag].state[n] for n in states},
         }
-        for j, t in enumerate(tags)
+        for j, s in enumerate(run)
     ]
     counterexample = {
         "property": prop.name,
@@ -227,36 +249,21 @@ def violated(p: Prover, prop: Property, k: int, d: int, sit: Situation) -> Diagn
         "initial": model.initial_mode,
         "steps": steps,
     } | ({"params": dict(sit.symbolic)} if sit.symbolic else {})
-    return Diagnostic(
-        "property-violated",
-        "error",
-        f"property `{prop.name}` is violated at step {k} of the run below"
-        f"{report.off_defaults(model, sit)}",
-        prop.span,
-        "each row is one period: the events c(t_k) and the mode δ chose; fix the rules or the "
-        "property",
-        (),
-        counterexample,
-        tuple(run_table(model, steps, k)),
+    return Verdict(
+        "violated",
+        Diagnostic(
+            "property-violated",
+            "error",
+            f"property `{prop.name}` is violated at step {k} of the run below"
+            f"{report.off_defaults(model, sit)}",
+            prop.span,
+            "each row is one period: the events c(t_k) and the mode δ chose; fix the rules or the "
+            "property",
+            (),
+            counterexample,
+            tuple(run_table(model, steps, k)),
+        ),
     )
-
-
-def run_of(
-    model: Model, sit: Situation, tags: Sequence[str]
-) -> tuple[list[str], list[dict[str, bool]]]:
-    """The modes and events of each step: Z3's values, or the interpreter's for a repaired run."""
-    if sit.repaired:
-        modes, mode = [], model.initial_mode
-        for tag in tags:
-            mode = delta(model, mode, sit.env(model, tag))
-            modes.append(mode)
-        return modes, [report.events_at(model, sit, t) for t in tags]
-    names = list(model.modes)
-    modes = [names[int(sit.values[f"σ{j}"])] for j in range(len(tags))]
-    events = [
-        {n: bool(sit.values[f"{j}:{n}"]) for n in model.event_order} for j in range(len(tags))
-    ]
-    return modes, events
 
 
 def run_table(model: Model, steps: list[dict[str, object]], k: int) -> list[str]:
@@ -293,7 +300,7 @@ def check_properties(found: Sequence[tuple[Valuation, CheckContext, set[str]]]) 
     return out
 
 
-RANK = {"violated": 0, "unknown": 1, "bounded": 2, "proved": 3}
+RANK = {"internal": -1, "violated": 0, "unknown": 1, "bounded": 2, "proved": 3}
 
 
 def combine(verdicts: list[tuple[Valuation, Verdict]], agents: int) -> Diagnostic:
@@ -301,7 +308,7 @@ def combine(verdicts: list[tuple[Valuation, Verdict]], agents: int) -> Diagnosti
     worst = min(verdicts, key=lambda x: RANK[x[1].kind])[1]
     who = [a for v, x in verdicts if x.kind == worst.kind for a in v.agents]
     d = worst.diagnostic
-    if len(who) < agents and worst.kind in ("violated", "unknown"):
+    if len(who) < agents and worst.kind in ("internal", "violated", "unknown"):
         word = "agent type" if len(who) == 1 else "agent types"
         d = replace(d, message=f"{d.message} (for {word} {report.names(who)})")
     return d

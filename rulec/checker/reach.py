@@ -29,6 +29,7 @@ from rulec.checker.context import (
     first_rule,
 )
 from rulec.checker.encode import Encoder, Term, regions_of
+from rulec.checker.replay import Mismatch, confirm, internal_error, replayer
 from rulec.diagnostics import Diagnostic, Related
 from rulec.model.ir import Model, Rule
 
@@ -245,6 +246,13 @@ def chattering(ctx: CheckContext, cycle: list[str], sit: Situation) -> Diagnosti
     """The finding for one cycle, with the situation that keeps it going."""
     model = ctx.model
     rules = [fired(ctx, sit, m) for m in cycle]
+    try:
+        confirm(ctx, sit, [(r.guard, True) for r in rules])
+        for a, b in _edges(cycle):
+            if replayer(ctx).step(sit, "", a).mode != b:
+                raise Mismatch(f"δ does not take `{a}` to `{b}` in the situation")
+    except Mismatch as e:
+        return internal_error(rules[0].span, f"the cycle {' → '.join(cycle)}", str(e))
     states = report.refs_states(model, [r.guard for r in rules])
     path = " → ".join([*cycle, cycle[0]])
     listed = ", ".join(f"{report.rule_name(r)} (line {r.span.line})" for r in rules)

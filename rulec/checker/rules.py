@@ -17,6 +17,7 @@ from rulec import expr as ex
 from rulec.checker import report
 from rulec.checker.context import CheckContext, Outcome, claims_goal
 from rulec.checker.encode import regions_of
+from rulec.checker.replay import Mismatch, confirm, internal_error, replayer
 from rulec.checker.witness import Cover
 from rulec.diagnostics import Diagnostic, Related
 from rulec.model.ir import Model, Rule
@@ -130,9 +131,16 @@ def check_pair(ctx: CheckContext, first: Rule, second: Rule, modes: list[str]) -
 def conflict(
     ctx: CheckContext, first: Rule, second: Rule, modes: list[str], result: Outcome
 ) -> Diagnostic:
-    """The conflict finding, with its counterexample in JSON and as a table."""
+    """The conflict finding, with its counterexample (replayed) in JSON and as a table."""
     assert result.situation is not None
     model, sit = ctx.model, result.situation
+    try:
+        confirm(ctx, sit, [(first.guard, True), (second.guard, True)])
+        for mode in modes:
+            replayer(ctx).step(sit, "", mode)
+    except Mismatch as e:
+        what = f"rules {report.rule_name(first)} and {report.rule_name(second)} in conflict"
+        return internal_error(second.span, what, str(e))
     states = report.refs_states(model, [first.guard, second.guard])
     where = f"mode `{modes[0]}`" if len(modes) == 1 else f"modes {report.names(modes)}"
     counterexample = {

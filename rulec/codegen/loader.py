@@ -18,6 +18,7 @@ from pathlib import Path
 from types import ModuleType
 
 from rulec.codegen import display_path, generate, write
+from rulec.model.ir import Model
 from rulec.pipeline import load
 
 
@@ -84,3 +85,10 @@ def load_monitor(path: str | Path) -> ModuleType:
     if _matches(committed, files):
         return _import(committed, name)
     return _import(_write_cached(files, key, rules.stem), name)
+
+
+def load_model_monitor(model: Model) -> ModuleType:
+    """A Model → its monitor package, compiled to the cache and imported."""
+    files = generate(model, display_path(model.file))
+    key = fingerprint(files)
+    return _import(_write_cached(files, key, model.name), f"rulec_monitor_{key}")
