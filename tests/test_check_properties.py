@@ -41,7 +41,7 @@ def chain(prop: str, extra: str = "") -> str:
 
 def verdict(text: str, options: CheckOptions | None = None) -> Diagnostic:
     model = front_end_text(text, "chain.rules").require_model()
-    found = [d for d in check_model(model, options) if d.code.startswith(("property", "solver"))]
+    found = [d for d in check_model(model, options) if d.code.startswith(("property", "solver", "internal"))]
     assert len(found) == 1, found
     return found[0]
 
@@ -120,3 +120,112 @@ def test_example1_no_cruise_near_is_proved_by_induction() -> None:
     assert [d.message for d in found] == [
         "property `no_cruise_near` holds: proved by k-induction (k = 1)"
     ]
+
+
+# --- staying in a mode is a step: the induction's state is the mode a step starts from ----------
+
+BLOCKED = """ruleset false_proof
+param d = 10
+period 1.0
+accuracy 1.0
+state x
+input u in {0, 1}
+pose x, 0 heading 0
+dynamics { der x = u }
+region NEAR = disc(radius d)
+region FAR = sector(range d .. 2 * d, bearing 0 .. 360)
+event blocked = NEAR
+mode A initial { u = 1 }
+mode B { u = 1 }
+mode S { u = 0 }
+rule A -> S when blocked
+rule A -> B when FAR and not NEAR
+rule B -> A when not NEAR and not FAR
+"""
+
+
+def test_a_mode_that_stays_while_blocked_violates_the_property_in_two_periods() -> None:
+    d = verdict(BLOCKED + "property p: always (blocked implies in S)\n")
+    assert (d.code, d.message) == (
+        "property-violated",
+        "property `p` is violated at step 1 of the run below",
+    )
+    steps = (d.counterexample or {})["steps"]
+    assert [(s["mode"], s["events"]["blocked"]) for s in steps] == [("B", False), ("B", True)]
+    assert [line.split()[:3] for line in d.details[-2:]] == [
+        ["0", "B", "false"],
+        ["1", "B", "true"],
+    ]
+
+
+@pytest.mark.parametrize(
+    ("extra", "prop", "expected"),
+    [
+        ("", "(blocked implies (in S or in B))", "proved"),
+        ("rule B -> S when blocked\n", "(blocked implies in S)", "proved"),
+        ("rule * -> S when blocked\n", "(blocked implies in S)", "proved"),
+        ("", "(in B implies next(in B or in A))", "proved"),
+        ("", "(in B implies next(in A))", "step 0"),  # B may stay B
+        ("", "(in S implies blocked)", "step 1"),  # S stays S when the sky clears
+        ("", "(blocked implies next(in S))", "step 1"),  # from A it holds; in B, B stays B
+    ],
+)
+def test_near_twins_of_the_stay(extra: str, prop: str, expected: str) -> None:
+    d = verdict(BLOCKED + extra + f"property p: always {prop}\n")
+    if expected == "proved":
+        assert d.message.startswith("property `p` holds: proved by k-induction"), d.message
+    else:
+        assert d.message == f"property `p` is violated at {expected} of the run below"
+
+
+def test_the_printed_events_are_those_of_the_printed_sub_events() -> None:
+    # `wide` is read by neither the rules nor the property: Z3 leaves it free, the run must not.
+    text = """ruleset wide
+period 1.0
+accuracy 1.0
+state x
+input u in {0}
+pose x, 0 heading 0
+dynamics { der x = 0 }
+region FRONT = sector(range 0 .. 10, bearing 270 .. 90)
+region FRONT_WIDE = sector(range 0 .. 20, bearing 270 .. 90)
+event near = FRONT
+event wide = FRONT_WIDE
+mode A initial { u = 0 }
+mode B { u = 0 }
+mode S { u = 0 }
+rule A -> B when near
+rule B -> A when not near
+property p: always (near implies in S)
+"""
+    d = verdict(text)
+    step = (d.counterexample or {})["steps"][0]
+    assert step["subevents"] == {"FRONT": True, "FRONT_WIDE": True}
+    assert step["events"] == {"near": True, "wide": True}
+    assert d.details[-1].split()[:4] == ["0", "B", "true", "true"]
+
+
+def test_a_witness_the_monitor_does_not_replay_is_an_internal_error(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from rulec.checker import replay
+
+    monkeypatch.setattr(replay, "delta", lambda model, mode, env: "A")  # a wrong δ
+    d = verdict(BLOCKED + "property p: always (blocked implies in S)\n")
+    assert (d.code, d.severity) == ("internal-error", "error")
+    assert d.message == (
+        "the checker found a run that violates property `p`, but its witness does not replay: at "
+        "step `@b0` in mode `A` the interpreter goes to `A`, the monitor to `B`; no witness is "
+        "printed"
+    )
+
+
+def test_a_run_that_does_not_violate_the_property_is_an_internal_error(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from rulec.checker import properties
+
+    monkeypatch.setattr(properties, "value", lambda *args: True)  # the replay sees no violation
+    d = verdict(BLOCKED + "property p: always (blocked implies in S)\n")
+    assert d.code == "internal-error"
+    assert "the replayed run satisfies the property at step 1" in d.message
