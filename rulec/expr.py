@@ -179,6 +179,47 @@ class Next(Expr):
         return (self.arg,)
 
 
+@dataclass(frozen=True, slots=True)
+class Within(Expr):
+    """``[eventually] within N periods e`` in a property (AST): ``e`` at one of steps k … k + N.
+
+    ``bound`` is the number as written (a :class:`Num`, or a :class:`Name` that the analyser
+    refuses); the analyser lowers the operator to a :class:`Bounded` expansion.
+    """
+
+    bound: Expr
+    arg: Expr
+    eventually: bool = False
+
+    def children(self) -> tuple[Expr, ...]:
+        return (self.arg,)
+
+
+@dataclass(frozen=True, slots=True)
+class Until(Expr):
+    """``hold until goal within N periods`` in a property (AST): ``goal`` at some step k + j with
+    j ≤ N, and ``hold`` at every step k … k + j - 1."""
+
+    hold: Expr
+    goal: Expr
+    bound: Expr
+
+    def children(self) -> tuple[Expr, ...]:
+        return (self.hold, self.goal)
+
+
+@dataclass(frozen=True, slots=True)
+class Bounded(Or):
+    """A bounded operator written out with ``or``, ``and`` and ``next`` (Model only).
+
+    It *is* the :class:`Or` at the top of its expansion, so every stage that reads expressions sees
+    only ``or``, ``and`` and ``next``; ``written`` is the :class:`Within` or :class:`Until` as the
+    user wrote it (its operands resolved), which is what :func:`unparse` prints.
+    """
+
+    written: Expr = field(compare=False)
+
+
 def refs(expr: Expr, kind: RefKind | None = None) -> list[Ref]:
     """The references in a resolved expression, in source order, optionally of one kind."""
     return [n for n in expr.walk() if isinstance(n, Ref) and (kind is None or n.kind == kind)]
@@ -201,6 +242,10 @@ PRECEDENCE = {
 
 
 def _prec(e: Expr) -> int:
+    if isinstance(e, Bounded):
+        return _prec(e.written)
+    if isinstance(e, Within | Until):
+        return 2
     if isinstance(e, Arith):
         return PRECEDENCE[e.op]
     return PRECEDENCE.get(type(e), 11)
@@ -238,6 +283,13 @@ def unparse(e: Expr) -> str:
             return "not " + sub(a, 5)
         case And(left=lhs, right=rhs):
             return f"{sub(lhs, 4)} and {sub(rhs, 5)}"
+        case Bounded(written=w):
+            return unparse(w)
+        case Within(bound=b, arg=a, eventually=ev):
+            head = "eventually within" if ev else "within"
+            return f"{head} {unparse(b)} {_periods(b)} {sub(a, 2)}"
+        case Until(hold=h, goal=g, bound=b):
+            return f"{sub(h, 3)} until {sub(g, 3)} within {unparse(b)} {_periods(b)}"
         case Or(left=lhs, right=rhs):
             return f"{sub(lhs, 3)} or {sub(rhs, 4)}"
         case Implies(left=lhs, right=rhs):
@@ -249,3 +301,7 @@ def unparse(e: Expr) -> str:
         case Next(arg=a):
             return f"next({unparse(a)})"
     raise TypeError(f"cannot print {type(e).__name__}")
+
+
+def _periods(bound: Expr) -> str:
+    return "period" if isinstance(bound, Num) and bound.value == 1 else "periods"

@@ -19,7 +19,8 @@ from typing import TypeVar
 from rulec import expr as ex
 from rulec.diagnostics import Diagnostic, Sink, Span, did_you_mean
 from rulec.model import ir
-from rulec.model.evaluate import Env, evaluate
+from rulec.model import temporal as tp
+from rulec.model.evaluate import Env, constant_parts, evaluate
 from rulec.syntax import ast
 
 Kind = str
@@ -255,6 +256,16 @@ class Resolver:
                     else ex.Or(e.span, left, right)
                 )
                 return node, "boolean"
+            case ex.Within(bound=b, arg=x, eventually=ev):
+                self.temporal(e, "within")
+                arg = self.expect(x, "boolean", "`within`")
+                n, within = self.bound(b, "within"), ex.Within(e.span, b, arg, ev)
+                return (within if n is None else tp.within(e.span, n, arg, within)), "boolean"
+            case ex.Until(hold=h, goal=g, bound=b):
+                self.temporal(e, "until")
+                hold, goal = (self.expect(x, "boolean", "`until`") for x in (h, g))
+                n, until = self.bound(b, "until"), ex.Until(e.span, hold, goal, b)
+                return (until if n is None else tp.until(e.span, n, hold, goal, until)), "boolean"
             case ex.Implies(left=lhs, right=rhs):
                 left, right = (self.expect(x, "boolean", "`implies`") for x in (lhs, rhs))
                 return ex.Implies(e.span, left, right), "boolean"
@@ -271,6 +282,22 @@ class Resolver:
                     )
                 return ex.Next(e.span, self.expect(x, "boolean", "`next`")), "boolean"
         raise TypeError(type(e).__name__)
+
+    def temporal(self, e: ex.Expr, word: str) -> None:
+        if not self.ctx.properties:
+            self.a.error(
+                "type", f"`{word}` is allowed only in properties, not in {self.ctx.what}", e.span
+            )
+
+    def bound(self, b: ex.Expr, word: str) -> int | None:
+        """The number of periods of a bounded operator, or None after reporting why not."""
+        param = isinstance(b, ex.Name) and _kind(self.a, b.id) == "param"
+        problem = tp.bound_problem(b, word, param)
+        if problem is not None:
+            self.a.error("bad-value", problem[0], b.span, problem[1])
+            return None
+        assert isinstance(b, ex.Num)
+        return int(b.value)
 
     def name(self, e: ex.Expr, name: str) -> tuple[ex.Expr, ir.Type | None]:
         if name in ex.CONSTANTS:
@@ -415,11 +442,30 @@ def build_model(a: Analysis, sha256: str) -> ir.Model:
         rules=_build_rules(a, modes),
         visibility=_build_visibility(a, regions),
         tests=tuple(_build_test(a, d) for d in _of(a, ast.TestDecl)),
-        properties=tuple(
-            ir.Property(d.name.name, _resolve(a, d.expr, C_PROPERTY), d.span)
-            for d in _of(a, ast.PropertyDecl)
-        ),
+        properties=tuple(_build_property(a, d) for d in _of(a, ast.PropertyDecl)),
     )
+
+
+def _build_property(a: Analysis, d: ast.PropertyDecl) -> ir.Property:
+    """A property, its bounded operators written out; refused if it looks too far ahead."""
+    e = _resolve(a, d.expr, C_PROPERTY)
+    if (ahead := tp.lookahead(e)) > tp.MAX_LOOKAHEAD:
+        a.error(
+            "bad-value",
+            f"property `{d.name.name}` looks {ahead} periods ahead (the bounds of its `within`, "
+            f"`until` and `next` add up); at most {tp.MAX_LOOKAHEAD} are allowed",
+            d.name.span,
+            "split it into several properties",
+        )
+    elif (size := tp.expanded_size(e)) > tp.MAX_EXPANDED:
+        a.error(
+            "bad-value",
+            f"property `{d.name.name}` has {size} terms once its bounded operators are written "
+            f"out; at most {tp.MAX_EXPANDED} are allowed",
+            d.name.span,
+            "split it into several properties, or lower the bounds of nested operators",
+        )
+    return ir.Property(d.name.name, e, d.span)
 
 
 def _resolve(
@@ -865,12 +911,17 @@ def _agent_values(
 
 
 def _const_value(
-    a: Analysis, e: ex.Expr, values: Mapping[str, float], what: str, agent: str
+    a: Analysis,
+    e: ex.Expr,
+    values: Mapping[str, float],
+    what: str,
+    agent: str,
+    model: ir.Model | None = None,
 ) -> float:
     if any(isinstance(n, ex.Name) for n in e.walk()):
         return math.nan  # unresolved: already reported
     try:
-        v = float(evaluate(e, Env(values)))
+        v = float(evaluate(e, Env(values, model)))
     except (KeyError, TypeError):
         return math.nan
     if not math.isfinite(v):
@@ -905,7 +956,7 @@ def check_values(a: Analysis, model: ir.Model) -> None:
                 a.error("bad-value", f"`{word}` must be positive, not {v:g}{suffix}", e.span)
         _check_input_domains(a, model, agent)
         for what, e in _constant_exprs(model):
-            _const_value(a, e, vals, what, agent.name)
+            _const_value(a, e, vals, what, agent.name, model)
 
 
 def _constant_exprs(model: ir.Model) -> Iterable[tuple[str, ex.Expr]]:
@@ -931,6 +982,22 @@ def _constant_exprs(model: ir.Model) -> Iterable[tuple[str, ex.Expr]]:
             yield "the field of view", vis.fov
     for t in model.tests:
         yield from ((f'state `{n}` of test "{t.description}"', e) for n, e in t.state.items())
+    for where, whole in _expressions(model):
+        for part in constant_parts(model, whole):
+            yield (where if part is whole else f"a constant in {where}"), part
+
+
+def _expressions(model: ir.Model) -> Iterable[tuple[str, ex.Expr]]:
+    """Expressions that may read more than parameters, with what they are."""
+    yield from (("a `require`", r.expr) for r in model.requires)
+    yield from ((f"`let {n}`", v.expr) for n, v in model.lets.items())
+    yield from ((f"event `{n}`", v.expr) for n, v in model.events.items())
+    for r in model.rules:
+        yield f"the guard of rule `{'*' if r.wildcard else r.sources[0]} -> {r.target}`", r.guard
+    for m in model.modes.values():
+        yield from ((f"`{i}` of mode `{m.name}`", e) for i, e in m.decoder.items())
+    yield from ((f"`der {n}`", e) for n, e in model.dynamics.items())
+    yield from (("the pose", e) for e in (model.pose.x, model.pose.y, model.pose.heading))
 
 
 def _leaves(e: ex.Expr) -> Iterable[ex.Expr]:

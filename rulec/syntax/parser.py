@@ -80,6 +80,10 @@ KEYWORDS = frozenset(
         "property",
         "always",
         "next",
+        "within",
+        "periods",
+        "until",
+        "eventually",
         "implies",
         "and",
         "or",
@@ -98,6 +102,7 @@ KEYWORDS = frozenset(
 
 EXPRESSION_START = frozenset(
     {"NAME", "NUMBER", "LPAR", "MINUS", "TRUE", "FALSE", "_IN", "NEXT", "NOT"}
+    | {"WITHIN", "EVENTUALLY"}
 )
 TOKEN_NAMES = {
     "NAME": "a name",
@@ -120,6 +125,7 @@ TOKEN_NAMES = {
     "__ANON_1": "`..`",
     "_IN": "`in`",
     "INITIAL": "`initial`",
+    "EVENTUALLY": "`eventually`",
     "$END": "the end of the file",
 }
 
@@ -189,6 +195,11 @@ def _syntax_diagnostic(
         hint = None
         if following is None and "NAME" in err.expected and str(tok) in KEYWORDS:
             hint = f"`{tok}` is a reserved word and cannot be used as a name"
+        elif "WITHIN" in err.expected and "NAME" not in err.expected:
+            hint = (
+                "`eventually` and `until` look a bounded number of periods ahead: write "
+                "`eventually within N periods Q` or `P until Q within N periods`"
+            )
         message = f"unexpected {_token_text(tok)}; expected {expected}"
         return Diagnostic("syntax", "error", message, span, hint)
     if isinstance(err, lark.exceptions.UnexpectedCharacters):
@@ -324,6 +335,7 @@ def _split_declarations(text: str) -> list[tuple[int, int, str]]:
     Returns (line, column, text) pieces; the first piece is whatever precedes the first declaration.
     """
     cuts = [0]
+    words: list[str] = []
     parens = braces = 0
     line_start, at_line_start = 0, True
     for m in _SCAN.finditer(text):
@@ -341,11 +353,18 @@ def _split_declarations(text: str) -> list[tuple[int, int, str]]:
             braces += 1
         elif tok == "}":
             braces = max(0, braces - 1)
-        elif tok in DECL_KEYWORDS and (
-            parens == braces == 0 or (first_on_line and (braces == 0 or tok not in _INSIDE_BLOCKS))
+        elif (
+            tok in DECL_KEYWORDS
+            and (
+                parens == braces == 0
+                or (first_on_line and (braces == 0 or tok not in _INSIDE_BLOCKS))
+            )
+            and not (tok == "period" and "within" in words[-2:])  # `within 1 period`
         ):
             parens = braces = 0
             cuts.append(m.start())
+        if tok[0].isalpha() or tok[0] == "_":
+            words.append(tok)
     cuts.append(len(text))
     pieces = []
     for a, b in itertools.pairwise(cuts):
@@ -544,6 +563,17 @@ class _Build(Transformer[Token, Any]):
 
     def next_(self, meta: Any, e: ex.Expr) -> ex.Next:
         return ex.Next(self._span(meta), e)
+
+    def bound(self, meta: Any, tok: Token) -> ex.Expr:
+        if tok.type == "NUMBER":
+            return ex.Num(self._tok(tok), float(tok), str(tok))
+        return ex.Name(self._tok(tok), str(tok))
+
+    def within(self, meta: Any, eventually: Token | None, n: ex.Expr, e: ex.Expr) -> ex.Within:
+        return ex.Within(self._span(meta), n, e, eventually is not None)
+
+    def until(self, meta: Any, hold: ex.Expr, goal: ex.Expr, n: ex.Expr) -> ex.Until:
+        return ex.Until(self._span(meta), hold, goal, n)
 
     def cond(self, meta: Any, then: ex.Expr, test: ex.Expr, orelse: ex.Expr) -> ex.Cond:
         return ex.Cond(self._span(meta), then, test, orelse)
