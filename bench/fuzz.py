@@ -219,7 +219,7 @@ class Generator:
 
     def number(self) -> str:
         r = self.rng
-        if r.random() < 0.08:
+        if r.random() < 0.03:
             return r.choice(EDGE_NUMBERS)
         value = r.choice([0, 1, 2, 5, 10, 30, 90, 100, 150, 300, 1000, r.uniform(0, 500)])
         text = f"{value:g}" if isinstance(value, float) else str(value)
@@ -580,30 +580,31 @@ def run_rules(path: Path, rng: random.Random, query_ms: int) -> str:
     errors = {d.code for d in diagnostics if d.severity == "error"}
     if fe.model is None or errors - {"property-violated"}:
         return "diagnostic"  # a property is about the rules, not about what the monitor computes
-    exact = not any(d.code == "solver-unknown" for d in diagnostics)
     try:
-        exercise_monitor(path, fe.model, rng, exact)
+        exercise_monitor(path, fe.model, rng)
     except RulecError:
         raise Internal("the checker found no error, but the monitor does not compile") from None
     return "diagnostic" if errors else "clean"
 
 
-def exercise_monitor(path: Path, model: Any, rng: random.Random, exact: bool = True) -> None:
+def exercise_monitor(path: Path, model: Any, rng: random.Random) -> None:
     """Compile and import the monitor, run its tests, ask its scalar layer random questions.
 
-    With ``exact`` (the checker decided every conflict query), ``successors`` of fully known
-    arguments must be exactly ``{step(...)}``; otherwise they must contain it.
+    Each answer is compared with the reference interpreter (``rulec.model.evaluate`` and, for
+    ``successors``, the brute force of ``rulec.model.reference``) on the same arguments.
     """
     import numpy as np
 
     import rulec
+    from rulec.model import evaluate as ev
+    from rulec.model import reference
     from rulec.testing.runner import run_tests
 
     m = rulec.load_monitor(path)
     try:
         for outcome in run_tests(path):
             outcome.report()
-        modes, regions, events = list(m.MODES), list(m.REGIONS), list(m.EVENTS)
+        modes, regions = list(m.MODES), list(m.REGIONS)
         states = list(model.state_names)
         agents = list(model.agents)
         values = [0.0, -0.0, 1.0, -1.0, 10.0, 150.0, 1e3, 1e6, 1e300, -1e300, 5e-324, 0.1]
@@ -612,30 +613,53 @@ def exercise_monitor(path: Path, model: Any, rng: random.Random, exact: bool = T
             sub = {g: rng.random() < 0.4 for g in regions}
             q = {s: rng.choice([*values, rng.uniform(-1e3, 1e3)]) for s in states}
             mode = rng.choice(modes)
-            ev = m.events(sub, q, agent)
-            if set(ev) != set(events) or not all(isinstance(v, bool) for v in ev.values()):
-                raise Internal(f"events() answered {ev!r}")
-            nxt = m.step(mode, sub, q, agent)
+            call = f"({mode!r}, {sub}, {q}, agent={agent!r})"
+            events = m.events(sub, q, agent)
+            if events != ev.events(model, sub, q, agent):
+                raise Internal(f"events{call} = {events}, the reference interpreter says "
+                               f"{ev.events(model, sub, q, agent)}")  # fmt: skip
+            nxt, truth = m.step(mode, sub, q, agent), ev.step(model, mode, sub, q, agent)
+            if nxt != truth:
+                raise Internal(f"step{call} = {nxt!r}, the reference interpreter says {truth!r}")
             known = m.successors(mode, sub, q, agent)
-            if nxt not in known or (exact and known != {nxt}):
-                raise Internal(
-                    f"step({mode}, {sub}, {q}, {agent}) = {nxt} but successors of the same known "
-                    f"arguments = {sorted(known)}"
-                )
+            if known != {nxt}:
+                raise Internal(f"step{call} = {nxt!r} but successors = {sorted(known)}")
             partial = {g: (None if rng.random() < 0.4 else v) for g, v in sub.items()}
             unknown_q = {s: (None if rng.random() < 0.4 else v) for s, v in q.items()}
             chosen = rng.sample(modes, rng.randint(1, len(modes)))
             wide = m.successors(chosen, partial, unknown_q, agent)
-            if nxt not in m.successors(modes, partial, unknown_q, agent) or not wide <= set(modes):
-                raise Internal("successors under partial knowledge miss the known step")
-            if not m.successors(chosen, {g: None for g in regions}, None, agent) >= wide:
-                raise Internal("successors with everything unknown are not a superset")
-            samples = np.asarray(m.simulate(mode, q, agent))
-            if samples.ndim != 2 or samples.shape[1] != len(states):
-                raise Internal(f"simulate() gave an array of shape {samples.shape}")
+            if _cheap(model, chosen, partial):
+                brute = reference.successors(model, chosen, partial, unknown_q, agent)
+                if wide != brute:
+                    raise Internal(
+                        f"successors({chosen}, {partial}, {unknown_q}, agent={agent!r}) = "
+                        f"{sorted(wide)}, the brute force says {sorted(brute)}"
+                    )
+            samples = np.asarray(m.simulate(mode, q, agent, substeps=4))
+            if samples.shape != (5, len(states)):
+                raise Internal(f"simulate{call} gave an array of shape {samples.shape}")
+            ref = ev.simulate(model, mode, q, agent, substeps=4)
+            expected = np.array([[row[s] for s in states] for row in ref], dtype=float)
+            if not np.allclose(samples, expected, rtol=1e-9, atol=1e-9, equal_nan=True):
+                raise Internal(
+                    f"simulate{call} ends at {samples[-1].tolist()}, the reference interpreter "
+                    f"at {expected[-1].tolist()}"
+                )
     finally:
         for key in [k for k in sys.modules if k.startswith(m.__name__)]:
             del sys.modules[key]
+
+
+def _cheap(model: Any, modes: Sequence[str], subevents: dict[str, bool | None]) -> bool:
+    """Whether the brute force over the unknowns takes at most a few thousand evaluations."""
+    from rulec import expr as ex
+
+    def comparisons(e: Any) -> int:
+        return int(isinstance(e, ex.Compare)) + sum(comparisons(c) for c in e.children())
+
+    unknown = sum(v is None for v in subevents.values())
+    free = max((sum(comparisons(r.guard) for r in model.rules_from(m)) for m in modes), default=0)
+    return len(modes) * 2 ** (unknown + free) <= 4096
 
 
 def run_scenario_cli(path: Path, out: Path) -> str:
