@@ -285,7 +285,8 @@ class Generator:
             f"{l0 + r.choice([20, 60, 100])})"
         )
 
-    def ruleset(self) -> str:
+    def ruleset(self, visible: bool = False) -> str:
+        """A ruleset; with ``visible``, always with a sensor (so that it can be simulated)."""
         r = self.rng
         lines = [f'ruleset {self.name} "generated"']
         params = [f"p{i}" for i in range(r.randint(1, 4))]
@@ -340,7 +341,7 @@ class Generator:
                 guard = f"({guard}) and not ({' or '.join(before)})"
             before.append(f"({guard})")
             lines.append(f"rule {src} -> {r.choice(modes)} when {guard}")
-        vis = r.random()
+        vis = 0.0 if visible else r.random()
         if vis < 0.45:
             fov = f" fov {r.choice(['90 deg', '120 deg', '360 deg', self.number()])}"
             lines.append(f"visibility {{ sensor range {r.choice(['500', '200', self.number()])}"
@@ -456,7 +457,9 @@ def mutate_scenario(
             del parent[key]
             done.append(f"delete {'.'.join(map(str, path))}")
         elif op < 0.35 and isinstance(parent, dict):
-            new_key = rng.choice(["extra", "Name", "nosie", "from", "kind", "psi_deg", "mode"])
+            new_key = rng.choice(
+                ["extra", "Name", "nosie", "from", "kind", "psi_deg", "mode", "period", "accuracy"]
+            )
             parent[new_key] = _strange(rng)
             done.append(f"add {'.'.join(map(str, path[:-1]))}.{new_key}")
         elif op < 0.45 and isinstance(parent, list):
@@ -485,6 +488,8 @@ def make_case(seed: int, index: int) -> Case:
             return Case(index, kind, "grammar; " + "; ".join(done), {"input.rules": _encode(text)},
                         "input.rules")  # fmt: skip
         return Case(index, kind, "grammar", {"input.rules": text.encode()}, "input.rules")
+    if rng.random() < 0.3:
+        return generated_scenario(index, rng)
     src = rng.choice(corpus_scenarios())
     data = tomllib.loads(src.read_text(encoding="utf-8"))
     ruleset = (src.parent / data["ruleset"]).resolve()
@@ -504,6 +509,69 @@ def make_case(seed: int, index: int) -> Case:
         done += more
     files["input.toml"] = _encode(text)
     return Case(index, kind, f"{src.relative_to(ROOT)}: {'; '.join(done)}", files, "input.toml")
+
+
+def generated_scenario(index: int, rng: random.Random) -> Case:
+    """A scenario written for a generated ruleset that passes the front end, sometimes mutated."""
+    from rulec.model.evaluate import Env, evaluate
+    from rulec.pipeline import front_end_text
+
+    for _ in range(30):
+        text = Generator(rng, f"g{index}").ruleset(visible=True)
+        fe = front_end_text(text)
+        if fe.ok and fe.model is not None:
+            break
+    model = fe.model
+    period = float(evaluate(model.period, Env(model.values()))) if model is not None else 1.0
+    types = list(model.agents) if model is not None else ["default"]
+    params = [p for p in model.params] if model is not None else []
+    modes = list(model.modes) if model is not None else ["M0"]
+    agents = []
+    for i in range(rng.randint(1, 4)):
+        agent: dict[str, Any] = {
+            "name": f"A{i}",
+            "state": {"x": rng.uniform(-300, 300), "y": rng.uniform(-300, 300)},
+        }
+        if rng.random() < 0.3:
+            agent["type"] = rng.choice(types)
+        if params and rng.random() < 0.3:
+            agent["params"] = {rng.choice(params): rng.choice([0.0, 1.0, 50.0, 200.0])}
+        if rng.random() < 0.4:
+            kind = rng.choice(["stuck", "force", "swap", "delay", "bias"])
+            agent["behavior"] = {
+                "kind": kind,
+                "mode": rng.choice(modes),
+                "instead": rng.choice(modes),
+                "from": 0.0,
+                "periods": 1,
+                "heading_deg": 20.0,
+            }
+            keep = {
+                "stuck": ("mode", "from"),
+                "force": ("mode", "from"),
+                "swap": ("mode", "instead"),
+                "delay": ("periods",),
+                "bias": ("heading_deg", "from"),
+            }[kind]
+            agent["behavior"] = {
+                k: v for k, v in agent["behavior"].items() if k == "kind" or k in keep
+            }
+        agents.append(agent)
+    data: dict[str, Any] = {
+        "ruleset": "ruleset.rules",
+        "duration": period * rng.choice([1, 2, 3]),
+        "seed": rng.randint(0, 99),
+        "substeps": rng.choice([1, 4, 20]),
+        "sensing": {"noise": rng.choice([0.0, 0.0, 0.01, 0.1])},
+        "communication": {"range": rng.choice([100.0, 1e4])},
+        "agent": agents,
+    }
+    done = ["a scenario for a generated ruleset"]
+    if rng.random() < 0.4:
+        data, more = mutate_scenario(data, rng, ["ruleset.rules"])
+        done += more
+    files = {"ruleset.rules": text.encode(), "input.toml": to_toml(data).encode()}
+    return Case(index, "scenario", "; ".join(done), files, "input.toml")
 
 
 def _encode(text: str) -> bytes:
@@ -659,7 +727,7 @@ def _cheap(model: Any, modes: Sequence[str], subevents: dict[str, bool | None]) 
 
     unknown = sum(v is None for v in subevents.values())
     free = max((sum(comparisons(r.guard) for r in model.rules_from(m)) for m in modes), default=0)
-    return len(modes) * 2 ** (unknown + free) <= 4096
+    return bool(len(modes) * 2 ** (unknown + free) <= 4096)
 
 
 def run_scenario_cli(path: Path, out: Path) -> str:

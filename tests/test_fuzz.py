@@ -34,7 +34,7 @@ def _load_fuzz() -> Any:
 fuzz = _load_fuzz()
 
 SEED = 0
-INPUTS = 240  # 60 of each kind: mutated (twice), generated, scenario; about 20 s in all
+INPUTS = 200  # 100 mutated, 50 generated, 50 scenarios: about 20 s in all
 KINDS = {"mutated": (0, 1), "generated": (2,), "scenario": (3,)}
 
 
