@@ -50,6 +50,16 @@ SOURCES = {
     "require-violated": BASE + "require r < v\n",
     "bad-value": rep("period 1.0", "period 1 / 0"),
     "next-outside-property": rep("event close = near", "event close = next(near)"),
+    "syntax-keyword-before-a-declaration": BASE + "param range = 3\nevent e2 = near\n",
+    "syntax-declaration-keyword-as-name": BASE + "event mode = near\n",
+    "syntax-keyword-in-a-name-list": BASE + "state z, test\n",
+    "syntax-c-and": rep("event close = near", "event close = near && x > 0"),
+    "syntax-c-or": rep("event close = near", "event close = near || x > 0"),
+    "syntax-c-not": rep("event close = near", "event close = !near"),
+    "syntax-unknown-unit": rep("param v = 10, r = 100", "param v = 10 m, r = 100"),
+    "type-deg-in-bearing": BASE + "region s = sector(range 0 .. r, bearing 0 .. 30 deg)\n",
+    "type-radians-in-bearing": BASE
+    + "param w = 30 deg\nregion s = sector(range 0 .. r, bearing 0 .. w)\n",
 }
 
 EXPECTED = {
@@ -248,6 +258,52 @@ EXPECTED = {
         "`next` is allowed only in properties, not in an event",
         None,
     ),
+    "syntax-keyword-before-a-declaration": (
+        "syntax",
+        18,
+        7,
+        "unexpected `range`; expected a name",
+        "`range` is a reserved word and cannot be used as a name",
+    ),
+    "syntax-declaration-keyword-as-name": (
+        "syntax",
+        18,
+        7,
+        "unexpected `mode`; expected a name",
+        "`mode` is a reserved word and cannot be used as a name",
+    ),
+    "syntax-keyword-in-a-name-list": (
+        "syntax",
+        18,
+        10,
+        "unexpected `test`; expected a name",
+        "`test` is a reserved word and cannot be used as a name",
+    ),
+    "syntax-c-and": ("syntax", 13, 20, "unexpected `&&`", "write `and` instead of `&&`"),
+    "syntax-c-or": ("syntax", 13, 20, "unexpected `||`", "write `or` instead of `||`"),
+    "syntax-c-not": ("syntax", 13, 15, "unexpected `!`", "write `not` instead of `!`"),
+    "syntax-unknown-unit": (
+        "syntax",
+        2,
+        14,
+        "unknown unit `m`; the only unit is `deg` (degrees, converted to radians)",
+        "other quantities are plain numbers: lengths in the pose's unit, times in seconds, angles "
+        "in radians (bearings in degrees); for a product write `10 * m`",
+    ),
+    "type-deg-in-bearing": (
+        "type",
+        18,
+        46,
+        "`30 deg` in a bearing: bearings are already in degrees, so this is 0.5236 degrees",
+        "write `30`",
+    ),
+    "type-radians-in-bearing": (
+        "type",
+        19,
+        46,
+        "`w` is an angle in radians (`param w = 30 deg`), but bearings are in degrees",
+        "declare it without `deg`, or write `w * 180 / pi`",
+    ),
 }
 
 
@@ -297,4 +353,46 @@ def test_several_syntax_errors_are_all_reported() -> None:
         ("syntax", 19),
         ("syntax", 20),
         ("syntax", 20),
+    ]
+
+
+def test_only_one_error_for_each_mistake() -> None:
+    for case in ("syntax-keyword-before-a-declaration", "syntax-declaration-keyword-as-name"):
+        assert len(front_end_text(SOURCES[case], "t.rules").diagnostics) == 1, case
+
+
+def test_a_bearing_converted_back_from_radians_is_accepted() -> None:
+    src = BASE + "param w = 30 deg\nregion s = sector(range 0 .. r, bearing 0 .. w * 180 / pi)\n"
+    assert front_end_text(src, "t.rules").ok
+
+
+def test_an_error_of_every_agent_type_is_reported_once() -> None:
+    src = rep("mode Go { u = 1 }", "mode Go { u = 2 }") + "agent B { v = 20 }\nagent C { r = 5 }\n"
+    diags = front_end_text(src, "t.rules").diagnostics
+    assert [(d.code, d.message, d.details) for d in diags] == [
+        ("input-domain", "mode `Go` sets `u` to `2`, outside its domain {0, 1}", ())
+    ]
+
+
+def test_an_error_of_some_agent_types_names_them() -> None:
+    src = rep("input u in {0, 1}", "param one = 1\ninput u in {0, one}")
+    src += "agent B { one = 3 }\nagent C { v = 3 }\nagent D { one = 4 }\n"
+    diags = front_end_text(src, "t.rules").diagnostics
+    assert [(d.message, d.details) for d in diags] == [
+        (
+            "mode `Go` sets `u` to `1`, outside its domain {0, 3} for agent `B`",
+            ("also for agent `D`: mode `Go` sets `u` to `1`, outside its domain {0, 4}",),
+        )
+    ]
+
+
+def test_an_error_whose_values_differ_by_agent_type_is_reported_once() -> None:
+    src = rep("param v = 10, r = 100", "param v = 10, r = 100, k = 2")
+    src = src.replace("mode Go { u = 1 }", "mode Go { u = k }") + "agent B { k = 3 }\n"
+    diags = front_end_text(src, "t.rules").diagnostics
+    assert [(d.message, d.details) for d in diags] == [
+        (
+            "mode `Go` sets `u` to `k` = 2, outside its domain {0, 1} for agent `default`",
+            ("also for agent `B`: mode `Go` sets `u` to `k` = 3, outside its domain {0, 1}",),
+        )
     ]

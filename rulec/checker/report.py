@@ -144,25 +144,39 @@ def unknown(span: Span | None, what: str, reason: str) -> Diagnostic:
 def merge(
     found: Sequence[tuple[Valuation, Sequence[Diagnostic]]], agents: Sequence[str]
 ) -> list[Diagnostic]:
-    """Findings of every valuation → one list; a finding of only some agent types says which."""
-    groups: dict[tuple[Any, ...], tuple[Diagnostic, list[str]]] = {}
+    """Findings of every valuation → one list, one finding per check and place.
+
+    A finding is the same across valuations when its code, span and related spans are (the n-th such
+    of each valuation, if one valuation has several): its counterexample and the numbers in its text
+    may differ. It is printed once, with the first valuation's details, naming the agent types it
+    holds for unless it holds for all, and the types whose details differ.
+    """
+    groups: dict[tuple[Any, ...], list[tuple[Diagnostic, list[str]]]] = {}
     for valuation, diagnostics in found:
+        count: dict[tuple[Any, ...], int] = {}
         for d in diagnostics:
-            key = (d.code, d.span, tuple(r.span for r in d.related), _core(d.message))
-            _, who = groups.setdefault(key, (d, []))
-            who += [a for a in valuation.agents if a not in who]
+            place = (d.code, d.span, tuple(r.span for r in d.related))
+            count[place] = count.get(place, -1) + 1
+            variants = groups.setdefault((*place, count[place]), [])
+            same = next((who for kept, who in variants if kept.message == d.message), None)
+            if same is None:
+                variants.append((d, list(valuation.agents)))
+            else:
+                same += [a for a in valuation.agents if a not in same]
     out = []
-    for d, who in groups.values():
+    for variants in groups.values():
+        d = variants[0][0]
+        who = [a for _, names_ in variants for a in names_]
         if len(who) < len(agents):
             word = "agent type" if len(who) == 1 else "agent types"
             d = replace(d, message=f"{d.message} (for {word} {names(who)})")
+        others = [a for _, names_ in variants[1:] for a in names_]
+        if others:
+            word = "agent type" if len(others) == 1 else "agent types"
+            line = f"shown for {names(variants[0][1])}; {word} {names(others)}: the same, with"
+            d = replace(d, details=(*d.details, f"{line} other values"))
         out.append(d)
     return out
-
-
-def _core(message: str) -> str:
-    """The part of a message that does not depend on the counterexample's numbers."""
-    return message.split(":", 1)[0]
 
 
 def refs_states(model: Model, exprs: Iterable[ex.Expr]) -> list[str]:

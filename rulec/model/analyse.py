@@ -68,6 +68,7 @@ C_DECODER = Context("a decoder", OWN, "real")
 C_EVENT = Context("an event", CONDITION, "boolean")
 C_GUARD = Context("a rule's guard", CONDITION, "boolean")
 C_PROPERTY = Context("a property", PROPERTY, "boolean", properties=True)
+AGENT = "\x00"  # in a message about agent types: where "for agent `A`" goes
 
 
 def _kinds(kinds: Iterable[Kind]) -> str:
@@ -94,8 +95,62 @@ class Analysis:
     types: dict[str, ir.Type] = field(default_factory=dict)  # lets: inferred type
     singles: dict[str, ast.Decl] = field(default_factory=dict)
 
+    by_agent: dict[tuple[str, Span | None, str | None, int], list[tuple[str, list[str]]]] = field(
+        default_factory=dict
+    )
+    agent_slots: dict[tuple[str, Span | None, str | None, int], int] = field(default_factory=dict)
+
     def error(self, code: str, message: str, span: Span | None, hint: str | None = None) -> None:
         self.sink.error(code, message, span, hint)
+
+    def agent_error(
+        self, agent: str, code: str, message: str, span: Span | None, hint: str | None = None
+    ) -> None:
+        """An error found at one agent type's values; ``AGENT`` in the message marks where the
+        types it holds for are named. The n-th error of a code at one place is one finding for
+        every agent type, even if its values differ: it is reported once (see ``name_agents``)."""
+        nth = sum(
+            1
+            for k, v in self.by_agent.items()
+            if k[:3] == (code, span, hint) and any(agent in who for _, who in v)
+        )
+        key = (code, span, hint, nth)
+        if key not in self.by_agent:
+            self.by_agent[key] = []
+            self.agent_slots[key] = len(self.sink.items)
+            self.sink.error(code, message, span, hint)
+        variants = self.by_agent[key]
+        same = next((who for text, who in variants if text == message), None)
+        if same is None:
+            variants.append((message, [agent]))
+        else:
+            same.append(agent)
+
+    def name_agents(self, agents: list[str]) -> None:
+        """Write into each per-agent error the types it holds for (none when it holds for all);
+        the types where its values differ follow as details."""
+        for key, variants in self.by_agent.items():
+            code, span, hint, _ = key
+            who = [a for _, names in variants for a in names]
+            first, first_who = variants[0]
+            named = len(variants) > 1 or len(who) < len(agents)
+            text = first.replace(AGENT, _for_agents(first_who) if named else "")
+            details = tuple(
+                f"also{_for_agents(names)}: {message.replace(AGENT, '')}"
+                for message, names in variants[1:]
+            )
+            self.sink.items[self.agent_slots[key]] = Diagnostic(
+                code, "error", text, span, hint, details=details
+            )
+        self.by_agent.clear()
+        self.agent_slots.clear()
+
+
+def _for_agents(who: list[str]) -> str:
+    listed = [f"`{w}`" for w in who]
+    if len(listed) == 1:
+        return f" for agent {listed[0]}"
+    return " for agents " + ", ".join(listed[:-1]) + " and " + listed[-1]
 
 
 def analyse(tree: ast.Ruleset, source: str = "") -> tuple[ir.Model | None, list[Diagnostic]]:
@@ -103,9 +158,11 @@ def analyse(tree: ast.Ruleset, source: str = "") -> tuple[ir.Model | None, list[
     a = Analysis(tree)
     collect_symbols(a)
     model = build_model(a, hashlib.sha256(source.encode("utf-8")).hexdigest())
+    a.name_agents(list(model.agents))
     if a.sink.has_errors:
         return None, a.sink.items
     check_values(a, model)
+    a.name_agents(list(model.agents))
     return (None if a.sink.has_errors else model), a.sink.items
 
 
@@ -548,6 +605,7 @@ def _build_regions(a: Analysis) -> dict[str, ir.Region]:
             return _resolve(a, e, C_CONST)
 
         if isinstance(s, ast.Sector):
+            _check_bearing_units(a, (s.b0, s.b1))
             shape = ir.Sector(c(s.r0), c(s.r1), c(s.b0), c(s.b1))
         elif isinstance(s, ast.Disc):
             shape = ir.Disc(c(s.radius))
@@ -556,6 +614,50 @@ def _build_regions(a: Analysis) -> dict[str, ir.Region]:
         if d.name.name not in out:
             out[d.name.name] = ir.Region(d.name.name, len(out), shape, d.span)
     return out
+
+
+def _check_bearing_units(a: Analysis, bearings: Iterable[ex.Expr]) -> None:
+    """Bearings are degrees as written: `deg` in one would turn 30 into 0.52 degrees."""
+    params = {d.name.name: d.value for d in _of(a, ast.ParamItem)}
+    for e in bearings:
+        if any(isinstance(n, ex.Name) and n.id == "pi" for n in e.walk()):
+            continue  # converted back by hand, e.g. `w * 180 / pi`
+        for n in e.walk():
+            if isinstance(n, ex.Num) and n.text.endswith(" deg"):
+                number = n.text.removesuffix(" deg")
+                a.error(
+                    "type",
+                    f"`{n.text}` in a bearing: bearings are already in degrees, so this is "
+                    f"{n.value:.4g} degrees",
+                    n.span,
+                    f"write `{number}`",
+                )
+            elif isinstance(n, ex.Name) and (shown := _in_radians(n.id, params)) is not None:
+                a.error(
+                    "type",
+                    f"`{n.id}` is an angle in radians (`{shown}`), but bearings are in degrees",
+                    n.span,
+                    f"declare it without `deg`, or write `{n.id} * 180 / pi`",
+                )
+
+
+def _in_radians(
+    name: str, params: Mapping[str, ex.Expr], seen: frozenset[str] = frozenset()
+) -> str | None:
+    """`param NAME = …` if the parameter's value comes from a `deg` number (and no `pi`)."""
+    e = params.get(name)
+    if e is None or name in seen:
+        return None
+    nodes = list(e.walk())
+    if any(isinstance(n, ex.Name) and n.id == "pi" for n in nodes):
+        return None
+    shown = f"param {name} = {ex.unparse(e)}"
+    for n in nodes:
+        if isinstance(n, ex.Num) and n.text.endswith(" deg"):
+            return shown
+        if isinstance(n, ex.Name) and _in_radians(n.id, params, seen | {name}) is not None:
+            return shown
+    return None
 
 
 def _build_events(a: Analysis) -> tuple[dict[str, ir.Event], tuple[str, ...]]:
@@ -925,10 +1027,10 @@ def _const_value(
     except (KeyError, TypeError):
         return math.nan
     if not math.isfinite(v):
-        for_agent = "" if agent == ir.DEFAULT_AGENT else f" for agent `{agent}`"
-        a.error(
+        a.agent_error(
+            agent,
             "bad-value",
-            f"{what} evaluates to {v}{for_agent}: `{ex.unparse(e)}`",
+            f"{what} evaluates to {v}{AGENT}: `{ex.unparse(e)}`",
             e.span,
             "a constant must be a finite number",
         )
@@ -939,21 +1041,22 @@ def check_values(a: Analysis, model: ir.Model) -> None:
     """Checks that need parameter values: requires, period and accuracy, input domains."""
     for agent in model.agents.values():
         vals = agent.values
-        suffix = "" if agent.name == ir.DEFAULT_AGENT else f" for agent `{agent.name}`"
         for req in model.requires:
             if not evaluate(req.expr, Env(vals)):
                 shown = ", ".join(
                     f"{r.name} = {vals[r.name]:g}" for r in ex.refs(req.expr, "param")
                 )
-                a.error(
+                a.agent_error(
+                    agent.name,
                     "require-violated",
-                    f"`require {ex.unparse(req.expr)}` does not hold{suffix} ({shown})",
+                    f"`require {ex.unparse(req.expr)}` does not hold{AGENT} ({shown})",
                     req.span,
                 )
         for word, e in (("period", model.period), ("accuracy", model.accuracy)):
             v = _const_value(a, e, vals, f"`{word}`", agent.name)
             if math.isfinite(v) and v <= 0:
-                a.error("bad-value", f"`{word}` must be positive, not {v:g}{suffix}", e.span)
+                message = f"`{word}` must be positive, not {v:g}{AGENT}"
+                a.agent_error(agent.name, "bad-value", message, e.span)
         _check_input_domains(a, model, agent)
         for what, e in _constant_exprs(model):
             _const_value(a, e, vals, what, agent.name, model)
@@ -1010,7 +1113,6 @@ def _leaves(e: ex.Expr) -> Iterable[ex.Expr]:
 
 
 def _check_input_domains(a: Analysis, model: ir.Model, agent: ir.AgentType) -> None:
-    suffix = "" if agent.name == ir.DEFAULT_AGENT else f" for agent `{agent.name}`"
     for inp in model.inputs:
         if inp.domain is None:
             continue
@@ -1024,9 +1126,10 @@ def _check_input_domains(a: Analysis, model: ir.Model, agent: ir.AgentType) -> N
                     shown = ", ".join(f"{d:g}" for d in domain)
                     text = ex.unparse(leaf)
                     value = "" if text == f"{v:g}" else f" = {v:g}"
-                    a.error(
+                    a.agent_error(
+                        agent.name,
                         "input-domain",
                         f"mode `{mode.name}` sets `{inp.name}` to `{text}`"
-                        f"{value}, outside its domain {{{shown}}}{suffix}",
+                        f"{value}, outside its domain {{{shown}}}{AGENT}",
                         leaf.span,
                     )

@@ -183,17 +183,19 @@ def _syntax_diagnostic(
 ) -> Diagnostic:
     """A lark error → a diagnostic; ``following`` is the token after the text, if it was cut."""
     if isinstance(err, lark.exceptions.UnexpectedToken):
-        tok = err.token
-        if tok.type == "$END" and following is not None:
+        tok, cut = err.token, err.token.type == "$END" and following is not None
+        if cut:
             tok = following
         if tok.type == "$END":
             lines = text.splitlines() or [""]
             span = _point(file, len(lines), len(lines[-1]) + 1)
         else:
             span = _point(file, tok.line or 1, tok.column or 1, len(str(tok)))
+        if (unit := _unknown_unit(tok, text, file)) is not None:
+            return unit
         expected = _expected(err.expected)
         hint = None
-        if following is None and "NAME" in err.expected and str(tok) in KEYWORDS:
+        if not cut and "NAME" in err.expected and str(tok) in KEYWORDS:
             hint = f"`{tok}` is a reserved word and cannot be used as a name"
         elif "WITHIN" in err.expected and "NAME" not in err.expected:
             hint = (
@@ -206,12 +208,42 @@ def _syntax_diagnostic(
         pos = err.pos_in_stream or 0
         ch = text[pos] if pos < len(text) else ""
         shown = repr(ch)[1:-1] if not ch.isprintable() or ch == "'" else ch
+        for op, word in C_OPERATORS.items():
+            if text.startswith(op, pos):
+                span = _point(file, err.line, err.column, len(op))
+                hint = f"write `{word}` instead of `{op}`"
+                return Diagnostic("syntax", "error", f"unexpected `{op}`", span, hint)
         span = _point(file, err.line, err.column)
-        hint = "strings are written in double quotes" if ch == "'" else None
+        hint = {"'": "strings are written in double quotes", "°": "write degrees as `30 deg`"}.get(
+            ch
+        )
         return Diagnostic("syntax", "error", f"unexpected character `{shown}`", span, hint)
     lines = text.splitlines() or [""]
     span = _point(file, len(lines), len(lines[-1]) + 1)
     return Diagnostic("syntax", "error", "unexpected end of the file", span)
+
+
+C_OPERATORS = {"&&": "and", "||": "or", "&": "and", "|": "or", "!": "not"}
+UNITS = {"deg": "degrees, converted to radians"}
+_NUMBER_BEFORE = re.compile(r"(?<![A-Za-z0-9_.])[0-9]+(\.[0-9]+)?([eE][+-]?[0-9]+)?[ \t]*$")
+
+
+def _unknown_unit(tok: Token, text: str, file: str) -> Diagnostic | None:
+    """A name right after a number (`300 m`, `30 degrees`) → a diagnostic naming the known units."""
+    if tok.type != "NAME" or tok.start_pos is None:
+        return None
+    line_start = text.rfind("\n", 0, tok.start_pos) + 1
+    number = _NUMBER_BEFORE.search(text, line_start, tok.start_pos)
+    if number is None:
+        return None
+    known = ", ".join(f"`{u}` ({what})" for u, what in UNITS.items())
+    message = f"unknown unit `{tok}`; the only unit is {known}"
+    hint = (
+        "other quantities are plain numbers: lengths in the pose's unit, times in seconds, angles "
+        f"in radians (bearings in degrees); for a product write `{number.group().strip()} * {tok}`"
+    )
+    span = _point(file, tok.line or 1, tok.column or 1, len(str(tok)))
+    return Diagnostic("syntax", "error", message, span, hint)
 
 
 def _depth_problem(text: str, file: str) -> Diagnostic | None:
@@ -360,6 +392,7 @@ def _split_declarations(text: str) -> list[tuple[int, int, str]]:
                 or (first_on_line and (braces == 0 or tok not in _INSIDE_BLOCKS))
             )
             and not (tok == "period" and "within" in words[-2:])  # `within 1 period`
+            and not (not first_on_line and _names_here(text[line_start : m.start()]))
         ):
             parens = braces = 0
             cuts.append(m.start())
@@ -372,6 +405,17 @@ def _split_declarations(text: str) -> list[tuple[int, int, str]]:
         col = a - (text.rfind("\n", 0, a) + 1) + 1
         pieces.append((line, col, text[a:b]))
     return pieces
+
+
+_NAMING = frozenset(
+    {"ruleset", "param", "state", "input", "let", "region", "event", "mode", "agent"}
+)
+
+
+def _names_here(before: str) -> bool:
+    """Whether a word after ``before`` (its line so far) stands where a name is declared."""
+    before = before.rstrip(" \t")
+    return before.endswith(",") or before.rsplit(None, 1)[-1:] in [[w] for w in _NAMING]
 
 
 def _recover_header(text: str, file: str) -> ast.Ruleset | None:
