@@ -1,0 +1,438 @@
+"""Detectability: Model → `indistinguishable` findings, pairs of modes monitors cannot tell apart.
+
+A monitor flags a target when no candidate mode's path, integrated from the measured state over one
+period, comes within ``accuracy`` of the measured path (LANGUAGE.md §4.9). A robot that flies mode b
+where the rules choose mode a is therefore missed whenever the two paths from the same state stay
+within the accuracy. This stage searches for such states with the generated monitor itself (its
+RK4, its decoders and :func:`rulec.runtime.verify.hausdorff`), so a finding predicts what ``rulec
+simulate`` does.
+
+What is searched, for every agent type at its parameter values (:func:`search_box`): ``SAMPLES``
+states drawn uniformly (fixed seed) from a box, positions (states the pose's x and y read) within
+the largest extent of the regions, headings (states the pose's heading reads) in [-pi, pi], and
+every other state between the smallest and the largest constant it is compared with, added to or
+clipped against (its set-points; 0 joins a single one). A state counts for a pair when the two
+modes' decoders give different inputs at every sample of both paths: the deviation lasts the whole
+period (where one law becomes the other within the period, as Left becomes Cruise at offset L in
+Example 1, there is no deviation left to detect). A pair is reported when some state counts and
+the two sampled paths lie within the accuracy: that state is a real witness. The search is
+sampled, so no finding is not a proof of separation.
+
+Kept up (:func:`persist`): from the witnessing states, the robot keeps flying b while the rules keep
+choosing a; the monitors predict a from the measured state each period, and flag the robot in the
+first period where that one-period separation exceeds the accuracy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rulec import expr as ex
+from rulec.checker.report import names, number, table
+from rulec.diagnostics import Diagnostic, Related
+from rulec.model.evaluate import Env, evaluate
+from rulec.model.ir import Box, Disc, Model
+from rulec.runtime.verify import hausdorff
+
+Array = NDArray[np.float64]
+SAMPLES = 256  # states searched per agent type
+PATHS = 1024  # paths of one period per agent type, when that allows fewer states
+PERSIST = 20  # periods a kept-up deviation is followed
+FOLLOW = 8  # witnessing states followed per pair
+SEED = 20240521
+
+
+@dataclass
+class PairResult:
+    """What the search found for modes a, b (indices, a < b) and one agent type."""
+
+    agent: str
+    accuracy: float
+    counted: int  # states where the laws differ all period
+    within: int  # of those, states where the paths stay within the accuracy
+    separation: float  # the smallest separation found among the counted states
+    witness: dict[str, float]
+    flagged: dict[tuple[int, int], int | None] = field(default_factory=dict)
+    apart: dict[tuple[int, int], int | None] = field(default_factory=dict)
+
+
+def check_detectability(
+    model: Model, reachable: Mapping[str, set[str]] | None = None
+) -> list[Diagnostic]:
+    """Model (and the modes reachable for each agent type) → ``indistinguishable`` warnings.
+
+    Nothing for a ruleset without visibility: it cannot be simulated (LANGUAGE.md §9).
+    """
+    if model.visibility is None or len(model.modes) < 2:
+        return []
+    every = set(model.modes)
+    reach = {a: (reachable or {}).get(a, every) for a in model.agents}
+    found = search(model, _monitor(model).core, reach)
+    return [finding(model, pair, results) for pair, results in found.items()]
+
+
+def _monitor(model: Model) -> ModuleType:
+    from rulec.codegen.loader import load_model_monitor
+
+    return load_model_monitor(model)
+
+
+# --- the search ---------------------------------------------------------------------------------
+
+
+def search_box(model: Model, agent: str) -> dict[str, tuple[float, float]]:
+    """Every state → the interval searched for one agent type (see the module docstring)."""
+    values = model.values(agent)
+    reach = _extent(model, values)
+    position = {r.name for e in (model.pose.x, model.pose.y) for r in ex.refs(e, "state")}
+    heading = {r.name for r in ex.refs(model.pose.heading, "state")} - position
+    points = set_points(model, values)
+    out = {}
+    for s in model.state_names:
+        if s in position:
+            out[s] = (-reach, reach)
+        elif s in heading:
+            out[s] = (-math.pi, math.pi)
+        elif points.get(s):
+            vs = sorted(points[s] | ({0.0} if len(points[s]) == 1 else set()))
+            out[s] = (vs[0], vs[-1])
+        else:
+            out[s] = (-reach, reach)
+    return out
+
+
+def _extent(model: Model, values: Mapping[str, float]) -> float:
+    """The largest distance from the agent that a region reaches (1 if none is positive)."""
+    env = Env(values)
+    best = 0.0
+    for region in model.regions.values():
+        shape = region.shape
+        if isinstance(shape, Disc):
+            exprs: tuple[ex.Expr, ...] = (shape.radius,)
+        elif isinstance(shape, Box):
+            exprs = (shape.a0, shape.a1, shape.l0, shape.l1)
+        else:
+            exprs = (shape.r1,)
+        for e in exprs:
+            v = abs(float(evaluate(e, env)))
+            best = max(best, v) if math.isfinite(v) else best
+    return best if best > 0 else 1.0
+
+
+def set_points(model: Model, values: Mapping[str, float]) -> dict[str, set[float]]:
+    """States → the constants they are compared with, added to, subtracted from or clipped by."""
+    exprs: list[ex.Expr] = [*model.dynamics.values(), *(let.expr for let in model.lets.values())]
+    exprs += [e for mode in model.modes.values() for e in mode.decoder.values()]
+    exprs += [ev.expr for ev in model.events.values()] + [r.guard for r in model.rules]
+    out: dict[str, set[float]] = {}
+    env = Env(values)
+    for e in exprs:
+        for node in e.walk():
+            for s, c in _pairs(node):
+                v = float(evaluate(c, env))
+                if math.isfinite(v):
+                    out.setdefault(s, set()).add(v)
+    return out
+
+
+def _pairs(node: ex.Expr) -> Iterable[tuple[str, ex.Expr]]:
+    """(state, constant) operand pairs of one node: ``s - c``, ``c < s``, ``clip(s, lo, hi)``."""
+    if isinstance(node, ex.Arith) and node.op in ("+", "-"):
+        operands: tuple[ex.Expr, ...] = (node.left, node.right)
+    elif isinstance(node, ex.Compare):
+        operands = node.operands
+    elif isinstance(node, ex.Call) and node.fn in ("clip", "min", "max"):
+        operands = node.args
+    else:
+        return
+    states = [o.name for o in operands if isinstance(o, ex.Ref) and o.kind == "state"]
+    consts = [o for o in operands if _constant(o)]
+    for s in states:
+        yield from ((s, c) for c in consts)
+
+
+def _constant(e: ex.Expr) -> bool:
+    return all(r.kind in ("param", "constant") for r in ex.refs(e)) and not isinstance(e, ex.Bool)
+
+
+def sample_states(box: Mapping[str, tuple[float, float]], n: int, seed: int) -> Array:
+    """``n`` states (n, NS) drawn uniformly from the box, in state order."""
+    rng = np.random.default_rng(seed)
+    lo = np.array([b[0] for b in box.values()], dtype=float)
+    hi = np.array([b[1] for b in box.values()], dtype=float)
+    out: Array = lo + (hi - lo) * rng.random((n, len(lo)))
+    return out
+
+
+@dataclass(frozen=True)
+class Paths:
+    """One period of every mode from every state: samples and positions (by the monitor)."""
+
+    core: Any
+    states: Array  # (N, NS) the starting states
+    params: Array  # (N, NP) their agent types' parameters
+    samples: Array  # (N, NM, S + 1, NS) the path of mode j from state i
+    positions: Array  # (N, NM, S + 1, 2)
+
+    def inputs(self, law: int, along: int) -> Array:
+        """(N, S, NU): the inputs of mode ``law`` along the path of mode ``along``, before each
+        sample (the law in force over the period)."""
+        q = self.samples[:, along, :-1]
+        with np.errstate(all="ignore"):
+            u = self.core.decode(np.full(q.shape[:-1], law), q, self.params[:, None, :])
+        return np.asarray(u, dtype=float)
+
+
+def paths(core: Any, Q: Array, P: Array) -> Paths:
+    """States (N, NS), parameter rows (N, NP) → :class:`Paths`, by the monitor's own functions."""
+    n, nm = Q.shape[0], int(core.N_MODES)
+    modes = np.broadcast_to(np.arange(nm), (n, nm))
+    rows = P[:, None, :]
+    with np.errstate(all="ignore"):
+        samples = core.simulate(modes, np.repeat(Q[:, None, :], nm, axis=1), rows)
+        positions = core.positions(modes[..., None], samples, rows[:, :, None, :])
+    return Paths(core, Q, P, samples, positions)
+
+
+def differ(p: Paths, a: int, b: int) -> NDArray[np.bool_]:
+    """(N,): the laws of a and b give different inputs at every sample of both paths."""
+    out = np.ones(p.states.shape[0], dtype=bool)
+    for j in (a, b):
+        ua, ub = p.inputs(a, j), p.inputs(b, j)
+        tol = 1e-12 * (1.0 + np.maximum(np.abs(ua), np.abs(ub)))
+        out &= np.all(np.any(~(np.abs(ua - ub) <= tol), axis=-1), axis=-1)
+    return out
+
+
+def samples_per_agent(n_modes: int) -> int:
+    """States searched per agent type: SAMPLES, fewer for many modes (PATHS paths, at least 64)."""
+    return min(SAMPLES, max(64, PATHS // n_modes))
+
+
+def search(
+    model: Model, core: Any, reachable: Mapping[str, set[str]]
+) -> dict[tuple[int, int], list[PairResult]]:
+    """Every agent type's states → the pairs of modes (a < b) whose paths come within the accuracy
+    for some agent type (for which at least one of them is reachable), with what was found."""
+    agents = list(model.agents)
+    n = samples_per_agent(len(model.modes))
+    Q = np.concatenate([sample_states(search_box(model, a), n, SEED) for a in agents])
+    P = np.repeat(np.stack([np.asarray(core.param_row(a), dtype=float) for a in agents]), n, axis=0)
+    who = np.repeat(np.arange(len(agents)), n)
+    acc = np.asarray(core.accuracy(P), dtype=float)
+    p = paths(core, Q, P)
+    modes = list(model.modes)
+    out: dict[tuple[int, int], list[PairResult]] = {}
+    jobs: list[tuple[PairResult, int, int, NDArray[np.int64]]] = []
+    for a in range(len(modes)):
+        for b in range(a + 1, len(modes)):
+            sep = np.asarray(hausdorff(p.positions[:, a], p.positions[:, b]), dtype=float)
+            counted = differ(p, a, b) & np.isfinite(sep)
+            within = counted & (sep <= acc)
+            for k, agent in enumerate(agents):
+                mine = who == k
+                if not (within & mine).any() or not {modes[a], modes[b]} & reachable[agent]:
+                    continue
+                i = int(np.argmin(np.where(counted & mine, sep, np.inf)))
+                res = PairResult(
+                    agent,
+                    float(acc[i]),
+                    int((counted & mine).sum()),
+                    int((within & mine).sum()),
+                    float(sep[i]),
+                    dict(zip(model.state_names, map(float, Q[i]), strict=True)),
+                )
+                out.setdefault((a, b), []).append(res)
+                rows = np.flatnonzero(within & mine)
+                follow = rows[np.argsort(sep[rows])][:FOLLOW]
+                jobs += [
+                    (res, m, f, follow) for m, f in ((a, b), (b, a)) if modes[m] in reachable[agent]
+                ]
+    if jobs:
+        _follow(core, p, acc, jobs)
+    return out
+
+
+def _follow(
+    core: Any, p: Paths, acc: Array, jobs: Sequence[tuple[PairResult, int, int, NDArray[np.int64]]]
+) -> None:
+    """Fill each result's kept-up periods, all jobs (rules mode, flown mode, rows) in one batch."""
+    rules = np.concatenate([np.full(len(rows), m) for _, m, _, rows in jobs])
+    flown = np.concatenate([np.full(len(rows), f) for _, _, f, rows in jobs])
+    rows = np.concatenate([rows for *_, rows in jobs])
+    flagged, apart = persist(
+        core,
+        p.samples[rows, flown, -1],
+        p.samples[rows, rules, -1],
+        p.params[rows],
+        rules,
+        flown,
+        acc[rows],
+    )
+    start = 0
+    for res, m, f, chosen in jobs:
+        part = slice(start, start + len(chosen))
+        start += len(chosen)
+        res.flagged[m, f] = _latest(flagged[part])
+        res.apart[m, f] = _latest(apart[part])
+
+
+def _latest(periods: NDArray[np.int64]) -> int | None:
+    """The latest period over some states, None when one of them is 0 (never, within PERSIST)."""
+    return None if (periods == 0).any() else int(periods.max())
+
+
+def persist(
+    core: Any,
+    q_fly: Array,
+    q_rule: Array,
+    P: Array,
+    rules: NDArray[np.int64],
+    flown: NDArray[np.int64],
+    acc: Array,
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """States (K, NS) at the end of period 1, where the robot flew ``flown`` (K,) and the rules
+    chose ``rules`` (K,) (``q_rule``: where ``rules`` took it), both kept up → (K,) the period,
+    counting from 1, in which a monitor first flags the deviation, and (K,) the first period at
+    whose end the robot is more than the accuracy from the rules' path; 0: not within PERSIST."""
+    n = q_fly.shape[0]
+    flagged = np.zeros(n, dtype=np.int64)
+    apart = np.where(_gap(core, q_fly, q_rule, P, flown, rules) > acc, 1, 0)
+    both = np.concatenate([flown, rules, rules])
+    for k in range(2, PERSIST + 1):
+        if flagged.all() and apart.all():
+            break
+        with np.errstate(all="ignore"):
+            rows = np.concatenate([P, P, P])
+            samples = core.simulate(both, np.concatenate([q_fly, q_fly, q_rule]), rows)
+            xy = core.positions(both[:, None], samples, rows[:, None, :])
+        sep = np.asarray(hausdorff(xy[n : 2 * n], xy[:n]), dtype=float)
+        flagged[(flagged == 0) & (sep > acc)] = k
+        q_fly, q_rule = samples[:n, -1], samples[2 * n :, -1]
+        apart[(apart == 0) & (_gap(core, q_fly, q_rule, P, flown, rules) > acc)] = k
+    return flagged, apart
+
+
+def _gap(
+    core: Any, q1: Array, q2: Array, P: Array, m1: NDArray[np.int64], m2: NDArray[np.int64]
+) -> Array:
+    """(K,): the distance between the positions of states q1 (in modes m1) and q2 (in m2)."""
+    with np.errstate(all="ignore"):
+        d = core.positions(m1, q1, P) - core.positions(m2, q2, P)
+    return np.asarray(np.hypot(d[:, 0], d[:, 1]), dtype=float)
+
+
+# --- the finding --------------------------------------------------------------------------------
+
+
+def finding(model: Model, pair: tuple[int, int], results: Sequence[PairResult]) -> Diagnostic:
+    """One pair of modes, with what the search found for each agent type → its warning."""
+    modes = list(model.modes)
+    a, b = (modes[i] for i in pair)
+    best = min(results, key=lambda r: r.separation)
+    counted = sum(r.counted for r in results)
+    share = sum(r.within for r in results) / counted
+    message = (
+        f"modes `{a}` and `{b}` cannot be told apart within one period: from one state their "
+        f"paths come within {_num(best.separation)} of each other (accuracy "
+        f"{number(best.accuracy)}), at {share:.0%} of the {counted} states searched where their "
+        f"laws differ; {_kept_up(modes, pair, results)}"
+    )
+    who = [r.agent for r in results]
+    if len(who) < len(model.agents):
+        word = "agent type" if len(who) == 1 else "agent types"
+        message += f" (for {word} {names(who)})"
+    return Diagnostic(
+        "indistinguishable",
+        "warning",
+        message,
+        model.modes[b].span,
+        _hint(best.accuracy),
+        (Related(model.modes[a].span, f"`{a}`, the other mode"),),
+        _counterexample(model, a, b, best),
+        tuple(_details(model, pair, results)),
+    )
+
+
+def _num(x: float) -> str:
+    return number(round(x, 3))
+
+
+def _kept_up(modes: Sequence[str], pair: tuple[int, int], results: Sequence[PairResult]) -> str:
+    """What a deviation kept up period after period does, in both directions, over agent types."""
+    parts = []
+    for rules, flown in (pair, pair[::-1]):
+        got = [r.flagged[rules, flown] for r in results if (rules, flown) in r.flagged]
+        if not got:
+            continue
+        what = f"`{modes[flown]}` flown for `{modes[rules]}`"
+        if any(g is None for g in got):
+            parts.append(f"{what} is not flagged within {PERSIST} periods from some of them")
+        else:
+            parts.append(f"{what} is flagged by period {max(g for g in got if g is not None)}")
+    return "kept up, " + " and ".join(parts)
+
+
+def _hint(acc: float) -> str:
+    return (
+        "lengthen the period, or make the two laws differ more; measurement noise only narrows "
+        "the margin: a deviation is flagged for sure only if it also exceeds what the noise moves "
+        f"the measured start and samples (3σ√2 each, in 3σ bounds) beyond the accuracy "
+        f"{number(acc)}"
+    )
+
+
+def _counterexample(model: Model, a: str, b: str, best: PairResult) -> dict[str, Any]:
+    return {
+        "modes": [a, b],
+        "agent": best.agent,
+        "state": best.witness,
+        "separation": best.separation,
+        "accuracy": best.accuracy,
+        "params": dict(model.values(best.agent)),
+    }
+
+
+def _details(model: Model, pair: tuple[int, int], results: Sequence[PairResult]) -> list[str]:
+    """A table per agent type (closest separation, share within accuracy, the witness state),
+    what was searched, and how far a kept-up deviation takes the robot from the rules' path."""
+    rows = [
+        [
+            r.agent,
+            _num(r.separation),
+            f"{r.within} of {r.counted}",
+            ", ".join(f"{s} = {_num(v)}" for s, v in r.witness.items()),
+        ]
+        for r in results
+    ]
+    out = table(["agent type", "closest", "within accuracy", "state at the closest"], rows)
+    box = search_box(model, results[0].agent)
+    ranges = ", ".join(f"{s} in [{_num(lo)}, {_num(hi)}]" for s, (lo, hi) in box.items())
+    n = samples_per_agent(len(model.modes))
+    out.append(
+        f"searched: {n} random states per agent type at its parameter values ({ranges} "
+        f"for `{results[0].agent}`); states where a law becomes the other within the period "
+        "do not count"
+    )
+    modes = list(model.modes)
+    apart = []
+    for rules, flown in (pair, pair[::-1]):
+        got = [r.apart[rules, flown] for r in results if (rules, flown) in r.apart]
+        if got and all(g is not None for g in got):
+            latest = max(g for g in got if g is not None)
+            apart.append(f"period {latest} for `{modes[flown]}` flown for `{modes[rules]}`")
+    if apart:
+        out.append(
+            "kept up, a deviation takes the robot more than the accuracy from the rules' path by "
+            + " and ".join(apart)
+            + "; but the monitors predict from the measured state every period, so they flag it "
+            "only once it reaches a state from which the two laws part by more than the accuracy"
+        )
+    return out
