@@ -153,7 +153,7 @@ def mutate_rules(text: str, rng: random.Random) -> tuple[str, list[str]]:
             break
         op = "number" if numbers_only else rng.choice(
             ["delete", "duplicate", "swap", "number", "number", "number", "name", "insert",
-             "line", "line", "bytes"]
+             "line", "line", "bytes", "big"]
         )  # fmt: skip
         i = rng.choice(solid)
         if op == "delete":
@@ -198,6 +198,20 @@ def mutate_rules(text: str, rng: random.Random) -> tuple[str, list[str]]:
                 done.append(f"duplicate line {a + 1}")
                 lines.insert(a, lines[a])
             toks = tokens("\n".join(lines))
+        elif op == "big":  # deep nesting, long expressions, long files: limits and speed
+            n = rng.choice([50, 199, 201, 1000, 3000])
+            new = rng.choice(
+                ["(" * n + "1" + ")" * n, "not " * n + "true", "-" * n + "1", " + ".join(["x"] * n),
+                 " and ".join(["true"] * n), "sqrt(" * n + "2" + ")" * n, "1" * n, "1 ^ " * n + "2"]
+            )  # fmt: skip
+            if rng.random() < 0.3:
+                lines = "".join(t for _, t in toks).split("\n")
+                a = rng.randrange(len(lines))
+                done.append(f"line {a + 1} repeated {n} times")
+                toks = tokens("\n".join(lines[:a] + [lines[a]] * n + lines[a:]))
+                continue
+            done.append(f"{toks[i][1]!r} -> {new[:20]!r}... ({len(new)} characters)")
+            toks[i] = ("op", new)
         else:
             new = rng.choice(["\x00", "\r", "\x0c", "\u2028", "\u00a0", "\ud800", "\U0001f600"])
             done.append(f"insert {new!r}")
