@@ -238,8 +238,8 @@ def conditions(Q: Array, P: Array) -> Array:
     with np.errstate(all="ignore"):
         # let offset rulesets/example1.rules:17
         let_offset = (
-            (Q[..., 1] - P[..., 6]) * np.cos(P[..., 7])
-            - (Q[..., 0] - P[..., 5]) * np.sin(P[..., 7])
+            (Q[..., 1] - P[..., 6]) * _num.cos(P[..., 7])
+            - (Q[..., 0] - P[..., 5]) * _num.sin(P[..., 7])
         )
         out = np.empty((*shape, 1), dtype=bool)
         # c0: offset <= 0 rulesets/example1.rules:30
@@ -344,8 +344,8 @@ def _decode_Left(Q: Array, P: Array) -> Array:
     with np.errstate(all="ignore"):
         # let offset rulesets/example1.rules:17
         let_offset = (
-            (Q[..., 1] - P[..., 6]) * np.cos(P[..., 7])
-            - (Q[..., 0] - P[..., 5]) * np.sin(P[..., 7])
+            (Q[..., 1] - P[..., 6]) * _num.cos(P[..., 7])
+            - (Q[..., 0] - P[..., 5]) * _num.sin(P[..., 7])
         )
         out = np.empty((*shape, 1), dtype=float)
         # theta rulesets/example1.rules:33
@@ -359,8 +359,8 @@ def _decode_Right(Q: Array, P: Array) -> Array:
     with np.errstate(all="ignore"):
         # let offset rulesets/example1.rules:17
         let_offset = (
-            (Q[..., 1] - P[..., 6]) * np.cos(P[..., 7])
-            - (Q[..., 0] - P[..., 5]) * np.sin(P[..., 7])
+            (Q[..., 1] - P[..., 6]) * _num.cos(P[..., 7])
+            - (Q[..., 0] - P[..., 5]) * _num.sin(P[..., 7])
         )
         out = np.empty((*shape, 1), dtype=float)
         # theta rulesets/example1.rules:34
@@ -389,9 +389,9 @@ def dynamics(Q: Array, U: Array, P: Array) -> Array:
     with np.errstate(all="ignore"):
         out = np.empty((*shape, 2), dtype=float)
         # der x rulesets/example1.rules:14
-        out[..., 0] = P[..., 0] * np.cos(P[..., 7] + U[..., 0])
+        out[..., 0] = P[..., 0] * _num.cos(P[..., 7] + U[..., 0])
         # der y rulesets/example1.rules:15
-        out[..., 1] = P[..., 0] * np.sin(P[..., 7] + U[..., 0])
+        out[..., 1] = P[..., 0] * _num.sin(P[..., 7] + U[..., 0])
     return out
 
 

@@ -383,7 +383,7 @@ def _decode_Goal(Q: Array, P: Array) -> Array:
     shape = _num.batch_shape(Q, P)
     with np.errstate(all="ignore"):
         # let brg_goal rulesets/planet.rules:102
-        let_brg_goal = np.arctan2(P[..., 11] - Q[..., 1], P[..., 10] - Q[..., 0])
+        let_brg_goal = _num.atan2(P[..., 11] - Q[..., 1], P[..., 10] - Q[..., 0])
         # let err_goal rulesets/planet.rules:103
         let_err_goal = _num.wrap(let_brg_goal - Q[..., 2])
         out = np.empty((*shape, 2), dtype=float)
@@ -402,7 +402,7 @@ def _decode_Right(Q: Array, P: Array) -> Array:
     shape = _num.batch_shape(Q, P)
     with np.errstate(all="ignore"):
         # let brg_goal rulesets/planet.rules:102
-        let_brg_goal = np.arctan2(P[..., 11] - Q[..., 1], P[..., 10] - Q[..., 0])
+        let_brg_goal = _num.atan2(P[..., 11] - Q[..., 1], P[..., 10] - Q[..., 0])
         # let err_right rulesets/planet.rules:104
         let_err_right = _num.wrap(let_brg_goal - P[..., 7] - Q[..., 2])
         out = np.empty((*shape, 2), dtype=float)
@@ -421,7 +421,7 @@ def _decode_Fast(Q: Array, P: Array) -> Array:
     shape = _num.batch_shape(Q, P)
     with np.errstate(all="ignore"):
         # let brg_goal rulesets/planet.rules:102
-        let_brg_goal = np.arctan2(P[..., 11] - Q[..., 1], P[..., 10] - Q[..., 0])
+        let_brg_goal = _num.atan2(P[..., 11] - Q[..., 1], P[..., 10] - Q[..., 0])
         # let err_goal rulesets/planet.rules:103
         let_err_goal = _num.wrap(let_brg_goal - Q[..., 2])
         out = np.empty((*shape, 2), dtype=float)
@@ -456,9 +456,9 @@ def dynamics(Q: Array, U: Array, P: Array) -> Array:
     with np.errstate(all="ignore"):
         out = np.empty((*shape, 4), dtype=float)
         # der x rulesets/planet.rules:96
-        out[..., 0] = Q[..., 3] * np.cos(Q[..., 2])
+        out[..., 0] = Q[..., 3] * _num.cos(Q[..., 2])
         # der y rulesets/planet.rules:97
-        out[..., 1] = Q[..., 3] * np.sin(Q[..., 2])
+        out[..., 1] = Q[..., 3] * _num.sin(Q[..., 2])
         # der psi rulesets/planet.rules:98
         out[..., 2] = U[..., 0]
         # der v rulesets/planet.rules:99

@@ -17,6 +17,7 @@ the Model on Z3's values (:mod:`rulec.checker.context` does).
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
@@ -37,7 +38,13 @@ MAX_POWER = 16
 
 
 def num(value: float | Fraction) -> Term:
-    """A float (its exact binary value) or a fraction → a z3 rational."""
+    """A finite float (its exact binary value) or a fraction → a z3 rational.
+
+    Infinities and NaN are no reals: the analyser refuses constants that evaluate to them, and
+    the encoder never folds to them (:meth:`Encoder._fold`), so here they are a ``ValueError``.
+    """
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"{value} is not a real number and has no Z3 value")
     f = Fraction(value)
     return (
         z3.RealVal(f"{f.numerator}/{f.denominator}")
@@ -46,14 +53,35 @@ def num(value: float | Fraction) -> Term:
     )
 
 
+FLOAT_MAX = Fraction(sys.float_info.max)
+# Reals from here on round to infinity (IEEE 754 round-to-nearest: half an ulp past the largest
+# finite float, 2^1024 - 2^970).
+FLOAT_OVERFLOW = FLOAT_MAX + Fraction(2) ** (sys.float_info.max_exp - sys.float_info.mant_dig - 1)
+
+
+def fraction_to_float(f: Fraction) -> float:
+    """A rational → the nearest float, as IEEE 754 rounds it: ``±inf`` past the float range
+    (where ``float(Fraction)`` raises ``OverflowError``)."""
+    if abs(f) >= FLOAT_OVERFLOW:
+        return math.inf if f > 0 else -math.inf
+    if abs(f) > FLOAT_MAX:
+        return sys.float_info.max if f > 0 else -sys.float_info.max
+    return float(f)
+
+
 def to_float(value: Term) -> float:
-    """A z3 numeral (rational or algebraic) → the nearest float."""
+    """A z3 numeral (rational or algebraic) → the nearest float, ``±inf`` past the float range.
+
+    A value that large is not a state the monitors can be in; it is shown as ``inf`` in a
+    counterexample, and where the goal's check re-evaluates the Model on it (approximate
+    encodings, :mod:`rulec.checker.context`) the interpreter's IEEE arithmetic judges it.
+    """
     if z3.is_algebraic_value(value):
         value = value.approx(20)
     if z3.is_rational_value(value):
-        return float(value.as_fraction())
+        return fraction_to_float(value.as_fraction())
     if z3.is_int_value(value):
-        return float(value.as_long())
+        return fraction_to_float(Fraction(value.as_long()))
     raise TypeError(f"not a numeral: {value}")
 
 

@@ -18,7 +18,7 @@ from rulec.codegen import formulas
 from rulec.codegen.layout import Doc, Group, comment_line, statement
 from rulec.codegen.logic import EvRef, Formula, Lit, Logic, Plan, build_logic, units_of
 from rulec.codegen.names import comment, local, text
-from rulec.codegen.printer import Scope, literal, needed, print_expr
+from rulec.codegen.printer import Scope, let_doc, literal, needed, print_expr
 from rulec.diagnostics import Span
 from rulec.model import ir
 from rulec.model.ir import Model
@@ -314,7 +314,7 @@ def _prologue(g: Gen, exprs: list[ex.Expr]) -> list[str]:
     out: list[str] = []
     for n in lets:
         out.append(f"{I2}# let {n} {g.src.marker(g.model.lets[n].span)}")
-        out += statement(f"{local('let', n)} = ", print_expr(g.model.lets[n].expr, g.scope), I2)
+        out += statement(f"{local('let', n)} = ", let_doc(g.model.lets[n].expr, g.scope), I2)
     for n in events:
         out.append(f"{I2}# event {n} {g.src.marker(g.model.events[n].span)}")
         out += statement(f"{local('event', n)} = ", print_expr(g.model.events[n].expr, g.scope), I2)

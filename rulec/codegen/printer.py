@@ -3,12 +3,14 @@
 :func:`print_expr` turns a resolved expression into a :mod:`~rulec.codegen.layout` document whose
 flat text is a Python expression over numpy arrays, with the semantics of the reference
 interpreter (:mod:`rulec.model.evaluate`): IEEE arithmetic (``1/0`` is ``inf``; generated code runs
-under ``np.errstate(all="ignore")``), ``min``/``max`` with Python's tie and NaN rules, ``a if c
-else b`` as ``np.where``. A :class:`Scope` says how each kind of name prints: a parameter as a
-column of the parameter array, a state as a column of ``Q``, a ``let`` or an event as a local
-variable (computed beforehand, see :func:`needed`). Sub-expressions made only of literals are
-evaluated at compile time by the reference interpreter, so no Python scalar arithmetic (which would
-raise on ``1/0``) is left in the output.
+under ``np.errstate(all="ignore")``), ``^`` as :func:`rulec.runtime.numeric.power`, ``min``/``max``
+with Python's tie and NaN rules, ``a if c else b`` as ``np.where``. A :class:`Scope` says how each
+kind of name prints: a parameter as a column of the parameter array, a state as a column of ``Q``,
+a ``let`` or an event as a local variable (computed beforehand, see :func:`needed`).
+Sub-expressions made only of literals are evaluated at compile time by the reference interpreter,
+and a ``let`` whose value is such a literal is a numpy float (:func:`let_doc`), so no Python scalar
+arithmetic (which would raise on ``1/0`` or overflow, or give a complex number) is left in the
+output.
 """
 
 from __future__ import annotations
@@ -24,16 +26,16 @@ from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Model
 
 # Python precedence of what we print (higher binds tighter).
-ATOM, POW, UNARY, MUL, ADD, BITAND, BITOR, CMP = 100, 90, 80, 70, 60, 50, 40, 30
-ARITH = {"+": ("+", ADD), "-": ("-", ADD), "*": ("*", MUL), "/": ("/", MUL), "^": ("**", POW)}
+ATOM, UNARY, MUL, ADD, BITAND, BITOR, CMP = 100, 80, 70, 60, 50, 40, 30
+ARITH = {"+": ("+", ADD), "-": ("-", ADD), "*": ("*", MUL), "/": ("/", MUL)}
 CALLS = {
-    "sin": "np.sin",
-    "cos": "np.cos",
-    "tan": "np.tan",
-    "atan2": "np.arctan2",
+    "sin": "_num.sin",
+    "cos": "_num.cos",
+    "tan": "_num.tan",
+    "atan2": "_num.atan2",
     "sqrt": "np.sqrt",
     "abs": "np.abs",
-    "hypot": "np.hypot",
+    "hypot": "_num.hypot",
     "floor": "np.floor",
     "round": "np.round",
     "wrap": "_num.wrap",
@@ -93,11 +95,8 @@ def _paren(p: Printed, min_prec: int) -> Doc:
     return Group("(", (p.doc,), ")", sep="", trailing=False) if p.prec < min_prec else p.doc
 
 
-def _binary(
-    left: Printed, op: str, right: Printed, prec: int, right_assoc: bool = False
-) -> Printed:
-    lp, rp = (prec + 1, prec) if right_assoc else (prec, prec + 1)
-    items = (_paren(left, lp), Cat(op + " ", _paren(right, rp)))
+def _binary(left: Printed, op: str, right: Printed, prec: int) -> Printed:
+    items = (_paren(left, prec), Cat(op + " ", _paren(right, prec + 1)))
     return Printed(
         Group("(", items, ")", sep=" ", flat_open="", flat_close="", trailing=False), prec
     )
@@ -123,9 +122,11 @@ def _print(e: ex.Expr, scope: Scope) -> Printed:
             return _print_call(fn, [print_expr(a, scope) for a in args])
         case ex.Neg(arg=a):
             return Printed(Cat("-", _paren(_print(a, scope), UNARY)), UNARY)
+        case ex.Arith(op="^", left=lhs, right=rhs):
+            return _call("_num.power", [print_expr(lhs, scope), print_expr(rhs, scope)])
         case ex.Arith(op=op, left=lhs, right=rhs):
             text, prec = ARITH[op]
-            return _binary(_print(lhs, scope), text, _print(rhs, scope), prec, op == "^")
+            return _binary(_print(lhs, scope), text, _print(rhs, scope), prec)
         case ex.Compare(ops=(op,), operands=(lhs, rhs)):
             return _binary(_print(lhs, scope), op, _print(rhs, scope), CMP)
         case ex.Not(arg=a):
@@ -162,6 +163,16 @@ def _ref(kind: str, name: str, scope: Scope) -> str:
     return local(kind, name)
 
 
+def let_doc(e: ex.Expr, scope: Scope) -> Doc:
+    """The value of a ``let``: a literal one as ``np.float64(...)``, so that arithmetic on it in
+    later expressions is numpy's (IEEE, no exception), not Python's."""
+    if is_literal(e):
+        value = evaluate(e, Env({}))
+        if not isinstance(value, bool):
+            return f"np.float64({literal(value)})"
+    return print_expr(e, scope)
+
+
 def needed(model: Model, exprs: list[ex.Expr]) -> tuple[list[str], list[str]]:
     """The lets and events that ``exprs`` read, transitively, each in definition order."""
     lets: set[str] = set()
@@ -191,11 +202,11 @@ def prologue(
     lets, events = needed(model, exprs)
     out: list[str] = []
     for n in lets:
-        out += statement(f"{local('let', n)} = ", print_expr(model.lets[n].expr, scope), indent)
+        out += statement(f"{local('let', n)} = ", let_doc(model.lets[n].expr, scope), indent)
     for n in events:
         doc = event_doc(n) if event_doc else print_expr(model.events[n].expr, scope)
         out += statement(f"{local('event', n)} = ", doc, indent)
     return out
 
 
-__all__ = ["Printed", "Scope", "flat", "literal", "needed", "print_expr", "prologue"]
+__all__ = ["Printed", "Scope", "flat", "let_doc", "literal", "needed", "print_expr", "prologue"]

@@ -1,35 +1,38 @@
 """A reference interpreter of Model expressions, one scalar situation at a time.
 
 This is the semantics of LANGUAGE.md §4 written as plainly as possible. The analyser uses it to
-evaluate constants; the tests use it as the oracle that generated code must agree with. Arithmetic
-follows IEEE 754 like numpy (``1/0`` is ``inf``), so both sides agree on edge cases.
+evaluate constants, the checker to fold them and to confirm what Z3 finds, the code generator to
+fold literals; the tests use it as the oracle that generated code must agree with. Arithmetic is
+that of LANGUAGE.md §9 ("Arithmetic"): IEEE 754 binary64 and never an exception (``1/0`` is
+``inf``, ``sqrt(-1)`` and ``(-8)^(1/3)`` are NaN, an overflow is ``±inf``); ``^`` and the
+functions whose results are not exact call :mod:`rulec.runtime.numeric` and numpy, as generated
+code does, so that both give the same bits.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
 
 from rulec import expr as ex
 from rulec.model.ir import DEFAULT_AGENT, Model
+from rulec.runtime import numeric as _num
 
 Value = float | bool
 
 
 def wrap(angle: float) -> float:
-    """Angle → (-pi, pi]."""
-    if not math.isfinite(angle):
-        return math.nan
-    r = math.pi - math.fmod(math.pi - angle, 2 * math.pi)
-    if r <= -math.pi:
-        r += 2 * math.pi
-    elif r > math.pi:
-        r -= 2 * math.pi
-    return r
+    """Angle → (-pi, pi]; NaN for a non-finite angle."""
+    return _num.scalar(_num.wrap, angle)
 
 
 def _div(a: float, b: float) -> float:
+    """IEEE division: ``a / ±0`` is ``±inf`` (the sign of ``a`` times that of the zero), ``0 / 0``
+    NaN."""
     if b != 0:
         return a / b
     if a == 0 or math.isnan(a):
@@ -38,42 +41,33 @@ def _div(a: float, b: float) -> float:
 
 
 def _pow(a: float, b: float) -> float:
-    try:
-        r = a**b
-    except ZeroDivisionError:
-        return math.inf
-    except OverflowError:
-        return math.inf
-    return r if isinstance(r, float) else math.nan
+    return _num.scalar(_num.power, a, b)
 
 
-def _safe(fn: Callable[..., float]) -> Callable[..., float]:
+def _numpy(fn: Callable[..., Any]) -> Callable[..., float]:
+    """A numpy function of float64 values, one value at a time (the bits of a batch)."""
+
     def call(*args: float) -> float:
-        try:
-            return float(fn(*args))
-        except (ValueError, OverflowError):
-            return math.nan
+        return _num.scalar(fn, *args)
 
     return call
 
 
-def _round_half_even(x: float) -> float:
-    return float(round(x)) if math.isfinite(x) else x
-
-
+# Functions of the language. Where a result is not exact (the transcendental ones), it is numpy's,
+# computed by the same loop as in generated code; abs, min, max and clip are exact in any library.
 FUNCTIONS: dict[str, Callable[..., float]] = {
-    "sin": _safe(math.sin),
-    "cos": _safe(math.cos),
-    "tan": _safe(math.tan),
-    "atan2": _safe(math.atan2),
-    "sqrt": _safe(math.sqrt),
+    "sin": _numpy(_num.sin),
+    "cos": _numpy(_num.cos),
+    "tan": _numpy(_num.tan),
+    "atan2": _numpy(_num.atan2),
+    "sqrt": _numpy(np.sqrt),
     "abs": abs,
     "min": min,
     "max": max,
     "clip": lambda x, lo, hi: min(max(x, lo), hi),
-    "hypot": _safe(math.hypot),
-    "floor": lambda x: float(math.floor(x)) if math.isfinite(x) else x,
-    "round": _round_half_even,
+    "hypot": _numpy(_num.hypot),
+    "floor": _numpy(np.floor),
+    "round": _numpy(np.round),
     "wrap": wrap,
 }
 COMPARE: dict[str, Callable[[float, float], bool]] = {
@@ -166,6 +160,46 @@ def _ref(kind: str, name: str, env: Env) -> Value:
         else:
             raise KeyError(f"cannot evaluate {kind} `{name}`")
     return env.cache[key]
+
+
+# --- constants inside expressions -----------------------------------------------------------------
+
+
+def constant_parts(model: Model, e: ex.Expr) -> Iterator[ex.Expr]:
+    """The largest numeric subexpressions of ``e`` that read only numbers, ``pi``, parameters and
+    lets over those: what is known before any state is. Bare names are left out (a parameter or
+    ``let`` is one where it is declared)."""
+    if _is_number(model, e) and _is_constant(model, e):
+        if not isinstance(e, ex.Ref):
+            yield e
+        return
+    for child in e.children():
+        yield from constant_parts(model, child)
+
+
+def _is_number(model: Model, e: ex.Expr) -> bool:
+    match e:
+        case ex.Num() | ex.Neg() | ex.Arith() | ex.Call():
+            return True
+        case ex.Ref(kind="param" | "constant" | "state" | "input"):
+            return True
+        case ex.Ref(kind="let", name=name):
+            return _is_number(model, model.lets[name].expr)
+        case ex.Cond(then=then):
+            return _is_number(model, then)
+    return False
+
+
+def _is_constant(model: Model, e: ex.Expr) -> bool:
+    for node in e.walk():
+        if isinstance(node, ex.InMode | ex.Next | ex.Name):
+            return False
+        if isinstance(node, ex.Ref) and not (
+            node.kind in ("param", "constant")
+            or (node.kind == "let" and _is_constant(model, model.lets[node.name].expr))
+        ):
+            return False
+    return True
 
 
 # --- the semantics of one agent (LANGUAGE.md §4 items 2–4) ----------------------------------------

@@ -1,19 +1,38 @@
-"""Numeric helpers of generated code: the rule language's functions with the reference semantics.
+"""The arithmetic of the rule language (LANGUAGE.md §9, "Arithmetic"), elementwise over arrays.
 
-Every function is elementwise over numpy arrays (or scalars) and follows
-:mod:`rulec.model.evaluate` exactly: ``min``/``max`` keep the first argument unless a later one
-is strictly smaller/greater (so NaN handling equals Python's ``min``/``max``), ``wrap`` maps an
-angle to (-pi, pi] with the same floating-point operations.
+Generated monitors compute with these functions on batches and the reference interpreter
+(:mod:`rulec.model.evaluate`) with :func:`scalar` on one value at a time, so both give the same
+bits: IEEE 754 binary64, numpy's float64 functions, no exception ever (``1/0`` is ``inf``,
+``sqrt(-1)`` is NaN). The functions that numpy may round differently by memory layout
+(``sin cos tan atan2 hypot`` and ``^``) read their arguments as contiguous arrays.
+``min``/``max`` keep the first argument unless a later one is strictly smaller/greater (so NaN
+handling equals Python's ``min``/``max``); ``wrap`` maps an angle to (-pi, pi]; :func:`power` is
+``^``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["batch_shape", "column", "fmax", "fmin", "stack", "wrap"]
+__all__ = [
+    "atan2",
+    "batch_shape",
+    "column",
+    "cos",
+    "fmax",
+    "fmin",
+    "hypot",
+    "power",
+    "scalar",
+    "sin",
+    "stack",
+    "tan",
+    "wrap",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -44,6 +63,65 @@ def wrap(angle: ArrayLike) -> Any:
         r = np.pi - np.fmod(np.pi - a, two_pi)
     r = np.where(r <= -np.pi, r + two_pi, np.where(r > np.pi, r - two_pi, r))
     return np.where(np.isfinite(a), r, np.nan)
+
+
+def power(base: ArrayLike, exponent: ArrayLike) -> Any:
+    """``base ^ exponent``: IEEE 754 ``pow`` (C99 Annex F), elementwise, whatever the shapes.
+
+    ``0 ^ -1`` is ``inf`` (``-inf`` for ``-0``), a negative base to a non-integer power is NaN,
+    ``(-2) ^ 3`` is -8, an overflow is ``inf`` with the sign of the exact result, ``x ^ 0`` and
+    ``1 ^ y`` are 1. ``x ^ 2`` is ``x * x``, ``x ^ -1`` is ``1 / x`` and ``x ^ 0.5`` is ``sqrt(x)``
+    (``+0`` for ``-0``, ``inf`` for ``-inf``), each correctly rounded; other powers are numpy's
+    ``np.power`` on contiguous arrays. (Numpy alone takes a faster, differently rounded path when
+    the exponent is a scalar 2, 0.5 or -1; here every shape gives the same bits.)
+    """
+    a, b = np.broadcast_arrays(np.asarray(base, np.float64), np.asarray(exponent, np.float64))
+    shape = a.shape
+    a, b = _forward(a).reshape(-1), _forward(b).reshape(-1)
+    with np.errstate(all="ignore"):
+        out = np.power(a, b)
+        out = np.where(b == 2.0, a * a, out)
+        out = np.where(b == -1.0, 1.0 / a, out)
+        root = np.where(a == -np.inf, np.inf, np.sqrt(a) + 0.0)  # + 0.0: -0 -> +0
+        out = np.where(b == 0.5, root, out)
+    return out.reshape(shape)
+
+
+def _forward(x: ArrayLike) -> Any:
+    """A float array that numpy's vector loops read (for a view with negative strides, numpy
+    takes a scalar loop that can differ in the last bit)."""
+    return np.ascontiguousarray(x, dtype=np.float64)
+
+
+def sin(x: ArrayLike) -> Any:
+    """sin, the same bits for any layout of ``x``."""
+    return np.sin(_forward(x))
+
+
+def cos(x: ArrayLike) -> Any:
+    """cos, the same bits for any layout of ``x``."""
+    return np.cos(_forward(x))
+
+
+def tan(x: ArrayLike) -> Any:
+    """tan, the same bits for any layout of ``x``."""
+    return np.tan(_forward(x))
+
+
+def atan2(y: ArrayLike, x: ArrayLike) -> Any:
+    """atan2(y, x) in (-pi, pi], the same bits for any layout."""
+    return np.arctan2(_forward(y), _forward(x))
+
+
+def hypot(x: ArrayLike, y: ArrayLike) -> Any:
+    """sqrt(x^2 + y^2) without overflow, the same bits for any layout."""
+    return np.hypot(_forward(x), _forward(y))
+
+
+def scalar(fn: Callable[..., Any], *args: float) -> float:
+    """One value of an elementwise function, computed by the same numpy loop as for a batch."""
+    with np.errstate(all="ignore"):
+        return float(fn(*(np.full(1, x, dtype=np.float64) for x in args))[0])
 
 
 def batch_shape(*arrays: NDArray[Any]) -> tuple[int, ...]:
