@@ -4,11 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rulec.diagnostics import SEVERITY_ORDER, Diagnostic, render, sort_key
 from rulec.model import Model
 from rulec.pipeline import FrontEnd, front_end
+
+if TYPE_CHECKING:
+    from rulec.checker.context import CheckOptions
 
 
 @dataclass(frozen=True)
@@ -55,20 +58,25 @@ def load(path: str | Path) -> Model:
     return front_end(path).require_model()
 
 
-def check_front_end(fe: FrontEnd, static_only: bool = False) -> CheckReport:
-    """FrontEnd → CheckReport: the static diagnostics, then (if there are none) the Z3 checks."""
+def check_front_end(
+    fe: FrontEnd, static_only: bool = False, options: CheckOptions | None = None
+) -> CheckReport:
+    """FrontEnd → CheckReport: the static diagnostics, then (if there are none) the Z3 checks,
+    within the limits of ``options`` (by default 2 s per query and 60 s in all)."""
     diagnostics = list(fe.diagnostics)
     if fe.ok and fe.model is not None and not static_only:
         from rulec.checker import check_model
 
-        diagnostics += check_model(fe.model)
+        diagnostics += check_model(fe.model, options)
     name = fe.tree.name.name if fe.tree is not None else None
     return CheckReport(fe.file, name, tuple(diagnostics), fe.sources)
 
 
-def check_file(path: str | Path, static_only: bool = False) -> CheckReport:
-    """A ruleset file → CheckReport."""
-    return check_front_end(front_end(path), static_only)
+def check_file(
+    path: str | Path, static_only: bool = False, options: CheckOptions | None = None
+) -> CheckReport:
+    """A ruleset file → CheckReport (``options``: e.g. ``CheckOptions(time_limit=10)``)."""
+    return check_front_end(front_end(path), static_only, options)
 
 
 check = check_file

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -43,6 +44,14 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("files", nargs="+", metavar="FILE", help="ruleset files (.rules)")
     c.add_argument("--format", choices=("text", "json"), default="text", help="output format")
     c.add_argument("--static-only", action="store_true", help="skip the Z3 checks")
+    c.add_argument(
+        "--timeout",
+        type=_seconds,
+        default=60.0,
+        metavar="SECONDS",
+        help="time limit of the Z3 checks of each file (default 60); what is not decided by then "
+        "is reported as solver-unknown",
+    )
     c.set_defaults(run=cmd_check)
 
     d = sub.add_parser(
@@ -122,6 +131,17 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _seconds(text: str) -> float:
+    """A positive, finite number of seconds (for --timeout)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 < value < math.inf:
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
+
+
 def _unreadable(file: str) -> bool:
     """Say so and return True if ``file`` is not there or is a folder."""
     path = Path(file)
@@ -145,6 +165,7 @@ def _print_diagnostics(diags: Sequence[Diagnostic], sources: dict[str, str]) -> 
 
 def cmd_check(args: argparse.Namespace) -> int:
     from rulec.api import check_file
+    from rulec.checker.context import CheckOptions
 
     status = EXIT_OK
     reports = []
@@ -152,7 +173,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         if _unreadable(file):
             status = EXIT_USAGE
             continue
-        report = check_file(file, static_only=args.static_only)
+        report = check_file(file, args.static_only, CheckOptions(time_limit=args.timeout))
         reports.append(report)
         if not report.ok and status != EXIT_USAGE:
             status = EXIT_ERRORS

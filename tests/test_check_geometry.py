@@ -16,8 +16,9 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rulec.checker import geometry as geo
+from rulec.checker.context import CheckOptions
 from rulec.checker.encode import Encoder, num, valuations
-from rulec.checker.visibility import enclosing_radius, fits_sector
+from rulec.checker.visibility import enclosing_radius, sensor_fit
 from rulec.checker.witness import Cover, Geometry
 from rulec.diagnostics import Span
 from rulec.expr import Num
@@ -222,5 +223,6 @@ def test_enclosing_radius_is_the_smallest_circle(points: list[tuple[float, float
 def test_a_disc_fits_a_sensor_sector_exactly_when_the_closed_form_says(fov: float) -> None:
     rho, reach = 100.0, 1000.0
     fits = rho / math.sin(math.radians(fov) / 2) + rho <= reach or fov >= 180
-    points = geo.boundary(geo.NumSector(0, rho, 0, 360), 10.0)
-    assert fits_sector(points, reach, math.radians(fov), 2000) == ("sat" if fits else "unsat")
+    disc = geo.NumSector(0, rho, 0, 360)
+    found = sensor_fit(disc, reach, math.radians(fov), CheckOptions())
+    assert found.status == ("fits" if fits else "no")

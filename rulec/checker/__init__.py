@@ -34,7 +34,7 @@ def check_model(model: Model, options: CheckOptions | None = None) -> list[Diagn
     from rulec.checker.context import CheckContext, CheckOptions
     from rulec.checker.encode import regions_of, valuations
 
-    opts = options or CheckOptions()
+    opts = (options or CheckOptions()).started()
     out = regions.check_empty_regions(model)
     if out:  # an empty region would only make the other checks noisy
         return sorted(out, key=sort_key)
@@ -45,8 +45,9 @@ def check_model(model: Model, options: CheckOptions | None = None) -> list[Diagn
     found, contexts = [], []
     for valuation in valuations(model):
         ctx = CheckContext(model, valuation, opts)
-        for fact in ctx.geometry.initial_facts(relevant):
-            ctx.learn(fact)
+        if not opts.out_of_time():  # the facts only sharpen queries that could still run
+            for fact in ctx.geometry.initial_facts(relevant):
+                ctx.learn(fact)
         diagnostics = rules.check_rules(ctx) + decoders.check_decoders(ctx)
         more, reachable = reach.check_reach(ctx)
         diagnostics += more + reach.check_chattering(ctx, reachable)

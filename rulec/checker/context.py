@@ -10,12 +10,15 @@
    Model on the values found (the reference interpreter): if that fails, the outcome is ``unknown``.
 
 So "sat" comes with a situation that truly realises it, "unsat" is a proof, and anything else is
-``unknown`` with Z3's reason.
+``unknown`` with Z3's reason. Each query's timeout is ``CheckOptions.timeout_ms``, cut to what is
+left before the check's deadline; once that has passed, every goal is ``unknown`` at once (the
+reason says that the time limit ran out).
 """
 
 from __future__ import annotations
 
 import random
+import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
@@ -32,13 +35,44 @@ from rulec.model.ir import Model, Rule
 
 @dataclass(frozen=True)
 class CheckOptions:
-    """Limits of the Z3 checks."""
+    """Limits of the Z3 checks.
+
+    ``time_limit`` bounds the whole check of one Model: :func:`rulec.checker.check_model` sets
+    ``deadline`` from it when it starts, and every query after the deadline is answered "unknown"
+    (so each check left undone becomes a solver-unknown finding, never a proof)."""
 
     timeout_ms: int = 2000  # per query
     induction_depth: int = 12  # largest k tried by k-induction
     bmc_depth: int = 20  # bounded model checking depth when induction fails
     max_refinements: int = 200  # geometry facts learnt for one goal before giving up
     max_cycles: int = 5  # chattering cycles reported per valuation
+    time_limit: float | None = 60.0  # seconds for the whole check of one Model; None: no limit
+    deadline: float | None = None  # time.monotonic() when the time limit runs out
+
+    def __post_init__(self) -> None:
+        if self.time_limit is not None and not self.time_limit > 0:
+            raise ValueError(f"the time limit must be positive, not {self.time_limit!r} s")
+
+    def started(self) -> CheckOptions:
+        """These options with the deadline set from now (kept if it is set already)."""
+        if self.deadline is not None or self.time_limit is None:
+            return self
+        return replace(self, deadline=time.monotonic() + self.time_limit)
+
+    def out_of_time(self) -> bool:
+        """The deadline has passed."""
+        return self.deadline is not None and time.monotonic() >= self.deadline
+
+    def query_ms(self) -> int:
+        """The timeout of the next query: ``timeout_ms``, or less if the deadline is nearer."""
+        if self.deadline is None:
+            return self.timeout_ms
+        left = int((self.deadline - time.monotonic()) * 1000)
+        return max(1, min(self.timeout_ms, left))
+
+    def budget_reason(self) -> str:
+        """Why a query was not run or not finished: the time limit ran out."""
+        return f"the time limit of {self.time_limit:g} s for the whole check ran out"
 
 
 @dataclass(frozen=True)
@@ -105,7 +139,7 @@ class CheckContext:
         self.model, self.valuation, self.options = model, valuation, options
         self.solver = z3.Solver()
         self.solver.set("timeout", options.timeout_ms)
-        self.geometry = Geometry(model, valuation, options.timeout_ms)
+        self.geometry = Geometry(model, valuation, options.query_ms())
         self.encoders: dict[str, Encoder] = {}
         self.facts: list[Cover] = []
         self.base = self.encoder("")
@@ -152,11 +186,15 @@ class CheckContext:
         """A goal → sat with a realised situation, unsat, or unknown (see the module docstring)."""
         self.flush()
         for _ in range(self.options.max_refinements):
+            if self.options.out_of_time():
+                return Outcome("unknown", reason=self.options.budget_reason())
             status, raw = self._check(goal)
             if raw is None:
                 return Outcome(status, reason=self._reason(status))
             steps = self._realise(goal, raw)
             if steps is None:
+                if self.options.out_of_time():
+                    return Outcome("unknown", reason=self.options.budget_reason())
                 return Outcome("unknown", reason="Z3 could not place witness points")
             if isinstance(steps, Cover):
                 self.learn(self._generalise(steps))
@@ -178,6 +216,8 @@ class CheckContext:
     def _reason(self, status: Status) -> str:
         if status != "unknown":
             return ""
+        if self.options.out_of_time():
+            return self.options.budget_reason()
         reason = str(self.solver.reason_unknown())
         if reason in ("timeout", "canceled"):
             return f"timeout after {self.options.timeout_ms / 1000:g} s"
@@ -188,6 +228,7 @@ class CheckContext:
         self.solver.push()
         try:
             self.solver.add(*goal.terms)
+            self.solver.set("timeout", self.options.query_ms())
             result = self.solver.check()
             if result != z3.sat:
                 return ("unsat" if result == z3.unsat else "unknown"), None
