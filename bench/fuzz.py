@@ -640,6 +640,7 @@ def _strict_json(payload: Any, what: str) -> None:
 def run_rules(path: Path, rng: random.Random, query_ms: int) -> str:
     """A ruleset through every stage a user runs; "diagnostic" or "clean"."""
     from rulec.api import CheckReport
+    from rulec.automaton import write_graph
     from rulec.checker import check_model
     from rulec.checker.context import CheckOptions
     from rulec.diagnostics import RulecError, render_all
@@ -653,6 +654,7 @@ def run_rules(path: Path, rng: random.Random, query_ms: int) -> str:
     diagnostics = list(fe.diagnostics)
     if fe.ok and fe.model is not None:
         dump_model(fe.model)
+        write_graph(fe.model, path.with_suffix(".dot"))  # `rulec graph FILE -o FILE.dot`
         options = CheckOptions(timeout_ms=query_ms, induction_depth=4, bmc_depth=6)
         diagnostics += check_model(fe.model, options)
     name = fe.tree.name.name if fe.tree is not None else None
@@ -755,12 +757,15 @@ def run_scenario_cli(path: Path, out: Path) -> str:
         raise Internal(f"rulec simulate exited with status {status}")
     if "Traceback" in stderr.getvalue() or "Traceback" in stdout.getvalue():
         raise Internal("rulec simulate printed a traceback: " + stderr.getvalue()[-300:])
-    verdicts = out / "verdicts.json"
-    if verdicts.is_file():
+    for name in ("verdicts.json", "log.jsonl"):
+        if not (out / name).is_file():
+            continue
+        text = (out / name).read_text(encoding="utf-8")
         try:
-            json.loads(verdicts.read_text(encoding="utf-8"), parse_constant=_no_constant)
+            for line in [text] if name.endswith(".json") else text.splitlines():
+                json.loads(line, parse_constant=_no_constant)
         except ValueError as err:
-            raise Internal(f"verdicts.json is not strict JSON: {err}") from None
+            raise Internal(f"{name} is not strict JSON: {err}") from None
     if status != 0 and not (stderr.getvalue() + stdout.getvalue()).strip():
         raise Internal(f"rulec simulate exited with status {status} and said nothing")
     return "clean" if status == 0 else "diagnostic"
@@ -947,7 +952,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("-v", "--verbose", action="store_true", help="a line per input")
     args = p.parse_args(argv)
 
+    seen: list[Outcome] = []
+    began = time.perf_counter()
+
     def progress(o: Outcome) -> None:
+        seen.append(o)
+        if not args.verbose and len(seen) % 500 == 0:
+            print(Summary(seen, time.perf_counter() - began).line(), file=sys.stderr, flush=True)
         if args.verbose or o.status in ("internal", "hang"):
             print(f"{o.case.index} {o.case.kind} {o.status} {o.seconds:.2f}s {o.detail} "
                   f"[{o.case.origin[:200]}]", flush=True)  # fmt: skip
