@@ -819,8 +819,6 @@ def drawing_only() -> Iterator[None]:
 
 def run_case(case: Case, timeout: float, workdir: Path, query_ms: int = 250) -> Outcome:
     """One input through the pipeline, within ``timeout`` seconds."""
-    from rulec.diagnostics import RulecError
-
     folder = workdir / f"case{case.index}"
     shutil.rmtree(folder, ignore_errors=True)
     folder.mkdir(parents=True)
@@ -839,9 +837,7 @@ def run_case(case: Case, timeout: float, workdir: Path, query_ms: int = 250) -> 
                     status = run_rules(folder / case.entry, rng, query_ms)
         except Hang:
             status, detail = "hang", f"over the limit of {timeout:g} s"
-        except RulecError:
-            status = "diagnostic"  # the documented way an API entry point refuses a ruleset
-        except Exception as err:
+        except Exception as err:  # RulecError too: these stages return it, or the CLI catches it
             status, detail = "internal", _last_frame(err)
     seconds = time.perf_counter() - start
     if seconds > timeout and status != "hang":  # time spent in Z3 is not interruptible
