@@ -5,8 +5,9 @@ for the checker), its δ and its property semantics are implemented here, and re
 membership signatures of the points of an integer grid, by membership code of its own. It explores
 the finite abstraction explicitly: the modes a step may start from, by breadth-first search over
 every realisable assignment of the sub-events, and from each mode every sequence of d + 1 inputs
-(d the ``next`` depth of the property). The shortest violation is at the search distance of the
-nearest mode from which some input sequence falsifies the property.
+(d how far the property looks ahead through ``next``, ``within`` and ``until``, which the oracle
+interprets directly, not by their expansion). The shortest violation is at the search distance of
+the nearest mode from which some input sequence falsifies the property.
 
 The checker must never say ``proved`` where the oracle finds a violation, never ``violated`` where
 it finds none, find the violation at the same step, and print a run that the oracle replays: every
@@ -76,7 +77,9 @@ def feasible(regions: tuple[str, ...]) -> tuple[Mapping[str, bool], ...]:
 
 # --- formulas: the oracle's own trees ------------------------------------------------------------
 
-Formula = tuple[Any, ...]  # ("var", name) | ("in", mode) | ("not", f) | (op, f, g) | ("next", f)
+Formula = tuple[Any, ...]
+# ("var", name) | ("in", mode) | ("not", f) | (op, f, g) | ("next", f) | ("within", n, f)
+# | ("until", n, f, g)
 
 
 def text(f: Formula) -> str:
@@ -88,6 +91,10 @@ def text(f: Formula) -> str:
             return f"not ({text(a)})"
         case ("next", a):
             return f"next({text(a)})"
+        case ("within", n, a):
+            return f"(within {n} periods ({text(a)}))"
+        case ("until", n, a, b):
+            return f"(({text(a)}) until ({text(b)}) within {n} periods)"
         case (op, a, b):
             return f"({text(a)}) {op} ({text(b)})"
     raise AssertionError(f)
@@ -98,6 +105,10 @@ def depth(f: Formula) -> int:
     match f:
         case ("next", a):
             return 1 + depth(a)
+        case ("within", n, a):
+            return n + depth(a)
+        case ("until", n, a, b):
+            return n + max(depth(a), depth(b))
         case ("not", a):
             return depth(a)
         case (op, a, b) if op in ("and", "or", "implies"):
@@ -146,6 +157,15 @@ class Rules:
                 return run[k][0] == m
             case ("next", a):
                 return self.value(a, run, k + 1)
+            case ("within", n, a):
+                return any(self.value(a, run, k + j) for j in range(n + 1))
+            case ("until", n, a, b):
+                for j in range(n + 1):
+                    if self.value(b, run, k + j):
+                        return True
+                    if not self.value(a, run, k + j):
+                        return False
+                return False
             case ("not", a):
                 return not self.value(a, run, k)
             case ("and", a, b):
@@ -227,17 +247,26 @@ def properties(atoms: Sequence[str], modes: Sequence[str]) -> st.SearchStrategy[
         lambda sub: st.one_of(
             st.tuples(st.just("not"), sub),
             st.tuples(st.just("next"), sub),
+            st.tuples(st.just("within"), st.integers(0, 1), sub),
             st.tuples(st.sampled_from(["and", "or", "implies"]), sub, sub),
         ),
         max_leaves=4,
     )
-    later = st.one_of(leaf, st.tuples(st.just("next"), leaf))
+    bound = st.integers(0, 2)
+    later = st.one_of(
+        leaf,
+        st.tuples(st.just("next"), leaf),
+        st.tuples(st.just("within"), bound, leaf),
+        st.tuples(st.just("until"), bound, leaf, leaf),
+    )
     shaped = st.one_of(
         st.tuples(st.just("implies"), f, mode),
         st.tuples(st.just("implies"), mode, later),
         st.tuples(st.just("implies"), st.tuples(st.just("and"), mode, f), later),
         st.tuples(st.just("not"), st.tuples(st.just("and"), mode, later)),
         st.tuples(st.just("or"), st.tuples(st.just("not"), mode), st.tuples(st.just("not"), mode)),
+        st.tuples(st.just("implies"), leaf, st.tuples(st.just("within"), bound, leaf)),
+        st.tuples(st.just("until"), bound, leaf, leaf),
     )
     return st.one_of(free, shaped).filter(lambda p: depth(p) <= 2)
 
