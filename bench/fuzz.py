@@ -664,6 +664,8 @@ def run_rules(path: Path, rng: random.Random, query_ms: int) -> str:
     errors = {d.code for d in diagnostics if d.severity == "error"}
     if fe.model is None or errors - {"property-violated"}:
         return "diagnostic"  # a property is about the rules, not about what the monitor computes
+    if not any(d.code == "solver-unknown" for d in diagnostics):
+        replay_findings(fe.model, diagnostics, rng)
     try:
         exercise_monitor(path, fe.model, rng)
     except RulecError:
@@ -732,6 +734,45 @@ def exercise_monitor(path: Path, model: Any, rng: random.Random) -> None:
     finally:
         for key in [k for k in sys.modules if k.startswith(m.__name__)]:
             del sys.modules[key]
+
+
+def replay_findings(model: Any, diagnostics: Sequence[Any], rng: random.Random) -> None:
+    """What Z3 proved, against the reference interpreter in random situations that can occur.
+
+    The sub-events come from random points placed in the regions' frame (so they respect the
+    geometry), the states are moderate. With no ``conflict`` found, no two rules to different
+    modes may be enabled together; a rule found dead (with one agent type) may never be enabled.
+    """
+    from rulec.model import evaluate as ev
+    from rulec.model import reference
+
+    dead = (
+        {d.span for d in diagnostics if d.code == "dead-rule"} if len(model.agents) == 1 else set()
+    )
+    for _ in range(20):
+        agent = rng.choice(list(model.agents))
+        scale = rng.choice([10.0, 100.0, 1000.0])
+        points = [(rng.uniform(-scale, scale), rng.uniform(-scale, scale)) for _ in range(3)]
+        sub = reference.subevents(model, (0.0, 0.0, 0.0), points[: rng.randint(0, 3)], agent)
+        q = {s: rng.choice([0.0, 1.0, -1.0, rng.uniform(-scale, scale)]) for s in model.state_names}
+        for mode in model.modes:
+            try:
+                enabled = ev.enabled_rules(model, mode, sub, q, agent)
+            except (ArithmeticError, ValueError):
+                continue  # no claim where the interpreter cannot compute
+            rules = [model.rules[i] for i in enabled]
+            if len({r.target for r in rules}) > 1:
+                names = ", ".join(f"{r.span}" for r in rules)
+                raise Internal(
+                    f"no conflict found, yet in mode {mode} (agent {agent!r}) the rules at {names} "
+                    f"are enabled together with sub-events {sub} and state {q}"
+                )
+            for r in rules:
+                if r.guard_span in dead:
+                    raise Internal(
+                        f"the rule at {r.span} was found dead, yet it is enabled in mode {mode} "
+                        f"with sub-events {sub} and state {q}"
+                    )
 
 
 def _cheap(model: Any, modes: Sequence[str], subevents: dict[str, bool | None]) -> bool:

@@ -167,3 +167,25 @@ def test_failing_inputs_are_saved(tmp_path: Path) -> None:
     folder = fuzz.save_case(fuzz.Outcome(case, "internal", 1.5, "ValueError: no"), tmp_path)
     assert (folder / "a.toml").read_bytes() == b"x = 1" and (folder / "r.rules").is_file()
     assert "ValueError: no" in (folder / "outcome.txt").read_text(encoding="utf-8")
+
+
+def test_findings_are_replayed_against_the_interpreter() -> None:
+    """A conflict the checker did not report, or a live rule it called dead, is caught; the
+    checker's true findings pass."""
+    from rulec.checker import check_model
+    from rulec.diagnostics import Diagnostic
+    from rulec.pipeline import load
+
+    data = ROOT / "tests" / "data" / "check"
+    conflicting = load(data / "conflict.bad.rules")
+    with pytest.raises(fuzz.Internal, match="no conflict found"):
+        fuzz.replay_findings(conflicting, [], random.Random(0))
+
+    dead = load(data / "dead-rule.bad.rules")
+    findings = check_model(dead)
+    assert any(d.code == "dead-rule" for d in findings)
+    fuzz.replay_findings(dead, findings, random.Random(0))  # really dead: nothing raised
+    alive = next(r for r in dead.rules if r.target == "Stop")
+    wrong = [Diagnostic("dead-rule", "warning", "claimed dead", alive.guard_span)]
+    with pytest.raises(fuzz.Internal, match="found dead"):
+        fuzz.replay_findings(dead, wrong, random.Random(0))
