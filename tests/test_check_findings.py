@@ -35,6 +35,8 @@ CODES = {
     "unmonitorable",
     "property-violated",
     "solver-unknown",
+    "indistinguishable",
+    "costly-prediction",
 }
 EXPECT = re.compile(r"#\s*expect:\s*([a-z, -]+)$")
 

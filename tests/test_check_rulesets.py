@@ -1,7 +1,8 @@
 """Tests of ``rulec check`` on the shipped rulesets, through the API and the command line.
 
-Every shipped ruleset must check without errors or warnings; its properties must be proved; Z3 is
-imported only by the checks themselves.
+Every shipped ruleset must check without errors, and without warnings but the detectability
+warnings it is known to have; its properties must be proved; Z3 is imported only by the checks
+themselves.
 """
 
 from __future__ import annotations
@@ -20,10 +21,26 @@ ROOT = Path(__file__).resolve().parent.parent
 RULESETS = sorted((ROOT / "rulesets").glob("*.rules"))
 
 
+# planet.rules' header: Goal and Fast differ by 4-5.5 m within a period, under the 6 m accuracy
+# (intended); Right and Fast come as close when both turn at the maximum rate and only the speed
+# differs.
+INDISTINGUISHABLE = {"example1.rules": set(), "planet.rules": {("Goal", "Fast"), ("Right", "Fast")}}
+
+
 @pytest.mark.parametrize("path", RULESETS, ids=lambda p: p.name)
-def test_a_shipped_ruleset_has_no_errors_or_warnings(path: Path) -> None:
+def test_a_shipped_ruleset_has_no_errors_or_unexpected_warnings(path: Path) -> None:
     report = check_file(path)
-    assert [d for d in report.diagnostics if d.severity != "info"] == [], report.to_text()
+    others = [d for d in report.diagnostics if d.severity != "info"]
+    pairs = {tuple(d.counterexample["modes"]) for d in others if d.code == "indistinguishable"}
+    assert [d for d in others if d.code != "indistinguishable"] == [], report.to_text()
+    assert pairs == INDISTINGUISHABLE.get(path.name, set()), report.to_text()
+
+
+def test_check_of_every_shipped_ruleset_exits_0_with_its_warnings(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["check", *map(str, RULESETS)]) == 0
+    assert "warning[indistinguishable]" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("path", RULESETS, ids=lambda p: p.name)

@@ -8,6 +8,8 @@ The stages, each a module named for the findings it produces:
     decoders    input-domain
     reach       unreachable-mode, chattering
     properties  property-proved, property-violated
+    detect      indistinguishable              the generated monitor's paths from sampled states
+    cost        costly-prediction              the exact predictor's case split, counted
     (all)       solver-unknown                 whenever Z3 cannot decide: nothing is claimed
 
 :mod:`~rulec.checker.encode` turns Model expressions into Z3 terms, :mod:`~rulec.checker.geometry`
@@ -32,6 +34,8 @@ def check_model(model: Model, options: CheckOptions | None = None) -> list[Diagn
     """Model → the findings of every Z3 check, in source order."""
     from rulec.checker import decoders, properties, reach, regions, report, rules, visibility
     from rulec.checker.context import CheckContext, CheckOptions
+    from rulec.checker.cost import check_cost
+    from rulec.checker.detect import check_detectability
     from rulec.checker.encode import regions_of, valuations
 
     opts = (options or CheckOptions()).started()
@@ -55,6 +59,8 @@ def check_model(model: Model, options: CheckOptions | None = None) -> list[Diagn
         contexts.append((valuation, ctx, reachable))
     out += _unique(report.merge(found, list(model.agents)))
     out += properties.check_properties(contexts)
+    reachable_by_agent = {a: seen for v, _, seen in contexts for a in v.agents}
+    out += check_detectability(model, reachable_by_agent) + check_cost(model)
     return sorted(out, key=sort_key)
 
 

@@ -206,8 +206,9 @@ def differ(p: Paths, a: int, b: int) -> NDArray[np.bool_]:
     out = np.ones(p.states.shape[0], dtype=bool)
     for j in (a, b):
         ua, ub = p.inputs(a, j), p.inputs(b, j)
-        tol = 1e-12 * (1.0 + np.maximum(np.abs(ua), np.abs(ub)))
-        out &= np.all(np.any(~(np.abs(ua - ub) <= tol), axis=-1), axis=-1)
+        with np.errstate(all="ignore"):
+            tol = 1e-12 * (1.0 + np.maximum(np.abs(ua), np.abs(ub)))
+            out &= np.all(np.any(~(np.abs(ua - ub) <= tol), axis=-1), axis=-1)
     return out
 
 
@@ -233,7 +234,7 @@ def search(
     jobs: list[tuple[PairResult, int, int, NDArray[np.int64]]] = []
     for a in range(len(modes)):
         for b in range(a + 1, len(modes)):
-            sep = np.asarray(hausdorff(p.positions[:, a], p.positions[:, b]), dtype=float)
+            sep = _distance(p.positions[:, a], p.positions[:, b])
             counted = differ(p, a, b) & np.isfinite(sep)
             within = counted & (sep <= acc)
             for k, agent in enumerate(agents):
@@ -284,6 +285,13 @@ def _follow(
         res.apart[m, f] = _latest(apart[part])
 
 
+def _distance(a: Array, b: Array) -> Array:
+    """Sampled paths (..., S + 1, 2) → the monitors' Hausdorff distance (...), NaN where a path
+    overflowed."""
+    with np.errstate(all="ignore"):
+        return np.asarray(hausdorff(a, b), dtype=float)
+
+
 def _latest(periods: NDArray[np.int64]) -> int | None:
     """The latest period over some states, None when one of them is 0 (never, within PERSIST)."""
     return None if (periods == 0).any() else int(periods.max())
@@ -313,7 +321,7 @@ def persist(
             rows = np.concatenate([P, P, P])
             samples = core.simulate(both, np.concatenate([q_fly, q_fly, q_rule]), rows)
             xy = core.positions(both[:, None], samples, rows[:, None, :])
-        sep = np.asarray(hausdorff(xy[n : 2 * n], xy[:n]), dtype=float)
+        sep = _distance(xy[n : 2 * n], xy[:n])
         flagged[(flagged == 0) & (sep > acc)] = k
         q_fly, q_rule = samples[:n, -1], samples[2 * n :, -1]
         apart[(apart == 0) & (_gap(core, q_fly, q_rule, P, flown, rules) > acc)] = k
@@ -374,7 +382,9 @@ def _kept_up(modes: Sequence[str], pair: tuple[int, int], results: Sequence[Pair
             continue
         what = f"`{modes[flown]}` flown for `{modes[rules]}`"
         if any(g is None for g in got):
-            parts.append(f"{what} is not flagged within {PERSIST} periods from some of them")
+            parts.append(
+                f"{what} is not flagged within {PERSIST} periods from some of those states"
+            )
         else:
             parts.append(f"{what} is flagged by period {max(g for g in got if g is not None)}")
     return "kept up, " + " and ".join(parts)
@@ -383,9 +393,9 @@ def _kept_up(modes: Sequence[str], pair: tuple[int, int], results: Sequence[Pair
 def _hint(acc: float) -> str:
     return (
         "lengthen the period, or make the two laws differ more; measurement noise only narrows "
-        "the margin: a deviation is flagged for sure only if it also exceeds what the noise moves "
-        f"the measured start and samples (3σ√2 each, in 3σ bounds) beyond the accuracy "
-        f"{number(acc)}"
+        "the margin: the measured start and every measured sample may stray by 3σ√2 (in 3σ "
+        f"bounds), so a deviation is flagged for sure only if it exceeds the accuracy "
+        f"{number(acc)} by more than that"
     )
 
 
