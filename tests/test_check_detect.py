@@ -18,7 +18,8 @@ import pytest
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
-from rulec.checker import cost, detect
+from rulec.checker import check_model, cost, detect
+from rulec.checker.context import CheckOptions
 from rulec.codegen.loader import load_monitor
 from rulec.diagnostics import Diagnostic
 from rulec.model import evaluate as ev
@@ -138,6 +139,17 @@ def test_planet_at_half_a_second_and_30_cm_is_caught(tmp_path: Path) -> None:
     assert ("Goal", "Fast") in pairs(found)
     d = next(d for d in found if d.counterexample and d.counterexample["modes"] == ["Goal", "Fast"])
     assert d.message.endswith("(for agent type `Skywalker`)")
+
+
+def test_out_of_time_the_search_is_not_run() -> None:
+    found = check_model(load(PLANET), CheckOptions(time_limit=1e-9))
+    assert [d.code for d in found if d.code in ("indistinguishable", "costly-prediction")] == []
+    (d,) = [d for d in found if d.span is None]
+    assert (d.code, d.severity) == ("solver-unknown", "warning")
+    assert d.message == (
+        "the modes the monitors cannot tell apart were not searched (the time limit of 1e-09 s for "
+        "the whole check ran out); nothing is claimed about them"
+    )
 
 
 def test_no_visibility_no_detectability() -> None:

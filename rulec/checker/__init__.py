@@ -35,7 +35,7 @@ def check_model(model: Model, options: CheckOptions | None = None) -> list[Diagn
     from rulec.checker import decoders, properties, reach, regions, report, rules, visibility
     from rulec.checker.context import CheckContext, CheckOptions
     from rulec.checker.cost import check_cost
-    from rulec.checker.detect import check_detectability
+    from rulec.checker.detect import check_detectability, not_searched
     from rulec.checker.encode import regions_of, valuations
 
     opts = (options or CheckOptions()).started()
@@ -60,7 +60,11 @@ def check_model(model: Model, options: CheckOptions | None = None) -> list[Diagn
     out += _unique(report.merge(found, list(model.agents)))
     out += properties.check_properties(contexts)
     reachable_by_agent = {a: seen for v, _, seen in contexts for a in v.agents}
-    out += check_detectability(model, reachable_by_agent) + check_cost(model)
+    if opts.out_of_time():  # the search is no Z3 query: it would run past the limit
+        out.append(not_searched(opts.budget_reason()))
+    else:
+        out += check_detectability(model, reachable_by_agent)
+    out += check_cost(model)
     return sorted(out, key=sort_key)
 
 

@@ -78,6 +78,18 @@ def check_detectability(
     return [finding(model, pair, results) for pair, results in found.items()]
 
 
+def not_searched(reason: str) -> Diagnostic:
+    """The finding when the search could not run (the check's time limit ran out)."""
+    return Diagnostic(
+        "solver-unknown",
+        "warning",
+        f"the modes the monitors cannot tell apart were not searched ({reason}); nothing is "
+        "claimed about them",
+        None,
+        "raise the time limit (`rulec check --timeout SECONDS`)",
+    )
+
+
 def _monitor(model: Model) -> ModuleType:
     from rulec.codegen.loader import load_model_monitor
 
