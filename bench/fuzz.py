@@ -637,8 +637,9 @@ def _strict_json(payload: Any, what: str) -> None:
         raise Internal(f"{what}: a non-finite number in the JSON output ({err})") from None
 
 
-def run_rules(path: Path, rng: random.Random, query_ms: int) -> str:
-    """A ruleset through every stage a user runs; "diagnostic" or "clean"."""
+def run_rules(path: Path, rng: random.Random, query_ms: int, budget: float) -> str:
+    """A ruleset through every stage a user runs, the check within ``budget`` seconds (its own
+    time limit, which ends in solver-unknown findings); "diagnostic" or "clean"."""
     from rulec.api import CheckReport
     from rulec.automaton import write_graph
     from rulec.checker import check_model
@@ -655,7 +656,9 @@ def run_rules(path: Path, rng: random.Random, query_ms: int) -> str:
     if fe.ok and fe.model is not None:
         dump_model(fe.model)
         write_graph(fe.model, path.with_suffix(".dot"))  # `rulec graph FILE -o FILE.dot`
-        options = CheckOptions(timeout_ms=query_ms, induction_depth=4, bmc_depth=6)
+        options = CheckOptions(
+            timeout_ms=query_ms, induction_depth=4, bmc_depth=6, time_limit=budget
+        )
         diagnostics += check_model(fe.model, options)
     name = fe.tree.name.name if fe.tree is not None else None
     report = CheckReport(fe.file, name, tuple(diagnostics), fe.sources)
@@ -875,7 +878,7 @@ def run_case(case: Case, timeout: float, workdir: Path, query_ms: int = 250) -> 
                 if case.entry.endswith(".toml"):
                     status = run_scenario_cli(folder / case.entry, folder / "out")
                 else:
-                    status = run_rules(folder / case.entry, rng, query_ms)
+                    status = run_rules(folder / case.entry, rng, query_ms, timeout / 3)
         except Hang:
             status, detail = "hang", f"over the limit of {timeout:g} s"
         except Exception as err:  # RulecError too: these stages return it, or the CLI catches it
