@@ -26,6 +26,7 @@ from rulec.model import evaluate as ev
 from rulec.model.ir import Model
 from rulec.pipeline import load
 from rulec.runtime import kleene
+from rulec.sim.run import simulate_file
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANET = ROOT / "rulesets" / "planet.rules"
@@ -139,6 +140,48 @@ def test_planet_at_half_a_second_and_30_cm_is_caught(tmp_path: Path) -> None:
     assert ("Goal", "Fast") in pairs(found)
     d = next(d for d in found if d.counterexample and d.counterexample["modes"] == ["Goal", "Fast"])
     assert d.message.endswith("(for agent type `Skywalker`)")
+
+
+PAIR = """ruleset = "planet.rules"
+duration = 40.0
+seed = 1
+[sensing]
+noise = 0.0
+[communication]
+range = 3000.0
+[[agent]]
+name = "A1"
+state = { x = 0.0, y = 350.0, psi = 0.0, v = 18.0 }
+params = { gx = 9000.0, gy = 350.0 }
+[[agent]]
+name = "A2"
+state = { x = 0.0, y = 0.0, psi = 0.0, v = 18.0 }
+params = { gx = 9000.0, gy = 0.0 }
+behavior = { kind = "swap", mode = "Goal", instead = "Fast" }
+"""
+
+
+@pytest.mark.parametrize(("accuracy", "caught"), [("6.0", False), ("3.0", True)])
+def test_simulate_does_what_the_finding_says(tmp_path: Path, accuracy: str, caught: bool) -> None:
+    """A2 flies Fast wherever the rules choose Goal, A1 beside it sees all its regions (A2 is in
+    A1's ring, so the rules hold Goal): at accuracy 6 the checker says Fast kept up for Goal is not
+    flagged, and it is not in 20 periods; at 3 the default type has no such finding, and A2 is
+    flagged in the first period."""
+    model = variant(tmp_path, PLANET, "accuracy 6.0", f"accuracy {accuracy}")
+    (tmp_path / "pair.toml").write_text(PAIR)
+    found = [
+        d
+        for d in detect.check_detectability(model)
+        if d.counterexample and d.counterexample["modes"] == ["Goal", "Fast"]
+    ]
+    result = simulate_file(tmp_path / "pair.toml")
+    if caught:
+        assert all(d.message.endswith("(for agent type `Skywalker`)") for d in found)
+        assert result.reputation("A1", "A2") == ("misbehaving", 0)
+    else:
+        (d,) = found
+        assert "`Fast` flown for `Goal` is not flagged within 20 periods" in d.message
+        assert result.reputation("A1", "A2") == ("cooperative", None)
 
 
 def test_out_of_time_the_search_is_not_run() -> None:
