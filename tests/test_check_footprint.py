@@ -175,20 +175,36 @@ def fit(s: geo.NumShape, radius: float, fov_deg: float | None) -> Fit:
         (geo.NumBox(0, 30, 0, 40), 36.1, 180.0, "fits"),
         (geo.NumBox(0, 30, 0, 40), 36.0, 180.0, "no"),
         (geo.NumBox(0, 30, 0, 40), 36.0, 270.0, "no"),
+        # no field of view: nothing with an area fits
+        (geo.NumBox(0, 30, 0, 40), 1000.0, 0.0, "no"),
+        (geo.NumSector(0, 100, 0, 360), 1000.0, -10.0, "no"),
     ],
 )
 def test_known_fits(shape: geo.NumShape, radius: float, fov: float | None, want: str) -> None:
     assert fit(shape, radius, fov).status == want
 
 
-def test_a_notch_is_no_proof() -> None:
-    """A ring open by 2 degrees fits a 357-degree sensor of range 401 from inside its notch (that
-    placement is not searched for): the answer may be unknown, never "no"."""
-    ring = geo.NumSector(100, 300, 1, 358)
-    apex = (110.0, 0.0)
-    assert np.all(in_footprint(dense(ring), apex, math.pi, 411.0, math.radians(357)))
-    assert fit(ring, 411.0, 357.0).status != "no"
-    assert fit(ring, 599.0, 357.0).status != "no"
+@pytest.mark.parametrize(
+    ("ring", "apex", "heading", "radius"),
+    [
+        # open by 2 degrees, it fits a 357-degree sensor from inside its notch
+        (geo.NumSector(100, 300, 1, 358), (110.0, 0.0), 180.0, 411.0),
+        # 120 degrees wide, it fits a 300-degree sensor from the edge of its hole
+        (geo.NumSector(100, 300, 0, 120), (100 * 0.5, 100 * 0.75**0.5), 60.0, 265.0),
+    ],
+)
+def test_a_sensor_wider_than_180_degrees_fits_a_ring_from_inside(
+    ring: geo.NumSector, apex: tuple[float, float], heading: float, radius: float
+) -> None:
+    fov = 357.0 if ring.width > 300 else 300.0
+    assert np.all(in_footprint(dense(ring), apex, math.radians(heading), radius, math.radians(fov)))
+    found = fit(ring, radius, fov)
+    assert found.status == "fits" and found.placement is not None
+    assert np.all(
+        in_footprint(
+            dense(ring), found.placement.apex, found.placement.heading, radius, math.radians(fov)
+        )
+    )
 
 
 def test_the_search_stops_at_the_time_limit() -> None:

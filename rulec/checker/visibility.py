@@ -26,8 +26,8 @@ Deciding the fit takes geometry, not Z3 (:func:`sensor_fit`):
   circumscribed) fits the sector of opening min(F, 180°) at the interval's centre.
 - A field of view over 180 degrees fits a convex region (a box, a sector from range 0 at most 180
   degrees wide) only where a half-plane does, so it is decided as 180 degrees. A region that is not
-  convex may also fit with the observer inside one of its notches; that is tried with the observer
-  at the region's centre only, so such a fit may be left undecided.
+  convex may also fit with the observer inside its hole or its notch; that is tried on the region's
+  axis only (:func:`_on_axis`), so such a fit may be left undecided.
 
 "fits" thus always comes with a placement that contains the whole region, and "no" is a proof from
 points of the region itself. What lies between, a region that fits only just (within rounding) or a
@@ -216,6 +216,8 @@ def sensor_fit(shape: geo.NumShape, radius: float, fov: float | None, options: C
     if fov is None or fov >= math.tau:
         centre, r = smallest_circle(shape)
         return Fit("fits", Placement(centre, 0.0)) if r <= limit else Fit("no")
+    if not fov > 0:  # a ray at most, and a nonempty region has an area
+        return Fit("no")
     if isinstance(shape, geo.NumSector) and shape.width >= 360:
         rho, half = shape.r1, min(fov, math.pi) / 2
         back = rho / math.sin(half)
@@ -224,13 +226,48 @@ def sensor_fit(shape: geo.NumShape, radius: float, fov: float | None, options: C
         opening = min(fov, math.pi)
         return _search(shape, radius, opening, opening, options)
     assert isinstance(shape, geo.NumSector)
-    if shape.width <= math.degrees(fov) and shape.r1 <= limit:  # the observer at its centre
-        return Fit("fits", Placement((0.0, 0.0), math.radians(shape.start + shape.width / 2)))
+    on_axis = _on_axis(shape, limit, fov)
+    if on_axis is not None:
+        return Fit("fits", on_axis)
     found = _search(shape, radius, math.pi, fov, options)
     if found.status == "unknown" and not found.reason.startswith("the time limit"):
         why = "a field of view over 180 degrees around a region that is not convex"
         return Fit("unknown", reason=why + " is decided only in part")
     return found
+
+
+def _on_axis(s: geo.NumSector, limit: float, fov: float) -> Placement | None:
+    """A placement of a sensor wider than 180 degrees on the sector's axis, looking along it, if
+    one holds the whole sector: the observer at its centre, or moved towards the sector (into its
+    hole) or away from it (into its notch).
+
+    In the frame where the axis is the x axis, the observer at (d, 0) and the blind wedge of
+    opening b = 360° - fov pointing back along it, a point (x, y) with y >= 0 is seen when
+    tan(b / 2)·x + y >= tan(b / 2)·d (and symmetrically below the axis): the least of that linear
+    function over the sector's upper half bounds d from above. The farthest point's distance is
+    convex in d, so its least value under that bound is found by a search in one variable."""
+    t = math.tan((math.tau - fov) / 2)
+    upper = geo.NumSector(s.r0, s.r1, 0.0, s.width / 2)
+    whole = geo.NumSector(s.r0, s.r1, (-s.width / 2) % 360.0, s.width)
+    top = _extreme(upper, lambda x, y: t * x + y, min, (-t, -1.0)) / t
+
+    def far(d: float) -> float:
+        return _extreme(whole, lambda x, y: math.hypot(x - d, y), max, (-d, 0.0))
+
+    lo, hi = -limit, min(top, limit)
+    if hi < lo:
+        return None
+    for _ in range(200):  # ternary search of a convex function
+        if hi - lo <= 1e-12 * limit:
+            break
+        m1, m2 = lo + (hi - lo) / 3, hi - (hi - lo) / 3
+        lo, hi = (lo, m2) if far(m1) <= far(m2) else (m1, hi)
+    d = min(lo, top)
+    if far(d) > limit:
+        return None
+    mid = s.start + s.width / 2
+    u = geo.polar(1.0, mid)
+    return Placement((d * u[0], d * u[1]), math.radians(mid))
 
 
 Level = tuple[Points, tuple[geo.Point, float]]
