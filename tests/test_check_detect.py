@@ -389,9 +389,9 @@ def test_more_than_1024_cases_is_costly(tmp_path: Path, n: int, warned: bool) ->
     assert d.code == "costly-prediction" and d.severity == "warning"
     assert d.span == model.modes["M0"].span
     assert d.message == (
-        "predicting from mode `M0` enumerates 2048 cases per target and period (2^11 for `R0`, "
-        "`R1`, `R2`, `R3`, `R4`, `R5`, `R6`, `R7` and 3 more, each read more than once), more "
-        "than 1024: every period of every monitor pays for them"
+        "predicting from mode `M0` enumerates 2048 cases (2^11 for `R0`, `R1`, `R2`, `R3`, `R4`, "
+        "`R5`, `R6`, `R7` and 3 more, each read more than once), more than 1024: every monitor "
+        "runs them all in every period where a target may be in the mode"
     )
     assert [r.span for r in d.related] == [r.span for r in model.rules_from("M0")]
 

@@ -5,8 +5,9 @@ out of a mode by a case split over the *units* its guards read more than once: 2
 such units, every one of them evaluated, possible or not. Each event the plan reads is computed by
 its own function, which splits the same way over the units of its definition, once per call.
 :func:`cases` counts exactly the assignments those case splits enumerate (the iterations of
-:func:`rulec.runtime.kleene.cases`) when the target may be in the mode; a mode that needs more than
-``LIMIT`` gets a warning naming the split units and the guards that repeat them.
+:func:`rulec.runtime.kleene.cases`), each a pass over the whole batch of targets, in every period
+where some target may be in the mode; a mode that needs more than ``LIMIT`` gets a warning naming
+the split units and the guards that repeat them.
 """
 
 from __future__ import annotations
@@ -84,8 +85,8 @@ def costly(model: Model, cost: ModeCost) -> Diagnostic:
     return Diagnostic(
         "costly-prediction",
         "warning",
-        f"predicting from mode `{cost.mode}` enumerates {cost.cases} cases per target and period "
-        f"({why}), more than {LIMIT}: every period of every monitor pays for them",
+        f"predicting from mode `{cost.mode}` enumerates {cost.cases} cases ({why}), more than "
+        f"{LIMIT}: every monitor runs them all in every period where a target may be in the mode",
         model.modes[cost.mode].span,
         "read each sub-event, condition and event in fewer of the mode's guards (a test that "
         "several guards repeat can be one event, read once, if the rules are reordered so that "
