@@ -1,37 +1,50 @@
 """Fuzzing of the public pipeline: mutated and generated rulesets, mutated scenarios.
 
-Run: ``python bench/fuzz.py [--inputs N] [--seed S] [--timeout SECONDS] [--save DIR]``.
+Run: ``python bench/fuzz.py [--inputs N] [--seed S] [--start I | --only I ...] [--timeout SECONDS]
+[--save DIR] [--no-pictures] [-v]``; exit status 1 if some input ended in an internal error or a
+hang.
 
 Every input goes through what a user would run, in this process:
 
-- a ruleset: ``front_end`` (parse, analyse), the diagnostics rendered as ``rulec check`` and ``rulec
-  dump`` print them, the Z3 checks (``check_model`` with short per-query timeouts), the report as
-  text and as strict JSON; if it is clean, the monitor package compiled and imported
-  (``rulec.load_monitor``), its ``test`` blocks run, and its scalar layer (``events``, ``step``,
-  ``successors``, ``simulate``) called on random arguments, known and unknown;
-- a scenario: ``rulec simulate`` (``rulec.cli.main``) for a few periods into a temporary folder.
+- a ruleset: ``front_end`` (parse, analyse), the diagnostics rendered as ``rulec check`` and
+  ``rulec dump`` print them, the DOT graph, the Z3 checks (``check_model`` with short per-query
+  timeouts and a time limit of a third of the per-input limit), the report as text and as strict
+  JSON. If it has no error (but perhaps a violated property), the checker's conflict and dead-rule
+  findings are replayed against the reference interpreter in random situations; the monitor package
+  is compiled and imported (``rulec.load_monitor``), its ``test`` blocks run, and its scalar layer
+  (``events``, ``step``, ``successors``, ``simulate``) called on random arguments, known and
+  unknown, each answer compared with the reference interpreter (``rulec.model.evaluate``; the
+  brute-force ``rulec.model.reference.successors``);
+- a scenario: ``rulec simulate`` (``rulec.cli.main``) for a few periods into a temporary folder;
+  ``verdicts.json`` and ``log.jsonl`` must be strict JSON.
 
-Inputs are token-level mutations of the shipped rulesets and those of the tests (tokens deleted,
-duplicated, swapped, names exchanged, numbers replaced by edge values such as ``1e999``, ``-0``,
-``1e-320`` or a 400-digit integer, stray characters and bytes), rulesets generated from the
-grammar (random parameters, states, inputs, regions, events, modes, rules, visibility, agent types,
-tests and properties, all well-formed, with random expressions), and scenarios whose values are
-mutated (types, magnitudes, missing and unknown keys, another ruleset).
+Inputs, in turn two mutated rulesets, a generated one and a scenario: token-level
+mutations of the shipped rulesets and those of the tests (tokens deleted, duplicated, swapped,
+names exchanged, numbers replaced by edge values such as ``1e999``, ``-0``, ``1e-320`` or a
+400-digit integer, stray characters and bytes, nesting and expressions thousands deep, lines
+repeated thousands of times); rulesets generated from the grammar (random parameters, states,
+inputs, lets, regions, events, modes, rules, visibility, agent types, tests and properties, all
+well-formed, with random expressions); the shipped scenarios with mutated values (types,
+magnitudes, missing and unknown keys, another ruleset), and scenarios written for generated
+rulesets with a sensor, sometimes mutated.
 
 An input ends in one of four ways:
 
-- *diagnostic*: rulec refused it with its own diagnostics (a ``RulecError``, a report with errors, a
-  CLI error message and a non-zero exit status);
+- *diagnostic*: rulec refused it with its own diagnostics (a report with errors, a CLI error
+  message and a non-zero exit status);
 - *clean*: it went through every stage;
-- *internal error*: an exception that is not rulec's diagnostic path, a non-finite number in a JSON
-  output, or a scalar-layer answer that contradicts itself (``step`` outside the exact
-  ``successors`` of fully known arguments, an answer of the wrong shape);
-- *hang*: it took longer than the per-input limit (``--timeout``), enforced in the main thread with
-  ``signal.setitimer``; time spent inside Z3, which cannot be interrupted, counts when it returns.
+- *internal error*: an exception that is not rulec's diagnostic path (a ``RulecError`` that escapes
+  a stage which should return it is one), a non-finite number in a JSON output, or answers that
+  contradict each other or the reference interpreter;
+- *hang*: it took longer than the per-input limit (``--timeout``, 30 s), enforced in the main
+  thread with ``signal.setitimer``; time spent inside Z3, which cannot be interrupted, counts when
+  it returns.
 
-Input ``i`` of seed ``s`` depends on ``(s, i)`` only, so ``--only i`` replays one input. The summary
-line gives the inputs, clean diagnostics, clean runs, internal errors, hangs and the slowest input;
-``--save DIR`` writes each failing input (with the ruleset of a scenario) to ``DIR``.
+Python warnings (numpy's floating-point ones, say) are recorded and counted apart. Input ``i`` of
+seed ``s`` depends on ``(s, i)`` only, so ``--only i`` replays one input. The summary line gives
+the inputs, clean diagnostics, clean runs, internal errors, hangs and the slowest input;
+``--save DIR`` writes each failing input (with the rulesets of a scenario) to ``DIR/i/``.
+``--no-pictures`` draws the report's figures without rendering them to PNG (the test suite's run).
 """
 
 from __future__ import annotations
@@ -487,7 +500,7 @@ def mutate_scenario(
 
 
 def make_case(seed: int, index: int) -> Case:
-    """Input ``index`` of run ``seed``: a third of each kind."""
+    """Input ``index`` of run ``seed``: by ``index % 4``, mutated, mutated, generated, scenario."""
     rng = random.Random(f"{seed}:{index}")
     kind = ("mutated", "mutated", "generated", "scenario")[index % 4]
     if kind == "mutated":
