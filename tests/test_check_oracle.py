@@ -22,7 +22,7 @@ import math
 import os
 import re
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 from typing import Any
 
@@ -30,6 +30,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rulec.checker import check_model
+from rulec.checker.context import Situation, Snapshot
+from rulec.checker.properties import value
 from rulec.diagnostics import Diagnostic
 from rulec.pipeline import front_end_text
 
@@ -368,3 +370,57 @@ def test_every_property_verdict_agrees_with_explicit_state_exploration(r: Rules)
     step = int(re.search(r"at step (\d+)", d.message).group(1))  # type: ignore[union-attr]
     assert step == expected, (r.source(), d.message)
     replays(r, d.counterexample or {})
+
+
+def temporal(atoms: Sequence[str], modes: Sequence[str]) -> st.SearchStrategy[Formula]:
+    """Formulas of every operator, bounds 0 to 3, over atoms and `in MODE`."""
+    leaf = st.sampled_from([*(("var", a) for a in atoms), *(("in", m) for m in modes)])
+    bound = st.integers(0, 3)
+    return st.recursive(
+        leaf,
+        lambda sub: st.one_of(
+            st.tuples(st.sampled_from(["not", "next"]), sub),
+            st.tuples(st.just("within"), bound, sub),
+            st.tuples(st.just("until"), bound, sub, sub),
+            st.tuples(st.sampled_from(["and", "or", "implies"]), sub, sub),
+        ),
+        max_leaves=4,
+    ).filter(lambda f: depth(f) <= 6)
+
+
+SKELETON = Rules(
+    ("Near", "Ring"), {}, ("M0", "M1", "M2"), (("M0", "M1", ("var", "Near")),), ("var", "Near")
+)
+
+
+@st.composite
+def runs(draw: st.DrawFn) -> tuple[Rules, list[Row]]:
+    prop = draw(temporal(SKELETON.regions, SKELETON.modes))
+    r = replace(SKELETON, prop=prop)
+    n = depth(prop) + 1
+    rows = draw(
+        st.lists(
+            st.tuples(st.sampled_from(r.modes), st.sampled_from(feasible(r.regions))),
+            min_size=n,
+            max_size=n,
+        )
+    )
+    return r, rows
+
+
+@settings(max_examples=EXAMPLES, deadline=None, derandomize=True)
+@given(runs())
+def test_the_checker_reads_a_property_on_a_run_as_the_oracle_does(
+    case: tuple[Rules, list[Row]],
+) -> None:
+    # The checker's reading of a property on a run (the one it replays witnesses with), on runs
+    # that need not be runs of the rules: every operator against the oracle's direct semantics.
+    r, rows = case
+    fe = front_end_text(r.source(), "oracle.rules")
+    assert fe.ok, (r.source(), [d.message for d in fe.diagnostics])
+    model = fe.require_model()
+    tags = [f"@{j}" for j in range(len(rows))]
+    steps = {t: Snapshot(s, {"x": 0.0}, {}) for t, (_, s) in zip(tags, rows, strict=True)}
+    sit = Situation(model.values(), {}, steps, {})
+    modes = [m for m, _ in rows]
+    assert value(model, model.properties[0].expr, sit, tags, modes, 0) == r.value(r.prop, rows, 0)
