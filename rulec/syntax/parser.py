@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import itertools
 import re
+from dataclasses import dataclass, replace
 from functools import cache
 from importlib import resources
 from typing import Any
@@ -21,7 +22,7 @@ from rulec import expr as ex
 from rulec.diagnostics import Diagnostic, Span
 from rulec.syntax import ast
 
-MAX_BYTES = 4 * 1024 * 1024
+MAX_BYTES = 1024 * 1024  # the parser takes about 10 s for a file this size (bench/bench_parse.py)
 MAX_DEPTH = 200
 DECL_KEYWORDS = [
     "param",
@@ -140,7 +141,53 @@ def _parser() -> Lark:
         start=["start", "decls", "header"],
         propagate_positions=True,
         maybe_placeholders=True,
+        tree_class=_Tree,
     )
+
+
+class _TooDeep(Exception):
+    """Raised while parsing by the first node nested deeper than MAX_DEPTH."""
+
+    def __init__(self, node: Tree[Token]) -> None:
+        super().__init__()
+        self.node = node
+
+
+class _Tree(Tree[Token]):
+    """A parse tree node that knows its height, so that a tree too deep stops the parse at once:
+    a flat chain like `a or a or ...` nests one level per operator, and parsing 200,000 terms
+    only to refuse them would take a minute."""
+
+    def __init__(self, data: str, children: list[Any], meta: Any = None) -> None:
+        self.data, self.children, self._meta = data, children, meta  # Tree.__init__, inlined
+        below = 0
+        if not data.startswith("__"):  # lark's helpers for `x*` grow by one child at each step;
+            for c in children:  # they are inlined into their rule, which counts the children
+                if type(c) is _Tree and c.height > below:
+                    below = c.height
+        self.height: int = below + 1
+        if self.height > MAX_DEPTH:
+            raise _TooDeep(self)
+
+
+@dataclass(frozen=True)
+class _Offset:
+    """Where a declaration parsed on its own starts in the file: lines before it, and columns
+    before it on its first line."""
+
+    lines: int = 0
+    columns: int = 0
+
+    def at(self, line: int, column: int) -> tuple[int, int]:
+        return line + self.lines, column + (self.columns if line == 1 else 0)
+
+    def span(self, s: Span) -> Span:
+        line, column = self.at(s.line, s.column)
+        end_line, end_column = self.at(s.end_line, s.end_column)
+        return Span(s.file, line, column, end_line, end_column)
+
+    def diagnostic(self, d: Diagnostic) -> Diagnostic:
+        return d if d.span is None else replace(d, span=self.span(d.span))
 
 
 def _describe(term: str) -> str:
@@ -277,9 +324,8 @@ def _too_deep_at(tree: Tree[Token]) -> Tree[Token] | None:
 
 def decode(data: bytes, file: str) -> tuple[str | None, Diagnostic | None]:
     """Source bytes → text, or a diagnostic saying where the bytes stop being UTF-8 text."""
-    if len(data) > MAX_BYTES:
-        msg = f"file is {len(data)} bytes; rulesets are limited to {MAX_BYTES} bytes"
-        return None, Diagnostic("syntax", "error", msg, _point(file, 1, 1))
+    if (big := _size_problem(len(data), file)) is not None:
+        return None, big
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
@@ -293,25 +339,52 @@ def decode(data: bytes, file: str) -> tuple[str | None, Diagnostic | None]:
     return text, None
 
 
+def _size_problem(size: int, file: str) -> Diagnostic | None:
+    if size <= MAX_BYTES:
+        return None
+    msg = f"file is {size} bytes; rulesets are limited to {MAX_BYTES} bytes"
+    return Diagnostic("syntax", "error", msg, _point(file, 1, 1))
+
+
 def parse(text: str, file: str = "<string>") -> tuple[ast.Ruleset | None, list[Diagnostic]]:
     """Rules text → AST and syntax diagnostics. The AST is None if the header could not be read."""
+    if len(text) * 4 > MAX_BYTES and (big := _size_problem(len(text.encode()), file)):
+        return None, [big]
     if (problem := _depth_problem(text, file)) is not None:
         return None, [problem]
     try:
         tree = _parser().parse(text, start="start")
+    except _TooDeep as deep:
+        return None, [_too_deep(file, deep.node)]
     except lark.exceptions.UnexpectedInput:
         return _parse_chunks(text, file)
-    if (deep := _too_deep_at(tree)) is not None:
-        return None, [_too_deep(file, deep)]
+    if (deep_at := _too_deep_at(tree)) is not None:
+        return None, [_too_deep(file, deep_at)]
     return _Build(file).transform(tree), []
 
 
 def _too_deep(file: str, node: Tree[Token]) -> Diagnostic:
-    meta = node.meta
-    line, col = (meta.line, meta.column) if not getattr(meta, "empty", True) else (1, 1)
+    """The diagnostic for a node nested too deep, at its first token; a long chain of one operator
+    (which nests one level per operator) is told how to group its terms."""
+    first: Any = node
+    while isinstance(first, Tree):
+        first = next((c for c in first.children if c is not None), None)
+    line, col = (first.line or 1, first.column or 1) if isinstance(first, Token) else (1, 1)
     msg = f"expression nested deeper than {MAX_DEPTH} levels"
     hint = "split it into `let` or `event` definitions"
+    chain = node
+    while isinstance(chain, Tree) and chain.children and isinstance(chain.children[0], Tree):
+        if chain.children[0].data != node.data:
+            break
+        chain = chain.children[0]
+    if chain is not node and node.data in CHAINS:
+        op = CHAINS[node.data]
+        msg += f": a chain of `{op}` nests one level per `{op}`"
+        hint = f"group the terms in parentheses, e.g. `(a {op} b {op} c) {op} (d {op} e {op} f)`"
     return Diagnostic("syntax", "error", msg, _point(file, line, col), hint)
+
+
+CHAINS = {"or_": "or", "and_": "and", "add": "+", "sub": "-", "mul": "*", "div": "/"}
 
 
 def _parse_chunks(text: str, file: str) -> tuple[ast.Ruleset | None, list[Diagnostic]]:
@@ -319,28 +392,32 @@ def _parse_chunks(text: str, file: str) -> tuple[ast.Ruleset | None, list[Diagno
     diagnostics: list[Diagnostic] = []
     decls: list[ast.Decl] = []
     header: ast.Ruleset | None = None
-    builder = _Build(file)
     pieces = _split_declarations(text)
     for index, (line, col, chunk) in enumerate(pieces):
-        padded = "\n" * (line - 1) + " " * (col - 1) + chunk
         start = "header" if index == 0 else "decls"
         if index == 0 and not chunk.strip(" \t\r\n"):
             continue
+        offset = _Offset(line - 1, col - 1)  # each piece is parsed alone, its spans moved back
         try:
-            tree = _parser().parse(padded, start=start)
+            tree = _parser().parse(chunk, start=start)
+        except _TooDeep as deep:
+            diagnostics.append(offset.diagnostic(_too_deep(file, deep.node)))
+            continue
         except lark.exceptions.UnexpectedInput as err:
             if len(diagnostics) < 50:
                 following = None
                 if index + 1 < len(pieces):
                     nline, ncol, nchunk = pieces[index + 1]
                     word = nchunk.split(None, 1)[0]
-                    following = Token(word.upper(), word, line=nline, column=ncol)
-                diagnostics.append(_syntax_diagnostic(err, file, padded, following))
+                    ncol = ncol - col + 1 if nline == line else ncol
+                    following = Token(word.upper(), word, line=nline - line + 1, column=ncol)
+                found = _syntax_diagnostic(err, file, chunk, following)
+                diagnostics.append(offset.diagnostic(found))
             continue
-        if (deep := _too_deep_at(tree)) is not None:
-            diagnostics.append(_too_deep(file, deep))
+        if (deep_at := _too_deep_at(tree)) is not None:
+            diagnostics.append(offset.diagnostic(_too_deep(file, deep_at)))
             continue
-        built = builder.transform(tree)
+        built = _Build(file, offset).transform(tree)
         if isinstance(built, ast.Ruleset):
             header = built
         else:
@@ -400,8 +477,9 @@ def _split_declarations(text: str) -> list[tuple[int, int, str]]:
             words.append(tok)
     cuts.append(len(text))
     pieces = []
+    line, counted = 1, 0
     for a, b in itertools.pairwise(cuts):
-        line = text.count("\n", 0, a) + 1
+        line, counted = line + text.count("\n", counted, a), a
         col = a - (text.rfind("\n", 0, a) + 1) + 1
         pieces.append((line, col, text[a:b]))
     return pieces
@@ -438,14 +516,16 @@ def _unquote(tok: Token) -> str:
 class _Build(Transformer[Token, Any]):
     """lark tree → AST nodes. Each method is named after a grammar rule or alias."""
 
-    def __init__(self, file: str) -> None:
+    def __init__(self, file: str, offset: _Offset | None = None) -> None:
         super().__init__()
         self.file = file
+        self.offset = offset or _Offset()
 
     def _span(self, meta: Any) -> Span:
         if getattr(meta, "empty", True):
-            return Span(self.file, 1, 1, 1, 2)
-        return Span(self.file, meta.line, meta.column, meta.end_line, meta.end_column)
+            return self.offset.span(Span(self.file, 1, 1, 1, 2))
+        span = Span(self.file, meta.line, meta.column, meta.end_line, meta.end_column)
+        return self.offset.span(span)
 
     def _tok(self, tok: Token) -> Span:
         text = str(tok)
@@ -453,7 +533,7 @@ class _Build(Transformer[Token, Any]):
         end_col = (
             (tok.column or 1) + len(text) if "\n" not in text else len(text.rsplit("\n")[-1]) + 1
         )
-        return Span(self.file, tok.line or 1, tok.column or 1, end_line, end_col)
+        return self.offset.span(Span(self.file, tok.line or 1, tok.column or 1, end_line, end_col))
 
     def _id(self, tok: Token) -> ast.Ident:
         return ast.Ident(str(tok), self._tok(tok))
