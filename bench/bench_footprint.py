@@ -1,8 +1,8 @@
 """Benchmark of the sensor-footprint check: rulesets with a field of view and regions of every kind.
 
-Prints the time of the visibility stage (``unmonitorable`` findings) and of the whole check
-against the number of regions and the field of view; asserts nothing about time. Run:
-``python bench/bench_footprint.py [--quick]``.
+Prints the time of the visibility stage (``unmonitorable`` findings; wall and processor time) and of
+the whole check against the number of regions and the field of view; asserts nothing about time.
+Run: ``python bench/bench_footprint.py [--quick]``.
 
 Each ruleset has three agent types (two with equal values, one with a longer range and larger
 regions), and regions in a repeating pattern: discs, sectors and ring sectors of several widths and
@@ -69,28 +69,28 @@ def ruleset(n: int, fov: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def measure(n: int, fov: int) -> tuple[float, float, Counter[str]]:
-    """One ruleset → (visibility seconds, whole check seconds, findings by code)."""
+def measure(n: int, fov: int) -> tuple[float, float, float, Counter[str]]:
+    """One ruleset → (visibility seconds, of processor time, whole check seconds, findings)."""
     model = front_end_text(ruleset(n, fov), "bench.rules").require_model()
     options = CheckOptions(time_limit=None).started()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     visibility.check_visibility(model, options)
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     found = check_model(model, CheckOptions(time_limit=None))
     t2 = time.perf_counter()
-    return t1 - t0, t2 - t1, Counter(d.code for d in found)
+    return t1 - t0, c1 - c0, t2 - t1, Counter(d.code for d in found)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="only the two smallest sizes")
     args = parser.parse_args()
-    print(f"{'regions':>7} {'fov':>5} {'visibility':>11} {'check':>8}  findings")
+    print(f"{'regions':>7} {'fov':>5} {'visibility':>11} {'(cpu)':>8} {'check':>8}  findings")
     for n in SIZES[:2] if args.quick else SIZES:
         for fov in FOVS:
-            vis, check, codes = measure(n, fov)
+            vis, cpu, check, codes = measure(n, fov)
             shown = ", ".join(f"{c} {k}" for c, k in sorted(codes.items()))
-            print(f"{n:>7} {fov:>5} {vis:>10.3f}s {check:>7.2f}s  {shown}", flush=True)
+            print(f"{n:>7} {fov:>5} {vis:>10.3f}s {cpu:>7.3f}s {check:>7.2f}s  {shown}", flush=True)
 
 
 if __name__ == "__main__":
