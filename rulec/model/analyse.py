@@ -99,6 +99,9 @@ class Analysis:
         default_factory=dict
     )
     agent_slots: dict[tuple[str, Span | None, str | None, int], int] = field(default_factory=dict)
+    agent_counts: dict[tuple[str, Span | None, str | None, str], int] = field(default_factory=dict)
+    decls_of: dict[type, list[ast.Decl]] = field(default_factory=dict)
+    radians: dict[str, str | None] = field(default_factory=dict)  # see _in_radians
 
     def error(self, code: str, message: str, span: Span | None, hint: str | None = None) -> None:
         self.sink.error(code, message, span, hint)
@@ -109,11 +112,8 @@ class Analysis:
         """An error found at one agent type's values; ``AGENT`` in the message marks where the
         types it holds for are named. The n-th error of a code at one place is one finding for
         every agent type, even if its values differ: it is reported once (see ``name_agents``)."""
-        nth = sum(
-            1
-            for k, v in self.by_agent.items()
-            if k[:3] == (code, span, hint) and any(agent in who for _, who in v)
-        )
+        nth = self.agent_counts.get((code, span, hint, agent), 0)
+        self.agent_counts[(code, span, hint, agent)] = nth + 1
         key = (code, span, hint, nth)
         if key not in self.by_agent:
             self.by_agent[key] = []
@@ -144,6 +144,7 @@ class Analysis:
             )
         self.by_agent.clear()
         self.agent_slots.clear()
+        self.agent_counts.clear()
 
 
 def _for_agents(who: list[str]) -> str:
@@ -461,7 +462,10 @@ T = TypeVar("T")
 
 
 def _of(a: Analysis, cls: type[T]) -> list[T]:
-    return [d for d in a.tree.decls if isinstance(d, cls)]
+    """The declarations of one kind, in source order (listed once per analysis)."""
+    if cls not in a.decls_of:
+        a.decls_of[cls] = [d for d in a.tree.decls if isinstance(d, cls)]
+    return a.decls_of[cls]  # type: ignore[return-value]
 
 
 def build_model(a: Analysis, sha256: str) -> ir.Model:
@@ -498,7 +502,7 @@ def build_model(a: Analysis, sha256: str) -> ir.Model:
         initial_mode=_initial_mode(a, modes),
         rules=_build_rules(a, modes),
         visibility=_build_visibility(a, regions),
-        tests=tuple(_build_test(a, d) for d in _of(a, ast.TestDecl)),
+        tests=_build_tests(a),
         properties=tuple(_build_property(a, d) for d in _of(a, ast.PropertyDecl)),
     )
 
@@ -618,7 +622,6 @@ def _build_regions(a: Analysis) -> dict[str, ir.Region]:
 
 def _check_bearing_units(a: Analysis, bearings: Iterable[ex.Expr]) -> None:
     """Bearings are degrees as written: `deg` in one would turn 30 into 0.52 degrees."""
-    params = {d.name.name: d.value for d in _of(a, ast.ParamItem)}
     for e in bearings:
         if any(isinstance(n, ex.Name) and n.id == "pi" for n in e.walk()):
             continue  # converted back by hand, e.g. `w * 180 / pi`
@@ -632,7 +635,7 @@ def _check_bearing_units(a: Analysis, bearings: Iterable[ex.Expr]) -> None:
                     n.span,
                     f"write `{number}`",
                 )
-            elif isinstance(n, ex.Name) and (shown := _in_radians(n.id, params)) is not None:
+            elif isinstance(n, ex.Name) and (shown := _in_radians(a, n.id)) is not None:
                 a.error(
                     "type",
                     f"`{n.id}` is an angle in radians (`{shown}`), but bearings are in degrees",
@@ -641,23 +644,26 @@ def _check_bearing_units(a: Analysis, bearings: Iterable[ex.Expr]) -> None:
                 )
 
 
-def _in_radians(
-    name: str, params: Mapping[str, ex.Expr], seen: frozenset[str] = frozenset()
-) -> str | None:
+def _in_radians(a: Analysis, name: str) -> str | None:
     """`param NAME = …` if the parameter's value comes from a `deg` number (and no `pi`)."""
-    e = params.get(name)
-    if e is None or name in seen:
-        return None
-    nodes = list(e.walk())
-    if any(isinstance(n, ex.Name) and n.id == "pi" for n in nodes):
-        return None
-    shown = f"param {name} = {ex.unparse(e)}"
-    for n in nodes:
-        if isinstance(n, ex.Num) and n.text.endswith(" deg"):
-            return shown
-        if isinstance(n, ex.Name) and _in_radians(n.id, params, seen | {name}) is not None:
-            return shown
-    return None
+    if not a.radians:
+        params = {d.name.name: d.value for d in _of(a, ast.ParamItem)}
+        reads = {n: {x.id for x in e.walk() if isinstance(x, ex.Name)} for n, e in params.items()}
+        try:
+            order = list(graphlib.TopologicalSorter(reads).static_order())
+        except graphlib.CycleError:
+            order = list(params)  # the cycle is reported elsewhere
+        a.radians[""] = None  # computed
+        for n in order:
+            nodes = list(params[n].walk()) if n in params else []
+            degrees = any(
+                (isinstance(x, ex.Num) and x.text.endswith(" deg"))
+                or (isinstance(x, ex.Name) and a.radians.get(x.id) is not None)
+                for x in nodes
+            )
+            pi = any(isinstance(x, ex.Name) and x.id == "pi" for x in nodes)
+            a.radians[n] = f"param {n} = {ex.unparse(params[n])}" if degrees and not pi else None
+    return a.radians.get(name)
 
 
 def _build_events(a: Analysis) -> tuple[dict[str, ir.Event], tuple[str, ...]]:
@@ -899,8 +905,28 @@ def _build_visibility(a: Analysis, regions: Mapping[str, ir.Region]) -> ir.Visib
     return ir.TableVisibility(ir.frozen_map(rows), decl.span)
 
 
-def _build_test(a: Analysis, d: ast.TestDecl) -> ir.Test:
-    agents = [x.name.name for x in _of(a, ast.AgentDecl)]
+def _build_tests(a: Analysis) -> tuple[ir.Test, ...]:
+    names = _TestNames(
+        [x.name.name for x in _of(a, ast.AgentDecl)],
+        {x.name.name for x in _of(a, ast.ModeDecl)},
+        {x.name.name for x in _of(a, ast.RegionDecl)},
+        {n.name for x in _of(a, ast.StateDecl) for n in x.names},
+    )
+    return tuple(_build_test(a, d, names) for d in _of(a, ast.TestDecl))
+
+
+@dataclass(frozen=True)
+class _TestNames:
+    """What a test may name, listed once for all tests."""
+
+    agents: list[str]
+    modes: set[str]
+    regions: set[str]
+    states: set[str]
+
+
+def _build_test(a: Analysis, d: ast.TestDecl, names: _TestNames) -> ir.Test:
+    agents, modes, regions, states = names.agents, names.modes, names.regions, names.states
     agent = ir.DEFAULT_AGENT
     if d.agent is not None:
         agent = d.agent.name
@@ -911,7 +937,6 @@ def _build_test(a: Analysis, d: ast.TestDecl) -> ir.Test:
                 d.agent.span,
                 did_you_mean(agent, agents),
             )
-    modes = {x.name.name for x in _of(a, ast.ModeDecl)}
     for ident in (d.mode, d.expect):
         if ident.name not in modes:
             a.error(
@@ -920,7 +945,6 @@ def _build_test(a: Analysis, d: ast.TestDecl) -> ir.Test:
                 ident.span,
                 did_you_mean(ident.name, modes),
             )
-    regions = [x.name.name for x in _of(a, ast.RegionDecl)]
     for ident in d.see:
         if ident.name not in regions:
             a.error(
@@ -930,7 +954,6 @@ def _build_test(a: Analysis, d: ast.TestDecl) -> ir.Test:
                 did_you_mean(ident.name, regions),
             )
     state: dict[str, ex.Expr] = {}
-    states = [n.name for x in _of(a, ast.StateDecl) for n in x.names]
     for asg in d.state:
         if asg.name.name not in states:
             a.error(
