@@ -79,6 +79,7 @@ def test_a_spent_budget_leaves_every_check_unknown_and_proves_nothing() -> None:
     assert not PROOFS & {d.code for d in found}
     unknown = [d for d in found if d.code == "solver-unknown"]
     assert unknown and all("time limit" in d.message for d in unknown)
+    assert all(d.hint is not None and "--timeout" in d.hint for d in unknown)
     places = {d.span for d in unknown}
     assert all(r.span in places for r in model.rules), "a rule not checked must be named"
     assert all(p.span in places for p in model.properties)

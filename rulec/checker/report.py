@@ -129,6 +129,14 @@ def _witness_lines(subevents: dict[str, bool] | Any, witnesses: Any) -> list[str
 # --- findings -----------------------------------------------------------------------------------
 
 
+BUDGET_HINT = "raise the time limit (`rulec check --timeout SECONDS`)"
+
+
+def out_of_time(reason: str) -> bool:
+    """The reason is that the check's time limit ran out (``CheckOptions.budget_reason``)."""
+    return reason.startswith("the time limit of ")
+
+
 def unknown(span: Span | None, what: str, reason: str) -> Diagnostic:
     """A solver-unknown finding: what could not be decided, and why."""
     return Diagnostic(
@@ -136,8 +144,10 @@ def unknown(span: Span | None, what: str, reason: str) -> Diagnostic:
         "warning",
         f"Z3 could not decide {what} ({reason}); nothing is claimed about it",
         span,
-        "simplify the expressions involved (sin, cos, tan, atan2, wrap, sqrt and division by a "
-        "variable are over-approximated), or check the claim by a `test`",
+        BUDGET_HINT
+        if out_of_time(reason)
+        else "simplify the expressions involved (sin, cos, tan, atan2, wrap, sqrt and division by "
+        "a variable are over-approximated), or check the claim by a `test`",
     )
 
 

@@ -230,7 +230,7 @@ def sensor_fit(shape: geo.NumShape, radius: float, fov: float | None, options: C
     if on_axis is not None:
         return Fit("fits", on_axis)
     found = _search(shape, radius, math.pi, fov, options)
-    if found.status == "unknown" and not found.reason.startswith("the time limit"):
+    if found.status == "unknown" and not report.out_of_time(found.reason):
         why = "a field of view over 180 degrees around a region that is not convex"
         return Fit("unknown", reason=why + " is decided only in part")
     return found
@@ -540,16 +540,20 @@ def _for(model: Model, agents: list[str]) -> str:
 
 def undecided_fit(model: Model, region: Region, agents: list[str], reason: str) -> Diagnostic:
     """The solver-unknown finding of a region whose fit is not decided."""
-    budget = reason.startswith("the time limit")
+    if report.out_of_time(reason):
+        hint = report.BUDGET_HINT
+    elif reason.startswith("a field of view"):
+        hint = "split the region into sectors from range 0 at most 180 degrees wide, which are "
+        hint += "decided exactly, or give the sensor more range"
+    else:
+        hint = "give the sensor a little more range, or the region a little less, to decide it"
     return Diagnostic(
         "solver-unknown",
         "warning",
         f"could not decide whether some observer can measure region `{region.name}` wholly"
         f"{_for(model, agents)} ({reason}); nothing is claimed about it",
         region.span,
-        "raise the time limit (`rulec check --timeout SECONDS`)"
-        if budget
-        else "give the sensor a little more range, or the region a little less, to decide it",
+        hint,
     )
 
 
