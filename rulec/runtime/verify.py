@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -13,10 +14,12 @@ __all__ = [
     "MISBEHAVING",
     "UNCERTAIN",
     "VERDICTS",
+    "BoxVerdict",
     "hausdorff",
     "predict",
     "verdict",
     "verify",
+    "verify_box",
 ]
 
 COOPERATIVE, UNCERTAIN, MISBEHAVING = 0, 1, 2
@@ -35,16 +38,22 @@ def hausdorff(a: ArrayLike, b: ArrayLike) -> Any:
     return np.maximum(d.min(axis=-1).max(axis=-1), d.min(axis=-2).max(axis=-1))
 
 
-def verdict(within: ArrayLike, forced: ArrayLike) -> NDArray[np.int64]:
+def verdict(
+    within: ArrayLike, forced: ArrayLike, resolved: ArrayLike | None = None
+) -> NDArray[np.int64]:
     """Candidates within accuracy (B, n_modes) and δ's robust choices (B, n_modes) → (B,) codes.
 
     ``MISBEHAVING`` if no candidate is within accuracy; ``COOPERATIVE`` if one within accuracy is
-    δ's choice under every completion of the unknowns; else ``UNCERTAIN``.
+    δ's choice under every completion of the unknowns; else ``UNCERTAIN``. ``resolved`` (B,
+    n_modes), if given, says which candidates' distances were decided (:func:`verify_box`): one
+    within accuracy only because its prediction could not be resolved never makes the period
+    ``COOPERATIVE``.
     """
     w = np.asarray(within, dtype=bool)
     f = np.asarray(forced, dtype=bool)
+    sure = w & f if resolved is None else w & f & np.asarray(resolved, dtype=bool)
     out = np.full(w.shape[:-1], UNCERTAIN, dtype=np.int64)
-    out[(w & f).any(axis=-1)] = COOPERATIVE
+    out[sure.any(axis=-1)] = COOPERATIVE
     out[~w.any(axis=-1)] = MISBEHAVING
     return out
 
@@ -90,3 +99,195 @@ def verify(
     distance[b, k] = hausdorff(predicted, measured[b])
     within: NDArray[np.bool_] = distance <= accuracy(np.asarray(P, dtype=float))[..., None]
     return within, distance
+
+
+DEPTH = 6  # halvings of the uncertainty box at most (1.5 m → 2.3 cm for σ = 0.5)
+SAFETY = 1.25  # the estimated spread of a sub-box is widened by this factor
+BLOCK = 1024  # paths per block of the Hausdorff distance in verify_box
+CORNERS = ((0, 0), (2, 0), (0, 2), (2, 2))  # grid points of a sub-box: (i, j) at c + (i-1, j-1) r
+EDGE = (2, 1)  # with the centre and the corners, enough for the quadratic model of _spread
+SIDES = ((0, 1), (1, 0), (1, 2))  # the other grid points, corners of the quarters
+
+
+@dataclass(frozen=True)
+class BoxVerdict:
+    """What :func:`verify_box` concludes per candidate (C,)."""
+
+    within: NDArray[np.bool_]  # some state of the box explains the measured path
+    distance: NDArray[np.float64]  # the least distance found; a lower bound where unresolved
+    resolved: NDArray[np.bool_]  # False: within only because the box could not be resolved
+    paths: int  # how many paths were integrated
+
+
+def verify_box(
+    paths: Callable[[NDArray[np.int64], NDArray[np.float64]], Any],
+    Q0: ArrayLike,
+    axes: tuple[int, int],
+    half: ArrayLike,
+    centre: ArrayLike,
+    measured: ArrayLike,
+    accuracy: ArrayLike,
+    margin: ArrayLike,
+    depth: int = DEPTH,
+    distance: Callable[[Any, Any], Any] | None = None,
+) -> BoxVerdict:
+    """Verification from the measurement's uncertainty box (LANGUAGE.md §9, *Verification under
+    noise*): is some initial state in the box within accuracy of the measured path?
+
+    ``paths(rows, Q)``: candidate rows (A,) from states Q (A, NS) → positions (A, S + 1, 2).
+    Q0 (C, NS): the measured states; the states ``axes`` (the position) are known to within
+    ``half`` (C,) per coordinate, the others exactly. ``centre`` (C, S + 1, 2): the paths from Q0;
+    ``measured`` (C, S + 1, 2); ``accuracy`` (C,); ``margin`` (C,): the bound of the error of each
+    measured position (its norm). ``distance``: paths (A, S + 1, 2) twice → their Hausdorff
+    distances (A,) (default: :func:`hausdorff` in blocks).
+
+    The box is halved recursively (a quadtree); every sub-box is evaluated at its centre, its
+    corners (shared with its parent) and the middle of one edge. A state whose path is within
+    accuracy accepts the candidate. A sub-box's *spread* (how far the paths from its states can be
+    from its centre's, sample by sample) is estimated by :func:`_spread` (exact for a law that is
+    quadratic in the position over the sub-box, widened by ``SAFETY``, and never below half its
+    parent's, as for a law that is linear at the parent's scale: a quarter that happens to look
+    flat is not trusted before its parent's spread has halved down to it). A sub-box is dropped when
+    even its spread cannot bring its centre's path within accuracy, or when its spread is at most
+    the tolerance ``accuracy - margin`` (at least a quarter of the accuracy): then it cannot hold
+    the true state of a cooperative target, whose path is within ``margin`` of the measured one,
+    since its centre's path would be within accuracy. What is left after ``depth`` halvings is
+    *unresolved*: the candidate counts as within accuracy, with ``resolved`` False.
+    """
+    hd = _hausdorff_blocks if distance is None else distance
+    Q = np.array(Q0, dtype=np.float64)
+    C = Q.shape[0]
+    meas = np.asarray(measured, dtype=np.float64)
+    acc = np.broadcast_to(np.asarray(accuracy, dtype=np.float64), (C,))
+    tol = np.maximum(acc - np.broadcast_to(np.asarray(margin, dtype=np.float64), (C,)), acc / 4)
+    r = np.array(np.broadcast_to(np.asarray(half, dtype=np.float64), (C,)))
+    own = np.arange(C)
+    shape = meas.shape[1:]
+    G = np.full((C, 3, 3, *shape), np.nan)
+    H = np.full((C, 3, 3), np.inf)
+    G[:, 1, 1] = np.asarray(centre, dtype=np.float64)
+    H[:, 1, 1] = hd(G[:, 1, 1], meas)
+    best = H[:, 1, 1].copy()
+    accepted = best <= acc
+    unresolved = np.zeros(C, dtype=bool)
+    lower = np.full(C, np.inf)
+    missing = [*CORNERS, EDGE]
+    count = 0
+    inherited = np.zeros(C)  # half the parent's spread: a quarter box spreads at least that much
+    for level in range(depth + 1):
+        if own.size == 0:
+            break
+        count += own.size * len(missing)
+        _fill(paths, hd, G, H, own, Q, axes, r, meas, missing)
+        np.minimum.at(best, own, H.reshape(own.size, 9).min(axis=1))
+        accepted[own[(acc[own][:, None, None] >= H).any(axis=(1, 2))]] = True
+        spread = np.maximum(SAFETY * _spread(G), inherited)
+        hc = H[:, 1, 1]
+        # NaN (a law undefined somewhere in the sub-box) keeps a sub-box alive
+        alive = ~accepted[own] & ~(hc - spread > acc[own]) & ~(spread <= tol[own])
+        if level == depth:
+            unresolved[own[alive]] = True
+            np.minimum.at(lower, own[alive], np.maximum(hc - spread, 0.0)[alive])
+            break
+        keep = np.flatnonzero(alive)
+        inherited = np.repeat(spread[keep] / 2, 4)
+        G, H = G[keep], H[keep]
+        count += keep.size * len(SIDES)
+        _fill(paths, hd, G, H, own[keep], Q[keep], axes, r[keep], meas, list(SIDES))
+        own, Q, r, G, H = _children(own[keep], Q[keep], axes, r[keep], G, H)
+        missing = [(1, 1), EDGE]
+    unresolved &= ~accepted
+    return BoxVerdict(accepted | unresolved, np.where(unresolved, lower, best), ~unresolved, count)
+
+
+def _fill(
+    paths: Callable[..., Any],
+    hd: Callable[..., Any],
+    G: NDArray[np.float64],
+    H: NDArray[np.float64],
+    own: NDArray[np.int64],
+    Q: NDArray[np.float64],
+    axes: tuple[int, int],
+    r: NDArray[np.float64],
+    meas: NDArray[np.float64],
+    points: list[tuple[int, int]],
+) -> None:
+    """Integrate the grid points ``points`` of every sub-box (A,) and put their paths and
+    distances into G (A, 3, 3, S + 1, 2) and H (A, 3, 3)."""
+    a = own.size
+    k = len(points)
+    step = np.array([(i - 1, j - 1) for i, j in points], dtype=np.float64)  # (k, 2)
+    Qn = np.repeat(Q, k, axis=0)
+    rk = np.repeat(r, k)
+    Qn[:, axes[0]] += np.tile(step[:, 0], a) * rk
+    Qn[:, axes[1]] += np.tile(step[:, 1], a) * rk
+    rows = np.repeat(own, k)
+    p = np.asarray(paths(rows, Qn), dtype=np.float64)
+    h = np.asarray(hd(p, meas[rows]), dtype=np.float64)
+    ii = np.array([i for i, _ in points])
+    jj = np.array([j for _, j in points])
+    G[:, ii, jj] = p.reshape(a, k, *p.shape[1:])
+    H[:, ii, jj] = h.reshape(a, k)
+
+
+def _children(
+    own: NDArray[np.int64],
+    Q: NDArray[np.float64],
+    axes: tuple[int, int],
+    r: NDArray[np.float64],
+    G: NDArray[np.float64],
+    H: NDArray[np.float64],
+) -> tuple[Any, Any, Any, Any, Any]:
+    """The four quarters of the sub-boxes (A,), whose 3 × 3 grids G, H are complete: their owners,
+    centres, half-widths, and grids with the corners (the parent's grid points) filled in."""
+    n = own.size
+    quarter = [(0, 0), (1, 0), (0, 1), (1, 1)]
+    own4 = np.repeat(own, 4)
+    r4 = np.repeat(r / 2, 4)
+    Q4 = np.repeat(Q, 4, axis=0)
+    sa = np.tile(np.array([2 * a - 1 for a, _ in quarter], dtype=np.float64), n)
+    sb = np.tile(np.array([2 * b - 1 for _, b in quarter], dtype=np.float64), n)
+    Q4[:, axes[0]] += sa * r4
+    Q4[:, axes[1]] += sb * r4
+    G4 = np.full((4 * n, *G.shape[1:]), np.nan)
+    H4 = np.full((4 * n, 3, 3), np.inf)
+    for q, (a, b) in enumerate(quarter):
+        for i, j in ((0, 0), (2, 0), (0, 2), (2, 2)):
+            G4[q::4, i, j] = G[:, a + i // 2, b + j // 2]
+            H4[q::4, i, j] = H[:, a + i // 2, b + j // 2]
+    return own4, Q4, r4, G4, H4
+
+
+def _spread(G: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Grids of paths (A, 3, 3, S + 1, 2) of sub-boxes (centre, corners and EDGE filled in) → an
+    estimate (A,) of the largest distance, sample by sample, between the path of any state of the
+    sub-box and its centre's.
+
+    The paths are fitted by p(c + x) = p(c) + J x + Q(x), Q(x) = a x₁² + 2b x₁x₂ + c x₂², exactly
+    through the six states (|x_i| ≤ r): J (r, r) and J (r, -r) are half the differences of
+    opposite corners, Q(r, ±r) half their second differences, a r² the rest at EDGE. Over the
+    sub-box |J x| is largest at a corner and |Q(x)| ≤ (|a| + |c| + 2|b|) r². The estimate is the
+    larger of that bound and the deviations seen.
+    """
+    c = G[:, 1, 1]
+
+    def norm(v: NDArray[np.float64]) -> NDArray[np.float64]:
+        out: NDArray[np.float64] = np.sqrt(np.sum(v * v, axis=-1))
+        return out
+
+    odd1, odd2 = (G[:, 2, 2] - G[:, 0, 0]) / 2, (G[:, 2, 0] - G[:, 0, 2]) / 2
+    q1, q2 = (G[:, 2, 2] + G[:, 0, 0]) / 2 - c, (G[:, 2, 0] + G[:, 0, 2]) / 2 - c
+    a = G[:, 2, 1] - c - (odd1 + odd2) / 2
+    quad = norm(a) + norm((q1 + q2) / 2 - a) + norm(q1 - q2) / 2
+    seen = np.max([norm(G[:, i, j] - c) for i, j in (*CORNERS, EDGE)], axis=0)
+    bound = np.maximum(np.maximum(norm(odd1), norm(odd2)) + quad, seen)
+    out: NDArray[np.float64] = bound.max(axis=-1)
+    return out
+
+
+def _hausdorff_blocks(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`hausdorff` of paths (C, S, 2), in blocks of BLOCK rows (bounded memory)."""
+    out = np.empty(a.shape[0])
+    for lo in range(0, a.shape[0], BLOCK):
+        out[lo : lo + BLOCK] = hausdorff(a[lo : lo + BLOCK], b[lo : lo + BLOCK])
+    return out

@@ -59,7 +59,16 @@ Float = NDArray[np.float64]
 Int = NDArray[np.int64]
 Rng = np.random.Generator
 SQRT2 = float(np.sqrt(2.0))
-STAGES = ("pairs", "sensing", "lower", "consensus", "successors", "prediction", "verification")
+STAGES = (
+    "pairs",
+    "sensing",
+    "lower",
+    "consensus",
+    "successors",
+    "prediction",
+    "verification",
+    "box",
+)
 """The stages timed by ``Monitors``; :func:`step_together` adds world, comm, motion+prediction."""
 CHUNK = 64  # candidate paths per block of the Hausdorff distance (its buffers stay in cache)
 
@@ -79,6 +88,9 @@ class PeriodVerdicts:
     predicted: Float | None  # (B, NM, S + 1, 2)
     measured: Float  # (B, S + 1, 2)
     rounds: dict[int, tuple[int, int, int]]  # target → (rounds, diameter, optimal)
+    # (B, NM): False where a candidate is within accuracy only because the prediction from the
+    # measurement's uncertainty box could not be resolved (rulec.runtime.verify.verify_box)
+    resolved: Bool | None = None
 
 
 @dataclass(frozen=True)
@@ -203,31 +215,79 @@ class Monitors:
             measured = positions[sensed.tgt] + sensed.noise
             rows, modes = self.candidates(sensed)
             distances = np.full(sensed.alone[0].shape, np.inf)
+            resolved = np.ones(distances.shape, dtype=bool)
             distances[rows, modes] = _hausdorff(paths, measured[rows])
-            more_rows, more_modes = np.nonzero(self._needed(sensed, distances))
+        self._box(sensed, rows, modes, paths, measured, distances, resolved)
+        with stage(self.timings, "verification"):
+            more_rows, more_modes = np.nonzero(self._needed(sensed, distances, resolved))
         if more_rows.size:
             with stage(self.timings, "prediction"):
                 more = self.paths(sensed, more_rows, more_modes)
             with stage(self.timings, "verification"):
                 distances[more_rows, more_modes] = _hausdorff(more, measured[more_rows])
+            self._box(sensed, more_rows, more_modes, more, measured, distances, resolved)
         with stage(self.timings, "verification"):
-            return self._verdicts(sensed, distances, measured, rows, modes, paths)
+            return self._verdicts(sensed, distances, resolved, measured, rows, modes, paths)
+
+    def _box(
+        self,
+        sensed: Sensed,
+        rows: Int,
+        modes: Int,
+        paths: Float,
+        measured: Float,
+        distances: Float,
+        resolved: Bool,
+    ) -> None:
+        """Candidates (rows, modes) (C,) whose path from the measured state is not within
+        accuracy: verify them again from the measurement's uncertainty box
+        (:func:`rulec.runtime.verify.verify_box`: the target's position within 3σ per
+        coordinate), updating ``distances`` and ``resolved`` (B, NM) in place. Nothing to do
+        without noise, or where the pose's x and y are not states."""
+        if self.noise <= 0 or self.position_states is None or rows.size == 0:
+            return
+        with stage(self.timings, "box"):
+            acc = np.asarray(self.core.accuracy(self.P[sensed.tgt]), dtype=float)
+            far = np.flatnonzero(distances[rows, modes] > acc[rows])
+            if far.size == 0:
+                return
+            r, m = rows[far], modes[far]
+            Pc = self.P[sensed.tgt[r]]
+            steps = sensed.noise.shape[1] - 1
+
+            def from_states(idx: Int, Q: Float) -> Float:
+                samples = integrate_by_mode(self.core, m[idx], Q, Pc[idx], steps)
+                return positions_by_mode(self.core, m[idx], samples, Pc[idx], self.position_states)
+
+            box = ver.verify_box(
+                from_states,
+                sensed.q0[r],
+                self.position_states,
+                np.full(far.size, 3.0 * self.noise),
+                paths[far],
+                measured[r],
+                acc[r],
+                np.full(far.size, self.margin),
+                distance=_hausdorff,
+            )
+            distances[r, m] = box.distance
+            resolved[r, m] = box.resolved
 
     def _close(self, sensed: Sensed, distances: Float) -> Bool:
         """Distances (B, NM) → within the accuracy of the target."""
         close: Bool = distances <= np.asarray(self.core.accuracy(self.P[sensed.tgt]))[:, None]
         return close
 
-    def _needed(self, sensed: Sensed, distances: Float) -> Bool:
+    def _needed(self, sensed: Sensed, distances: Float, resolved: Bool) -> Bool:
         """(B, NM): the modes possible alone, not yet predicted, whose distance can change the
         verdict alone (LANGUAGE.md §4.10, :func:`rulec.runtime.verify.verdict`): it is
-        `cooperative` if a close candidate is forced, else `uncertain` if one is close, else
-        `misbehaving`. Skipping a mode is therefore exact where a predicted close candidate is
-        forced, or where one is close and no unpredicted mode is forced."""
+        `cooperative` if a close and resolved candidate is forced, else `uncertain` if one is
+        close, else `misbehaving`. Skipping a mode is therefore exact where a predicted close
+        resolved candidate is forced, or where one is close and no unpredicted mode is forced."""
         (possible, forced), team = sensed.alone, sensed.team[0]
         rest = possible & ~team if not self.keep_predictions else np.zeros_like(possible)
         close = self._close(sensed, distances) & possible
-        cooperative = np.any(close & forced, axis=1, keepdims=True)
+        cooperative = np.any(close & forced & resolved, axis=1, keepdims=True)
         uncertain = np.any(close, axis=1, keepdims=True) & ~np.any(
             rest & forced, axis=1, keepdims=True
         )
@@ -235,7 +295,14 @@ class Monitors:
         return needed
 
     def _verdicts(
-        self, sensed: Sensed, distances: Float, measured: Float, rows: Int, modes: Int, paths: Float
+        self,
+        sensed: Sensed,
+        distances: Float,
+        resolved: Bool,
+        measured: Float,
+        rows: Int,
+        modes: Int,
+        paths: Float,
     ) -> PeriodVerdicts:
         """Distances (B, NM) of the candidates → the verdicts of the period; remember the
         candidates within accuracy."""
@@ -252,8 +319,8 @@ class Monitors:
         return PeriodVerdicts(
             obs,
             tgt,
-            ver.verdict(within, forced),
-            ver.verdict(close & alone_p, alone_f),
+            ver.verdict(within, forced, resolved),
+            ver.verdict(close & alone_p, alone_f, resolved),
             poss,
             np.where(poss, distances, np.inf),
             sensed.agreed,
@@ -261,6 +328,7 @@ class Monitors:
             predicted,
             measured,
             sensed.rounds,
+            resolved | ~poss,
         )
 
     # --- sensing ---------------------------------------------------------------------------------
