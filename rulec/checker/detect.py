@@ -253,15 +253,7 @@ def search(
                 mine = who == k
                 if not (within & mine).any() or not {modes[a], modes[b]} & reachable[agent]:
                     continue
-                i = int(np.argmin(np.where(counted & mine, sep, np.inf)))
-                res = PairResult(
-                    agent,
-                    float(acc[i]),
-                    int((counted & mine).sum()),
-                    int((within & mine).sum()),
-                    float(sep[i]),
-                    dict(zip(model.state_names, map(float, Q[i]), strict=True)),
-                )
+                res = _result(model, agent, p, sep, counted & mine, within & mine, acc)
                 out.setdefault((a, b), []).append(res)
                 rows = np.flatnonzero(within & mine)
                 follow = rows[np.argsort(sep[rows])][:FOLLOW]
@@ -271,6 +263,23 @@ def search(
     if jobs:
         _follow(core, p, acc, jobs)
     return out
+
+
+def _result(
+    model: Model,
+    agent: str,
+    p: Paths,
+    sep: Array,
+    counted: NDArray[np.bool_],
+    within: NDArray[np.bool_],
+    acc: Array,
+) -> PairResult:
+    """One agent type's rows of one pair → what was found: the closest counted state and counts."""
+    i = int(np.argmin(np.where(counted, sep, np.inf)))
+    witness = dict(zip(model.state_names, map(float, p.states[i]), strict=True))
+    return PairResult(
+        agent, float(acc[i]), int(counted.sum()), int(within.sum()), float(sep[i]), witness
+    )
 
 
 def _follow(
