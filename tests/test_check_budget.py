@@ -126,3 +126,11 @@ def test_a_bad_timeout_is_a_usage_error(
 def test_a_bad_time_limit_is_refused() -> None:
     with pytest.raises(ValueError, match="positive"):
         CheckOptions(time_limit=0)
+
+
+def test_a_query_never_outlasts_the_deadline() -> None:
+    assert CheckOptions(time_limit=None).started().query_ms() == 2000
+    assert CheckOptions(time_limit=100).started().query_ms() == 2000
+    near = CheckOptions(time_limit=0.5).started()
+    assert 1 <= near.query_ms() <= 502
+    assert not near.out_of_time()

@@ -17,6 +17,7 @@ reason says that the time limit ran out).
 
 from __future__ import annotations
 
+import math
 import random
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -67,7 +68,7 @@ class CheckOptions:
         """The timeout of the next query: ``timeout_ms``, or less if the deadline is nearer."""
         if self.deadline is None:
             return self.timeout_ms
-        left = int((self.deadline - time.monotonic()) * 1000)
+        left = math.ceil((self.deadline - time.monotonic()) * 1000) + 1  # ends past the deadline
         return max(1, min(self.timeout_ms, left))
 
     def budget_reason(self) -> str:
