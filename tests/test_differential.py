@@ -17,7 +17,7 @@ infinities and NaN among them. Then:
   samples bit for bit (NaN equal to NaN, the sign of zero compared).
 
 The default run is bounded to a few seconds of CI. A longer campaign:
-``RULEC_DIFFERENTIAL_EXAMPLES=2000 python -m pytest -q tests/test_differential.py`` (about 1 s an
+``RULEC_DIFFERENTIAL_EXAMPLES=2000 python -m pytest -q tests/test_differential.py`` (about 0.1 s an
 example on one core).
 """
 
@@ -48,10 +48,11 @@ from rulec.model import reference as ref
 from rulec.model.ir import Model
 from rulec.pipeline import front_end_text
 
-EXAMPLES = int(os.environ.get("RULEC_DIFFERENTIAL_EXAMPLES", "12"))
+EXAMPLES = int(os.environ.get("RULEC_DIFFERENTIAL_EXAMPLES", "60"))
 SITUATIONS = 6  # random situations per ruleset
 
-NUMBERS = ["0", "1", "2", "3", "0.5", "0.1", "10", "1e-300", "1e200", "1e308", "4.9e-324", "pi"]
+NUMBERS = ["0", "1", "2", "3", "0.5", "0.1", "10", "7", "0.25", "1.5", "pi"]
+NUMBERS += ["1e-300", "1e200", "1e308", "4.9e-324"]
 PARAM_VALUES = ["0", "1", "-1", "2", "0.5", "-3", "1e200", "-1e-300", "1e308"]
 CALLS = {"sin": 1, "cos": 1, "tan": 1, "atan2": 2, "sqrt": 1, "abs": 1, "min": 2, "max": 3}
 CALLS |= {"clip": 3, "hypot": 2, "floor": 1, "round": 1, "wrap": 1}
@@ -142,7 +143,7 @@ def rulesets(draw: st.DrawFn) -> str:
 
 
 state_value = st.one_of(
-    st.sampled_from(EDGE_STATES), st.sampled_from(EDGE_STATES), st.floats(), st.floats(-1e3, 1e3)
+    st.sampled_from(EDGE_STATES), st.floats(), st.floats(-1e3, 1e3), st.floats(-10, 10)
 )
 
 
@@ -257,7 +258,7 @@ def test_interpreter_checker_and_generated_monitor_agree(text: str, data: st.Dat
     for agent, q, s, mode in zip(agents, states, subs, modes, strict=True):
         assert m.events(s, q, agent) == ev.events(model, s, q, agent)
         assert m.step(mode, s, q, agent) == ev.step(model, mode, s, q, agent)
-        check_continuous(model, core, mode, q, agent)
+        check_continuous(model, core, q, agent)
         assert same_bits(
             m.simulate(mode, q, agent, substeps=3),
             [[row[x] for x in model.state_names] for row in ev.simulate(model, mode, q, agent, 3)],
@@ -296,16 +297,16 @@ def check_constant_folding(model: Model) -> None:
                 assert term.as_fraction() == Fraction(value)
 
 
-def check_continuous(model: Model, core: Any, mode: str, q: dict[str, float], agent: str) -> None:
-    """Decoded inputs, derivatives and the pose of one situation, bit for bit."""
-    k = model.mode_names.index(mode)
+def check_continuous(model: Model, core: Any, q: dict[str, float], agent: str) -> None:
+    """Decoded inputs, derivatives and the pose of one situation in every mode, bit for bit."""
     Q = np.array([q[x] for x in model.state_names])
     P = core.param_row(agent)
-    u = ev.decode(model, mode, q, agent)
-    assert same_bits(core.decode(k, Q, P), [u[i] for i in model.input_names])
-    d = ev.derivative(model, mode, q, agent)
-    assert same_bits(core.deriv(k, Q, P), [d[x] for x in model.state_names])
-    assert same_bits(core.pose_in_mode(k, Q, P), ev.pose(model, mode, q, agent))
+    for k, mode in enumerate(model.mode_names):
+        u = ev.decode(model, mode, q, agent)
+        assert same_bits(core.decode(k, Q, P), [u[i] for i in model.input_names])
+        d = ev.derivative(model, mode, q, agent)
+        assert same_bits(core.deriv(k, Q, P), [d[x] for x in model.state_names])
+        assert same_bits(core.pose_in_mode(k, Q, P), ev.pose(model, mode, q, agent))
 
 
 def check_batch(

@@ -338,3 +338,16 @@ def test_generated_code_on_a_constant_let_is_ieee(
     samples = m.simulate("P", {"x": 0.0, "y": 0.0})
     assert samples.dtype == np.float64
     assert same_bits(m.core.decode(2, np.zeros(2), m.core.param_row()), [want])
+
+
+def test_functions_keep_the_shape_of_their_arguments() -> None:
+    text = HEAD.replace("param v = 1,", "param w = tan(1) + atan2(1, 2) ^ hypot(3, 4), v = 1,")
+    fe = front_end_text(text + "mode P { th = sin(w) }\nrule M -> N when x > cos(w)\n", "t.rules")
+    assert fe.ok and fe.model is not None, [d.message for d in fe.diagnostics]
+    m = monitor(fe.model)
+    assert m.step("M", {}, {"x": 1.0}) == ev.step(fe.model, "M", {}, {"x": 1.0})
+    assert same_bits(m.core.param_row()[0], fe.model.values()["w"])
+    for fn in (_num.sin, _num.cos, _num.tan):
+        assert np.shape(fn(1.0)) == () and np.shape(fn(np.zeros((2, 3)))) == (2, 3)
+    for fn in (_num.atan2, _num.hypot, _num.power):
+        assert np.shape(fn(1.0, 2.0)) == () and np.shape(fn(np.zeros((2, 1)), np.ones(3))) == (2, 3)

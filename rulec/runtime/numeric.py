@@ -88,9 +88,10 @@ def power(base: ArrayLike, exponent: ArrayLike) -> Any:
 
 
 def _forward(x: ArrayLike) -> Any:
-    """A float array that numpy's vector loops read (for a view with negative strides, numpy
-    takes a scalar loop that can differ in the last bit)."""
-    return np.ascontiguousarray(x, dtype=np.float64)
+    """A float array of the same shape that numpy's vector loops read (for a view with negative
+    strides, numpy takes a scalar loop that can differ in the last bit)."""
+    a = np.asarray(x, dtype=np.float64)
+    return a if a.flags.c_contiguous else np.ascontiguousarray(a)
 
 
 def sin(x: ArrayLike) -> Any:
