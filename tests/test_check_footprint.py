@@ -149,6 +149,16 @@ def test_the_closed_form_circle_is_the_samples_smallest_one(s: geo.NumSector) ->
     assert r <= sampled * (1 + 1e-4)
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.floats(1.0, 1000.0), st.floats(0.0, 359.0), st.floats(1.0, 180.0))
+def test_a_sector_fits_a_sensor_of_its_own_shape_exactly(r: float, start: float, w: float) -> None:
+    """A wedge of opening w holds a sector of that opening from range 0 only with its apex at the
+    sector's corner: the range needed is the sector's radius, exactly."""
+    s = geo.NumSector(0.0, r, start, w)
+    assert fit(s, r, w).status == "fits"
+    assert fit(s, r * (1 - 1e-6), w).status == "no"
+
+
 def fit(s: geo.NumShape, radius: float, fov_deg: float | None) -> Fit:
     return sensor_fit(s, radius, None if fov_deg is None else math.radians(fov_deg), OPTIONS)
 
