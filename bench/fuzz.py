@@ -769,7 +769,10 @@ def replay_findings(model: Any, diagnostics: Sequence[Any], rng: random.Random) 
         agent = rng.choice(list(model.agents))
         scale = rng.choice([10.0, 100.0, 1000.0])
         points = [(rng.uniform(-scale, scale), rng.uniform(-scale, scale)) for _ in range(3)]
-        sub = reference.subevents(model, (0.0, 0.0, 0.0), points[: rng.randint(0, 3)], agent)
+        try:
+            sub = reference.subevents(model, (0.0, 0.0, 0.0), points[: rng.randint(0, 3)], agent)
+        except ArithmeticError:  # the oracle's squares overflow Python floats (r = 1e308)
+            continue
         q = {s: rng.choice([0.0, 1.0, -1.0, rng.uniform(-scale, scale)]) for s in model.state_names}
         for mode in model.modes:
             try:
@@ -778,7 +781,7 @@ def replay_findings(model: Any, diagnostics: Sequence[Any], rng: random.Random) 
                 continue  # no claim where the interpreter cannot compute
             rules = [model.rules[i] for i in enabled]
             if len({r.target for r in rules}) > 1:
-                names = ", ".join(f"{r.span}" for r in rules)
+                names = ", ".join(f"line {r.span.line}" for r in rules)
                 raise Internal(
                     f"no conflict found, yet in mode {mode} (agent {agent!r}) the rules at {names} "
                     f"are enabled together with sub-events {sub} and state {q}"
@@ -786,7 +789,7 @@ def replay_findings(model: Any, diagnostics: Sequence[Any], rng: random.Random) 
             for r in rules:
                 if r.guard_span in dead:
                     raise Internal(
-                        f"the rule at {r.span} was found dead, yet it is enabled in mode {mode} "
+                        f"the rule at line {r.span.line} was found dead, yet it is enabled in mode {mode} "
                         f"with sub-events {sub} and state {q}"
                     )
 
