@@ -789,8 +789,8 @@ def replay_findings(model: Any, diagnostics: Sequence[Any], rng: random.Random) 
             for r in rules:
                 if r.guard_span in dead:
                     raise Internal(
-                        f"the rule at line {r.span.line} was found dead, yet it is enabled in mode {mode} "
-                        f"with sub-events {sub} and state {q}"
+                        f"the rule at line {r.span.line} was found dead, yet it is enabled in mode "
+                        f"{mode} with sub-events {sub} and state {q}"
                     )
 
 
