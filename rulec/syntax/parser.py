@@ -434,7 +434,7 @@ def _parse_chunks(text: str, file: str) -> tuple[ast.Ruleset | None, list[Diagno
     ), diagnostics
 
 
-_SCAN = re.compile(r'"(?:[^"\\\n]|\\.)*"?|#[^\n]*|[A-Za-z_][A-Za-z0-9_]*|\n|[(){}]')
+_SCAN = re.compile(r'"(?:[^"\\\n]|\\.)*"?|#[^\n]*|[A-Za-z_][A-Za-z0-9_]*|\n|[(){},]|[0-9.]+')
 _INSIDE_BLOCKS = frozenset({"mode", "state", "agent"})
 
 
@@ -445,6 +445,7 @@ def _split_declarations(text: str) -> list[tuple[int, int, str]]:
     """
     cuts = [0]
     words: list[str] = []
+    last = ""  # the token before this one
     parens = braces = 0
     line_start, at_line_start = 0, True
     for m in _SCAN.finditer(text):
@@ -469,31 +470,27 @@ def _split_declarations(text: str) -> list[tuple[int, int, str]]:
                 or (first_on_line and (braces == 0 or tok not in _INSIDE_BLOCKS))
             )
             and not (tok == "period" and "within" in words[-2:])  # `within 1 period`
-            and not (not first_on_line and _names_here(text[line_start : m.start()]))
+            and not (not first_on_line and (last == "," or last in _NAMING))  # `event mode = …`
         ):
             parens = braces = 0
             cuts.append(m.start())
         if tok[0].isalpha() or tok[0] == "_":
             words.append(tok)
+        last = tok
     cuts.append(len(text))
     pieces = []
-    line, counted = 1, 0
+    line, counted, line_start = 1, 0, 0  # counted: the text before `counted` is counted
     for a, b in itertools.pairwise(cuts):
-        line, counted = line + text.count("\n", counted, a), a
-        col = a - (text.rfind("\n", 0, a) + 1) + 1
-        pieces.append((line, col, text[a:b]))
+        line += text.count("\n", counted, a)
+        line_start = max(line_start, text.rfind("\n", counted, a) + 1)
+        counted = a
+        pieces.append((line, a - line_start + 1, text[a:b]))
     return pieces
 
 
 _NAMING = frozenset(
     {"ruleset", "param", "state", "input", "let", "region", "event", "mode", "agent"}
 )
-
-
-def _names_here(before: str) -> bool:
-    """Whether a word after ``before`` (its line so far) stands where a name is declared."""
-    before = before.rstrip(" \t")
-    return before.endswith(",") or before.rsplit(None, 1)[-1:] in [[w] for w in _NAMING]
 
 
 def _recover_header(text: str, file: str) -> ast.Ruleset | None:
