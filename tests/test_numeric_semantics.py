@@ -9,10 +9,12 @@ once made the checker raise, or let ``rulec check`` pass while the generated mon
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import sys
 from fractions import Fraction
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -26,6 +28,7 @@ from rulec.api import check_file
 from rulec.checker import check_model
 from rulec.checker.encode import fraction_to_float, num, to_float
 from rulec.model import evaluate as ev
+from rulec.model import reference as ref
 from rulec.pipeline import front_end_text
 from rulec.runtime import numeric as _num
 
@@ -351,3 +354,35 @@ def test_functions_keep_the_shape_of_their_arguments() -> None:
         assert np.shape(fn(1.0)) == () and np.shape(fn(np.zeros((2, 3)))) == (2, 3)
     for fn in (_num.atan2, _num.hypot, _num.power):
         assert np.shape(fn(1.0, 2.0)) == () and np.shape(fn(np.zeros((2, 1)), np.ones(3))) == (2, 3)
+
+
+REGIONS = """ruleset regions
+period 1.0
+accuracy 1.0
+state x, y
+pose x, y heading 0
+dynamics { der x = 0  der y = 0 }
+mode M initial { }
+region huge = disc(radius 1e200)
+region wide = sector(range 1e-3 .. 1e160, bearing 12.5 .. 347.5)
+region slice = sector(range 0 .. 10, bearing 89.9 .. 90.1)
+"""
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    ahead=st.one_of(st.floats(-1e200, 1e200), st.floats(-20, 20)),
+    left=st.one_of(st.floats(-1e200, 1e200), st.floats(-20, 20)),
+)
+def test_region_membership_of_the_interpreter_is_the_runtime_s(ahead: float, left: float) -> None:
+    model, core = regions_monitor()
+    inside = core.in_regions(np.array([ahead, left]), core.param_row())
+    for k, region in enumerate(model.regions):
+        assert bool(inside[k]) == ref.in_region(model, region, ahead, left), region
+
+
+@functools.cache
+def regions_monitor() -> tuple[Any, Any]:
+    fe = front_end_text(REGIONS, "regions.rules")
+    assert fe.ok and fe.model is not None, [d.message for d in fe.diagnostics]
+    return fe.model, monitor(fe.model).core

@@ -3,8 +3,9 @@
 The oracle of the code generator's tests: region membership and sub-events (LANGUAGE.md §4.1), and
 the exact successor set (§4.8) by brute force over every completion of the unknowns.
 
-Region membership compares squared distances (``r0**2 <= a*a + l*l < r1**2``) and bearings as
-``degrees(atan2(left, ahead)) mod 360`` in ``[b0, b1)`` (wrapping; full when ``b1 - b0 >= 360``).
+Region membership compares squared distances (``r0*r0 <= a*a + l*l < r1*r1``) and bearings as
+``degrees(atan2(left, ahead)) mod 360`` in ``[b0, b1)`` (wrapping; full when ``b1 - b0 >= 360``),
+with numpy's ``atan2``, ``cos`` and ``sin`` as the runtime's geometry computes them.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from collections.abc import Iterable, Mapping
 from rulec import expr as ex
 from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import DEFAULT_AGENT, Box, Disc, Model, Sector
+from rulec.runtime import numeric as _num
 
 
 def _mod360(x: float) -> float:
@@ -42,21 +44,22 @@ def in_region(
 
     d2 = ahead * ahead + left * left
     if isinstance(shape, Disc):
-        return v(shape.radius) > 0 and d2 < v(shape.radius) ** 2
+        radius = v(shape.radius)
+        return radius > 0 and d2 < radius * radius
     if isinstance(shape, Box):
         return v(shape.a0) <= ahead < v(shape.a1) and v(shape.l0) <= left < v(shape.l1)
     assert isinstance(shape, Sector)
     r0, r1 = v(shape.r0), v(shape.r1)
     if not ((r0 <= 0 or d2 >= r0 * r0) and r1 > 0 and d2 < r1 * r1):
         return False
-    brg = _mod360(math.atan2(left, ahead) * (180.0 / math.pi))
+    brg = _mod360(_num.scalar(_num.atan2, left, ahead) * (180.0 / math.pi))
     return in_bearing(brg, v(shape.b0), v(shape.b1))
 
 
 def body(pose: tuple[float, float, float], xy: tuple[float, float]) -> tuple[float, float]:
     """A world point in the body frame of ``pose``."""
     dx, dy = xy[0] - pose[0], xy[1] - pose[1]
-    c, s = math.cos(pose[2]), math.sin(pose[2])
+    c, s = _num.scalar(_num.cos, pose[2]), _num.scalar(_num.sin, pose[2])
     return dx * c + dy * s, dy * c - dx * s
 
 
