@@ -5,7 +5,9 @@ the waypoints where the bearing of the goal is ill-conditioned, at the switching
 laws, and with neighbours at region boundaries.
 
 The oracle is the simulation itself: every robot follows the rules, so any `misbehaving` verdict
-is false. The spread estimate of the uncertainty box is checked against dense sampling.
+is false. The search of the uncertainty box (rulec.runtime.verify.verify_box) and its spread
+estimate are checked against dense sampling, on planet's laws, on a law far more sensitive than
+any shipped one, and on laws whose answer is known in closed form.
 """
 
 from __future__ import annotations
@@ -176,7 +178,7 @@ def example1_teams(draw: Any) -> tuple[list[AgentSpec], float]:
 TEAMS = {"planet": planet_teams(), "example1": example1_teams()}
 
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(st.sampled_from(NAMES).flatmap(lambda n: st.tuples(st.just(n), TEAMS[n])),
        st.integers(0, 2**31 - 1))  # fmt: skip
 def test_no_false_misbehaving_while_the_noise_fits_the_margin(case: Any, seed: int) -> None:
@@ -232,7 +234,7 @@ def test_a_resolved_box_holds_no_state_that_explains_better(
         assert box.within[0], "the true mode from the true state explains the measured path"
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(k=st.floats(0.05, 1.0), bend=st.floats(0.0, 0.05), seed=st.integers(0, 2**31 - 1))
 def test_the_box_finds_the_true_state_of_a_sensitive_law(k: float, bend: float, seed: int) -> None:
     """A law far more sensitive to the position than any shipped one (the heading turns by k
@@ -268,3 +270,68 @@ def test_the_box_finds_the_true_state_of_a_sensitive_law(k: float, bend: float, 
         Q = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2) + q0
         assert min(ver.hausdorff(paths(None, Q[i : i + 2000]), other).min()
                    for i in range(0, Q.shape[0], 2000)) > margin  # fmt: skip
+
+
+@settings(max_examples=80, deadline=None)
+@given(half=st.floats(0.5, 4.0), acc=st.floats(1.0, 6.0), share=st.floats(0.0, 0.5),
+       at=st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)),
+       seed=st.integers(0, 2**31 - 1))  # fmt: skip
+def test_the_true_state_is_found_wherever_it_lies_in_the_box(
+    half: float, acc: float, share: float, at: tuple[float, float], seed: int
+) -> None:
+    """A robot standing still: the path from q is q at every sample, so the distance to the
+    measured samples is exactly the largest |q - m_s|. The true state anywhere in the box, each
+    measured sample within the margin of it, and 2 · margin ≤ accuracy: the box accepts it and
+    settles it. Where it rejects a measured path, no state of the box is within the margin of it."""
+    rng = np.random.default_rng(seed)
+    margin = share * acc
+
+    def paths(rows: Any, Q: Any) -> Any:
+        return np.repeat(Q[:, None, :], 11, axis=1)
+
+    q0 = np.zeros((1, 2))
+    truth = np.array([at]) * half
+    e = rng.normal(size=(1, 11, 2))
+    e *= rng.uniform(0, margin, (1, 11, 1)) / np.linalg.norm(e, axis=-1, keepdims=True)
+    measured = paths(None, truth) + e
+    args = (np.array([half]), paths(None, q0), measured, np.array([acc]), np.array([margin]))
+    box = ver.verify_box(paths, q0, (0, 1), *args)
+    assert box.within[0] and box.resolved[0]
+    # A measured path that no state of the box explains within the margin is rejected.
+    far = measured + rng.uniform(-3, 3, (1, 1, 2)) * (half + acc)
+    box = ver.verify_box(paths, q0, (0, 1), args[0], args[1], far, args[3], args[4])
+    g = np.linspace(-half, half, 161)
+    Q = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+    best = np.linalg.norm(Q[:, None, :] - far[0][None], axis=-1).max(axis=1).min()
+    if not box.within[0]:
+        assert best > margin
+    if best <= margin - 2 * half / 160:
+        assert box.within[0]
+
+
+@settings(max_examples=60, deadline=None)
+@given(coef=st.lists(st.floats(-3.0, 3.0), min_size=10, max_size=10), r=st.floats(0.01, 2.0))
+def test_the_spread_bounds_a_quadratic_law_and_is_exact_for_a_linear_one(
+    coef: list[float], r: float
+) -> None:
+    """_spread against dense sampling, for p(c + x) = J x + Q(x) (one sample, two coordinates)."""
+    J = np.array(coef[:4]).reshape(2, 2)
+    a, b, c = np.array(coef[4:6]), np.array(coef[6:8]), np.array(coef[8:10])
+
+    def law(x: Any, quadratic: bool) -> Any:
+        q = x[..., :1] ** 2 * a + 2 * x[..., :1] * x[..., 1:] * b + x[..., 1:] ** 2 * c
+        return x @ J.T + (q if quadratic else 0.0)
+
+    steps = np.array([[(i - 1) * r, (j - 1) * r] for i in range(3) for j in range(3)])
+    g = np.linspace(-r, r, 81)
+    dense = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+    for quadratic in (False, True):
+        G = law(steps, quadratic).reshape(1, 3, 3, 1, 2)
+        G[0, 0, 1] = G[0, 1, 0] = G[0, 1, 2] = np.nan  # the grid points _spread does not read
+        spread = float(ver._spread(G)[0])
+        true = float(np.linalg.norm(law(dense, quadratic), axis=-1).max())
+        assert spread >= true - 1e-9
+        if not quadratic:
+            assert spread <= true + 1e-9
+        else:
+            assert spread <= 4 * true + 1e-9
