@@ -52,6 +52,27 @@ def test_fixed_seed_run_has_no_internal_error_and_no_hang(kind: str) -> None:
     assert summary.count("clean") > 0  # some inputs reach the last stage
 
 
+CORPUS = ROOT / "tests" / "data" / "fuzz"
+
+
+def _corpus() -> dict[str, bytes]:
+    """The saved inputs (rulesets stored as ``NAME.rules.txt``, so that pytest does not collect
+    them), by the name the scenarios use."""
+    return {p.name.removesuffix(".txt"): p.read_bytes() for p in CORPUS.iterdir() if p.is_file()}
+
+
+@pytest.mark.parametrize("entry", sorted(n for n in _corpus() if n != "base.rules"), ids=str)
+def test_saved_input_gets_an_answer(
+    entry: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Inputs that once crashed, hung or printed a warning: now a diagnostic or a clean run."""
+    monkeypatch.setenv("RULEC_CACHE", str(tmp_path / "cache"))
+    case = fuzz.Case(0, "saved", entry, _corpus(), entry)
+    outcome = fuzz.run_case(case, 10.0, tmp_path)
+    assert outcome.status in ("diagnostic", "clean"), outcome.detail
+    assert not outcome.warnings
+
+
 def test_inputs_depend_on_seed_and_index_only() -> None:
     a, b = fuzz.make_case(3, 17), fuzz.make_case(3, 17)
     assert (a.origin, a.files) == (b.origin, b.files)
