@@ -18,12 +18,13 @@ from typing import Any
 
 import numpy as np
 
+from rulec.diagnostics import Diagnostic, Span
 from rulec.model import Model
 from rulec.runtime.verify import VERDICTS
 from rulec.sim.comm import adjacency, comm_graph
 from rulec.sim.monitors import PeriodVerdicts, monitors_for
 from rulec.sim.result import ConsensusRecord, MonitorTrace, RunResult
-from rulec.sim.scenario import Scenario, load_scenario
+from rulec.sim.scenario import MAX_COORDINATE, Scenario, ScenarioError, load_scenario
 from rulec.sim.world import Snapshot, World
 
 
@@ -65,14 +66,15 @@ def summarise(result: RunResult, problems: list[str], out: Path) -> str:
     """The verdict matrix and the expectations as text."""
     names = result.names
     width = max(8, *(len(n) for n in names)) + 2
+    left = max(width + 4, len("observer \\ target") + 2)
     lines = [
         f"{result.scenario_file}: {result.periods} periods of {result.period:g} s, "
         f"{len(names)} agents ({', '.join(sorted(result.misbehaving)) or 'none'} "
         "misbehaving)",
-        "observer \\ target".ljust(width + 4) + "".join(n.ljust(width + 6) for n in names),
+        "observer \\ target".ljust(left) + "".join(n.ljust(width + 6) for n in names),
     ]
     for o in names:
-        row = o.ljust(width + 4)
+        row = o.ljust(left)
         for t in names:
             rep, first = result.reputation(o, t) if o != t else ("-", None)
             cell = rep if first is None else f"{rep}@{first}"
@@ -109,14 +111,41 @@ def simulate(
     periods = max(1, math.floor(scenario.duration / world.period + 1e-9))
     snaps: list[Snapshot] = []
     steps: list[PeriodVerdicts] = []
+    start = monitor.core.pose_in_mode(world.mode, world.state, world.P)[:, None, :2]
+    check_bounded(scenario, start, -1)
     for k in range(periods):
         snap = world.step(k)
+        check_bounded(scenario, snap.positions, k)
         g = comm_graph(scenario.names, snap.pose[:, :2], scenario.comm_range, scenario.links)
         steps.append(monitors.step(snap, adjacency(g, scenario.names), rng))
         snaps.append(snap)
         if progress is not None:
             progress(k + 1, periods)
     return _result(scenario, model, monitor, world, snaps, steps, opts)
+
+
+def check_bounded(scenario: Scenario, positions: Any, k: int) -> None:
+    """Positions (N, S, 2) of the agents in period k (-1: at the start) → nothing, or a
+    ScenarioError naming the first agent that is not finite or farther than MAX_COORDINATE."""
+    with np.errstate(all="ignore"):
+        far = np.abs(np.nan_to_num(positions, nan=np.inf)).max(axis=(1, 2), initial=0.0)
+    bad = np.nonzero(far > MAX_COORDINATE)[0]
+    if bad.size == 0:
+        return
+    agent = scenario.agents[int(bad[0])]
+    when = "at the start" if k < 0 else f"in period {k}"
+    worst = "not finite" if not np.isfinite(far[bad[0]]) else f"{far[bad[0]]:.3g} from the origin"
+    message = (
+        f"agent `{agent.name}` leaves the simulated world {when}: its position is {worst}; "
+        f"positions are simulated up to {MAX_COORDINATE:g} from the origin"
+    )
+    span = Span(scenario.file, agent.line, 1, agent.line, 2)
+    hint = "check its `state` and `params` against the ruleset's dynamics"
+    try:
+        sources = {scenario.file: Path(scenario.file).read_text(encoding="utf-8")}
+    except (OSError, UnicodeDecodeError):
+        sources = {}
+    raise ScenarioError([Diagnostic("scenario", "error", message, span, hint)], sources)
 
 
 def _result(

@@ -6,6 +6,7 @@ what was expected; nothing is raised at the user but :class:`ScenarioError` carr
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 import tomllib
@@ -16,6 +17,7 @@ from typing import Any
 
 from rulec.diagnostics import Diagnostic, RulecError, Span, did_you_mean
 from rulec.model import DEFAULT_AGENT, Model
+from rulec.syntax.parser import MAX_BYTES, decode
 
 BEHAVIOURS: dict[str, dict[str, type | tuple[type, ...]]] = {
     "cooperative": {},
@@ -54,6 +56,7 @@ class AgentSpec:
     params: Mapping[str, float]  # overrides on top of the agent type's values, radians
     mode: str | None
     behaviour: Behaviour
+    line: int = 1  # of its `[[agent]]` header in the scenario file
 
 
 @dataclass(frozen=True)
@@ -86,9 +89,12 @@ class _Reader:
         """The position of the last of ``keys`` found in order in the text (best effort)."""
         pos, line, col = 0, 1, 1
         for key in keys:
+            key, _, nth = key.partition("#")  # "agent#2": the third `[[agent]]`
             m = re.compile(rf"(?m)(^|[\s{{,\[])({re.escape(key)})\s*=").search(self.text, pos)
             if m is None:
-                m2 = re.compile(rf"(?m)^\s*\[+\s*{re.escape(key)}\s*\]+").search(self.text, pos)
+                header = re.compile(rf"(?m)^\s*\[+\s*{re.escape(key)}\s*\]+")
+                found = list(itertools.islice(header.finditer(self.text, pos), int(nth or 0) + 1))
+                m2 = found[-1] if found else None
                 if m2 is None:
                     continue
                 start = m2.start() + len(m2.group()) - len(m2.group().lstrip())
@@ -135,9 +141,38 @@ TOP_KEYS = {
 }
 
 
+RULESET_START = re.compile(r"(?:\s++|#[^\n]*+)*+ruleset\s+[A-Za-z_]")  # possessive: linear
+RULESET_HINT = "`ruleset` names a `.rules` file, relative to the scenario"
+
+
+def read_ruleset(path: Path) -> tuple[Path, str | None, str]:
+    """A path → (it resolved, its text if it is a ruleset, else None and why not).
+
+    Nothing of a file that is not a ruleset is ever shown: the reason names the path only.
+    """
+    try:
+        resolved = path.resolve()
+        if not resolved.exists():
+            return resolved, None, "does not exist"
+        if not resolved.is_file():
+            what = "a folder" if resolved.is_dir() else "not a regular file"
+            return resolved, None, f"is {what}"
+        if resolved.stat().st_size > MAX_BYTES:
+            return resolved, None, f"is not a ruleset: it is over {MAX_BYTES} bytes"
+        text, _ = decode(resolved.read_bytes(), str(resolved))
+    except (OSError, RuntimeError, ValueError) as err:
+        reason = err.strerror if isinstance(err, OSError) and err.strerror else type(err).__name__
+        return path, None, f"cannot be read ({reason})"
+    if text is None:
+        return resolved, None, "is not a ruleset: it is not UTF-8 text"
+    if RULESET_START.match(text) is None:
+        return resolved, None, "is not a ruleset: it does not start with `ruleset NAME`"
+    return resolved, text, ""
+
+
 def load_scenario(path: str | Path, model_loader: Any = None) -> tuple[Scenario, Model]:
     """A scenario file → (Scenario, the Model of its ruleset). Raises ScenarioError on problems."""
-    from rulec.pipeline import front_end
+    from rulec.pipeline import front_end_text
 
     file = str(path)
     try:
@@ -168,11 +203,15 @@ def load_scenario(path: str | Path, model_loader: Any = None) -> tuple[Scenario,
         if key not in TOP_KEYS:
             r.error(f"unknown key `{key}`", key, hint=did_you_mean(key, TOP_KEYS))
     rel = data.get("ruleset")
-    if not isinstance(rel, str):
+    if not isinstance(rel, str) or not rel.strip() or "\0" in rel:
         r.error("`ruleset` must name the ruleset file, relative to the scenario", "ruleset")
         raise ScenarioError(r.problems, {file: text})
-    ruleset = (Path(path).parent / rel).resolve()
-    fe = front_end(ruleset)
+    ruleset, rules_text, why = read_ruleset(Path(path).parent / rel)
+    if rules_text is None:
+        shown = rel if str(ruleset) == rel else f"{rel} ({ruleset})"
+        r.error(f"`ruleset`: {shown} {why}", "ruleset", hint=RULESET_HINT)
+        raise ScenarioError(r.problems, {file: text})
+    fe = front_end_text(rules_text, str(ruleset))
     if not fe.ok or fe.model is None:
         r.error(f"the ruleset {rel} has errors (run `rulec check {ruleset}`)", "ruleset")
         raise ScenarioError([*r.problems, *fe.diagnostics], {file: text, **fe.sources})
@@ -205,14 +244,18 @@ def _read(r: _Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> S
     sensing = _table(r, data, "sensing")
     _known_keys(r, sensing, {"noise"}, "sensing")
     noise = r.number(sensing, "noise", 0.0, "sensing")
-    if noise < 0:
-        r.error("`noise` must be zero or positive", "sensing", "noise")
+    if not 0 <= noise <= MAX_COORDINATE:
+        r.error(f"`noise` must be from 0 to {MAX_COORDINATE:g}, not {noise:g}", "sensing", "noise")
     agents = _agents(r, data, model)
-    warnings = _noise_warning(r, noise, model, {a.type for a in agents})
+    timing = _timing(r, model, agents)
+    warnings = _noise_warning(r, noise, timing.accuracy)
     comm_range, links = _communication(r, data, {a.name for a in agents})
     desc = data.get("description", "")
+    if not isinstance(desc, str):
+        r.error(f"`description` must be a string, not {_show(desc)}", "description")
     expect = _expect(r, _table(r, data, "expect"), {a.name for a in agents}, tuple(model.modes))
-    _check_length(r, duration, model)
+    if timing.period is not None and duration > 0:
+        _check_length(r, duration, timing.period, len(agents), len(model.modes), substeps)
     return Scenario(
         r.file,
         ruleset,
@@ -241,19 +284,81 @@ def _known_keys(r: _Reader, table: Mapping[str, Any], allowed: set[str], where: 
             )
 
 
-MAX_PERIODS = 100_000
+MAX_PERIODS = 10_000  # some minutes for a small team
 VERDICT_NAMES = ("cooperative", "uncertain", "misbehaving", "unobserved")
 EXPECT_KEYS = {"misbehaving", "verdict_seen", "never", "consensus_decided", "rounds_seen"}
 
 
-def _noise_warning(
-    r: _Reader, noise: float, model: Model, types: set[str]
-) -> tuple[Diagnostic, ...]:
-    """A warning when measurement noise alone can push a path out of the accuracy."""
+MAX_COORDINATE = 1e12
+"""The farthest from the origin a simulated position may be, and the largest noise σ (squared
+distances stay finite)."""
+MAX_WORK = 50_000_000
+"""The most predicted samples a run may take: periods × observer-target pairs × modes × samples."""
+
+
+@dataclass(frozen=True)
+class _Timing:
+    """The period every agent runs at and the accuracy of each, as its params make them."""
+
+    period: float | None
+    accuracy: Mapping[str, float]
+
+
+def _timing(r: _Reader, model: Model, agents: list[AgentSpec]) -> _Timing:
+    """Each agent's period and accuracy, with its params: positive and finite, one period for
+    all (the cooperation managers run together)."""
+    from rulec import expr as ex
     from rulec.model.evaluate import Env, evaluate
 
+    periods: dict[str, float] = {}
+    accuracy: dict[str, float] = {}
+    for i, a in enumerate(agents):
+        values = agent_values(model, a.type, a.params)
+        bad = [f"`{k}` {v}" for k, v in values.items() if not math.isfinite(v)]
+        if bad:
+            r.error(
+                f"agent `{a.name}`: its params make {', '.join(bad)}; every parameter must be "
+                "finite",
+                f"agent#{i}",
+                "params",
+            )
+            continue
+        env = Env(values)
+        for word, e, into in (
+            ("period", model.period, periods),
+            ("accuracy", model.accuracy, accuracy),
+        ):
+            v = float(evaluate(e, env))
+            if math.isfinite(v) and v > 0:
+                into[a.name] = v
+            else:
+                r.error(
+                    f"agent `{a.name}`: its params make `{word}` {v:g} (`{word} "
+                    f"{ex.unparse(e)}`, line {e.span.line if e.span else 1} of the ruleset); "
+                    "it must be positive and finite",
+                    f"agent#{i}",
+                    "params",
+                )
+    first = next(iter(periods.items()), None)
+    for name, v in periods.items():
+        if first is not None and not math.isclose(v, first[1], rel_tol=1e-9):
+            i = next(k for k, a in enumerate(agents) if a.name == name)
+            r.error(
+                f"agent `{name}`: its period is {v:g} s, agent `{first[0]}`'s {first[1]:g} s; "
+                "all agents must share one period",
+                f"agent#{i}",
+                "params",
+            )
+            return _Timing(None, accuracy)
+    return _Timing(first[1] if first else None, accuracy)
+
+
+def _noise_warning(
+    r: _Reader, noise: float, accuracy: Mapping[str, float]
+) -> tuple[Diagnostic, ...]:
+    """A warning when measurement noise alone can push a path out of the accuracy."""
     worst = 2 * 3 * noise * math.sqrt(2)  # start point and one sample, 3σ each, 2-D
-    acc = min(float(evaluate(model.accuracy, Env(model.values(t)))) for t in types or {"default"})
+    acc = min(accuracy.values(), default=math.inf)
     if worst <= acc:
         return ()
     msg = (
@@ -264,15 +369,30 @@ def _noise_warning(
     return (Diagnostic("scenario", "warning", msg, r.where("sensing", "noise"), hint),)
 
 
-def _check_length(r: _Reader, duration: float, model: Model) -> None:
-    from rulec.model.evaluate import Env, evaluate
-
-    period = float(evaluate(model.period, Env(model.values())))
-    if duration / period > MAX_PERIODS:
+def _check_length(
+    r: _Reader, duration: float, period: float, agents: int, modes: int, substeps: int
+) -> None:
+    """The run must hold a whole period, and at most MAX_PERIODS of them and MAX_WORK samples."""
+    if duration < period:
+        r.error(f"`duration` {duration:g} s is shorter than one period ({period:g} s)", "duration")
+        return
+    periods = duration / period
+    if periods > MAX_PERIODS:
         r.error(
-            f"`duration` {duration:g} s is {duration / period:.3g} periods of {period:g} s; at "
+            f"`duration` {duration:g} s is {periods:.3g} periods of {period:g} s; at "
             f"most {MAX_PERIODS} are simulated",
             "duration",
+        )
+        return
+    pairs = max(1, agents * (agents - 1))
+    work = math.floor(periods + 1e-9) * pairs * modes * (substeps + 1)
+    if work > MAX_WORK:
+        r.error(
+            f"the run is too large: {math.floor(periods + 1e-9)} periods × {pairs} "
+            f"observer-target pairs × {modes} modes × {substeps + 1} samples = {work:.3g} "
+            f"predicted samples; at most {MAX_WORK:.3g} are simulated",
+            "duration",
+            hint="shorten `duration`, or use fewer `substeps` or fewer agents",
         )
 
 
@@ -316,13 +436,13 @@ def _expect(
 def _expect_row(r: _Reader, key: str, row: list[Any], names: set[str]) -> None:
     if key == "rounds_seen":
         _agent_name(r, row[0], names, key)
-        if not isinstance(row[1], int) or isinstance(row[1], bool):
-            r.error(f"`{key}`: the number of rounds must be an integer", "expect", key)
+        if not isinstance(row[1], int) or isinstance(row[1], bool) or row[1] < 0:
+            r.error(f"`{key}`: the number of rounds must be an integer >= 0", "expect", key)
         return
     for who in row[:2]:
         _agent_name(r, who, names, key)
     for verdict in row[2:]:
-        if verdict not in VERDICT_NAMES:
+        if not isinstance(verdict, str) or verdict not in VERDICT_NAMES:
             r.error(
                 f"`{key}`: unknown verdict {_show(verdict)}",
                 "expect",
@@ -332,12 +452,14 @@ def _expect_row(r: _Reader, key: str, row: list[Any], names: set[str]) -> None:
 
 
 def _agent_name(r: _Reader, who: Any, names: set[str], key: str) -> None:
-    if who not in names:
+    if not isinstance(who, str):
+        r.error(f"`{key}`: an agent name must be a string, not {_show(who)}", "expect", key)
+    elif who not in names:
         r.error(
             f"`{key}`: unknown agent {_show(who)}",
             "expect",
             key,
-            hint=did_you_mean(str(who), names),
+            hint=did_you_mean(who, names),
         )
 
 
@@ -378,6 +500,8 @@ def _communication(
                     )
         return None, tuple((a, b) for a, b in links)
     rng = r.number(comm, "range", math.inf, "communication")
+    if rng < 0:
+        r.error(f"`range` must be zero or positive, not {rng:g}", "communication", "range")
     return rng, None
 
 
@@ -394,7 +518,7 @@ def _agents(r: _Reader, data: Mapping[str, Any], model: Model) -> list[AgentSpec
             continue
         spec = _agent(r, entry, i, model)
         if spec.name in seen:
-            r.error(f"two agents are named `{spec.name}`", "agent", "name")
+            r.error(f"two agents are named `{spec.name}`", f"agent#{i}", "name")
         seen.add(spec.name)
         out.append(spec)
     return out
@@ -406,16 +530,28 @@ AGENT_KEYS = {"name", "type", "state", "params", "behavior", "behaviour", "mode"
 def _agent(r: _Reader, entry: Mapping[str, Any], index: int, model: Model) -> AgentSpec:
     name = entry.get("name", f"A{index + 1}")
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]{1,40}", name):
-        r.error("an agent's `name` must be 1 to 40 letters, digits, `_`, `.` or `-`", "name")
+        r.error(
+            "an agent's `name` must be 1 to 40 letters, digits, `_`, `.` or `-`",
+            f"agent#{index}",
+            "name",
+        )
         name = f"A{index + 1}"
-    at = ("agent", "name") if "name" in entry else ("agent",)
+    at = (f"agent#{index}", "name") if "name" in entry else (f"agent#{index}",)
     for key in entry:
         if key not in AGENT_KEYS:
             r.error(
                 f"agent `{name}`: unknown key `{key}`", *at, key, hint=did_you_mean(key, AGENT_KEYS)
             )
     typ = entry.get("type", DEFAULT_AGENT)
-    if typ not in model.agents:
+    if not isinstance(typ, str):
+        r.error(
+            f"agent `{name}`: `type` must be the name of an agent type, not {_show(typ)}",
+            *at,
+            "type",
+            hint="one of " + ", ".join(f'"{t}"' for t in model.agents),
+        )
+        typ = DEFAULT_AGENT
+    elif typ not in model.agents:
         r.error(
             f"agent `{name}`: unknown agent type `{typ}`",
             *at,
@@ -426,7 +562,15 @@ def _agent(r: _Reader, entry: Mapping[str, Any], index: int, model: Model) -> Ag
     state = _values(r, entry.get("state", {}), model.state_names, f"agent `{name}`: state", at)
     params = _values(r, entry.get("params", {}), tuple(model.params), f"agent `{name}`: params", at)
     mode = entry.get("mode")
-    if mode is not None and mode not in model.modes:
+    if mode is not None and not isinstance(mode, str):
+        r.error(
+            f"agent `{name}`: `mode` must be the name of a mode, not {_show(mode)}",
+            *at,
+            "mode",
+            hint="one of " + ", ".join(f'"{m}"' for m in model.modes),
+        )
+        mode = None
+    elif mode is not None and mode not in model.modes:
         r.error(
             f"agent `{name}`: unknown mode `{mode}`",
             *at,
@@ -434,9 +578,12 @@ def _agent(r: _Reader, entry: Mapping[str, Any], index: int, model: Model) -> Ag
             hint=did_you_mean(str(mode), model.modes),
         )
         mode = None
+    if "behavior" in entry and "behaviour" in entry:
+        r.error(f"agent `{name}`: give `behavior` or `behaviour`, not both", *at, "behaviour")
     beh = entry.get("behavior", entry.get("behaviour", {"kind": "cooperative"}))
     _check_requires(r, model, typ, params, name, at)
-    return AgentSpec(name, typ, state, params, mode, _behaviour(r, beh, model, name, at))
+    behaviour = _behaviour(r, beh, model, name, at)
+    return AgentSpec(name, typ, state, params, mode, behaviour, r.where(f"agent#{index}").line)
 
 
 def agent_values(model: Model, typ: str, overrides: Mapping[str, float]) -> dict[str, float]:
@@ -467,7 +614,8 @@ def _check_requires(
     values = agent_values(model, typ, params)
     for req in model.requires:
         if not evaluate(req.expr, Env(values)):
-            shown = ", ".join(f"{p.name} = {values[p.name]:g}" for p in ex.refs(req.expr, "param"))
+            names = dict.fromkeys(p.name for p in ex.refs(req.expr, "param"))  # once each
+            shown = ", ".join(f"{n} = {values[n]:g}" for n in names)
             r.error(
                 f"agent `{name}`: its params break `require {ex.unparse(req.expr)}` "
                 f"({shown}, line {req.span.line} of the ruleset)",
@@ -504,16 +652,47 @@ def _values(
 
 
 def _behaviour(r: _Reader, raw: Any, model: Model, name: str, at: tuple[str, ...]) -> Behaviour:
+    """An agent's `behavior` table → Behaviour; every key checked for its type and range."""
     where = (*at, "behavior")
-    if not isinstance(raw, dict) or raw.get("kind") not in BEHAVIOURS:
-        kind = raw.get("kind") if isinstance(raw, dict) else raw
+    hint = "one of " + ", ".join(f'"{k}"' for k in BEHAVIOURS)
+    if not isinstance(raw, dict):
         r.error(
-            f"agent `{name}`: unknown behaviour {_show(kind)}",
+            f"agent `{name}`: `behavior` must be a table such as "
+            f'{{ kind = "stuck", mode = "{next(iter(model.modes))}" }}, not {_show(raw)}',
             *where,
-            hint="one of " + ", ".join(BEHAVIOURS),
         )
         return Behaviour()
-    kind = raw["kind"]
+    kind = raw.get("kind")
+    if kind is None or not isinstance(kind, str):
+        r.error(f"agent `{name}`: behaviour `kind` must be a string, not {_show(kind)}",
+                *where, "kind", hint=hint)  # fmt: skip
+        return Behaviour()
+    if kind not in BEHAVIOURS:
+        r.error(f"agent `{name}`: unknown behaviour {_show(kind)}", *where, hint=hint)
+        return Behaviour()
+    ok = _behaviour_keys(r, raw, kind, name, where)
+    for key in ("mode", "instead"):
+        if ok.get(key) is not None and raw[key] not in model.modes:
+            r.error(
+                f"agent `{name}`: unknown mode `{raw[key]}`",
+                *where,
+                key,
+                hint=did_you_mean(raw[key], model.modes),
+            )
+    return Behaviour(
+        kind,
+        ok.get("mode"),
+        float(ok.get("from", OPTIONAL["from"])),
+        ok.get("instead"),
+        int(ok.get("periods", 0)),
+        math.radians(float(ok.get("heading_deg", 0.0))),
+    )
+
+
+def _behaviour_keys(
+    r: _Reader, raw: Mapping[str, Any], kind: str, name: str, where: tuple[str, ...]
+) -> dict[str, Any]:
+    """The keys of a behaviour of ``kind`` → those of the right type and range."""
     spec = BEHAVIOURS[kind]
     for key in raw:
         if key != "kind" and key not in spec:
@@ -523,37 +702,31 @@ def _behaviour(r: _Reader, raw: Any, model: Model, name: str, at: tuple[str, ...
                 key,
                 hint=("it takes " + ", ".join(f"`{k}`" for k in spec)) if spec else None,
             )
+    ok: dict[str, Any] = {}
     for key, typ in spec.items():
-        if key not in raw and key not in OPTIONAL:
-            r.error(f"agent `{name}`: behaviour `{kind}` needs `{key}`", *where)
-        elif key in raw and (not isinstance(raw[key], typ) or isinstance(raw[key], bool)):
+        value = raw.get(key)
+        if key not in raw:
+            if key not in OPTIONAL:
+                r.error(f"agent `{name}`: behaviour `{kind}` needs `{key}`", *where)
+        elif not isinstance(value, typ) or isinstance(value, bool):
             r.error(
-                f"agent `{name}`: behaviour `{kind}`: `{key}` has the wrong type "
-                f"({_show(raw[key])})",
+                f"agent `{name}`: behaviour `{kind}`: `{key}` has the wrong type ({_show(value)})",
                 *where,
                 key,
             )
-    for key in ("mode", "instead"):
-        if key in raw and isinstance(raw[key], str) and raw[key] not in model.modes:
-            r.error(
-                f"agent `{name}`: unknown mode `{raw[key]}`",
-                *where,
-                key,
-                hint=did_you_mean(raw[key], model.modes),
-            )
-    periods = raw.get("periods", 0)
-    if kind == "delay" and isinstance(periods, int) and periods < 1:
-        r.error(f"agent `{name}`: `periods` must be at least 1", *where, "periods")
+        elif (why := _behaviour_range(key, value)) is not None:
+            r.error(f"agent `{name}`: behaviour `{kind}`: `{key}` {why}", *where, key)
+        else:
+            ok[key] = value
+    return ok
 
-    def num(key: str) -> float:
-        v = raw.get(key, OPTIONAL.get(key, 0.0))
-        return float(v) if isinstance(v, int | float) and not isinstance(v, bool) else 0.0
 
-    return Behaviour(
-        kind,
-        raw.get("mode") if isinstance(raw.get("mode"), str) else None,
-        num("from"),
-        raw.get("instead") if isinstance(raw.get("instead"), str) else None,
-        periods if isinstance(periods, int) else 0,
-        math.radians(num("heading_deg")),
-    )
+def _behaviour_range(key: str, value: Any) -> str | None:
+    """Why a behaviour value of the right type is out of range, or None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return f"must be finite, not {value}"
+    if key == "from" and value < 0:
+        return f"must be zero or positive (seconds from the start), not {value:g}"
+    if key == "periods" and not 1 <= value <= MAX_PERIODS:
+        return f"must be from 1 to {MAX_PERIODS}, not {value}"
+    return None

@@ -108,7 +108,8 @@ class World:
             raise ScenarioError([_problem(sc, "the agents' types have different periods")])
         self.period = float(periods[0])
         self.behaviours = Behaviours.of(sc, tuple(core.MODES))
-        self.reach = float(np.max(core.region_max_distances(np.zeros((len(sc.agents), 2)), self.P)))
+        far = core.region_max_distances(np.zeros((len(sc.agents), 2)), self.P)
+        self.reach = float(np.max(far, initial=0.0))  # 0 for a ruleset without regions
         self.xy = _position_states(self.model)
         if np.any(self.behaviours.kind == "bias") and self.xy is None:
             raise ScenarioError(
