@@ -12,6 +12,7 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TextIO
 
 from rulec import __version__
 from rulec.diagnostics import Diagnostic, render_all
@@ -148,19 +149,27 @@ def _unreadable(file: str) -> bool:
     if path.exists() and not path.is_dir():
         return False
     why = "is a folder" if path.is_dir() else "no such file"
-    print(f"rulec: error: {file}: {why}", file=sys.stderr)
+    _say(f"rulec: error: {file}: {why}", sys.stderr)
     return True
+
+
+def _say(text: str, stream: TextIO | None = None) -> None:
+    """Print ``text`` with its control characters escaped (a name or a string of a file cannot
+    drive the terminal)."""
+    from rulec.dump import printable
+
+    print(printable(text), file=stream or sys.stdout)
 
 
 def _print_warnings(diags: Sequence[Diagnostic], sources: dict[str, str]) -> None:
     """Warnings go to standard error, so that standard output stays the report."""
     if diags:
-        print(render_all(diags, sources), file=sys.stderr)
+        _say(render_all(diags, sources), sys.stderr)
 
 
 def _print_diagnostics(diags: Sequence[Diagnostic], sources: dict[str, str]) -> None:
     if diags:
-        print(render_all(diags, sources))
+        _say(render_all(diags, sources))
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -182,7 +191,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         print(json.dumps(payload[0] if len(payload) == 1 else payload, indent=2))
     else:
         for r in reports:
-            print(r.to_text())
+            _say(r.to_text())
     return status
 
 
@@ -194,9 +203,9 @@ def cmd_dump(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     fe = front_end(args.file)
     if args.stage == "ast" and fe.tree is not None:
-        print(dump_ast(fe.tree))
+        _say(dump_ast(fe.tree))
     elif fe.model is not None and fe.ok:
-        print(dump_model(fe.model))
+        _say(dump_model(fe.model))
     if not fe.ok:
         _print_diagnostics(fe.diagnostics, fe.sources)
         return EXIT_ERRORS
@@ -209,6 +218,9 @@ def cmd_compile(args: argparse.Namespace) -> int:
 
     if _unreadable(args.file):
         return EXIT_USAGE
+    if not args.output.strip():
+        _say(f"rulec: error: the output folder name {args.output!r} is empty", sys.stderr)
+        return EXIT_USAGE
     from rulec.codegen import OutputError
 
     try:
@@ -218,9 +230,9 @@ def cmd_compile(args: argparse.Namespace) -> int:
         return EXIT_ERRORS
     except (OutputError, OSError) as err:
         reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
-        print(f"rulec: error: {args.output}: {reason}", file=sys.stderr)
+        _say(f"rulec: error: {args.output}: {reason}", sys.stderr)
         return EXIT_USAGE
-    print(f"{args.file}: wrote {len(written)} files to {args.output}")
+    _say(f"{args.file}: wrote {len(written)} files to {args.output}")
     return EXIT_OK
 
 
@@ -240,7 +252,7 @@ def cmd_test(args: argparse.Namespace) -> int:
             status = max(status, EXIT_ERRORS)
             continue
         for o in outcomes:
-            print(o.report())
+            _say(o.report())
         passed += sum(o.passed for o in outcomes)
         failed += sum(not o.passed for o in outcomes)
     print(f"{passed} passed, {failed} failed")
@@ -254,7 +266,7 @@ def cmd_graph(args: argparse.Namespace) -> int:
     if _unreadable(args.file):
         return EXIT_USAGE
     if Path(args.output).suffix.lower() not in (".dot", ".svg", ".png"):
-        print(f"rulec: error: {args.output}: use a .dot, .svg or .png output", file=sys.stderr)
+        _say(f"rulec: error: {args.output}: use a .dot, .svg or .png output", sys.stderr)
         return EXIT_USAGE
     fe = front_end(args.file)
     if fe.model is None or not fe.ok:
@@ -263,9 +275,9 @@ def cmd_graph(args: argparse.Namespace) -> int:
     try:
         written, how = write_graph(fe.model, args.output)
     except OSError as err:
-        print(f"rulec: error: {args.output}: {err.strerror or err}", file=sys.stderr)
+        _say(f"rulec: error: {args.output}: {err.strerror or err}", sys.stderr)
         return EXIT_USAGE
-    print(f"wrote {' and '.join(str(w) for w in written)}, {how}")
+    _say(f"wrote {' and '.join(str(w) for w in written)}, {how}")
     return EXIT_OK
 
 
@@ -284,14 +296,31 @@ def _output_folders(files: Sequence[str], out: Path) -> list[Path]:
     return folders
 
 
+def _output_problem(out: str, folders: Sequence[Path]) -> bool:
+    """Say so and return True if rulec may not write into ``out`` or one of ``folders`` (its
+    subfolders), before any work: an empty name, a file, a folder that rulec did not write."""
+    from rulec.report.folders import OutputError, check_folder
+
+    if not out.strip():
+        _say(f"rulec: error: the output folder name {out!r} is empty; name a folder", sys.stderr)
+        return True
+    for folder in dict.fromkeys([Path(out), *folders]):
+        try:
+            check_folder(folder)
+        except OutputError as err:
+            _say(f"rulec: error: {folder}: {err}", sys.stderr)
+            return True
+    return False
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from rulec.diagnostics import RulecError
+    from rulec.report.folders import OutputError, claim
     from rulec.sim.run import run_scenario
 
     status = EXIT_OK
     outs = _output_folders(args.files, Path(args.out))
-    if Path(args.out).exists() and not Path(args.out).is_dir():
-        print(f"rulec: error: {args.out}: exists and is not a folder", file=sys.stderr)
+    if _output_problem(args.out, outs):
         return EXIT_USAGE
     for file, out in zip(args.files, outs, strict=True):
         if _unreadable(file):
@@ -299,33 +328,54 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             continue
         try:
             summary, problems = run_scenario(file, out, warn=_print_warnings)
+            if out != Path(args.out):
+                claim(Path(args.out), "simulate")
         except RulecError as err:
             _print_diagnostics(err.diagnostics, err.sources)
             status = max(status, EXIT_ERRORS)
             continue
-        except OSError as err:
-            print(f"rulec: error: {out}: {err.strerror or err}", file=sys.stderr)
+        except (OutputError, OSError) as err:
+            reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+            _say(f"rulec: error: {out}: {reason}", sys.stderr)
             status = EXIT_USAGE
             continue
-        print(summary)
+        _say(summary)
         if problems:
             status = max(status, EXIT_ERRORS)
     return status
 
 
+MAX_RUNS, MAX_JOBS = 100_000, 256
+
+
+def _campaign_problem(args: argparse.Namespace) -> str | None:
+    """What is wrong with the arguments of ``rulec campaign``, checked before any work."""
+    from rulec.sim.scenario import MAX_COORDINATE, read_ruleset
+
+    _, text, why = read_ruleset(Path(args.ruleset))
+    if text is None:
+        return f"{args.ruleset}: {why}"
+    if not 1 <= args.runs <= MAX_RUNS:
+        return f"--runs must be from 1 to {MAX_RUNS}, not {args.runs}"
+    if args.jobs is not None and not 1 <= args.jobs <= MAX_JOBS:
+        return f"--jobs must be from 1 to {MAX_JOBS}, not {args.jobs}"
+    if args.seed < 0:
+        return f"--seed must be zero or positive, not {args.seed}"
+    if args.noise_max is not None and not 0 <= args.noise_max <= MAX_COORDINATE:
+        return f"--noise-max must be from 0 to {MAX_COORDINATE:g}, not {args.noise_max:g}"
+    return None
+
+
 def cmd_campaign(args: argparse.Namespace) -> int:
     from rulec.diagnostics import RulecError
+    from rulec.report.folders import OutputError
     from rulec.sim.campaign import run_campaign
 
-    if not Path(args.ruleset).is_file():
-        print(f"rulec: error: {args.ruleset}: no such file", file=sys.stderr)
+    problem = _campaign_problem(args)
+    if problem is not None:
+        _say(f"rulec: error: {problem}", sys.stderr)
         return EXIT_USAGE
-    bad_noise = args.noise_max is not None and not args.noise_max >= 0
-    if args.runs < 1 or (args.jobs is not None and args.jobs < 1) or args.seed < 0 or bad_noise:
-        print(
-            "rulec: error: --runs and --jobs must be positive, --seed and --noise-max >= 0",
-            file=sys.stderr,
-        )
+    if args.out is not None and _output_problem(args.out, ()):
         return EXIT_USAGE
     try:
         result = run_campaign(args.ruleset, args.runs, args.seed, args.jobs, True, args.noise_max)
@@ -333,24 +383,25 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         _print_diagnostics(err.diagnostics, err.sources)
         return EXIT_ERRORS
     except ValueError as err:
-        print(f"rulec: error: {err}", file=sys.stderr)
+        _say(f"rulec: error: {err}", sys.stderr)
         return EXIT_USAGE
-    print(result.table())
+    _say(result.table())
     alarms = result.false_alarm_runs
     for run in alarms[:10]:
         pairs = ", ".join(f"{o} on {t} at period {k}" for o, t, k in run.false_alarms[:5])
         more = len(run.false_alarms) - 5
         tail = f" and {more} more" if more > 0 else ""
-        print(f"false alarm: run {run.index} ({run.description}): {pairs}{tail}")
+        _say(f"false alarm: run {run.index} ({run.description}): {pairs}{tail}")
     if len(alarms) > 10:
-        print(f"... and {len(alarms) - 10} more runs with false alarms (see campaign.json)")
+        _say(f"... and {len(alarms) - 10} more runs with false alarms (see campaign.json)")
     if args.out is not None:
         try:
             files = result.write(Path(args.out))
-        except OSError as err:
-            print(f"rulec: error: {args.out}: {err.strerror or err}", file=sys.stderr)
+        except (OutputError, OSError) as err:
+            reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+            _say(f"rulec: error: {args.out}: {reason}", sys.stderr)
             return EXIT_USAGE
-        print(f"wrote {', '.join(str(f) for f in files)}")
+        _say(f"wrote {', '.join(str(f) for f in files)}")
     return EXIT_OK
 
 

@@ -10,9 +10,25 @@ from rulec.model import ir
 from rulec.syntax import ast
 
 
+def printable(text: str) -> str:
+    """Text → the same with every control or invisible format character but newline and tab
+    escaped as Python spells it (``\\x1b``, ``\\u202e``), so that printing it cannot move the
+    cursor, recolour or clear a terminal. Idempotent."""
+    if text.isprintable():
+        return text
+    return "".join(ch if ch.isprintable() or ch in "\n\t" else _escape(ch) for ch in text)
+
+
+def _escape(ch: str) -> str:
+    code = ord(ch)
+    if code < 0x100:
+        return f"\\x{code:02x}"
+    return f"\\u{code:04x}" if code < 0x10000 else f"\\U{code:08x}"
+
+
 def dump_ast(tree: ast.Ruleset) -> str:
     """AST → one line per declaration, in source order."""
-    lines = [f"ruleset {tree.name.name}  # {tree.file}"]
+    lines = [f"ruleset {tree.name.name}  # {printable(tree.file)}"]
     for d in tree.decls:
         fields = []
         for f in dataclasses.fields(d):
@@ -52,8 +68,8 @@ def _shape(s: ir.Shape) -> str:
 def dump_model(m: ir.Model) -> str:
     """Model → a readable listing: every part with its resolved expressions and values."""
     out = [
-        f"ruleset {m.name}: {m.description}" if m.description else f"ruleset {m.name}",
-        f"  source  {m.file} (sha256 {m.source_sha256[:16]}...)",
+        f"ruleset {m.name}: {printable(m.description)}" if m.description else f"ruleset {m.name}",
+        f"  source  {printable(m.file)} (sha256 {m.source_sha256[:16]}...)",
     ]
     out.append("parameters (default" + "".join(f", {a}" for a in list(m.agents)[1:]) + ")")
     for p in m.params.values():
@@ -92,6 +108,7 @@ def dump_model(m: ir.Model) -> str:
         out += [f"  from {k} sees {', '.join(sorted(v))}" for k, v in m.visibility.rows.items()]
     for t in m.tests:
         see = f" see {', '.join(sorted(t.see))}" if t.see else ""
-        out.append(f'test "{t.description}": agent {t.agent} mode {t.mode}{see} expect {t.expect}')
+        name = printable(t.description)
+        out.append(f'test "{name}": agent {t.agent} mode {t.mode}{see} expect {t.expect}')
     out += [f"property {p.name}: always {unparse(p.expr)}" for p in m.properties]
     return "\n".join(out)

@@ -518,8 +518,12 @@ class CampaignResult:
         }
 
     def write(self, out: Path) -> list[Path]:
-        """campaign.json, campaign.txt and the plots into ``out``; the files written."""
-        out.mkdir(parents=True, exist_ok=True)
+        """campaign.json, campaign.txt and the plots into ``out``; the files written. Raises
+        OutputError before writing anything if ``out`` is a folder rulec did not write."""
+        from rulec.report.folders import check_folder, claim
+
+        check_folder(out)
+        claim(out, "campaign")
         files = [out / "campaign.json", out / "campaign.txt"]
         files[0].write_text(json.dumps(self.to_json(), indent=1) + "\n", encoding="utf-8")
         files[1].write_text(self.table() + "\n", encoding="utf-8")

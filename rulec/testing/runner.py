@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from rulec.dump import printable
 from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Model, Test
 from rulec.pipeline import load
@@ -35,7 +36,7 @@ class TestOutcome:
 
     def report(self) -> str:
         """``FILE:LINE: test "name": passed`` or the failure with the events that held."""
-        where = f'{self.file}:{self.line}: test "{self.name}"'
+        where = printable(f'{self.file}:{self.line}: test "{self.name}"')
         if self.passed:
             return f"{where}: passed"
         held = ", ".join(self.held) or "none"
