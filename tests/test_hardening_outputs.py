@@ -441,3 +441,17 @@ def test_the_command_line_never_prints_a_traceback(tmp_path: Path) -> None:
     )
     assert run.returncode == 1 and "Traceback" not in run.stderr
     assert "agent `A2`: behaviour `kind` must be a string, not list ['stuck']" in run.stdout
+
+
+def test_a_waypoint_far_outside_the_world_is_not_drawn(tmp_path: Path) -> None:
+    from rulec.report import plot_trajectories
+    from rulec.sim.run import simulate
+
+    text = (ROOT / "scenarios" / "planet_a2_fast.toml").read_text()
+    text = text.replace('ruleset = "../', f'ruleset = "{ROOT}/').replace("gy = 40.0", "gy = 1e308")
+    path = tmp_path / "far.toml"
+    path.write_text(text.replace("duration = 120.0", "duration = 4.0"))
+    scenario, model = load_scenario(path)
+    result = simulate(scenario, model)
+    assert result.goals[0] is None and result.goals[1] == (3000.0, 0.0)
+    assert plot_trajectories(result).startswith(b"\x89PNG")  # no overflow while drawing

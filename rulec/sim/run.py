@@ -163,7 +163,7 @@ def _result(
     ).transpose(1, 0, 2)
     modes = np.stack([s.mode for s in snaps])
     values = [{**model.values(a.type), **a.params} for a in scenario.agents]
-    goals = tuple((v["gx"], v["gy"]) if "gx" in v and "gy" in v else None for v in values)
+    goals = tuple(_goal(v) for v in values)
     consensus = tuple(
         ConsensusRecord(k, names[h], r, d, o)
         for k, st in enumerate(steps)
@@ -195,6 +195,12 @@ def _result(
         log=log,
         description=scenario.description,
     )
+
+
+def _goal(values: dict[str, float]) -> tuple[float, float] | None:
+    """An agent's waypoint (`gx`, `gy`) to draw, if it has one within the simulated world."""
+    goal = (values.get("gx", math.nan), values.get("gy", math.nan))
+    return goal if all(abs(g) <= MAX_COORDINATE for g in goal) else None
 
 
 def _traces(
