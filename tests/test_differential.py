@@ -3,7 +3,7 @@
 Each example draws a ruleset — parameters (some defined from others, one overridden by an agent
 type), lets over parameters, states and earlier lets, events, rules, decoders, dynamics and a pose,
 all over ``+ - * / ^``, unary minus, conditionals and every built-in function, with literals at the
-edges of the float range (``1e308``, ``4.9e-324``, ``-0``), zero divisors and domain edges
+edges of the float range (``1e308``, ``4.9e-324``), zero divisors and domain edges
 (``sqrt`` of a negative, a negative base to a fractional power) — and states drawn from all floats,
 infinities and NaN among them. Then:
 
@@ -11,21 +11,25 @@ infinities and NaN among them. Then:
   accepts the ruleset every constant part is finite for every agent type;
 - the checker folds every constant part to the rational of the interpreter's float, and encodes
   every condition without error;
-- the generated monitor (the scalar layer ``m.events``, ``m.step``, ``m.successors``,
-  ``m.simulate``, and the vectorised ``core`` on the whole batch at once) gives the interpreter's
-  events, next modes and successor sets, and its decoded inputs, derivatives, poses and RK4
-  samples bit for bit (NaN equal to NaN, the sign of zero compared).
+- the generated monitor of ``rulec.load_monitor`` (the scalar layer ``m.events``, ``m.step``,
+  ``m.successors``, ``m.simulate``, and the vectorised ``core`` on the whole batch at once) gives
+  the interpreter's events, next modes and successor sets, and its decoded inputs, derivatives,
+  poses and RK4 samples bit for bit (NaN equal to NaN, the sign of zero compared).
 
-The default run is bounded to a few seconds of CI. A longer campaign:
+A second test runs every operation on every pair of edge values. The default run takes about
+10 s of CPU (60 rulesets). A longer campaign:
 ``RULEC_DIFFERENTIAL_EXAMPLES=2000 python -m pytest -q tests/test_differential.py`` (about 0.1 s an
 example on one core).
 """
 
 from __future__ import annotations
 
+import atexit
+import hashlib
 import importlib.util
 import math
 import os
+import shutil
 import sys
 import tempfile
 from collections.abc import Iterator
@@ -35,10 +39,12 @@ from types import ModuleType
 from typing import Any
 
 import numpy as np
+import pytest
 import z3
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import rulec
 from rulec import expr as ex
 from rulec.checker.encode import Encoder, valuations
 from rulec.codegen import generate, write
@@ -150,6 +156,23 @@ state_value = st.one_of(
 # --- helpers --------------------------------------------------------------------------------------
 
 _DIR = Path(tempfile.mkdtemp(prefix="rulec-differential-"))
+atexit.register(shutil.rmtree, _DIR, True)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _cache() -> Iterator[None]:
+    """``rulec.load_monitor`` compiles into a scratch cache, not the user's."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("RULEC_CACHE", str(_DIR / "cache"))
+        yield
+
+
+def load_monitor(text: str) -> ModuleType:
+    """A ruleset's text → its monitor through ``rulec.load_monitor``, as a user loads one."""
+    path = _DIR / "rulesets" / f"{hashlib.sha256(text.encode()).hexdigest()[:16]}.rules"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(text, encoding="utf-8")
+    return rulec.load_monitor(path)
 
 
 def monitor(model: Model) -> ModuleType:
@@ -249,7 +272,7 @@ def test_interpreter_checker_and_generated_monitor_agree(text: str, data: st.Dat
     assert model is not None
     check_constants_finite(model)
     check_constant_folding(model)
-    m = monitor(model)
+    m = load_monitor(text)
     core = m.core
     agents = [data.draw(st.sampled_from(list(model.agents))) for _ in range(SITUATIONS)]
     states = [{q: data.draw(state_value) for q in model.state_names} for _ in agents]
