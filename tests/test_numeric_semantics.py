@@ -12,6 +12,7 @@ import dataclasses
 import functools
 import math
 import sys
+import time
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -386,3 +387,14 @@ def regions_monitor() -> tuple[Any, Any]:
     fe = front_end_text(REGIONS, "regions.rules")
     assert fe.ok and fe.model is not None, [d.message for d in fe.diagnostics]
     return fe.model, monitor(fe.model).core
+
+
+def test_constants_in_a_long_chain_of_lets_are_found_in_linear_time() -> None:
+    chain = [f"let l{i} = l{i - 1} + l{i - 1} * 0.5" for i in range(1, 24)]
+    text = HEAD + "let l0 = v\n" + "\n".join(chain) + "\nrule M -> N when x > l23 * (1 / z)\n"
+    start = time.perf_counter()
+    fe = front_end_text(text, "t.rules")
+    assert time.perf_counter() - start < 5.0  # each let read twice: 2^23 walks if not memoised
+    message = "a constant in the guard of rule `M -> N` evaluates to inf: `l23 * (1 / z)`"
+    found = [(d.code, d.span.line, d.message) for d in fe.diagnostics]
+    assert found == [("bad-value", 36, message)]

@@ -169,37 +169,58 @@ def constant_parts(model: Model, e: ex.Expr) -> Iterator[ex.Expr]:
     """The largest numeric subexpressions of ``e`` that read only numbers, ``pi``, parameters and
     lets over those: what is known before any state is. Bare names are left out (a parameter or
     ``let`` is one where it is declared)."""
-    if _is_number(model, e) and _is_constant(model, e):
-        if not isinstance(e, ex.Ref):
-            yield e
-        return
-    for child in e.children():
-        yield from constant_parts(model, child)
+    yield from _Parts(model).of(e)
 
 
-def _is_number(model: Model, e: ex.Expr) -> bool:
-    match e:
-        case ex.Num() | ex.Neg() | ex.Arith() | ex.Call():
+class _Parts:
+    """:func:`constant_parts`, with what is known of each ``let`` computed once."""
+
+    def __init__(self, model: Model) -> None:
+        self.model = model
+        self.constant: dict[str, bool] = {}
+        self.number: dict[str, bool] = {}
+
+    def of(self, e: ex.Expr) -> Iterator[ex.Expr]:
+        if self.is_number(e) and self.is_constant(e):
+            if not isinstance(e, ex.Ref):
+                yield e
+            return
+        for child in e.children():
+            yield from self.of(child)
+
+    def is_number(self, e: ex.Expr) -> bool:
+        match e:
+            case ex.Num() | ex.Neg() | ex.Arith() | ex.Call():
+                return True
+            case ex.Ref(kind="param" | "constant" | "state" | "input"):
+                return True
+            case ex.Ref(kind="let", name=name):
+                if name not in self.number:
+                    self.number[name] = False  # a cycle is reported elsewhere
+                    self.number[name] = self.is_number(self.model.lets[name].expr)
+                return self.number[name]
+            case ex.Cond(then=then):
+                return self.is_number(then)
+        return False
+
+    def is_constant(self, e: ex.Expr) -> bool:
+        for node in e.walk():
+            if isinstance(node, ex.InMode | ex.Next | ex.Name):
+                return False
+            if isinstance(node, ex.Ref) and not self.is_known(node):
+                return False
+        return True
+
+    def is_known(self, ref: ex.Ref) -> bool:
+        if ref.kind in ("param", "constant"):
             return True
-        case ex.Ref(kind="param" | "constant" | "state" | "input"):
-            return True
-        case ex.Ref(kind="let", name=name):
-            return _is_number(model, model.lets[name].expr)
-        case ex.Cond(then=then):
-            return _is_number(model, then)
-    return False
+        return ref.kind == "let" and self.let_is_constant(ref.name)
 
-
-def _is_constant(model: Model, e: ex.Expr) -> bool:
-    for node in e.walk():
-        if isinstance(node, ex.InMode | ex.Next | ex.Name):
-            return False
-        if isinstance(node, ex.Ref) and not (
-            node.kind in ("param", "constant")
-            or (node.kind == "let" and _is_constant(model, model.lets[node.name].expr))
-        ):
-            return False
-    return True
+    def let_is_constant(self, name: str) -> bool:
+        if name not in self.constant:
+            self.constant[name] = False  # a cycle is reported elsewhere
+            self.constant[name] = self.is_constant(self.model.lets[name].expr)
+        return self.constant[name]
 
 
 # --- the semantics of one agent (LANGUAGE.md §4 items 2–4) ----------------------------------------
