@@ -398,3 +398,14 @@ def test_constants_in_a_long_chain_of_lets_are_found_in_linear_time() -> None:
     message = "a constant in the guard of rule `M -> N` evaluates to inf: `l23 * (1 / z)`"
     found = [(d.code, d.span.line, d.message) for d in fe.diagnostics]
     assert found == [("bad-value", 36, message)]
+
+
+def test_the_brute_force_successors_follow_a_long_chain_of_lets_in_linear_time() -> None:
+    chain = [f"let l{i} = l{i - 1} + l{i - 1} * 0.5" for i in range(1, 24)]
+    text = HEAD + "let l0 = x\n" + "\n".join(chain) + "\nrule M -> N when l23 > 1\n"
+    fe = front_end_text(text, "t.rules")
+    assert fe.ok and fe.model is not None, [d.message for d in fe.diagnostics]
+    start = time.perf_counter()
+    assert ref.successors(fe.model, ["M"], {}, {"x": None, "y": 0.0}) == {"M", "N"}
+    assert ref.successors(fe.model, ["M"], {}, {"x": 0.0, "y": None}) == {"M"}
+    assert time.perf_counter() - start < 5.0

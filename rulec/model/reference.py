@@ -99,28 +99,40 @@ def _free_evaluate(e: ex.Expr, env: Env, free: Mapping[ex.Expr, bool]) -> bool:
 def _comparisons(model: Model, exprs: Iterable[ex.Expr], unknown: set[str]) -> list[ex.Expr]:
     """Comparisons in the conditions (through events and lets) that read an unknown state."""
     found: list[ex.Expr] = []
+    seen: set[tuple[str, str]] = set()
+    memo: dict[tuple[str, str], bool] = {}
     todo = list(exprs)
     while todo:
         for node in todo.pop().walk():
-            if isinstance(node, ex.Ref) and node.kind == "event":
-                todo.append(model.events[node.name].expr)
-            elif isinstance(node, ex.Ref) and node.kind == "let":
-                todo.append(model.lets[node.name].expr)
+            if isinstance(node, ex.Ref) and node.kind in ("event", "let"):
+                if (node.kind, node.name) not in seen:
+                    seen.add((node.kind, node.name))
+                    todo.append(_definition(model, node.kind, node.name))
             elif (
-                isinstance(node, ex.Compare) and node not in found and _reads(model, node, unknown)
+                isinstance(node, ex.Compare)
+                and node not in found
+                and _reads(model, node, unknown, memo)
             ):
                 found.append(node)
     return found
 
 
-def _reads(model: Model, e: ex.Expr, states: set[str]) -> bool:
+def _definition(model: Model, kind: str, name: str) -> ex.Expr:
+    return model.events[name].expr if kind == "event" else model.lets[name].expr
+
+
+def _reads(model: Model, e: ex.Expr, states: set[str], memo: dict[tuple[str, str], bool]) -> bool:
+    """Whether ``e`` reads one of ``states``, through lets and events (each looked at once)."""
     for r in ex.refs(e):
         if r.kind == "state" and r.name in states:
             return True
-        if r.kind == "let" and _reads(model, model.lets[r.name].expr, states):
-            return True
-        if r.kind == "event" and _reads(model, model.events[r.name].expr, states):
-            return True
+        if r.kind in ("let", "event"):
+            key = (r.kind, r.name)
+            if key not in memo:
+                memo[key] = False
+                memo[key] = _reads(model, _definition(model, r.kind, r.name), states, memo)
+            if memo[key]:
+                return True
     return False
 
 
