@@ -6,6 +6,14 @@ Three shapes of input: many small declarations (the parser's steady cost per tok
 a syntax error at the end (then every declaration is parsed again on its own, to report each broken
 one), and a flat expression of many terms (`a or a or ...`, refused as too deep as soon as the
 parser has built 200 levels of it, whatever its length).
+
+Measured on the shared 2-core machine under a load of about 5 (so several times slower than alone):
+small declarations cost about 30 µs a byte (120 µs a token), parse and analysis: 60 KB in 1.1 s,
+246 KB in 7.0 s, 968 KB in 30 s (41 s with one broken declaration, which re-parses every
+declaration alone). The time is lark's LALR parser itself (its shift/reduce loop and tree
+callbacks, ten reductions per operand through the precedence levels; keeping source positions is
+about half of it), linear in the size; the analysis is a few percent of it. A flat `1 + 1 + ...` of 200,000 terms
+(960 KB) is refused in 0.18 s; before the parser refused it while building the tree it took 22 s.
 """
 
 from __future__ import annotations

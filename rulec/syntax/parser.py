@@ -22,7 +22,7 @@ from rulec import expr as ex
 from rulec.diagnostics import Diagnostic, Span
 from rulec.syntax import ast
 
-MAX_BYTES = 1024 * 1024  # the parser takes about 10 s for a file this size (bench/bench_parse.py)
+MAX_BYTES = 1024 * 1024  # about 30 s to parse on a busy 2-core machine (bench/bench_parse.py)
 MAX_DEPTH = 200
 DECL_KEYWORDS = [
     "param",
