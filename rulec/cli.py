@@ -144,11 +144,13 @@ def _seconds(text: str) -> float:
 
 
 def _unreadable(file: str) -> bool:
-    """Say so and return True if ``file`` is not there or is a folder."""
+    """Say so and return True if ``file`` is not there, is a folder or a device (a file or a
+    pipe is read)."""
     path = Path(file)
-    if path.exists() and not path.is_dir():
+    if path.is_file() or path.is_fifo():
         return False
     why = "is a folder" if path.is_dir() else "no such file"
+    why = "is not a regular file" if path.exists() and not path.is_dir() else why
     _say(f"rulec: error: {file}: {why}", sys.stderr)
     return True
 

@@ -455,3 +455,21 @@ def test_a_waypoint_far_outside_the_world_is_not_drawn(tmp_path: Path) -> None:
     result = simulate(scenario, model)
     assert result.goals[0] is None and result.goals[1] == (3000.0, 0.0)
     assert plot_trajectories(result).startswith(b"\x89PNG")  # no overflow while drawing
+
+
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="needs /dev/zero")
+@pytest.mark.parametrize("command", ["simulate", "check", "dump", "test"])
+def test_a_device_is_not_read(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    status, out = _cli([command, "/dev/zero"], capsys)
+    assert status == 2 and "rulec: error: /dev/zero: is not a regular file\n" in out
+
+
+def test_an_oversized_scenario_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import rulec.sim.scenario
+
+    monkeypatch.setattr(rulec.sim.scenario, "MAX_SCENARIO_BYTES", 100)
+    path = tmp_path / "big.toml"
+    path.write_text("# " + "x" * 200 + "\n")
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    assert err.value.diagnostics[0].message == f"cannot read {path}: it is over 100 bytes"

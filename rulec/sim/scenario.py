@@ -141,6 +141,7 @@ TOP_KEYS = {
 }
 
 
+MAX_SCENARIO_BYTES = 16 * 1024 * 1024
 RULESET_START = re.compile(r"(?:\s++|#[^\n]*+)*+ruleset\s+[A-Za-z_]")  # possessive: linear
 RULESET_HINT = "`ruleset` names a `.rules` file, relative to the scenario"
 
@@ -176,10 +177,15 @@ def load_scenario(path: str | Path, model_loader: Any = None) -> tuple[Scenario,
 
     file = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
+        with Path(path).open("rb") as stream:
+            head = stream.read(MAX_SCENARIO_BYTES + 1)
+        if len(head) > MAX_SCENARIO_BYTES:
+            raise ValueError(f"it is over {MAX_SCENARIO_BYTES} bytes")
+        text = head.decode("utf-8")
+    except (OSError, ValueError) as err:  # UnicodeDecodeError is a ValueError
+        why = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
         raise ScenarioError(
-            [Diagnostic("io", "error", f"cannot read {file}: {err}", Span(file, 1, 1, 1, 2))]
+            [Diagnostic("io", "error", f"cannot read {file}: {why}", Span(file, 1, 1, 1, 2))]
         ) from None
     r = _Reader(file, text)
     try:
