@@ -310,6 +310,13 @@ BAD = {
         "`eventually` and `until` look a bounded number of periods ahead: write "
         "`eventually within N periods Q` or `P until Q within N periods`",
     ),
+    "within inside `and`": (
+        "property p: always (close and within 2 periods close)",
+        ("syntax", 18, 31),
+        "unexpected `within`; expected an expression",
+        "`within` takes all that follows as its operand, so it may stand only where `implies` "
+        "could; put it in parentheses here, e.g. `p and (within ...)`",
+    ),
     "a new keyword as a name": (
         "event until = near",
         ("syntax", 18, 7),

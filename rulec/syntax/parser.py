@@ -242,7 +242,12 @@ def _syntax_diagnostic(
             return unit
         expected = _expected(err.expected)
         hint = None
-        if not cut and "NAME" in err.expected and str(tok) in KEYWORDS:
+        if not cut and tok.type in ("WITHIN", "EVENTUALLY"):
+            hint = (
+                f"`{tok}` takes all that follows as its operand, so it may stand only where "
+                f"`implies` could; put it in parentheses here, e.g. `p and ({tok} ...)`"
+            )
+        elif not cut and "NAME" in err.expected and str(tok) in KEYWORDS:
             hint = f"`{tok}` is a reserved word and cannot be used as a name"
         elif "WITHIN" in err.expected and "NAME" not in err.expected:
             hint = (
