@@ -12,8 +12,9 @@ small declarations cost about 30 µs a byte (120 µs a token), parse and analysi
 246 KB in 7.0 s, 968 KB in 30 s (41 s with one broken declaration, which re-parses every
 declaration alone). The time is lark's LALR parser itself (its shift/reduce loop and tree
 callbacks, ten reductions per operand through the precedence levels; keeping source positions is
-about half of it), linear in the size; the analysis is a few percent of it. A flat `1 + 1 + ...` of 200,000 terms
-(960 KB) is refused in 0.18 s; before the parser refused it while building the tree it took 22 s.
+about half of it), linear in the size; the analysis is a few percent of it. A flat `1 + 1 + ...`
+of 200,000 terms (960 KB) is refused in 0.18 s; before the parser refused it while building the
+tree it took 22 s.
 """
 
 from __future__ import annotations
