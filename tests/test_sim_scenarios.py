@@ -135,6 +135,8 @@ BAD = {
                    "agent `A2`: behaviour `kind` must be a string, not dict {'a': 1}"),
     "behaviour string": (BASE + 'behavior = "stuck"\n', 19,
                          "agent `A2`: `behavior` must be a table such as { kind = \"stuck\""),
+    "british spelling": (BASE + 'behaviour = { kind = "stuck", mode = "Up" }\n', 19,
+                         "agent `A2`: unknown mode `Up`"),
     "both spellings": (BASE + 'behavior = { kind = "stuck", mode = "Left" }\n'
                        'behaviour = { kind = "cooperative" }\n', 20,
                        "agent `A2`: give `behavior` or `behaviour`, not both"),

@@ -6,7 +6,6 @@ what was expected; nothing is raised at the user but :class:`ScenarioError` carr
 
 from __future__ import annotations
 
-import itertools
 import math
 import re
 import tomllib
@@ -17,35 +16,14 @@ from typing import Any
 
 from rulec.diagnostics import Diagnostic, RulecError, Span, did_you_mean
 from rulec.model import DEFAULT_AGENT, Model
+from rulec.sim.behaviours import Behaviour as Behaviour  # re-exported
+from rulec.sim.behaviours import read_behaviour
+from rulec.sim.reader import Reader, show
 from rulec.syntax.parser import MAX_BYTES, decode
-
-BEHAVIOURS: dict[str, dict[str, type | tuple[type, ...]]] = {
-    "cooperative": {},
-    "stuck": {"mode": str, "from": (int, float)},
-    "force": {"mode": str, "from": (int, float)},
-    "swap": {"mode": str, "instead": str},
-    "delay": {"periods": int},
-    "bias": {"heading_deg": (int, float), "from": (int, float)},
-}
-OPTIONAL = {"from": 0.0}
 
 
 class ScenarioError(RulecError):
     """A scenario file with problems; carries every diagnostic."""
-
-
-@dataclass(frozen=True)
-class Behaviour:
-    kind: str = "cooperative"
-    mode: str | None = None
-    start: float = 0.0  # `from`, seconds
-    instead: str | None = None
-    periods: int = 0
-    heading: float = 0.0  # radians
-
-    @property
-    def misbehaving(self) -> bool:
-        return self.kind != "cooperative"
 
 
 @dataclass(frozen=True)
@@ -77,55 +55,6 @@ class Scenario:
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(a.name for a in self.agents)
-
-
-@dataclass
-class _Reader:
-    file: str
-    text: str
-    problems: list[Diagnostic] = field(default_factory=list)
-
-    def where(self, *keys: str) -> Span:
-        """The position of the last of ``keys`` found in order in the text (best effort)."""
-        pos, line, col = 0, 1, 1
-        for key in keys:
-            key, _, nth = key.partition("#")  # "agent#2": the third `[[agent]]`
-            m = re.compile(rf"(?m)(^|[\s{{,\[])({re.escape(key)})\s*=").search(self.text, pos)
-            if m is None:
-                header = re.compile(rf"(?m)^\s*\[+\s*{re.escape(key)}\s*\]+")
-                found = list(itertools.islice(header.finditer(self.text, pos), int(nth or 0) + 1))
-                m2 = found[-1] if found else None
-                if m2 is None:
-                    continue
-                start = m2.start() + len(m2.group()) - len(m2.group().lstrip())
-                pos = m2.end()
-            else:
-                start, pos = m.start(2), m.end(2)
-            line = self.text.count("\n", 0, start) + 1
-            col = start - (self.text.rfind("\n", 0, start) + 1) + 1
-        return Span(self.file, line, col, line, col + 1)
-
-    def error(self, message: str, *keys: str, hint: str | None = None) -> None:
-        self.problems.append(Diagnostic("scenario", "error", message, self.where(*keys), hint))
-
-    def number(
-        self, table: Mapping[str, Any], key: str, default: float | None, *path: str
-    ) -> float:
-        value = table.get(key, default)
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            if key in table or default is None:
-                self.error(f"`{key}` must be a number, not {_show(value)}", *path, key)
-            return float(default or 0.0)
-        if not math.isfinite(value):
-            self.error(f"`{key}` must be finite, not {value}", *path, key)
-            return float(default or 0.0)
-        return float(value)
-
-
-def _show(value: Any) -> str:
-    if value is None:
-        return "missing"
-    return f"{type(value).__name__} {value!r}"[:60]
 
 
 TOP_KEYS = {
@@ -187,7 +116,7 @@ def load_scenario(path: str | Path, model_loader: Any = None) -> tuple[Scenario,
         raise ScenarioError(
             [Diagnostic("io", "error", f"cannot read {file}: {why}", Span(file, 1, 1, 1, 2))]
         ) from None
-    r = _Reader(file, text)
+    r = Reader(file, text)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
@@ -235,7 +164,7 @@ def load_scenario(path: str | Path, model_loader: Any = None) -> tuple[Scenario,
     return scenario, model
 
 
-def _read(r: _Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> Scenario:
+def _read(r: Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> Scenario:
     duration = r.number(data, "duration", None)
     if duration <= 0:
         r.error("`duration` must be positive", "duration")
@@ -258,7 +187,7 @@ def _read(r: _Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> S
     comm_range, links = _communication(r, data, {a.name for a in agents})
     desc = data.get("description", "")
     if not isinstance(desc, str):
-        r.error(f"`description` must be a string, not {_show(desc)}", "description")
+        r.error(f"`description` must be a string, not {show(desc)}", "description")
     expect = _expect(r, _table(r, data, "expect"), {a.name for a in agents}, tuple(model.modes))
     if timing.period is not None and duration > 0:
         _check_length(r, duration, timing.period, len(agents), len(model.modes), substeps)
@@ -278,7 +207,7 @@ def _read(r: _Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> S
     )
 
 
-def _known_keys(r: _Reader, table: Mapping[str, Any], allowed: set[str], where: str) -> None:
+def _known_keys(r: Reader, table: Mapping[str, Any], allowed: set[str], where: str) -> None:
     for key in table:
         if key not in allowed:
             r.error(
@@ -310,7 +239,7 @@ class _Timing:
     accuracy: Mapping[str, float]
 
 
-def _timing(r: _Reader, model: Model, agents: list[AgentSpec]) -> _Timing:
+def _timing(r: Reader, model: Model, agents: list[AgentSpec]) -> _Timing:
     """Each agent's period and accuracy, with its params: positive and finite, one period for
     all (the cooperation managers run together)."""
     from rulec import expr as ex
@@ -360,7 +289,7 @@ def _timing(r: _Reader, model: Model, agents: list[AgentSpec]) -> _Timing:
 
 
 def _noise_warning(
-    r: _Reader, noise: float, accuracy: Mapping[str, float]
+    r: Reader, noise: float, accuracy: Mapping[str, float]
 ) -> tuple[Diagnostic, ...]:
     """A warning when measurement noise alone can push a path out of the accuracy."""
     worst = 2 * 3 * noise * math.sqrt(2)  # start point and one sample, 3σ each, 2-D
@@ -376,7 +305,7 @@ def _noise_warning(
 
 
 def _check_length(
-    r: _Reader, duration: float, period: float, agents: int, modes: int, substeps: int
+    r: Reader, duration: float, period: float, agents: int, modes: int, substeps: int
 ) -> None:
     """The run must hold a whole period, and at most MAX_PERIODS of them and MAX_WORK samples."""
     if duration < period:
@@ -403,7 +332,7 @@ def _check_length(
 
 
 def _expect(
-    r: _Reader, raw: Mapping[str, Any], names: set[str], modes: tuple[str, ...]
+    r: Reader, raw: Mapping[str, Any], names: set[str], modes: tuple[str, ...]
 ) -> dict[str, Any]:
     """The `[expect]` table, checked: agent names exist, verdict names are verdicts."""
     _known_keys(r, raw, EXPECT_KEYS, "expect")
@@ -439,7 +368,7 @@ def _expect(
     return out
 
 
-def _expect_row(r: _Reader, key: str, row: list[Any], names: set[str]) -> None:
+def _expect_row(r: Reader, key: str, row: list[Any], names: set[str]) -> None:
     if key == "rounds_seen":
         _agent_name(r, row[0], names, key)
         if not isinstance(row[1], int) or isinstance(row[1], bool) or row[1] < 0:
@@ -450,26 +379,26 @@ def _expect_row(r: _Reader, key: str, row: list[Any], names: set[str]) -> None:
     for verdict in row[2:]:
         if not isinstance(verdict, str) or verdict not in VERDICT_NAMES:
             r.error(
-                f"`{key}`: unknown verdict {_show(verdict)}",
+                f"`{key}`: unknown verdict {show(verdict)}",
                 "expect",
                 key,
                 hint=did_you_mean(str(verdict), VERDICT_NAMES),
             )
 
 
-def _agent_name(r: _Reader, who: Any, names: set[str], key: str) -> None:
+def _agent_name(r: Reader, who: Any, names: set[str], key: str) -> None:
     if not isinstance(who, str):
-        r.error(f"`{key}`: an agent name must be a string, not {_show(who)}", "expect", key)
+        r.error(f"`{key}`: an agent name must be a string, not {show(who)}", "expect", key)
     elif who not in names:
         r.error(
-            f"`{key}`: unknown agent {_show(who)}",
+            f"`{key}`: unknown agent {show(who)}",
             "expect",
             key,
             hint=did_you_mean(who, names),
         )
 
 
-def _table(r: _Reader, data: Mapping[str, Any], key: str) -> Mapping[str, Any]:
+def _table(r: Reader, data: Mapping[str, Any], key: str) -> Mapping[str, Any]:
     value = data.get(key, {})
     if not isinstance(value, dict):
         r.error(f"`{key}` must be a table", key)
@@ -478,7 +407,7 @@ def _table(r: _Reader, data: Mapping[str, Any], key: str) -> Mapping[str, Any]:
 
 
 def _communication(
-    r: _Reader, data: Mapping[str, Any], names: set[str]
+    r: Reader, data: Mapping[str, Any], names: set[str]
 ) -> tuple[float | None, tuple[tuple[str, str], ...] | None]:
     if "communication" not in data:
         return None, ()  # no table: the robots do not communicate
@@ -511,7 +440,7 @@ def _communication(
     return rng, None
 
 
-def _agents(r: _Reader, data: Mapping[str, Any], model: Model) -> list[AgentSpec]:
+def _agents(r: Reader, data: Mapping[str, Any], model: Model) -> list[AgentSpec]:
     raw = data.get("agent", [])
     if not isinstance(raw, list) or not raw:
         r.error("the scenario needs at least one `[[agent]]`", "agent")
@@ -533,7 +462,7 @@ def _agents(r: _Reader, data: Mapping[str, Any], model: Model) -> list[AgentSpec
 AGENT_KEYS = {"name", "type", "state", "params", "behavior", "behaviour", "mode"}
 
 
-def _agent(r: _Reader, entry: Mapping[str, Any], index: int, model: Model) -> AgentSpec:
+def _agent(r: Reader, entry: Mapping[str, Any], index: int, model: Model) -> AgentSpec:
     name = entry.get("name", f"A{index + 1}")
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]{1,40}", name):
         r.error(
@@ -551,7 +480,7 @@ def _agent(r: _Reader, entry: Mapping[str, Any], index: int, model: Model) -> Ag
     typ = entry.get("type", DEFAULT_AGENT)
     if not isinstance(typ, str):
         r.error(
-            f"agent `{name}`: `type` must be the name of an agent type, not {_show(typ)}",
+            f"agent `{name}`: `type` must be the name of an agent type, not {show(typ)}",
             *at,
             "type",
             hint="one of " + ", ".join(f'"{t}"' for t in model.agents),
@@ -570,7 +499,7 @@ def _agent(r: _Reader, entry: Mapping[str, Any], index: int, model: Model) -> Ag
     mode = entry.get("mode")
     if mode is not None and not isinstance(mode, str):
         r.error(
-            f"agent `{name}`: `mode` must be the name of a mode, not {_show(mode)}",
+            f"agent `{name}`: `mode` must be the name of a mode, not {show(mode)}",
             *at,
             "mode",
             hint="one of " + ", ".join(f'"{m}"' for m in model.modes),
@@ -586,9 +515,10 @@ def _agent(r: _Reader, entry: Mapping[str, Any], index: int, model: Model) -> Ag
         mode = None
     if "behavior" in entry and "behaviour" in entry:
         r.error(f"agent `{name}`: give `behavior` or `behaviour`, not both", *at, "behaviour")
-    beh = entry.get("behavior", entry.get("behaviour", {"kind": "cooperative"}))
+    key = "behavior" if "behavior" in entry or "behaviour" not in entry else "behaviour"
+    beh = entry.get(key, {"kind": "cooperative"})
     _check_requires(r, model, typ, params, name, at)
-    behaviour = _behaviour(r, beh, model, name, at)
+    behaviour = read_behaviour(r, beh, tuple(model.modes), name, (*at, key), MAX_PERIODS)
     return AgentSpec(name, typ, state, params, mode, behaviour, r.where(f"agent#{index}").line)
 
 
@@ -604,7 +534,7 @@ def agent_values(model: Model, typ: str, overrides: Mapping[str, float]) -> dict
 
 
 def _check_requires(
-    r: _Reader,
+    r: Reader,
     model: Model,
     typ: str,
     params: Mapping[str, float],
@@ -631,7 +561,7 @@ def _check_requires(
 
 
 def _values(
-    r: _Reader, raw: Any, allowed: tuple[str, ...], what: str, at: tuple[str, ...]
+    r: Reader, raw: Any, allowed: tuple[str, ...], what: str, at: tuple[str, ...]
 ) -> dict[str, float]:
     """A table of numbers; keys ending in `_deg` are converted to radians."""
     if not isinstance(raw, dict):
@@ -651,88 +581,7 @@ def _values(
             or not isinstance(value, int | float)
             or not math.isfinite(value)
         ):
-            r.error(f"{what}: `{key}` must be a finite number, not {_show(value)}", *at, key)
+            r.error(f"{what}: `{key}` must be a finite number, not {show(value)}", *at, key)
             continue
         out[base] = float(value) * scale
     return out
-
-
-def _behaviour(r: _Reader, raw: Any, model: Model, name: str, at: tuple[str, ...]) -> Behaviour:
-    """An agent's `behavior` table → Behaviour; every key checked for its type and range."""
-    where = (*at, "behavior")
-    hint = "one of " + ", ".join(f'"{k}"' for k in BEHAVIOURS)
-    if not isinstance(raw, dict):
-        r.error(
-            f"agent `{name}`: `behavior` must be a table such as "
-            f'{{ kind = "stuck", mode = "{next(iter(model.modes))}" }}, not {_show(raw)}',
-            *where,
-        )
-        return Behaviour()
-    kind = raw.get("kind")
-    if kind is None or not isinstance(kind, str):
-        r.error(f"agent `{name}`: behaviour `kind` must be a string, not {_show(kind)}",
-                *where, "kind", hint=hint)  # fmt: skip
-        return Behaviour()
-    if kind not in BEHAVIOURS:
-        r.error(f"agent `{name}`: unknown behaviour {_show(kind)}", *where, hint=hint)
-        return Behaviour()
-    ok = _behaviour_keys(r, raw, kind, name, where)
-    for key in ("mode", "instead"):
-        if ok.get(key) is not None and raw[key] not in model.modes:
-            r.error(
-                f"agent `{name}`: unknown mode `{raw[key]}`",
-                *where,
-                key,
-                hint=did_you_mean(raw[key], model.modes),
-            )
-    return Behaviour(
-        kind,
-        ok.get("mode"),
-        float(ok.get("from", OPTIONAL["from"])),
-        ok.get("instead"),
-        int(ok.get("periods", 0)),
-        math.radians(float(ok.get("heading_deg", 0.0))),
-    )
-
-
-def _behaviour_keys(
-    r: _Reader, raw: Mapping[str, Any], kind: str, name: str, where: tuple[str, ...]
-) -> dict[str, Any]:
-    """The keys of a behaviour of ``kind`` → those of the right type and range."""
-    spec = BEHAVIOURS[kind]
-    for key in raw:
-        if key != "kind" and key not in spec:
-            r.error(
-                f"agent `{name}`: behaviour `{kind}` takes no `{key}`",
-                *where,
-                key,
-                hint=("it takes " + ", ".join(f"`{k}`" for k in spec)) if spec else None,
-            )
-    ok: dict[str, Any] = {}
-    for key, typ in spec.items():
-        value = raw.get(key)
-        if key not in raw:
-            if key not in OPTIONAL:
-                r.error(f"agent `{name}`: behaviour `{kind}` needs `{key}`", *where)
-        elif not isinstance(value, typ) or isinstance(value, bool):
-            r.error(
-                f"agent `{name}`: behaviour `{kind}`: `{key}` has the wrong type ({_show(value)})",
-                *where,
-                key,
-            )
-        elif (why := _behaviour_range(key, value)) is not None:
-            r.error(f"agent `{name}`: behaviour `{kind}`: `{key}` {why}", *where, key)
-        else:
-            ok[key] = value
-    return ok
-
-
-def _behaviour_range(key: str, value: Any) -> str | None:
-    """Why a behaviour value of the right type is out of range, or None."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return f"must be finite, not {value}"
-    if key == "from" and value < 0:
-        return f"must be zero or positive (seconds from the start), not {value:g}"
-    if key == "periods" and not 1 <= value <= MAX_PERIODS:
-        return f"must be from 1 to {MAX_PERIODS}, not {value}"
-    return None
