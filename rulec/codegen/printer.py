@@ -3,7 +3,8 @@
 :func:`print_expr` turns a resolved expression into a :mod:`~rulec.codegen.layout` document whose
 flat text is a Python expression over numpy arrays, with the semantics of the reference
 interpreter (:mod:`rulec.model.evaluate`): IEEE arithmetic (``1/0`` is ``inf``; generated code runs
-under ``np.errstate(all="ignore")``), ``^`` as :func:`rulec.runtime.numeric.power`, ``min``/``max``
+under ``np.errstate(all="ignore")``), ``^`` and ``sin cos tan atan2 hypot`` through
+:mod:`rulec.runtime.numeric` (the interpreter's bits whatever the batch's layout), ``min``/``max``
 with Python's tie and NaN rules, ``a if c else b`` as ``np.where``. A :class:`Scope` says how each
 kind of name prints: a parameter as a column of the parameter array, a state as a column of ``Q``,
 a ``let`` or an event as a local variable (computed beforehand, see :func:`needed`).
