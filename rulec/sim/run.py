@@ -71,7 +71,7 @@ def summarise(result: RunResult, problems: list[str], out: Path) -> str:
         f"{result.scenario_file}: {result.periods} periods of {result.period:g} s, "
         f"{len(names)} agents ({', '.join(sorted(result.misbehaving)) or 'none'} "
         "misbehaving)",
-        "observer \\ target".ljust(left) + "".join(n.ljust(width + 6) for n in names),
+        ("observer \\ target".ljust(left) + "".join(n.ljust(width + 6) for n in names)).rstrip(),
     ]
     for o in names:
         row = o.ljust(left)
