@@ -136,7 +136,8 @@ STRAY = ["(", ")", "{", "}", ",", "..", "->", "=", "==", "*", "^", "-", "not", "
          "in", "next", "deg", "true", "range", "bearing", "radius", "ahead", "left", "initial",
          "mode", "rule", "region", "event", "param", "state", "input", "let", "period", "accuracy",
          "visibility", "sensor", "fov", "table", "from", "sees", "agent", "test", "expect",
-         "property", "always", "implies", "@", "&&", "||", "!", ";", "\"", "#", "\t", "\u00e9",
+         "property", "always", "implies", "within", "periods", "until", "eventually", "@", "&&",
+         "||", "!", ";", "\"", "#", "\t", "\u00e9",
          "\u202e", "\x1b[31m", "\x00", "\ufeff", "1.", ".5", "1e", "0x10"]  # fmt: skip
 
 _TOKEN = re.compile(
@@ -394,8 +395,15 @@ class Generator:
             )
         for i in range(r.randint(0, 2)):
             prop = self.boolean([], atoms + [f"in {m}" for m in modes])
-            if r.random() < 0.3:
-                prop = f"({prop} implies next({self.boolean([], [*atoms, f'in {modes[0]}'])}))"
+            other = self.boolean([], [*atoms, f"in {r.choice(modes)}"])
+            n = r.choice([0, 1, 2, 3, 5, 50, 51])
+            pick = r.random()
+            if pick < 0.25:
+                prop = f"({prop} implies next({other}))"
+            elif pick < 0.45:  # bounded response
+                prop = f"({prop} implies {r.choice(['', 'eventually '])}within {n} periods {other})"
+            elif pick < 0.6:
+                prop = f"(({prop}) until ({other}) within {n} {r.choice(['periods', 'period'])})"
             lines.append(f"property q{i}: always {prop}")
         return "\n".join(lines) + "\n"
 
