@@ -42,9 +42,9 @@ EXAMPLE1 = ROOT / "rulesets" / "example1.rules"
 # of the monitors' semantics that alters them is deliberate, and then these figures are updated
 # from a fresh `rulec simulate scenarios/*.toml --out DIR`.
 REFERENCE = {
-    "example1_cooperative": ("30dc91446ddfbd9b", "439dbba8fb9f4266"),
-    "example1_stuck": ("d1f74303e2dde9ec", "327aa97fb7388a5e"),
-    "planet_a2_fast": ("d569a3e1e4034b3e", "71212d59be697eaf"),
+    "example1_cooperative": ("30dc91446ddfbd9b", "ba857b34db024a37"),
+    "example1_stuck": ("d1f74303e2dde9ec", "b09a6bb77e5394ab"),
+    "planet_a2_fast": ("d569a3e1e4034b3e", "242f3d79ce00812c"),
 }
 
 

@@ -103,6 +103,7 @@ def verify(
 
 DEPTH = 6  # halvings of the uncertainty box at most (1.5 m → 2.3 cm for σ = 0.5)
 SAFETY = 1.25  # the estimated spread of a sub-box is widened by this factor
+FLOOR = 8  # the tolerance of verify_box is at least accuracy / FLOOR
 BLOCK = 1024  # paths per block of the Hausdorff distance in verify_box
 CORNERS = ((0, 0), (2, 0), (0, 2), (2, 2))  # grid points of a sub-box: (i, j) at c + (i-1, j-1) r
 EDGE = (2, 1)  # with the centre and the corners, enough for the quadratic model of _spread
@@ -132,34 +133,42 @@ def verify_box(
     distance: Callable[[Any, Any], Any] | None = None,
 ) -> BoxVerdict:
     """Verification from the measurement's uncertainty box (LANGUAGE.md §9, *Verification under
-    noise*): is some initial state in the box within accuracy of the measured path?
+    noise*): does some initial state in the box explain the measured path?
 
     ``paths(rows, Q)``: candidate rows (A,) from states Q (A, NS) → positions (A, S + 1, 2).
     Q0 (C, NS): the measured states; the states ``axes`` (the position) are known to within
     ``half`` (C,) per coordinate, the others exactly. ``centre`` (C, S + 1, 2): the paths from Q0;
-    ``measured`` (C, S + 1, 2); ``accuracy`` (C,); ``margin`` (C,): the bound of the error of each
-    measured position (its norm). ``distance``: paths (A, S + 1, 2) twice → their Hausdorff
+    ``measured`` (C, S + 1, 2); ``accuracy`` (C,); ``margin`` (C,): m, the bound of the error of
+    each measured position (its norm). ``distance``: paths (A, S + 1, 2) twice → their Hausdorff
     distances (A,) (default: :func:`hausdorff` in blocks).
 
-    The box is halved recursively (a quadtree); every sub-box is evaluated at its centre, its
-    corners (shared with its parent) and the middle of one edge. A state whose path is within
-    accuracy accepts the candidate. A sub-box's *spread* (how far the paths from its states can be
-    from its centre's, sample by sample) is estimated by :func:`_spread` (exact for a law that is
-    quadratic in the position over the sub-box, widened by ``SAFETY``, and never below half its
-    parent's, as for a law that is linear at the parent's scale: a quarter that happens to look
-    flat is not trusted before its parent's spread has halved down to it). A sub-box is dropped when
-    even its spread cannot bring its centre's path within accuracy, or when its spread is at most
-    the tolerance ``accuracy - margin`` (at least a quarter of the accuracy): then it cannot hold
-    the true state of a cooperative target, whose path is within ``margin`` of the measured one,
-    since its centre's path would be within accuracy. What is left after ``depth`` halvings is
-    *unresolved*: the candidate counts as within accuracy, with ``resolved`` False.
+    The start error is the box's to cover, so a state of the box explains the path when its path is
+    within θ = accuracy − m of the measured samples (for a law that only translates with its start,
+    as wide as the test of §4.9 from the measured state), but θ is at least m + accuracy / FLOOR and
+    at most the accuracy. The centre's path within accuracy accepts the candidate as in §4.9.
+
+    The box is halved recursively (a quadtree); every piece is evaluated at its centre, its corners
+    (shared with its parent) and the middle of one edge. A state whose path is within θ accepts
+    the candidate. A piece's *spread* (how far the paths from its states can be from its centre's,
+    sample by sample) is estimated by :func:`_spread` (exact for a law that is quadratic in the
+    position over the piece), widened by ``SAFETY``, and never below half its parent's, as for a
+    law that is linear at the parent's scale: a quarter that happens to look flat is not trusted
+    before its parent's spread has halved down to it. A piece is dropped when even its spread cannot
+    bring its centre's path within θ, or when its spread is at most the tolerance θ − m (at least
+    accuracy / FLOOR): then it cannot hold the true state of a cooperative target, whose path is
+    within m of the measured one, since its centre's path would be within θ. What is left after
+    ``depth`` halvings is *unresolved*: the candidate counts as within accuracy, with ``resolved``
+    False, and its distance is a lower bound. A rejected candidate keeps its centre's distance.
     """
     hd = _hausdorff_blocks if distance is None else distance
     Q = np.array(Q0, dtype=np.float64)
     C = Q.shape[0]
     meas = np.asarray(measured, dtype=np.float64)
     acc = np.broadcast_to(np.asarray(accuracy, dtype=np.float64), (C,))
-    tol = np.maximum(acc - np.broadcast_to(np.asarray(margin, dtype=np.float64), (C,)), acc / 4)
+    m = np.broadcast_to(np.asarray(margin, dtype=np.float64), (C,))
+    # A state of the box explains the path within theta; a piece spreading at most tol is settled.
+    theta = np.minimum(acc, np.maximum(acc - m, m + acc / FLOOR))
+    tol = np.maximum(theta - m, acc / FLOOR)
     r = np.array(np.broadcast_to(np.asarray(half, dtype=np.float64), (C,)))
     own = np.arange(C)
     shape = meas.shape[1:]
@@ -167,95 +176,117 @@ def verify_box(
     H = np.full((C, 3, 3), np.inf)
     G[:, 1, 1] = np.asarray(centre, dtype=np.float64)
     H[:, 1, 1] = hd(G[:, 1, 1], meas)
-    best = H[:, 1, 1].copy()
+    centre_distance = H[:, 1, 1].copy()
+    best = centre_distance.copy()
     accepted = best <= acc
     unresolved = np.zeros(C, dtype=bool)
     lower = np.full(C, np.inf)
-    missing = [*CORNERS, EDGE]
-    count = 0
+    count = 5 * C
+    _fill(paths, hd, axes, meas, [(G, H, own, Q, r, (*CORNERS, EDGE))])
     inherited = np.zeros(C)  # half the parent's spread: a quarter box spreads at least that much
     for level in range(depth + 1):
         if own.size == 0:
             break
-        count += own.size * len(missing)
-        _fill(paths, hd, G, H, own, Q, axes, r, meas, missing)
         np.minimum.at(best, own, H.reshape(own.size, 9).min(axis=1))
-        accepted[own[(acc[own][:, None, None] >= H).any(axis=(1, 2))]] = True
+        accepted[own[(theta[own][:, None, None] >= H).any(axis=(1, 2))]] = True
         spread = np.maximum(SAFETY * _spread(G), inherited)
         hc = H[:, 1, 1]
         # NaN (a law undefined somewhere in the sub-box) keeps a sub-box alive
-        alive = ~accepted[own] & ~(hc - spread > acc[own]) & ~(spread <= tol[own])
+        alive = ~accepted[own] & ~(hc - spread > theta[own]) & ~(spread <= tol[own])
         if level == depth:
             unresolved[own[alive]] = True
             np.minimum.at(lower, own[alive], np.maximum(hc - spread, 0.0)[alive])
             break
         keep = np.flatnonzero(alive)
+        if keep.size == 0:
+            break
         inherited = np.repeat(spread[keep] / 2, 4)
-        G, H = G[keep], H[keep]
-        count += keep.size * len(SIDES)
-        _fill(paths, hd, G, H, own[keep], Q[keep], axes, r[keep], meas, list(SIDES))
-        own, Q, r, G, H = _children(own[keep], Q[keep], axes, r[keep], G, H)
-        missing = [(1, 1), EDGE]
+        G, H, own, Q, r = G[keep], H[keep], own[keep], Q[keep], r[keep]
+        own4, Q4, r4 = _quarters(own, Q, axes, r)
+        G4 = np.full((4 * keep.size, *G.shape[1:]), np.nan)
+        H4 = np.full((4 * keep.size, 3, 3), np.inf)
+        # One batch: the pieces' other grid points (corners of their quarters), and the quarters'
+        # centres and edges.
+        count += 11 * keep.size
+        _fill(
+            paths,
+            hd,
+            axes,
+            meas,
+            [(G, H, own, Q, r, SIDES), (G4, H4, own4, Q4, r4, ((1, 1), EDGE))],
+        )
+        _corners(G, H, G4, H4)
+        own, Q, r, G, H = own4, Q4, r4, G4, H4
     unresolved &= ~accepted
-    return BoxVerdict(accepted | unresolved, np.where(unresolved, lower, best), ~unresolved, count)
+    found = np.where(accepted, best, np.where(unresolved, lower, centre_distance))
+    return BoxVerdict(accepted | unresolved, found, ~unresolved, count)
+
+
+Job = tuple[
+    NDArray[np.float64],  # G (A, 3, 3, S + 1, 2)
+    NDArray[np.float64],  # H (A, 3, 3)
+    NDArray[np.int64],  # the candidate of each piece (A,)
+    NDArray[np.float64],  # centres (A, NS)
+    NDArray[np.float64],  # half-widths (A,)
+    tuple[tuple[int, int], ...],  # the grid points to fill
+]
 
 
 def _fill(
     paths: Callable[..., Any],
     hd: Callable[..., Any],
-    G: NDArray[np.float64],
-    H: NDArray[np.float64],
-    own: NDArray[np.int64],
-    Q: NDArray[np.float64],
     axes: tuple[int, int],
-    r: NDArray[np.float64],
     meas: NDArray[np.float64],
-    points: list[tuple[int, int]],
+    jobs: list[Job],
 ) -> None:
-    """Integrate the grid points ``points`` of every sub-box (A,) and put their paths and
-    distances into G (A, 3, 3, S + 1, 2) and H (A, 3, 3)."""
-    a = own.size
-    k = len(points)
-    step = np.array([(i - 1, j - 1) for i, j in points], dtype=np.float64)  # (k, 2)
-    Qn = np.repeat(Q, k, axis=0)
-    rk = np.repeat(r, k)
-    Qn[:, axes[0]] += np.tile(step[:, 0], a) * rk
-    Qn[:, axes[1]] += np.tile(step[:, 1], a) * rk
-    rows = np.repeat(own, k)
-    p = np.asarray(paths(rows, Qn), dtype=np.float64)
-    h = np.asarray(hd(p, meas[rows]), dtype=np.float64)
-    ii = np.array([i for i, _ in points])
-    jj = np.array([j for _, j in points])
-    G[:, ii, jj] = p.reshape(a, k, *p.shape[1:])
-    H[:, ii, jj] = h.reshape(a, k)
+    """Integrate, in one batch, the grid points of the pieces of every job, and put their paths
+    and distances into the jobs' G and H."""
+    states, rows, sizes = [], [], []
+    for _, _, own, Q, r, points in jobs:
+        k = len(points)
+        step = np.array([(i - 1, j - 1) for i, j in points], dtype=np.float64)  # (k, 2)
+        Qn = np.repeat(Q, k, axis=0)
+        rk = np.repeat(r, k)
+        Qn[:, axes[0]] += np.tile(step[:, 0], own.size) * rk
+        Qn[:, axes[1]] += np.tile(step[:, 1], own.size) * rk
+        states.append(Qn)
+        rows.append(np.repeat(own, k))
+        sizes.append(Qn.shape[0])
+    at = np.concatenate(rows)
+    p = np.asarray(paths(at, np.concatenate(states)), dtype=np.float64)
+    h = np.asarray(hd(p, meas[at]), dtype=np.float64)
+    lo = 0
+    for (G, H, own, _, _, points), n in zip(jobs, sizes, strict=True):
+        ii = np.array([i for i, _ in points])
+        jj = np.array([j for _, j in points])
+        G[:, ii, jj] = p[lo : lo + n].reshape(own.size, len(points), *p.shape[1:])
+        H[:, ii, jj] = h[lo : lo + n].reshape(own.size, len(points))
+        lo += n
 
 
-def _children(
-    own: NDArray[np.int64],
-    Q: NDArray[np.float64],
-    axes: tuple[int, int],
-    r: NDArray[np.float64],
-    G: NDArray[np.float64],
-    H: NDArray[np.float64],
-) -> tuple[Any, Any, Any, Any, Any]:
-    """The four quarters of the sub-boxes (A,), whose 3 × 3 grids G, H are complete: their owners,
-    centres, half-widths, and grids with the corners (the parent's grid points) filled in."""
+QUARTERS = ((0, 0), (1, 0), (0, 1), (1, 1))
+
+
+def _quarters(
+    own: NDArray[np.int64], Q: NDArray[np.float64], axes: tuple[int, int], r: NDArray[np.float64]
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+    """The four quarters of pieces (A,): their candidates, centres and half-widths (4A,)."""
     n = own.size
-    quarter = [(0, 0), (1, 0), (0, 1), (1, 1)]
-    own4 = np.repeat(own, 4)
     r4 = np.repeat(r / 2, 4)
     Q4 = np.repeat(Q, 4, axis=0)
-    sa = np.tile(np.array([2 * a - 1 for a, _ in quarter], dtype=np.float64), n)
-    sb = np.tile(np.array([2 * b - 1 for _, b in quarter], dtype=np.float64), n)
-    Q4[:, axes[0]] += sa * r4
-    Q4[:, axes[1]] += sb * r4
-    G4 = np.full((4 * n, *G.shape[1:]), np.nan)
-    H4 = np.full((4 * n, 3, 3), np.inf)
-    for q, (a, b) in enumerate(quarter):
-        for i, j in ((0, 0), (2, 0), (0, 2), (2, 2)):
+    Q4[:, axes[0]] += np.tile(np.array([2.0 * a - 1 for a, _ in QUARTERS]), n) * r4
+    Q4[:, axes[1]] += np.tile(np.array([2.0 * b - 1 for _, b in QUARTERS]), n) * r4
+    return np.repeat(own, 4), Q4, r4
+
+
+def _corners(
+    G: NDArray[np.float64], H: NDArray[np.float64], G4: NDArray[np.float64], H4: NDArray[np.float64]
+) -> None:
+    """The complete grids of pieces (A,) → the corners of their quarters' grids (4A,)."""
+    for q, (a, b) in enumerate(QUARTERS):
+        for i, j in CORNERS:
             G4[q::4, i, j] = G[:, a + i // 2, b + j // 2]
             H4[q::4, i, j] = H[:, a + i // 2, b + j // 2]
-    return own4, Q4, r4, G4, H4
 
 
 def _spread(G: NDArray[np.float64]) -> NDArray[np.float64]:
