@@ -335,3 +335,23 @@ def test_the_spread_bounds_a_quadratic_law_and_is_exact_for_a_linear_one(
             assert spread <= true + 1e-9
         else:
             assert spread <= 4 * true + 1e-9
+
+
+def test_what_the_box_cannot_settle_is_at_best_uncertain() -> None:
+    """A law that turns by 20 radians per metre cannot be settled in one halving: the candidate
+    counts as within accuracy, unresolved, and a period it alone explains is `uncertain`."""
+    t = np.linspace(0.0, 2.0, 21)
+
+    def paths(rows: Any, Q: Any) -> Any:
+        step = np.stack([np.cos(20 * Q[:, 0]), np.sin(20 * Q[:, 0])], axis=-1)
+        return Q[:, None, :2] + 18.0 * t[None, :, None] * step[:, None, :]
+
+    q0 = np.zeros((1, 2))
+    measured = paths(None, q0 + 0.3)
+    box = ver.verify_box(paths, q0, (0, 1), np.array([1.5]), paths(None, q0), measured,
+                         np.array([6.0]), np.array([2.1]), depth=1)  # fmt: skip
+    assert box.within[0] and not box.resolved[0]
+    assert box.distance[0] <= 6.0
+    within, forced = box.within[None], np.ones((1, 1), dtype=bool)
+    assert ver.verdict(within, forced, box.resolved[None])[0] == ver.UNCERTAIN
+    assert ver.verdict(within, forced)[0] == ver.COOPERATIVE

@@ -181,6 +181,8 @@ def verify_box(
     accepted = best <= acc
     unresolved = np.zeros(C, dtype=bool)
     lower = np.full(C, np.inf)
+    if C == 0:
+        return BoxVerdict(accepted, best, ~unresolved, 0)
     count = 5 * C
     _fill(paths, hd, axes, meas, [(G, H, own, Q, r, (*CORNERS, EDGE))])
     inherited = np.zeros(C)  # half the parent's spread: a quarter box spreads at least that much
