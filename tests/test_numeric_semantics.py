@@ -237,6 +237,18 @@ BAD = {
         "event e = x < sqrt(n)",
         (12, 15, "a constant in event `e` evaluates to nan: `sqrt(n)`"),
     ),
+    "infinite-number-inside-a-finite-constant": (
+        "rule M -> N when x < clip(10, v, 1e999)",
+        (12, 34, "a number in the guard of rule `M -> N` evaluates to inf: `1e999`"),
+    ),
+    "infinite-number-in-a-region-bound": (
+        "region C = disc(radius min(10, 1e999))",
+        (12, 32, "a number in a bound of region `C` evaluates to inf: `1e999`"),
+    ),
+    "infinite-number-in-a-parameter": (
+        "param w = max(1, -1e999)\nrule M -> N when x < w",
+        (12, 19, "a number in parameter `w` evaluates to inf: `1e999`"),
+    ),
     "finite-constants-pass": (
         "let k = 1/b\nevent e = x < b * 1e100 + k\nrule M -> N when e and x > -1e308",
         None,

@@ -1086,7 +1086,25 @@ def check_values(a: Analysis, model: ir.Model) -> None:
 
 
 def _constant_exprs(model: ir.Model) -> Iterable[tuple[str, ex.Expr]]:
-    """Every constant expression besides parameters, period and accuracy, with what it is."""
+    """Every constant expression besides parameters, period and accuracy, with what it is; then
+    every infinite number written inside a larger expression (`clip(10, p, 1e999)`: Z3 has no
+    value for it where `p` is free)."""
+    checked: set[int] = set()
+    for what, e in _constants(model):
+        checked.add(id(e))
+        yield what, e
+    roots = [(f"parameter `{n}`", p.expr) for n, p in model.params.items()]
+    roots += [("`period`", model.period), ("`accuracy`", model.accuracy)]
+    roots += [(what.removeprefix("a constant in "), e) for what, e in _constants(model)]
+    for where, root in roots + list(_expressions(model)):
+        for n in root.walk():
+            infinite = isinstance(n, ex.Num) and not math.isfinite(n.value)
+            if infinite and n is not root and id(n) not in checked:
+                checked.add(id(n))
+                yield f"a number in {where}", n
+
+
+def _constants(model: ir.Model) -> Iterable[tuple[str, ex.Expr]]:
     for r in model.regions.values():
         shape = r.shape
         parts = (
