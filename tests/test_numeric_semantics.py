@@ -421,3 +421,22 @@ def test_the_brute_force_successors_follow_a_long_chain_of_lets_in_linear_time()
     assert ref.successors(fe.model, ["M"], {}, {"x": None, "y": 0.0}) == {"M", "N"}
     assert ref.successors(fe.model, ["M"], {}, {"x": 0.0, "y": None}) == {"M"}
     assert time.perf_counter() - start < 5.0
+
+
+NAN_GUARDS = [
+    "not (sqrt(x) >= 0)",  # sqrt(-1) is NaN: the guard holds at x < 0
+    "not (x / y == x / y)",  # 0 / 0
+    "x ^ 0.5 != x ^ 0.5",  # a negative base to a fractional power
+    "not (l < 1 or l >= 1)",  # through a let
+]
+
+
+@pytest.mark.parametrize("guard", NAN_GUARDS)
+def test_a_guard_that_only_nan_enables_is_not_dead(guard: str) -> None:
+    text = HEAD + f"let l = sqrt(x - 1)\nrule M -> N when {guard}\n"
+    fe = front_end_text(text, "t.rules")
+    assert fe.ok and fe.model is not None, [d.message for d in fe.diagnostics]
+    found = check_model(fe.model)
+    assert not [d for d in found if d.code == "dead-rule"], [d.message for d in found]
+    state = {"x": -1.0, "y": 0.0} if "/" not in guard else {"x": 0.0, "y": 0.0}
+    assert ev.enabled_rules(fe.model, "M", {}, state) == [0]

@@ -11,7 +11,10 @@ Functions are encoded exactly where Z3 can (``abs min max clip floor round hypot
 and otherwise as fresh reals with sound bounds (``sin cos ∈ [-1, 1]``, ``sqrt ≥ 0`` and its square
 where defined, ``atan2 wrap ∈ (-pi, pi]``, ``tan`` free), as is a division by a non-constant. Such a
 term is *approximate*: "unsat" over it is still a proof, but a "sat" must be confirmed by evaluating
-the Model on Z3's values (:mod:`rulec.checker.context` does).
+the Model on Z3's values (:mod:`rulec.checker.context` does). A comparison is approximate too where
+an operand may be NaN or infinite in IEEE arithmetic (a zero divisor, ``sqrt`` of a negative, a
+power of a base ≤ 0): there it is a fresh boolean (:meth:`Encoder.undefined`), since over the reals
+``sqrt(x) >= 0`` always holds but ``sqrt(-1) >= 0`` is false.
 """
 
 from __future__ import annotations
@@ -225,6 +228,7 @@ class Encoder:
         self.mode_index = {m: i for i, m in enumerate(model.modes)}
         self.side: list[Term] = []
         self._memo: dict[ex.Expr, Encoded] = {}
+        self._undef: dict[ex.Expr, Term | None] = {}
         self._vars: dict[str, Term] = {}
         self._fresh = 0
 
@@ -305,7 +309,7 @@ class Encoder:
             case ex.Arith(op=op, left=lhs, right=rhs):
                 return self._arith(op, lhs, rhs)
             case ex.Compare(ops=ops, operands=xs):
-                return self._compare(ops, [self.encode(x) for x in xs])
+                return self._undefined_compare(e, self._compare(ops, [self.encode(x) for x in xs]))
             case ex.InMode(mode=m):
                 return self._in_mode(m)
             case ex.Next(arg=a):
@@ -351,6 +355,54 @@ class Encoder:
             raise TypeError("`in MODE` outside a property")
         return self.mode == self.mode_index[mode], False
 
+    def _undefined_compare(self, e: ex.Compare, exact: Encoded) -> Encoded:
+        """Where an operand may not be a real (NaN, or an infinity: ``0/0``, ``sqrt(-1)``,
+        ``(-8)^(1/3)``), the comparison is a fresh boolean there, confirmed by the interpreter."""
+        undefined = [u for u in (self.undefined(x) for x in e.operands) if u is not None]
+        if not undefined:
+            return exact
+        self._fresh += 1
+        free = z3.Bool(f"f:compare{self._fresh}{self.tag}")
+        return z3.If(z3.Or(*undefined), free, exact[0]), True
+
+    def undefined(self, e: ex.Expr) -> Term | None:
+        """Where a numeric expression is NaN or infinite in IEEE arithmetic (a z3 condition, over
+        the reals its term is encoded with), or None where it never is. Overflow of finite values
+        is not counted: the checker reasons over the reals."""
+        if e not in self._undef:
+            self._undef[e] = None if self._fold(e) is not None else self._undefined(e)
+        return self._undef[e]
+
+    def _undefined(self, e: ex.Expr) -> Term | None:
+        match e:
+            case ex.Ref(kind="let", name=name):
+                return self.undefined(self.model.lets[name].expr)
+            case ex.Ref(kind="param", name=name) if name in self.valuation.derived:
+                return self.undefined(self.model.params[name].expr)
+            case ex.Neg(arg=a):
+                return self.undefined(a)
+            case ex.Cond(then=t, test=c, orelse=o):
+                ut, uo = self.undefined(t), self.undefined(o)
+                if ut is None and uo is None:
+                    return None
+                false = z3.BoolVal(False)
+                return z3.If(self.term(c), false if ut is None else ut, false if uo is None else uo)
+            case ex.Arith(op=op, left=lhs, right=rhs):
+                return _any(self.undefined(lhs), self.undefined(rhs), self._domain(op, lhs, rhs))
+            case ex.Call(fn=fn, args=args):
+                edge = self.term(args[0]) < 0 if fn == "sqrt" else None
+                return _any(*(self.undefined(a) for a in args), edge)
+        return None
+
+    def _domain(self, op: str, lhs: ex.Expr, rhs: ex.Expr) -> Term | None:
+        """Where ``lhs op rhs`` of real operands is not a real: a zero divisor, a base ≤ 0."""
+        value = _numeral(self.term(rhs))
+        if op == "/":
+            return None if value is not None and value != 0 else self.term(rhs) == 0
+        if op == "^" and not (value is not None and value.denominator == 1 and value >= 0):
+            return self.term(lhs) <= 0
+        return None
+
     def _compare(self, ops: tuple[ex.CompareOp, ...], xs: list[Encoded]) -> Encoded:
         terms = [_COMPARE[op](a[0], b[0]) for op, a, b in zip(ops, xs, xs[1:], strict=False)]
         return z3.And(*terms) if len(terms) > 1 else terms[0], any(a for _, a in xs)
@@ -390,6 +442,12 @@ _COMPARE: dict[str, Callable[[Term, Term], Term]] = {
     "==": lambda a, b: a == b,
     "!=": lambda a, b: a != b,
 }
+
+
+def _any(*conditions: Term | None) -> Term | None:
+    """The disjunction of the conditions that are not None, or None."""
+    present = [c for c in conditions if c is not None]
+    return None if not present else present[0] if len(present) == 1 else z3.Or(*present)
 
 
 def _numeral(t: Term) -> Fraction | None:
