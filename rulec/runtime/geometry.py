@@ -60,11 +60,15 @@ def _f(x: ArrayLike) -> Any:
 
 
 def to_body(pose: ArrayLike, xy: ArrayLike) -> Any:
-    """World points xy (..., 2) → (ahead, left) (..., 2) in the frame of pose (..., 3)."""
+    """World points xy (..., 2) → (ahead, left) (..., 2) in the frame of pose (..., 3).
+
+    IEEE arithmetic, silently: a non-finite heading or position gives NaN or infinite coordinates.
+    """
     p, q = _f(pose), _f(xy)
-    dx, dy = q[..., 0] - p[..., 0], q[..., 1] - p[..., 1]
-    c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
-    return np.stack([dx * c + dy * s, dy * c - dx * s], axis=-1)
+    with np.errstate(all="ignore"):
+        dx, dy = q[..., 0] - p[..., 0], q[..., 1] - p[..., 1]
+        c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
+        return np.stack([dx * c + dy * s, dy * c - dx * s], axis=-1)
 
 
 def bearing(rel: ArrayLike) -> Any:
