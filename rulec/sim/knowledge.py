@@ -28,12 +28,12 @@ class Reading(Enum):
 
 def condition_readings(model: Model, position: tuple[str, str]) -> tuple[Reading, ...]:
     """The Model and the names of the position states → one Reading per condition, in order."""
+    degree = Degree(model, position)
     out = []
     for cond in build_logic(model).conditions:
-        inlined = _inline(model, cond)
-        if not any(r.kind == "state" and r.name in position for r in ex.refs(inlined)):
+        if degree(cond) == 0:
             out.append(Reading.NONE)
-        elif all(_degree(side, position) <= 1 for side in inlined.children()):
+        elif all(degree(side) <= 1 for side in cond.children()):
             out.append(Reading.AFFINE)
         else:
             out.append(Reading.OTHER)
@@ -49,49 +49,33 @@ def corner_decidable(model: Model) -> tuple[bool, ...] | None:
     return tuple(r is not Reading.OTHER for r in condition_readings(model, (px.name, py.name)))
 
 
-def _inline(model: Model, e: ex.Expr) -> ex.Expr:
-    """``e`` with every `let` written out (iteratively, lets are acyclic)."""
-    while any(r.kind == "let" for r in ex.refs(e)):
-        e = _substitute(model, e)
-    return e
-
-
-def _substitute(model: Model, e: ex.Expr) -> ex.Expr:
-    if isinstance(e, ex.Ref) and e.kind == "let":
-        return model.lets[e.name].expr
-    match e:
-        case ex.Call(fn=fn, args=args):
-            return ex.Call(e.span, fn, tuple(_substitute(model, a) for a in args))
-        case ex.Neg(arg=a):
-            return ex.Neg(e.span, _substitute(model, a))
-        case ex.Arith(op=op, left=lhs, right=rhs):
-            return ex.Arith(e.span, op, _substitute(model, lhs), _substitute(model, rhs))
-        case ex.Compare(ops=ops, operands=xs):
-            return ex.Compare(e.span, ops, tuple(_substitute(model, x) for x in xs))
-        case ex.Cond(then=t, test=c, orelse=o):
-            return ex.Cond(
-                e.span, _substitute(model, t), _substitute(model, c), _substitute(model, o)
-            )
-    return e
-
-
 NONLINEAR = 2  # "degree" of anything that is not a polynomial of degree ≤ 1 in the position
 
 
-def _degree(e: ex.Expr, position: tuple[str, str]) -> int:
-    """0: does not read the position; 1: affine in it; 2: anything else."""
-    match e:
-        case ex.Ref(kind="state", name=n):
-            return 1 if n in position else 0
-        case ex.Num() | ex.Bool() | ex.Ref():
-            return 0
-        case ex.Neg(arg=a):
-            return _degree(a, position)
-        case ex.Arith(op="+" | "-", left=lhs, right=rhs):
-            return max(_degree(lhs, position), _degree(rhs, position))
-        case ex.Arith(op="*", left=lhs, right=rhs):
-            return min(NONLINEAR, _degree(lhs, position) + _degree(rhs, position))
-        case ex.Arith(op="/", left=lhs, right=rhs):
-            return _degree(lhs, position) if _degree(rhs, position) == 0 else NONLINEAR
-    reads = any(_degree(c, position) for c in e.children())
-    return NONLINEAR if reads else 0
+class Degree:
+    """How an expression reads the position: 0, not at all; 1, affinely; 2, any other way. A `let`
+    is read through its definition, each let once (lets are acyclic)."""
+
+    def __init__(self, model: Model, position: tuple[str, str]) -> None:
+        self.model, self.position = model, position
+        self._lets: dict[str, int] = {}
+
+    def __call__(self, e: ex.Expr) -> int:
+        match e:
+            case ex.Ref(kind="state", name=n):
+                return 1 if n in self.position else 0
+            case ex.Ref(kind="let", name=n):
+                if n not in self._lets:
+                    self._lets[n] = self(self.model.lets[n].expr)
+                return self._lets[n]
+            case ex.Num() | ex.Bool() | ex.Ref():
+                return 0
+            case ex.Neg(arg=a):
+                return self(a)
+            case ex.Arith(op="+" | "-", left=lhs, right=rhs):
+                return max(self(lhs), self(rhs))
+            case ex.Arith(op="*", left=lhs, right=rhs):
+                return min(NONLINEAR, self(lhs) + self(rhs))
+            case ex.Arith(op="/", left=lhs, right=rhs):
+                return self(lhs) if self(rhs) == 0 else NONLINEAR
+        return NONLINEAR if any(self(c) for c in e.children()) else 0
