@@ -413,10 +413,10 @@ def _kept_up(modes: Sequence[str], pair: tuple[int, int], results: Sequence[Pair
 
 def _hint(acc: float) -> str:
     return (
-        "lengthen the period, or make the two laws differ more; measurement noise only narrows "
-        "the margin: the measured start and every measured sample may stray by 3σ√2 (in 3σ "
-        f"bounds), so a deviation is flagged for sure only if it exceeds the accuracy "
-        f"{number(acc)} by more than that"
+        "lengthen the period, or make the two laws differ more; measurement noise narrows the "
+        "margin further: with position errors up to 3σ on each axis, the measured start and every "
+        f"sample may stray by 3σ√2, so a deviation is flagged for sure only where it exceeds the "
+        f"accuracy {number(acc)} by more than that"
     )
 
 
