@@ -35,6 +35,8 @@ CONSTANTS: dict[str, float] = {"pi": 3.141592653589793}
 @dataclass(frozen=True, slots=True)
 class Expr:
     span: Span = field(compare=False, repr=False)
+    # the structural hash, computed once: a tree is hashed as a dict key at every node it has
+    _hash: int | None = field(default=None, init=False, compare=False, repr=False)
 
     def children(self) -> tuple[Expr, ...]:
         return ()
@@ -218,6 +220,36 @@ class Bounded(Or):
     """
 
     written: Expr = field(compare=False)
+
+
+def _cache_hash(cls: type[Expr]) -> None:
+    """Make the structural ``__hash__`` that dataclass wrote for ``cls`` compute once per node."""
+    structural = cls.__dict__.get("__hash__")
+    if structural is None:
+        return
+
+    def __hash__(self: Expr) -> int:
+        if self._hash is None:
+            object.__setattr__(self, "_hash", structural(self))
+        return self._hash  # type: ignore[return-value]
+
+    cls.__hash__ = __hash__  # type: ignore[method-assign,assignment]
+    setstate = cls.__dict__.get("__setstate__")
+    if setstate is not None:  # a node unpickled in another process hashes its strings anew
+
+        def __setstate__(self: Expr, state: object) -> None:
+            setstate(self, state)
+            object.__setattr__(self, "_hash", None)
+
+        cls.__setstate__ = __setstate__  # type: ignore[attr-defined]
+
+
+def _node_classes(cls: type[Expr]) -> list[type[Expr]]:
+    return [cls, *(c for sub in cls.__subclasses__() for c in _node_classes(sub))]
+
+
+for _cls in _node_classes(Expr):
+    _cache_hash(_cls)
 
 
 def refs(expr: Expr, kind: RefKind | None = None) -> list[Ref]:

@@ -228,6 +228,7 @@ class Encoder:
         self.mode_index = {m: i for i, m in enumerate(model.modes)}
         self.side: list[Term] = []
         self._memo: dict[ex.Expr, Encoded] = {}
+        self._closed_memo: dict[ex.Expr, bool] = {}
         self._undef: dict[ex.Expr, Term | None] = {}
         self._vars: dict[str, Term] = {}
         self._fresh = 0
@@ -288,10 +289,20 @@ class Encoder:
         return (num(v), False) if math.isfinite(v) else None
 
     def _closed(self, e: ex.Expr) -> bool:
-        return all(
-            (r.kind == "param" and self.valuation.is_known(r.name)) or r.kind == "constant"
-            for r in ex.refs(e)
-        ) and not any(isinstance(n, ex.InMode | ex.Next) for n in e.walk())
+        """Whether an expression reads only numbers, constants and known parameters (memoised
+        per node, so that a deep expression is walked once, not once per node)."""
+        if e not in self._closed_memo:
+            match e:
+                case ex.InMode() | ex.Next():
+                    closed = False
+                case ex.Ref(kind=kind, name=name):
+                    closed = kind == "constant" or (
+                        kind == "param" and self.valuation.is_known(name)
+                    )
+                case _:
+                    closed = all(self._closed(c) for c in e.children())
+            self._closed_memo[e] = closed
+        return self._closed_memo[e]
 
     def _build(self, e: ex.Expr) -> Encoded:
         match e:

@@ -43,6 +43,9 @@ def _matches(directory: Path, files: dict[str, str]) -> bool:
 
 
 def _import(directory: Path, module_name: str) -> ModuleType:
+    # one module per folder: equal files in two folders (the committed package, a cache) stay apart
+    where = hashlib.sha256(str(directory.resolve()).encode()).hexdigest()[:8]
+    module_name = f"{module_name}_{where}"
     if module_name in sys.modules:
         return sys.modules[module_name]
     spec = importlib.util.spec_from_file_location(
