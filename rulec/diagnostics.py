@@ -9,6 +9,7 @@ message`` followed by the source line and a caret under the offending text.
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -72,8 +73,19 @@ class Diagnostic:
                 for r in self.related
             ]
         if self.counterexample is not None:
-            out["counterexample"] = dict(self.counterexample)
+            out["counterexample"] = _strict_json(dict(self.counterexample))
         return out
+
+
+def _strict_json(value: Any) -> Any:
+    """A counterexample → strict JSON: a non-finite number becomes "inf", "-inf" or "nan"."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, Mapping):
+        return {k: _strict_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_strict_json(v) for v in value]
+    return value
 
 
 class RulecError(Exception):

@@ -440,3 +440,13 @@ def test_a_guard_that_only_nan_enables_is_not_dead(guard: str) -> None:
     assert not [d for d in found if d.code == "dead-rule"], [d.message for d in found]
     state = {"x": -1.0, "y": 0.0} if "/" not in guard else {"x": 0.0, "y": 0.0}
     assert ev.enabled_rules(fe.model, "M", {}, state) == [0]
+
+
+def test_a_counterexample_past_the_float_range_is_strict_json() -> None:
+    import json
+
+    text = HEAD + "mode P { th = 0 }\nrule M -> N when x / 10 > 1e308\nrule M -> P when x > 0\n"
+    found = check_model(front_end_text(text, "t.rules").require_model())
+    d = next(d for d in found if d.code == "conflict")
+    out = json.dumps(d.to_json(), allow_nan=False)  # raises on Infinity or NaN
+    assert json.loads(out)["counterexample"]["state"]["x"] == "inf"
