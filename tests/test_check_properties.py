@@ -41,7 +41,11 @@ def chain(prop: str, extra: str = "") -> str:
 
 def verdict(text: str, options: CheckOptions | None = None) -> Diagnostic:
     model = front_end_text(text, "chain.rules").require_model()
-    found = [d for d in check_model(model, options) if d.code.startswith(("property", "solver", "internal"))]
+    found = [
+        d
+        for d in check_model(model, options)
+        if d.code.startswith(("property", "solver", "internal"))
+    ]
     assert len(found) == 1, found
     return found[0]
 
@@ -229,3 +233,49 @@ def test_a_run_that_does_not_violate_the_property_is_an_internal_error(
     d = verdict(BLOCKED + "property p: always (blocked implies in S)\n")
     assert d.code == "internal-error"
     assert "the replayed run satisfies the property at step 1" in d.message
+
+
+NUMBERS = """ruleset numbers
+period 1.0
+accuracy 1.0
+state x
+input u in {0}
+pose x, 0 heading 0
+dynamics { der x = 0 }
+region Near = disc(radius 10)
+region Ring = sector(range 10 .. 20, bearing 0 .. 360)
+event never = sin(x) > 0.9 and cos(x) > 0.9
+mode A initial { u = 0 }
+mode B { u = 0 }
+"""
+
+
+@pytest.mark.parametrize(
+    ("rules", "prop", "expected"),
+    [
+        ("rule A -> B when Near\n", "(1 if in A else 0) > 0", "step 0"),
+        ("rule A -> B when Near and Ring\n", "(1 if in A or Near else 0) > 0", "step 1"),
+        # `next` inside a number raised a TypeError
+        (
+            "rule A -> B when Near\nrule B -> A when Ring\n",
+            "(1 if next(Near) else 0) > 0",
+            "step 0",
+        ),
+        ("rule A -> B when Near\n", "(2 if in B else 1) > (1 if next(in A) else 2)", "step 0"),
+        ("rule A -> B when Near\n", "(1 if in A else 0) + (1 if in B else 0) == 1", "proved"),
+    ],
+)
+def test_modes_and_next_inside_numbers(rules: str, prop: str, expected: str) -> None:
+    d = verdict(NUMBERS + rules + f"property p: always {prop}\n")
+    if expected == "proved":
+        assert d.message.startswith("property `p` holds: proved by k-induction"), d.message
+    else:
+        assert d.message == f"property `p` is violated at {expected} of the run below", d.message
+
+
+def test_mode_inside_a_number_on_an_unconfirmed_transition_is_never_a_violation() -> None:
+    # The replay read `in A` inside a number as false, confirming a run Z3 only guessed.
+    text = NUMBERS + "rule A -> B when never\nproperty p: always (1 if in A else 0) > 0\n"
+    found = check_model(front_end_text(text, "n.rules").require_model())
+    assert "property-violated" not in {d.code for d in found}
+    assert any(d.code == "solver-unknown" and "property `p`" in d.message for d in found)

@@ -72,3 +72,56 @@ def test_a_monitor_that_encodes_differently_is_an_internal_error(
     assert (
         "at step `@b0` the interpreter and the monitor differ on close = False / True" in d.message
     )
+
+
+TWO_DISCS = """ruleset discs
+period 1.0
+accuracy 1.0
+state x
+input u in {0}
+pose x, 0 heading 0
+dynamics { der x = 0 }
+region Inner = disc(radius 10)
+region Outer = disc(radius 20)
+mode A initial { u = 0 }
+mode B { u = 0 }
+rule A -> B when Outer
+"""
+
+
+@pytest.mark.parametrize(
+    ("point", "subevents", "why"),
+    [
+        (
+            (15.0, 0.0),
+            {"Inner": True, "Outer": True},
+            "the witness point of `Inner` lies outside it",
+        ),
+        (
+            (5.0, 0.0),
+            {"Inner": False, "Outer": True},
+            "lies in `Inner`, which the situation leaves",
+        ),
+    ],
+)
+def test_a_witness_point_the_monitor_places_elsewhere_does_not_replay(
+    point: tuple[float, float], subevents: dict[str, bool], why: str
+) -> None:
+    from rulec.checker.context import Situation, Snapshot
+
+    model = front_end_text(TWO_DISCS, "d.rules").require_model()
+    region = "Inner" if subevents["Inner"] else "Outer"
+    sit = Situation(model.values(), {}, {"": Snapshot(subevents, {"x": 0.0}, {region: point})}, {})
+    with pytest.raises(replay.Mismatch, match=why):
+        replay.Replayer(model, "default").step(sit, "", "A")
+    good = Situation(
+        model.values(),
+        {},
+        {
+            "": Snapshot(
+                subevents, {"x": 0.0}, {region: (0.0, 0.0) if subevents["Inner"] else (15.0, 0.0)}
+            )
+        },
+        {},
+    )
+    assert replay.Replayer(model, "default").step(good, "", "A").mode == "B"

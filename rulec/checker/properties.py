@@ -28,7 +28,7 @@ as bounded, which is not a proof.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import z3
 
@@ -112,20 +112,20 @@ class Prover:
             if step.status == "unsat":
                 return Verdict("proved", proved(prop, f"proved by k-induction (k = {k + 1})"))
             if step.status == "unknown":
-                break
-        return self.bounded(prop, k + 1, d)
+                return self.bounded(prop, k + 1, d, f"Z3 could not decide its step at k = {k + 1}")
+        tried = f"up to k = {opts.induction_depth}"
+        return self.bounded(prop, k + 1, d, f"k-induction ({tried}) did not prove it")
 
-    def bounded(self, prop: Property, start: int, d: int) -> Verdict:
+    def bounded(self, prop: Property, start: int, d: int, why: str) -> Verdict:
         """Bounded model checking from step ``start`` to ``bmc_depth``."""
         depth = max(self.ctx.options.bmc_depth, start - 1)
         for k in range(start, depth + 1):
             base = self.ctx.solve(self.base_goal(prop, k, d))
             if base.status != "unsat":
                 return self.refuted(prop, k, d, base)
-        tried = self.ctx.options.induction_depth
         method = (
             f"bounded to depth {depth}: no run violates it within {depth + 1} steps, but "
-            f"k-induction (up to k = {tried}) did not prove it, so this is not a proof"
+            f"{why}, so this is not a proof"
         )
         return Verdict("bounded", proved(prop, method, bounded=True))
 
@@ -190,27 +190,30 @@ def replay(model: Model, prop: Property, sit: Situation, tags: Sequence[str], at
 def value(
     model: Model, e: ex.Expr, sit: Situation, tags: Sequence[str], modes: list[str], k: int
 ) -> bool:
-    """A property expression at step k of a replayed run."""
+    """A property expression at step k of a replayed run: `in MODE` and `next(...)` are read off
+    the run wherever they stand (inside a number too), the rest by the interpreter."""
+    return holds(_at_step(model, e, sit, tags, modes, k), sit.env(model, tags[k]))
 
-    def at(x: ex.Expr, j: int = k) -> bool:
-        return value(model, x, sit, tags, modes, j)
 
+def _at_step(
+    model: Model, e: ex.Expr, sit: Situation, tags: Sequence[str], modes: list[str], k: int
+) -> ex.Expr:
+    """``e`` with every `in MODE` and `next(...)` replaced by its truth at step k of the run."""
     match e:
-        case ex.Next(arg=a):
-            return at(a, k + 1)
         case ex.InMode(mode=m):
-            return modes[k] == m
-        case ex.Not(arg=a):
-            return not at(a)
-        case ex.And(left=a, right=b):
-            return at(a) and at(b)
-        case ex.Or(left=a, right=b):
-            return at(a) or at(b)
-        case ex.Implies(left=a, right=b):
-            return (not at(a)) or at(b)
-        case ex.Cond(then=t, test=c, orelse=o):
-            return at(t) if at(c) else at(o)
-    return holds(e, sit.env(model, tags[k]))
+            return ex.Bool(e.span, modes[k] == m)
+        case ex.Next(arg=a):
+            return ex.Bool(e.span, value(model, a, sit, tags, modes, k + 1))
+    changes: dict[str, object] = {}
+    for f in fields(e):
+        v = getattr(e, f.name)
+        if not f.init or not f.compare:  # the span, a cached hash, what a bounded one wrote
+            continue
+        if isinstance(v, ex.Expr):
+            changes[f.name] = _at_step(model, v, sit, tags, modes, k)
+        elif isinstance(v, tuple) and v and all(isinstance(x, ex.Expr) for x in v):
+            changes[f.name] = tuple(_at_step(model, x, sit, tags, modes, k) for x in v)
+    return replace(e, **changes) if changes else e  # type: ignore[arg-type]
 
 
 # --- findings -----------------------------------------------------------------------------------
@@ -296,19 +299,24 @@ def check_properties(found: Sequence[tuple[Valuation, CheckContext, set[str]]]) 
     out = []
     for prop in model.properties:
         verdicts = [(v, p.prove(prop)) for v, p in provers]
-        out.append(combine(verdicts, len(model.agents)))
+        out += combine(verdicts, len(model.agents))
     return out
 
 
-RANK = {"internal": -1, "violated": 0, "unknown": 1, "bounded": 2, "proved": 3}
+RANK = {"violated": 0, "unknown": 1, "bounded": 2, "proved": 3}
 
 
-def combine(verdicts: list[tuple[Valuation, Verdict]], agents: int) -> Diagnostic:
-    """Verdicts of every valuation → the weakest one, saying for which agent types it holds."""
-    worst = min(verdicts, key=lambda x: RANK[x[1].kind])[1]
-    who = [a for v, x in verdicts if x.kind == worst.kind for a in v.agents]
+def combine(verdicts: list[tuple[Valuation, Verdict]], agents: int) -> list[Diagnostic]:
+    """Verdicts of every valuation → the weakest one, saying for which agent types it holds, and
+    the first internal error if a witness did not replay (it hides no other verdict)."""
+    internal = [x.diagnostic for _, x in verdicts if x.kind == "internal"][:1]
+    judged = [(v, x) for v, x in verdicts if x.kind != "internal"]
+    if not judged:
+        return internal
+    worst = min(judged, key=lambda x: RANK[x[1].kind])[1]
+    who = [a for v, x in judged if x.kind == worst.kind for a in v.agents]
     d = worst.diagnostic
-    if len(who) < agents and worst.kind in ("internal", "violated", "unknown"):
+    if len(who) < agents and (worst.kind in ("violated", "unknown") or internal):
         word = "agent type" if len(who) == 1 else "agent types"
         d = replace(d, message=f"{d.message} (for {word} {report.names(who)})")
-    return d
+    return [*internal, d]

@@ -66,6 +66,7 @@ class Replayer:
         if got != events:
             diff = ", ".join(f"{n} = {events[n]} / {got[n]}" for n in events if got[n] != events[n])
             raise Mismatch(f"at step `{tag}` the interpreter and the monitor differ on {diff}")
+        self._points(sit, tag, p)
         index = int(core.step(core.MODES.index(mode), s, q, p))
         if str(core.MODES[index]) != nxt:
             raise Mismatch(
@@ -73,6 +74,23 @@ class Replayer:
                 f"the monitor to `{core.MODES[index]}`"
             )
         return Step(tag, events, nxt)
+
+    def _points(self, sit: Situation, tag: str, p: np.ndarray) -> None:
+        """Each witness point lies, for the monitor, in its region and in no region left empty."""
+        core, snap = self.monitor.core, sit.steps[tag]
+        if not snap.witnesses:
+            return
+        where = np.array(list(snap.witnesses.values()), dtype=float)
+        for region, inside in zip(snap.witnesses, core.in_regions(where, p), strict=True):
+            hits = {n for n, v in zip(core.REGIONS, inside, strict=True) if v}
+            if region not in hits:
+                raise Mismatch(f"at step `{tag}` the witness point of `{region}` lies outside it")
+            empty = sorted(n for n in hits if not snap.subevents.get(n, False))
+            if empty:
+                raise Mismatch(
+                    f"at step `{tag}` the witness point of `{region}` lies in `{empty[0]}`, "
+                    "which the situation leaves empty"
+                )
 
     def run(self, sit: Situation, tags: Sequence[str]) -> list[Step]:
         """The run from the initial mode through the steps of ``tags``."""
