@@ -97,6 +97,8 @@ def text(f: Formula) -> str:
             return f"(within {n} periods ({text(a)}))"
         case ("until", n, a, b):
             return f"(({text(a)}) until ({text(b)}) within {n} periods)"
+        case ("number", a):
+            return f"((1 if ({text(a)}) else 0) > 0)"
         case (op, a, b):
             return f"({text(a)}) {op} ({text(b)})"
     raise AssertionError(f)
@@ -110,8 +112,8 @@ def depth(f: Formula) -> int:
         case ("within", n, a):
             return n + depth(a)
         case ("until", n, a, b):
-            return n + max(depth(a), depth(b))
-        case ("not", a):
+            return depth(b) if n == 0 else max(n - 1 + depth(a), n + depth(b))
+        case ("not", a) | ("number", a):
             return depth(a)
         case (op, a, b) if op in ("and", "or", "implies"):
             return max(depth(a), depth(b))
@@ -168,6 +170,8 @@ class Rules:
                     if not self.value(a, run, k + j):
                         return False
                 return False
+            case ("number", a):
+                return self.value(a, run, k)
             case ("not", a):
                 return not self.value(a, run, k)
             case ("and", a, b):
@@ -260,6 +264,9 @@ def properties(atoms: Sequence[str], modes: Sequence[str]) -> st.SearchStrategy[
         st.tuples(st.just("next"), leaf),
         st.tuples(st.just("within"), bound, leaf),
         st.tuples(st.just("until"), bound, leaf, leaf),
+        st.tuples(
+            st.just("number"), st.tuples(st.just("or"), mode, st.tuples(st.just("next"), leaf))
+        ),
     )
     shaped = st.one_of(
         st.tuples(st.just("implies"), f, mode),
@@ -373,7 +380,7 @@ def test_every_property_verdict_agrees_with_explicit_state_exploration(r: Rules)
 
 
 def temporal(atoms: Sequence[str], modes: Sequence[str]) -> st.SearchStrategy[Formula]:
-    """Formulas of every operator, bounds 0 to 3, over atoms and `in MODE`."""
+    """Formulas of every operator, bounds 0 to 3, over atoms and `in MODE`, some inside numbers."""
     leaf = st.sampled_from([*(("var", a) for a in atoms), *(("in", m) for m in modes)])
     bound = st.integers(0, 3)
     return st.recursive(
@@ -382,6 +389,7 @@ def temporal(atoms: Sequence[str], modes: Sequence[str]) -> st.SearchStrategy[Fo
             st.tuples(st.sampled_from(["not", "next"]), sub),
             st.tuples(st.just("within"), bound, sub),
             st.tuples(st.just("until"), bound, sub, sub),
+            st.tuples(st.just("number"), sub),
             st.tuples(st.sampled_from(["and", "or", "implies"]), sub, sub),
         ),
         max_leaves=4,
