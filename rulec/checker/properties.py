@@ -264,7 +264,7 @@ def violated(p: Prover, prop: Property, k: int, d: int, sit: Situation) -> Verdi
             "property",
             (),
             counterexample,
-            tuple(run_table(model, steps, k)),
+            (*run_table(model, steps, k), *report.parameter_lines(model, sit)),
         ),
     )
 
