@@ -532,7 +532,7 @@ def visibility(
     far = region_max_distances(o, P_target)
     out = _geo.safe_max_distance(far, R[..., None]) + m <= R[..., None]
     need = fov < 2 * np.pi
-    if np.any(need):
+    if np.any(need) and out.shape[-1]:  # a ruleset without regions has nothing to place
         heading = op[..., 2] - tp[..., 2]
         cols = [
             _geo.inside_fov(s, gap + 2 * m, o, heading, R, fov)
