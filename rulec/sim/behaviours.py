@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from rulec.diagnostics import did_you_mean
-from rulec.sim.reader import Reader, show
+from rulec.sim.reader import Reader, finite, show
 
 BEHAVIOURS: dict[str, dict[str, type | tuple[type, ...]]] = {
     "cooperative": {},
@@ -118,8 +118,8 @@ def _behaviour_keys(
 
 def _behaviour_range(key: str, value: Any, max_periods: int) -> str | None:
     """Why a behaviour value of the right type is out of range, or None."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return f"must be finite, not {value}"
+    if isinstance(value, int | float) and not finite(value):
+        return f"must be finite, not {show(value)}"
     if key == "from" and value < 0:
         return f"must be zero or positive (seconds from the start), not {value:g}"
     if key == "periods" and not 1 <= value <= max_periods:

@@ -53,10 +53,18 @@ class Reader:
             if key in table or default is None:
                 self.error(f"`{key}` must be a number, not {show(value)}", *path, key)
             return float(default or 0.0)
-        if not math.isfinite(value):
-            self.error(f"`{key}` must be finite, not {value}", *path, key)
+        if not finite(value):
+            self.error(f"`{key}` must be finite, not {show(value)}", *path, key)
             return float(default or 0.0)
         return float(value)
+
+
+def finite(value: float) -> bool:
+    """Whether a number is a finite float (TOML integers may be too large for one)."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 def show(value: Any) -> str:

@@ -18,7 +18,7 @@ from rulec.diagnostics import Diagnostic, RulecError, Span, did_you_mean
 from rulec.model import DEFAULT_AGENT, Model
 from rulec.sim.behaviours import Behaviour as Behaviour  # re-exported
 from rulec.sim.behaviours import read_behaviour
-from rulec.sim.reader import Reader, show
+from rulec.sim.reader import Reader, finite, show
 from rulec.syntax.parser import MAX_BYTES, decode
 
 
@@ -576,11 +576,7 @@ def _values(
         if base not in allowed:
             r.error(f"{what}: unknown name `{base}`", *at, key, hint=did_you_mean(base, allowed))
             continue
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, int | float)
-            or not math.isfinite(value)
-        ):
+        if isinstance(value, bool) or not isinstance(value, int | float) or not finite(value):
             r.error(f"{what}: `{key}` must be a finite number, not {show(value)}", *at, key)
             continue
         out[base] = float(value) * scale
