@@ -179,7 +179,8 @@ def sample_states(box: Mapping[str, tuple[float, float]], n: int, seed: int) -> 
     rng = np.random.default_rng(seed)
     lo = np.array([b[0] for b in box.values()], dtype=float)
     hi = np.array([b[1] for b in box.values()], dtype=float)
-    out: Array = lo + (hi - lo) * rng.random((n, len(lo)))
+    r = rng.random((n, len(lo)))
+    out: Array = lo * (1 - r) + hi * r  # hi - lo may overflow where the box spans ±1e308
     return out
 
 
