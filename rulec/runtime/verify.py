@@ -120,6 +120,7 @@ class BoxVerdict:
     paths: int  # how many paths were integrated
 
 
+@np.errstate(all="ignore")  # IEEE arithmetic: an overflowing law gives inf or NaN, silently
 def verify_box(
     paths: Callable[[NDArray[np.int64], NDArray[np.float64]], Any],
     Q0: ArrayLike,
@@ -291,6 +292,7 @@ def _corners(
             H4[q::4, i, j] = H[:, a + i // 2, b + j // 2]
 
 
+@np.errstate(all="ignore")  # IEEE arithmetic: an overflowing law gives inf or NaN, silently
 def _spread(G: NDArray[np.float64]) -> NDArray[np.float64]:
     """Grids of paths (A, 3, 3, S + 1, 2) of sub-boxes (centre, corners and EDGE filled in) → an
     estimate (A,) of the largest distance, sample by sample, between the path of any state of the

@@ -509,6 +509,7 @@ def step_together(
     return snap, monitors.verify(sensed, snap.positions, positions[n:])
 
 
+@np.errstate(all="ignore")  # IEEE arithmetic: a path past the float range gives inf, silently
 def _hausdorff(a: Float, b: Float) -> Float:
     """Paths a, b (C, S, 2) → their Hausdorff distances (C,), in blocks of CHUNK rows.
 
