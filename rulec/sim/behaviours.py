@@ -119,7 +119,7 @@ def _behaviour_keys(
 def _behaviour_range(key: str, value: Any, max_periods: int) -> str | None:
     """Why a behaviour value of the right type is out of range, or None."""
     if isinstance(value, int | float) and not finite(value):
-        return f"must be finite, not {show(value)}"
+        return f"must be finite, not {value}" if isinstance(value, float) else "is too large"
     if key == "from" and value < 0:
         return f"must be zero or positive (seconds from the start), not {value:g}"
     if key == "periods" and not 1 <= value <= max_periods:

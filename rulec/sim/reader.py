@@ -54,7 +54,8 @@ class Reader:
                 self.error(f"`{key}` must be a number, not {show(value)}", *path, key)
             return float(default or 0.0)
         if not finite(value):
-            self.error(f"`{key}` must be finite, not {show(value)}", *path, key)
+            why = f"must be finite, not {value}" if isinstance(value, float) else "is too large"
+            self.error(f"`{key}` {why}", *path, key)
             return float(default or 0.0)
         return float(value)
 
