@@ -428,8 +428,11 @@ def least_range(
         if t * centre[0] - centre[1] <= m1 and t * centre[0] + centre[1] <= m2:
             found = _farthest(turned, centre[None, :])[0]
             return found, found * (1 - 1e-12), _unturn(centre, c, s)
-        tip = np.array([(m1 + m2) / (2 * t), (m2 - m1) / 2])
-        far = float(np.max(np.hypot(*(turned - tip).T)))
+        with np.errstate(all="ignore"):
+            tip = np.array([(m1 + m2) / (2 * t), (m2 - m1) / 2])
+            far = float(np.max(np.hypot(*(turned - tip).T)))
+        if not math.isfinite(far):  # an opening too narrow for floats: no finite range holds it
+            return math.inf, math.inf, _unturn(centre, c, s)
         half = opening / 2
         rays = [
             np.array([-math.cos(half), -math.sin(half)]),
