@@ -11,6 +11,7 @@ import pytest
 import rulec
 from rulec.checker import check_model
 from rulec.checker.context import CheckOptions
+from rulec.checker.rules import rule_pairs
 from rulec.cli import main
 from rulec.diagnostics import Diagnostic
 from rulec.model import Model
@@ -81,7 +82,9 @@ def test_a_spent_budget_leaves_every_check_unknown_and_proves_nothing() -> None:
     assert unknown and all("time limit" in d.message for d in unknown)
     assert all(d.hint is not None and "--timeout" in d.hint for d in unknown)
     places = {d.span for d in unknown}
-    assert all(r.span in places for r in model.rules), "a rule not checked must be named"
+    first = model.rules[0].span  # the first rule left names the checks of its kind after it
+    left = [d.message for d in unknown if d.span == first]
+    assert any(f"{len(model.rules) - 1} more checks of its kind" in m for m in left), left
     assert all(p.span in places for p in model.properties)
     assert model.regions["B"].span in places  # its footprint needs a search
 
@@ -134,3 +137,39 @@ def test_a_query_never_outlasts_the_deadline() -> None:
     near = CheckOptions(time_limit=0.5).started()
     assert 1 <= near.query_ms() <= 502
     assert not near.out_of_time()
+
+
+def copies(rule: str, n: int) -> str:
+    """Example 1 with one of its rules written n times (n - 1 of them redundant)."""
+    text = (Path(__file__).parent.parent / "rulesets" / "example1.rules").read_text()
+    assert text.count(rule + "\n") == 1
+    return text.replace(rule + "\n", (rule + "\n") * n)
+
+
+def test_thousands_of_rules_end_at_the_deadline_with_few_unknowns() -> None:
+    """3,000 copies of one rule: about 4.5 million pairs, all left to the time limit."""
+    model = model_of(copies("rule Cruise -> Left   when near", 3000))
+    found, spent = timed(model, CheckOptions(time_limit=0.5))
+    print(f"3,000 rules, 0.5 s budget: {spent:.2f} s, {len(found)} findings")
+    codes = [d.code for d in found]
+    assert "property-proved" not in codes and "unreachable-mode" not in codes
+    unknown = [d for d in found if d.code == "solver-unknown"]
+    assert unknown and all("time limit" in d.message for d in unknown)
+    assert len(unknown) <= 8, [d.message for d in unknown]  # one per kind of check, not per rule
+    assert any(d.span == model.properties[0].span for d in unknown)
+    assert len(found) < len(model.rules)  # what was decided in time, and a few unknowns
+
+
+def test_pairs_of_rules_are_each_checked_once() -> None:
+    """The pairs of rules, one at a time, against every pair of the rules written."""
+    extra = "rule * -> Cruise when clear\nrule * -> Left when near\nrule Left -> Cruise when near\n"
+    model = model_of(copies("rule Cruise -> Left   when near", 3) + extra)
+    expected = []
+    for i, first in enumerate(model.rules):
+        for second in model.rules[i + 1 :]:
+            modes = [m for m in model.modes if m in first.sources and m in second.sources]
+            if modes:
+                expected.append((first.index, second.index, modes))
+    got = [(a.index, b.index, modes) for a, b, modes in rule_pairs(model)]
+    assert sorted(got) == sorted(expected)
+    assert len(got) == len(expected) > 10

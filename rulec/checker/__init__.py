@@ -63,7 +63,7 @@ def check_model(model: Model, options: CheckOptions | None = None) -> list[Diagn
     if opts.out_of_time():  # the search is no Z3 query: it would run past the limit
         out.append(not_searched(opts.budget_reason()))
     else:
-        out += check_detectability(model, reachable_by_agent)
+        out += check_detectability(model, reachable_by_agent, opts)
     out += check_cost(model)
     return sorted(out, key=sort_key)
 

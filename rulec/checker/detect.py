@@ -26,10 +26,10 @@ first period where that one-period separation exceeds the accuracy.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,6 +40,9 @@ from rulec.diagnostics import Diagnostic, Related
 from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Box, Disc, Model
 from rulec.runtime.verify import hausdorff
+
+if TYPE_CHECKING:
+    from rulec.checker.context import CheckOptions
 
 Array = NDArray[np.float64]
 SAMPLES = 256  # states searched per agent type
@@ -64,26 +67,36 @@ class PairResult:
 
 
 def check_detectability(
-    model: Model, reachable: Mapping[str, set[str]] | None = None
+    model: Model,
+    reachable: Mapping[str, set[str]] | None = None,
+    options: CheckOptions | None = None,
 ) -> list[Diagnostic]:
     """Model (and the modes reachable for each agent type) → ``indistinguishable`` warnings.
 
-    Nothing for a ruleset without visibility: it cannot be simulated (LANGUAGE.md §9).
+    Nothing for a ruleset without visibility: it cannot be simulated (LANGUAGE.md §9). The search
+    stops at the deadline of ``options``: the pairs found by then, and a solver-unknown finding.
     """
     if model.visibility is None or len(model.modes) < 2:
         return []
     every = set(model.modes)
     reach = {a: (reachable or {}).get(a, every) for a in model.agents}
-    found = search(model, _monitor(model).core, reach)
-    return [finding(model, pair, results) for pair, results in found.items()]
+    spent = options.out_of_time if options is not None else None
+    found = search(model, _monitor(model).core, reach, spent)
+    out = [finding(model, pair, results) for pair, results in found.items()]
+    if spent is not None and spent():
+        assert options is not None
+        out.append(not_searched(options.budget_reason(), partly=True))
+    return out
 
 
-def not_searched(reason: str) -> Diagnostic:
-    """The finding when the search could not run (the check's time limit ran out)."""
+def not_searched(reason: str, partly: bool = False) -> Diagnostic:
+    """The finding when the search could not run, or not to its end (the check's time limit ran
+    out)."""
+    what = "not all pairs of modes were searched" if partly else "were not searched"
     return Diagnostic(
         "solver-unknown",
         "warning",
-        f"the modes the monitors cannot tell apart were not searched ({reason}); nothing is "
+        f"the modes the monitors cannot tell apart {what} ({reason}); nothing is "
         "claimed about them",
         None,
         "raise the time limit (`rulec check --timeout SECONDS`)",
@@ -231,7 +244,10 @@ def samples_per_agent(n_modes: int) -> int:
 
 
 def search(
-    model: Model, core: Any, reachable: Mapping[str, set[str]]
+    model: Model,
+    core: Any,
+    reachable: Mapping[str, set[str]],
+    spent: Callable[[], bool] | None = None,
 ) -> dict[tuple[int, int], list[PairResult]]:
     """Every agent type's states → the pairs of modes (a < b) whose paths come within the accuracy
     for some agent type (for which at least one of them is reachable), with what was found."""
@@ -245,22 +261,24 @@ def search(
     modes = list(model.modes)
     out: dict[tuple[int, int], list[PairResult]] = {}
     jobs: list[tuple[PairResult, int, int, NDArray[np.int64]]] = []
-    for a in range(len(modes)):
-        for b in range(a + 1, len(modes)):
-            sep = _distance(p.positions[:, a], p.positions[:, b])
-            counted = differ(p, a, b) & np.isfinite(sep)
-            within = counted & (sep <= acc)
-            for k, agent in enumerate(agents):
-                mine = who == k
-                if not (within & mine).any() or not {modes[a], modes[b]} & reachable[agent]:
-                    continue
-                res = _result(model, agent, p, sep, counted & mine, within & mine, acc)
-                out.setdefault((a, b), []).append(res)
-                rows = np.flatnonzero(within & mine)
-                follow = rows[np.argsort(sep[rows])][:FOLLOW]
-                jobs += [
-                    (res, m, f, follow) for m, f in ((a, b), (b, a)) if modes[m] in reachable[agent]
-                ]
+    pairs = ((a, b) for a in range(len(modes)) for b in range(a + 1, len(modes)))
+    for a, b in pairs:
+        if spent is not None and spent():  # the pairs are quadratic in the modes
+            break
+        sep = _distance(p.positions[:, a], p.positions[:, b])
+        counted = differ(p, a, b) & np.isfinite(sep)
+        within = counted & (sep <= acc)
+        for k, agent in enumerate(agents):
+            mine = who == k
+            if not (within & mine).any() or not {modes[a], modes[b]} & reachable[agent]:
+                continue
+            res = _result(model, agent, p, sep, counted & mine, within & mine, acc)
+            out.setdefault((a, b), []).append(res)
+            rows = np.flatnonzero(within & mine)
+            follow = rows[np.argsort(sep[rows])][:FOLLOW]
+            jobs += [
+                (res, m, f, follow) for m, f in ((a, b), (b, a)) if modes[m] in reachable[agent]
+            ]
     if jobs:
         _follow(core, p, acc, jobs)
     return out

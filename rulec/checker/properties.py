@@ -105,6 +105,8 @@ class Prover:
         opts = self.ctx.options
         d, k = next_depth(prop.expr), -1
         for k in range(opts.induction_depth):
+            if opts.out_of_time():  # a goal unrolls δ over every rule: not built
+                return self.refuted(prop, k, d, self.spent())
             base = self.ctx.solve(self.base_goal(prop, k, d))
             if base.status != "unsat":
                 return self.refuted(prop, k, d, base)
@@ -120,6 +122,8 @@ class Prover:
         """Bounded model checking from step ``start`` to ``bmc_depth``."""
         depth = max(self.ctx.options.bmc_depth, start - 1)
         for k in range(start, depth + 1):
+            if self.ctx.options.out_of_time():
+                return self.refuted(prop, k, d, self.spent())
             base = self.ctx.solve(self.base_goal(prop, k, d))
             if base.status != "unsat":
                 return self.refuted(prop, k, d, base)
@@ -128,6 +132,9 @@ class Prover:
             f"{why}, so this is not a proof"
         )
         return Verdict("bounded", proved(prop, method, bounded=True))
+
+    def spent(self) -> Outcome:
+        return Outcome("unknown", reason=self.ctx.options.budget_reason())
 
     def refuted(self, prop: Property, k: int, d: int, outcome: Outcome) -> Verdict:
         if outcome.status == "unknown" or outcome.situation is None:
@@ -296,8 +303,13 @@ def check_properties(found: Sequence[tuple[Valuation, CheckContext, set[str]]]) 
         return []
     model = found[0][1].model
     provers = [(v, Prover(s, reach)) for v, s, reach in found]
-    out = []
-    for prop in model.properties:
+    out: list[Diagnostic] = []
+    options = found[0][1].options
+    for n, prop in enumerate(model.properties):
+        if options.out_of_time():  # one finding for every property left, not one each
+            what = f"whether property `{prop.name}` holds"
+            left = len(model.properties) - n
+            return [*out, report.undone(prop.span, what, left, options.budget_reason())]
         verdicts = [(v, p.prove(prop)) for v, p in provers]
         out += combine(verdicts, len(model.agents))
     return out

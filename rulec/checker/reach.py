@@ -22,6 +22,7 @@ from rulec.checker import report
 from rulec.checker.context import (
     CheckContext,
     Goal,
+    Outcome,
     Situation,
     Status,
     claims_goal,
@@ -40,10 +41,16 @@ def transitions(ctx: CheckContext) -> tuple[Edges, list[Diagnostic]]:
     """Every mode → the rules out of it with whether each can be δ's choice there."""
     edges: Edges = {}
     unknown: list[Diagnostic] = []
+    undone = 0  # the queries the time limit left: each edge kept, one finding for them all
+    first: tuple[Rule, str] | None = None
     for mode in ctx.model.modes:
         earlier: list[Rule] = []
         edges[mode] = []
         for rule in ctx.model.rules_from(mode):
+            if undone or ctx.options.out_of_time():
+                edges[mode].append((rule, "unknown"))
+                first, undone = first or (rule, mode), undone + 1
+                continue
             claims = [(rule.guard, True), *((r.guard, False) for r in earlier)]
             result = ctx.solve(claims_goal(ctx, claims))
             edges[mode].append((rule, result.status))
@@ -51,6 +58,10 @@ def transitions(ctx: CheckContext) -> tuple[Edges, list[Diagnostic]]:
             if result.status == "unknown":
                 what = f"whether rule {report.rule_name(rule)} can fire in mode `{mode}`"
                 unknown.append(report.unknown(rule.span, what, result.reason))
+    if first is not None:
+        rule, mode = first
+        what = f"whether rule {report.rule_name(rule)} can fire in mode `{mode}`"
+        unknown.append(report.undone(rule.span, what, undone, ctx.options.budget_reason()))
     return edges, unknown
 
 
@@ -211,7 +222,10 @@ def check_chattering(ctx: CheckContext, modes: Iterable[str]) -> list[Diagnostic
     out: list[Diagnostic] = []
     blocked: list[list[str]] = []
     for _ in range(ctx.options.max_cycles):
-        result = ctx.solve(chatter_goal(ctx, order, blocked))
+        if ctx.options.out_of_time():  # the goal alone is linear in the rules: not built
+            result = Outcome("unknown", reason=ctx.options.budget_reason())
+        else:
+            result = ctx.solve(chatter_goal(ctx, order, blocked))
         if result.status == "unknown":
             first = ctx.model.modes[order[0]]
             out.append(

@@ -151,6 +151,16 @@ def unknown(span: Span | None, what: str, reason: str) -> Diagnostic:
     )
 
 
+def undone(span: Span | None, what: str, left: int | None, reason: str) -> Diagnostic:
+    """One solver-unknown finding for the checks of one kind the time limit left undone: ``what``
+    is the first of them, ``left`` how many there are (None: counting them would cost as much)."""
+    if left is None:
+        what += " and the checks of its kind after it"
+    elif left > 1:
+        what += f" and {left - 1} more checks of its kind"
+    return unknown(span, what, reason)
+
+
 def merge(
     found: Sequence[tuple[Valuation, Sequence[Diagnostic]]], agents: Sequence[str]
 ) -> list[Diagnostic]:

@@ -11,6 +11,8 @@ every mode but its target, so its pairs are checked once for all those modes):
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import z3
 
 from rulec import expr as ex
@@ -23,26 +25,38 @@ from rulec.diagnostics import Diagnostic, Related
 from rulec.model.ir import Model, Rule
 
 
-def rule_pairs(model: Model) -> dict[tuple[int, int], list[str]]:
-    """Pairs of rules (by index, in source order) → the modes both leave."""
-    pairs: dict[tuple[int, int], list[str]] = {}
+def rule_pairs(model: Model) -> Iterator[tuple[Rule, Rule, list[str]]]:
+    """Pairs of rules that leave a common mode, with the modes both leave, one at a time (there
+    may be millions): by the first mode they share, then in source order."""
+    sources = [set(r.sources) for r in model.rules]
     for mode in model.modes:
         out = model.rules_from(mode)
         for k, first in enumerate(out):
             for second in out[k + 1 :]:
-                pairs.setdefault((first.index, second.index), []).append(mode)
-    return pairs
+                if len(first.sources) == 1 or len(second.sources) == 1:
+                    yield first, second, [mode]
+                    continue
+                both = sources[first.index] & sources[second.index]
+                shared = [m for m in model.modes if m in both]
+                if shared[0] == mode:  # the pair's first common mode: checked here, once
+                    yield first, second, shared
 
 
 def check_rules(ctx: CheckContext) -> list[Diagnostic]:
     """One valuation → dead-rule, conflict, redundant and solver-unknown findings."""
     out, dead = check_dead(ctx)
-    rules = ctx.model.rules
-    for (i, j), modes in rule_pairs(ctx.model).items():
-        if i in dead or j in dead:
+    for first, second, modes in rule_pairs(ctx.model):
+        if ctx.options.out_of_time():  # one finding for every pair left, not one each
+            out.append(report.undone(second.span, pair_question(first, second), None, budget(ctx)))
+            break
+        if first.index in dead or second.index in dead:
             continue
-        out += check_pair(ctx, rules[i], rules[j], modes)
+        out += check_pair(ctx, first, second, modes)
     return out
+
+
+def budget(ctx: CheckContext) -> str:
+    return ctx.options.budget_reason()
 
 
 # --- dead rules ---------------------------------------------------------------------------------
@@ -52,20 +66,30 @@ def check_dead(ctx: CheckContext) -> tuple[list[Diagnostic], set[int]]:
     """Every rule whose guard can never hold → dead-rule findings, and their indices."""
     out: list[Diagnostic] = []
     dead: set[int] = set()
-    for rule in ctx.model.rules:
+    rules = ctx.model.rules
+    for rule in rules:
+        if ctx.options.out_of_time():  # one finding for every rule left, not one each
+            what = guard_question(rule)
+            out.append(report.undone(rule.span, what, len(rules) - rule.index, budget(ctx)))
+            break
         result = ctx.solve(claims_goal(ctx, [(rule.guard, True)]))
         if result.status == "unsat":
             dead.add(rule.index)
             out.append(dead_rule(ctx, rule))
         elif result.status == "unknown":
-            out.append(
-                report.unknown(
-                    rule.span,
-                    f"whether the guard of rule {report.rule_name(rule)} can hold",
-                    result.reason,
-                )
-            )
+            out.append(report.unknown(rule.span, guard_question(rule), result.reason))
     return out, dead
+
+
+def guard_question(rule: Rule) -> str:
+    return f"whether the guard of rule {report.rule_name(rule)} can hold"
+
+
+def pair_question(first: Rule, second: Rule) -> str:
+    return (
+        f"whether rules {report.rule_name(first)} (line {first.span.line}) and "
+        f"{report.rule_name(second)} can be enabled together"
+    )
 
 
 def dead_rule(ctx: CheckContext, rule: Rule) -> Diagnostic:
@@ -116,11 +140,7 @@ def check_pair(ctx: CheckContext, first: Rule, second: Rule, modes: list[str]) -
     """Two rules leaving common modes → a conflict or redundant finding, if they overlap."""
     result = ctx.solve(claims_goal(ctx, [(first.guard, True), (second.guard, True)]))
     if result.status == "unknown":
-        what = (
-            f"whether rules {report.rule_name(first)} (line {first.span.line}) and "
-            f"{report.rule_name(second)} can be enabled together"
-        )
-        return [report.unknown(second.span, what, result.reason)]
+        return [report.unknown(second.span, pair_question(first, second), result.reason)]
     if result.status == "unsat" or result.situation is None:
         return []
     if first.target != second.target:

@@ -26,6 +26,8 @@ most the number of distinct sub-events and conditions that the mode's rules read
 
 from __future__ import annotations
 
+from bisect import bisect_right
+from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -131,6 +133,7 @@ class Logic:
     events: dict[str, Formula] = field(default_factory=dict)
     guards: list[Formula] = field(default_factory=list)
     _support: dict[str, frozenset[Lit]] = field(default_factory=dict)
+    _condition_index: dict[ex.Expr, int] = field(default_factory=dict)
     _region_events: dict[str, bool] = field(default_factory=dict)
 
     # --- building -------------------------------------------------------------------------------
@@ -146,9 +149,10 @@ class Logic:
         """A region-free comparison → its condition literal (constant if it reads only literals)."""
         if all(not isinstance(n, ex.Ref) or n.kind == "constant" for n in e.walk()):
             return Const(bool(evaluate(e, Env({}))))
-        if e not in self.conditions:
+        if e not in self._condition_index:
+            self._condition_index[e] = len(self.conditions)
             self.conditions.append(e)
-        return Lit("c", self.conditions.index(e))
+        return Lit("c", self._condition_index[e])
 
     def formula(self, e: ex.Expr) -> Formula:
         """A boolean expression → its Formula."""
@@ -230,11 +234,17 @@ class Logic:
         for u in units:
             if isinstance(u, EvRef) and not self.support(u):
                 return u.name  # a constant event: fold it away
+        # the first unit sharing a variable with a later one, and the first such later one: found
+        # through each variable's units, not by trying every pair (thousands of guards)
+        where: dict[Lit, list[int]] = {}
+        for k, u in enumerate(units):
+            for v in self.support(u):
+                where.setdefault(v, []).append(k)
         for i, u in enumerate(units):
-            for w in units[i + 1 :]:
-                if self.support(u) & self.support(w):
-                    cands = [x for x in (u, w) if isinstance(x, EvRef)]
-                    return max(cands, key=lambda x: len(self.support(x))).name
+            later = [ks[bisect_right(ks, i)] for v in self.support(u) if (ks := where[v])[-1] > i]
+            if later:
+                cands = [x for x in (u, units[min(later)]) if isinstance(x, EvRef)]
+                return max(cands, key=lambda x: len(self.support(x))).name
         return None
 
     def plan(self, formulas: Iterable[Formula]) -> Plan:
@@ -247,7 +257,8 @@ class Logic:
             if name is None:
                 break
             fs = [self.inline(f, name) for f in fs]
-        split = tuple(u for u in distinct if occurring.count(u) > 1)
+        times = Counter(occurring)
+        split = tuple(u for u in distinct if times[u] > 1)
         return Plan(tuple(fs), tuple(distinct), split)
 
     def event_units(self, plans: Iterable[Plan]) -> list[str]:
