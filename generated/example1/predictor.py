@@ -72,8 +72,9 @@ def _from_Cruise(kn: _k.Knowledge) -> Array:
     # r0 rulesets/example1.rules:36: Cruise -> Left when near
     g_0 = e_near
     out[..., 1] |= g_0[0]
+    none_0 = _k.not_(g_0)
     # no rule enabled: stay in Cruise
-    out[..., 0] |= _k.not_(g_0)[0]
+    out[..., 0] |= none_0[0]
     return out
 
 
@@ -88,8 +89,9 @@ def _from_Left(kn: _k.Knowledge) -> Array:
     # r1 rulesets/example1.rules:37: Left -> Right when clear
     g_1 = e_clear
     out[..., 2] |= g_1[0]
+    none_1 = _k.not_(g_1)
     # no rule enabled: stay in Left
-    out[..., 1] |= _k.not_(g_1)[0]
+    out[..., 1] |= none_1[0]
     return out
 
 
@@ -108,11 +110,13 @@ def _from_Right(kn: _k.Knowledge) -> Array:
         # r2 rulesets/example1.rules:38: Right -> Cruise when on_track and not near
         g_2 = _k.and_(e_on_track, _k.not_(e_near))
         out[..., 0] |= ok & g_2[0]
+        none_2 = _k.not_(g_2)
         # r3 rulesets/example1.rules:39: Right -> Left when near
         g_3 = e_near
-        out[..., 1] |= ok & _k.and_(g_3, _k.not_(g_2))[0]
+        out[..., 1] |= ok & _k.and_(g_3, none_2)[0]
+        none_3 = _k.and_(none_2, _k.not_(g_3))
         # no rule enabled: stay in Right
-        out[..., 2] |= ok & _k.and_(_k.not_(g_2), _k.not_(g_3))[0]
+        out[..., 2] |= ok & none_3[0]
     return out
 
 

@@ -66,11 +66,13 @@ def _from_Goal(kn: _k.Knowledge) -> Array:
         # r0 rulesets/planet.rules:131: * -> Right when give_way
         g_0 = e_give_way
         out[..., 1] |= ok & g_0[0]
+        none_0 = _k.not_(g_0)
         # r1 rulesets/planet.rules:132: Goal -> Fast when stand_on
         g_1 = _k.and_(_k.or_(s_LFLANK, s_TAIL), _k.not_(e_give_way))
-        out[..., 2] |= ok & _k.and_(g_1, _k.not_(g_0))[0]
+        out[..., 2] |= ok & _k.and_(g_1, none_0)[0]
+        none_1 = _k.and_(none_0, _k.not_(g_1))
         # no rule enabled: stay in Goal
-        out[..., 0] |= ok & _k.and_(_k.not_(g_0), _k.not_(g_1))[0]
+        out[..., 0] |= ok & none_1[0]
     return out
 
 
@@ -85,8 +87,9 @@ def _from_Right(kn: _k.Knowledge) -> Array:
     # r2 rulesets/planet.rules:133: Right -> Goal when clear
     g_2 = e_clear
     out[..., 0] |= g_2[0]
+    none_2 = _k.not_(g_2)
     # no rule enabled: stay in Right
-    out[..., 1] |= _k.not_(g_2)[0]
+    out[..., 1] |= none_2[0]
     return out
 
 
@@ -109,11 +112,13 @@ def _from_Fast(kn: _k.Knowledge) -> Array:
         # r0 rulesets/planet.rules:131: * -> Right when give_way
         g_0 = _k.or_(s_FRONT, s_RFLANK)
         out[..., 1] |= ok & g_0[0]
+        none_0 = _k.not_(g_0)
         # r3 rulesets/planet.rules:134: Fast -> Goal when clear
         g_3 = _k.not_(_k.or_(s_FRONT, s_LFLANK, s_TAIL, s_RFLANK, s_RING_F, s_RING_B))
-        out[..., 0] |= ok & _k.and_(g_3, _k.not_(g_0))[0]
+        out[..., 0] |= ok & _k.and_(g_3, none_0)[0]
+        none_3 = _k.and_(none_0, _k.not_(g_3))
         # no rule enabled: stay in Fast
-        out[..., 2] |= ok & _k.and_(_k.not_(g_0), _k.not_(g_3))[0]
+        out[..., 2] |= ok & none_3[0]
     return out
 
 

@@ -555,17 +555,18 @@ def from_modes(g: Gen, plans: list[Plan]) -> list[dict[str, str]]:
         ind, ok = (I2, "ok & ") if plan.split else (I1, "")
         lines = [*_unit_lines(g, plan.units), f"{I1}out = kn.empty(N_MODES)"]
         lines += _split_head(g, plan)
-        earlier: list[str] = []
+        none: list[str] = []  # the name of "no earlier rule is enabled", once there is one
         for r, f in zip(rules, plan.formulas, strict=True):
             lines.append(comment_line(ind, _rule_note(g, r)))
             gname = local("guard", str(r.index))
             lines += statement(f"{gname} = ", formulas.three_valued(f, _lit3(g)), ind)
-            branch = _conj([gname, *(f"_k.not_({e})" for e in earlier)])
+            branch = _conj([gname, *none])
             lines += statement(f"out[..., {modes.index(r.target)}] |= {ok}", branch, ind, "[0]")
-            earlier.append(gname)
+            nname = local("none", str(r.index))  # Kleene `and` is associative: linear, not n²
+            lines += statement(f"{nname} = ", _conj([*none, f"_k.not_({gname})"]), ind)
+            none = [nname]
         lines.append(f"{ind}# no rule enabled: stay in {mode.name}")
-        stay = _conj([f"_k.not_({e})" for e in earlier])
-        lines += statement(f"out[..., {k}] |= {ok}", stay, ind, "[0]")
+        lines += statement(f"out[..., {k}] |= {ok}", _conj(none), ind, "[0]")
         rules_text = ", ".join(f"r{r.index} -> {r.target} (line {r.span.line})" for r in rules)
         out.append(
             {

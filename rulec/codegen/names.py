@@ -19,6 +19,7 @@ PREFIX = {
     "condition": "c_",
     "unit": "e_",
     "guard": "g_",
+    "none": "none_",  # no rule before this one (in its mode) is enabled
     "mode": "mode_",
 }
 
