@@ -167,7 +167,7 @@ class Rules:
                 for j in range(n + 1):
                     if self.value(b, run, k + j):
                         return True
-                    if not self.value(a, run, k + j):
+                    if j == n or not self.value(a, run, k + j):  # P is not read at step k + n
                         return False
                 return False
             case ("number", a):
