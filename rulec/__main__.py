@@ -1,0 +1,5 @@
+"""``python -m rulec``: the command line, as the ``rulec`` script."""
+
+from rulec.cli import main
+
+raise SystemExit(main())
