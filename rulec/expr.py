@@ -50,8 +50,12 @@ class Expr:
 
 @dataclass(frozen=True, slots=True)
 class Num(Expr):
+    """A number: ``value`` in the internal units (metres, seconds, radians), ``text`` as written
+    (`5 NM`), ``unit`` the name of its unit in :data:`rulec.units.UNITS`, "" for a bare number."""
+
     value: float
     text: str = field(default="", compare=False)
+    unit: str = field(default="", compare=False)
 
 
 @dataclass(frozen=True, slots=True)

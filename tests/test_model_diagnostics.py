@@ -56,10 +56,9 @@ SOURCES = {
     "syntax-c-and": rep("event close = near", "event close = near && x > 0"),
     "syntax-c-or": rep("event close = near", "event close = near || x > 0"),
     "syntax-c-not": rep("event close = near", "event close = !near"),
-    "syntax-unknown-unit": rep("param v = 10, r = 100", "param v = 10 m, r = 100"),
-    "type-deg-in-bearing": BASE + "region s = sector(range 0 .. r, bearing 0 .. 30 deg)\n",
-    "type-radians-in-bearing": BASE
-    + "param w = 30 deg\nregion s = sector(range 0 .. r, bearing 0 .. w)\n",
+    "syntax-unknown-unit": rep("param v = 10, r = 100", "param v = 10 knots, r = 100"),
+    "dimension-sum": rep("param v = 10, r = 100", "param v = 10, r = 5 NM + 3 s"),
+    "dimension-bearing": BASE + "region s = sector(range 0 .. r, bearing 0 .. 30 s)\n",
 }
 
 EXPECTED = {
@@ -286,23 +285,23 @@ EXPECTED = {
         "syntax",
         2,
         14,
-        "unknown unit `m`; the only unit is `deg` (degrees, converted to radians)",
-        "other quantities are plain numbers: lengths in the pose's unit, times in seconds, angles "
-        "in radians (bearings in degrees); for a product write `10 * m`",
+        "unknown unit `knots`; did you mean `kt`?",
+        "the units are `m`, `km`, `NM`, `ft`, `s`, `min`, `h`, `deg`, `rad`, `m/s`, `km/h`, `kt`, "
+        "`ft/min`, `deg/s`, `rad/s`; for a product write `10 * knots`",
     ),
-    "type-deg-in-bearing": (
-        "type",
+    "dimension-sum": (
+        "dimension",
+        2,
+        19,
+        "`5 NM + 3 s` adds a length to a time",
+        "both sides of `+` need one dimension",
+    ),
+    "dimension-bearing": (
+        "dimension",
         18,
         46,
-        "`30 deg` in a bearing: bearings are already in degrees, so this is 0.5236 degrees",
-        "write `30`",
-    ),
-    "type-radians-in-bearing": (
-        "type",
-        19,
-        46,
-        "`w` is an angle in radians (`param w = 30 deg`), but bearings are in degrees",
-        "declare it without `deg`, or write `w * 180 / pi`",
+        "a `bearing` bound is an angle, but `30 s` is a time",
+        "write it in `deg` or `rad`",
     ),
 }
 

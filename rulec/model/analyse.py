@@ -20,8 +20,10 @@ from rulec import expr as ex
 from rulec.diagnostics import Diagnostic, Sink, Span, did_you_mean
 from rulec.model import ir
 from rulec.model import temporal as tp
+from rulec.model.dimensions import Dimensions
 from rulec.model.evaluate import Env, constant_parts, evaluate
 from rulec.syntax import ast
+from rulec.units import ANGLE, LENGTH, TIME, Dim, Quantity, describe, fits, join
 
 Kind = str
 ALL_KINDS = frozenset({"param", "state", "input", "let", "region", "event", "mode", "constant"})
@@ -101,7 +103,10 @@ class Analysis:
     agent_slots: dict[tuple[str, Span | None, str | None, int], int] = field(default_factory=dict)
     agent_counts: dict[tuple[str, Span | None, str | None, str], int] = field(default_factory=dict)
     decls_of: dict[type, list[ast.Decl]] = field(default_factory=dict)
-    radians: dict[str, str | None] = field(default_factory=dict)  # see _in_radians
+    dims: Dimensions = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.dims = Dimensions(lambda msg, span, hint: self.error("dimension", msg, span, hint))
 
     def error(self, code: str, message: str, span: Span | None, hint: str | None = None) -> None:
         self.sink.error(code, message, span, hint)
@@ -158,6 +163,7 @@ def analyse(tree: ast.Ruleset, source: str = "") -> tuple[ir.Model | None, list[
     """AST → Model and diagnostics. The Model is None when any error was found."""
     a = Analysis(tree)
     collect_symbols(a)
+    a.dims.declared = frozenset(a.symbols)
     model = build_model(a, hashlib.sha256(source.encode("utf-8")).hexdigest())
     a.name_agents(list(model.agents))
     if a.sink.has_errors:
@@ -530,13 +536,33 @@ def _build_property(a: Analysis, d: ast.PropertyDecl) -> ir.Property:
 
 
 def _resolve(
-    a: Analysis, e: ex.Expr, ctx: Context, deps: set[tuple[Kind, str]] | None = None
+    a: Analysis,
+    e: ex.Expr,
+    ctx: Context,
+    deps: set[tuple[Kind, str]] | None = None,
+    slot: tuple[Dim, str] | None = None,
 ) -> ex.Expr:
+    """Resolve one expression in its context and check its dimensions (against the slot's, if it
+    stands in one: `period` is a time)."""
+    return _resolve_q(a, e, ctx, deps, slot)[0]
+
+
+def _resolve_q(
+    a: Analysis,
+    e: ex.Expr,
+    ctx: Context,
+    deps: set[tuple[Kind, str]] | None = None,
+    slot: tuple[Dim, str] | None = None,
+    check: bool = True,
+) -> tuple[ex.Expr, Quantity]:
+    """`_resolve`, and the expression's dimension (None if unchecked)."""
     r = Resolver(a, ctx)
     out, _ = r(e)
     if deps is not None:
         deps |= r.deps
-    return out
+    if not check:
+        return out, None
+    return out, (a.dims.require(out, *slot) if slot else a.dims.of(out))
 
 
 def _topological(
@@ -566,9 +592,12 @@ def _build_params(a: Analysis) -> tuple[dict[str, ir.Param], dict[str, set[str]]
         if a.symbols.get(d.name.name, Symbol("", "", d.span)).span != d.name.span:
             continue  # a duplicate, already reported
         found: set[tuple[Kind, str]] = set()
-        raw[d.name.name] = ir.Param(d.name.name, _resolve(a, d.value, C_CONST, found), d.span)
+        resolved, _ = _resolve_q(a, d.value, C_CONST, found, check=False)
+        raw[d.name.name] = ir.Param(d.name.name, resolved, d.span)
         deps[d.name.name] = {n for k, n in found if k == "param"}
     order = _topological(a, "parameter", {n: (raw[n].span, deps[n]) for n in raw}) or list(raw)
+    for n in order:  # each after the parameters it reads
+        _know(a, n, a.dims.of(raw[n].expr), f"param {n} = {ex.unparse(raw[n].expr)}")
     return {n: raw[n] for n in order}, deps
 
 
@@ -582,7 +611,14 @@ def _build_lets(a: Analysis) -> dict[str, ir.Let]:
         e, typ = r(decls[n].expr)
         a.types[n] = typ or "real"
         lets[n] = ir.Let(n, e, decls[n].span)
+        _know(a, n, a.dims.of(e), f"let {n} = {ex.unparse(e)}")
     return lets
+
+
+def _know(a: Analysis, name: str, q: Quantity, origin: str) -> None:
+    """Record the dimension of a parameter, `let` or input, and where it comes from."""
+    a.dims.known[name] = q
+    a.dims.origin[name] = origin if len(origin) <= 60 else origin[:57] + "..."
 
 
 def _names_in(e: ex.Expr) -> set[str]:
@@ -595,7 +631,17 @@ def _kind(a: Analysis, name: str) -> Kind | None:
 
 
 def _build_input(a: Analysis, d: ast.InputDecl) -> ir.Input:
-    domain = tuple(_resolve(a, v, C_CONST) for v in d.domain) if d.domain else None
+    """An input, and its dimension: that of the values of its domain, which must fit each other."""
+    values = [_resolve_q(a, v, C_CONST) for v in d.domain or ()]
+    q: Quantity = None
+    for e, qv in values:
+        if not fits(q, qv):
+            msg = f"the values of input `{d.name.name}` are {describe(q)} and {describe(qv)}"
+            a.error("dimension", msg, e.span, "the values of one input need one dimension")
+        q = join(q, qv)
+    shown = ", ".join(ex.unparse(e) for e, _ in values)
+    _know(a, d.name.name, q, f"input {d.name.name} in {{{shown}}}")
+    domain = tuple(e for e, _ in values) if d.domain else None
     return ir.Input(d.name.name, domain, d.span)
 
 
@@ -605,65 +651,41 @@ def _build_regions(a: Analysis) -> dict[str, ir.Region]:
         s = d.shape
         shape: ir.Shape
 
-        def c(e: ex.Expr) -> ex.Expr:
-            return _resolve(a, e, C_CONST)
+        def ends(lo: ex.Expr, hi: ex.Expr, word: str, want: Dim) -> tuple[ex.Expr, ex.Expr]:
+            slot = (want, f"a `{word}` bound")
+            (e0, q0), (e1, q1) = (_resolve_q(a, e, C_CONST, slot=slot) for e in (lo, hi))
+            a.dims.ends(e0, q0, e1, q1, f"`{word}`")
+            return (_bearing(e0, q0), _bearing(e1, q1)) if want is ANGLE else (e0, e1)
 
         if isinstance(s, ast.Sector):
-            _check_bearing_units(a, (s.b0, s.b1))
-            shape = ir.Sector(c(s.r0), c(s.r1), c(s.b0), c(s.b1))
+            shape = ir.Sector(
+                *ends(s.r0, s.r1, "range", LENGTH), *ends(s.b0, s.b1, "bearing", ANGLE)
+            )
         elif isinstance(s, ast.Disc):
-            shape = ir.Disc(c(s.radius))
+            shape = ir.Disc(_resolve(a, s.radius, C_CONST, slot=(LENGTH, "a `radius`")))
         else:
-            shape = ir.Box(c(s.a0), c(s.a1), c(s.l0), c(s.l1))
+            shape = ir.Box(*ends(s.a0, s.a1, "ahead", LENGTH), *ends(s.l0, s.l1, "left", LENGTH))
         if d.name.name not in out:
             out[d.name.name] = ir.Region(d.name.name, len(out), shape, d.span)
     return out
 
 
-def _check_bearing_units(a: Analysis, bearings: Iterable[ex.Expr]) -> None:
-    """Bearings are degrees as written: `deg` in one would turn 30 into 0.52 degrees."""
-    for e in bearings:
-        if any(isinstance(n, ex.Name) and n.id == "pi" for n in e.walk()):
-            continue  # converted back by hand, e.g. `w * 180 / pi`
-        for n in e.walk():
-            if isinstance(n, ex.Num) and n.text.endswith(" deg"):
-                number = n.text.removesuffix(" deg")
-                a.error(
-                    "type",
-                    f"`{n.text}` in a bearing: bearings are already in degrees, so this is "
-                    f"{n.value:.4g} degrees",
-                    n.span,
-                    f"write `{number}`",
-                )
-            elif isinstance(n, ex.Name) and (shown := _in_radians(a, n.id)) is not None:
-                a.error(
-                    "type",
-                    f"`{n.id}` is an angle in radians (`{shown}`), but bearings are in degrees",
-                    n.span,
-                    f"declare it without `deg`, or write `{n.id} * 180 / pi`",
-                )
-
-
-def _in_radians(a: Analysis, name: str) -> str | None:
-    """`param NAME = …` if the parameter's value comes from a `deg` number (and no `pi`)."""
-    if not a.radians:
-        params = {d.name.name: d.value for d in _of(a, ast.ParamItem)}
-        reads = {n: {x.id for x in e.walk() if isinstance(x, ex.Name)} for n, e in params.items()}
-        try:
-            order = list(graphlib.TopologicalSorter(reads).static_order())
-        except graphlib.CycleError:
-            order = list(params)  # the cycle is reported elsewhere
-        a.radians[""] = None  # computed
-        for n in order:
-            nodes = list(params[n].walk()) if n in params else []
-            degrees = any(
-                (isinstance(x, ex.Num) and x.text.endswith(" deg"))
-                or (isinstance(x, ex.Name) and a.radians.get(x.id) is not None)
-                for x in nodes
-            )
-            pi = any(isinstance(x, ex.Name) and x.id == "pi" for x in nodes)
-            a.radians[n] = f"param {n} = {ex.unparse(params[n])}" if degrees and not pi else None
-    return a.radians.get(name)
+def _bearing(resolved: ex.Expr, q: Quantity) -> ex.Expr:
+    """A sector's bearing, in degrees as the checker and monitors read it. Written without a unit it
+    is degrees as written (`30`); with one it is an angle in radians (`30 deg`, a parameter `w = 30
+    deg`), converted: a number to the degrees written (`30`), anything else to `w * 180 / pi`. A
+    bearing that reads `pi` converts by hand (`w * 180 / pi`, before units) and is as written."""
+    e = resolved
+    if q is None or any(isinstance(n, ex.Ref) and n.name == "pi" for n in resolved.walk()):
+        return resolved
+    sign, number = 1.0, resolved
+    while isinstance(number, ex.Neg):
+        sign, number = -sign, number.arg
+    if isinstance(number, ex.Num) and number.unit == "deg":
+        written = number.text.removesuffix(" deg")
+        return ex.Num(e.span, sign * float(written), ("-" if sign < 0 else "") + written)
+    degrees = ex.Arith(e.span, "*", resolved, ex.Num(e.span, 180.0, "180"))
+    return ex.Arith(e.span, "/", degrees, ex.Ref(e.span, "constant", "pi"))
 
 
 def _build_events(a: Analysis) -> tuple[dict[str, ir.Event], tuple[str, ...]]:
@@ -709,10 +731,16 @@ def check_inlined_depth(
                 return
 
 
+SLOTS: dict[str, tuple[Dim, str]] = {
+    "period": (TIME, "the `period`"),
+    "accuracy": (LENGTH, "the `accuracy`"),
+}
+
+
 def _single_const(a: Analysis, word: str, cls: type[ast.Period | ast.Accuracy]) -> ex.Expr:
     decl = a.singles.get(word)
     if isinstance(decl, cls):
-        return _resolve(a, decl.expr, C_CONST)
+        return _resolve(a, decl.expr, C_CONST, slot=SLOTS[word])
     a.error(
         "missing-declaration",
         f"the ruleset has no `{word}`",
@@ -733,7 +761,10 @@ def _build_pose(a: Analysis) -> ir.Pose:
         )
         zero = ex.Num(a.tree.span, 0.0)
         return ir.Pose(zero, zero, zero, a.tree.span)
-    x, y, h = (_resolve(a, e, C_POSE) for e in (decl.x, decl.y, decl.heading))
+    x, y = (
+        _resolve(a, e, C_POSE, slot=(LENGTH, "a position of the pose")) for e in (decl.x, decl.y)
+    )
+    h = _resolve(a, decl.heading, C_POSE, slot=(ANGLE, "the heading of the pose"))
     return ir.Pose(x, y, h, decl.span)
 
 
@@ -793,7 +824,7 @@ def _build_modes(a: Analysis, inputs: tuple[ir.Input, ...]) -> dict[str, ir.Mode
                     "duplicate-name", f"mode `{d.name.name}` assigns `{n}` twice", asg.name.span
                 )
             else:
-                decoder[n] = _resolve(a, asg.expr, C_DECODER)
+                decoder[n] = _decoder_value(a, d.name.name, n, asg.expr)
                 spans[n] = asg.span
         for i in inputs:
             if i.name not in decoder:
@@ -812,6 +843,21 @@ def _build_modes(a: Analysis, inputs: tuple[ir.Input, ...]) -> dict[str, ir.Mode
                 ir.frozen_map(spans),
             )
     return modes
+
+
+def _decoder_value(a: Analysis, mode: str, name: str, e: ex.Expr) -> ex.Expr:
+    """A mode's value of an input, which must fit the dimension of the input's domain."""
+    resolved, q = _resolve_q(a, e, C_DECODER)
+    want = a.dims.known.get(name)
+    if not fits(q, want):
+        a.error(
+            "dimension",
+            f"mode `{mode}` sets input `{name}` to {describe(q)}, but the input is "
+            f"{describe(want)}",
+            e.span,
+            f"`{a.dims.origin[name]}`",
+        )
+    return resolved
 
 
 def _initial_mode(a: Analysis, modes: Mapping[str, ir.Mode]) -> str:
@@ -880,8 +926,11 @@ def _build_rules(a: Analysis, modes: Mapping[str, ir.Mode]) -> tuple[ir.Rule, ..
 def _build_visibility(a: Analysis, regions: Mapping[str, ir.Region]) -> ir.Visibility | None:
     decl = a.singles.get("visibility")
     if isinstance(decl, ast.SensorVisibility):
-        fov = _resolve(a, decl.fov, C_CONST) if decl.fov is not None else None
-        return ir.SensorVisibility(_resolve(a, decl.range, C_CONST), fov, decl.span)
+        fov = None
+        if decl.fov is not None:
+            fov = _resolve(a, decl.fov, C_CONST, slot=(ANGLE, "the field of view"))
+        sensor = _resolve(a, decl.range, C_CONST, slot=(LENGTH, "the sensor range"))
+        return ir.SensorVisibility(sensor, fov, decl.span)
     if not isinstance(decl, ast.TableVisibility):
         return None
     rows: dict[str, frozenset[str]] = {}
@@ -998,10 +1047,25 @@ def _build_agents(
                     f"agent `{d.name.name}` overrides `{asg.name.name}` twice",
                     asg.name.span,
                 )
-            overrides[asg.name.name] = _resolve(a, asg.expr, C_CONST)
+            overrides[asg.name.name] = _override(a, d.name.name, asg.name.name, asg.expr)
         if d.name.name not in agents:
             agents[d.name.name] = _agent_values(a, d.name.name, params, overrides, deps, d.span)
     return agents
+
+
+def _override(a: Analysis, agent: str, name: str, e: ex.Expr) -> ex.Expr:
+    """An agent type's value of a parameter, which must fit the dimension of its default."""
+    resolved, q = _resolve_q(a, e, C_CONST)
+    default = a.dims.known.get(name)
+    if not fits(q, default):
+        a.error(
+            "dimension",
+            f"agent `{agent}` sets `{name}` to {describe(q)}, but its default is "
+            f"{describe(default)}",
+            e.span,
+            f"`{a.dims.origin[name]}`",
+        )
+    return resolved
 
 
 def _agent_values(

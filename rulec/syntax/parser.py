@@ -21,6 +21,7 @@ from lark import Lark, Token, Transformer, Tree, v_args
 from rulec import expr as ex
 from rulec.diagnostics import Diagnostic, Span
 from rulec.syntax import ast
+from rulec.units import UNITS, suggest
 
 MAX_BYTES = 1024 * 1024  # about 30 s to parse on a busy 2-core machine (bench/bench_parse.py)
 MAX_DEPTH = 200
@@ -102,12 +103,13 @@ KEYWORDS = frozenset(
 )
 
 EXPRESSION_START = frozenset(
-    {"NAME", "NUMBER", "LPAR", "MINUS", "TRUE", "FALSE", "_IN", "NEXT", "NOT"}
+    {"NAME", "NUMBER", "QUANTITY", "LPAR", "MINUS", "TRUE", "FALSE", "_IN", "NEXT", "NOT"}
     | {"WITHIN", "EVENTUALLY"}
 )
 TOKEN_NAMES = {
     "NAME": "a name",
     "NUMBER": "a number",
+    "QUANTITY": "a number with a unit",
     "STRING": "a string",
     "COMPOP": "a comparison",
     "LPAR": "`(`",
@@ -276,25 +278,32 @@ def _syntax_diagnostic(
 
 
 C_OPERATORS = {"&&": "and", "||": "or", "&": "and", "|": "or", "!": "not"}
-UNITS = {"deg": "degrees, converted to radians"}
-_NUMBER_BEFORE = re.compile(r"(?<![A-Za-z0-9_.])[0-9]+(\.[0-9]+)?([eE][+-]?[0-9]+)?[ \t]*$")
+_NUMBER = r"[0-9]+(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?"
+_QUANTITY = re.compile(rf"({_NUMBER})[ \t]*(\S+)")
+_NUMBER_BEFORE = re.compile(rf"(?<![A-Za-z0-9_.]){_NUMBER}[ \t]*$")
+_QUANTITY_BEFORE = re.compile(rf"(?<![A-Za-z0-9_.])({_NUMBER})[ \t]*(\S+)[ \t]+$")
 
 
 def _unknown_unit(tok: Token, text: str, file: str) -> Diagnostic | None:
-    """A name right after a number (`300 m`, `30 degrees`) → a diagnostic naming the known units."""
+    """A name right after a number (`30 degrees`, `5 knots`) or after a number and its unit (`5 NM
+    NM`) → a diagnostic naming the units, and the one it most likely means."""
     if tok.type != "NAME" or tok.start_pos is None:
         return None
     line_start = text.rfind("\n", 0, tok.start_pos) + 1
+    span = _point(file, tok.line or 1, tok.column or 1, len(str(tok)))
+    before = _QUANTITY_BEFORE.search(text, line_start, tok.start_pos)
+    if before is not None and before.group(2) in UNITS:
+        quantity = f"{before.group(1)} {before.group(2)}"
+        message = f"a second unit `{tok}` after `{quantity}`; a number takes one unit"
+        hint = f"for a product write `{quantity} * {tok}`"
+        return Diagnostic("syntax", "error", message, span, hint)
     number = _NUMBER_BEFORE.search(text, line_start, tok.start_pos)
     if number is None:
         return None
-    known = ", ".join(f"`{u}` ({what})" for u, what in UNITS.items())
-    message = f"unknown unit `{tok}`; the only unit is {known}"
-    hint = (
-        "other quantities are plain numbers: lengths in the pose's unit, times in seconds, angles "
-        f"in radians (bearings in degrees); for a product write `{number.group().strip()} * {tok}`"
-    )
-    span = _point(file, tok.line or 1, tok.column or 1, len(str(tok)))
+    guess = suggest(str(tok))
+    message = f"unknown unit `{tok}`" + (f"; did you mean `{guess}`?" if guess else "")
+    known = ", ".join(f"`{u}`" for u in UNITS)
+    hint = f"the units are {known}; for a product write `{number.group().strip()} * {tok}`"
     return Diagnostic("syntax", "error", message, span, hint)
 
 
@@ -670,7 +679,12 @@ class _Build(Transformer[Token, Any]):
         return ex.Num(self._span(meta), float(tok), str(tok))
 
     def number_deg(self, meta: Any, tok: Token) -> ex.Num:
-        return ex.Num(self._span(meta), float(tok) * 3.141592653589793 / 180.0, f"{tok} deg")
+        return ex.Num(self._span(meta), UNITS["deg"].convert(float(tok)), f"{tok} deg", "deg")
+
+    def quantity(self, meta: Any, tok: Token) -> ex.Num:
+        number, unit = _QUANTITY.fullmatch(str(tok)).groups()  # type: ignore[union-attr]
+        value = UNITS[unit].convert(float(number))
+        return ex.Num(self._span(meta), value, f"{number} {unit}", unit)
 
     def true(self, meta: Any) -> ex.Bool:
         return ex.Bool(self._span(meta), True)
