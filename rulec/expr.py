@@ -278,6 +278,8 @@ PRECEDENCE = {
 
 
 def _prec(e: Expr) -> int:
+    if isinstance(e, Num) and e.unit:
+        return 10  # `(2 m) ^ 2`: the power of a quantity, not of its unit
     if isinstance(e, Bounded):
         return _prec(e.written)
     if isinstance(e, Within | Until):

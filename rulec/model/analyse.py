@@ -23,7 +23,7 @@ from rulec.model import temporal as tp
 from rulec.model.dimensions import Dimensions
 from rulec.model.evaluate import Env, constant_parts, evaluate
 from rulec.syntax import ast
-from rulec.units import ANGLE, LENGTH, TIME, Dim, Quantity, describe, fits, join
+from rulec.units import ANGLE, LENGTH, TIME, UNITS, Dim, Quantity, describe, fits, join
 
 Kind = str
 ALL_KINDS = frozenset({"param", "state", "input", "let", "region", "event", "mode", "constant"})
@@ -372,6 +372,8 @@ class Resolver:
             hint = did_you_mean(name, [*candidates, *ex.CONSTANTS])
             if name in ex.FUNCTIONS:
                 hint = f"`{name}` is a function: call it as `{name}(...)`"
+            elif name in UNITS:
+                hint = f"`{name}` is a unit: write it after a number, e.g. `1 {name}`"
             self.a.error("undefined-name", f"undefined name `{name}`", e.span, hint)
             return e, None
         if sym.kind == "mode":

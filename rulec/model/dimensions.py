@@ -106,7 +106,8 @@ class Dimensions:
             self.report(msg, exp.span, None)
             return qb
         if isinstance(base, ex.Num) and base.unit and _starts_together(base.span, e.span):
-            msg = f"`{_text(e)}` raises the quantity `{base.text}` to a power, not its unit"
+            written = f"{base.text} ^ {_text(exp)}"
+            msg = f"`{written}` raises the quantity `{base.text}` to a power, not its unit"
             hint = f"write `({base.text}) ^ {_text(exp)}` if that is meant; units have no powers"
             self.report(msg, e.span, hint)
         if qb is None:
