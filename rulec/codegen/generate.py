@@ -8,6 +8,7 @@ templates only place these blocks among the fixed code. Each block carries a
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -568,11 +569,18 @@ def from_modes(g: Gen, plans: list[Plan]) -> list[dict[str, str]]:
         lines.append(f"{ind}# no rule enabled: stay in {mode.name}")
         lines += statement(f"out[..., {k}] |= {ok}", _conj(none), ind, "[0]")
         rules_text = ", ".join(f"r{r.index} -> {r.target} (line {r.span.line})" for r in rules)
+        rules_text = textwrap.fill(
+            f"Rules, first enabled wins: {rules_text or 'none'}.",
+            width=100 - len(I1),
+            subsequent_indent=I1,
+            break_long_words=False,
+            break_on_hyphens=False,
+        )
         out.append(
             {
                 "name": mode.name,
                 "marker": g.src.marker(mode.span),
-                "rules": rules_text or "none",
+                "rules": rules_text,
                 "algorithm": algorithm(g, plan),
                 "body": block([*lines, f"{I1}return out"]),
             }
