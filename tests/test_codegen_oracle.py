@@ -17,6 +17,7 @@ from rulec.pipeline import load
 
 ROOT = Path(__file__).resolve().parent.parent
 PATHS = [*sorted((ROOT / "rulesets").glob("*.rules")), ROOT / "tests" / "data" / "hostile.rules"]
+EXAMPLE1 = ROOT / "rulesets" / "example1.rules"
 CASES = [(load(p), rulec.load_monitor(p)) for p in PATHS]
 IDS = [p.stem for p in PATHS]
 coord = st.floats(-2000, 2000, allow_nan=False)
@@ -102,7 +103,7 @@ def test_subevents_from_poses_agree(model, m, data) -> None:  # type: ignore[no-
 
 
 def test_a_chain_reading_one_event_twice_is_split_not_over_approximated() -> None:
-    model, m = CASES[0]
+    model, m = CASES[PATHS.index(EXAMPLE1)]
     # Right: r2 "on_track and not near" -> Cruise, r3 "near" -> Left. With near unknown, Kleene
     # alone would also claim "no rule enabled" (stay in Right); the case split on near does not.
     got = m.successors("Right", {"S1FL": None}, {"x": 0.0, "y": -1.0})
@@ -114,7 +115,7 @@ def test_a_chain_reading_one_event_twice_is_split_not_over_approximated() -> Non
 
 
 def test_batched_calls_equal_scalar_calls() -> None:
-    model, m = CASES[0]
+    model, m = CASES[PATHS.index(EXAMPLE1)]
     rng = np.random.default_rng(3)
     S = rng.random((50, len(model.regions))) < 0.2
     Q = rng.uniform(-400, 400, (50, 2))
