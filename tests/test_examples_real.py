@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import csv
+import gzip
 import importlib.util
+import json
 import sys
 from datetime import UTC, datetime
 from pathlib import Path
@@ -142,3 +144,54 @@ def test_make_extract_rewrites_the_shipped_extract_byte_for_byte(tmp_path: Path)
     out = tmp_path / "extract.csv"
     assert make_extract().main([str(SOURCE), "-o", str(out)]) == 0
     assert out.read_bytes() == EXTRACT.read_bytes()
+
+
+# --- the synthetic ADS-B file ------------------------------------------------------------------
+
+ADSB = ROOT / "examples" / "adsb"
+SYNTHETIC = ADSB / "synthetic_traffic.json.gz"
+TRAFFIC_KEYS = {
+    "altitude", "callsign", "groundspeed", "icao24", "latitude", "longitude",
+    "onground", "squawk", "timestamp", "track", "vertical_rate",
+}  # fmt: skip
+
+
+def synthetic_rows() -> list[dict[str, object]]:
+    with gzip.open(SYNTHETIC, "rt") as f:
+        rows: list[dict[str, object]] = json.load(f)
+    return rows
+
+
+def test_the_synthetic_adsb_file_has_the_traffic_sample_layout() -> None:
+    rows = synthetic_rows()
+    assert SYNTHETIC.stat().st_size < 20_000 and len(rows) == 1440
+    assert all(set(r) == TRAFFIC_KEYS for r in rows)
+    assert sorted({str(r["icao24"]) for r in rows}) == [f"3a000{i}" for i in range(1, 7)]
+    stamps = [int(str(r["timestamp"])) for r in rows]
+    assert stamps == sorted(stamps) and stamps[0] == 1_633_608_000_000
+
+
+def test_the_synthetic_adsb_file_repeats_every_fifteenth_position() -> None:
+    by: dict[str, list[dict[str, object]]] = {}
+    for r in synthetic_rows():
+        by.setdefault(str(r["icao24"]), []).append(r)
+    for track in by.values():
+        same = [
+            k
+            for k in range(1, len(track))
+            if (track[k]["latitude"], track[k]["longitude"])
+            == (track[k - 1]["latitude"], track[k - 1]["longitude"])
+        ]
+        assert same == list(range(14, 240, 15))
+
+
+def test_make_synthetic_rewrites_the_shipped_file_byte_for_byte(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    spec = importlib.util.spec_from_file_location("make_synthetic", ADSB / "make_synthetic.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    monkeypatch.setattr(module, "OUT", tmp_path / "out.json.gz")
+    module.main()
+    assert (tmp_path / "out.json.gz").read_bytes() == SYNTHETIC.read_bytes()
