@@ -138,7 +138,8 @@ STRAY = ["(", ")", "{", "}", ",", "..", "->", "=", "==", "*", "^", "-", "not", "
          "visibility", "sensor", "fov", "table", "from", "sees", "agent", "test", "expect",
          "property", "always", "implies", "within", "periods", "until", "eventually", "@", "&&",
          "||", "!", ";", "\"", "#", "\t", "\u00e9",
-         "\u202e", "\x1b[31m", "\x00", "\ufeff", "1.", ".5", "1e", "0x10"]  # fmt: skip
+         "\u202e", "\x1b[31m", "\x00", "\ufeff", "1.", ".5", "1e", "0x10", "NM", "kt", "m/s",
+         "knots", "5 NM NM", "1e400 NM"]  # fmt: skip
 
 _TOKEN = re.compile(
     r"""(?P<ws>\s+)|(?P<comment>\#[^\n]*)|(?P<string>"(?:[^"\\\n]|\\.)*")
@@ -251,7 +252,12 @@ class Generator:
             return r.choice(EDGE_NUMBERS)
         value = r.choice([0, 1, 2, 5, 10, 30, 90, 100, 150, 300, 1000, r.uniform(0, 500)])
         text = f"{value:g}" if isinstance(value, float) else str(value)
-        return text + (" deg" if r.random() < 0.1 else "")
+        unit = r.random()
+        if unit < 0.07:
+            return text + " deg"
+        if unit < 0.1:  # other units, which may well make a sum of two dimensions
+            return text + " " + r.choice(["NM", "ft", "kt", "s", "m/s", "deg/s", "km", "min"])
+        return text
 
     def numeric(self, names: Sequence[str], depth: int = 0) -> str:
         r = self.rng

@@ -112,6 +112,15 @@ def test_a_unit_binds_to_its_number_only() -> None:
     assert _param("1 NM / 1 h") == pytest.approx(1852 / 3600)
 
 
+def test_a_compound_unit_is_read_as_one_where_a_name_is_its_denominator() -> None:
+    """Only `deg/s` had a meaning before units (`30 deg` divided by `s`), so only it is refused."""
+    src = BASE + "param s = 2, h = 3, w = 5 m/s + 2 km/h, z = 30 deg / s\n"
+    assert _dimension_errors(src) == []
+    assert _dimension_errors(BASE + "param s = 2, z = 30 deg/s\n") == [
+        "`30 deg/s` is read as 30 degrees per second, but the ruleset also declares `s`"
+    ]
+
+
 def test_units_are_not_reserved_names() -> None:
     """`m`, `s`, `h`, `min` stay names: a unit is only what follows a number."""
     src = BASE.replace("state x, y", "state x, y, h").replace("der y = 0", "der y = 0\n  der h = 1")

@@ -27,7 +27,8 @@ MAX_POWER = 64  # the largest power of a quantity with a unit, written as a numb
 @dataclass
 class Dimensions:
     """The dimensions known so far (parameters, lets, inputs), where each came from, and every
-    name the ruleset declares (so that `3 deg/s` is not silently read where `s` is a name)."""
+    name the ruleset declares (so that `3 deg/s`, before units `3 deg` divided by `s`, is not
+    silently read otherwise where `s` is a name)."""
 
     report: Report
     known: dict[str, Quantity] = field(default_factory=dict)
@@ -73,7 +74,7 @@ class Dimensions:
     def number(self, e: ex.Expr, unit: str) -> Quantity:
         if not unit:
             return None
-        if "/" in unit and (name := unit.split("/")[1]) in self.declared:
+        if unit.startswith("deg/") and (name := unit.split("/")[1]) in self.declared:
             number = _text(e).split(" ")[0]
             msg = (
                 f"`{_text(e)}` is read as {number} {UNITS[unit].meaning.split(',')[0]}, but the "
