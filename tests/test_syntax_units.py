@@ -602,7 +602,7 @@ ERRORS = {
             2,
             16,
             "a second unit `NM` after `5 NM`; a number takes one unit",
-            "for a product write `5 NM * NM`",
+            "write `5 NM`; for a product, `5 NM * ...` with a second quantity",
         ),
     ),
     "a-unit-alone": (
@@ -669,7 +669,7 @@ BASIC: list[Dims] = sorted(LEAVES)
 @st.composite
 def quantities(draw: Any, dims: Dims, depth: int = 3) -> tuple[str, str]:
     """An expression of dimension ``dims``: (with units, with SI numbers written by hand)."""
-    kinds = ["leaf"] if depth == 0 else ["leaf", "add", "mul", "div", "neg", "fn"]
+    kinds = ["leaf"] if depth == 0 else ["leaf", "add", "mul", "div", "neg", "fn", "sqrt", "if"]
     if dims not in LEAVES:
         kinds = [k for k in kinds if k != "leaf"] or ["mul"]
     kind = draw(st.sampled_from(kinds))
@@ -691,6 +691,12 @@ def quantities(draw: Any, dims: Dims, depth: int = 3) -> tuple[str, str]:
         if fn == "abs":
             return f"abs({a})", f"abs({a_si})"
         return f"{fn}({a}, {b})", f"{fn}({a_si}, {b_si})"
+    if kind == "sqrt":
+        a, a_si = draw(quantities(_mul(dims, dims), depth - 1))
+        return f"sqrt(abs({a}))", f"sqrt(abs({a_si}))"
+    if kind == "if":
+        (a, a_si), (b, b_si) = draw(quantities(dims, depth - 1)), draw(quantities(dims, depth - 1))
+        return f"({a} if {a} < {b} else {b})", f"({a_si} if {a_si} < {b_si} else {b_si})"
     other = draw(st.sampled_from(BASIC))
     if kind == "mul":
         (a, a_si), (b, b_si) = (
@@ -717,9 +723,8 @@ def _evaluate(text: str) -> float:
 def test_an_expression_with_units_is_the_expression_in_si(pair: tuple[str, str]) -> None:
     with_units, in_si = pair
     got, want = _evaluate(with_units), _evaluate(in_si)
-    assert math.isclose(got, want, rel_tol=1e-9, abs_tol=1e-300) or (
-        not math.isfinite(want) and got == want
-    ), (with_units, in_si)
+    same_nan = math.isnan(got) and math.isnan(want)
+    assert same_nan or got == want or math.isclose(got, want, rel_tol=1e-9), (with_units, in_si)
 
 
 def _fits(a: Dims, b: Dims) -> bool:

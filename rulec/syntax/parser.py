@@ -295,7 +295,7 @@ def _unknown_unit(tok: Token, text: str, file: str) -> Diagnostic | None:
     if before is not None and before.group(2) in UNITS:
         quantity = f"{before.group(1)} {before.group(2)}"
         message = f"a second unit `{tok}` after `{quantity}`; a number takes one unit"
-        hint = f"for a product write `{quantity} * {tok}`"
+        hint = f"write `{quantity}`; for a product, `{quantity} * ...` with a second quantity"
         return Diagnostic("syntax", "error", message, span, hint)
     number = _NUMBER_BEFORE.search(text, line_start, tok.start_pos)
     if number is None:
