@@ -35,18 +35,18 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from rulec.model import Model
+from rulec.progress import Progress
 from rulec.runtime.verify import MISBEHAVING, VERDICTS
 from rulec.sim.comm import Links, links
 from rulec.sim.monitors import PeriodVerdicts, monitors_for, step_together
@@ -661,35 +661,6 @@ def _draw_noise(fig: Any, c: CampaignResult) -> None:
     ax3.set_title("verdicts decided by consensus [%]")
     for ax in (ax1, ax2, ax3):
         ax.set_xlabel(f"noise σ [m] (accuracy {c.accuracy:g} m)")
-
-
-class Progress:
-    """A one-line progress bar on a stream: done/total, elapsed and remaining time."""
-
-    def __init__(self, total: int, stream: TextIO | None = None, label: str = "") -> None:
-        self.total, self.done, self.label = total, 0, label
-        self.stream = sys.stderr if stream is None else stream
-        self.t0 = self.last = time.perf_counter()
-
-    def advance(self, k: int = 1) -> None:
-        """k more done; redraw at most 10 times a second (and at the end)."""
-        self.done += k
-        now = time.perf_counter()
-        if now - self.last >= 0.1 or self.done >= self.total:
-            self.last = now
-            self.stream.write("\r" + self.line(now - self.t0))
-            if self.done >= self.total:
-                self.stream.write("\n")
-            self.stream.flush()
-
-    def line(self, elapsed: float) -> str:
-        """The bar for ``elapsed`` seconds."""
-        frac = self.done / self.total if self.total else 1.0
-        bar = "#" * round(30 * frac)
-        eta = elapsed / frac - elapsed if frac > 0 else math.inf
-        return (
-            f"{self.label}[{bar:<30}] {self.done}/{self.total} {elapsed:5.0f} s, {eta:4.0f} s left"
-        )
 
 
 def run_campaign(
