@@ -80,6 +80,7 @@ def dump_model(m: ir.Model) -> str:
     out.append(f"states  {', '.join(m.state_names)}")
     for i in m.inputs:
         dom = " in {" + ", ".join(unparse(v) for v in i.domain) + "}" if i.domain else ""
+        dom += f" in {unparse(i.range[0])} .. {unparse(i.range[1])}" if i.range else ""
         out.append(f"input   {i.name}{dom}")
     out.append(
         f"pose    ({unparse(m.pose.x)}, {unparse(m.pose.y)}) heading {unparse(m.pose.heading)}"
@@ -94,7 +95,13 @@ def dump_model(m: ir.Model) -> str:
     out.append("modes (decoder)")
     for mode in m.modes.values():
         mark = " initial" if mode.initial else ""
-        laws = "; ".join(f"{k} = {unparse(v)}" for k, v in mode.decoder.items())
+        laws = "; ".join(
+            f"{k} in {unparse(mode.bounds[k][0])} .. {unparse(mode.bounds[k][1])}"
+            if k in mode.bounds
+            else f"{k} = {unparse(v)}"
+            for k, v in mode.decoder.items()
+        )
+        mark += " (set-valued)" if mode.set_valued else ""
         out.append(f"  {mode.name}{mark}: {laws}")
     out.append("rules (automaton)")
     for r in m.rules:

@@ -18,7 +18,7 @@ from typing import TypeVar
 
 from rulec import expr as ex
 from rulec.diagnostics import Diagnostic, Sink, Span, did_you_mean
-from rulec.model import ir
+from rulec.model import ir, laws
 from rulec.model import temporal as tp
 from rulec.model.dimensions import Dimensions
 from rulec.model.evaluate import Env, constant_parts, evaluate
@@ -633,8 +633,10 @@ def _kind(a: Analysis, name: str) -> Kind | None:
 
 
 def _build_input(a: Analysis, d: ast.InputDecl) -> ir.Input:
-    """An input, and its dimension: that of the values of its domain, which must fit each other."""
-    values = [_resolve_q(a, v, C_CONST) for v in d.domain or ()]
+    """An input, and its dimension: that of the values of its domain (finite, or the bounds of an
+    interval), which must fit each other."""
+    written = list(d.domain or ()) + list(d.range or ())
+    values = [_resolve_q(a, v, C_CONST) for v in written]
     q: Quantity = None
     for e, qv in values:
         if not fits(q, qv):
@@ -642,6 +644,10 @@ def _build_input(a: Analysis, d: ast.InputDecl) -> ir.Input:
             a.error("dimension", msg, e.span, "the values of one input need one dimension")
         q = join(q, qv)
     shown = ", ".join(ex.unparse(e) for e, _ in values)
+    if d.range is not None:
+        lo, hi = (e for e, _ in values)
+        _know(a, d.name.name, q, f"input {d.name.name} in {ex.unparse(lo)} .. {ex.unparse(hi)}")
+        return ir.Input(d.name.name, None, d.span, (lo, hi))
     _know(a, d.name.name, q, f"input {d.name.name} in {{{shown}}}")
     domain = tuple(e for e, _ in values) if d.domain else None
     return ir.Input(d.name.name, domain, d.span)
@@ -811,6 +817,7 @@ def _build_modes(a: Analysis, inputs: tuple[ir.Input, ...]) -> dict[str, ir.Mode
     for d in _of(a, ast.ModeDecl):
         decoder: dict[str, ex.Expr] = {}
         spans: dict[str, Span] = {}
+        bounds: dict[str, tuple[ex.Expr, ex.Expr]] = {}
         for asg in d.assigns:
             n = asg.name.name
             if _kind(a, n) != "input":
@@ -825,6 +832,11 @@ def _build_modes(a: Analysis, inputs: tuple[ir.Input, ...]) -> dict[str, ir.Mode
                 a.error(
                     "duplicate-name", f"mode `{d.name.name}` assigns `{n}` twice", asg.name.span
                 )
+            elif isinstance(asg, ast.Bound):
+                lo, hi = (_decoder_value(a, d.name.name, n, e, "bounds") for e in (asg.lo, asg.hi))
+                bounds[n] = (lo, hi)
+                decoder[n] = laws.midpoint(lo, hi, asg.span)
+                spans[n] = asg.span
             else:
                 decoder[n] = _decoder_value(a, d.name.name, n, asg.expr)
                 spans[n] = asg.span
@@ -843,18 +855,21 @@ def _build_modes(a: Analysis, inputs: tuple[ir.Input, ...]) -> dict[str, ir.Mode
                 ir.frozen_map({i.name: decoder[i.name] for i in inputs if i.name in decoder}),
                 d.span,
                 ir.frozen_map(spans),
+                ir.frozen_map({i.name: bounds[i.name] for i in inputs if i.name in bounds}),
             )
     return modes
 
 
-def _decoder_value(a: Analysis, mode: str, name: str, e: ex.Expr) -> ex.Expr:
-    """A mode's value of an input, which must fit the dimension of the input's domain."""
+def _decoder_value(a: Analysis, mode: str, name: str, e: ex.Expr, verb: str = "sets") -> ex.Expr:
+    """A mode's value of an input (or a bound of it), which must fit the dimension of the input's
+    domain."""
     resolved, q = _resolve_q(a, e, C_DECODER)
     want = a.dims.known.get(name)
     if not fits(q, want):
         a.error(
             "dimension",
-            f"mode `{mode}` sets input `{name}` to {describe(q)}, but the input is "
+            f"mode `{mode}` {verb} input `{name}` {'by' if verb == 'bounds' else 'to'} "
+            f"{describe(q)}, but the input is "
             f"{describe(want)}",
             e.span,
             f"`{a.dims.origin[name]}`",
@@ -1128,6 +1143,7 @@ def _const_value(
 
 def check_values(a: Analysis, model: ir.Model) -> None:
     """Checks that need parameter values: requires, period and accuracy, input domains."""
+    laws.check_structure(a, model)
     for agent in model.agents.values():
         vals = agent.values
         for req in model.requires:
@@ -1147,6 +1163,7 @@ def check_values(a: Analysis, model: ir.Model) -> None:
                 message = f"`{word}` must be positive, not {v:g}{AGENT}"
                 a.agent_error(agent.name, "bad-value", message, e.span)
         _check_input_domains(a, model, agent)
+        laws.check_laws(a, model, agent)
         for what, e in _constant_exprs(model):
             _const_value(a, e, vals, what, agent.name, model)
 
@@ -1185,6 +1202,7 @@ def _constants(model: ir.Model) -> Iterable[tuple[str, ex.Expr]]:
         yield from ((f"a bound of region `{r.name}`", e) for e in parts)
     for i in model.inputs:
         yield from ((f"a value of input `{i.name}`", e) for e in i.domain or ())
+        yield from ((f"a bound of input `{i.name}`", e) for e in i.range or ())
     vis = model.visibility
     if isinstance(vis, ir.SensorVisibility):
         yield "the sensor range", vis.range
@@ -1205,7 +1223,11 @@ def _expressions(model: ir.Model) -> Iterable[tuple[str, ex.Expr]]:
     for r in model.rules:
         yield f"the guard of rule `{'*' if r.wildcard else r.sources[0]} -> {r.target}`", r.guard
     for m in model.modes.values():
-        yield from ((f"`{i}` of mode `{m.name}`", e) for i, e in m.decoder.items())
+        yield from (
+            (f"`{i}` of mode `{m.name}`", e) for i, e in m.decoder.items() if i not in m.bounds
+        )
+        for i, (lo, hi) in m.bounds.items():
+            yield from ((f"a bound of `{i}` in mode `{m.name}`", e) for e in (lo, hi))
     yield from ((f"`der {n}`", e) for n, e in model.dynamics.items())
     yield from (("the pose", e) for e in (model.pose.x, model.pose.y, model.pose.heading))
 

@@ -64,6 +64,7 @@ class Input:
     name: str
     domain: tuple[Expr, ...] | None  # constant expressions, if the domain is finite
     span: Span
+    range: tuple[Expr, Expr] | None = None  # constant bounds, if the domain is an interval
 
 
 @dataclass(frozen=True)
@@ -133,6 +134,14 @@ class Mode:
     decoder: Mapping[str, Expr]  # input name → feedback law over params, states, lets
     span: Span
     assign_spans: Mapping[str, Span] = field(default_factory=frozen_map)
+    # input name → (lo, hi) for the inputs the mode bounds by an interval (a set-valued law): the
+    # input may take any value of [lo, hi] at every instant; ``decoder`` holds their midpoint,
+    # the nominal law (what ``simulate`` flies)
+    bounds: Mapping[str, tuple[Expr, Expr]] = field(default_factory=frozen_map)
+
+    @property
+    def set_valued(self) -> bool:
+        return bool(self.bounds)
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,7 @@ class StateDecl(Node):
 class InputDecl(Node):
     name: Ident
     domain: tuple[Expr, ...] | None
+    range: tuple[Expr, Expr] | None = None  # `input NAME in LO .. HI`: a continuous domain
 
 
 @dataclass(frozen=True, slots=True)
@@ -124,10 +125,19 @@ class Assign(Node):
 
 
 @dataclass(frozen=True, slots=True)
+class Bound(Node):
+    """``NAME in LO .. HI`` in a mode: the input may take any value of the interval."""
+
+    name: Ident
+    lo: Expr
+    hi: Expr
+
+
+@dataclass(frozen=True, slots=True)
 class ModeDecl(Node):
     name: Ident
     initial: bool
-    assigns: tuple[Assign, ...]
+    assigns: tuple[Assign | Bound, ...]
 
 
 @dataclass(frozen=True, slots=True)

@@ -585,6 +585,9 @@ class _Build(Transformer[Token, Any]):
         values = tuple(d for d in domain if d is not None)
         return ast.InputDecl(self._span(meta), self._id(name), values if values else None)
 
+    def input_range(self, meta: Any, name: Token, lo: ex.Expr, hi: ex.Expr) -> ast.InputDecl:
+        return ast.InputDecl(self._span(meta), self._id(name), None, (lo, hi))
+
     def pose_decl(self, meta: Any, x: ex.Expr, y: ex.Expr, h: ex.Expr) -> ast.Pose:
         return ast.Pose(self._span(meta), x, y, h)
 
@@ -612,11 +615,16 @@ class _Build(Transformer[Token, Any]):
     def event_decl(self, meta: Any, name: Token, e: ex.Expr) -> ast.EventDecl:
         return ast.EventDecl(self._span(meta), self._id(name), e)
 
-    def mode_decl(self, meta: Any, name: Token, initial: Token | None, *assigns: ast.Assign) -> Any:
+    def mode_decl(
+        self, meta: Any, name: Token, initial: Token | None, *assigns: ast.Assign | ast.Bound
+    ) -> Any:
         return ast.ModeDecl(self._span(meta), self._id(name), initial is not None, assigns)
 
     def assign(self, meta: Any, name: Token, e: ex.Expr) -> ast.Assign:
         return ast.Assign(self._span(meta), self._id(name), e)
+
+    def interval_law(self, meta: Any, name: Token, lo: ex.Expr, hi: ex.Expr) -> ast.Bound:
+        return ast.Bound(self._span(meta), self._id(name), lo, hi)
 
     def wildcard(self, meta: Any) -> Span:
         return self._span(meta)

@@ -44,6 +44,8 @@ def print_decl(d: ast.Decl) -> str:
             return f"accuracy {u(e)}"
         case ast.StateDecl(names=ns):
             return "state " + ", ".join(n.name for n in ns)
+        case ast.InputDecl(name=n, range=(lo, hi)):
+            return f"input {n.name} in {u(lo)} .. {u(hi)}"
         case ast.InputDecl(name=n, domain=dom):
             return f"input {n.name}" + (" in {" + ", ".join(u(v) for v in dom) + "}" if dom else "")
         case ast.Pose(x=x, y=y, heading=h):
@@ -58,7 +60,7 @@ def print_decl(d: ast.Decl) -> str:
             return f"event {n.name} = {u(e)}"
         case ast.ModeDecl(name=n, initial=init, assigns=asg):
             head = f"mode {n.name}" + (" initial" if init else "")
-            return _block(head, [f"{a.name.name} = {u(a.expr)}" for a in asg])
+            return _block(head, [_law(a) for a in asg])
         case ast.RuleDecl(source=src, target=t, guard=g):
             return f"rule {src.name if src else '*'} -> {t.name} when {u(g)}"
         case ast.SensorVisibility(range=r, fov=f):
@@ -73,6 +75,12 @@ def print_decl(d: ast.Decl) -> str:
         case ast.PropertyDecl(name=n, expr=e):
             return f"property {n.name}: always {u(e)}"
     raise TypeError(f"cannot print {type(d).__name__}")
+
+
+def _law(a: ast.Assign | ast.Bound) -> str:
+    if isinstance(a, ast.Bound):
+        return f"{a.name.name} in {unparse(a.lo)} .. {unparse(a.hi)}"
+    return f"{a.name.name} = {unparse(a.expr)}"
 
 
 def _print_test(t: ast.TestDecl) -> str:
