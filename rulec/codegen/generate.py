@@ -15,7 +15,7 @@ from typing import Any
 
 from rulec import __version__
 from rulec import expr as ex
-from rulec.codegen import formulas
+from rulec.codegen import formulas, intervals
 from rulec.codegen.layout import Doc, Group, comment_line, statement
 from rulec.codegen.logic import EvRef, Formula, Lit, Logic, Plan, build_logic, units_of
 from rulec.codegen.names import comment, local, text
@@ -626,6 +626,11 @@ def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
         "dynamics": dynamics(g),
         "pose": pose(g),
         "visibility": visibility(g),
+        "set_valued": intervals.set_valued(model),
+        "interval_laws": intervals.interval_laws(model, g.scope, g.src.marker),
+        "interval_law_table": block(tuple_lines("_ILAWS", [f"_ilaw_{m}" for m in model.modes])),
+        "interval_dynamics": intervals.interval_dynamics(model, g.scope, g.src.marker),
+        "interval_positions": intervals.interval_positions(model, g.scope, g.src.marker),
     }
     predictor = {
         "header": head,
