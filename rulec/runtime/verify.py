@@ -15,11 +15,14 @@ __all__ = [
     "UNCERTAIN",
     "VERDICTS",
     "BoxVerdict",
+    "SetVerdict",
+    "box_distance",
     "hausdorff",
     "predict",
     "verdict",
     "verify",
     "verify_box",
+    "verify_sets",
 ]
 
 COOPERATIVE, UNCERTAIN, MISBEHAVING = 0, 1, 2
@@ -99,6 +102,55 @@ def verify(
     distance[b, k] = hausdorff(predicted, measured[b])
     within: NDArray[np.bool_] = distance <= accuracy(np.asarray(P, dtype=float))[..., None]
     return within, distance
+
+
+@np.errstate(all="ignore")  # IEEE arithmetic: a box past the float range is inf, silently
+def box_distance(lo: ArrayLike, hi: ArrayLike, measured: ArrayLike) -> Any:
+    """Boxes [lo, hi] (..., S + 1, 2) of the positions at each sample and measured positions
+    (..., S + 1, 2) → the largest distance from a measured sample to its own time's box (...),
+    0 where every sample lies inside (NaN where a measured sample is NaN)."""
+    m = np.asarray(measured, dtype=np.float64)
+    gap = np.maximum(np.maximum(np.asarray(lo) - m, m - np.asarray(hi)), 0.0)
+    gap = np.where(np.isnan(m), np.nan, gap)
+    return np.sqrt(np.sum(gap * gap, axis=-1)).max(axis=-1)
+
+
+@dataclass(frozen=True)
+class SetVerdict:
+    """What :func:`verify_sets` concludes per candidate (C,)."""
+
+    within: NDArray[np.bool_]  # every measured sample within accuracy of its time's box
+    distance: NDArray[np.float64]  # the largest distance from a measured sample to its box
+    resolved: NDArray[np.bool_]  # False: a box is unbounded (the enclosure could not be closed)
+
+
+def verify_sets(
+    boxes: Callable[[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]], Any],
+    modes: ArrayLike,
+    Q_lo: ArrayLike,
+    Q_hi: ArrayLike,
+    measured: ArrayLike,
+    accuracy: ArrayLike,
+) -> SetVerdict:
+    """Verification against a set-valued law (LANGUAGE.md §4.9, *Set-valued laws*): candidates
+    ``modes`` (C,) from the boxes of states [Q_lo, Q_hi] (C, NS) and measured positions
+    (C, S + 1, 2) → a :class:`SetVerdict`.
+
+    ``boxes(modes, Q_lo, Q_hi)``: the generated ``position_boxes`` (lo, hi) (C, S + 1, 2), which
+    hold every path the law allows from every state of the box. A candidate is within accuracy
+    when every measured sample lies within ``accuracy`` (C,) of its own time's box; its distance is
+    the largest distance of a sample from its box (0 inside). A candidate whose boxes are not all
+    bounded is within accuracy but not resolved: it never makes a period ``cooperative``."""
+    m = np.asarray(modes, dtype=np.int64)
+    meas = np.asarray(measured, dtype=np.float64)
+    if m.size == 0:
+        empty = np.zeros(0, dtype=bool)
+        return SetVerdict(empty, np.zeros(0), empty)
+    lo, hi = (np.asarray(b, dtype=np.float64) for b in boxes(m, np.asarray(Q_lo), np.asarray(Q_hi)))
+    distance = np.asarray(box_distance(lo, hi, meas), dtype=np.float64)
+    bounded = np.all(np.isfinite(lo) & np.isfinite(hi), axis=(-2, -1))
+    within = distance <= np.asarray(accuracy, dtype=np.float64)
+    return SetVerdict(within, distance, bounded)
 
 
 DEPTH = 6  # halvings of the uncertainty box at most (1.5 m → 2.3 cm for σ = 0.5)

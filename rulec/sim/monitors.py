@@ -68,6 +68,7 @@ STAGES = (
     "prediction",
     "verification",
     "box",
+    "sets",
 )
 """The stages timed by ``Monitors``; :func:`step_together` adds world, comm, motion+prediction."""
 CHUNK = 64  # candidate paths per block of the Hausdorff distance (its buffers stay in cache)
@@ -217,6 +218,7 @@ class Monitors:
             distances = np.full(sensed.alone[0].shape, np.inf)
             resolved = np.ones(distances.shape, dtype=bool)
             distances[rows, modes] = _hausdorff(paths, measured[rows])
+        self._sets(sensed, rows, modes, measured, distances, resolved)
         self._box(sensed, rows, modes, paths, measured, distances, resolved)
         with stage(self.timings, "verification"):
             more_rows, more_modes = np.nonzero(self._needed(sensed, distances, resolved))
@@ -225,6 +227,7 @@ class Monitors:
                 more = self.paths(sensed, more_rows, more_modes)
             with stage(self.timings, "verification"):
                 distances[more_rows, more_modes] = _hausdorff(more, measured[more_rows])
+            self._sets(sensed, more_rows, more_modes, measured, distances, resolved)
             self._box(sensed, more_rows, more_modes, more, measured, distances, resolved)
         with stage(self.timings, "verification"):
             return self._verdicts(sensed, distances, resolved, measured, rows, modes, paths)
@@ -248,7 +251,8 @@ class Monitors:
             return
         with stage(self.timings, "box"):
             acc = np.asarray(self.core.accuracy(self.P[sensed.tgt]), dtype=float)
-            far = np.flatnonzero(distances[rows, modes] > acc[rows])
+            sets = np.asarray(self.core.SET_VALUED, dtype=bool)[modes]  # verified by _sets
+            far = np.flatnonzero((distances[rows, modes] > acc[rows]) & ~sets)
             if far.size == 0:
                 return
             r, m = rows[far], modes[far]
@@ -272,6 +276,33 @@ class Monitors:
             )
             distances[r, m] = box.distance
             resolved[r, m] = box.resolved
+
+    def _sets(
+        self,
+        sensed: Sensed,
+        rows: Int,
+        modes: Int,
+        measured: Float,
+        distances: Float,
+        resolved: Bool,
+    ) -> None:
+        """Candidates (rows, modes) (C,) whose mode has a set-valued law: verify them against
+        its reachable set (:func:`rulec.runtime.verify.verify_sets`) from the measurement's
+        uncertainty box (the position within 3σ per coordinate, where the pose's x and y are
+        states), updating ``distances`` and ``resolved`` (B, NM) in place."""
+        pick = np.flatnonzero(np.asarray(self.core.SET_VALUED, dtype=bool)[modes])
+        if pick.size == 0:
+            return
+        with stage(self.timings, "sets"):
+            r, m = rows[pick], modes[pick]
+            lo, hi = sensed.q0[r].copy(), sensed.q0[r].copy()
+            if self.noise > 0 and self.position_states is not None:
+                axes = list(self.position_states)
+                lo[:, axes] -= 3.0 * self.noise
+                hi[:, axes] += 3.0 * self.noise
+            found = self.core.verify_sets(m, lo, hi, self.P[sensed.tgt[r]], measured[r])
+            distances[r, m] = found.distance
+            resolved[r, m] = found.resolved
 
     def _close(self, sensed: Sensed, distances: Float) -> Bool:
         """Distances (B, NM) → within the accuracy of the target."""
