@@ -1247,6 +1247,8 @@ def _check_input_domains(a: Analysis, model: ir.Model, agent: ir.AgentType) -> N
             continue
         domain = [float(evaluate(v, Env(agent.values))) for v in inp.domain]
         for mode in model.modes.values():
+            if inp.name in mode.bounds:  # an interval on a finite domain: laws.check_structure
+                continue
             for leaf in _leaves(mode.decoder[inp.name]):
                 if any(r.kind not in ("param", "constant") for r in ex.refs(leaf)):
                     continue

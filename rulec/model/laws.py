@@ -107,6 +107,7 @@ def check_laws(a: Analysis, model: ir.Model, agent: ir.AgentType) -> None:
                 inp.range[0].span,
                 "write the smaller bound first",
             )
+            del ranges[inp.name]  # values are not checked against a reversed domain
     for mode in model.modes.values():
         for name, (lo_e, hi_e) in mode.bounds.items():
             if _constant(lo_e) and _constant(hi_e):
