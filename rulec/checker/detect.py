@@ -39,7 +39,8 @@ from rulec.checker.report import names, number, table
 from rulec.diagnostics import Diagnostic, Related
 from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Box, Disc, Model
-from rulec.runtime.verify import hausdorff
+from rulec.runtime.integrate import rk4
+from rulec.runtime.verify import box_distance, hausdorff
 
 if TYPE_CHECKING:
     from rulec.checker.context import CheckOptions
@@ -262,11 +263,15 @@ def search(
     out: dict[tuple[int, int], list[PairResult]] = {}
     jobs: list[tuple[PairResult, int, int, NDArray[np.int64]]] = []
     pairs = ((a, b) for a in range(len(modes)) for b in range(a + 1, len(modes)))
+    sets = SetSearch(core, p)
     for a, b in pairs:
         if spent is not None and spent():  # the pairs are quadratic in the modes
             break
-        sep = _distance(p.positions[:, a], p.positions[:, b])
-        counted = differ(p, a, b) & np.isfinite(sep)
+        if sets.involves(a, b):
+            sep, counted = sets.separation(a, b)
+        else:
+            sep = _distance(p.positions[:, a], p.positions[:, b])
+            counted = differ(p, a, b) & np.isfinite(sep)
         within = counted & (sep <= acc)
         for k, agent in enumerate(agents):
             mine = who == k
@@ -277,11 +282,120 @@ def search(
             rows = np.flatnonzero(within & mine)
             follow = rows[np.argsort(sep[rows])][:FOLLOW]
             jobs += [
-                (res, m, f, follow) for m, f in ((a, b), (b, a)) if modes[m] in reachable[agent]
+                (res, m, f, follow)
+                for m, f in ((a, b), (b, a))
+                if modes[m] in reachable[agent] and not sets.involves(a, b)
             ]
     if jobs:
         _follow(core, p, acc, jobs)
     return out
+
+
+CORNERS = 3  # bounded inputs whose corners are flown; more are flown at their midpoint
+
+
+class SetSearch:
+    """Pairs of modes where one law is set-valued: a robot flying mode b where the rules choose a
+    is missed when its path lies within a's explanation, the boxes of a's reachable set enlarged
+    by the accuracy (:func:`rulec.runtime.verify.box_distance`), or within the accuracy of a's
+    path for a fixed law. The paths b flies are its law's for a fixed law, and for a set-valued
+    one its midpoint's and each corner's (every bounded input held at a bound, for the first
+    CORNERS of them). A path counts where, at every sample, b's input lies outside what a's law
+    allows there; the separation of a state is the least over the paths and both directions."""
+
+    def __init__(self, core: Any, p: Paths) -> None:
+        self.core, self.p = core, p
+        self.set_valued = np.asarray(core.SET_VALUED, dtype=bool)
+        self._flights: dict[int, list[tuple[Array, Array, Array]]] = {}
+        self._boxes: dict[int, tuple[Array, Array]] = {}
+
+    def involves(self, a: int, b: int) -> bool:
+        return bool(self.set_valued[a] or self.set_valued[b])
+
+    def separation(self, a: int, b: int) -> tuple[Array, NDArray[np.bool_]]:
+        """(N,) the least distance of a path of one mode from the other's explanation, and
+        whether some path counts (its input leaves the other's law all period)."""
+        n = self.p.states.shape[0]
+        sep = np.full(n, np.inf)
+        for chosen, flown in ((a, b), (b, a)):
+            for samples, xy, u in self.flights(flown):
+                counted = self._outside(chosen, samples[:, :-1], u)
+                d = self._explained(chosen, xy)
+                ok = counted & np.isfinite(d)
+                sep = np.where(ok, np.minimum(sep, d), sep)
+        counted_any = np.isfinite(sep)
+        return sep, counted_any
+
+    def flights(self, m: int) -> list[tuple[Array, Array, Array]]:
+        """The paths mode m flies: (samples (N, S + 1, NS), positions (N, S + 1, 2), inputs
+        (N, S, NU) before each sample)."""
+        if m not in self._flights:
+            if not self.set_valued[m]:
+                p = self.p
+                self._flights[m] = [(p.samples[:, m], p.positions[:, m], p.inputs(m, m))]
+            else:
+                self._flights[m] = [self._fly(m, r) for r in self._corners(m)]
+        return self._flights[m]
+
+    def _corners(self, m: int) -> list[Array]:
+        """Where each input sits between its bounds (0: lower, 1: upper) for each flown path."""
+        nu = int(self.core.N_INPUTS)
+        mid = np.full(nu, 0.5)
+        bounded = [i for i, name in enumerate(self.core.INPUTS) if self._bounded(m, name)]
+        out = [mid]
+        for k in range(2 ** min(len(bounded), CORNERS)):
+            r = mid.copy()
+            for j, i in enumerate(bounded[:CORNERS]):
+                r[i] = float((k >> j) & 1)
+            out.append(r)
+        return out
+
+    def _bounded(self, m: int, name: str) -> bool:
+        Q, P = self.p.states[:1], self.p.params[:1]
+        lo, hi = self.core.ilaw(np.array([m]), Q, Q, P)
+        i = list(self.core.INPUTS).index(name)
+        return bool(self.set_valued[m]) and bool(np.any(hi[:, i] > lo[:, i]))
+
+    def _law(self, m: int, q: Array, P: Array, r: Array) -> Array:
+        with np.errstate(all="ignore"):
+            lo, hi = self.core.ilaw(np.full(q.shape[:-1], m), q, q, P)
+            return np.asarray(lo + r * (hi - lo), dtype=float)
+
+    def _fly(self, m: int, r: Array) -> tuple[Array, Array, Array]:
+        core, p = self.core, self.p
+        P = p.params
+        steps = p.samples.shape[-2] - 1
+        mode = np.full(P.shape[0], m)
+
+        def f(q: Array) -> Array:
+            return np.asarray(core.dynamics(q, self._law(m, q, P, r), P), dtype=float)
+
+        samples = rk4(f, p.states, np.asarray(core.period(P)) / steps, steps)
+        with np.errstate(all="ignore"):
+            xy = np.asarray(core.positions(mode[:, None], samples, P[:, None, :]), dtype=float)
+        u = self._law(m, samples[:, :-1], P[:, None, :], r)
+        return samples, xy, u
+
+    def _outside(self, m: int, q: Array, u: Array) -> NDArray[np.bool_]:
+        """(N,): at every sample q (N, S, NS), the inputs u (N, S, NU) leave what m allows."""
+        P = self.p.params[:, None, :]
+        with np.errstate(all="ignore"):
+            lo, hi = self.core.ilaw(np.full(q.shape[:-1], m), q, q, P)
+            tol = 1e-12 * (1.0 + np.maximum(np.abs(lo), np.abs(hi)))
+            out = np.any((u < lo - tol) | (u > hi + tol), axis=-1)
+        return np.asarray(np.all(out, axis=-1))
+
+    def _explained(self, m: int, xy: Array) -> Array:
+        """(N,): how far paths xy (N, S + 1, 2) are from m's explanation from the same states."""
+        if not self.set_valued[m]:
+            return _distance(self.p.positions[:, m], xy)
+        if m not in self._boxes:
+            Q, P = self.p.states, self.p.params
+            steps = self.p.samples.shape[-2] - 1
+            with np.errstate(all="ignore"):
+                self._boxes[m] = self.core.position_boxes(np.full(Q.shape[0], m), Q, Q, P, steps)
+        lo, hi = self._boxes[m]
+        return np.asarray(box_distance(lo, hi, xy), dtype=float)
 
 
 def _result(
@@ -387,9 +501,15 @@ def finding(model: Model, pair: tuple[int, int], results: Sequence[PairResult]) 
     best = min(results, key=lambda r: r.separation)
     counted = sum(r.counted for r in results)
     share = sum(r.within for r in results) / counted
+    sets = model.modes[a].set_valued or model.modes[b].set_valued
+    near = (
+        "a path of one comes within {} of the other's reachable set"
+        if sets
+        else "their paths come within {} of each other"
+    ).format(_num(best.separation))
     message = (
-        f"modes `{a}` and `{b}` cannot be told apart within one period: from one state their "
-        f"paths come within {_num(best.separation)} of each other (accuracy "
+        f"modes `{a}` and `{b}` cannot be told apart within one period: from one state {near} "
+        f"(accuracy "
         f"{number(best.accuracy)}), at {share:.0%} of the {counted} states searched where their "
         f"laws differ; {_kept_up(modes, pair, results)}"
     )
@@ -427,6 +547,8 @@ def _kept_up(modes: Sequence[str], pair: tuple[int, int], results: Sequence[Pair
             )
         else:
             parts.append(f"{what} is flagged by period {max(g for g in got if g is not None)}")
+    if not parts:  # a set-valued law: its paths are not followed past one period
+        return "a robot flying one where the rules choose the other is not flagged there"
     return "kept up, " + " and ".join(parts)
 
 
