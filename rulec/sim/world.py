@@ -4,7 +4,8 @@ Input: a Scenario, its Model and the generated monitor module of the ruleset. Ea
 :meth:`World.step` computes every agent's sub-events from the true positions of the others, the
 mode the rules choose, the mode the agent actually enters (its behaviour, LANGUAGE.md §6), and the
 motion over the period through the generated dynamics and RK4 integrator. Everything is vectorised
-over agents; behaviours act through boolean masks.
+over agents; behaviours act through boolean masks. An agent in a mode with a set-valued law flies a
+seeded random input signal within the law's bounds (:func:`_rk4_signal`).
 
 ``step`` is three parts, so that the motion can be integrated in one batch with other paths (the
 monitors' predictions, :func:`rulec.sim.monitors.step_together`): :meth:`World.decide` (up to the
@@ -31,6 +32,7 @@ from rulec.sim.spatial import neighbour_slots
 Array = NDArray[np.float64]
 GROUP_MIN = 1024  # from this batch size on, one mode at a time is faster (measured)
 BLOCK = 8192  # and blocks of at most this many rows keep the RK4's arrays in cache
+SIGNAL_SEED = 0x5E7  # with the scenario's seed: the input signals of set-valued laws
 
 
 @dataclass
@@ -91,6 +93,7 @@ class World:
     reach: float = field(init=False)
     xy: tuple[int, int] | None = field(init=False)  # the states that are the pose's x and y
     history: list[tuple[NDArray[np.bool_], Array]] = field(default_factory=list)
+    signals: np.random.Generator = field(init=False)  # the inputs of set-valued laws
 
     def __post_init__(self) -> None:
         core = self.monitor.core
@@ -111,6 +114,7 @@ class World:
         far = core.region_max_distances(np.zeros((len(sc.agents), 2)), self.P)
         self.reach = float(np.max(far, initial=0.0))  # 0 for a ruleset without regions
         self.xy = _position_states(self.model)
+        self.signals = np.random.default_rng([SIGNAL_SEED, sc.seed])
         if np.any(self.behaviours.kind == "bias") and self.xy is None:
             raise ScenarioError(
                 [_problem(sc, "a `bias` behaviour needs a pose whose x and y are states")]
@@ -185,6 +189,19 @@ class World:
                 self.scenario.substeps,
                 self.xy or (0, 1),
             )
+        free = np.asarray(self.monitor.core.SET_VALUED, dtype=bool)[d.mode]
+        free[biased] = False
+        chosen = np.nonzero(free)[0]
+        if chosen.size:
+            samples[chosen] = _rk4_signal(
+                self.monitor.core,
+                d.mode[chosen],
+                d.state[chosen],
+                self.P[chosen],
+                self.period,
+                self.scenario.substeps,
+                self.signals,
+            )
         return samples
 
 
@@ -247,6 +264,37 @@ def _rk4_biased(
         return d
 
     out: Array = rk4(f, Q, np.full(Q.shape[0], T / n), n)
+    return out
+
+
+def _rk4_signal(
+    core: Any, mode: Any, Q: Array, P: Array, T: float, n: int, rng: np.random.Generator
+) -> Array:
+    """The motion of agents (B,) in set-valued modes under a random input signal within the
+    bounds: each bounded input at a fraction r of the way from its lower bound to its upper one
+    (at the current state), r held over each of the n steps of the period. Per agent and period,
+    a third of the time r is one extreme (0 or 1 per input) held all period, a third one uniform
+    value held all period, a third a new uniform value every step. Inputs with a fixed law follow
+    it. The same RK4 (``rulec.runtime.integrate``)."""
+    b, nu = Q.shape[0], int(core.N_INPUTS)
+    r = rng.random((n, b, nu))
+    kind = rng.integers(0, 3, b)
+    r[:, kind < 2] = r[0, kind < 2]
+    r[:, kind == 0] = np.round(r[:, kind == 0])
+    held: dict[str, Array] = {}
+
+    def f(q: Array) -> Array:
+        lo, hi = core.ilaw(mode, q, q, P)
+        u = lo + held["r"] * (hi - lo)
+        return np.asarray(core.dynamics(q, u, P), dtype=float)
+
+    out = np.empty((b, n + 1, Q.shape[1]))
+    out[:, 0] = Q
+    q = Q
+    for k in range(n):  # one RK4 step at a time, the signal held over it
+        held["r"] = r[k]
+        q = rk4(f, q, np.full(b, T / n), 1)[:, -1]
+        out[:, k + 1] = q
     return out
 
 
