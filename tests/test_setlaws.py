@@ -26,6 +26,7 @@ from rulec.runtime import enclose as enc
 from rulec.runtime import interval as iv
 from rulec.runtime import numeric as num
 from rulec.runtime import verify as ver
+from rulec.runtime.integrate import rk4
 
 Array = np.ndarray
 
@@ -507,3 +508,253 @@ def test_interval_comparisons_are_three_valued() -> None:
     can_t, can_f = iv.compare("<", a, b)
     assert can_t.tolist() == [True, True, False]
     assert can_f.tolist() == [False, True, True]
+
+
+# --- the language: printer, dump, static errors --------------------------------------------------
+
+
+def test_print_parse_round_trip(tmp_path: Path) -> None:
+    from rulec.syntax.parser import parse
+    from rulec.syntax.printer import print_ruleset
+
+    tree, diags = parse(UNICYCLE, "u.rules")
+    assert not diags and tree is not None
+    text = print_ruleset(tree)
+    assert "input turn in -5 deg .. 5 deg" in text
+    assert "turn in -w .. w" in text and "v = v0" in text
+    again, _ = parse(text, "u.rules")
+    assert again is not None and again.decls == tree.decls
+
+
+def test_dump_shows_bounds_and_domains(unicycle: tuple[Model, Any]) -> None:
+    from rulec.dump import dump_model
+
+    text = dump_model(unicycle[0])
+    assert "input   turn in -5 deg .. 5 deg" in text
+    assert "  Hold initial (set-valued): turn in -w .. w; v in 8 .. 12" in text
+    assert "  Straight: turn = 0; v = v0" in text
+
+
+def test_the_nominal_law_is_the_midpoint(unicycle: tuple[Model, Any]) -> None:
+    model, _ = unicycle
+    hold = model.modes["Hold"]
+    assert set(hold.bounds) == {"turn", "v"} and hold.set_valued
+    assert ex.unparse(hold.decoder["v"]) == "(8 + 12) / 2"
+
+
+def _edit(old: str, new: str) -> str:
+    assert old in UNICYCLE
+    return UNICYCLE.replace(old, new, 1)
+
+
+LAW_ERRORS = {
+    "bounds out of order": (
+        _edit("turn in -w .. w", "turn in w .. -w"),
+        ("input-domain", 16, 29),
+        "mode `Hold` bounds `turn` by 0.0523599 .. -0.0523599: the lower bound exceeds the "
+        "upper bound",
+        "write the smaller bound first",
+    ),
+    "domain out of order": (
+        _edit("input v in 0 .. 20", "input v in 20 .. 0"),
+        ("input-domain", 8, 12),
+        "input `v` has the domain 20 .. 0: its lower bound exceeds its upper bound",
+        "write the smaller bound first",
+    ),
+    "bound outside the domain": (
+        _edit("v in 8 .. 12", "v in 8 .. 25"),
+        ("input-domain", 16, 48),
+        "mode `Hold` bounds `v` by `25`, outside its domain 0 .. 20",
+        None,
+    ),
+    "fixed value outside the domain": (
+        _edit("mode Straight { turn = 0", "mode Straight { turn = 1"),
+        ("input-domain", 18, 24),
+        "mode `Straight` sets `turn` to `1`, outside its domain -0.0872665 .. 0.0872665",
+        None,
+    ),
+    "interval on a finite domain": (
+        _edit("input v in 0 .. 20", "input v in {8, 10, 12}"),
+        ("input-domain", 16, 38),
+        "mode `Hold` bounds `v` by an interval, but `v` has the finite domain {8, 10, 12}",
+        "declare `input v in LO .. HI`, or give `v` one value here",
+    ),
+    "pose reads a bounded input": (
+        _edit("pose x, y heading psi", "pose x, y heading psi + turn"),
+        ("type", 9, 25),
+        "the pose's heading reads input `turn`, which mode `Hold` bounds by an interval: the pose "
+        "must be known from the state",
+        "make what `turn` steers a state, e.g. `der psi = turn`",
+    ),
+    "domain reads the state": (
+        _edit("input v in 0 .. 20", "input v in 0 .. x"),
+        ("not-constant", 8, 17),
+        None,
+        None,
+    ),
+    "bound reads an input": (
+        _edit("v in 8 .. 12", "v in 8 .. turn"),
+        ("type", 16, 48),
+        None,
+        None,
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(LAW_ERRORS))
+def test_law_errors(case: str) -> None:
+    from rulec.pipeline import front_end_text
+
+    text, where, message, hint = LAW_ERRORS[case]
+    fe = front_end_text(text, "t.rules")
+    assert not fe.ok
+    first = fe.diagnostics[0]
+    assert (first.code, first.span.line, first.span.column) == where, first.message
+    if message is not None:
+        assert first.message == message
+        assert first.hint == hint
+
+
+def test_state_dependent_bounds_are_checked_by_z3(tmp_path: Path) -> None:
+    text = _edit("turn in -w .. w", "turn in -w .. x").replace(
+        "mode Free { turn in -5 deg .. 5 deg  v = v0 }",
+        "mode Free { turn = 0  v = clip(x, 0, 30) }",
+    )
+    path = tmp_path / "z.rules"
+    path.write_text(text)
+    found = [d for d in rulec.check(path).diagnostics if d.code == "input-domain"]
+    messages = sorted(d.message for d in found)
+    assert len(messages) == 3, messages
+    assert any("lower bound exceeds the upper bound" in m and "(when x = " in m for m in messages)
+    assert any(m.startswith("mode `Hold` can bound input `turn` by `x` = ") for m in messages)
+    assert any(
+        m.startswith("mode `Free` can set input `v` to `clip(x, 0, 30)` = ") for m in messages
+    )
+    for d in found:  # the witness replays: the value is really outside, or the bounds reversed
+        assert d.counterexample is not None and "x" in d.counterexample["state"]
+
+
+# --- the checker's detectability with sets ------------------------------------------------------
+
+
+def test_indistinguishable_with_a_set_is_a_real_witness(unicycle: tuple[Model, Any]) -> None:
+    """Free's extreme turn flown where the rules choose Hold stays within Hold's boxes (Hold's
+    speed range makes them wide): the warning's witness state replays through the monitor."""
+    from rulec.checker.detect import check_detectability
+
+    model, core = unicycle
+    found = {tuple(d.counterexample["modes"]): d for d in check_detectability(model)}
+    assert ("Hold", "Free") in found
+    d = found["Hold", "Free"]
+    assert "reachable set" in d.message
+    q = np.array([[d.counterexample["state"][s] for s in model.state_names]])
+    P = core.param_rows(["default"])
+    explained = []
+    for turn in (-5.0, 5.0):  # Free flown at a corner: turn at a bound (outside Hold's), v = v0
+        u = np.array([[math.radians(turn), 10.0]])
+        path = rk4(functools.partial(_closed_loop, core, u, P), q, np.array([1.0 / 20]), 20)
+        within, _ = core.verify(np.array([[True, False, False]]), q, P, path[..., :2])
+        explained.append(bool(within[0, 0]))
+    assert any(explained)
+
+
+def _closed_loop(core: Any, u: Array, P: Array, q: Array) -> Any:
+    return core.dynamics(q, u, P)
+
+
+def test_far_apart_sets_are_told_apart(tmp_path: Path) -> None:
+    from rulec.checker.detect import check_detectability
+
+    text = _edit("v in 8 .. 12", "v in 1 .. 2").replace("accuracy 1.0", "accuracy 0.5")
+    model, _ = _compile(tmp_path, text, "apart")
+    pairs = {tuple(d.counterexample["modes"]) for d in check_detectability(model)}
+    assert ("Hold", "Free") not in pairs and ("Hold", "Straight") not in pairs
+
+
+# --- the simulator: monitors verify set-valued candidates ----------------------------------------
+
+SIM_RULES = """
+ruleset fleet
+param v0 = 10
+period 1.0
+accuracy 2.0
+state x, y, psi
+input turn in -5 deg .. 5 deg
+input v in 0 .. 20
+pose x, y heading psi
+dynamics {
+  der x = v * cos(psi)
+  der y = v * sin(psi)
+  der psi = turn
+}
+region near = disc(radius 60)
+mode Hold initial { turn in -3 deg .. 3 deg  v in 6 .. 14 }
+mode Free { turn in -5 deg .. 5 deg  v = v0 }
+mode Fast { turn = 0  v = 18 }
+rule Hold -> Free when near
+rule Free -> Hold when not near
+visibility { sensor range 300 }
+"""
+
+SIM_SCENARIO = """
+ruleset = "fleet.rules"
+duration = 20.0
+seed = 5
+substeps = 20
+
+[sensing]
+noise = 0.2
+
+[communication]
+range = 1000.0
+
+[[agent]]
+name = "A"
+state = { x = 0.0, y = 0.0, psi = 0.0 }
+
+[[agent]]
+name = "B"
+state = { x = 150.0, y = 20.0, psi = 3.1 }
+
+[[agent]]
+name = "C"
+state = { x = 40.0, y = -120.0, psi = 1.6 }
+"""
+
+
+def _simulate(tmp_path: Path, extra: str = "") -> Any:
+    from rulec.sim.run import simulate_file
+
+    (tmp_path / "fleet.rules").write_text(SIM_RULES)
+    path = tmp_path / "fleet.toml"
+    path.write_text(SIM_SCENARIO + extra)
+    return simulate_file(path)
+
+
+def _flagged(result: Any) -> dict[str, set[str]]:
+    """Target → the observers that called it misbehaving in some period."""
+    out: dict[str, set[str]] = {}
+    for (obs, tgt), trace in result.monitors.items():
+        if "misbehaving" in list(trace.verdicts):
+            out.setdefault(tgt, set()).add(obs)
+    return out
+
+
+def test_simulated_cooperative_fleet_is_never_misbehaving(tmp_path: Path) -> None:
+    """The agents fly random signals within their laws' bounds (constant extremes among them):
+    no monitor ever calls one misbehaving, under noise (σ = 0.2, m = 0.85 < accuracy 2). Verified
+    by the midpoint's path alone (the mutant of a monitor without set verification), the
+    extremes of Hold's speed are 4 m off after a period, and they are flagged."""
+    result = _simulate(tmp_path)
+    assert _flagged(result) == {}
+    modes = {result.mode_names[m] for m in np.unique(result.modes)}
+    assert {"Hold", "Free"} <= modes  # both set-valued laws were flown and verified
+    assert sum(len(t.verdicts) for t in result.monitors.values()) > 50
+
+
+def test_simulated_robot_stuck_outside_the_bounds_is_flagged(tmp_path: Path) -> None:
+    stuck = '\n[[agent]]\nname = "D"\nstate = { x = 0.0, y = 200.0, psi = 0.0 }\n'
+    stuck += 'behavior = { kind = "stuck", mode = "Fast", from = 0.0 }\n'
+    result = _simulate(tmp_path, stuck)
+    flagged = _flagged(result)
+    assert set(flagged) == {"D"} and flagged["D"] >= {"A", "B"}
