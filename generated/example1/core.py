@@ -434,7 +434,10 @@ def pose_in_mode(mode: Array, Q: Array, P: Array) -> Array:
 
 # --- set-valued laws: the reachable set over the period -----------------------------------------
 
-SET_VALUED = np.array([False, False, False], dtype=bool)
+BOUNDED = np.array([[False], [False], [False]], dtype=bool)
+BOUNDED = BOUNDED.reshape(3, 1)
+BOUNDED.flags.writeable = False
+SET_VALUED = BOUNDED.any(axis=1)
 SET_VALUED.flags.writeable = False
 
 

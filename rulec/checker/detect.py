@@ -341,7 +341,7 @@ class SetSearch:
         """Where each input sits between its bounds (0: lower, 1: upper) for each flown path."""
         nu = int(self.core.N_INPUTS)
         mid = np.full(nu, 0.5)
-        bounded = [i for i, name in enumerate(self.core.INPUTS) if self._bounded(m, name)]
+        bounded = [int(i) for i in np.flatnonzero(np.asarray(self.core.BOUNDED)[m])]
         out = [mid]
         for k in range(2 ** min(len(bounded), CORNERS)):
             r = mid.copy()
@@ -349,12 +349,6 @@ class SetSearch:
                 r[i] = float((k >> j) & 1)
             out.append(r)
         return out
-
-    def _bounded(self, m: int, name: str) -> bool:
-        Q, P = self.p.states[:1], self.p.params[:1]
-        lo, hi = self.core.ilaw(np.array([m]), Q, Q, P)
-        i = list(self.core.INPUTS).index(name)
-        return bool(self.set_valued[m]) and bool(np.any(hi[:, i] > lo[:, i]))
 
     def _law(self, m: int, q: Array, P: Array, r: Array) -> Array:
         with np.errstate(all="ignore"):

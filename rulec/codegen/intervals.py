@@ -170,9 +170,17 @@ def interval_positions(model: Model, scope: Scope, marker: Marker) -> str:
 
 
 def set_valued(model: Model) -> str:
-    """``SET_VALUED``: per mode, whether its law bounds some input by an interval."""
-    flags = ", ".join("True" if m.set_valued else "False" for m in model.modes.values())
-    comma = "," if len(model.modes) == 1 else ""
-    return (
-        f"SET_VALUED = np.array([{flags}{comma}], dtype=bool)\nSET_VALUED.flags.writeable = False"
-    )
+    """``BOUNDED`` (N_MODES, N_INPUTS): which inputs each mode's law bounds by an interval, and
+    ``SET_VALUED`` (N_MODES,): whether it bounds some."""
+    rows = [
+        "[" + ", ".join("True" if i in m.bounds else "False" for i in model.input_names) + "]"
+        for m in model.modes.values()
+    ]
+    lines = statement("BOUNDED = np.array(", Group("[", tuple(rows), "]"), "", ", dtype=bool)")
+    lines.append(f"BOUNDED = BOUNDED.reshape({len(model.modes)}, {len(model.inputs)})")
+    lines += [
+        "BOUNDED.flags.writeable = False",
+        "SET_VALUED = BOUNDED.any(axis=1)",
+        "SET_VALUED.flags.writeable = False",
+    ]
+    return "\n".join(lines)

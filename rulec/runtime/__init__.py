@@ -5,16 +5,30 @@ jinja2), so that a generated package runs with `numpy` and `rulec.runtime` alone
 
 Modules: ``consensus`` (logical consensus, eq. 8), ``geometry`` (regions in the body frame),
 ``kleene`` (three-valued knowledge, case splits), ``integrate`` (RK4), ``verify`` (Hausdorff
-distance, verdicts), ``numeric`` (the rule language's functions), ``names`` (scalar look-ups),
-``scalar`` (the scalar layer of §8).
+distance, verdicts, verification against a set), ``numeric`` (the rule language's functions),
+``interval`` (its interval arithmetic), ``enclose`` (the reachable set of a set-valued law),
+``names`` (scalar look-ups), ``scalar`` (the scalar layer of §8).
 """
 
-from rulec.runtime import consensus, geometry, integrate, kleene, names, numeric, scalar, verify
+from rulec.runtime import (
+    consensus,
+    enclose,
+    geometry,
+    integrate,
+    interval,
+    kleene,
+    names,
+    numeric,
+    scalar,
+    verify,
+)
 
 __all__ = [
     "consensus",
+    "enclose",
     "geometry",
     "integrate",
+    "interval",
     "kleene",
     "names",
     "numeric",

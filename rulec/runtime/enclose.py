@@ -88,10 +88,12 @@ def enclose(
     q_hi: ArrayLike,
     h: ArrayLike,
     substeps: int,
-    refine: int = REFINE,
+    refine: int | None = None,
 ) -> tuple[Float, Float]:
     """The closed loop's interval field, a starting box (..., n) and the sample step h (...) →
-    boxes (lo, hi) (..., substeps + 1, n) holding every solution at each sample time."""
+    boxes (lo, hi) (..., substeps + 1, n) holding every solution at each sample time, with
+    ``refine`` sub-steps per sample step (default REFINE)."""
+    refine = REFINE if refine is None else refine
     if substeps < 1 or refine < 1:
         raise ValueError(f"substeps and refine must be at least 1, not {substeps}, {refine}")
     lo = np.array(q_lo, dtype=np.float64)

@@ -7,9 +7,10 @@ floats: bounds are rounded outward). Rounding: ``+ - * /`` and ``sqrt`` are corr
 (error at most half an ulp), so their bounds are moved one ulp outward (``np.nextafter``); numpy's
 ``sin cos tan atan2 hypot`` and ``^`` may err by a few ulps, so theirs are moved ``LIBM_ULPS`` ulps
 outward. Where a bound is NaN (``inf - inf``, ``0 * inf``, a divisor interval holding 0, ``tan``
-across a pole, ``sqrt`` of an interval below 0) the result is the whole line
-``(-inf, inf)``: never narrower than the truth. Generated code (``core.i*`` functions) calls these
-functions on the expression trees of the ruleset's laws and dynamics.
+across a pole) the result is the whole line ``(-inf, inf)``: never narrower than the truth.
+``sqrt`` and ``^`` are taken over the part of their argument where they are real. Generated code
+(``core.ilaw``, ``core.idynamics``) calls these functions on the expression trees of the
+ruleset's laws, dynamics and pose.
 """
 
 from __future__ import annotations
