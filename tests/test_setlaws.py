@@ -32,11 +32,11 @@ Array = np.ndarray
 
 UNICYCLE = """
 ruleset unicycle
-param v0 = 10, w = 3 deg
+param v0 = 10, w = 3 deg/s
 period 1.0
 accuracy 1.0
 state x, y, psi
-input turn in -5 deg .. 5 deg
+input turn in -5 deg/s .. 5 deg/s
 input v in 0 .. 20
 pose x, y heading psi
 dynamics {
@@ -46,7 +46,7 @@ dynamics {
 }
 region R = disc(radius 50)
 mode Hold initial { turn in -w .. w  v in 8 .. 12 }
-mode Free { turn in -5 deg .. 5 deg  v = v0 }
+mode Free { turn in -5 deg/s .. 5 deg/s  v = v0 }
 mode Straight { turn = 0  v = v0 }
 rule Hold -> Free when R
 rule Free -> Hold when not R
@@ -520,7 +520,7 @@ def test_print_parse_round_trip(tmp_path: Path) -> None:
     tree, diags = parse(UNICYCLE, "u.rules")
     assert not diags and tree is not None
     text = print_ruleset(tree)
-    assert "input turn in -5 deg .. 5 deg" in text
+    assert "input turn in -5 deg/s .. 5 deg/s" in text
     assert "turn in -w .. w" in text and "v = v0" in text
     again, _ = parse(text, "u.rules")
     assert again is not None and again.decls == tree.decls
@@ -530,7 +530,7 @@ def test_dump_shows_bounds_and_domains(unicycle: tuple[Model, Any]) -> None:
     from rulec.dump import dump_model
 
     text = dump_model(unicycle[0])
-    assert "input   turn in -5 deg .. 5 deg" in text
+    assert "input   turn in -5 deg/s .. 5 deg/s" in text
     assert "  Hold initial (set-valued): turn in -w .. w; v in 8 .. 12" in text
     assert "  Straight: turn = 0; v = v0" in text
 
@@ -580,7 +580,7 @@ LAW_ERRORS = {
         "declare `input v in LO .. HI`, or give `v` one value here",
     ),
     "pose reads a bounded input": (
-        _edit("pose x, y heading psi", "pose x, y heading psi + turn"),
+        _edit("pose x, y heading psi", "pose x, y heading psi + turn * 1 s"),
         ("type", 9, 25),
         "the pose's heading reads input `turn`, which mode `Hold` bounds by an interval: the pose "
         "must be known from the state",
@@ -617,7 +617,7 @@ def test_law_errors(case: str) -> None:
 
 def test_state_dependent_bounds_are_checked_by_z3(tmp_path: Path) -> None:
     text = _edit("turn in -w .. w", "turn in -w .. x").replace(
-        "mode Free { turn in -5 deg .. 5 deg  v = v0 }",
+        "mode Free { turn in -5 deg/s .. 5 deg/s  v = v0 }",
         "mode Free { turn = 0  v = clip(x, 0, 30) }",
     )
     path = tmp_path / "z.rules"
@@ -679,7 +679,7 @@ param v0 = 10
 period 1.0
 accuracy 2.0
 state x, y, psi
-input turn in -5 deg .. 5 deg
+input turn in -5 deg/s .. 5 deg/s
 input v in 0 .. 20
 pose x, y heading psi
 dynamics {
@@ -688,8 +688,8 @@ dynamics {
   der psi = turn
 }
 region near = disc(radius 60)
-mode Hold initial { turn in -3 deg .. 3 deg  v in 6 .. 14 }
-mode Free { turn in -5 deg .. 5 deg  v = v0 }
+mode Hold initial { turn in -3 deg/s .. 3 deg/s  v in 6 .. 14 }
+mode Free { turn in -5 deg/s .. 5 deg/s  v = v0 }
 mode Fast { turn = 0  v = 18 }
 rule Hold -> Free when near
 rule Free -> Hold when not near

@@ -16,8 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from rulec.runtime import enclose as _enc
 from rulec.runtime import geometry as _geo
 from rulec.runtime import integrate as _int
+from rulec.runtime import interval as _iv
 from rulec.runtime import names as _names
 from rulec.runtime import numeric as _num
 from rulec.runtime import verify as _ver
@@ -378,6 +380,127 @@ def pose_in_mode(mode: Array, Q: Array, P: Array) -> Array:
     return pose(Q, decode(mode, Q, P), P)
 
 
+# --- set-valued laws: the reachable set over the period -----------------------------------------
+
+BOUNDED = np.array([[False, False], [False, False], [False, False]], dtype=bool)
+BOUNDED = BOUNDED.reshape(3, 2)
+BOUNDED.flags.writeable = False
+SET_VALUED = BOUNDED.any(axis=1)
+SET_VALUED.flags.writeable = False
+
+
+def _ilaw_Proceed(Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
+    """Law of mode Proceed (rulesets/colregs.rules:65) over a box of states -> input intervals."""
+    shape = _num.batch_shape(Xlo, P)
+    with np.errstate(all="ignore"):
+        lo = np.empty((*shape, 2))
+        hi = np.empty((*shape, 2))
+        # turn rulesets/colregs.rules:65
+        lo[..., 0], hi[..., 0] = _iv.const(0.0)
+        # acc rulesets/colregs.rules:65
+        lo[..., 1], hi[..., 1] = _iv.const(0.0)
+    return lo, hi
+
+
+def _ilaw_Starboard(Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
+    """Law of mode Starboard (rulesets/colregs.rules:66) over a box of states -> input intervals."""
+    shape = _num.batch_shape(Xlo, P)
+    with np.errstate(all="ignore"):
+        lo = np.empty((*shape, 2))
+        hi = np.empty((*shape, 2))
+        # turn rulesets/colregs.rules:66
+        lo[..., 0], hi[..., 0] = _iv.neg(_iv.point(P[..., 2]))
+        # acc rulesets/colregs.rules:66
+        lo[..., 1], hi[..., 1] = _iv.const(0.0)
+    return lo, hi
+
+
+def _ilaw_StandOn(Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
+    """Law of mode StandOn (rulesets/colregs.rules:67) over a box of states -> input intervals."""
+    shape = _num.batch_shape(Xlo, P)
+    with np.errstate(all="ignore"):
+        lo = np.empty((*shape, 2))
+        hi = np.empty((*shape, 2))
+        # turn rulesets/colregs.rules:67
+        lo[..., 0], hi[..., 0] = _iv.const(0.0)
+        # acc rulesets/colregs.rules:67
+        lo[..., 1], hi[..., 1] = _iv.const(0.0)
+    return lo, hi
+
+
+_ILAWS = (_ilaw_Proceed, _ilaw_Starboard, _ilaw_StandOn)
+
+
+def ilaw(mode: Array, Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
+    """Modes (...), a box of states (..., N_STATES) -> intervals (lo, hi) (..., N_INPUTS) holding
+    every input the mode's law allows at every state of the box (a bounded input: its bounds)."""
+    mode = np.asarray(mode)
+    shape = np.broadcast_shapes(mode.shape, _num.batch_shape(Xlo, P))
+    lo, hi = np.zeros((*shape, N_INPUTS)), np.zeros((*shape, N_INPUTS))
+    for m, law in enumerate(_ILAWS):
+        here = (mode == m)[..., None]
+        if np.any(here):
+            a, b = law(Xlo, Xhi, P)
+            lo, hi = np.where(here, a, lo), np.where(here, b, hi)
+    return lo, hi
+
+
+def idynamics(Xlo: Array, Xhi: Array, Ulo: Array, Uhi: Array, P: Array) -> tuple[Array, Array]:
+    """Dynamics f over boxes of states and inputs -> derivative intervals (..., N_STATES)."""
+    shape = _num.batch_shape(Xlo, Ulo, P)
+    with np.errstate(all="ignore"):
+        lo = np.empty((*shape, 4))
+        hi = np.empty((*shape, 4))
+        # der x rulesets/colregs.rules:49
+        lo[..., 0], hi[..., 0] = _iv.mul(_iv.column(Xlo, Xhi, 3), _iv.cos(_iv.column(Xlo, Xhi, 2)))
+        # der y rulesets/colregs.rules:50
+        lo[..., 1], hi[..., 1] = _iv.mul(_iv.column(Xlo, Xhi, 3), _iv.sin(_iv.column(Xlo, Xhi, 2)))
+        # der psi rulesets/colregs.rules:51
+        lo[..., 2], hi[..., 2] = _iv.column(Ulo, Uhi, 0)
+        # der v rulesets/colregs.rules:52
+        lo[..., 3], hi[..., 3] = _iv.column(Ulo, Uhi, 1)
+    return lo, hi
+
+
+def _ipositions(Xlo: Array, Xhi: Array, Ulo: Array, Uhi: Array, P: Array) -> tuple[Array, Array]:
+    """The pose's x and y over boxes of states and inputs -> intervals (..., 2)."""
+    shape = _num.batch_shape(Xlo, Ulo, P)
+    with np.errstate(all="ignore"):
+        lo = np.empty((*shape, 2))
+        hi = np.empty((*shape, 2))
+        # x rulesets/colregs.rules:47
+        lo[..., 0], hi[..., 0] = _iv.column(Xlo, Xhi, 0)
+        # y rulesets/colregs.rules:47
+        lo[..., 1], hi[..., 1] = _iv.column(Xlo, Xhi, 1)
+    return lo, hi
+
+
+def enclose(
+    mode: Array, Qlo: Array, Qhi: Array, P: Array, substeps: int = SUBSTEPS
+) -> tuple[Array, Array]:
+    """One period under ``mode`` (...) from every state of the box [Qlo, Qhi] (..., N_STATES) ->
+    boxes (lo, hi) (..., substeps + 1, N_STATES) holding every path the law allows, at each
+    sample (validated first-order integration, rulec.runtime.enclose)."""
+    mode = np.asarray(mode)
+    P = np.asarray(P, dtype=float)
+
+    def field(lo: Array, hi: Array) -> tuple[Array, Array]:
+        return idynamics(lo, hi, *ilaw(mode, lo, hi, P), P)
+
+    return _enc.enclose(field, Qlo, Qhi, period(P) / substeps, substeps)
+
+
+def position_boxes(
+    mode: Array, Qlo: Array, Qhi: Array, P: Array, substeps: int = SUBSTEPS
+) -> tuple[Array, Array]:
+    """Like ``enclose`` -> boxes (lo, hi) (..., substeps + 1, 2) of the positions."""
+    mode = np.asarray(mode)
+    P = np.asarray(P, dtype=float)
+    lo, hi = enclose(mode, Qlo, Qhi, P, substeps)
+    Pk, mk = P[..., None, :], mode[..., None]
+    return _ipositions(lo, hi, *ilaw(mk, lo, hi, Pk), Pk)
+
+
 # --- observation: visibility, lower approximation -------------------------------------------------
 
 
@@ -475,6 +598,32 @@ def verify(
     """Candidates M (B, N_MODES), measured positions (B, S + 1, 2) -> (within, distance).
 
     ``distance`` (B, N_MODES): Hausdorff distance between predicted and measured samples over
-    the period (inf for non-candidates); ``within`` = distance <= accuracy (eq. 9).
+    the period (inf for non-candidates); ``within`` = distance <= accuracy (eq. 9). A set-valued
+    candidate (SET_VALUED) is verified against its reachable set instead (``verify_sets``): its
+    distance is the largest distance from a measured sample to the box of its time.
     """
-    return _ver.verify(predict, accuracy, M, Q0, P, measured_xy, substeps)
+    cand = np.asarray(M, dtype=bool)
+    sets = cand & SET_VALUED
+    within, distance = _ver.verify(predict, accuracy, cand & ~sets, Q0, P, measured_xy, substeps)
+    if sets.any():
+        b, k = np.nonzero(sets)
+        Qb, Pb = np.asarray(Q0, dtype=float)[b], np.asarray(P, dtype=float)[b]
+        found = verify_sets(k, Qb, None, Pb, np.asarray(measured_xy, dtype=float)[b])
+        within[b, k], distance[b, k] = found.within, found.distance
+    return within, distance
+
+
+def verify_sets(
+    modes: Array, Qlo: Array, Qhi: Array | None, P: Array, measured_xy: Array
+) -> _ver.SetVerdict:
+    """Set-valued candidates ``modes`` (C,) from the boxes [Qlo, Qhi] (C, N_STATES) (a point if
+    Qhi is None), measured positions (C, S + 1, 2) -> within, distance, resolved (C,): every
+    measured sample within accuracy of the box of its time (rulec.runtime.verify.verify_sets)."""
+    P = np.asarray(P, dtype=float)
+    steps = np.asarray(measured_xy).shape[-2] - 1
+    high = Qlo if Qhi is None else Qhi
+
+    def boxes(m: Array, lo: Array, hi: Array) -> tuple[Array, Array]:
+        return position_boxes(m, lo, hi, P, steps)
+
+    return _ver.verify_sets(boxes, modes, Qlo, high, measured_xy, accuracy(P))
