@@ -586,6 +586,12 @@ LAW_ERRORS = {
         "must be known from the state",
         "make what `turn` steers a state, e.g. `der psi = turn`",
     ),
+    "bound of another dimension": (
+        _edit("turn in -w .. w", "turn in -w .. 3 m"),
+        ("dimension", 16, 35),
+        "mode `Hold` bounds input `turn` by a length, but the input is an angular rate",
+        "`input turn in -5 deg/s .. 5 deg/s`",
+    ),
     "domain reads the state": (
         _edit("input v in 0 .. 20", "input v in 0 .. x"),
         ("not-constant", 8, 17),
