@@ -179,6 +179,7 @@ def law_inputs(model: Model, mode: str, q: Array, r: Array, agent: str = "defaul
     return out
 
 
+@np.errstate(all="ignore")  # a random law may divide by 0 somewhere: such a path is dropped
 def sampled_paths(
     model: Model,
     mode: str,
