@@ -765,3 +765,25 @@ def test_simulated_robot_stuck_outside_the_bounds_is_flagged(tmp_path: Path) -> 
     result = _simulate(tmp_path, stuck)
     flagged = _flagged(result)
     assert set(flagged) == {"D"} and flagged["D"] >= {"A", "B"}
+
+
+def test_an_enclosure_that_cannot_be_closed_is_never_cooperative(tmp_path: Path) -> None:
+    """`der x = v / z` from z = 0: the divisor interval holds 0, the boxes are the whole line;
+    the candidate is within accuracy (nothing is excluded) but not resolved, so the period is
+    `uncertain`, not `cooperative`."""
+    text = (
+        UNICYCLE.replace("state x, y, psi", "state x, y, psi, z")
+        .replace("der x = v * cos(psi)", "der x = v / z")
+        .replace("der psi = turn", "der psi = turn\n  der z = 0")
+    )
+    _, core = _compile(tmp_path, text, "blowup")
+    q = np.array([[0.0, 0.0, 0.3, 0.0]])
+    P = core.param_rows(["default"])
+    measured = np.zeros((1, 21, 2))
+    found = core.verify_sets(np.array([0]), q, None, P, measured)
+    assert found.within.tolist() == [True] and found.resolved.tolist() == [False]
+    within = np.array([[True, False, False]])
+    forced = within.copy()
+    assert ver.verdict(within, forced, np.array([[False, True, True]]))[0] == ver.UNCERTAIN
+    q1 = np.array([[0.0, 0.0, 0.3, 1.0]])  # away from 0 the same law is bounded
+    assert core.verify_sets(np.array([0]), q1, None, P, measured).resolved.tolist() == [True]
