@@ -16,6 +16,7 @@ import pytest
 
 from rulec.api import check_file
 from rulec.cli import main
+from rulec.tracks import load
 
 ROOT = Path(__file__).resolve().parent.parent
 AIS = ROOT / "examples" / "ais"
@@ -195,3 +196,51 @@ def test_make_synthetic_rewrites_the_shipped_file_byte_for_byte(
     monkeypatch.setattr(module, "OUT", tmp_path / "out.json.gz")
     module.main()
     assert (tmp_path / "out.json.gz").read_bytes() == SYNTHETIC.read_bytes()
+
+
+def test_the_traffic_reader_loads_the_synthetic_file_and_drops_the_stale_repeats() -> None:
+    loaded = load([SYNTHETIC])
+    assert loaded.layouts[0].name == "traffic"
+    assert loaded.tracks.names == tuple(f"3a000{i}" for i in range(1, 7))
+    assert loaded.segments.dropped["stale (position repeated)"] == 6 * 16
+    assert loaded.segments.gaps == 0
+    tracks = loaded.tracks
+    one = tracks.vehicle == 0  # SYN001: east at 250 kt, 12,000 ft
+    np.testing.assert_allclose(tracks.alt[one], 12_000 * 0.3048)
+    np.testing.assert_allclose(tracks.speed[one], 250 * 1852 / 3600)
+    # east is heading 0; the grid's meridian convergence 30 km west of the origin is under 0.5 deg
+    assert np.all(np.abs(tracks.heading[one]) < np.radians(0.5))
+    # consecutive kept fixes are 1 s apart (2 s across a stale one) at 250 kt, as the WGS 84
+    # ellipsoid's local radii of curvature say for their latitudes and longitudes
+    rows = [r for r in synthetic_rows() if r["icao24"] == "3a0001"]
+    lat = np.array([float(str(r["latitude"])) for r in rows])
+    lon = np.array([float(str(r["longitude"])) for r in rows])
+    keep = np.r_[True, (np.diff(lat) != 0) | (np.diff(lon) != 0)]
+    step = np.hypot(*np.diff(tracks.xy[one], axis=0).T)
+    np.testing.assert_allclose(step, ellipsoid_steps(lat[keep], lon[keep]), rtol=1e-4)
+
+
+def ellipsoid_steps(lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
+    """Distances [m] between consecutive points a few hundred metres apart, on WGS 84: the
+    meridian radius M and the prime-vertical radius N at the mean latitude (an oracle apart
+    from pyproj)."""
+    a, f = 6_378_137.0, 1 / 298.257223563
+    e2 = f * (2 - f)
+    phi = np.radians((lat[1:] + lat[:-1]) / 2)
+    w = 1 - e2 * np.sin(phi) ** 2
+    m, n = a * (1 - e2) / w**1.5, a / np.sqrt(w)
+    dy = np.radians(np.diff(lat)) * m
+    dx = np.radians(np.diff(lon)) * n * np.cos(phi)
+    return np.asarray(np.hypot(dx, dy))
+
+
+def test_the_ais_reader_loads_the_extract() -> None:
+    loaded = load([EXTRACT])
+    assert loaded.layouts[0].name == "ais"
+    assert (len(loaded.fixes), len(loaded.tracks.names)) == (920, 43)
+    assert loaded.read.problems == []
+    # COG 360 (not available) in 8 rows; negative COG is the course minus 409.6 (README.md)
+    assert loaded.read.unavailable["course"] == 8
+    rows = extract_rows()
+    cog = np.array([float(r["COG"]) for r in rows])
+    assert np.all((cog >= -204.8) & (cog <= 204.7))
