@@ -24,7 +24,18 @@ RULESETS = sorted((ROOT / "rulesets").glob("*.rules"))
 # planet.rules' header: Goal and Fast differ by 4-5.5 m within a period, under the 6 m accuracy
 # (intended); Right and Fast come as close when both turn at the maximum rate and only the speed
 # differs.
-INDISTINGUISHABLE = {"example1.rules": set(), "planet.rules": {("Goal", "Fast"), ("Right", "Fast")}}
+INDISTINGUISHABLE = {
+    "example1.rules": set(),
+    "planet.rules": {("Goal", "Fast"), ("Right", "Fast")},
+    # nested set-valued laws (their headers say why): a narrower law flown is explained by a wider
+    "colregs.rules": {("Free", "Starboard"), ("Free", "StandOn"), ("Starboard", "StandOn")},
+    "adsb.rules": {
+        ("AwayRight", "AwayLeft"),
+        ("Free", "Hold"),
+        ("AwayRight", "Hold"),
+        ("AwayLeft", "Hold"),
+    },
+}
 
 
 @pytest.mark.parametrize("path", RULESETS, ids=lambda p: p.name)

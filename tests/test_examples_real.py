@@ -45,9 +45,15 @@ def make_extract() -> ModuleType:
 
 
 @pytest.mark.parametrize("path", REAL_RULESETS, ids=lambda p: p.name)
-def test_a_real_ruleset_checks_without_errors_or_warnings(path: Path) -> None:
+def test_a_real_ruleset_checks_without_errors_and_explains_its_warnings(path: Path) -> None:
+    """Only `indistinguishable` warnings, each pair named in the ruleset's header."""
     report = check_file(path)
-    assert [d for d in report.diagnostics if d.severity != "info"] == [], report.to_text()
+    others = [d for d in report.diagnostics if d.severity != "info"]
+    assert [d.code for d in others if d.code != "indistinguishable"] == [], report.to_text()
+    header = path.read_text().split("\nparam ")[0]
+    for d in others:
+        a, b = d.counterexample["modes"]
+        assert a in header and b in header, d.message
 
 
 @pytest.mark.parametrize("path", REAL_RULESETS, ids=lambda p: p.name)
