@@ -65,6 +65,11 @@ def _shape(s: ir.Shape) -> str:
     return f"box(ahead {unparse(s.a0)} .. {unparse(s.a1)}, left {unparse(s.l0)} .. {unparse(s.l1)})"
 
 
+def _region(r: ir.Region) -> str:
+    filters = "".join(f" {f.quantity} {unparse(f.lo)} .. {unparse(f.hi)}" for f in r.filters)
+    return _shape(r.shape) + filters
+
+
 def dump_model(m: ir.Model) -> str:
     """Model → a readable listing: every part with its resolved expressions and values."""
     out = [
@@ -82,14 +87,16 @@ def dump_model(m: ir.Model) -> str:
         dom = " in {" + ", ".join(unparse(v) for v in i.domain) + "}" if i.domain else ""
         dom += f" in {unparse(i.range[0])} .. {unparse(i.range[1])}" if i.range else ""
         out.append(f"input   {i.name}{dom}")
+    altitude = "" if m.pose.altitude is None else f" altitude {unparse(m.pose.altitude)}"
     out.append(
         f"pose    ({unparse(m.pose.x)}, {unparse(m.pose.y)}) heading {unparse(m.pose.heading)}"
+        + altitude
     )
     out.append("dynamics")
     out += [f"  der {s} = {unparse(e)}" for s, e in m.dynamics.items()]
     out += [f"let {n.name} = {unparse(n.expr)}" for n in m.lets.values()]
     out.append("regions (sub-events)")
-    out += [f"  s{r.index} {r.name:<10} {_shape(r.shape)}" for r in m.regions.values()]
+    out += [f"  s{r.index} {r.name:<10} {_region(r)}" for r in m.regions.values()]
     out.append("events (encoder)")
     out += [f"  {n:<12} = {unparse(m.events[n].expr)}" for n in m.event_order]
     out.append("modes (decoder)")

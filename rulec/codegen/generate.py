@@ -23,6 +23,7 @@ from rulec.codegen.printer import Scope, let_doc, literal, needed, print_expr
 from rulec.diagnostics import Span
 from rulec.model import ir
 from rulec.model.ir import Model
+from rulec.runtime import geometry as _geo
 
 I1, I2, I3 = "    ", "        ", "            "
 
@@ -162,6 +163,9 @@ def constants(g: Gen) -> str:
         *tuple_lines("RULE_TARGETS", [str(list(m.modes).index(r.target)) for r in m.rules]),
         f"VISIBILITY = {text(_visibility_kind(m))}",
         "SUBSTEPS = 20",
+        f"POSE_COLUMNS = {pose_columns(m)}  # x, y, heading"
+        + (", altitude" * (m.pose.altitude is not None)),
+        f"REL_COLUMNS = {rel_columns(m)}  # in_regions reads {_geo.REL_NAMES[rel_columns(m)]}",
         "",
         f"N_PARAMS, N_STATES, N_INPUTS = {len(m.params)}, {len(m.states)}, {len(m.inputs)}",
         f"N_REGIONS, N_EVENTS, N_MODES = {len(m.regions)}, {len(m.event_order)}, {len(m.modes)}",
@@ -267,6 +271,54 @@ def region_function(g: Gen, family: str, point: str | None) -> str:
         items.append((f"{r.name} {g.src.marker(r.span)}: {shape_text(r.shape)}", doc))
     dtype = "bool" if family == "contains" else "float"
     return guarded(columns(len(items), dtype, items, I2))
+
+
+FILTER_COLUMN = {"course": 2, "height": 3}
+
+
+def pose_columns(m: Model) -> int:
+    """The width of the pose: (x, y, heading[, altitude])."""
+    return 3 if m.pose.altitude is None else 4
+
+
+def rel_columns(m: Model) -> int:
+    """The columns of a relative point that the regions' filters read (2: none)."""
+    return max([2, *(FILTER_COLUMN[f.quantity] + 1 for r in m.regions.values() for f in r.filters)])
+
+
+def filter_text(r: ir.Region) -> str:
+    """A region's filters in the rule language."""
+    u = ex.unparse
+    return "".join(f" {f.quantity} {u(f.lo)} .. {u(f.hi)}" for f in r.filters)
+
+
+def region_filters(g: Gen) -> str:
+    """The body of ``occupant_filters``: per region, whether its filters pass and are known."""
+    n = len(g.model.regions)
+    lines = [
+        f"{I2}passes = np.ones((*shape, {n}), dtype=bool)",
+        f"{I2}known = np.ones((*shape, {n}), dtype=bool)",
+    ]
+    for r in g.model.regions.values():
+        if not r.filters:
+            continue
+        lines.append(comment_line(I2, f"{r.name} {g.src.marker(r.span)}:{filter_text(r)}"))
+        tests: list[Doc] = []
+        measured: list[Doc] = []
+        for f in r.filters:
+            args = ("rel", print_expr(f.lo, g.scope), print_expr(f.hi, g.scope))
+            tests.append(Group(f"_geo.{f.quantity}_contains(", args, ")"))
+            measured.append(f"np.isfinite(_geo.filter_column(rel, {FILTER_COLUMN[f.quantity]}))")
+        j = r.index
+        lines += statement(f"passes[..., {j}] = ", _all_of(tests), I2)
+        lines += statement(f"known[..., {j}] = ", _all_of(measured), I2)
+    return guarded(lines, "passes, known")
+
+
+def _all_of(items: list[Doc]) -> Doc:
+    if len(items) == 1:
+        return items[0]
+    return Group("np.logical_and(", tuple(items), ")")  # a region has at most two filters
 
 
 def region_boundaries(g: Gen) -> str:
@@ -427,13 +479,13 @@ def dynamics(g: Gen) -> str:
 
 def pose(g: Gen) -> str:
     p = g.model.pose
-    exprs = [p.x, p.y, p.heading]
+    exprs = [p.x, p.y, p.heading] + ([p.altitude] if p.altitude is not None else [])
     mark = g.src.marker(p.span)
     items = [
         (f"{w} {mark}", print_expr(e, g.scope))
-        for w, e in zip(("x", "y", "heading"), exprs, strict=True)
+        for w, e in zip(("x", "y", "heading", "altitude"), exprs, strict=False)
     ]
-    return guarded(_prologue(g, exprs) + columns(3, "float", items, I2))
+    return guarded(_prologue(g, exprs) + columns(len(exprs), "float", items, I2))
 
 
 # --- visibility ---------------------------------------------------------------------------------
@@ -612,7 +664,8 @@ def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
         "param_row": param_row(g),
         "period": constant_column(g, model.period),
         "accuracy": constant_column(g, model.accuracy),
-        "in_regions": region_function(g, "contains", "rel"),
+        "in_shapes": region_function(g, "contains", "rel"),
+        "occupant_filters": region_filters(g),
         "region_distances": region_function(g, "boundary_distance", "rel"),
         "region_max_distances": region_function(g, "max_distance", "o"),
         "region_boundaries": region_boundaries(g),

@@ -12,7 +12,7 @@ from __future__ import annotations
 import graphlib
 import hashlib
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import TypeVar
 
@@ -673,8 +673,9 @@ def _build_regions(a: Analysis) -> dict[str, ir.Region]:
             shape = ir.Disc(_resolve(a, s.radius, C_CONST, slot=(LENGTH, "a `radius`")))
         else:
             shape = ir.Box(*ends(s.a0, s.a1, "ahead", LENGTH), *ends(s.l0, s.l1, "left", LENGTH))
+        filters = _build_filters(a, d, ends)
         if d.name.name not in out:
-            out[d.name.name] = ir.Region(d.name.name, len(out), shape, d.span)
+            out[d.name.name] = ir.Region(d.name.name, len(out), shape, d.span, filters)
     return out
 
 
@@ -694,6 +695,39 @@ def _bearing(resolved: ex.Expr, q: Quantity) -> ex.Expr:
         return ex.Num(e.span, sign * float(written), ("-" if sign < 0 else "") + written)
     degrees = ex.Arith(e.span, "*", resolved, ex.Num(e.span, 180.0, "180"))
     return ex.Arith(e.span, "/", degrees, ex.Ref(e.span, "constant", "pi"))
+
+
+Ends = Callable[[ex.Expr, ex.Expr, str, Dim], tuple[ex.Expr, ex.Expr]]
+
+
+def _build_filters(a: Analysis, d: ast.RegionDecl, ends: Ends) -> tuple[ir.Filter, ...]:
+    """A region's occupant filters: at most one of each quantity; a band needs an altitude. A
+    course interval is an angle read as a bearing interval is, a band a length."""
+    out: list[ir.Filter] = []
+    for f in d.filters:
+        lo, hi = ends(f.lo, f.hi, f.quantity, ANGLE if f.quantity == "course" else LENGTH)
+        if f.quantity == "height" and not _has_altitude(a):
+            a.error(
+                "missing-declaration",
+                f"region `{d.name.name}` has a `height` band, but the pose has no altitude",
+                f.span,
+                "declare it in the pose, e.g. `pose x, y heading psi altitude z`",
+            )
+        if any(g.quantity == f.quantity for g in out):
+            a.error(
+                "syntax",
+                f"region `{d.name.name}` has a second `{f.quantity}` interval",
+                f.span,
+                f"a region has at most one `{f.quantity}` interval; intersect the two by hand",
+            )
+            continue
+        out.append(ir.Filter(f.quantity, lo, hi, f.span))
+    return tuple(out)
+
+
+def _has_altitude(a: Analysis) -> bool:
+    pose = a.singles.get("pose")
+    return isinstance(pose, ast.Pose) and pose.altitude is not None
 
 
 def _build_events(a: Analysis) -> tuple[dict[str, ir.Event], tuple[str, ...]]:
@@ -773,7 +807,10 @@ def _build_pose(a: Analysis) -> ir.Pose:
         _resolve(a, e, C_POSE, slot=(LENGTH, "a position of the pose")) for e in (decl.x, decl.y)
     )
     h = _resolve(a, decl.heading, C_POSE, slot=(ANGLE, "the heading of the pose"))
-    return ir.Pose(x, y, h, decl.span)
+    z = None
+    if decl.altitude is not None:
+        z = _resolve(a, decl.altitude, C_POSE, slot=(LENGTH, "the altitude of the pose"))
+    return ir.Pose(x, y, h, decl.span, z)
 
 
 def _build_dynamics(a: Analysis, states: tuple[ir.State, ...]) -> dict[str, ex.Expr]:
@@ -1200,6 +1237,8 @@ def _constants(model: ir.Model) -> Iterable[tuple[str, ex.Expr]]:
             )
         )
         yield from ((f"a bound of region `{r.name}`", e) for e in parts)
+        for f in r.filters:
+            yield from ((f"a `{f.quantity}` bound of region `{r.name}`", e) for e in (f.lo, f.hi))
     for i in model.inputs:
         yield from ((f"a value of input `{i.name}`", e) for e in i.domain or ())
         yield from ((f"a bound of input `{i.name}`", e) for e in i.range or ())
@@ -1229,7 +1268,8 @@ def _expressions(model: ir.Model) -> Iterable[tuple[str, ex.Expr]]:
         for i, (lo, hi) in m.bounds.items():
             yield from ((f"a bound of `{i}` in mode `{m.name}`", e) for e in (lo, hi))
     yield from ((f"`der {n}`", e) for n, e in model.dynamics.items())
-    yield from (("the pose", e) for e in (model.pose.x, model.pose.y, model.pose.heading))
+    pose = model.pose
+    yield from (("the pose", e) for e in (pose.x, pose.y, pose.heading, pose.altitude) if e)
 
 
 def _leaves(e: ex.Expr) -> Iterable[ex.Expr]:

@@ -69,10 +69,13 @@ class Input:
 
 @dataclass(frozen=True)
 class Pose:
+    """Where the agent is: x, y, heading (radians) and, if declared, its altitude."""
+
     x: Expr
     y: Expr
     heading: Expr
     span: Span
+    altitude: Expr | None = None
 
 
 @dataclass(frozen=True)
@@ -108,14 +111,36 @@ class Box:
 
 
 Shape = Sector | Disc | Box
+Quantity = Literal["height", "course"]
+
+
+@dataclass(frozen=True)
+class Filter:
+    """An occupant filter: a quantity of the occupant relative to the target in ``[lo, hi)``.
+
+    ``height``: the occupant's altitude minus the target's (the pose's unit). ``course``: the
+    occupant's heading minus the target's, in degrees in [0, 360); the interval wraps as a
+    bearing interval does (``b1 - b0 >= 360`` is every course, ``b0 == b1`` none)."""
+
+    quantity: Quantity
+    lo: Expr  # constant
+    hi: Expr  # constant
+    span: Span
 
 
 @dataclass(frozen=True)
 class Region:
+    """A shape in the body frame, and the filters an occupant must also pass (LANGUAGE.md §3)."""
+
     name: str
     index: int
     shape: Shape  # constant expressions (params only)
     span: Span
+    filters: tuple[Filter, ...] = ()
+
+    def filter(self, quantity: Quantity) -> Filter | None:
+        """The region's filter of that quantity, if it has one."""
+        return next((f for f in self.filters if f.quantity == quantity), None)
 
 
 @dataclass(frozen=True)
@@ -232,6 +257,10 @@ class Model:
     @property
     def region_names(self) -> tuple[str, ...]:
         return tuple(self.regions)
+
+    def filters(self, quantity: Quantity) -> bool:
+        """Some region filters its occupants by this quantity."""
+        return any(r.filter(quantity) is not None for r in self.regions.values())
 
     def rules_from(self, mode: str) -> tuple[Rule, ...]:
         """The rules that may fire in ``mode``, in source order."""

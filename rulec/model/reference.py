@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 
 from rulec import expr as ex
 from rulec.model.evaluate import Env, evaluate
@@ -33,15 +33,36 @@ def in_bearing(brg: float, b0: float, b1: float) -> bool:
 
 
 def in_region(
-    model: Model, region: str, ahead: float, left: float, agent: str = DEFAULT_AGENT
+    model: Model,
+    region: str,
+    ahead: float,
+    left: float,
+    agent: str = DEFAULT_AGENT,
+    course: float = math.nan,
+    up: float = math.nan,
 ) -> bool:
-    """The body-frame point (ahead, left) lies in the region of an agent of type ``agent``."""
-    shape = model.regions[region].shape
+    """The body-frame point (ahead, left) lies in the region of an agent of type ``agent``, its
+    relative course (radians) and height passing the region's filters (NaN passes none)."""
     env = Env(model.values(agent))
 
     def v(e: ex.Expr) -> float:
         return float(evaluate(e, env))
 
+    for f in model.regions[region].filters:
+        if f.quantity == "height" and not v(f.lo) <= up < v(f.hi):
+            return False
+        if f.quantity == "course" and not (
+            math.isfinite(course)
+            and in_bearing(_mod360(course * (180.0 / math.pi)), v(f.lo), v(f.hi))
+        ):
+            return False
+    return _in_shape(model, region, ahead, left, v)
+
+
+def _in_shape(
+    model: Model, region: str, ahead: float, left: float, v: Callable[[ex.Expr], float]
+) -> bool:
+    shape = model.regions[region].shape
     d2 = ahead * ahead + left * left
     if isinstance(shape, Disc):
         radius = v(shape.radius)
@@ -65,13 +86,21 @@ def body(pose: tuple[float, float, float], xy: tuple[float, float]) -> tuple[flo
 
 def subevents(
     model: Model,
-    pose: tuple[float, float, float],
-    others: Iterable[tuple[float, float]],
+    pose: tuple[float, ...],
+    others: Iterable[tuple[float, ...]],
     agent: str = DEFAULT_AGENT,
 ) -> dict[str, bool]:
-    """s_j = some other agent lies in region j placed at ``pose``."""
-    rel = [body(pose, p) for p in others]
-    return {r: any(in_region(model, r, a, lf, agent) for a, lf in rel) for r in model.regions}
+    """s_j = some other agent lies in region j placed at ``pose`` (x, y, heading[, altitude]);
+    ``others`` are positions or poses (a heading or altitude not given is NaN)."""
+    rel = []
+    for p in others:
+        q = (*p, math.nan, math.nan)
+        own_z = pose[3] if len(pose) > 3 else math.nan
+        rel.append((*body((pose[0], pose[1], pose[2]), (p[0], p[1])), q[2] - pose[2], q[3] - own_z))
+    return {
+        r: any(in_region(model, r, a, lf, agent, c, u) for a, lf, c, u in rel)
+        for r in model.regions
+    }
 
 
 def _free_evaluate(e: ex.Expr, env: Env, free: Mapping[ex.Expr, bool]) -> bool:

@@ -16,6 +16,12 @@ Three families per shape (``sector``, ``disc``, ``box``):
   closure, in closed form (for visibility with an all-round sensor).
 - ``*_boundary(...)`` → (samples (..., N, 2), spacing (...)): dense samples of the boundary and
   the largest gap between neighbours (for visibility with a field of view; see :func:`inside_fov`).
+
+Occupant filters read two more columns of a relative point (:func:`relative`): ``rel`` (..., 4)
+is (ahead, left, course, up), ``course`` the occupant's heading minus the target's (radians, any
+real: :func:`course_degrees` takes it modulo 360 degrees) and ``up`` its altitude minus the
+target's. ``course_contains`` and ``height_contains`` test them (NaN: in no interval);
+:func:`filter_column` gives a column or NaN where ``rel`` does not have it (not measured).
 """
 
 from __future__ import annotations
@@ -34,12 +40,18 @@ __all__ = [
     "box_boundary_distance",
     "box_contains",
     "box_max_distance",
+    "course_contains",
+    "course_degrees",
     "disc_boundary",
     "disc_boundary_distance",
     "disc_contains",
     "disc_max_distance",
+    "filter_column",
+    "height_contains",
     "in_span",
     "inside_fov",
+    "relative",
+    "require_columns",
     "safe_max_distance",
     "sector_boundary",
     "sector_boundary_distance",
@@ -69,6 +81,71 @@ def to_body(pose: ArrayLike, xy: ArrayLike) -> Any:
         dx, dy = q[..., 0] - p[..., 0], q[..., 1] - p[..., 1]
         c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
         return np.stack([dx * c + dy * s, dy * c - dx * s], axis=-1)
+
+
+def relative(pose: ArrayLike, others: ArrayLike) -> Any:
+    """Others' poses (..., C) seen from poses (..., D) → (ahead, left[, course[, up]]) (..., n).
+
+    Poses are (x, y[, heading[, altitude]]); ``pose`` has its heading (D >= 3). The result has
+    the columns both sides give: n = 2 for positions alone, 3 with the others' headings, 4 with
+    both altitudes. ``course`` = other heading − own heading (radians, not wrapped); ``up`` =
+    other altitude − own altitude. IEEE arithmetic, silently (NaN stays NaN: not measured).
+    """
+    p, q = _f(pose), _f(others)
+    n = 2 + (q.shape[-1] >= 3) + (q.shape[-1] >= 4 and p.shape[-1] >= 4)
+    cols = [to_body(p, q[..., :2])]
+    with np.errstate(all="ignore"):
+        if n >= 3:
+            cols.append((q[..., 2] - p[..., 2])[..., None])
+        if n >= 4:
+            cols.append((q[..., 3] - p[..., 3])[..., None])
+    if n == 2:
+        return cols[0]
+    shape = np.broadcast_shapes(*(c.shape[:-1] for c in cols))
+    return np.concatenate([np.broadcast_to(c, (*shape, c.shape[-1])) for c in cols], axis=-1)
+
+
+REL_NAMES = {2: "ahead, left", 3: "ahead, left, course", 4: "ahead, left, course, up"}
+
+
+def require_columns(rel: ArrayLike, n: int) -> None:
+    """Relative points (..., c) have the n columns the regions' filters read, else ValueError."""
+    c = np.shape(rel)[-1] if np.ndim(rel) else 0
+    if c < n:
+        raise ValueError(
+            f"relative points have {c} columns ({REL_NAMES.get(c, '?')}), but the regions filter "
+            f"their occupants and need {n} ({REL_NAMES[n]}): give the other agents' poses "
+            "(x, y, heading" + (", altitude" if n == 4 else "") + "), not their positions alone"
+        )
+
+
+def filter_column(rel: ArrayLike, j: int) -> Any:
+    """Column j (2: course, 3: up) of relative points (..., n) → (...); NaN where n <= j."""
+    r = _f(rel)
+    if r.shape[-1] > j:
+        return r[..., j]
+    return np.full(r.shape[:-1], np.nan)
+
+
+def course_degrees(course: ArrayLike) -> Any:
+    """A relative course in radians (...) → degrees in [0, 360) (NaN stays NaN)."""
+    with np.errstate(invalid="ignore"):
+        c = _f(course) * DEG % 360.0
+        return np.where(c >= 360.0, c - 360.0, c)
+
+
+def course_contains(rel: ArrayLike, c0: ArrayLike, c1: ArrayLike) -> Any:
+    """The relative course of points (..., n) lies in ``[c0, c1)`` degrees, wrapping → (...)."""
+    c = course_degrees(filter_column(rel, 2))
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(c) & in_span(np.where(np.isfinite(c), c, 0.0), c0, c1)
+
+
+def height_contains(rel: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> Any:
+    """The height ``up`` of points (..., n) above the target lies in ``[lo, hi)`` → (...)."""
+    up = filter_column(rel, 3)
+    with np.errstate(invalid="ignore"):
+        return (_f(lo) <= up) & (up < _f(hi))
 
 
 def bearing(rel: ArrayLike) -> Any:

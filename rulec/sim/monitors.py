@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rulec.runtime import consensus as cons
+from rulec.runtime import geometry as _geo
 from rulec.runtime import verify as ver
 from rulec.sim.comm import Links, MatrixLinks
 from rulec.sim.spatial import neighbour_slots
@@ -377,7 +378,7 @@ class Monitors:
         obs = np.repeat(np.arange(pose.shape[0]), slots.shape[1])[mask.ravel()]
         tgt = slots.ravel()[mask.ravel()]
         if self.table:
-            rel = _to_body(pose[tgt], pose[obs, :2])
+            rel = _geo.relative(pose[tgt], pose[obs])
             ok = self.core.in_regions(rel, self.P[tgt]).any(axis=-1)
         else:
             ok = self.core.measurable(
@@ -403,7 +404,9 @@ class Monitors:
         itself = other == o
         keep = seen[:, 0] | itself
         row, slot, other, itself = row[keep], slot[keep], other[keep], itself[keep]
-        xy = pose[other, None, :2] + np.where(itself[:, None, None], 0.0, noise[row, slot, None])
+        # Positions with noise; headings and altitudes as broadcast (what occupant filters read).
+        xy = pose[other, None, :].copy()
+        xy[..., :2] += np.where(itself[:, None, None], 0.0, noise[row, slot, None])
         V = self.core.visibility(tpose, self.P[tgt], pose[obs], self.P[obs], self.margin)
         return self._lower_rows(tpose, tgt, V, row, xy)
 
@@ -562,13 +565,6 @@ def _hausdorff(a: Float, b: Float) -> Float:
         np.add(x, y, out=x)
         out[rows] = np.maximum(x.min(axis=2).max(axis=1), x.min(axis=1).max(axis=1))
     return np.sqrt(out)
-
-
-def _to_body(pose: Float, xy: Float) -> Float:
-    """World points (..., 2) → the body frame (ahead, left) of poses (..., 3)."""
-    d = xy - pose[..., :2]
-    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
 
 
 def start_knowledge(scenario: Any, core: Any) -> Bool:

@@ -134,7 +134,7 @@ class World:
         core = self.monitor.core
         pose = core.pose_in_mode(self.mode, self.state, self.P)
         slots, mask = neighbour_slots(pose[:, :2], self.reach)
-        S = core.subevents(pose, pose[slots, :2], mask, self.P)
+        S = core.subevents(pose, pose[slots], mask, self.P)  # whole poses: filters read them
         self.history.append((S, self.state.copy()))
         rules_mode = core.step(self.mode, S, self.state, self.P)
         return Decision(k, self.state, pose, S, rules_mode, self._behave(k, rules_mode))

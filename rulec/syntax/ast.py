@@ -7,6 +7,7 @@ analysis stage (``rulec.model``) reads it.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 from rulec.diagnostics import Span
 from rulec.expr import Expr
@@ -63,6 +64,7 @@ class Pose(Node):
     x: Expr
     y: Expr
     heading: Expr
+    altitude: Expr | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,9 +109,19 @@ Shape = Sector | Disc | Box
 
 
 @dataclass(frozen=True, slots=True)
+class OccupantFilter(Node):
+    """``height LO .. HI`` or ``course LO .. HI`` after a region's shape."""
+
+    quantity: Literal["height", "course"]
+    lo: Expr
+    hi: Expr
+
+
+@dataclass(frozen=True, slots=True)
 class RegionDecl(Node):
     name: Ident
     shape: Shape
+    filters: tuple[OccupantFilter, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)

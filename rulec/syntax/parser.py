@@ -54,6 +54,7 @@ KEYWORDS = frozenset(
         "der",
         "pose",
         "heading",
+        "altitude",
         "let",
         "region",
         "sector",
@@ -64,6 +65,8 @@ KEYWORDS = frozenset(
         "radius",
         "ahead",
         "left",
+        "height",
+        "course",
         "event",
         "mode",
         "initial",
@@ -588,8 +591,10 @@ class _Build(Transformer[Token, Any]):
     def input_range(self, meta: Any, name: Token, lo: ex.Expr, hi: ex.Expr) -> ast.InputDecl:
         return ast.InputDecl(self._span(meta), self._id(name), None, (lo, hi))
 
-    def pose_decl(self, meta: Any, x: ex.Expr, y: ex.Expr, h: ex.Expr) -> ast.Pose:
-        return ast.Pose(self._span(meta), x, y, h)
+    def pose_decl(
+        self, meta: Any, x: ex.Expr, y: ex.Expr, h: ex.Expr, z: ex.Expr | None
+    ) -> ast.Pose:
+        return ast.Pose(self._span(meta), x, y, h, z)
 
     def dynamics_decl(self, meta: Any, *eqs: ast.Der) -> ast.Dynamics:
         return ast.Dynamics(self._span(meta), eqs)
@@ -600,8 +605,16 @@ class _Build(Transformer[Token, Any]):
     def let_decl(self, meta: Any, name: Token, e: ex.Expr) -> ast.Let:
         return ast.Let(self._span(meta), self._id(name), e)
 
-    def region_decl(self, meta: Any, name: Token, shape: ast.Shape) -> ast.RegionDecl:
-        return ast.RegionDecl(self._span(meta), self._id(name), shape)
+    def region_decl(
+        self, meta: Any, name: Token, shape: ast.Shape, *filters: ast.OccupantFilter
+    ) -> ast.RegionDecl:
+        return ast.RegionDecl(self._span(meta), self._id(name), shape, filters)
+
+    def height_filter(self, meta: Any, lo: ex.Expr, hi: ex.Expr) -> ast.OccupantFilter:
+        return ast.OccupantFilter(self._span(meta), "height", lo, hi)
+
+    def course_filter(self, meta: Any, lo: ex.Expr, hi: ex.Expr) -> ast.OccupantFilter:
+        return ast.OccupantFilter(self._span(meta), "course", lo, hi)
 
     def sector(self, meta: Any, r0: ex.Expr, r1: ex.Expr, b0: ex.Expr, b1: ex.Expr) -> ast.Sector:
         return ast.Sector(self._span(meta), r0, r1, b0, b1)

@@ -48,14 +48,16 @@ def print_decl(d: ast.Decl) -> str:
             return f"input {n.name} in {u(lo)} .. {u(hi)}"
         case ast.InputDecl(name=n, domain=dom):
             return f"input {n.name}" + (" in {" + ", ".join(u(v) for v in dom) + "}" if dom else "")
-        case ast.Pose(x=x, y=y, heading=h):
-            return f"pose {u(x)}, {u(y)} heading {u(h)}"
+        case ast.Pose(x=x, y=y, heading=h, altitude=z):
+            return f"pose {u(x)}, {u(y)} heading {u(h)}" + (f" altitude {u(z)}" if z else "")
         case ast.Dynamics(equations=eqs):
             return _block("dynamics", [f"der {e.state.name} = {u(e.expr)}" for e in eqs])
         case ast.Let(name=n, expr=e):
             return f"let {n.name} = {u(e)}"
-        case ast.RegionDecl(name=n, shape=s):
-            return f"region {n.name} = {_shape(s)}"
+        case ast.RegionDecl(name=n, shape=s, filters=fs):
+            return f"region {n.name} = {_shape(s)}" + "".join(
+                f" {f.quantity} {u(f.lo)} .. {u(f.hi)}" for f in fs
+            )
         case ast.EventDecl(name=n, expr=e):
             return f"event {n.name} = {u(e)}"
         case ast.ModeDecl(name=n, initial=init, assigns=asg):

@@ -13,7 +13,10 @@ the monitor's vectorised API only, the questions of a monitor test::
     sit.assert_verdict("cooperative")               # the target follows the rules
     sit.assert_verdict("misbehaving", actual="Cruise")  # ... or stays in Cruise
 
-Without an observer pose, the observer sees every region of the target (V = 1).
+Without an observer pose, the observer sees every region of the target (V = 1). A neighbour is
+(x, y), or (x, y, heading) or (x, y, heading, altitude) where regions filter occupants by course
+or height (LANGUAGE.md §3); a quantity not given is NaN: in no filter's interval, and unknown to
+the observer. The target's own altitude is its pose's.
 """
 
 from __future__ import annotations
@@ -37,8 +40,8 @@ class Situation:
     monitor: Any
     target_state: Mapping[str, float]
     modes: Sequence[str] | None = None  # the modes the target may be in; default: initial
-    neighbours: Sequence[tuple[float, float]] = ()
-    observer: tuple[float, float, float] | None = None
+    neighbours: Sequence[tuple[float, ...]] = ()
+    observer: tuple[float, ...] | None = None
     target_agent: str = "default"
     observer_agent: str = "default"
     margin: float = 0.0
@@ -64,8 +67,17 @@ class Situation:
     def _named(self, row: Any) -> dict[str, bool]:
         return {r: bool(v) for r, v in zip(self.core.REGIONS, row, strict=True)}
 
+    def _poses(self, points: Sequence[tuple[float, ...]]) -> Any:
+        """Points of 2 to 4 numbers → poses (n, 4), NaN where not given."""
+        out = np.full((len(points), 4), np.nan)
+        for k, p in enumerate(points):
+            if not 2 <= len(p) <= 4:
+                raise ValueError(f"a point is (x, y[, heading[, altitude]]), not {p!r}")
+            out[k, : len(p)] = p
+        return out
+
     def _s(self) -> Any:
-        xy = np.array(self.neighbours, dtype=float).reshape(1, -1, 2)
+        xy = self._poses(self.neighbours)[None]
         mask = np.ones(xy.shape[:-1], dtype=bool)
         return self.core.subevents(
             self.target_pose()[None], xy, mask, self._p(self.target_agent)[None]
@@ -81,7 +93,7 @@ class Situation:
         return self.core.visibility(
             self.target_pose(),
             self._p(self.target_agent),
-            np.array(self.observer, dtype=float),
+            self._poses([self.observer])[0],
             self._p(self.observer_agent),
             self.margin,
         )
@@ -95,14 +107,13 @@ class Situation:
         if self.observer is None:
             s = self._s()
             return s, np.ones_like(s)
-        pts = [tuple(self.observer[:2]), *self.neighbours]
-        xy = np.array(pts, dtype=float)
+        xy = self._poses([self.observer, *self.neighbours])
         seen = self.core.measurable(
-            np.array(self.observer),
+            xy[0],
             self._p(self.observer_agent),
             self.target_pose(),
             self._p(self.target_agent),
-            xy[None],
+            xy[None, :, :2],
         )[0]
         seen[0] = True  # the observer knows where it is
         x, exact = self.core.lower(
