@@ -82,7 +82,7 @@ class Snapshot:
 
     subevents: Mapping[str, bool]
     state: Mapping[str, float]
-    witnesses: Mapping[str, geo.Point]
+    witnesses: Mapping[str, geo.Point4]  # ahead, left, course (degrees), up
 
 
 @dataclass(frozen=True)
@@ -168,8 +168,9 @@ class CheckContext:
         if fact.always:
             return z3.Implies(occupied, z3.Or(*covered))
         n = self.facts.index(fact)
-        point = (z3.Real(f"w:{n}:a{enc.tag}"), z3.Real(f"w:{n}:l{enc.tag}"))
-        inside = [self.geometry.member(fact.region, point)]
+        point = tuple(z3.Real(f"w:{n}:{c}{enc.tag}") for c in "alcu")
+        assert len(point) == 4
+        inside = [geo.domain(point), self.geometry.member(fact.region, point)]
         inside += [z3.Not(self.geometry.member(b, point)) for b in fact.by]
         self.solver.add(*self.geometry.enc.side)  # fresh values in region bounds, if any
         return z3.Implies(z3.And(occupied, *(z3.Not(c) for c in covered)), z3.And(*inside))
@@ -280,14 +281,14 @@ class CheckContext:
         for tag in goal.tags:
             assigned = raw.assigned[tag]
             empty = [r for r, v in assigned.items() if not v]
-            witnesses: dict[str, geo.Point] = {}
+            witnesses: dict[str, geo.Point4] = {}
             for region in (r for r, v in assigned.items() if v):
                 found = self.geometry.witness(region, empty, raw.params)
                 if found is None or isinstance(found, Cover):
                     return found
                 witnesses[region] = found
             subevents = {
-                r: assigned.get(r, any(geo.contains(s, w) for w in witnesses.values()))
+                r: assigned.get(r, any(geo.region_contains(s, w) for w in witnesses.values()))
                 for r, s in shapes.items()
             }
             steps[tag] = Snapshot(subevents, raw.states[tag], witnesses)

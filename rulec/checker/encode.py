@@ -30,7 +30,7 @@ import z3
 
 from rulec import expr as ex
 from rulec.model.evaluate import Env, evaluate
-from rulec.model.ir import Box, Disc, Model, Sector
+from rulec.model.ir import Box, Disc, Model, Region, Sector
 
 Term = Any  # a z3 expression (z3 ships no type stubs)
 Encoded = tuple[Term, bool]  # the term, and whether it over-approximates the expression
@@ -161,12 +161,25 @@ def shape_exprs(shape: Sector | Disc | Box) -> tuple[ex.Expr, ...]:
     return (shape.a0, shape.a1, shape.l0, shape.l1)
 
 
+def region_exprs(region: Region) -> tuple[ex.Expr, ...]:
+    """The bound expressions of a region: its shape's and its filters'."""
+    return shape_exprs(region.shape) + tuple(e for f in region.filters for e in (f.lo, f.hi))
+
+
 def _bearing_params(model: Model) -> set[str]:
+    """Parameters of bearings and course intervals: angles, taken at their values."""
     bearings = [
         e
         for r in model.regions.values()
         if isinstance(r.shape, Sector)
         for e in (r.shape.b0, r.shape.b1)
+    ]
+    bearings += [
+        e
+        for r in model.regions.values()
+        for f in r.filters
+        if f.quantity == "course"
+        for e in (f.lo, f.hi)
     ]
     return _param_closure(model, (ref.name for e in bearings for ref in ex.refs(e, "param")))
 
@@ -175,7 +188,7 @@ def _used_params(model: Model) -> set[str]:
     """Parameters the checks read: guards, events, lets, regions, decoders, input domains."""
     exprs: list[ex.Expr] = [r.guard for r in model.rules]
     exprs += [e.expr for e in model.events.values()] + [v.expr for v in model.lets.values()]
-    exprs += [e for r in model.regions.values() for e in shape_exprs(r.shape)]
+    exprs += [e for r in model.regions.values() for e in region_exprs(r)]
     exprs += [e for m in model.modes.values() for e in m.decoder.values()]
     exprs += [d for i in model.inputs for d in (i.domain or ())]
     return _param_closure(model, (r.name for e in exprs for r in ex.refs(e, "param")))

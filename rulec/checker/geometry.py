@@ -11,6 +11,14 @@ A point is (ahead, left) in the agent's body frame. Membership, as read here (LA
 
 Z3 encodes a bearing bound b without trigonometry: the half-plane test of p against the unit vector
 (cos b, sin b), computed numerically (exactly at multiples of 90 degrees).
+
+A region with occupant filters is a set of 4-D points (ahead, left, course, up): ``course`` the
+occupant's heading relative to the target's in degrees, in [0, 360), ``up`` its height above the
+target. A filter is an interval on one of them (a course interval wraps as a bearing interval
+does); a quantity a region does not filter is free. So a filtered region is a subset of its shape
+(times every course and height), and every fact derived here (emptiness, containment, witness
+points) is about these 4-D sets: two regions of one shape and disjoint bands are disjoint, which
+gives no fact (two agents may occupy them), and neither contains the other.
 """
 
 from __future__ import annotations
@@ -27,6 +35,7 @@ from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Box, Disc, Region, Sector, Shape
 
 Point = tuple[float, float]
+Point4 = tuple[float, float, float, float]  # ahead, left, course (degrees, [0, 360)), up
 
 
 @dataclass(frozen=True)
@@ -71,6 +80,29 @@ def numeric_shape(shape: Shape, values: Mapping[str, float]) -> NumShape:
     return NumBox(v(shape.a0), v(shape.a1), v(shape.l0), v(shape.l1))
 
 
+@dataclass(frozen=True)
+class NumRegion:
+    """A region with known bounds: its shape, its band [lo, hi) and its course (start, width)."""
+
+    shape: NumShape
+    band: tuple[float, float] | None = None
+    course: tuple[float, float] | None = None
+
+
+def numeric_region(region: Region, values: Mapping[str, float]) -> NumRegion:
+    """A region and parameter values → its numeric shape and filters."""
+
+    def v(e: Expr) -> float:
+        return float(evaluate(e, Env(values)))
+
+    band, course = region.filter("height"), region.filter("course")
+    return NumRegion(
+        numeric_shape(region.shape, values),
+        None if band is None else (v(band.lo), v(band.hi)),
+        None if course is None else bearing_interval(v(course.lo), v(course.hi)),
+    )
+
+
 def in_bearing(bearing: float, start: float, width: float) -> bool:
     """A bearing in degrees lies in the half-open interval [start, start + width) modulo 360."""
     return width >= 360 or (bearing - start) % 360.0 < width
@@ -85,6 +117,75 @@ def contains(s: NumShape, p: Point) -> bool:
     return s.r0 <= r < s.r1 and in_bearing(
         math.degrees(math.atan2(left, a)) % 360.0, s.start, s.width
     )
+
+
+def region_contains(r: NumRegion, p: Point4) -> bool:
+    """Whether the 4-D point lies in the region: in its shape and its filters' intervals."""
+    if r.band is not None and not r.band[0] <= p[3] < r.band[1]:
+        return False
+    if r.course is not None and not in_bearing(p[2] % 360.0, *r.course):
+        return False
+    return contains(r.shape, (p[0], p[1]))
+
+
+def region_robustly(r: NumRegion, p: Point4, inside: bool) -> bool:
+    """The point and its close neighbours along each axis are all inside (or all outside)."""
+    out = [p]
+    for axis in range(4):
+        d = (1e-4 if axis == 2 else 1e-6) * max(1.0, abs(p[axis]))
+        for sign in (1.0, -1.0):
+            q = list(p)
+            q[axis] += sign * d
+            out.append((q[0], q[1], q[2], q[3]))
+    return all(region_contains(r, q) == inside for q in out)
+
+
+def region_empty_reason(r: NumRegion) -> tuple[str, bool] | None:
+    """Why a region contains no point (and whether a filter is why), or None."""
+    why = empty_reason(r.shape)
+    if why is not None:
+        return why, False
+    if r.band is not None and r.band[1] <= r.band[0]:
+        return f"the height band {_g(r.band[0])} .. {_g(r.band[1])} is empty", True
+    if r.course is not None and r.course[1] == 0:
+        return f"the course interval starting at {_g(r.course[0])} has zero width", True
+    return None
+
+
+def region_contained(s: NumRegion, t: NumRegion) -> bool | None:
+    """Closed form of ``s ⊆ t`` for nonempty regions; None where the shapes have none."""
+    shapes = contained(s.shape, t.shape)
+    if shapes is False:
+        return False
+    band = t.band is None or (
+        s.band is not None and t.band[0] <= s.band[0] and s.band[1] <= t.band[1]
+    )
+    course = t.course is None or (
+        s.course is not None
+        and _interval_within(NumSector(0, 1, *s.course), NumSector(0, 1, *t.course))
+    )
+    if not (band and course):
+        return False
+    return shapes
+
+
+def region_samples(r: NumRegion, free: tuple[tuple[float, ...], tuple[float, ...]]) -> list[Point4]:
+    """Interior points of a nonempty region; ``free``: the courses and heights to try where the
+    region has no filter."""
+    courses = (
+        free[0]
+        if r.course is None
+        else tuple((r.course[0] + f * r.course[1]) % 360.0 for f in FILTER_FRACTIONS)
+    )
+    ups = (
+        free[1]
+        if r.band is None
+        else tuple(r.band[0] + f * (r.band[1] - r.band[0]) for f in FILTER_FRACTIONS)
+    )
+    return [(a, lf, c, u) for c in courses for u in ups for a, lf in samples(r.shape)]
+
+
+FILTER_FRACTIONS = (0.5, 0.1, 0.9)
 
 
 def robustly(s: NumShape, p: Point, inside: bool) -> bool:
@@ -228,8 +329,54 @@ def _radial(r0: Term, r1: Term, sq: Term, margin: float) -> Term:
     return z3.And(z3.Or(lo <= 0, lo * lo <= sq), hi >= 0, sq <= hi * hi)
 
 
-def member(enc: Encoder, region: Region, a: Term, left: Term, margin: float = 0.0) -> Term:
-    """Z3: the point (a, left) lies in the region (see :func:`bearing_member` for the margin)."""
+Point4Terms = tuple[Term, Term, Term, Term]
+
+
+def domain(point: Point4Terms) -> Term:
+    """Z3: the point's course is a degree in [0, 360)."""
+    return z3.And(point[2] >= 0, point[2] < 360)
+
+
+def member(enc: Encoder, region: Region, point: Point4Terms, margin: float = 0.0) -> Term:
+    """Z3: the 4-D point lies in the region, in its shape and its filters' intervals (the margin,
+    as in :func:`bearing_member`, also applies to the height; a course takes 10⁻⁴ degrees)."""
+    terms = [shape_member(enc, region, point[0], point[1], margin)]
+    values = enc.valuation.values
+    for f in region.filters:
+        if f.quantity == "height":
+            lo, hi = enc.term(f.lo), enc.term(f.hi)
+            if margin == 0:
+                terms.append(z3.And(lo <= point[3], point[3] < hi))
+            else:
+                terms.append(z3.And(lo + num(margin) <= point[3], point[3] <= hi - num(margin)))
+        else:
+            start, width = bearing_interval(
+                float(evaluate(f.lo, Env(values))), float(evaluate(f.hi, Env(values)))
+            )
+            terms.append(
+                course_member(
+                    start, width, point[2], math.copysign(1e-4, margin) if margin else 0.0
+                )
+            )
+    return z3.And(*terms)
+
+
+def course_member(start: float, width: float, c: Term, margin: float) -> Term:
+    """Z3: a course c in [0, 360) lies in [start, start + width) modulo 360 (margin > 0 shrinks the
+    interval by that many degrees at both ends, margin < 0 grows it)."""
+    if width >= 360:
+        return z3.BoolVal(True)
+    if width == 0:
+        return z3.BoolVal(False)
+    lo, hi = num(start + margin), num(start + width - margin)
+    shifted = [c + k for k in (-360, 0, 360)]
+    if margin == 0:
+        return z3.Or(*(z3.And(lo <= x, x < hi) for x in shifted))
+    return z3.Or(*(z3.And(lo <= x, x <= hi) for x in shifted))
+
+
+def shape_member(enc: Encoder, region: Region, a: Term, left: Term, margin: float = 0.0) -> Term:
+    """Z3: the point (a, left) lies in the region's shape (see :func:`bearing_member`)."""
     shape, sq = region.shape, a * a + left * left
     if isinstance(shape, Box):
         a0, a1, l0, l1 = (enc.term(e) for e in (shape.a0, shape.a1, shape.l0, shape.l1))

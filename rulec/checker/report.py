@@ -73,7 +73,7 @@ def situation_json(
         "subevents": dict(step.subevents),
         "state": {s: step.state[s] for s in states},
         "events": events_at(model, sit, tag),
-        "witnesses": {r: {"ahead": p[0], "left": p[1]} for r, p in step.witnesses.items()},
+        "witnesses": {r: _point_json(model, p) for r, p in step.witnesses.items()},
     }
     if sit.symbolic:
         out["params"] = dict(sit.symbolic)
@@ -86,7 +86,7 @@ def situation_lines(
     """One step of a situation → detail lines: occupied regions with witness points, state,
     events, and the parameter values Z3 chose."""
     step = sit.steps[tag]
-    out = _witness_lines(step.subevents, step.witnesses)
+    out = _witness_lines(model, step.subevents, step.witnesses)
     if states:
         out += table(["state", "value"], [[s, number(step.state[s])] for s in states])
     shown = [f"{n} = {boolean(v)}" for n, v in events_at(model, sit, tag).items()]
@@ -114,11 +114,24 @@ def parameter_lines(model: Model, sit: Situation) -> list[str]:
     return [f"with {chosen}: the `require` constraints allow these values (defaults: {usual})"]
 
 
-def _witness_lines(subevents: dict[str, bool] | Any, witnesses: Any) -> list[str]:
+def _filtered(model: Model) -> list[tuple[int, str]]:
+    """The columns of witness points worth showing past (ahead, left): those regions filter."""
+    return [(j, q) for j, q in ((2, "course"), (3, "height")) if model.filters(q)]  # type: ignore[arg-type]
+
+
+def _point_json(model: Model, p: Any) -> dict[str, float]:
+    return {"ahead": p[0], "left": p[1]} | {q: p[j] for j, q in _filtered(model)}
+
+
+def _witness_lines(model: Model, subevents: dict[str, bool] | Any, witnesses: Any) -> list[str]:
     if not witnesses:
         return ["every region is empty"]
-    rows = [[r, number(p[0]), number(p[1])] for r, p in witnesses.items()]
-    out = table(["occupied", "ahead", "left"], rows)
+    extra = _filtered(model)
+    rows = [
+        [r, number(p[0]), number(p[1]), *(number(p[j]) for j, _ in extra)]
+        for r, p in witnesses.items()
+    ]
+    out = table(["occupied", "ahead", "left", *(q for _, q in extra)], rows)
     more = [r for r, v in subevents.items() if v and r not in witnesses]
     if more:
         out.append("the points above also lie in " + names(more, 8))
