@@ -190,8 +190,9 @@ def test_a_witness_avoids_the_empty_regions_or_names_what_covers_it(model: Model
     point = g.witness("B", ["A", "C"], values)
     assert isinstance(point, tuple)
     shapes = g.shapes_at(values)
-    assert geo.contains(shapes["B"], point) and not geo.contains(shapes["A"], point)
-    assert not geo.contains(shapes["C"], point)
+    assert geo.region_contains(shapes["B"], point)
+    assert not geo.region_contains(shapes["A"], point)
+    assert not geo.region_contains(shapes["C"], point)
     cover = g.witness("B", ["A", "C", "D"], values)
     assert isinstance(cover, Cover) and set(cover.by) == {"C", "D"}
 

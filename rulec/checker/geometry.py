@@ -160,9 +160,13 @@ def region_contained(s: NumRegion, t: NumRegion) -> bool | None:
     band = t.band is None or (
         s.band is not None and t.band[0] <= s.band[0] and s.band[1] <= t.band[1]
     )
-    course = t.course is None or (
-        s.course is not None
-        and _interval_within(NumSector(0, 1, *s.course), NumSector(0, 1, *t.course))
+    course = (
+        t.course is None
+        or t.course[1] >= 360
+        or (
+            s.course is not None
+            and _interval_within(NumSector(0, 1, *s.course), NumSector(0, 1, *t.course))
+        )
     )
     if not (band and course):
         return False
@@ -337,10 +341,24 @@ def domain(point: Point4Terms) -> Term:
     return z3.And(point[2] >= 0, point[2] < 360)
 
 
-def member(enc: Encoder, region: Region, point: Point4Terms, margin: float = 0.0) -> Term:
-    """Z3: the 4-D point lies in the region, in its shape and its filters' intervals (the margin,
-    as in :func:`bearing_member`, also applies to the height; a course takes 10⁻⁴ degrees)."""
-    terms = [shape_member(enc, region, point[0], point[1], margin)]
+def member(
+    enc: Encoder,
+    region: Region,
+    a: Term,
+    left: Term,
+    margin: float = 0.0,
+    course: Term | None = None,
+    up: Term | None = None,
+) -> Term:
+    """Z3: the point (a, left, course, up) lies in the region, in its shape and its filters'
+    intervals (the margin, as in :func:`bearing_member`, also applies to the height; a course takes
+    10⁻⁴ degrees). A region with filters needs the course and the height."""
+    terms = [shape_member(enc, region, a, left, margin)]
+    if region.filters and (course is None or up is None):
+        raise ValueError(
+            f"region `{region.name}` has filters: its points need a course and a height"
+        )
+    point = (a, left, course, up)
     values = enc.valuation.values
     for f in region.filters:
         if f.quantity == "height":

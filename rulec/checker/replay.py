@@ -80,7 +80,8 @@ class Replayer:
         core, snap = self.monitor.core, sit.steps[tag]
         if not snap.witnesses:
             return
-        where = np.array(list(snap.witnesses.values()), dtype=float).reshape(-1, 4)
+        # (ahead, left, course, up); a point of two coordinates has course and height 0
+        where = np.array([(*w, 0.0, 0.0)[:4] for w in snap.witnesses.values()], dtype=float)
         where[:, 2] = np.radians(where[:, 2])  # the checker's course is in degrees
         for region, inside in zip(snap.witnesses, core.in_regions(where, p), strict=True):
             hits = {n for n, v in zip(core.REGIONS, inside, strict=True) if v}

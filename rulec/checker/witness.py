@@ -63,7 +63,8 @@ class Geometry:
 
     def member(self, region: str, point: geo.Point4Terms, margin: float = 0.0) -> Term:
         """Z3: the point lies in the region (margin as in :func:`geometry.member`)."""
-        return geo.member(self.enc, self.model.regions[region], point, margin)
+        a, left, course, up = point
+        return geo.member(self.enc, self.model.regions[region], a, left, margin, course, up)
 
     def requires(self) -> list[Term]:
         return [self.enc.term(r.expr) for r in self.model.requires] + self.enc.side
