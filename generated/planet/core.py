@@ -720,7 +720,7 @@ def visibility(
 ) -> Array:
     """V (..., N_REGIONS): the observer can measure the whole of each region of the target.
 
-    Poses (..., 3), parameter rows (..., N_PARAMS); ``margin`` (...) is the error of the target's
+    Poses (..., POSE_COLUMNS), parameter rows (..., N_PARAMS); ``margin`` (...) is the error of the target's
     measured position (regions are placed at the measured pose). Never a false 1: the region must
     lie wholly inside the footprint, a disc of radius R around the observer (closed form: the
     farthest point of the region is at most R away) or, with a field of view, the sector of that

@@ -20,10 +20,14 @@ guards (one per rule), NM modes, K agents around, N samples per period::
     core.PARAMS (n_agent_types, NP)        core.param_rows(agents (B,)) -> (B, NP)
     core.param_row(agent="default", overrides=None) -> (NP,)   dependent params recomputed
     core.period(P), core.accuracy(P) -> (...)
-    core.in_regions(rel (..., 2), P (..., NP)) -> (..., NR) bool     rel = (ahead, left)
-    core.region_distances(rel, P) -> (..., NR)       distance to each region's boundary
+    core.in_regions(rel (..., REL_COLUMNS), P (..., NP)) -> (..., NR) bool
+        rel = (ahead, left[, course[, up]]), rulec.runtime.geometry.relative(pose, others)
+    core.in_shapes(rel, P) -> (..., NR)      the shapes alone
+    core.occupant_filters(rel, P) -> (passes (..., NR), known (..., NR))   height, course
+    core.region_distances(rel, P) -> (..., NR)       distance to each region's shape's boundary
     core.region_max_distances(o (..., 2), P) -> (..., NR)
-    core.subevents(pose (B, 3), others_xy (B, K, 2), others_mask (B, K), P (B, NP)) -> (B, NR)
+    core.subevents(pose (B, PC), others (B, K, c), others_mask (B, K), P (B, NP)) -> (B, NR)
+        others: positions (c = 2) or poses (x, y, heading[, altitude]), as the filters need
     core.conditions(Q (..., NS), P) -> (..., NX) bool
     core.conditions_known(Q_known (..., NS)) -> (..., NX) bool
     core.encode(S (..., NR), Q, P) -> (..., NE) bool                  the encoder φ
@@ -33,12 +37,13 @@ guards (one per rule), NM modes, K agents around, N samples per period::
     core.decode(mode, Q, P) -> (..., NU)     core.dynamics(Q, U, P) -> (..., NS)
     core.deriv(mode, Q, P) -> (..., NS)
     core.simulate(mode (...), Q0 (..., NS), P, substeps=20) -> (..., substeps+1, NS)   RK4
-    core.pose(Q, U, P) -> (..., 3)           core.pose_in_mode(mode, Q, P) -> (..., 3)
-    core.visibility(target_pose (..., 3), P_target, observer_pose (..., 3), P_observer,
+    core.pose(Q, U, P) -> (..., PC)          core.pose_in_mode(mode, Q, P) -> (..., PC)
+        PC = core.POSE_COLUMNS: x, y, heading[, altitude]
+    core.visibility(target_pose (..., PC), P_target, observer_pose (..., PC), P_observer,
                     margin=0.0) -> V (..., NR) bool
     core.footprint(P_observer) -> (R (...), fov (...))   sensor range, field of view
     core.measurable(observer_pose, P_observer, target_pose, P_target, xy (..., K, 2)) -> (..., K)
-    core.lower(target_pose (B, 3), P_target, V (B, NR), xy (B, K, 2), mask (B, K), margin)
+    core.lower(target_pose (B, PC), P_target, V (B, NR), xy (B, K, c), mask (B, K), margin)
         -> (x (B, NR), exact (B, NR))
     predictor.successors(M (B, NM), S_val (B, NR), S_known (B, NR), X_val (B, NX),
                          X_known (B, NX)) -> (possible (B, NM), forced (B, NM))
