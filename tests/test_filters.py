@@ -507,6 +507,11 @@ def test_checker_conflict_and_dead_rules_with_bands() -> None:
     # a and b together is possible: that rule is live
     assert ("dead-rule", 22) not in by_code
     assert not any(d.code == "internal-error" for d in found)
+    (conflict,) = [d for d in found if d.code == "conflict"]
+    assert conflict.counterexample is not None
+    points = conflict.counterexample["witnesses"]
+    assert -300 <= points["a"]["height"] < 300 <= points["b"]["height"] < 1000
+    assert set(points["a"]) == {"ahead", "left", "height"}  # no course column: nothing filters it
 
 
 # --- a vertically separated intruder ---------------------------------------------------------

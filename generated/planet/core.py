@@ -720,12 +720,13 @@ def visibility(
 ) -> Array:
     """V (..., N_REGIONS): the observer can measure the whole of each region of the target.
 
-    Poses (..., POSE_COLUMNS), parameter rows (..., N_PARAMS); ``margin`` (...) is the error of the target's
-    measured position (regions are placed at the measured pose). Never a false 1: the region must
-    lie wholly inside the footprint, a disc of radius R around the observer (closed form: the
-    farthest point of the region is at most R away) or, with a field of view, the sector of that
-    opening centred on the observer's heading (dense boundary sampling, each sample at least half
-    its gap inside; see rulec.runtime.geometry.inside_fov).
+    Poses (..., POSE_COLUMNS), parameter rows (..., N_PARAMS); ``margin`` (...) is the error of
+    the target's measured position (regions are placed at the measured pose). Never a false 1:
+    the region's shape must lie wholly inside the footprint, a disc of radius R around the
+    observer (closed form: the farthest point of the region is at most R away) or, with a field
+    of view, the sector of that opening centred on the observer's heading (dense boundary
+    sampling, each sample at least half its gap inside; see rulec.runtime.geometry.inside_fov).
+    The footprint holds every altitude: a filtered region is visible where its shape is.
     """
     tp, op = np.asarray(target_pose, dtype=float), np.asarray(observer_pose, dtype=float)
     o = _geo.to_body(tp, op[..., :2])
