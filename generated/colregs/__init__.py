@@ -20,20 +20,25 @@ conditions, NG guards = rules, NM modes; K agents around, N samples)::
     core.PARAMS (n_agent_types, NP); core.param_rows(agents) -> (B, NP)
     core.param_row(agent, overrides) -> (NP,)      dependent parameters recomputed
     core.period(P), core.accuracy(P) -> (...)
-    core.in_regions(rel (..., 2), P) -> (..., NR) bool        rel: (ahead, left) body frame
-    core.region_distances(rel, P) -> (..., NR)                distance to each boundary
-    core.subevents(pose (B, 3), others_xy (B, K, 2), others_mask (B, K), P) -> (B, NR) bool
+    core.in_regions(rel (..., REL_COLUMNS), P) -> (..., NR) bool
+        rel: (ahead, left[, course[, up]]) relative to the agent (runtime.geometry.relative)
+    core.in_shapes(rel, P) -> (..., NR); core.occupant_filters(rel, P) -> (passes, known)
+    core.region_distances(rel, P) -> (..., NR)                distance to each shape's boundary
+    core.subevents(pose (B, PC), others (B, K, c), others_mask (B, K), P) -> (B, NR) bool
+        others: positions (c = 2) or poses (x, y, heading[, altitude]) as the filters need
     core.conditions(Q (..., NS), P) -> (..., NX) bool; core.conditions_known(Q_known) -> (..., NX)
     core.encode(S (..., NR), Q, P) -> (..., NE) bool          the encoder phi
     core.guards(S, Q, P) -> (..., NG) bool; core.delta(mode (...), G) -> (...) int
     core.step(mode, S, Q, P) -> (...)                         delta(mode, guards(S, Q, P))
     core.decode(mode, Q, P) -> (..., NU); core.dynamics(Q, U, P) -> (..., NS)
     core.simulate(mode (...), Q0 (..., NS), P, substeps=20) -> (..., substeps + 1, NS)  RK4
-    core.pose(Q, U, P) -> (..., 3); core.pose_in_mode(mode, Q, P) -> (..., 3)
+    core.pose(Q, U, P) -> (..., PC); core.pose_in_mode(mode, Q, P) -> (..., PC)
+        PC = POSE_COLUMNS: x, y, heading[, altitude]
     core.visibility(target_pose, P_target, observer_pose, P_observer, margin) -> (..., NR) bool
     core.footprint(P_observer) -> (R, fov)                    with `visibility { sensor ... }`
     core.measurable(observer_pose, P_observer, target_pose, P_target, xy (..., K, 2)) -> (..., K)
-    core.lower(target_pose, P_target, V, xy (B, K, 2), mask (B, K), margin) -> (x, exact) (B, NR)
+    core.lower(target_pose, P_target, V, xy (B, K, c), mask (B, K), margin) -> (x, exact) (B, NR)
+        xy: measured positions or poses; NaN or a missing column: not measured
     predictor.successors(M (B, NM), S_val, S_known (B, NR), X_val, X_known (B, NX))
         -> (possible, forced) (B, NM) bool                    exact upper approximation
     predictor.successors_q(M, S_val, S_known, Q, Q_known (B, NS), P) -> (possible, forced)

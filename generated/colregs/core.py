@@ -49,6 +49,8 @@ RULE_SOURCES = (
 RULE_TARGETS = (1, 2, 0)
 VISIBILITY = "sensor"
 SUBSTEPS = 20
+POSE_COLUMNS = 3  # x, y, heading
+REL_COLUMNS = 2  # in_regions reads ahead, left
 
 N_PARAMS, N_STATES, N_INPUTS = 8, 4, 2
 N_REGIONS, N_EVENTS, N_MODES = 5, 3, 3
@@ -124,8 +126,11 @@ def accuracy(P: Array) -> Array:
 # --- regions and sub-events ---------------------------------------------------------------------
 
 
-def in_regions(rel: Array, P: Array) -> Array:
-    """Points (..., 2) in the body frame (ahead, left) -> inside each region (..., N_REGIONS)."""
+def in_shapes(rel: Array, P: Array) -> Array:
+    """Points (..., 2) in the body frame (ahead, left) -> in each region's shape (..., N_REGIONS).
+
+    The shapes alone: a region's occupant filters (``occupant_filters``) are not read.
+    """
     shape = _num.batch_shape(rel, P)
     with np.errstate(all="ignore"):
         out = np.empty((*shape, 5), dtype=bool)
@@ -140,6 +145,31 @@ def in_regions(rel: Array, P: Array) -> Array:
         # RING rulesets/colregs.rules:85: sector(range d_risk .. d_clear, bearing 0 .. 360)
         out[..., 4] = _geo.sector_contains(rel, P[..., 0], P[..., 1], 0.0, 360.0)
     return out
+
+
+def occupant_filters(rel: Array, P: Array) -> tuple[Array, Array]:
+    """Relative points (..., n) (ahead, left[, course[, up]]) -> (passes, known) (..., N_REGIONS).
+
+    ``passes``: the point's course and height are in every interval of the region's filters
+    (True for a region without filters); ``known``: the quantities those filters read are
+    measured (given and not NaN). A column that ``rel`` does not have is not measured.
+    """
+    shape = _num.batch_shape(rel, P)
+    with np.errstate(all="ignore"):
+        passes = np.ones((*shape, 5), dtype=bool)
+        known = np.ones((*shape, 5), dtype=bool)
+    return passes, known
+
+
+def in_regions(rel: Array, P: Array) -> Array:
+    """Relative points (..., REL_COLUMNS) -> inside each region (..., N_REGIONS).
+
+    ``rel`` is (ahead, left[, course[, up]]) (rulec.runtime.geometry.relative): in the shape and
+    in every filter's interval. A ruleset whose regions filter occupants needs the columns they
+    read (REL_COLUMNS); extra columns are ignored.
+    """
+    _geo.require_columns(rel, REL_COLUMNS)
+    return in_shapes(rel, P) & occupant_filters(rel, P)[0]
 
 
 def region_distances(rel: Array, P: Array) -> Array:
@@ -195,12 +225,14 @@ def region_boundaries(P: Array) -> list[tuple[Array, Array]]:
     return out
 
 
-def subevents(pose: Array, others_xy: Array, others_mask: Array, P: Array) -> Array:
-    """Sub-events s(t_k) (B, N_REGIONS) of agents at pose (B, 3) among others (B, K, 2).
+def subevents(pose: Array, others: Array, others_mask: Array, P: Array) -> Array:
+    """Sub-events s(t_k) (B, N_REGIONS) of agents at pose (B, POSE_COLUMNS) among others.
 
-    ``others_mask`` (B, K) says which of the K slots hold another agent (not the agent itself).
+    ``others`` (B, K, c): the others' positions (c = 2) or poses (x, y, heading[, altitude]), as
+    many columns as the regions' filters read (REL_COLUMNS); ``others_mask`` (B, K) says which of
+    the K slots hold another agent (not the agent itself).
     """
-    rel = _geo.to_body(np.asarray(pose, dtype=float)[..., None, :], others_xy)
+    rel = _geo.relative(np.asarray(pose, dtype=float)[..., None, :], others)
     inside = in_regions(rel, np.asarray(P)[..., None, :])
     return np.any(inside & np.asarray(others_mask, dtype=bool)[..., None], axis=-2)
 
@@ -377,7 +409,7 @@ def simulate(mode: Array, Q0: Array, P: Array, substeps: int = SUBSTEPS) -> Arra
 
 
 def pose(Q: Array, U: Array, P: Array) -> Array:
-    """States and inputs -> poses (..., 3): x, y, heading."""
+    """States and inputs -> poses (..., POSE_COLUMNS): x, y, heading[, altitude]."""
     shape = _num.batch_shape(Q, U, P)
     with np.errstate(all="ignore"):
         out = np.empty((*shape, 3), dtype=float)
@@ -391,7 +423,7 @@ def pose(Q: Array, U: Array, P: Array) -> Array:
 
 
 def pose_in_mode(mode: Array, Q: Array, P: Array) -> Array:
-    """Poses (..., 3) with the inputs of ``mode``'s decoder (at t_k: the previous mode)."""
+    """Poses (..., POSE_COLUMNS) with the inputs of ``mode``'s decoder (at t_k: the mode before)."""
     return pose(Q, decode(mode, Q, P), P)
 
 
@@ -539,12 +571,13 @@ def visibility(
 ) -> Array:
     """V (..., N_REGIONS): the observer can measure the whole of each region of the target.
 
-    Poses (..., 3), parameter rows (..., N_PARAMS); ``margin`` (...) is the error of the target's
-    measured position (regions are placed at the measured pose). Never a false 1: the region must
-    lie wholly inside the footprint, a disc of radius R around the observer (closed form: the
-    farthest point of the region is at most R away) or, with a field of view, the sector of that
-    opening centred on the observer's heading (dense boundary sampling, each sample at least half
-    its gap inside; see rulec.runtime.geometry.inside_fov).
+    Poses (..., POSE_COLUMNS), parameter rows (..., N_PARAMS); ``margin`` (...) is the error of
+    the target's measured position (regions are placed at the measured pose). Never a false 1:
+    the region's shape must lie wholly inside the footprint, a disc of radius R around the
+    observer (closed form: the farthest point of the region is at most R away) or, with a field
+    of view, the sector of that opening centred on the observer's heading (dense boundary
+    sampling, each sample at least half its gap inside; see rulec.runtime.geometry.inside_fov).
+    The footprint holds every altitude: a filtered region is visible where its shape is.
     """
     tp, op = np.asarray(target_pose, dtype=float), np.asarray(observer_pose, dtype=float)
     o = _geo.to_body(tp, op[..., :2])
@@ -581,20 +614,28 @@ def lower(
 ) -> tuple[Array, Array]:
     """Lower approximation of a target's sub-events from measured agents -> (x, exact).
 
-    ``xy`` (B, K, 2): measured positions of the agents other than the target (the observer
+    ``target_pose`` (B, POSE_COLUMNS) as measured; ``xy`` (B, K, c): measured positions (c = 2)
+    or poses (x, y, heading[, altitude]) of the agents other than the target (the observer
     itself included), ``mask`` (B, K) which slots are used, ``margin`` (B,) or (B, K) the noise
-    margin. An agent closer than the margin to a region's boundary counts as inside no region it
-    straddles and makes them inexact. x (B, N_REGIONS) is never a false 1; ``exact`` = V and no
-    straddler: there x equals the true sub-event.
+    margin of positions (headings and altitudes are measured exactly; NaN or a missing column:
+    not measured). An agent closer than the margin to a region's boundary counts as inside no
+    region it straddles and makes them inexact, unless a filter it surely fails excludes it; an
+    agent in a region's shape whose filtered quantities are not measured counts as inside none
+    and makes the region inexact. x (B, N_REGIONS) is never a false 1; ``exact`` = V and no
+    straddler, no unmeasured occupant: there x equals the true sub-event.
     """
     tp = np.asarray(target_pose, dtype=float)
     Pt = np.asarray(P_target, dtype=float)[..., None, :]
-    rel = _geo.to_body(tp[..., None, :], xy)
+    rel = _geo.relative(tp[..., None, :], xy)
     used = np.asarray(mask, dtype=bool)
     m = np.broadcast_to(np.asarray(margin, dtype=float), used.shape)[..., None]
-    near = (region_distances(rel, Pt) < m) & used[..., None]
-    inside = in_regions(rel, Pt) & used[..., None] & ~near
-    return np.any(inside, axis=-2), np.asarray(V, dtype=bool) & ~np.any(near, axis=-2)
+    passes, known = occupant_filters(rel, Pt)
+    may = used[..., None] & (passes | ~known)
+    near = (region_distances(rel, Pt) < m) & may
+    in_shape = in_shapes(rel, Pt) & may & ~near
+    inside = in_shape & passes
+    unsure = near | (in_shape & ~known)
+    return np.any(inside, axis=-2), np.asarray(V, dtype=bool) & ~np.any(unsure, axis=-2)
 
 
 # --- prediction and verification ----------------------------------------------------------------
