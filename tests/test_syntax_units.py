@@ -225,6 +225,13 @@ def test_a_bearing_with_a_unit_is_converted_to_degrees() -> None:
     assert ex.unparse(shape.b1) == "45" and _value(shape.b1, m) == 45.0  # exactly the degrees
     plain = _model(BASE + "region s = sector(range 0 .. r, bearing 10 .. 45)\n").regions["s"]
     assert isinstance(plain.shape, ir.Sector) and _value(plain.shape.b1, m) == 45.0
+    src = BASE + "region s = sector(range 0 .. r, bearing atan2(1, 1) .. 2 * sin(1) + 1 ft / 1 m)\n"
+    unitless = _model(src).regions["s"].shape
+    assert isinstance(
+        unitless, ir.Sector
+    )  # no unit, so degrees as written; a ratio of lengths: radians
+    assert ex.unparse(unitless.b0) == "atan2(1, 1)"
+    assert ex.unparse(unitless.b1) == "(2 * sin(1) + 1 ft / 1 m) * 180 / pi"
 
 
 def test_a_bearing_converted_by_hand_keeps_its_meaning() -> None:
@@ -758,3 +765,22 @@ def test_fractional_dimensions_print_as_fractions() -> None:
     from rulec.units import LENGTH, describe
 
     assert describe(LENGTH ** Fraction(1, 2)) == "a quantity in m^(1/2)"
+
+
+def test_the_two_ends_of_a_range_need_one_dimension() -> None:
+    """`Dimensions.ends`, for a range whose slot takes any dimension (a law's `a .. b`)."""
+    from rulec.model.dimensions import Dimensions
+
+    found: list[tuple[str, str | None]] = []
+    dims = Dimensions(lambda msg, span, hint: found.append((msg, hint)))
+    lo, hi, bare = (ex.Num(_SPAN, 1.0, t, u) for t, u in (("1 NM", "NM"), ("2 s", "s"), ("3", "")))
+    for a, b in ((lo, lo), (lo, bare), (bare, hi)):
+        dims.ends(a, dims.of(a), b, dims.of(b), "`turn`")
+    assert found == []
+    dims.ends(lo, dims.of(lo), hi, dims.of(hi), "`turn`")
+    assert found == [
+        (
+            "the `turn` range `1 NM .. 2 s` runs from a length to a time",
+            "both ends of a range need one dimension",
+        )
+    ]

@@ -662,7 +662,6 @@ def _build_regions(a: Analysis) -> dict[str, ir.Region]:
         def ends(lo: ex.Expr, hi: ex.Expr, word: str, want: Dim) -> tuple[ex.Expr, ex.Expr]:
             slot = (want, f"a `{word}` bound")
             (e0, q0), (e1, q1) = (_resolve_q(a, e, C_CONST, slot=slot) for e in (lo, hi))
-            a.dims.ends(e0, q0, e1, q1, f"`{word}`")
             return (_bearing(e0, q0), _bearing(e1, q1)) if want is ANGLE else (e0, e1)
 
         if isinstance(s, ast.Sector):

@@ -174,7 +174,8 @@ class Dimensions:
         return None
 
     def ends(self, lo: ex.Expr, q_lo: Quantity, hi: ex.Expr, q_hi: Quantity, what: str) -> None:
-        """The two ends of a range `lo .. hi` need one dimension."""
+        """The two ends of a range `lo .. hi` need one dimension (in a slot of its own dimension,
+        as a region's, each end's check implies it; this is for ranges of any dimension)."""
         if not fits(q_lo, q_hi):
             msg = (
                 f"the {what} range `{_text(lo)} .. {_text(hi)}` runs from {describe(q_lo)} to "
