@@ -674,17 +674,35 @@ BASIC: list[Dims] = sorted(LEAVES)
 
 
 @st.composite
+def _leaf(draw: Any, dims: Dims) -> tuple[str, str]:
+    unit = draw(st.sampled_from(LEAVES[dims]))
+    number = draw(st.sampled_from(["1", "2.5", "0.75", "12", "3e2", "1e-2", "360"]))
+    return f"{number} {unit}", repr(float(number) * SI[unit][0])
+
+
+@st.composite
+def _product_of_leaves(draw: Any, dims: Dims) -> tuple[str, str]:
+    """A dimension no unit has (`m^2`, `1/s`, a number) as a product of numbers with units."""
+    text, si = "1", "1.0"
+    for axis, base in enumerate([(1, 0, 0), (0, 1, 0), (0, 0, 1)]):
+        for _ in range(abs(dims[axis])):
+            leaf, leaf_si = draw(_leaf(base))
+            op = "*" if dims[axis] > 0 else "/"
+            text, si = f"({text} {op} {leaf})", f"({si} {op} {leaf_si})"
+    return text, si
+
+
+@st.composite
 def quantities(draw: Any, dims: Dims, depth: int = 3) -> tuple[str, str]:
     """An expression of dimension ``dims``: (with units, with SI numbers written by hand)."""
-    kinds = ["leaf"] if depth == 0 else ["leaf", "add", "mul", "div", "neg", "fn", "sqrt", "if"]
+    if depth <= 0 and dims not in LEAVES:
+        return draw(_product_of_leaves(dims))
+    kinds = ["leaf"] if depth <= 0 else ["leaf", "add", "mul", "div", "neg", "fn", "sqrt", "if"]
     if dims not in LEAVES:
-        kinds = [k for k in kinds if k != "leaf"] or ["mul"]
+        kinds.remove("leaf")
     kind = draw(st.sampled_from(kinds))
     if kind == "leaf":
-        unit = draw(st.sampled_from(LEAVES[dims]))
-        number = draw(st.sampled_from(["1", "2.5", "0.75", "12", "3e2", "1e-2", "360"]))
-        si = float(number) * SI[unit][0]
-        return f"{number} {unit}", repr(si)
+        return draw(_leaf(dims))
     if kind == "add":
         (a, a_si), (b, b_si) = draw(quantities(dims, depth - 1)), draw(quantities(dims, depth - 1))
         op = draw(st.sampled_from(["+", "-"]))
@@ -725,7 +743,7 @@ def _evaluate(text: str) -> float:
     return fe.model.agents["default"].values["p"]
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(BASIC).flatmap(lambda d: quantities(d)))
 def test_an_expression_with_units_is_the_expression_in_si(pair: tuple[str, str]) -> None:
     with_units, in_si = pair
@@ -738,7 +756,7 @@ def _fits(a: Dims, b: Dims) -> bool:
     return a[:2] == b[:2]  # radians are dimensionless
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     st.sampled_from([(a, b) for a in BASIC for b in BASIC]).flatmap(
         lambda ab: st.tuples(st.just(ab), quantities(ab[0], 2), quantities(ab[1], 2))
