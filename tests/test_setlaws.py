@@ -654,6 +654,7 @@ def test_indistinguishable_with_a_set_is_a_real_witness(unicycle: tuple[Model, A
     assert ("Hold", "Free") in found
     d = found["Hold", "Free"]
     assert "reachable set" in d.message
+    assert "kept up, `Free` flown for `Hold` is not flagged within 20 periods" in d.message
     q = np.array([[d.counterexample["state"][s] for s in model.state_names]])
     P = core.param_rows(["default"])
     explained = []

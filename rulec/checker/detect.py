@@ -281,11 +281,13 @@ def search(
             out.setdefault((a, b), []).append(res)
             rows = np.flatnonzero(within & mine)
             follow = rows[np.argsort(sep[rows])][:FOLLOW]
-            jobs += [
-                (res, m, f, follow)
-                for m, f in ((a, b), (b, a))
-                if modes[m] in reachable[agent] and not sets.involves(a, b)
-            ]
+            for m, f in ((a, b), (b, a)):
+                if modes[m] not in reachable[agent]:
+                    continue
+                if not sets.involves(a, b):
+                    jobs.append((res, m, f, follow))
+                elif (mine_rows := sets.deviating(m, f, follow, acc)).size:
+                    res.flagged[m, f] = _latest(sets.follow(m, f, mine_rows, acc[mine_rows]))
     if jobs:
         _follow(core, p, acc, jobs)
     return out
@@ -308,6 +310,9 @@ class SetSearch:
         self.set_valued = np.asarray(core.SET_VALUED, dtype=bool)
         self._flights: dict[int, list[tuple[Array, Array, Array]]] = {}
         self._boxes: dict[int, tuple[Array, Array]] = {}
+        # (rules, flown) → per state the least distance of a deviating path of flown from the
+        # explanation of rules, and which of flown's paths gives it
+        self._best: dict[tuple[int, int], tuple[Array, NDArray[np.int64]]] = {}
 
     def involves(self, a: int, b: int) -> bool:
         return bool(self.set_valued[a] or self.set_valued[b])
@@ -318,13 +323,52 @@ class SetSearch:
         n = self.p.states.shape[0]
         sep = np.full(n, np.inf)
         for chosen, flown in ((a, b), (b, a)):
-            for samples, xy, u in self.flights(flown):
+            best, which = np.full(n, np.inf), np.zeros(n, dtype=np.int64)
+            for v, (samples, xy, u) in enumerate(self.flights(flown)):
                 counted = self._outside(chosen, samples[:, :-1], u)
                 d = self._explained(chosen, xy)
-                ok = counted & np.isfinite(d)
-                sep = np.where(ok, np.minimum(sep, d), sep)
+                ok = counted & np.isfinite(d) & (d < best)
+                best, which = np.where(ok, d, best), np.where(ok, v, which)
+            self._best[chosen, flown] = (best, which)
+            sep = np.minimum(sep, best)
         counted_any = np.isfinite(sep)
         return sep, counted_any
+
+    def deviating(
+        self, rules: int, flown: int, rows: NDArray[np.int64], acc: Array
+    ) -> NDArray[np.int64]:
+        """The rows (of ``rows``) from which a path of ``flown`` deviating from ``rules``'s law
+        all period stays within ``rules``'s explanation."""
+        best, _ = self._best[rules, flown]
+        out: NDArray[np.int64] = rows[best[rows] <= acc[rows]]
+        return out
+
+    def follow(
+        self, rules: int, flown: int, rows: NDArray[np.int64], acc: Array
+    ) -> NDArray[np.int64]:
+        """Kept up: from ``rows`` (K,), the robot keeps flying the path of ``flown`` closest to
+        ``rules``'s explanation (the same corner, period after period) while the rules keep
+        choosing ``rules``; the monitors explain each period from its start → (K,) the period,
+        counting from 1, in which the deviation is first flagged; 0: not within PERSIST."""
+        _, which = self._best[rules, flown]
+        variants = self.variants(flown)
+        P = self.p.params[rows]
+        flights = self.flights(flown)
+        q = np.stack([flights[int(which[i])][0][i, -1] for i in rows]) if rows.size else P[:, :0]
+        flagged = np.zeros(rows.size, dtype=np.int64)
+        for k in range(2, PERSIST + 1):
+            if flagged.all():
+                break
+            samples = np.empty((rows.size, self.p.samples.shape[-2], q.shape[-1]))
+            xy = np.empty((rows.size, self.p.samples.shape[-2], 2))
+            for v in np.unique(which[rows]).tolist():
+                part = which[rows] == v
+                got = self._fly_states(flown, variants[v], q[part], P[part])
+                samples[part], xy[part] = got[0], got[1]
+            d = self._explained_from(rules, q, P, xy)
+            flagged[(flagged == 0) & (d > acc)] = k
+            q = samples[:, -1]
+        return flagged
 
     def flights(self, m: int) -> list[tuple[Array, Array, Array]]:
         """The paths mode m flies: (samples (N, S + 1, NS), positions (N, S + 1, 2), inputs
@@ -334,15 +378,22 @@ class SetSearch:
                 p = self.p
                 self._flights[m] = [(p.samples[:, m], p.positions[:, m], p.inputs(m, m))]
             else:
-                self._flights[m] = [self._fly(m, r) for r in self._corners(m)]
+                P = self.p.params
+                self._flights[m] = [
+                    self._fly_states(m, r, self.p.states, P) for r in self.variants(m)
+                ]
         return self._flights[m]
 
-    def _corners(self, m: int) -> list[Array]:
+    def variants(self, m: int) -> list[Array | None]:
+        """Per flown path of m: where each input sits between its bounds, None for a fixed law."""
+        return self._corners(m) if self.set_valued[m] else [None]
+
+    def _corners(self, m: int) -> list[Array | None]:
         """Where each input sits between its bounds (0: lower, 1: upper) for each flown path."""
         nu = int(self.core.N_INPUTS)
         mid = np.full(nu, 0.5)
         bounded = [int(i) for i in np.flatnonzero(np.asarray(self.core.BOUNDED)[m])]
-        out = [mid]
+        out: list[Array | None] = [mid]
         for k in range(2 ** min(len(bounded), CORNERS)):
             r = mid.copy()
             for j, i in enumerate(bounded[:CORNERS]):
@@ -355,19 +406,30 @@ class SetSearch:
             lo, hi = self.core.ilaw(np.full(q.shape[:-1], m), q, q, P)
             return np.asarray(lo + r * (hi - lo), dtype=float)
 
-    def _fly(self, m: int, r: Array) -> tuple[Array, Array, Array]:
-        core, p = self.core, self.p
-        P = p.params
-        steps = p.samples.shape[-2] - 1
+    def _fly_states(
+        self, m: int, r: Array | None, Q: Array, P: Array
+    ) -> tuple[Array, Array, Array]:
+        """One period of m from states Q (K, NS): its law's path (r None) or the path with each
+        input at fraction r between its bounds → samples, positions, inputs before each sample."""
+        core = self.core
+        steps = self.p.samples.shape[-2] - 1
         mode = np.full(P.shape[0], m)
+        if r is None:
+            with np.errstate(all="ignore"):
+                samples = np.asarray(core.simulate(mode, Q, P, steps), dtype=float)
+                u = np.asarray(
+                    core.decode(mode[:, None], samples[:, :-1], P[:, None, :]), dtype=float
+                )
+        else:
+            law = r
 
-        def f(q: Array) -> Array:
-            return np.asarray(core.dynamics(q, self._law(m, q, P, r), P), dtype=float)
+            def f(q: Array) -> Array:
+                return np.asarray(core.dynamics(q, self._law(m, q, P, law), P), dtype=float)
 
-        samples = rk4(f, p.states, np.asarray(core.period(P)) / steps, steps)
+            samples = rk4(f, Q, np.asarray(core.period(P)) / steps, steps)
+            u = self._law(m, samples[:, :-1], P[:, None, :], law)
         with np.errstate(all="ignore"):
             xy = np.asarray(core.positions(mode[:, None], samples, P[:, None, :]), dtype=float)
-        u = self._law(m, samples[:, :-1], P[:, None, :], r)
         return samples, xy, u
 
     def _outside(self, m: int, q: Array, u: Array) -> NDArray[np.bool_]:
@@ -378,6 +440,18 @@ class SetSearch:
             tol = 1e-12 * (1.0 + np.maximum(np.abs(lo), np.abs(hi)))
             out = np.any((u < lo - tol) | (u > hi + tol), axis=-1)
         return np.asarray(np.all(out, axis=-1))
+
+    def _explained_from(self, m: int, Q: Array, P: Array, xy: Array) -> Array:
+        """(K,): how far paths xy (K, S + 1, 2) are from m's explanation from states Q (K, NS)."""
+        steps = self.p.samples.shape[-2] - 1
+        mode = np.full(Q.shape[0], m)
+        with np.errstate(all="ignore"):
+            if self.set_valued[m]:
+                lo, hi = self.core.position_boxes(mode, Q, Q, P, steps)
+                return np.asarray(box_distance(lo, hi, xy), dtype=float)
+            samples = self.core.simulate(mode, Q, P, steps)
+            own = self.core.positions(mode[:, None], samples, P[:, None, :])
+        return _distance(np.asarray(own, dtype=float), xy)
 
     def _explained(self, m: int, xy: Array) -> Array:
         """(N,): how far paths xy (N, S + 1, 2) are from m's explanation from the same states."""
