@@ -585,7 +585,14 @@ LAW_ERRORS = {
         ("type", 9, 25),
         "the pose's heading reads input `turn`, which mode `Hold` bounds by an interval: the pose "
         "must be known from the state",
-        "make what `turn` steers a state, e.g. `der psi = turn`",
+        "make the pose read a state that `turn` drives instead (`der STATE = ... turn ...`)",
+    ),
+    "altitude reads a bounded input": (
+        _edit("pose x, y heading psi", "pose x, y heading psi altitude 1 m + v * 1 m"),
+        ("type", 9, 38),
+        "the pose's altitude reads input `v`, which mode `Hold` bounds by an interval: the pose "
+        "must be known from the state",
+        "make the pose read a state that `v` drives instead (`der STATE = ... v ...`)",
     ),
     "bound of another dimension": (
         _edit("turn in -w .. w", "turn in -w .. 3 m"),

@@ -54,7 +54,9 @@ def check_structure(a: Analysis, model: ir.Model) -> None:
                 )
     bounded = bounded_inputs(model)
     pose = model.pose
-    for what, e in (("x", pose.x), ("y", pose.y), ("heading", pose.heading)):
+    parts = [("x", pose.x), ("y", pose.y), ("heading", pose.heading)]
+    parts += [("altitude", pose.altitude)] if pose.altitude is not None else []
+    for what, e in parts:
         for r in ex.refs(e, "input"):
             if r.name in bounded:
                 a.error(
@@ -62,7 +64,8 @@ def check_structure(a: Analysis, model: ir.Model) -> None:
                     f"the pose's {what} reads input `{r.name}`, which mode `{bounded[r.name]}` "
                     "bounds by an interval: the pose must be known from the state",
                     r.span,
-                    f"make what `{r.name}` steers a state, e.g. `der psi = {r.name}`",
+                    f"make the pose read a state that `{r.name}` drives instead "
+                    f"(`der STATE = ... {r.name} ...`)",
                 )
 
 
