@@ -276,6 +276,33 @@ def test_speed_input_paths_lie_in_the_boxes(speed: tuple[Model, Any], seed: int)
         assert _outside(paths, lo, hi) <= 0.0, (mode, q0)
 
 
+# A stopped vehicle (v = 0) or one heading along an axis starts with a derivative of no width in
+# x or y; the a-priori enclosure once widened every state of a failing row, the speed with the
+# position, so the position's sweep grew as fast as its box and the box became the whole line.
+DEGENERATE = [
+    np.array([0.0, 0.0, 0.3, 0.0]),
+    np.array([0.0, 0.0, 0.0, 5.0]),
+    np.array([0.0, 0.0, np.pi / 2, 0.5]),
+]
+
+
+@pytest.mark.parametrize("start", range(len(DEGENERATE)))
+def test_a_derivative_of_no_width_still_gives_bounded_boxes(
+    speed: tuple[Model, Any], start: int
+) -> None:
+    model, core = speed
+    q0 = DEGENERATE[start]
+    for mode in model.modes:
+        lo, hi = _boxes(core, model, mode, q0)
+        assert np.all(np.isfinite(lo) & np.isfinite(hi)), (mode, q0)
+        # bounded by the motion the bounds allow: |v| <= v0 + amax * period, over a period
+        reach = (q0[3] + 5 * 2.0) * 2.0
+        assert np.all(np.abs(hi[:, :2] - q0[:2]) <= reach + 1e-6), (mode, q0)
+        assert np.all(np.abs(lo[:, :2] - q0[:2]) <= reach + 1e-6), (mode, q0)
+        paths = sampled_paths(model, mode, q0, 60, seed=start)
+        assert _outside(paths, lo, hi) <= 0.0, (mode, q0)
+
+
 def test_a_cooperative_path_is_never_misbehaving(unicycle: tuple[Model, Any]) -> None:
     """The measured path of every sampled signal is verified: its distance to the boxes is 0."""
     model, core = unicycle

@@ -65,12 +65,14 @@ def _a_priori(
     for _ in range(TRIES):
         f_lo, f_hi = (np.asarray(v, dtype=np.float64) for v in field(b_lo, b_hi))
         e_lo, e_hi = _sweep(lo, hi, s, f_lo, f_hi)
-        ok = np.all((e_lo >= b_lo) & (e_hi <= b_hi), axis=-1)
-        if ok.all():
+        held = (e_lo >= b_lo) & (e_hi <= b_hi)  # per state: its sweep within its bounds
+        if held.all():
             return b_lo, b_hi, f_lo, f_hi
+        # widen only the states whose sweep left B: widening the others too (a speed that the
+        # position's derivative reads) widens that sweep as fast as B, and the test never holds
         grow = _inflate(np.minimum(b_lo, e_lo), np.maximum(b_hi, e_hi), base)
-        b_lo = np.where(ok[..., None], b_lo, grow[0])
-        b_hi = np.where(ok[..., None], b_hi, grow[1])
+        b_lo = np.where(held, b_lo, grow[0])
+        b_hi = np.where(held, b_hi, grow[1])
     f_lo, f_hi = (np.asarray(v, dtype=np.float64) for v in field(b_lo, b_hi))
     e_lo, e_hi = _sweep(lo, hi, s, f_lo, f_hi)
     ok = np.all((e_lo >= b_lo) & (e_hi <= b_hi), axis=-1)[..., None]
