@@ -363,7 +363,8 @@ def step(mode: Array, S: Array, Q: Array, P: Array) -> Array:
 
 
 def _decode_Cruise(Q: Array, P: Array) -> Array:
-    """Decoder G of mode Cruise (rulesets/example1.rules:32): states -> inputs (..., N_INPUTS)."""
+    """Decoder G of mode Cruise (rulesets/example1.rules:32):
+    states -> inputs (..., N_INPUTS)."""
     shape = _num.batch_shape(Q, P)
     with np.errstate(all="ignore"):
         out = np.empty((*shape, 1), dtype=float)
@@ -373,7 +374,8 @@ def _decode_Cruise(Q: Array, P: Array) -> Array:
 
 
 def _decode_Left(Q: Array, P: Array) -> Array:
-    """Decoder G of mode Left (rulesets/example1.rules:33): states -> inputs (..., N_INPUTS)."""
+    """Decoder G of mode Left (rulesets/example1.rules:33):
+    states -> inputs (..., N_INPUTS)."""
     shape = _num.batch_shape(Q, P)
     with np.errstate(all="ignore"):
         # let offset rulesets/example1.rules:17
@@ -388,7 +390,8 @@ def _decode_Left(Q: Array, P: Array) -> Array:
 
 
 def _decode_Right(Q: Array, P: Array) -> Array:
-    """Decoder G of mode Right (rulesets/example1.rules:34): states -> inputs (..., N_INPUTS)."""
+    """Decoder G of mode Right (rulesets/example1.rules:34):
+    states -> inputs (..., N_INPUTS)."""
     shape = _num.batch_shape(Q, P)
     with np.errstate(all="ignore"):
         # let offset rulesets/example1.rules:17
@@ -474,7 +477,8 @@ SET_VALUED.flags.writeable = False
 
 
 def _ilaw_Cruise(Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
-    """Law of mode Cruise (rulesets/example1.rules:32) over a box of states -> input intervals."""
+    """Law of mode Cruise (rulesets/example1.rules:32):
+    a box of states -> input intervals."""
     shape = _num.batch_shape(Xlo, P)
     with np.errstate(all="ignore"):
         lo = np.empty((*shape, 1))
@@ -485,7 +489,8 @@ def _ilaw_Cruise(Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
 
 
 def _ilaw_Left(Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
-    """Law of mode Left (rulesets/example1.rules:33) over a box of states -> input intervals."""
+    """Law of mode Left (rulesets/example1.rules:33):
+    a box of states -> input intervals."""
     shape = _num.batch_shape(Xlo, P)
     with np.errstate(all="ignore"):
         # let offset rulesets/example1.rules:17
@@ -511,7 +516,8 @@ def _ilaw_Left(Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
 
 
 def _ilaw_Right(Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
-    """Law of mode Right (rulesets/example1.rules:34) over a box of states -> input intervals."""
+    """Law of mode Right (rulesets/example1.rules:34):
+    a box of states -> input intervals."""
     shape = _num.batch_shape(Xlo, P)
     with np.errstate(all="ignore"):
         # let offset rulesets/example1.rules:17

@@ -99,8 +99,8 @@ def _from_Right(kn: _k.Knowledge) -> Array:
     """Mode Right (rulesets/example1.rules:34) -> the modes it may enter (..., N_MODES).
 
     Rules, first enabled wins: r2 -> Cruise (line 38), r3 -> Left (line 39).
-    Case split on e_near (read more than once): 2 cases, each read-once in
-    independent units, so Kleene evaluation is exact in each.
+    Case split on e_near (read more than once): 2 cases, each read-once in independent units, so
+    Kleene evaluation is exact in each.
     """
     e_on_track = _know_on_track(kn)
     e_near = _know_near(kn)

@@ -413,7 +413,8 @@ def step(mode: Array, S: Array, Q: Array, P: Array) -> Array:
 
 
 def _decode_Goal(Q: Array, P: Array) -> Array:
-    """Decoder G of mode Goal (rulesets/planet.rules:118): states -> inputs (..., N_INPUTS)."""
+    """Decoder G of mode Goal (rulesets/planet.rules:118):
+    states -> inputs (..., N_INPUTS)."""
     shape = _num.batch_shape(Q, P)
     with np.errstate(all="ignore"):
         # let brg_goal rulesets/planet.rules:102
@@ -432,7 +433,8 @@ def _decode_Goal(Q: Array, P: Array) -> Array:
 
 
 def _decode_Right(Q: Array, P: Array) -> Array:
-    """Decoder G of mode Right (rulesets/planet.rules:122): states -> inputs (..., N_INPUTS)."""
+    """Decoder G of mode Right (rulesets/planet.rules:122):
+    states -> inputs (..., N_INPUTS)."""
     shape = _num.batch_shape(Q, P)
     with np.errstate(all="ignore"):
         # let brg_goal rulesets/planet.rules:102
@@ -451,7 +453,8 @@ def _decode_Right(Q: Array, P: Array) -> Array:
 
 
 def _decode_Fast(Q: Array, P: Array) -> Array:
-    """Decoder G of mode Fast (rulesets/planet.rules:126): states -> inputs (..., N_INPUTS)."""
+    """Decoder G of mode Fast (rulesets/planet.rules:126):
+    states -> inputs (..., N_INPUTS)."""
     shape = _num.batch_shape(Q, P)
     with np.errstate(all="ignore"):
         # let brg_goal rulesets/planet.rules:102
@@ -545,7 +548,8 @@ SET_VALUED.flags.writeable = False
 
 
 def _ilaw_Goal(Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
-    """Law of mode Goal (rulesets/planet.rules:118) over a box of states -> input intervals."""
+    """Law of mode Goal (rulesets/planet.rules:118):
+    a box of states -> input intervals."""
     shape = _num.batch_shape(Xlo, P)
     with np.errstate(all="ignore"):
         # let brg_goal rulesets/planet.rules:102
@@ -573,7 +577,8 @@ def _ilaw_Goal(Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
 
 
 def _ilaw_Right(Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
-    """Law of mode Right (rulesets/planet.rules:122) over a box of states -> input intervals."""
+    """Law of mode Right (rulesets/planet.rules:122):
+    a box of states -> input intervals."""
     shape = _num.batch_shape(Xlo, P)
     with np.errstate(all="ignore"):
         # let brg_goal rulesets/planet.rules:102
@@ -603,7 +608,8 @@ def _ilaw_Right(Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
 
 
 def _ilaw_Fast(Xlo: Array, Xhi: Array, P: Array) -> tuple[Array, Array]:
-    """Law of mode Fast (rulesets/planet.rules:126) over a box of states -> input intervals."""
+    """Law of mode Fast (rulesets/planet.rules:126):
+    a box of states -> input intervals."""
     shape = _num.batch_shape(Xlo, P)
     with np.errstate(all="ignore"):
         # let brg_goal rulesets/planet.rules:102

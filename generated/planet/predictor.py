@@ -54,8 +54,8 @@ def _from_Goal(kn: _k.Knowledge) -> Array:
     """Mode Goal (rulesets/planet.rules:118) -> the modes it may enter (..., N_MODES).
 
     Rules, first enabled wins: r0 -> Right (line 131), r1 -> Fast (line 132).
-    Case split on e_give_way (read more than once): 2 cases, each read-once in
-    independent units, so Kleene evaluation is exact in each.
+    Case split on e_give_way (read more than once): 2 cases, each read-once in independent units, so
+    Kleene evaluation is exact in each.
     """
     e_give_way = _know_give_way(kn)
     s_LFLANK = kn.s(1)
@@ -97,8 +97,8 @@ def _from_Fast(kn: _k.Knowledge) -> Array:
     """Mode Fast (rulesets/planet.rules:126) -> the modes it may enter (..., N_MODES).
 
     Rules, first enabled wins: r0 -> Right (line 131), r3 -> Goal (line 134).
-    Case split on s_FRONT, s_RFLANK (read more than once): 4 cases, each read-once in
-    independent units, so Kleene evaluation is exact in each.
+    Case split on s_FRONT, s_RFLANK (read more than once): 4 cases, each read-once in independent
+    units, so Kleene evaluation is exact in each.
     """
     s_FRONT = kn.s(0)
     s_RFLANK = kn.s(3)

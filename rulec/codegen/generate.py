@@ -551,9 +551,13 @@ def algorithm(g: Gen, plan: Plan) -> str:
         return "Kleene evaluation: read-once in independent units, hence exact."
     names = ", ".join(_unit_name(g, u) for u in plan.split)
     n = 2 ** len(plan.split)
-    return (
-        f"Case split on {names} (read more than once): {n} cases, each read-once in\n"
-        f"{I1}independent units, so Kleene evaluation is exact in each."
+    return textwrap.fill(
+        f"Case split on {names} (read more than once): {n} cases, each read-once in "
+        "independent units, so Kleene evaluation is exact in each.",
+        width=100 - len(I1),
+        subsequent_indent=I1,
+        break_long_words=False,
+        break_on_hyphens=False,
     )
 
 
