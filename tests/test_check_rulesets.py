@@ -27,14 +27,8 @@ RULESETS = sorted((ROOT / "rulesets").glob("*.rules"))
 INDISTINGUISHABLE = {
     "example1.rules": set(),
     "planet.rules": {("Goal", "Fast"), ("Right", "Fast")},
-    # nested set-valued laws (their headers say why): a narrower law flown is explained by a wider
-    "colregs.rules": {("Free", "Starboard"), ("Free", "StandOn"), ("Starboard", "StandOn")},
-    "adsb.rules": {
-        ("AwayRight", "AwayLeft"),
-        ("Free", "Hold"),
-        ("AwayRight", "Hold"),
-        ("AwayLeft", "Hold"),
-    },
+    # nested set-valued laws (the header says why): a narrower law flown is explained by a wider
+    "colregs.rules": {("Free", "KeepClear"), ("Starboard", "StandOn")},
 }
 
 
