@@ -10,6 +10,7 @@ import sys
 from datetime import UTC, datetime
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 import pytest
@@ -250,3 +251,55 @@ def test_the_ais_reader_loads_the_extract() -> None:
     rows = extract_rows()
     cog = np.array([float(r["COG"]) for r in rows])
     assert np.all((cog >= -204.8) & (cog <= 204.7))
+
+
+# --- the AIS example replayed (rulec replay, a station that sees every vessel) -----------------
+
+COLREGS = ROOT / "rulesets" / "colregs.rules"
+M6A = "367531730"  # FDNY M6A, who gives way to NYPD 315 at 00:04 (examples/ais/alter_track.py)
+needs_replay = pytest.mark.skipif(
+    importlib.util.find_spec("rulec.tracks.measure") is None,
+    reason="`rulec replay` (rulec.tracks.measure, rulec.Monitor) is not in this tree",
+)
+
+
+def replay_station(tmp_path: Path, tracks: Path) -> dict[str, Any]:
+    out = tmp_path / "out"
+    args = ["replay", str(COLREGS), str(tracks), "--out", str(out), "--station", "--sigma", "10"]
+    assert main(args) == 0
+    verdicts: dict[str, Any] = json.loads((out / "verdicts.json").read_text())
+    return verdicts
+
+
+def totals(verdicts: dict[str, Any]) -> tuple[int, int, int]:
+    vessels = verdicts["vehicles"].values()
+    c, u, m = (sum(v[k] for v in vessels) for k in ("cooperative", "uncertain", "misbehaving"))
+    return c, u, m
+
+
+@needs_replay
+def test_the_ais_extract_replays_with_its_measured_verdicts(tmp_path: Path) -> None:
+    verdicts = replay_station(tmp_path, EXTRACT)
+    assert verdicts["periods"] == 59 and len(verdicts["vehicles"]) == 43
+    # docs/REPLAY-RESULTS.md: 1,955 vehicle-periods, 96.2 % cooperative, 0.5 % misbehaving
+    assert totals(verdicts) == (1880, 65, 10)
+    for vessel in ISOLATED:  # nobody within 0.4 NM: never flagged, never undecided
+        v = verdicts["vehicles"][vessel]
+        assert v["measured"] > 0 and v["cooperative"] == v["measured"], (vessel, v)
+    assert verdicts["vehicles"][M6A]["misbehaving_periods"] == [19]
+
+
+@needs_replay
+def test_a_vessel_that_turns_to_port_instead_of_giving_way_is_flagged(tmp_path: Path) -> None:
+    altered = tmp_path / "altered.csv"
+    spec = importlib.util.spec_from_file_location("alter_track", AIS / "alter_track.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main([str(altered)]) == 0
+    verdicts = replay_station(tmp_path, altered)
+    # the turn begins at her 00:04:19 report: periods 8 (00:04:00) and 9 hold it
+    assert verdicts["vehicles"][M6A]["misbehaving_periods"] == [8, 9]
+    # and she alone: the other vessels are judged as in the recording (9 misbehaving periods)
+    others = [v for k, v in verdicts["vehicles"].items() if k != M6A]
+    assert sum(v["misbehaving"] for v in others) == 9
