@@ -20,6 +20,14 @@ PATHS = [*sorted((ROOT / "rulesets").glob("*.rules")), ROOT / "tests" / "data" /
 EXAMPLE1 = ROOT / "rulesets" / "example1.rules"
 CASES = [(load(p), rulec.load_monitor(p)) for p in PATHS]
 IDS = [p.stem for p in PATHS]
+# Regions placed from (ahead, left) alone: rulesets whose regions filter their occupants by course
+# or height need the others' poses; tests/test_filters.py checks those against its own oracle.
+PLANE = [
+    (c, i)
+    for c, i in zip(CASES, IDS, strict=True)
+    if not c[0].filters("course") and not c[0].filters("height")
+]
+PLANE_CASES, PLANE_IDS = [c for c, _ in PLANE], [i for _, i in PLANE]
 coord = st.floats(-2000, 2000, allow_nan=False)
 
 
@@ -73,7 +81,7 @@ def boundary_values(model: object, agent: str) -> list[float]:
     return sorted(vals)
 
 
-@pytest.mark.parametrize(("model", "m"), CASES, ids=IDS)
+@pytest.mark.parametrize(("model", "m"), PLANE_CASES, ids=PLANE_IDS)
 @settings(max_examples=300, deadline=None)
 @given(data=st.data())
 def test_region_membership_on_and_near_boundaries(model, m, data) -> None:  # type: ignore[no-untyped-def]
@@ -86,7 +94,7 @@ def test_region_membership_on_and_near_boundaries(model, m, data) -> None:  # ty
     assert got.tolist() == want
 
 
-@pytest.mark.parametrize(("model", "m"), CASES, ids=IDS)
+@pytest.mark.parametrize(("model", "m"), PLANE_CASES, ids=PLANE_IDS)
 @settings(max_examples=100, deadline=None)
 @given(data=st.data())
 def test_subevents_from_poses_agree(model, m, data) -> None:  # type: ignore[no-untyped-def]
