@@ -7,7 +7,9 @@ Modules: ``consensus`` (logical consensus, eq. 8), ``geometry`` (regions in the 
 ``kleene`` (three-valued knowledge, case splits), ``integrate`` (RK4), ``verify`` (Hausdorff
 distance, verdicts, verification against a set), ``numeric`` (the rule language's functions),
 ``interval`` (its interval arithmetic), ``enclose`` (the reachable set of a set-valued law),
-``names`` (scalar look-ups), ``scalar`` (the scalar layer of §8).
+``names`` (scalar look-ups), ``scalar`` (the scalar layer of §8), ``monitor`` (the Monitor:
+measurements → verdicts), with ``sensing`` (pairs, lower approximation), ``links`` (who talks to
+whom), ``motion`` (paths by mode) and ``spatial`` (neighbours on a grid).
 """
 
 from rulec.runtime import (
@@ -17,9 +19,14 @@ from rulec.runtime import (
     integrate,
     interval,
     kleene,
+    links,
+    monitor,
+    motion,
     names,
     numeric,
     scalar,
+    sensing,
+    spatial,
     verify,
 )
 
@@ -30,8 +37,13 @@ __all__ = [
     "integrate",
     "interval",
     "kleene",
+    "links",
+    "monitor",
+    "motion",
     "names",
     "numeric",
     "scalar",
+    "sensing",
+    "spatial",
     "verify",
 ]

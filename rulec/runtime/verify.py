@@ -18,6 +18,7 @@ __all__ = [
     "SetVerdict",
     "box_distance",
     "hausdorff",
+    "hausdorff_paths",
     "predict",
     "verdict",
     "verify",
@@ -39,6 +40,34 @@ def hausdorff(a: ArrayLike, b: ArrayLike) -> Any:
     diff = pa[..., :, None, :] - pb[..., None, :, :]
     d = np.sqrt(np.sum(diff * diff, axis=-1))
     return np.maximum(d.min(axis=-1).max(axis=-1), d.min(axis=-2).max(axis=-1))
+
+
+CHUNK = 64  # candidate paths per block of hausdorff_paths (its buffers stay in cache)
+
+
+@np.errstate(all="ignore")  # IEEE arithmetic: a path past the float range gives inf, silently
+def hausdorff_paths(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Paths a, b (C, S, 2) → their Hausdorff distances (C,), in blocks of CHUNK rows.
+
+    The same numbers as :func:`hausdorff` (squared distances summed in the same order; the square
+    root, being monotone, is taken after the min and max), on contiguous coordinates and reused
+    buffers that stay in cache.
+    """
+    ax, ay, bx, by = (np.ascontiguousarray(p[..., i]) for p in (a, b) for i in (0, 1))
+    out = np.empty(a.shape[0])
+    block = (min(CHUNK, a.shape[0]), a.shape[1], b.shape[1])
+    dx, dy = np.empty(block), np.empty(block)
+    for lo in range(0, a.shape[0], CHUNK):
+        rows = slice(lo, lo + CHUNK)
+        x, y = dx[: out[rows].size], dy[: out[rows].size]
+        np.subtract(ax[rows, :, None], bx[rows, None, :], out=x)
+        np.subtract(ay[rows, :, None], by[rows, None, :], out=y)
+        np.multiply(x, x, out=x)
+        np.multiply(y, y, out=y)
+        np.add(x, y, out=x)
+        out[rows] = np.maximum(x.min(axis=2).max(axis=1), x.min(axis=1).max(axis=1))
+    result: NDArray[np.float64] = np.sqrt(out)
+    return result
 
 
 def verdict(

@@ -5,9 +5,10 @@ Two views of the same links:
 
 - :func:`comm_graph` / :func:`adjacency`: the networkx graph and its dense (N, N) matrix, for
   report-sized runs;
-- :class:`Links` (:func:`links`): adjacency *within groups* of agents, (T, W) → (T, W, W), which is
-  all the consensus needs (the observers of each target). :class:`RangeLinks` computes it from
-  positions, in O(T·W²) memory, so a swarm of 10,000 robots never builds an N×N matrix.
+- :class:`~rulec.runtime.links.Links` (:func:`links`): adjacency *within groups* of agents,
+  (T, W) → (T, W, W), which is all the consensus needs (the observers of each target); the
+  runtime's ``RangeLinks`` computes it from positions, in O(T·W²) memory, so a swarm of 10,000
+  robots never builds an N×N matrix.
 
 Both views give the same links: a range link is ``hypot(p_a − p_b) < range``.
 """
@@ -15,63 +16,29 @@ Both views give the same links: a range link is ``hypot(p_a − p_b) < range``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Protocol
 
 import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
-from rulec.sim.spatial import neighbour_slots
+from rulec.runtime.links import Links, MatrixLinks, RangeLinks
+from rulec.runtime.spatial import neighbour_slots
+
+__all__ = [
+    "Links",
+    "MatrixLinks",
+    "RangeLinks",
+    "adjacency",
+    "comm_graph",
+    "links",
+    "range_adjacency",
+    "range_pairs",
+]
 
 Bool = NDArray[np.bool_]
 Float = NDArray[np.float64]
 Int = NDArray[np.int64]
 SLACK = 1e-9  # relative widening of the grid query; the exact test is applied afterwards
-
-
-class Links(Protocol):
-    """The communication links among groups of agents."""
-
-    def among(self, members: Int) -> Bool:
-        """Groups (T, W) of agent indices, -1 for padding → (T, W, W) adjacency within each
-        group: symmetric, no self loops, False in padded rows and columns."""
-        ...
-
-
-@dataclass(frozen=True)
-class MatrixLinks:
-    """Links given by a dense (N, N) symmetric adjacency matrix without self loops."""
-
-    matrix: Bool
-
-    def among(self, members: Int) -> Bool:
-        """Groups (T, W) → (T, W, W) adjacency, read from the matrix."""
-        valid = members >= 0
-        safe = np.where(valid, members, 0)
-        a: Bool = self.matrix[safe[:, :, None], safe[:, None, :]]
-        return a & valid[:, :, None] & valid[:, None, :] & _no_loops(members.shape[1])
-
-
-@dataclass(frozen=True)
-class RangeLinks:
-    """Links between agents closer than ``comm_range``, from their (N, 2) positions."""
-
-    positions: Float
-    comm_range: float
-
-    def among(self, members: Int) -> Bool:
-        """Groups (T, W) → (T, W, W): ``hypot(p_a − p_b) < comm_range`` within each group."""
-        valid = members >= 0
-        p = self.positions[np.where(valid, members, 0)]
-        d = np.hypot(p[:, :, None, 0] - p[:, None, :, 0], p[:, :, None, 1] - p[:, None, :, 1])
-        near: Bool = d < self.comm_range
-        return near & valid[:, :, None] & valid[:, None, :] & _no_loops(members.shape[1])
-
-
-def _no_loops(width: int) -> Bool:
-    """(W, W) True off the diagonal."""
-    return ~np.eye(width, dtype=bool)
 
 
 def links(

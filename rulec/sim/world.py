@@ -9,10 +9,8 @@ seeded random input signal within the law's bounds (:func:`_rk4_signal`).
 
 ``step`` is three parts, so that the motion can be integrated in one batch with other paths (the
 monitors' predictions, :func:`rulec.sim.monitors.step_together`): :meth:`World.decide` (up to the
-modes entered), the generated RK4 (:func:`integrate_by_mode`) corrected by :meth:`World.bias`, and
-:meth:`World.move`. Large batches are integrated one mode at a time in cache-sized blocks, since
-the generated decoder evaluates every present mode's law on the whole batch; the numbers are the
-same, every operation being elementwise.
+modes entered), the generated RK4 (:func:`rulec.runtime.motion.integrate_by_mode`, shared with the
+monitors) corrected by :meth:`World.bias`, and :meth:`World.move`.
 """
 
 from __future__ import annotations
@@ -23,15 +21,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rulec import expr as ex
 from rulec.model import Model
+from rulec.monitoring import position_states as _position_states
 from rulec.runtime.integrate import rk4
+from rulec.runtime.motion import integrate_by_mode, positions_by_mode
+from rulec.runtime.spatial import neighbour_slots
 from rulec.sim.scenario import Scenario, ScenarioError
-from rulec.sim.spatial import neighbour_slots
 
 Array = NDArray[np.float64]
-GROUP_MIN = 1024  # from this batch size on, one mode at a time is faster (measured)
-BLOCK = 8192  # and blocks of at most this many rows keep the RK4's arrays in cache
 SIGNAL_SEED = 0x5E7  # with the scenario's seed: the input signals of set-valued laws
 
 
@@ -205,49 +202,6 @@ class World:
         return samples
 
 
-def integrate_by_mode(core: Any, mode: NDArray[np.int64], Q0: Array, P: Array, n: int) -> Array:
-    """Modes (B,), states (B, NS), params (B, NP) → the generated RK4 samples (B, n + 1, NS).
-
-    The generated decoder evaluates the law of every mode present in a batch on the whole batch;
-    a large batch is therefore integrated one mode at a time, in cache-sized blocks (the same
-    numbers: every operation is elementwise), a small one in one call (fewer Python-level steps).
-    """
-    return _by_mode(mode, lambda m, i: core.simulate(m, Q0[i], P[i], n))
-
-
-def positions_by_mode(
-    core: Any, mode: NDArray[np.int64], samples: Array, P: Array, xy: tuple[int, int] | None
-) -> Array:
-    """Modes (B,), samples (B, S, NS), params (B, NP) → positions (B, S, 2) of the poses.
-
-    ``xy``: the states that are the pose's x and y (:func:`_position_states`), if they are: then
-    the positions are those states, the values the generated ``positions`` copies, without
-    evaluating the decoder at every sample. Otherwise ``core.positions`` under each mode's
-    decoder, grouped by mode as in :func:`integrate_by_mode`.
-    """
-    if xy is not None:
-        return np.array(samples[..., list(xy)], dtype=float)
-    return _by_mode(mode, lambda m, i: core.positions(m[:, None], samples[i], P[i][:, None, :]))
-
-
-def _by_mode(mode: NDArray[np.int64], f: Any) -> Array:
-    """f(modes, rows) over the whole batch if it is small, else over blocks of one mode and at
-    most BLOCK rows (rows: a full slice or an index array), put back in batch order."""
-    if mode.size < GROUP_MIN:
-        return np.asarray(f(mode, slice(None)), dtype=float)
-    blocks = [
-        block
-        for m in np.unique(mode).tolist()
-        for rows in [np.flatnonzero(mode == m)]
-        for block in np.array_split(rows, -(-rows.size // BLOCK))
-    ]
-    results = [np.asarray(f(mode[g], g), dtype=float) for g in blocks]
-    out = np.empty((mode.size, *results[0].shape[1:]))
-    for g, r in zip(blocks, results, strict=True):
-        out[g] = r
-    return out
-
-
 def _rk4_biased(
     core: Any, mode: Any, Q: Array, P: Array, bias: Array, T: float, n: int, xy: tuple[int, int]
 ) -> Array:
@@ -296,15 +250,6 @@ def _rk4_signal(
         q = rk4(f, q, np.full(b, T / n), 1)[:, -1]
         out[:, k + 1] = q
     return out
-
-
-def _position_states(model: Model) -> tuple[int, int] | None:
-    """Indices of the states that are the pose's x and y, if they are plain states."""
-    px, py = model.pose.x, model.pose.y
-    if isinstance(px, ex.Ref) and isinstance(py, ex.Ref) and px.kind == py.kind == "state":
-        names = model.state_names
-        return names.index(px.name), names.index(py.name)
-    return None
 
 
 def _problem(sc: Scenario, message: str) -> Any:

@@ -1,0 +1,79 @@
+"""Communication links among the observers: who can pass a consensus message to whom.
+
+The consensus about a target runs among the observers that measure it (LANGUAGE.md §4.7), so all
+it needs is the adjacency *within groups* of agents, (T, W) → (T, W, W). :class:`Links` is that
+interface; :class:`MatrixLinks` reads a dense (N, N) matrix, :class:`RangeLinks` computes range
+links from positions in O(T·W²) memory (a swarm of 10,000 never builds an N×N matrix), and
+:func:`pair_links` builds a matrix from pairs of ids.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["Links", "MatrixLinks", "RangeLinks", "pair_links"]
+
+Bool = NDArray[np.bool_]
+Float = NDArray[np.float64]
+Int = NDArray[np.int64]
+
+
+class Links(Protocol):
+    """The communication links among groups of agents."""
+
+    def among(self, members: Int) -> Bool:
+        """Groups (T, W) of agent indices, -1 for padding → (T, W, W) adjacency within each
+        group: symmetric, no self loops, False in padded rows and columns."""
+        ...
+
+
+@dataclass(frozen=True)
+class MatrixLinks:
+    """Links given by a dense (N, N) symmetric adjacency matrix without self loops."""
+
+    matrix: Bool
+
+    def among(self, members: Int) -> Bool:
+        """Groups (T, W) → (T, W, W) adjacency, read from the matrix."""
+        valid = members >= 0
+        safe = np.where(valid, members, 0)
+        a: Bool = self.matrix[safe[:, :, None], safe[:, None, :]]
+        return a & valid[:, :, None] & valid[:, None, :] & _no_loops(members.shape[1])
+
+
+@dataclass(frozen=True)
+class RangeLinks:
+    """Links between agents closer than ``comm_range``, from their (N, 2) positions."""
+
+    positions: Float
+    comm_range: float
+
+    def among(self, members: Int) -> Bool:
+        """Groups (T, W) → (T, W, W): ``hypot(p_a − p_b) < comm_range`` within each group."""
+        valid = members >= 0
+        p = self.positions[np.where(valid, members, 0)]
+        d = np.hypot(p[:, :, None, 0] - p[:, None, :, 0], p[:, :, None, 1] - p[:, None, :, 1])
+        near: Bool = d < self.comm_range
+        return near & valid[:, :, None] & valid[:, None, :] & _no_loops(members.shape[1])
+
+
+def pair_links(ids: Sequence[str], pairs: Iterable[tuple[str, str]]) -> MatrixLinks:
+    """Ids (N,) and undirected pairs of ids → their links; a pair naming an id that is not in
+    ``ids`` links nothing (the agent is absent), a pair of one id twice is no link."""
+    index = {name: i for i, name in enumerate(ids)}
+    a = np.zeros((len(ids), len(ids)), dtype=bool)
+    for p, q in pairs:
+        i, j = index.get(p), index.get(q)
+        if i is not None and j is not None and i != j:
+            a[i, j] = a[j, i] = True
+    return MatrixLinks(a)
+
+
+def _no_loops(width: int) -> Bool:
+    """(W, W) True off the diagonal."""
+    return ~np.eye(width, dtype=bool)

@@ -1,0 +1,63 @@
+"""Motion of a batch of agents in given modes: the generated RK4 samples and their positions.
+
+Both the simulated world (its true motion) and the monitors (their predictions) integrate through
+these two functions, so that one batch can serve both. The generated decoder evaluates the law of
+every mode present in a batch on the whole batch; a large batch is therefore integrated one mode at
+a time, in cache-sized blocks. The numbers are the same either way, every operation being
+elementwise.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["BLOCK", "GROUP_MIN", "integrate_by_mode", "positions_by_mode"]
+
+Array = NDArray[np.float64]
+GROUP_MIN = 1024  # from this batch size on, one mode at a time is faster (measured)
+BLOCK = 8192  # and blocks of at most this many rows keep the RK4's arrays in cache
+
+
+def integrate_by_mode(core: Any, mode: NDArray[np.int64], Q0: Array, P: Array, n: int) -> Array:
+    """Modes (B,), states (B, NS), params (B, NP) → the generated RK4 samples (B, n + 1, NS).
+
+    A large batch is integrated one mode at a time, in cache-sized blocks, a small one in one
+    call (fewer Python-level steps).
+    """
+    return _by_mode(mode, lambda m, i: core.simulate(m, Q0[i], P[i], n))
+
+
+def positions_by_mode(
+    core: Any, mode: NDArray[np.int64], samples: Array, P: Array, xy: tuple[int, int] | None
+) -> Array:
+    """Modes (B,), samples (B, S, NS), params (B, NP) → positions (B, S, 2) of the poses.
+
+    ``xy``: the states that are the pose's x and y, if they are: then the positions are those
+    states, the values the generated ``positions`` copies, without evaluating the decoder at
+    every sample. Otherwise ``core.positions`` under each mode's decoder, grouped by mode as in
+    :func:`integrate_by_mode`.
+    """
+    if xy is not None:
+        return np.array(samples[..., list(xy)], dtype=float)
+    return _by_mode(mode, lambda m, i: core.positions(m[:, None], samples[i], P[i][:, None, :]))
+
+
+def _by_mode(mode: NDArray[np.int64], f: Any) -> Array:
+    """f(modes, rows) over the whole batch if it is small, else over blocks of one mode and at
+    most BLOCK rows (rows: a full slice or an index array), put back in batch order."""
+    if mode.size < GROUP_MIN:
+        return np.asarray(f(mode, slice(None)), dtype=float)
+    blocks = [
+        block
+        for m in np.unique(mode).tolist()
+        for rows in [np.flatnonzero(mode == m)]
+        for block in np.array_split(rows, -(-rows.size // BLOCK))
+    ]
+    results = [np.asarray(f(mode[g], g), dtype=float) for g in blocks]
+    out = np.empty((mode.size, *results[0].shape[1:]))
+    for g, r in zip(blocks, results, strict=True):
+        out[g] = r
+    return out

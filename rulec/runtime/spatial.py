@@ -1,0 +1,61 @@
+"""Spatial queries: positions → for every agent, the other agents within a radius, as padded slots.
+
+A uniform grid of cell size ``radius`` finds the candidates in the 3×3 cells around each agent, so
+the cost grows with N·(neighbours), not N². The result is a pair (slots (N, K) int, mask (N, K)
+bool): row i lists the agents j ≠ i with |p_j − p_i| ≤ radius, padded to the largest count K.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+SMALL = 64
+
+
+def neighbour_slots(
+    positions: NDArray[np.float64], radius: float
+) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """(N, 2) positions and a radius → (slots (N, K), mask (N, K)), self excluded."""
+    n = positions.shape[0]
+    if n <= SMALL or not np.isfinite(radius):
+        cand = np.broadcast_to(np.arange(n), (n, n))
+    else:
+        cand = _grid_candidates(positions, max(radius, 1e-9))
+    cand = np.asarray(cand, dtype=np.int64)
+    valid = cand >= 0
+    safe = np.where(valid, cand, 0)
+    d = positions[safe] - positions[:, None, :]
+    valid &= (safe != np.arange(n)[:, None]) & (np.einsum("nkd,nkd->nk", d, d) <= radius * radius)
+    return _compact(safe, valid)
+
+
+def _grid_candidates(p: NDArray[np.float64], r: float) -> NDArray[np.int64]:
+    cells = np.floor(p / r).astype(np.int64)
+    cells -= cells.min(axis=0)
+    width = int(cells[:, 1].max()) + 3
+    key = (cells[:, 0] + 1) * width + (cells[:, 1] + 1)
+    order = np.argsort(key, kind="stable")
+    sorted_keys = key[order]
+    blocks = []
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            k = key + dx * width + dy
+            lo = np.searchsorted(sorted_keys, k, "left")
+            hi = np.searchsorted(sorted_keys, k, "right")
+            span = int((hi - lo).max(initial=0))
+            if span == 0:
+                continue
+            idx = lo[:, None] + np.arange(span)[None, :]
+            ok = idx < hi[:, None]
+            blocks.append(np.where(ok, order[np.minimum(idx, len(order) - 1)], -1))
+    return np.concatenate(blocks, axis=1) if blocks else np.full((len(p), 0), -1, np.int64)
+
+
+def _compact(
+    cand: NDArray[np.int64], valid: NDArray[np.bool_]
+) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """Move the valid slots of every row to the front and cut to the longest row."""
+    k = int(valid.sum(axis=1).max(initial=0))
+    order = np.argsort(~valid, axis=1, kind="stable")[:, :k]
+    return np.take_along_axis(cand, order, 1), np.take_along_axis(valid, order, 1)
