@@ -1,7 +1,8 @@
 """The scalar layer of every generated monitor (LANGUAGE.md §8): one question at a time.
 
 A generated package binds :class:`ScalarLayer` to its own ``core`` and ``predictor`` modules and
-exports the bound methods as ``events``, ``step``, ``successors`` and ``simulate``. Names are the
+exports the bound methods as ``events``, ``step``, ``successors``, ``simulate``, ``verify`` and
+``verdict``. Names are the
 ruleset's, as strings. Sub-events not given are False (an empty region); states not given are 0.
 In ``successors`` a sub-event may be None (unknown), and a state None (unknown), or ``state=None``
 for all states unknown: the own-state conditions reading them are then unknown.
@@ -16,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rulec.runtime import names as _names
+from rulec.runtime import verify as _ver
 
 __all__ = ["ScalarLayer", "State", "Subevents"]
 
@@ -86,3 +88,88 @@ class ScalarLayer:
         steps = core.SUBSTEPS if substeps is None else substeps
         q = self._state(state)[0]
         return core.simulate(self._mode(mode), q, core.param_row(agent), steps)
+
+    def verify(
+        self,
+        modes: str | Iterable[str],
+        state: State,
+        measured_path: Any,
+        agent: str = "default",
+    ) -> dict[str, float]:
+        """The Hausdorff distance (§4.9) of each mode's path over one period from ``state`` (every
+        state given) to the measured positions (S + 1, 2) at the period's S + 1 samples:
+        {mode: distance}. The path is integrated with S substeps."""
+        chosen = self._modes(modes)
+        idx = np.array([self._mode(m) for m in chosen], dtype=np.int64)
+        q, P = self._full_state(state), self.core.param_row(agent)
+        d = self._distances(idx, q, P, self._path(measured_path))
+        return {m: float(v) for m, v in zip(chosen, d, strict=True)}
+
+    def verdict(
+        self,
+        modes: str | Iterable[str],
+        subevents: Subevents,
+        state: State,
+        measured_path: Any,
+        agent: str = "default",
+    ) -> str:
+        """The verdict of one period (§4.10) on a target that may be in ``modes`` before t_k,
+        whose sub-events at t_k are ``subevents`` (None = unknown, not given = False), measured
+        in ``state`` (every state given, exactly) and along ``measured_path`` (S + 1, 2):
+        `misbehaving` if no successor's path is within accuracy, `cooperative` if one within
+        accuracy is chosen under every completion of the unknowns, else `uncertain`. Without
+        noise, as the vectorised monitors decide it for σ = 0."""
+        core = self.core
+        M = np.zeros(core.N_MODES, dtype=bool)
+        M[[self._mode(m) for m in self._modes(modes)]] = True
+        values = _names.row(subevents, core.REGIONS, "region", False)
+        s_val = np.array([bool(v) for v in values], dtype=bool)
+        s_known = np.array([v is not None for v in values], dtype=bool)
+        q, P = self._full_state(state), core.param_row(agent)
+        measured = self._path(measured_path)
+        known = np.ones(q.size, dtype=bool)
+        possible, forced = self.predictor.successors_q(M, s_val, s_known, q, known, P)
+        idx = np.flatnonzero(possible).astype(np.int64)
+        acc = np.asarray(core.accuracy(P[None]), dtype=float)[0]
+        within = np.zeros(core.N_MODES, dtype=bool)
+        within[idx] = self._distances(idx, q, P, measured) <= acc
+        code = int(_ver.verdict(within[None], np.asarray(forced, dtype=bool)[None])[0])
+        return _ver.VERDICTS[code]
+
+    def _distances(
+        self, idx: NDArray[np.int64], q: NDArray[np.float64], P: Any, measured: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Modes (C,) from state q (NS,) → the distances (C,) of their paths to ``measured``."""
+        if idx.size == 0:
+            return np.zeros(0)
+        core = self.core
+        Q = np.broadcast_to(q, (idx.size, q.size))
+        Pn = np.broadcast_to(P, (idx.size, np.size(P)))
+        samples = core.simulate(idx, Q, Pn, measured.shape[0] - 1)
+        paths = np.asarray(core.positions(idx[:, None], samples, Pn[:, None, :]), dtype=float)
+        return _ver.hausdorff_paths(paths, np.broadcast_to(measured, paths.shape))
+
+    def _modes(self, modes: str | Iterable[str]) -> list[str]:
+        chosen = [modes] if isinstance(modes, str) else list(modes)
+        for m in chosen:
+            self._mode(m)
+        return chosen
+
+    def _full_state(self, state: State) -> NDArray[np.float64]:
+        """Every state, given and finite → (NS,); ValueError naming one missing."""
+        values = _names.row(state, self.core.STATES, "state", None)
+        out = np.full(len(values), np.nan)
+        for i, (name, v) in enumerate(zip(self.core.STATES, values, strict=True)):
+            if v is not None:
+                out[i] = float(v)  # type: ignore[arg-type]
+            if not np.isfinite(out[i]):
+                raise ValueError(f"state {name!r} is {v}; verification needs every state, finite")
+        return out
+
+    def _path(self, measured_path: Any) -> NDArray[np.float64]:
+        p = np.asarray(measured_path, dtype=float)
+        if p.ndim != 2 or p.shape[0] < 2 or p.shape[1] != 2:
+            raise ValueError(f"the measured path has shape {p.shape}; expected (S + 1, 2), S ≥ 1")
+        if not np.all(np.isfinite(p)):
+            raise ValueError("the measured path is not finite (NaN or infinite)")
+        return p
