@@ -148,12 +148,16 @@ class Observations:
     ``ids`` (N,) name the agents and observers of the period; ``observer``, ``target`` (B,) index
     them. Per pair, the target as the observer measured it: ``pose`` (B, 3), ``state`` (B, NS),
     ``sigma`` (B,) and, once known, ``path`` (B, S + 1, 2) (it may be given to ``judge`` instead);
-    ``observer_pose`` (B, 3): where the observer is (it knows itself exactly); ``wholly`` (B,):
-    pairs whose observer sees all of the target's regions (a station; default none).
-    ``seen_pair``, ``seen_xy``, ``seen_sigma`` (E,): the agents other than the target that the
-    pair's observer measured around it, the observer itself included — their pair, measured
-    position at t_k and σ; the lower approximation is made of them. ``substeps``: S (default: from
-    ``path``, else the ruleset's ``SUBSTEPS``).
+    ``observer_pose`` (B, 3): where the observer is, and ``observer_sigma`` (B,) the σ of that
+    position (default 0: it knows itself exactly; its footprint's placement error is then added
+    to the margin of V); ``wholly`` (B,): pairs whose observer sees all of the target's regions (a
+    station; default none). ``seen_pair``, ``seen_xy``, ``seen_sigma`` (E,): the agents other than
+    the target that the pair's observer measured around it, the observer itself included — their
+    pair, measured position at t_k and σ; the lower approximation is made of them.
+    ``seen_outside`` (E,) (default none): entries *not* measured by the observer, which may
+    nevertheless be where it sees wholly (an agent measured just outside a footprint whose true
+    position is inside it): a region such an entry may be in is not exact. ``substeps``: S
+    (default: from ``path``, else the ruleset's ``SUBSTEPS``).
 
     Rows are sorted by target, then observer (the constructor sorts them); a pair appears once,
     and an observer never judges itself.
@@ -174,6 +178,8 @@ class Observations:
     path: ArrayLike | None = None
     wholly: ArrayLike | None = None
     substeps: int | None = None
+    observer_sigma: ArrayLike | None = None
+    seen_outside: ArrayLike | None = None
 
     def __post_init__(self) -> None:
         ids = _ids(self.ids, "Observations.ids")
@@ -210,6 +216,12 @@ class Observations:
             "sigma": _sigma(self.sigma, b, "Observations.sigma", names),
             "observer_pose": own,
             "wholly": wholly,
+            "observer_sigma": _sigma(
+                0.0 if self.observer_sigma is None else self.observer_sigma,
+                b,
+                "Observations.observer_sigma",
+                names,
+            ),
         }
         if self.path is not None:
             path = np.asarray(self.path, dtype=float)
@@ -222,6 +234,7 @@ class Observations:
             "seen_pair": pair,
             "seen_xy": _array(self.seen_xy, (e, 2), "Observations.seen_xy", None),
             "seen_sigma": _sigma(self.seen_sigma, e, "Observations.seen_sigma", None),
+            "seen_outside": _flags(self.seen_outside, e, "Observations.seen_outside"),
         }
         if np.any(obs == tgt):
             i = int(np.flatnonzero(obs == tgt)[0])
@@ -481,8 +494,10 @@ class Monitor:
         if observers is None or len(observers):
             mask = None if observers is None else self._members(meas.ids, observers)
             obs, tgt = sensing.pairs(self.core, pose, P, self._reach()[0], mask)
-            row, _, other, _ = sensing.around(self.core, pose, P, obs, tgt, radius)
-            parts.append((obs, tgt, pose[obs], row, other, False))
+            row, _, other, _, seen = sensing.around(
+                self.core, pose, P, obs, tgt, radius, unseen=True
+            )
+            parts.append((obs, tgt, pose[obs], row, other, False, ~seen, sigma[obs]))
         ids = meas.ids
         if station is not None:
             if station not in self._index or not is_station[self._index[station]]:
@@ -490,13 +505,17 @@ class Monitor:
             slots, near = neighbour_slots(pose[:, :2], radius)
             row, slot = np.nonzero(near)
             tgt = np.arange(n)
-            parts.append((np.full(n, n), tgt, np.full((n, 3), np.nan), row, slots[row, slot], True))
+            nan = np.full((n, 3), np.nan)
+            outside = np.zeros(row.size, dtype=bool)
+            parts.append((np.full(n, n), tgt, nan, row, slots[row, slot], True, outside, sigma))
             ids = (*ids, station)
         offsets = np.cumsum([0] + [p[0].size for p in parts])
         obs, tgt, own = (np.concatenate([p[i] for p in parts]) for i in range(3))
         row = np.concatenate([p[3] + off for p, off in zip(parts, offsets, strict=False)])
         other = np.concatenate([p[4] for p in parts])
         wholly = np.concatenate([np.full(p[0].size, p[5]) for p in parts])
+        outside = np.concatenate([p[6] for p in parts])
+        own_sigma = np.concatenate([p[7] for p in parts])
         return Observations(
             k=meas.k,
             t=meas.t,
@@ -512,6 +531,8 @@ class Monitor:
             seen_sigma=sigma[other],
             path=np.asarray(meas.path, dtype=float)[tgt],
             wholly=wholly,
+            observer_sigma=own_sigma,
+            seen_outside=outside,
         )
 
     def sense(self, obs: Observations) -> Knowledge:
@@ -532,20 +553,37 @@ class Monitor:
                     f"has {ns} states {tuple(self.core.STATES)}"
                 )
             pose, Pt, m = _float(obs.pose), P[tgt], sensing.margin(_float(obs.sigma))
-            wholly = np.asarray(obs.wholly, dtype=bool) | is_station[codes[own]]
-            if np.any(wholly):
-                V = np.ones((tgt.size, len(self.core.REGIONS)), dtype=bool)
-                some = ~wholly
-                V[some] = self.core.visibility(
-                    pose[some], Pt[some], _float(obs.observer_pose)[some], P[own[some]], m[some]
+            V = self._visibility(obs, P, is_station[codes[own]], m)
+            pair, xy = _int(obs.seen_pair), _float(obs.seen_xy)
+            seen_m = m[pair] + sensing.margin(_float(obs.seen_sigma))
+            outside = np.asarray(obs.seen_outside, dtype=bool)
+            if np.any(outside):
+                inside = ~outside
+                x, exact = sensing.lower(
+                    self.core, pose, Pt, V, pair[inside], xy[inside], seen_m[inside]
+                )
+                exact &= ~sensing.possibly_in(
+                    self.core, pose, Pt, V.shape, pair[outside], xy[outside], seen_m[outside]
                 )
             else:
-                V = self.core.visibility(pose, Pt, _float(obs.observer_pose), P[own], m)
-            V = np.asarray(V, dtype=bool)
-            pair = _int(obs.seen_pair)
-            seen_m = m[pair] + sensing.margin(_float(obs.seen_sigma))
-            x, exact = sensing.lower(self.core, pose, Pt, V, pair, _float(obs.seen_xy), seen_m)
+                x, exact = sensing.lower(self.core, pose, Pt, V, pair, xy, seen_m)
         return Knowledge(obs, codes, P, x, exact, V, x, exact)
+
+    def _visibility(self, obs: Observations, P: Float, station: Bool, m: Float) -> Bool:
+        """V (B, NR): with the margin of the target's and the observer's position errors; all
+        regions for a pair seen wholly."""
+        tgt, own, pose = _int(obs.target), _int(obs.observer), _float(obs.pose)
+        own_pose, Pt = _float(obs.observer_pose), P[tgt]
+        own_sigma = np.asarray(obs.observer_sigma, dtype=float)
+        if np.any(own_sigma > 0):
+            m = m + sensing.margin(own_sigma)
+        wholly = np.asarray(obs.wholly, dtype=bool) | station
+        if not np.any(wholly):
+            return np.asarray(self.core.visibility(pose, Pt, own_pose, P[own], m), dtype=bool)
+        V = np.ones((tgt.size, len(self.core.REGIONS)), dtype=bool)
+        s = ~wholly
+        V[s] = self.core.visibility(pose[s], Pt[s], own_pose[s], P[own[s]], m[s])
+        return V
 
     def agree(self, kn: Knowledge, links: LinksLike = None) -> Knowledge:
         """Own knowledge → agreed knowledge: per target, the logical consensus among the
@@ -1048,6 +1086,15 @@ def _sigma(s: ArrayLike, n: int, what: str, names: Label) -> Float:
     return out
 
 
+def _flags(a: ArrayLike | None, n: int, what: str) -> Bool:
+    if a is None:
+        return np.zeros(n, dtype=bool)
+    out = np.asarray(a)
+    if out.shape != (n,) or out.dtype != bool:
+        raise ValueError(f"{what} must be {n} booleans, one per entry")
+    return out
+
+
 def _indices(a: ArrayLike, n: int, what: str) -> Int:
     arr = np.asarray(a)
     if arr.size == 0:
@@ -1079,6 +1126,7 @@ def _sort_pairs(
     out["seen_pair"] = pair[by]
     out["seen_xy"] = seen["seen_xy"][by]
     out["seen_sigma"] = seen["seen_sigma"][by]
+    out["seen_outside"] = seen["seen_outside"][by]
     for v in out.values():
         if isinstance(v, np.ndarray):
             v.setflags(write=False)

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rulec.runtime.spatial import neighbour_slots
 
-__all__ = ["around", "lower", "margin", "pairs", "reaches", "to_body"]
+__all__ = ["around", "lower", "margin", "pairs", "possibly_in", "reaches", "to_body"]
 
 Bool = NDArray[np.bool_]
 Float = NDArray[np.float64]
@@ -63,10 +63,12 @@ def pairs(
 
 
 def around(
-    core: Any, pose: Float, P: Float, obs: Int, tgt: Int, radius: float
-) -> tuple[Int, Int, Int, int]:
+    core: Any, pose: Float, P: Float, obs: Int, tgt: Int, radius: float, unseen: bool = False
+) -> tuple[Int, Int, Int, int, Bool]:
     """The agents each pair's observer measures within ``radius`` of its target, the observer
-    itself included: (pair, slot, agent) (E,) sorted by pair, and the number of slots W.
+    itself included: (pair, slot, agent, measured) (E,) sorted by pair, and the number of slots
+    W. With ``unseen`` the agents around the target that the observer does not measure are
+    listed too, with ``measured`` False (otherwise it is True throughout).
 
     Slot s of pair b is the s-th agent within ``radius`` of the target (the spatial grid's
     order), so that a source of noise can draw one sample per (pair, slot). What the observer's
@@ -77,8 +79,10 @@ def around(
     other = slots[tgt][row, slot]
     o, h = obs[row], tgt[row]
     seen = core.measurable(pose[o], P[o], pose[h], P[h], pose[other, None, :2])[:, 0]
-    keep = seen | (other == o)
-    return row[keep], slot[keep], other[keep], int(slots.shape[1])
+    seen = np.asarray(seen | (other == o), dtype=bool)
+    if unseen:
+        return row, slot, other, int(slots.shape[1]), seen
+    return row[seen], slot[seen], other[seen], int(slots.shape[1]), seen[seen]
 
 
 def lower(
@@ -100,6 +104,21 @@ def lower(
         x[row[first]] = np.logical_or.reduceat(x_e, first, axis=0)
         near[row[first]] = np.logical_or.reduceat(~exact_e, first, axis=0)
     return x, V & ~near
+
+
+def possibly_in(
+    core: Any, tpose: Float, Pt: Float, shape: tuple[int, int], row: Int, xy: Float, m: Float
+) -> Bool:
+    """The regions (B, NR) = ``shape`` that some entry may be in, given its error: inside, or
+    within its margin ``m`` (E,) of the boundary (entries as in :func:`lower`)."""
+    out: Bool = np.zeros(shape, dtype=bool)
+    if row.size == 0:
+        return out
+    ones = np.ones((row.size, 1), dtype=bool)
+    everywhere = np.ones((row.size, shape[1]), dtype=bool)
+    x_e, exact_e = core.lower(tpose[row], Pt[row], everywhere, xy[:, None, :], ones, m[:, None])
+    np.logical_or.at(out, row, np.asarray(x_e, dtype=bool) | ~np.asarray(exact_e, dtype=bool))
+    return out
 
 
 def to_body(pose: Float, xy: Float) -> Float:

@@ -186,7 +186,7 @@ class Monitors:
         """The agents each observer measures around each of its targets, the observer itself
         included: (pair (E,), measured position (E, 2)). The noise is drawn for the padded slots
         of every pair (W agents around the target); the observer's own position is exact."""
-        row, slot, other, width = sensing.around(
+        row, slot, other, width, _ = sensing.around(
             self.core, d.pose, self.P, obs, tgt, self.region_reach + self.margin
         )
         noise = self._noise(rng, (obs.size, width, 2))
