@@ -5,7 +5,8 @@ exports the bound methods as ``events``, ``step``, ``successors``, ``simulate``,
 ``verdict``. Names are the
 ruleset's, as strings. Sub-events not given are False (an empty region); states not given are 0.
 In ``successors`` a sub-event may be None (unknown), and a state None (unknown), or ``state=None``
-for all states unknown: the own-state conditions reading them are then unknown.
+for all states unknown: the own-state conditions reading them are then unknown. Every question
+takes the agent type ``agent`` and parameter overrides ``params`` (as a scenario's).
 """
 
 from __future__ import annotations
@@ -44,20 +45,37 @@ class ScalarLayer:
         known = np.array([v is not None for v in values], dtype=bool)
         return np.array([0.0 if v is None else float(v) for v in values]), known  # type: ignore[arg-type]
 
+    def _params(self, agent: str, params: Mapping[str, float] | None) -> NDArray[np.float64]:
+        row: NDArray[np.float64] = self.core.param_row(agent, dict(params or {}))
+        return row
+
     def _mode(self, mode: str) -> int:
         return _names.index_of(mode, self.core.MODES, "mode")
 
-    def events(self, subevents: Subevents, state: State, agent: str = "default") -> dict[str, bool]:
+    def events(
+        self,
+        subevents: Subevents,
+        state: State,
+        agent: str = "default",
+        params: Mapping[str, float] | None = None,
+    ) -> dict[str, bool]:
         """The events c = phi(s, q): {event: bool}."""
         core = self.core
-        c = core.encode(self._row(subevents), self._state(state)[0], core.param_row(agent))
+        c = core.encode(self._row(subevents), self._state(state)[0], self._params(agent, params))
         return {name: bool(v) for name, v in zip(core.EVENTS, c, strict=True)}
 
-    def step(self, mode: str, subevents: Subevents, state: State, agent: str = "default") -> str:
+    def step(
+        self,
+        mode: str,
+        subevents: Subevents,
+        state: State,
+        agent: str = "default",
+        params: Mapping[str, float] | None = None,
+    ) -> str:
         """The next mode, delta(mode, phi(s, q))."""
         core = self.core
         q = self._state(state)[0]
-        nxt = core.step(self._mode(mode), self._row(subevents), q, core.param_row(agent))
+        nxt = core.step(self._mode(mode), self._row(subevents), q, self._params(agent, params))
         return str(core.MODES[int(nxt)])
 
     def successors(
@@ -66,6 +84,7 @@ class ScalarLayer:
         subevents: Subevents,
         state: State | None,
         agent: str = "default",
+        params: Mapping[str, float] | None = None,
     ) -> frozenset[str]:
         """The exact set of modes a target in one of ``modes`` may enter (None = unknown)."""
         core = self.core
@@ -76,18 +95,23 @@ class ScalarLayer:
         s_val = np.array([bool(v) for v in values], dtype=bool)
         s_known = np.array([v is not None for v in values], dtype=bool)
         q, q_known = self._state(state)
-        P = core.param_row(agent)
+        P = self._params(agent, params)
         possible, _ = self.predictor.successors_q(M, s_val, s_known, q, q_known, P)
         return frozenset(str(core.MODES[k]) for k in np.flatnonzero(possible))
 
     def simulate(
-        self, mode: str, state: State, agent: str = "default", substeps: int | None = None
+        self,
+        mode: str,
+        state: State,
+        agent: str = "default",
+        substeps: int | None = None,
+        params: Mapping[str, float] | None = None,
     ) -> Any:
         """Samples of one period under ``mode``: array (substeps + 1, N_STATES)."""
         core = self.core
         steps = core.SUBSTEPS if substeps is None else substeps
         q = self._state(state)[0]
-        return core.simulate(self._mode(mode), q, core.param_row(agent), steps)
+        return core.simulate(self._mode(mode), q, self._params(agent, params), steps)
 
     def verify(
         self,
@@ -95,13 +119,14 @@ class ScalarLayer:
         state: State,
         measured_path: Any,
         agent: str = "default",
+        params: Mapping[str, float] | None = None,
     ) -> dict[str, float]:
         """The Hausdorff distance (§4.9) of each mode's path over one period from ``state`` (every
         state given) to the measured positions (S + 1, 2) at the period's S + 1 samples:
         {mode: distance}. The path is integrated with S substeps."""
         chosen = self._modes(modes)
         idx = np.array([self._mode(m) for m in chosen], dtype=np.int64)
-        q, P = self._full_state(state), self.core.param_row(agent)
+        q, P = self._full_state(state), self._params(agent, params)
         d = self._distances(idx, q, P, self._path(measured_path))
         return {m: float(v) for m, v in zip(chosen, d, strict=True)}
 
@@ -112,6 +137,7 @@ class ScalarLayer:
         state: State,
         measured_path: Any,
         agent: str = "default",
+        params: Mapping[str, float] | None = None,
     ) -> str:
         """The verdict of one period (§4.10) on a target that may be in ``modes`` before t_k,
         whose sub-events at t_k are ``subevents`` (None = unknown, not given = False), measured
@@ -125,7 +151,7 @@ class ScalarLayer:
         values = _names.row(subevents, core.REGIONS, "region", False)
         s_val = np.array([bool(v) for v in values], dtype=bool)
         s_known = np.array([v is not None for v in values], dtype=bool)
-        q, P = self._full_state(state), core.param_row(agent)
+        q, P = self._full_state(state), self._params(agent, params)
         measured = self._path(measured_path)
         known = np.ones(q.size, dtype=bool)
         possible, forced = self.predictor.successors_q(M, s_val, s_known, q, known, P)
