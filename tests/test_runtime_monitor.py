@@ -4,9 +4,11 @@ and go, a station, and the Monitor against a direct computation written apart fr
 from __future__ import annotations
 
 import ast
+import itertools
 import re
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -148,3 +150,294 @@ def _fields(obs: Observations) -> dict[str, Any]:
     from dataclasses import fields
 
     return {f.name: getattr(obs, f.name) for f in fields(obs)}
+
+
+# --- the Monitor against a direct computation, pair by pair --------------------------------------
+#
+# The oracle below is written apart from rulec.runtime.monitor: it loops over every ordered pair of
+# ids, asks the generated core one pair at a time who measures whom, what is visible and which
+# agents lie in which region, runs the consensus as the plain fixed point of its update rule, and
+# takes the successors, distances and verdicts from the scalar layer (LANGUAGE.md §8). Without
+# noise the Monitor must agree with it exactly, period after period, with ids that come and go.
+
+PACKAGES = {"example1": rulec.load_monitor(EXAMPLE1), "planet": rulec.load_monitor(PLANET)}
+
+
+class Oracle:
+    """The monitors of §4.5–10, one pair at a time (σ = 0)."""
+
+    def __init__(self, m: Any, agents: dict[str, tuple[str, dict[str, float], str | None]]) -> None:
+        self.m, self.core = m, m.core
+        self.P = {i: self.core.param_row(t, p) for i, (t, p, _) in agents.items()}
+        self.agents = agents
+        self.start = {i: mode for i, (_, _, mode) in agents.items()}
+        self.memory: dict[tuple[str, str], frozenset[str]] = {}
+        self.first = True
+
+    def measures(self, o: str, h: str, pose: dict[str, Any]) -> bool:
+        core, P = self.core, self.P
+        if core.VISIBILITY == "table":
+            rel = _body(pose[h], pose[o][:2])
+            return bool(core.in_regions(rel[None], P[h][None]).any())
+        return bool(core.measurable(pose[o], P[o], pose[h], P[h], pose[h][None, :2])[0])
+
+    def own(self, o: str, h: str, pose: dict[str, Any]) -> tuple[Any, Any]:
+        """(x, V) of observer o about target h: the agents it measures inside h's regions."""
+        core, P = self.core, self.P
+        V = np.asarray(core.visibility(pose[h], P[h], pose[o], P[o], 0.0), dtype=bool)
+        x = np.zeros(len(core.REGIONS), dtype=bool)
+        for a in pose:
+            seen = a == o or bool(
+                core.measurable(pose[o], P[o], pose[h], P[h], pose[a][None, :2])[0]
+            )
+            if a != h and seen:
+                x |= np.asarray(core.in_regions(_body(pose[h], pose[a][:2]), P[h]), dtype=bool)
+        return x, V
+
+    def period(
+        self, pose: dict[str, Any], state: dict[str, Any], path: dict[str, Any], links: set[Any]
+    ) -> dict[tuple[str, str], dict[str, Any]]:
+        m, core = self.m, self.core
+        ids = list(pose)
+        pairs = [(o, h) for h in ids for o in ids if o != h and self.measures(o, h, pose)]
+        own = {p: self.own(*p, pose) for p in pairs}
+        agreed = {}
+        for h in ids:
+            group = [o for o, t in pairs if t == h]
+            x = {o: own[(o, h)][0].copy() for o in group}
+            w = {o: own[(o, h)][1].copy() for o in group}
+            V = {o: own[(o, h)][1] for o in group}
+            for _ in range(len(group) + 1):  # to the fixed point of the update (eq. 8)
+                nx = {o: x[o] | ~V[o] & _any([x[k] for k in group if frozenset((o, k)) in links])
+                      for o in group}  # fmt: skip
+                w = {o: w[o] | _any([w[k] for k in group if frozenset((o, k)) in links])
+                     for o in group}  # fmt: skip
+                x = nx
+            for o in group:
+                agreed[(o, h)] = (x[o], w[o] | x[o])
+        out, memory = {}, {}
+        for o, h in pairs:
+            everything = frozenset(core.MODES)
+            start = everything if self.start[h] is None else frozenset([self.start[h]])
+            prev = self.memory.get((o, h), start if self.first else everything)
+            q = dict(zip(core.STATES, state[h], strict=True))
+            ax, ak = agreed[(o, h)]
+            team = {r: (bool(ax[j]) if ak[j] else None) for j, r in enumerate(core.REGIONS)}
+            x, V = own[(o, h)]
+            alone = {r: (bool(x[j]) if V[j] or x[j] else None) for j, r in enumerate(core.REGIONS)}
+            kind = {"agent": self.agents[h][0], "params": self.agents[h][1]}
+            succ = m.successors(sorted(prev), team, q, **kind)
+            dist = m.verify(sorted(succ), q, path[h], **kind)
+            acc = float(core.accuracy(self.P[h][None])[0])
+            within = frozenset(k for k, d in dist.items() if d <= acc)
+            memory[(o, h)] = within or everything
+            out[(o, h)] = {
+                "verdict": m.verdict(sorted(prev), team, q, path[h], **kind),
+                "alone": m.verdict(sorted(prev), alone, q, path[h], **kind),
+                "candidates": frozenset(succ),
+                "distances": dist,
+                "agreed": team,
+            }
+        self.memory, self.first = memory, False
+        return out
+
+
+def _any(values: list[Any]) -> Any:
+    return np.any(values, axis=0) if values else False
+
+
+def _body(pose: Any, xy: Any) -> Any:
+    d = np.asarray(xy, dtype=float) - pose[:2]
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+
+
+def random_team(name: str, rng: np.random.Generator, n: int) -> dict[str, Any]:
+    """n agents of the ruleset's types within the regions' reach of one another."""
+    core = PACKAGES[name].core
+    agents = {}
+    for i in range(n):
+        kind = str(rng.choice(core.AGENT_TYPES))
+        params = {"psi0": float(rng.uniform(-np.pi, np.pi))} if name == "example1" else {}
+        mode = None if rng.random() < 0.5 else str(rng.choice(core.MODES))
+        agents[f"V{i}"] = (kind, params, mode)
+    return agents
+
+
+def random_states(name: str, rng: np.random.Generator, ids: list[str]) -> Any:
+    xy = rng.uniform(-450, 450, (len(ids), 2))
+    if name == "example1":
+        return xy
+    return np.column_stack(
+        [xy, rng.uniform(-np.pi, np.pi, len(ids)), rng.uniform(14, 24, len(ids))]
+    )
+
+
+def motion(m: Any, P: Any, state: Any, rng: np.random.Generator) -> tuple[Any, Any, Any]:
+    """Each agent in a random mode over one period, some pushed off their path: (the modes of
+    the pose at t_k, paths (N, S + 1, 2), states at t_k+1)."""
+    core, n = m.core, state.shape[0]
+    mode = rng.integers(0, len(core.MODES), n)
+    samples = core.simulate(mode, state, P, core.SUBSTEPS)
+    paths = np.asarray(core.positions(mode[:, None], samples, P[:, None, :]), dtype=float)
+    push = rng.random(n) < 0.25
+    paths[push] += rng.uniform(-15, 15, (int(push.sum()), 1, 2))
+    return mode, paths, samples[:, -1]
+
+
+@pytest.mark.parametrize("name", ["example1", "planet"])
+@pytest.mark.parametrize("seed", range(6))
+def test_monitor_equals_the_pair_by_pair_oracle(name: str, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    m = PACKAGES[name]
+    agents = random_team(name, rng, int(rng.integers(3, 7)))
+    ids = list(agents)
+    mon = Monitor(m, {i: rulec.Agent(*a) for i, a in agents.items()}, keep_predictions=False)
+    oracle = Oracle(m, agents)
+    P = np.stack([oracle.P[i] for i in ids])
+    state = random_states(name, rng, ids)
+    prev_mode = rng.integers(0, len(m.core.MODES), len(ids))
+    for k in range(4):
+        present = [i for i in ids if rng.random() < 0.8] or ids[:2]
+        at = [ids.index(i) for i in present]
+        pose = np.asarray(m.core.pose_in_mode(prev_mode, state, P), dtype=float)
+        prev_mode, path, nxt = motion(m, P, state, rng)
+        links = {frozenset(p) for p in itertools.pairwise(present) if rng.random() < 0.7}
+        meas = Measurements(k, k * 1.0, present, pose[at], state[at], path[at], 0.0)
+        got = mon.period(meas, links=[tuple(sorted(p)) for p in links])
+        want = oracle.period(
+            {i: pose[j] for i, j in zip(present, at, strict=True)},
+            {i: state[j] for i, j in zip(present, at, strict=True)},
+            {i: path[j] for i, j in zip(present, at, strict=True)},
+            links,
+        )
+        rows = {
+            (present[o], present[h]): r
+            for r, (o, h) in enumerate(zip(got.observer, got.target, strict=True))
+        }
+        assert set(rows) == set(want), k
+        for pair, w in want.items():
+            r, modes = rows[pair], m.core.MODES
+            assert got.verdict_of(*pair) == w["verdict"], (k, pair)
+            assert mon.records(got)[r]["verdict_alone"] == w["alone"], (k, pair)
+            assert {modes[j] for j in np.flatnonzero(got.candidates[r])} == w["candidates"]
+            assert mon.records(got)[r]["agreed"] == w["agreed"], (k, pair)
+            for mode, d in w["distances"].items():
+                assert got.distances[r, modes.index(mode)] == d, (k, pair, mode)
+            assert mon.remembered(*pair) == oracle.memory[pair]
+        state = nxt
+
+
+# --- noise: per-measurement σ, never a false 1, exact where it says -------------------------------
+
+
+def crowd(name: str, rng: np.random.Generator) -> tuple[Any, Any, Any]:
+    """An observer at the origin, a target it sees wholly or partly, and agents straddling the
+    observer's footprint edge and the target's region boundaries: (true states, poses, P)."""
+    core = PACKAGES[name].core
+    n = int(rng.integers(4, 9))
+    # Half the time the target's outer region touches the observer's footprint from inside
+    # (planet: 500 m regions, a 900 m sensor), with agents along the edge where they touch.
+    touch = rng.random() < 0.5
+    r_t = 400.0 - rng.uniform(0, 6) if touch else rng.uniform(0, 420)
+    target = r_t * np.array([np.cos(b := rng.uniform(-np.pi, np.pi)), np.sin(b)])
+    edge_r = 900.0 if name == "planet" else 600.0
+    ring = b + rng.normal(0, 0.01, n) if touch else rng.uniform(-np.pi, np.pi, n)
+    at_edge = edge_r + rng.uniform(-5, 5, n)
+    near_region = rng.choice([300.0, 500.0] if name == "planet" else [300.0, 600.0], n)
+    near_region = near_region + rng.uniform(-5, 5, n)
+    others = np.where(
+        (rng.random(n) < 0.5)[:, None],
+        at_edge[:, None] * np.stack([np.cos(ring), np.sin(ring)], axis=1),
+        target + near_region[:, None] * np.stack([np.cos(ring), np.sin(ring)], axis=1),
+    )
+    xy = np.concatenate([[[0.0, 0.0]], [target], others])
+    N = xy.shape[0]
+    if name == "planet":
+        kinds = rng.choice(core.AGENT_TYPES, N)
+        P = np.stack([core.param_row(str(k)) for k in kinds])
+        Q = np.column_stack([xy, rng.uniform(-np.pi, np.pi, N), np.full(N, 18.0)])
+    else:
+        P = np.stack([core.param_row("default", {"psi0": float(a)}) for a in rng.uniform(-3, 3, N)])
+        Q = xy
+    mode = rng.integers(0, len(core.MODES), N)
+    return Q, np.asarray(core.pose_in_mode(mode, Q, P), dtype=float), P
+
+
+@pytest.mark.parametrize("name", ["example1", "planet"])
+@pytest.mark.parametrize("seed", range(25))
+def test_lower_approximation_under_per_measurement_noise_is_sound(name: str, seed: int) -> None:
+    """Each agent measured with its own σ (0 to 1.5 m), its error within 3σ per axis: no observer
+    (every agent, with its footprint, and a station) claims a sub-event that is not there, and
+    where it says a sub-event is exact it is right — also for an agent measured just outside a
+    footprint that truly holds it, and with the observers' own positions in error."""
+    rng = np.random.default_rng(seed)
+    m = PACKAGES[name]
+    core = m.core
+    Q, pose, P = crowd(name, rng)
+    N = Q.shape[0]
+    ids = [f"U{i}" for i in range(N)]
+    mon = Monitor(m, keep_predictions=False)
+    for i in range(N):
+        mon._register(ids[i], P[i], np.ones(len(core.MODES), dtype=bool), False)
+    mon.add_station("radar")
+    sigma = rng.choice([0.0, 0.3, 1.5], N)
+    err = np.clip(rng.normal(0, 1, (N, 2)), -3, 3) * sigma[:, None]
+    seen_pose = pose.copy()
+    seen_pose[:, :2] += err
+    path = np.repeat(seen_pose[:, None, :2], core.SUBSTEPS + 1, axis=1)
+    meas = Measurements(0, 0.0, ids, seen_pose, Q + np.pad(err, ((0, 0), (0, Q.shape[1] - 2))),
+                        path, sigma)  # fmt: skip
+    truth = np.stack([
+        core.subevents(pose[h : h + 1], np.delete(pose[:, :2], h, 0)[None],
+                       np.ones((1, N - 1), bool), P[h : h + 1])[0]
+        for h in range(N)
+    ])  # fmt: skip
+    kn = mon.sense(mon.observe(meas, station="radar"))
+    tgt = np.asarray(kn.observations.target)
+    assert kn.x.shape[0] > N  # the vehicles observe too, not only the station
+    assert not (kn.x & ~truth[tgt]).any(), "a false 1"
+    assert (kn.x[kn.exact] == truth[tgt][kn.exact]).all(), "declared exact, but wrong"
+    station = np.asarray(kn.observations.observer) == N
+    if not sigma.any():
+        assert (kn.exact[station]).all() and (kn.x[station] == truth[tgt[station]]).all()
+    # Each observer's own sensing, as a simulator has it: it measures what its footprint truly
+    # holds (nothing else is listed), from where it is measured to be (its own σ).
+    obs, tgt, row, other = [], [], [], []
+    for h in range(N):
+        for o in range(N):
+            if o == h or not core.measurable(pose[o], P[o], pose[h], P[h], pose[h][None, :2])[0]:
+                continue
+            for a in range(N):
+                inside = core.measurable(pose[o], P[o], pose[h], P[h], pose[a][None, :2])[0]
+                if a != h and (a == o or inside):
+                    row.append(len(obs))
+                    other.append(a)
+            obs.append(o)
+            tgt.append(h)
+    own = Observations(0, 0.0, ids, obs, tgt, seen_pose[tgt], meas.state[tgt], sigma[tgt],
+                       seen_pose[obs], row, seen_pose[other, :2], sigma[other],
+                       observer_sigma=sigma[obs])  # fmt: skip
+    kn = mon.sense(own)
+    h = np.asarray(kn.observations.target)
+    assert not (kn.x & ~truth[h]).any(), "a false 1"
+    assert (kn.x[kn.exact] == truth[h][kn.exact]).all(), "declared exact, but wrong"
+
+
+def test_an_observers_own_position_error_widens_its_visibility_margin() -> None:
+    """A planet UAV (900 m sensor) 402 m behind a target whose 500 m ring reaches 902 m: the ring
+    is not wholly in its footprint. Measured 4 m closer than it is (σ = 1.5 m), it would think
+    it is, and would miss the agent at 901 m in the ring; its own σ keeps V = 0."""
+    m = PACKAGES["planet"]
+    mon = Monitor(m, {"O": "default", "T": "default", "A": "default"})
+    ring = m.core.REGIONS.index("RING_F")
+    state = [[402.0, 0.0, 0.0, 18.0], [0.0] * 4]
+    pose = [[402.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    # O observes T; it measures itself (4 m off), and A at (901, 0) is outside its footprint.
+    obs = Observations(0, 0.0, ["O", "T", "A"], [0], [1], pose[:1], state[:1], [0.0],
+                       [[4.0, 0.0, 0.0]], [0], [[4.0, 0.0]], [1.5],
+                       observer_sigma=[1.5])  # fmt: skip
+    kn = mon.sense(obs)
+    assert not kn.visible[0, ring] and not kn.exact[0, ring]
+    exact = mon.sense(replace(obs, observer_sigma=[0.0]))  # as if it knew itself exactly
+    assert exact.visible[0, ring] and exact.exact[0, ring] and not exact.x[0, ring]
