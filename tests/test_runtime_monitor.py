@@ -166,8 +166,13 @@ PACKAGES = {"example1": rulec.load_monitor(EXAMPLE1), "planet": rulec.load_monit
 class Oracle:
     """The monitors of §4.5–10, one pair at a time (σ = 0)."""
 
-    def __init__(self, m: Any, agents: dict[str, tuple[str, dict[str, float], str | None]]) -> None:
-        self.m, self.core = m, m.core
+    def __init__(
+        self,
+        m: Any,
+        agents: dict[str, tuple[str, dict[str, float], str | None]],
+        station: str | None = None,
+    ) -> None:
+        self.m, self.core, self.station = m, m.core, station
         self.P = {i: self.core.param_row(t, p) for i, (t, p, _) in agents.items()}
         self.agents = agents
         self.start = {i: mode for i, (_, _, mode) in agents.items()}
@@ -182,14 +187,18 @@ class Oracle:
         return bool(core.measurable(pose[o], P[o], pose[h], P[h], pose[h][None, :2])[0])
 
     def own(self, o: str, h: str, pose: dict[str, Any]) -> tuple[Any, Any]:
-        """(x, V) of observer o about target h: the agents it measures inside h's regions."""
+        """(x, V) of observer o about target h: the agents it measures inside h's regions (a
+        station: every agent, every region visible)."""
         core, P = self.core, self.P
-        V = np.asarray(core.visibility(pose[h], P[h], pose[o], P[o], 0.0), dtype=bool)
         x = np.zeros(len(core.REGIONS), dtype=bool)
+        if o == self.station:
+            V = np.ones(len(core.REGIONS), dtype=bool)
+        else:
+            V = np.asarray(core.visibility(pose[h], P[h], pose[o], P[o], 0.0), dtype=bool)
         for a in pose:
-            seen = a == o or bool(
-                core.measurable(pose[o], P[o], pose[h], P[h], pose[a][None, :2])[0]
-            )
+            seen = a == o or o == self.station
+            if not seen:
+                seen = bool(core.measurable(pose[o], P[o], pose[h], P[h], pose[a][None, :2])[0])
             if a != h and seen:
                 x |= np.asarray(core.in_regions(_body(pose[h], pose[a][:2]), P[h]), dtype=bool)
         return x, V
@@ -199,7 +208,10 @@ class Oracle:
     ) -> dict[tuple[str, str], dict[str, Any]]:
         m, core = self.m, self.core
         ids = list(pose)
-        pairs = [(o, h) for h in ids for o in ids if o != h and self.measures(o, h, pose)]
+        if self.station is None:
+            pairs = [(o, h) for h in ids for o in ids if o != h and self.measures(o, h, pose)]
+        else:
+            pairs = [(self.station, h) for h in ids]
         own = {p: self.own(*p, pose) for p in pairs}
         agreed = {}
         for h in ids:
@@ -294,6 +306,9 @@ def test_monitor_equals_the_pair_by_pair_oracle(name: str, seed: int) -> None:
     ids = list(agents)
     mon = Monitor(m, {i: rulec.Agent(*a) for i, a in agents.items()}, keep_predictions=False)
     oracle = Oracle(m, agents)
+    tower = Monitor(m, {i: rulec.Agent(*a) for i, a in agents.items()})
+    tower.add_station("tower")
+    everything = Oracle(m, agents, "tower")
     P = np.stack([oracle.P[i] for i in ids])
     state = random_states(name, rng, ids)
     prev_mode = rng.integers(0, len(m.core.MODES), len(ids))
@@ -304,28 +319,31 @@ def test_monitor_equals_the_pair_by_pair_oracle(name: str, seed: int) -> None:
         prev_mode, path, nxt = motion(m, P, state, rng)
         links = {frozenset(p) for p in itertools.pairwise(present) if rng.random() < 0.7}
         meas = Measurements(k, k * 1.0, present, pose[at], state[at], path[at], 0.0)
+        seen = [{i: a[j] for i, j in zip(present, at, strict=True)} for a in (pose, state, path)]
         got = mon.period(meas, links=[tuple(sorted(p)) for p in links])
-        want = oracle.period(
-            {i: pose[j] for i, j in zip(present, at, strict=True)},
-            {i: state[j] for i, j in zip(present, at, strict=True)},
-            {i: path[j] for i, j in zip(present, at, strict=True)},
-            links,
-        )
-        rows = {
-            (present[o], present[h]): r
-            for r, (o, h) in enumerate(zip(got.observer, got.target, strict=True))
-        }
-        assert set(rows) == set(want), k
-        for pair, w in want.items():
-            r, modes = rows[pair], m.core.MODES
-            assert got.verdict_of(*pair) == w["verdict"], (k, pair)
-            assert mon.records(got)[r]["verdict_alone"] == w["alone"], (k, pair)
-            assert {modes[j] for j in np.flatnonzero(got.candidates[r])} == w["candidates"]
-            assert mon.records(got)[r]["agreed"] == w["agreed"], (k, pair)
-            for mode, d in w["distances"].items():
-                assert got.distances[r, modes.index(mode)] == d, (k, pair, mode)
-            assert mon.remembered(*pair) == oracle.memory[pair]
+        same(mon, got, oracle, oracle.period(*seen, links), k)
+        got = tower.period(meas, observers=[], station="tower")
+        same(tower, got, everything, everything.period(*seen, set()), k)
         state = nxt
+
+
+def same(mon: Monitor, got: Any, oracle: Oracle, want: dict[Any, Any], k: int) -> None:
+    """The Monitor's verdicts of period k are the oracle's, pair by pair."""
+    ids, modes = got.ids, mon.core.MODES
+    rows = {
+        (ids[o], ids[h]): r for r, (o, h) in enumerate(zip(got.observer, got.target, strict=True))
+    }
+    assert set(rows) == set(want), k
+    records = mon.records(got)
+    for pair, w in want.items():
+        r = rows[pair]
+        assert got.verdict_of(*pair) == w["verdict"], (k, pair)
+        assert records[r]["verdict_alone"] == w["alone"], (k, pair)
+        assert {modes[j] for j in np.flatnonzero(got.candidates[r])} == w["candidates"]
+        assert records[r]["agreed"] == w["agreed"], (k, pair)
+        for mode, d in w["distances"].items():
+            assert got.distances[r, modes.index(mode)] == d, (k, pair, mode)
+        assert mon.remembered(*pair) == oracle.memory[pair]
 
 
 # --- noise: per-measurement σ, never a false 1, exact where it says -------------------------------

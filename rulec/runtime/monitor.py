@@ -156,7 +156,10 @@ class Observations:
     pair, measured position at t_k and σ; the lower approximation is made of them.
     ``seen_outside`` (E,) (default none): entries *not* measured by the observer, which may
     nevertheless be where it sees wholly (an agent measured just outside a footprint whose true
-    position is inside it): a region such an entry may be in is not exact. ``substeps``: S
+    position is inside it): a region such an entry may be in is not exact. ``finite`` (default
+    True): refuse values that are not finite; a simulator whose arithmetic may overflow (IEEE: a
+    law past the float range gives inf or NaN) passes False, and such values are then judged as
+    the arithmetic says. ``substeps``: S
     (default: from ``path``, else the ruleset's ``SUBSTEPS``).
 
     Rows are sorted by target, then observer (the constructor sorts them); a pair appears once,
@@ -180,6 +183,7 @@ class Observations:
     substeps: int | None = None
     observer_sigma: ArrayLike | None = None
     seen_outside: ArrayLike | None = None
+    finite: bool = True
 
     def __post_init__(self) -> None:
         ids = _ids(self.ids, "Observations.ids")
@@ -202,7 +206,8 @@ class Observations:
         if own.shape != (b, 3):
             raise ValueError(f"Observations.observer_pose has shape {own.shape}; expected ({b}, 3)")
         some = np.flatnonzero(~wholly)
-        _finite(own[some], "Observations.observer_pose", lambda i: names(int(some[i])))
+        if self.finite:
+            _finite(own[some], "Observations.observer_pose", lambda i: names(int(some[i])))
         state = np.asarray(self.state, dtype=float)
         if state.ndim != 2 or state.shape[0] != b:
             raise ValueError(f"Observations.state has shape {state.shape}; expected ({b}, NS)")
@@ -211,8 +216,8 @@ class Observations:
         columns: dict[str, Any] = {
             "observer": obs,
             "target": tgt,
-            "pose": _array(self.pose, (b, 3), "Observations.pose", names),
-            "state": _array(state, state.shape, "Observations.state", names),
+            "pose": _array(self.pose, (b, 3), "Observations.pose", names, self.finite),
+            "state": _array(state, state.shape, "Observations.state", names, self.finite),
             "sigma": _sigma(self.sigma, b, "Observations.sigma", names),
             "observer_pose": own,
             "wholly": wholly,
@@ -229,10 +234,10 @@ class Observations:
                 raise ValueError(
                     f"Observations.path has shape {path.shape}; expected ({b}, S + 1, 2), S ≥ 1"
                 )
-            columns["path"] = _array(path, path.shape, "Observations.path", names)
+            columns["path"] = _array(path, path.shape, "Observations.path", names, self.finite)
         seen = {
             "seen_pair": pair,
-            "seen_xy": _array(self.seen_xy, (e, 2), "Observations.seen_xy", None),
+            "seen_xy": _array(self.seen_xy, (e, 2), "Observations.seen_xy", None, self.finite),
             "seen_sigma": _sigma(self.seen_sigma, e, "Observations.seen_sigma", None),
             "seen_outside": _flags(self.seen_outside, e, "Observations.seen_outside"),
         }
@@ -774,7 +779,7 @@ class Monitor:
             raise ValueError(
                 f"judge: measured paths have shape {meas.shape}; expected {(b, steps + 1, 2)}"
             )
-        if not np.all(np.isfinite(meas)):
+        if obs.finite and not np.all(np.isfinite(meas)):
             raise ValueError("judge: a measured path is not finite")
         return meas
 
@@ -1045,15 +1050,19 @@ def _finite_number(t: object, what: str) -> float:
     return v
 
 
-def _array(a: ArrayLike, shape: tuple[int, ...], what: str, names: Label) -> Float:
-    """``a`` as a float array of ``shape``, all finite; ValueError naming the row otherwise."""
+def _array(
+    a: ArrayLike, shape: tuple[int, ...], what: str, names: Label, finite: bool = True
+) -> Float:
+    """``a`` as a float array of ``shape``, all finite (if ``finite``); ValueError naming the row
+    otherwise."""
     try:
         out = np.array(a, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"{what} must be an array of numbers of shape {shape}") from None
     if out.shape != tuple(shape):
         raise ValueError(f"{what} has shape {out.shape}; expected {tuple(shape)}")
-    _finite(out, what, names)
+    if finite:
+        _finite(out, what, names)
     out.setflags(write=False)
     return out
 

@@ -169,6 +169,7 @@ class Monitors:
             seen_xy=xy,
             seen_sigma=np.full(row.size, self.noise),
             substeps=substeps,
+            finite=False,  # IEEE arithmetic: a law past the float range gives inf or NaN
         )
 
     def _noise(self, rng: np.random.Generator, shape: tuple[int, ...]) -> Float:
