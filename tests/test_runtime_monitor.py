@@ -459,3 +459,37 @@ def test_an_observers_own_position_error_widens_its_visibility_margin() -> None:
     assert not kn.visible[0, ring] and not kn.exact[0, ring]
     exact = mon.sense(replace(obs, observer_sigma=[0.0]))  # as if it knew itself exactly
     assert exact.visible[0, ring] and exact.exact[0, ring] and not exact.x[0, ring]
+
+
+def test_a_pair_not_measured_is_forgotten_and_starts_again_from_every_mode(mon: Monitor) -> None:
+    links = [("A1", "A2")]
+    first = mon.period(two_aircraft(), links=links)
+    assert first.candidates.sum(axis=1).tolist() == [2, 2]  # the successors of Cruise
+    assert mon.remembered("A1", "A2") == frozenset({"Cruise"})
+    alone = two_aircraft(k=1, ids=["A1"], pose=[[0.0, 0.0, 0.0]], state=[[0.0, 0.0]],
+                         path=two_aircraft().path[:1])  # fmt: skip
+    assert mon.period(alone, links=links).observer.size == 0  # A2 is gone: nobody is measured
+    assert mon.remembered("A1", "A2") is None and mon.remembered("A2", "A1") is None
+    back = mon.period(two_aircraft(k=2, t=2.0), links=links)
+    assert back.candidates.sum(axis=1).tolist() == [3, 2]  # the successors of every mode
+    assert mon.remembered("A1", "A2") == frozenset({"Cruise"})
+
+
+def test_the_order_of_ids_changes_nothing() -> None:
+    rng = np.random.default_rng(11)
+    m = PACKAGES["planet"]
+    agents = random_team("planet", rng, 6)
+    ids = list(agents)
+    P = np.stack([m.core.param_row(t, p) for t, p, _ in agents.values()])
+    state = random_states("planet", rng, ids)
+    pose = np.asarray(m.core.pose_in_mode(np.zeros(6, dtype=np.int64), state, P), dtype=float)
+    _, path, _ = motion(m, P, state, rng)
+    sigma = rng.uniform(0, 0.5, 6)
+    out = []
+    for order in (np.arange(6), rng.permutation(6)):
+        mon = rulec.monitor(PLANET, {i: rulec.Agent(*agents[i]) for i in ids})
+        meas = Measurements(0, 0.0, [ids[i] for i in order], pose[order], state[order],
+                            path[order], sigma[order])  # fmt: skip
+        links = [(a, b) for a in ids for b in ids if a < b]
+        out.append({(r["observer"], r["target"]): r for r in mon.records(mon.period(meas, links))})
+    assert out[0] == out[1] and len(out[0]) > 6
