@@ -11,6 +11,9 @@ Scalar layer (LANGUAGE.md section 8), names as strings::
     step(mode, subevents, state, agent)         the next mode
     successors(modes, subevents, state, agent)  exact set of modes it may enter (None = unknown)
     simulate(mode, state, agent)                samples of one period (substeps + 1, n_states)
+    verify(modes, state, measured_path, agent)  {mode: distance} of its path to the measured one
+    verdict(modes, subevents, state, measured_path, agent)
+                                                cooperative / uncertain / misbehaving, one period
 
 Vectorised core (``core``, ``predictor``): numpy arrays whose leading axes "..." (or B) are a
 batch of agents or of observer-target pairs, so one call serves a whole team and a batch may mix
@@ -64,7 +67,7 @@ from .core import (
     SOURCE_SHA256,
     STATES,
 )
-from .scalar import events, simulate, step, successors
+from .scalar import events, simulate, step, successors, verdict, verify
 
 __all__ = [
     "AGENT_TYPES",
@@ -88,4 +91,6 @@ __all__ = [
     "simulate",
     "step",
     "successors",
+    "verdict",
+    "verify",
 ]

@@ -22,3 +22,5 @@ events = _LAYER.events
 step = _LAYER.step
 successors = _LAYER.successors
 simulate = _LAYER.simulate
+verify = _LAYER.verify
+verdict = _LAYER.verdict
