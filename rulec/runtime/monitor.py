@@ -67,7 +67,7 @@ Float = NDArray[np.float64]
 Int = NDArray[np.int64]
 Label = Sequence[str] | Callable[[int], str] | None  # how a validation error names row i
 LinksLike = Links | NDArray[np.bool_] | Iterable[tuple[str, str]] | None
-STAGES = ("lower", "consensus", "successors", "prediction", "verification", "box")
+STAGES = ("lower", "consensus", "successors", "prediction", "verification", "box", "sets")
 """The stages a :class:`Monitor` times (into its ``timings``), in order."""
 KEY = 1 << 31  # memory key of a pair: observer code · KEY + target code
 
@@ -653,6 +653,7 @@ class Monitor:
             distances = np.full(cand.alone[0].shape, np.inf)
             resolved = np.ones(distances.shape, dtype=bool)
             distances[rows, modes] = ver.hausdorff_paths(paths, meas[rows])
+        self._sets(cand, rows, modes, meas, distances, resolved)
         self._box(cand, rows, modes, paths, meas, distances, resolved)
         with stage(self.timings, "verification"):
             more_rows, more_modes = np.nonzero(self._needed(cand, distances, resolved))
@@ -661,6 +662,7 @@ class Monitor:
                 more = self.predict(cand, more_rows, more_modes)
             with stage(self.timings, "verification"):
                 distances[more_rows, more_modes] = ver.hausdorff_paths(more, meas[more_rows])
+            self._sets(cand, more_rows, more_modes, meas, distances, resolved)
             self._box(cand, more_rows, more_modes, more, meas, distances, resolved)
         with stage(self.timings, "verification"):
             return self._verdicts(cand, distances, resolved, meas, paths)
@@ -807,7 +809,8 @@ class Monitor:
             obs = cand.observations
             sigma, Pt = _float(obs.sigma), cand.target_params
             acc = np.asarray(self.core.accuracy(Pt), dtype=float)
-            far = np.flatnonzero((distances[rows, modes] > acc[rows]) & (sigma[rows] > 0))
+            sets = self._set_valued()[modes]  # verified by _sets
+            far = np.flatnonzero((distances[rows, modes] > acc[rows]) & (sigma[rows] > 0) & ~sets)
             if far.size == 0:
                 return
             r, m = rows[far], modes[far]
@@ -830,6 +833,41 @@ class Monitor:
             )
             distances[r, m] = box.distance
             resolved[r, m] = box.resolved
+
+    def _set_valued(self) -> Bool:
+        """(NM,) the modes whose law is set-valued (LANGUAGE.md §9)."""
+        nm = len(self.core.MODES)
+        return np.asarray(getattr(self.core, "SET_VALUED", (False,) * nm), dtype=bool)
+
+    def _sets(
+        self,
+        cand: Candidates,
+        rows: Int,
+        modes: Int,
+        measured: Float,
+        distances: Float,
+        resolved: Bool,
+    ) -> None:
+        """Candidates (rows, modes) (C,) whose mode has a set-valued law: verify them against
+        its reachable set (:func:`rulec.runtime.verify.verify_sets`) from the measurement's
+        uncertainty box (the position within 3σ per coordinate, where the pose's x and y are
+        states), updating ``distances`` and ``resolved`` (B, NM) in place."""
+        pick = np.flatnonzero(self._set_valued()[modes])
+        if pick.size == 0:
+            return
+        with stage(self.timings, "sets"):
+            obs = cand.observations
+            r, m = rows[pick], modes[pick]
+            q0 = _float(obs.state)[r]
+            lo, hi = q0.copy(), q0.copy()
+            if self.position_states is not None:
+                axes = list(self.position_states)
+                half = 3.0 * _float(obs.sigma)[r]
+                lo[:, axes] -= half[:, None]
+                hi[:, axes] += half[:, None]
+            found = self.core.verify_sets(m, lo, hi, cand.target_params[r], measured[r])
+            distances[r, m] = found.distance
+            resolved[r, m] = found.resolved
 
     def _close(self, cand: Candidates, distances: Float) -> Bool:
         """Distances (B, NM) → within the accuracy of the target."""

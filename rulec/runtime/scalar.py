@@ -127,7 +127,7 @@ class ScalarLayer:
         chosen = self._modes(modes)
         idx = np.array([self._mode(m) for m in chosen], dtype=np.int64)
         q, P = self._full_state(state), self._params(agent, params)
-        d = self._distances(idx, q, P, self._path(measured_path))
+        d, _ = self._distances(idx, q, P, self._path(measured_path))
         return {m: float(v) for m, v in zip(chosen, d, strict=True)}
 
     def verdict(
@@ -158,22 +158,37 @@ class ScalarLayer:
         idx = np.flatnonzero(possible).astype(np.int64)
         acc = np.asarray(core.accuracy(P[None]), dtype=float)[0]
         within = np.zeros(core.N_MODES, dtype=bool)
-        within[idx] = self._distances(idx, q, P, measured) <= acc
-        code = int(_ver.verdict(within[None], np.asarray(forced, dtype=bool)[None])[0])
+        resolved = np.ones(core.N_MODES, dtype=bool)
+        distance, resolved[idx] = self._distances(idx, q, P, measured)
+        within[idx] = distance <= acc
+        f = np.asarray(forced, dtype=bool)[None]
+        code = int(_ver.verdict(within[None], f, resolved[None])[0])
         return _ver.VERDICTS[code]
 
     def _distances(
         self, idx: NDArray[np.int64], q: NDArray[np.float64], P: Any, measured: NDArray[np.float64]
-    ) -> NDArray[np.float64]:
-        """Modes (C,) from state q (NS,) → the distances (C,) of their paths to ``measured``."""
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Modes (C,) from state q (NS,) → the distances (C,) of their paths to ``measured``,
+        and whether each was decided (C,). A mode with a set-valued law is verified against its
+        reachable set (``core.verify_sets``), as the vectorised monitors do."""
         if idx.size == 0:
-            return np.zeros(0)
+            return np.zeros(0), np.ones(0, dtype=bool)
         core = self.core
         Q = np.broadcast_to(q, (idx.size, q.size))
         Pn = np.broadcast_to(P, (idx.size, np.size(P)))
         samples = core.simulate(idx, Q, Pn, measured.shape[0] - 1)
         paths = np.asarray(core.positions(idx[:, None], samples, Pn[:, None, :]), dtype=float)
-        return _ver.hausdorff_paths(paths, np.broadcast_to(measured, paths.shape))
+        d = _ver.hausdorff_paths(
+            paths, np.ascontiguousarray(np.broadcast_to(measured, paths.shape))
+        )
+        resolved = np.ones(idx.size, dtype=bool)
+        sets = np.asarray(getattr(core, "SET_VALUED", np.zeros(core.N_MODES, bool)), bool)[idx]
+        if np.any(sets):
+            meas = np.broadcast_to(measured, (int(sets.sum()), *measured.shape))
+            found = core.verify_sets(idx[sets], Q[sets], None, Pn[sets], meas)
+            d[sets] = np.asarray(found.distance, dtype=float)
+            resolved[sets] = np.asarray(found.resolved, dtype=bool)
+        return d, resolved
 
     def _modes(self, modes: str | Iterable[str]) -> list[str]:
         chosen = [modes] if isinstance(modes, str) else list(modes)
