@@ -101,10 +101,11 @@ class Agent:
 class Measurements:
     """One measurement per agent in period k, shared by every observer (a recording).
 
-    ``ids`` (N,) the agents measured; ``pose`` (N, 3) each one's x, y and heading at t_k (radians,
-    the heading of the ruleset's `pose`); ``state`` (N, NS) its state at t_k in the ruleset's
-    ``STATES`` order, or a mapping state name → (N,) values (every state must be given; the
-    position states are the measured position); ``path`` (N, S + 1, 2) its measured positions at
+    ``ids`` (N,) the agents measured; ``pose`` (N, POSE_COLUMNS) each one's x, y, heading
+    (radians, the heading of the ruleset's `pose`) and, if the pose has one, altitude at t_k;
+    ``state`` (N, NS) its state at t_k in the ruleset's ``STATES`` order, or a mapping state
+    name → (N,) values (every state must be given; the position states are the measured
+    position); ``path`` (N, S + 1, 2) its measured positions at
     the S + 1 samples t_k + iT/S of the period, i = 0 … S (``path[:, 0]`` is normally
     ``pose[:, :2]``); ``sigma`` (N,) or one number: the standard deviation of each measured
     position on each axis (0: exact). Everything must be finite.
@@ -124,7 +125,8 @@ class Measurements:
         _set(self, "ids", ids)
         _set(self, "k", _period(self.k))
         _set(self, "t", _finite_number(self.t, "Measurements.t"))
-        _set(self, "pose", _array(self.pose, (n, 3), "Measurements.pose", ids))
+        width = _pose_width(self.pose, n, "Measurements.pose")
+        _set(self, "pose", _array(self.pose, (n, width), "Measurements.pose", ids))
         path = np.asarray(self.path, dtype=float)
         if path.ndim != 3 or path.shape[0] != n or path.shape[1] < 2 or path.shape[2] != 2:
             raise ValueError(
@@ -146,14 +148,16 @@ class Observations:
     have its own measurement of each agent (a simulator draws its own noise for each).
 
     ``ids`` (N,) name the agents and observers of the period; ``observer``, ``target`` (B,) index
-    them. Per pair, the target as the observer measured it: ``pose`` (B, 3), ``state`` (B, NS),
+    them. Per pair, the target as the observer measured it: ``pose`` (B, D) (D = POSE_COLUMNS:
+    x, y, heading[, altitude]), ``state`` (B, NS),
     ``sigma`` (B,) and, once known, ``path`` (B, S + 1, 2) (it may be given to ``judge`` instead);
-    ``observer_pose`` (B, 3): where the observer is, and ``observer_sigma`` (B,) the σ of that
+    ``observer_pose`` (B, D): where the observer is, and ``observer_sigma`` (B,) the σ of that
     position (default 0: it knows itself exactly; its footprint's placement error is then added
     to the margin of V); ``wholly`` (B,): pairs whose observer sees all of the target's regions (a
-    station; default none). ``seen_pair``, ``seen_xy``, ``seen_sigma`` (E,): the agents other than
-    the target that the pair's observer measured around it, the observer itself included — their
-    pair, measured position at t_k and σ; the lower approximation is made of them.
+    station; default none). ``seen_pair``, ``seen_pose``, ``seen_sigma`` (E,): the agents other
+    than the target that the pair's observer measured around it, the observer itself included —
+    their pair, measured position (E, 2) or pose (E, 3 or 4: what region filters read; NaN: not
+    measured) at t_k, and σ of the position; the lower approximation is made of them.
     ``seen_outside`` (E,) (default none): entries *not* measured by the observer, which may
     nevertheless be where it sees wholly (an agent measured just outside a footprint whose true
     position is inside it): a region such an entry may be in is not exact. ``finite`` (default
@@ -176,7 +180,7 @@ class Observations:
     sigma: ArrayLike
     observer_pose: ArrayLike
     seen_pair: ArrayLike
-    seen_xy: ArrayLike
+    seen_pose: ArrayLike
     seen_sigma: ArrayLike
     path: ArrayLike | None = None
     wholly: ArrayLike | None = None
@@ -203,8 +207,11 @@ class Observations:
             return f"the pair {ids[obs[i]]!r} → {ids[tgt[i]]!r}"
 
         own = np.asarray(self.observer_pose, dtype=float)
-        if own.shape != (b, 3):
-            raise ValueError(f"Observations.observer_pose has shape {own.shape}; expected ({b}, 3)")
+        d = _pose_width(self.pose, b, "Observations.pose")
+        if own.shape != (b, d):
+            raise ValueError(
+                f"Observations.observer_pose has shape {own.shape}; expected ({b}, {d})"
+            )
         some = np.flatnonzero(~wholly)
         if self.finite:
             _finite(own[some], "Observations.observer_pose", lambda i: names(int(some[i])))
@@ -216,7 +223,7 @@ class Observations:
         columns: dict[str, Any] = {
             "observer": obs,
             "target": tgt,
-            "pose": _array(self.pose, (b, 3), "Observations.pose", names, self.finite),
+            "pose": _array(self.pose, (b, d), "Observations.pose", names, self.finite),
             "state": _array(state, state.shape, "Observations.state", names, self.finite),
             "sigma": _sigma(self.sigma, b, "Observations.sigma", names),
             "observer_pose": own,
@@ -237,7 +244,7 @@ class Observations:
             columns["path"] = _array(path, path.shape, "Observations.path", names, self.finite)
         seen = {
             "seen_pair": pair,
-            "seen_xy": _array(self.seen_xy, (e, 2), "Observations.seen_xy", None, self.finite),
+            "seen_pose": _seen_poses(self.seen_pose, e, self.finite),
             "seen_sigma": _sigma(self.seen_sigma, e, "Observations.seen_sigma", None),
             "seen_outside": _flags(self.seen_outside, e, "Observations.seen_outside"),
         }
@@ -492,6 +499,7 @@ class Monitor:
         state = self._state_matrix(meas)
         P = P[codes]
         pose = np.asarray(meas.pose, dtype=float)
+        self._check_pose(pose, "Measurements.pose")
         sigma = np.asarray(meas.sigma, dtype=float)
         n = len(meas.ids)
         radius = self._reach()[1] + 2 * float(np.max(sensing.margin(sigma), initial=0.0))
@@ -510,7 +518,7 @@ class Monitor:
             slots, near = neighbour_slots(pose[:, :2], radius)
             row, slot = np.nonzero(near)
             tgt = np.arange(n)
-            nan = np.full((n, 3), np.nan)
+            nan = np.full((n, pose.shape[1]), np.nan)
             outside = np.zeros(row.size, dtype=bool)
             parts.append((np.full(n, n), tgt, nan, row, slots[row, slot], True, outside, sigma))
             ids = (*ids, station)
@@ -532,7 +540,7 @@ class Monitor:
             sigma=sigma[tgt],
             observer_pose=own,
             seen_pair=row,
-            seen_xy=pose[other, :2],
+            seen_pose=pose[other],
             seen_sigma=sigma[other],
             path=np.asarray(meas.path, dtype=float)[tgt],
             wholly=wholly,
@@ -558,8 +566,9 @@ class Monitor:
                     f"has {ns} states {tuple(self.core.STATES)}"
                 )
             pose, Pt, m = _float(obs.pose), P[tgt], sensing.margin(_float(obs.sigma))
+            self._check_pose(pose, "Observations.pose")
             V = self._visibility(obs, P, is_station[codes[own]], m)
-            pair, xy = _int(obs.seen_pair), _float(obs.seen_xy)
+            pair, xy = _int(obs.seen_pair), _float(obs.seen_pose)
             seen_m = m[pair] + sensing.margin(_float(obs.seen_sigma))
             outside = np.asarray(obs.seen_outside, dtype=bool)
             if np.any(outside):
@@ -573,6 +582,14 @@ class Monitor:
             else:
                 x, exact = sensing.lower(self.core, pose, Pt, V, pair, xy, seen_m)
         return Knowledge(obs, codes, P, x, exact, V, x, exact)
+
+    def _check_pose(self, pose: Float, what: str) -> None:
+        width = int(getattr(self.core, "POSE_COLUMNS", 3))
+        if pose.shape[1] != width:
+            names = "x, y, heading" + (", altitude" if width == 4 else "")
+            raise ValueError(
+                f"{what} has {pose.shape[1]} columns; the ruleset's pose has {width} ({names})"
+            )
 
     def _visibility(self, obs: Observations, P: Float, station: Bool, m: Float) -> Bool:
         """V (B, NR): with the margin of the target's and the observer's position errors; all
@@ -1133,6 +1150,27 @@ def _sigma(s: ArrayLike, n: int, what: str, names: Label) -> Float:
     return out
 
 
+def _pose_width(pose: ArrayLike, n: int, what: str) -> int:
+    """The columns of poses (n, 3 or 4); ValueError for another shape."""
+    shape = np.shape(pose)
+    if len(shape) != 2 or shape[0] != n or shape[1] not in (3, 4):
+        raise ValueError(
+            f"{what} has shape {shape}; expected ({n}, 3) or ({n}, 4): x, y, heading[, altitude]"
+        )
+    return int(shape[1])
+
+
+def _seen_poses(a: ArrayLike, e: int, finite: bool) -> Float:
+    """Measured positions or poses (E, 2 to 4); their x and y finite (if ``finite``)."""
+    out = np.array(a, dtype=float).reshape(-1, *np.shape(a)[1:]) if e else np.zeros((0, 2))
+    if out.ndim != 2 or out.shape[0] != e or not 2 <= out.shape[1] <= 4:
+        raise ValueError(f"Observations.seen_pose has shape {out.shape}; expected ({e}, 2 to 4)")
+    if finite:
+        _finite(out[:, :2], "Observations.seen_pose", None)
+    out.setflags(write=False)
+    return out
+
+
 def _flags(a: ArrayLike | None, n: int, what: str) -> Bool:
     if a is None:
         return np.zeros(n, dtype=bool)
@@ -1171,7 +1209,7 @@ def _sort_pairs(
     pair = rank[seen["seen_pair"]] if order.size else seen["seen_pair"]
     by = np.argsort(pair, kind="stable")
     out["seen_pair"] = pair[by]
-    out["seen_xy"] = seen["seen_xy"][by]
+    out["seen_pose"] = seen["seen_pose"][by]
     out["seen_sigma"] = seen["seen_sigma"][by]
     out["seen_outside"] = seen["seen_outside"][by]
     for v in out.values():

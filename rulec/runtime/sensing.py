@@ -1,6 +1,7 @@
 """Sensing geometry of the monitors: who measures whom, and the lower approximation (§4.5–6).
 
-Input: a generated ``core`` and where everyone is (poses (N, 3), parameter rows (N, NP)). Output:
+Input: a generated ``core`` and where everyone is (poses (N, POSE_COLUMNS): x, y, heading[,
+altitude]; parameter rows (N, NP)). Output:
 the (observer, target) pairs in which the observer measures the target, the agents each observer
 measures around each target, and from their measured positions the lower approximation of the
 target's sub-events and where it is exact. Nothing loops over agents: pairs come from the spatial
@@ -15,9 +16,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rulec.runtime import geometry as _geo
 from rulec.runtime.spatial import neighbour_slots
 
-__all__ = ["around", "lower", "margin", "pairs", "possibly_in", "reaches", "to_body"]
+__all__ = ["around", "lower", "margin", "pairs", "possibly_in", "reaches"]
 
 Bool = NDArray[np.bool_]
 Float = NDArray[np.float64]
@@ -44,7 +46,7 @@ def reaches(core: Any, P: Float) -> tuple[float, float]:
 def pairs(
     core: Any, pose: Float, P: Float, reach: float, observers: Bool | None = None
 ) -> tuple[Int, Int]:
-    """Poses (N, 3), rows (N, NP), the sensor reach and which agents observe (N,) (None: all) →
+    """Poses (N, D), rows (N, NP), the sensor reach and which agents observe (N,) (None: all) →
     every (observer, target) pair (B,) in which the observer measures the target: the target in
     its footprint, or, with a `table`, the observer inside one of the target's regions. Sorted by
     target, then observer."""
@@ -55,7 +57,7 @@ def pairs(
         keep = observers[obs]
         obs, tgt = obs[keep], tgt[keep]
     if core.VISIBILITY == "table":
-        ok = core.in_regions(to_body(pose[tgt], pose[obs, :2]), P[tgt]).any(axis=-1)
+        ok = core.in_regions(_geo.relative(pose[tgt], pose[obs]), P[tgt]).any(axis=-1)
     else:
         ok = core.measurable(pose[obs], P[obs], pose[tgt], P[tgt], pose[tgt, None, :2])[:, 0]
     order = np.lexsort((obs[ok], tgt[ok]))
@@ -90,10 +92,10 @@ def lower(
 ) -> tuple[Bool, Bool]:
     """``core.lower`` with one measured agent per entry → (x, exact) (B, NR).
 
-    Target poses (B, 3) and rows (B, NP) as measured, visibility V (B, NR); the measured agents'
-    pairs ``row`` (E,) sorted, positions ``xy`` (E, 2) and margins ``m`` (E,) (their error plus
-    the target's). x is OR-ed per pair; a region is exact where V holds and no measured agent
-    straddles its boundary."""
+    Target poses (B, D) and rows (B, NP) as measured, visibility V (B, NR); the measured agents'
+    pairs ``row`` (E,) sorted, positions or poses ``xy`` (E, c) (what region filters read) and
+    margins ``m`` (E,) of the positions (their error plus the target's). x is OR-ed per pair;
+    a region is exact where V holds and no measured agent straddles its boundary."""
     n = row.size
     ones = np.ones((n, 1), dtype=bool)
     everywhere = np.ones((n, V.shape[1]), dtype=bool)
@@ -119,10 +121,3 @@ def possibly_in(
     x_e, exact_e = core.lower(tpose[row], Pt[row], everywhere, xy[:, None, :], ones, m[:, None])
     np.logical_or.at(out, row, np.asarray(x_e, dtype=bool) | ~np.asarray(exact_e, dtype=bool))
     return out
-
-
-def to_body(pose: Float, xy: Float) -> Float:
-    """World points (..., 2) → the body frame (ahead, left) of poses (..., 3)."""
-    d = xy - pose[..., :2]
-    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)

@@ -166,7 +166,7 @@ class Monitors:
             sigma=np.full(obs.size, self.noise),
             observer_pose=d.pose[obs],
             seen_pair=row,
-            seen_xy=xy,
+            seen_pose=xy,
             seen_sigma=np.full(row.size, self.noise),
             substeps=substeps,
             finite=False,  # IEEE arithmetic: a law past the float range gives inf or NaN
@@ -192,7 +192,9 @@ class Monitors:
         )
         noise = self._noise(rng, (obs.size, width, 2))
         itself = other == obs[row]
-        xy = d.pose[other, :2] + np.where(itself[:, None], 0.0, noise[row, slot])
+        # Positions with noise; headings and altitudes as broadcast (what occupant filters read).
+        xy = d.pose[other].copy()
+        xy[:, :2] += np.where(itself[:, None], 0.0, noise[row, slot])
         return row, xy
 
     def _lower(self, d: Decision, obs: Int, tgt: Int, tpose: Float, rng: Rng) -> tuple[Bool, Bool]:
