@@ -244,6 +244,8 @@ def in_regions(rel: Array, P: Array) -> Array:
     read (REL_COLUMNS); extra columns are ignored.
     """
     _geo.require_columns(rel, REL_COLUMNS)
+    if REL_COLUMNS == 2:  # no region filters its occupants
+        return in_shapes(rel, P)
     return in_shapes(rel, P) & occupant_filters(rel, P)[0]
 
 
@@ -784,6 +786,10 @@ def lower(
     rel = _geo.relative(tp[..., None, :], xy)
     used = np.asarray(mask, dtype=bool)
     m = np.broadcast_to(np.asarray(margin, dtype=float), used.shape)[..., None]
+    if REL_COLUMNS == 2:  # no region filters its occupants
+        near = (region_distances(rel, Pt) < m) & used[..., None]
+        inside = in_shapes(rel, Pt) & used[..., None] & ~near
+        return np.any(inside, axis=-2), np.asarray(V, dtype=bool) & ~np.any(near, axis=-2)
     passes, known = occupant_filters(rel, Pt)
     may = used[..., None] & (passes | ~known)
     near = (region_distances(rel, Pt) < m) & may

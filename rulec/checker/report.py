@@ -16,7 +16,7 @@ from rulec.checker.context import Situation
 from rulec.checker.encode import Valuation
 from rulec.diagnostics import Diagnostic, Related, Span
 from rulec.model.evaluate import evaluate
-from rulec.model.ir import Model, Rule
+from rulec.model.ir import Model, Quantity, Rule
 
 
 def table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
@@ -116,7 +116,8 @@ def parameter_lines(model: Model, sit: Situation) -> list[str]:
 
 def _filtered(model: Model) -> list[tuple[int, str]]:
     """The columns of witness points worth showing past (ahead, left): those regions filter."""
-    return [(j, q) for j, q in ((2, "course"), (3, "height")) if model.filters(q)]  # type: ignore[arg-type]
+    columns: tuple[tuple[int, Quantity], ...] = ((2, "course"), (3, "height"))
+    return [(j, q) for j, q in columns if model.filters(q)]
 
 
 def _point_json(model: Model, p: Any) -> dict[str, float]:

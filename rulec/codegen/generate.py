@@ -292,13 +292,28 @@ def filter_text(r: ir.Region) -> str:
     return "".join(f" {f.quantity} {u(f.lo)} .. {u(f.hi)}" for f in r.filters)
 
 
+FILTER_READS = {
+    "course": ("course = _geo.course_degrees(_geo.filter_column(rel, 2))", "course_known"),
+    "height": ("up = _geo.filter_column(rel, 3)", "up_known"),
+}
+FILTER_TEST = {"course": "_geo.in_span(course, ", "height": "_geo.in_band(up, "}
+QUANTITIES: tuple[ir.Quantity, ...] = ("course", "height")
+
+
 def region_filters(g: Gen) -> str:
-    """The body of ``occupant_filters``: per region, whether its filters pass and are known."""
+    """The body of ``occupant_filters``: per region, whether its filters pass and are known.
+
+    Each quantity a filter reads is computed once (the course in degrees, the height); a region
+    tests its intervals on them."""
     n = len(g.model.regions)
     lines = [
         f"{I2}passes = np.ones((*shape, {n}), dtype=bool)",
         f"{I2}known = np.ones((*shape, {n}), dtype=bool)",
     ]
+    for q in QUANTITIES:
+        if g.model.filters(q):
+            value, known = FILTER_READS[q]
+            lines += [f"{I2}{value}", f"{I2}{known} = np.isfinite({value.split(' = ')[0]})"]
     for r in g.model.regions.values():
         if not r.filters:
             continue
@@ -306,19 +321,21 @@ def region_filters(g: Gen) -> str:
         tests: list[Doc] = []
         measured: list[Doc] = []
         for f in r.filters:
-            args = ("rel", print_expr(f.lo, g.scope), print_expr(f.hi, g.scope))
-            tests.append(Group(f"_geo.{f.quantity}_contains(", args, ")"))
-            measured.append(f"np.isfinite(_geo.filter_column(rel, {FILTER_COLUMN[f.quantity]}))")
+            bounds = (print_expr(f.lo, g.scope), print_expr(f.hi, g.scope))
+            tests.append(Group(FILTER_TEST[f.quantity], bounds, ")"))
+            measured.append(FILTER_READS[f.quantity][1])
         j = r.index
-        lines += statement(f"passes[..., {j}] = ", _all_of(tests), I2)
         lines += statement(f"known[..., {j}] = ", _all_of(measured), I2)
+        lines += statement(f"passes[..., {j}] = ", _all_of([f"known[..., {j}]", *tests]), I2)
     return guarded(lines, "passes, known")
 
 
 def _all_of(items: list[Doc]) -> Doc:
     if len(items) == 1:
         return items[0]
-    return Group("np.logical_and(", tuple(items), ")")  # a region has at most two filters
+    if len(items) == 3:
+        return Group("np.logical_and(", (items[0], _all_of(items[1:])), ")")
+    return Group("np.logical_and(", tuple(items), ")")
 
 
 def region_boundaries(g: Gen) -> str:

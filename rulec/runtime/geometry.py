@@ -48,6 +48,7 @@ __all__ = [
     "disc_max_distance",
     "filter_column",
     "height_contains",
+    "in_band",
     "in_span",
     "inside_fov",
     "relative",
@@ -139,6 +140,13 @@ def course_contains(rel: ArrayLike, c0: ArrayLike, c1: ArrayLike) -> Any:
     c = course_degrees(filter_column(rel, 2))
     with np.errstate(invalid="ignore"):
         return np.isfinite(c) & in_span(np.where(np.isfinite(c), c, 0.0), c0, c1)
+
+
+def in_band(up: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> Any:
+    """Heights (...) in ``[lo, hi)`` (NaN: in none)."""
+    u = _f(up)
+    with np.errstate(invalid="ignore"):
+        return (_f(lo) <= u) & (u < _f(hi))
 
 
 def height_contains(rel: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> Any:
