@@ -266,7 +266,13 @@ def test_an_empty_band_is_an_empty_region() -> None:
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.lists(st.tuples(lengths, lengths, courses, ups), min_size=1, max_size=20))
+@given(
+    st.lists(
+        st.tuples(lengths, lengths, courses | st.just(math.nan), ups | st.just(math.nan)),
+        min_size=1,
+        max_size=20,
+    )
+)
 def test_in_regions_agrees_with_the_oracle(m: ModuleType, pts: list[tuple[float, ...]]) -> None:
     rel = np.array(pts, dtype=float)
     got = m.core.in_regions(rel, m.core.param_row())
