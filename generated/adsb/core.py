@@ -155,15 +155,17 @@ def occupant_filters(rel: Array, P: Array) -> tuple[Array, Array]:
     with np.errstate(all="ignore"):
         passes = np.ones((*shape, 3), dtype=bool)
         known = np.ones((*shape, 3), dtype=bool)
+        up = _geo.filter_column(rel, 3)
+        up_known = np.isfinite(up)
         # LEFT rulesets/adsb.rules:55: height -v_sep .. v_sep
-        passes[..., 0] = _geo.height_contains(rel, -P[..., 2], P[..., 2])
-        known[..., 0] = np.isfinite(_geo.filter_column(rel, 3))
+        known[..., 0] = up_known
+        passes[..., 0] = np.logical_and(known[..., 0], _geo.in_band(up, -P[..., 2], P[..., 2]))
         # RIGHT rulesets/adsb.rules:56: height -v_sep .. v_sep
-        passes[..., 1] = _geo.height_contains(rel, -P[..., 2], P[..., 2])
-        known[..., 1] = np.isfinite(_geo.filter_column(rel, 3))
+        known[..., 1] = up_known
+        passes[..., 1] = np.logical_and(known[..., 1], _geo.in_band(up, -P[..., 2], P[..., 2]))
         # RING rulesets/adsb.rules:57: height -v_sep .. v_sep
-        passes[..., 2] = _geo.height_contains(rel, -P[..., 2], P[..., 2])
-        known[..., 2] = np.isfinite(_geo.filter_column(rel, 3))
+        known[..., 2] = up_known
+        passes[..., 2] = np.logical_and(known[..., 2], _geo.in_band(up, -P[..., 2], P[..., 2]))
     return passes, known
 
 

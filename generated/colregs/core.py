@@ -164,21 +164,23 @@ def occupant_filters(rel: Array, P: Array) -> tuple[Array, Array]:
     with np.errstate(all="ignore"):
         passes = np.ones((*shape, 7), dtype=bool)
         known = np.ones((*shape, 7), dtype=bool)
+        course = _geo.course_degrees(_geo.filter_column(rel, 2))
+        course_known = np.isfinite(course)
         # HEAD_ON rulesets/colregs.rules:90: course 168.75 .. 191.25
-        passes[..., 0] = _geo.course_contains(rel, 168.75, 191.25)
-        known[..., 0] = np.isfinite(_geo.filter_column(rel, 2))
+        known[..., 0] = course_known
+        passes[..., 0] = np.logical_and(known[..., 0], _geo.in_span(course, 168.75, 191.25))
         # CROSS_STBD rulesets/colregs.rules:91: course 11.25 .. 168.75
-        passes[..., 1] = _geo.course_contains(rel, 11.25, 168.75)
-        known[..., 1] = np.isfinite(_geo.filter_column(rel, 2))
+        known[..., 1] = course_known
+        passes[..., 1] = np.logical_and(known[..., 1], _geo.in_span(course, 11.25, 168.75))
         # OVERTAKING rulesets/colregs.rules:92: course 337.5 .. 22.5
-        passes[..., 2] = _geo.course_contains(rel, 337.5, 22.5)
-        known[..., 2] = np.isfinite(_geo.filter_column(rel, 2))
+        known[..., 2] = course_known
+        passes[..., 2] = np.logical_and(known[..., 2], _geo.in_span(course, 337.5, 22.5))
         # CROSS_PORT rulesets/colregs.rules:93: course 191.25 .. 348.75
-        passes[..., 3] = _geo.course_contains(rel, 191.25, 348.75)
-        known[..., 3] = np.isfinite(_geo.filter_column(rel, 2))
+        known[..., 3] = course_known
+        passes[..., 3] = np.logical_and(known[..., 3], _geo.in_span(course, 191.25, 348.75))
         # OVERTAKEN rulesets/colregs.rules:94: course 337.5 .. 22.5
-        passes[..., 4] = _geo.course_contains(rel, 337.5, 22.5)
-        known[..., 4] = np.isfinite(_geo.filter_column(rel, 2))
+        known[..., 4] = course_known
+        passes[..., 4] = np.logical_and(known[..., 4], _geo.in_span(course, 337.5, 22.5))
     return passes, known
 
 
