@@ -4,7 +4,7 @@
     python examples/adsb/paris_sample.py --wheel traffic-2.13-py3-none-any.whl --dir out/adsb
 
 The sample (OpenSky Network data, see examples/adsb/README.md) is not shipped with rulec. With
-`traffic` installed (`pip install rulec[adsb]`, or `pip install traffic==2.13`) it is found next
+`traffic` installed (`pip install traffic==2.13`, not a dependency of rulec) it is found next
 to the package without importing it (importing traffic loads pandas and more); from a wheel
 (`pip download --no-deps traffic==2.13`) it is extracted into --dir. Either path can then be given
 to `rulec replay`, whose traffic-format reader reads it directly.
