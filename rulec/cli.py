@@ -12,7 +12,7 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from rulec import __version__
 from rulec.diagnostics import Diagnostic, render_all
@@ -129,7 +129,89 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--out", default=None, metavar="DIR", help="write campaign.json and plots")
     r.set_defaults(run=cmd_campaign)
+    _replay_parser(sub)
     return p
+
+
+def _replay_parser(sub: Any) -> None:
+    """The options of ``rulec replay`` (docs/REPLAY.md)."""
+    p = sub.add_parser(
+        "replay",
+        help="run a ruleset's monitors on recorded tracks (AIS, ADS-B, CSV, Parquet)",
+        description="Replay recorded tracks (AIS as MarineCadastre publishes it, ADS-B samples of "
+        "the traffic library, or any CSV, JSON or Parquet file of positions) through the "
+        "monitors of a ruleset: each vehicle observes the others in its sensor footprint (or "
+        "one --station observes everyone). Writes verdicts.json, log.jsonl, map.png and "
+        "report.html, and prints a summary. See docs/REPLAY.md.",
+    )
+    p.add_argument("ruleset", metavar="RULESET", help="ruleset file (.rules)")
+    p.add_argument(
+        "tracks", nargs="+", metavar="TRACKS", help="track files (.csv, .json[.gz], .parquet)"
+    )
+    p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
+    p.add_argument(
+        "--columns",
+        default="",
+        metavar="Q=COL,...",
+        help="which column holds each quantity: id, t, lat, lon (or x, y), course, "
+        "speed, alt (default: detected from the header)",
+    )
+    p.add_argument(
+        "--units",
+        default="",
+        metavar="Q=UNIT,...",
+        help="units of the columns: x, y, alt in m, ft, km, NM; speed in m/s, kt, "
+        "km/h; t (numbers) in s or ms",
+    )
+    p.add_argument(
+        "--max-gap",
+        type=_seconds,
+        default=None,
+        metavar="SECONDS",
+        help="cut a track where two fixes are further apart (default: 180 for AIS, "
+        "20 for ADS-B, 60 otherwise)",
+    )
+    p.add_argument(
+        "--start", default=None, metavar="TIME", help="first instant (ISO 8601 or epoch seconds)"
+    )
+    p.add_argument(
+        "--end", default=None, metavar="TIME", help="last instant (ISO 8601 or epoch seconds)"
+    )
+    p.add_argument("--ids", default=None, metavar="ID,...", help="replay only these vehicles")
+    p.add_argument(
+        "--type",
+        action="append",
+        default=[],
+        metavar="[ID=]TYPE",
+        help="agent type of a vehicle (ID=TYPE), or of all the others (TYPE); repeatable",
+    )
+    p.add_argument(
+        "--state",
+        action="append",
+        default=[],
+        metavar="STATE=QUANTITY",
+        help="fill a ruleset state from x, y, heading, speed or alt; repeatable",
+    )
+    p.add_argument(
+        "--station",
+        action="store_true",
+        help="one monitor that sees every vehicle, instead of each vehicle observing",
+    )
+    p.add_argument(
+        "--comm-range",
+        type=_metres,
+        default=None,
+        metavar="METRES",
+        help="links between observers closer than this (default: the largest sensor reach)",
+    )
+    p.add_argument(
+        "--sigma",
+        type=_metres,
+        default=0.0,
+        metavar="METRES",
+        help="standard deviation of a measured position on each axis (default 0)",
+    )
+    p.set_defaults(run=cmd_replay)  # fmt: skip
 
 
 def _seconds(text: str) -> float:
@@ -140,6 +222,17 @@ def _seconds(text: str) -> float:
         value = math.nan
     if not 0 < value < math.inf:
         raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
+
+
+def _metres(text: str) -> float:
+    """A finite distance ≥ 0 in metres (for --comm-range, --sigma)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 <= value < math.inf:
+        raise argparse.ArgumentTypeError(f"expected a distance in metres (0 or more), got {text!r}")
     return value
 
 
@@ -405,6 +498,115 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             return EXIT_USAGE
         _say(f"wrote {', '.join(str(f) for f in files)}")
     return EXIT_OK
+
+
+def _replay_options(args: argparse.Namespace) -> Any:
+    """The arguments of ``rulec replay`` → ReplayOptions; ValueError-like errors say which."""
+    from rulec.replay import ReplayError, ReplayOptions
+    from rulec.tracks.formats import parse_pairs
+    from rulec.tracks.measure import parse_states
+
+    types: dict[str, str] = {}
+    default = None
+    for item in (p.strip() for t in args.type for p in t.split(",")):
+        vid, eq, name = item.rpartition("=")
+        if not eq:
+            default = item
+        elif not vid or not name:
+            raise ReplayError(f"--type: expected ID=TYPE or TYPE, got {item!r}")
+        else:
+            types[vid] = name
+    ids = (
+        None
+        if args.ids is None
+        else frozenset(filter(None, (i.strip() for i in args.ids.split(","))))
+    )
+    return ReplayOptions(
+        columns=parse_pairs(args.columns, "--columns"),
+        units=parse_pairs(args.units, "--units"),
+        max_gap=args.max_gap,
+        ids=ids,
+        start=_instant(args.start, "--start"),
+        end=_instant(args.end, "--end"),
+        types=types,
+        default_type=default,
+        states={k: v for s in args.state for k, v in parse_states(s).items()},
+        station=args.station,
+        comm_range=args.comm_range,
+        sigma=args.sigma,
+    )
+
+
+def _instant(text: str | None, option: str) -> float | None:
+    """ISO 8601 text (UTC if it has no zone) or epoch seconds → epoch seconds."""
+    from datetime import UTC, datetime
+
+    from rulec.replay import ReplayError
+
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        try:
+            moment = datetime.fromisoformat(text)
+        except ValueError:
+            raise ReplayError(
+                f"{option}: {text!r} is neither ISO 8601 (2020-06-30T00:10:00) nor epoch seconds"
+            ) from None
+        value = (moment if moment.tzinfo else moment.replace(tzinfo=UTC)).timestamp()
+    if not math.isfinite(value):
+        raise ReplayError(f"{option}: {text!r} is not a finite time")
+    return value
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from rulec.diagnostics import RulecError
+    from rulec.replay import ReplayError, replay
+    from rulec.report.folders import OutputError
+    from rulec.report.replay import summary, write_replay
+    from rulec.tracks import FormatError, TrackError
+    from rulec.tracks.measure import StateError
+
+    if _unreadable(args.ruleset) or any(_unreadable(f) for f in args.tracks):
+        return EXIT_USAGE
+    if _output_problem(args.out, ()):
+        return EXIT_USAGE
+    try:
+        options = _replay_options(args)
+        if options.start is not None and options.end is not None and options.end <= options.start:
+            raise ReplayError("--end must be after --start")
+        result = replay(args.ruleset, args.tracks, options, progress=True)
+    except RulecError as err:
+        _print_diagnostics(err.diagnostics, err.sources)
+        return EXIT_ERRORS
+    except (ReplayError, TrackError, FormatError, StateError) as err:
+        _say(f"rulec: error: {err}", sys.stderr)
+        return EXIT_USAGE
+    _print_bad_rows(result.loaded.read)
+    try:
+        written = write_replay(result, Path(args.out))
+    except (OutputError, OSError) as err:
+        reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        _say(f"rulec: error: {args.out}: {reason}", sys.stderr)
+        return EXIT_USAGE
+    _say(summary(result))
+    _say(f"wrote {', '.join(str(p) for p in written.values())}")
+    return EXIT_OK
+
+
+def _print_bad_rows(report: Any) -> None:
+    """The bad values of the track files on standard error: the first few, then a count."""
+    from rulec.tracks.read import MAX_PRINTED
+
+    shown = report.problems[:MAX_PRINTED]
+    for p in shown:
+        _say(str(p), sys.stderr)
+    dropped = sum(report.dropped.values())
+    if len(report.problems) > len(shown) or dropped:
+        _say(
+            f"rulec: {dropped} rows dropped for bad values; per reason in verdicts.json", sys.stderr
+        )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
