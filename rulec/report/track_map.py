@@ -101,7 +101,7 @@ def _starts(ax: Axes, result: ReplayResult, style: dict[int, str]) -> None:
         return
     first = np.flatnonzero(np.r_[True, np.diff(tr.vehicle) != 0])
     xy = tr.xy[first] / 1000
-    ax.scatter(xy[:, 0], xy[:, 1], s=12, color="#424242", zorder=3, label="start of a track")
+    ax.scatter(xy[:, 0], xy[:, 1], s=5, color="#616161", zorder=3, label="start of a track")
     if len(first) > MAX_LABELS:
         return
     for i, p in zip(tr.vehicle[first].tolist(), xy, strict=True):
