@@ -128,12 +128,13 @@ def replay(
         mon.add_station(station)
     comm = None if station else _comm_range(core, P, opts.comm_range)
     run = _Run(mon, names, station, comm)
+    pose_columns = int(getattr(core, "POSE_COLUMNS", 3))
     bar = Progress(grid.count, label="replay ") if progress and grid.count >= LONG else None
     skipped: Counter[str] = Counter()
     for k0 in range(0, grid.count, BLOCK):
         k1 = min(grid.count, k0 + BLOCK)
         samples = resample(loaded.tracks, grid, k0, k1)
-        block, left_out = measurements(samples, names, smap, grid, opts.sigma)
+        block, left_out = measurements(samples, names, smap, grid, opts.sigma, pose_columns)
         skipped.update(left_out)
         for meas in block:
             run.period(meas)

@@ -2,12 +2,12 @@
 :class:`rulec.Measurements` per period, what ``rulec.Monitor`` reads.
 
 Each state of the ruleset is filled from one measured quantity (:data:`QUANTITIES`), by
-:func:`state_map`: the pose's x and y states from the projected position, the pose's heading state
-(if the pose's heading is a plain state) from the heading, a state named as in :data:`BY_NAME`
-from that quantity, and any state from what ``--state NAME=QUANTITY`` says. A state that none of
-these fill is an error that names it. In a period, a vehicle is measured if it is present
-(:mod:`~rulec.tracks.resample`) and every quantity its states need is known at t_k; the others
-are counted per reason, never guessed.
+:func:`state_map`: the pose's x and y states from the projected position, the pose's heading and
+altitude states (if they are plain states) from the heading and the altitude, a state named as
+in :data:`BY_NAME` from that quantity, and any state from what ``--state NAME=QUANTITY`` says. A
+state that none of these fill is an error that names it. In a period, a vehicle is measured if it
+is present (:mod:`~rulec.tracks.resample`) and every quantity its states need is known at t_k;
+the others are counted per reason, never guessed.
 """
 
 from __future__ import annotations
@@ -77,7 +77,8 @@ def state_map(model: Model, overrides: Mapping[str, str] | None = None) -> State
         raise StateError(
             f"--state: the ruleset has no state {unknown[0]!r}; its states are {', '.join(names)}"
         )
-    pose = {"x": model.pose.x, "y": model.pose.y, "heading": model.pose.heading}
+    pose = {"x": model.pose.x, "y": model.pose.y, "heading": model.pose.heading,
+            "alt": getattr(model.pose, "altitude", None)}  # fmt: skip
     chosen: dict[str, str] = {}
     for q, e in pose.items():
         if isinstance(e, ex.Ref) and e.kind == "state":
@@ -97,11 +98,17 @@ def state_map(model: Model, overrides: Mapping[str, str] | None = None) -> State
 
 
 def measurements(
-    samples: Samples, names: Sequence[str], smap: StateMap, grid: Grid, sigma: float
+    samples: Samples,
+    names: Sequence[str],
+    smap: StateMap,
+    grid: Grid,
+    sigma: float,
+    pose_columns: int = 3,
 ) -> tuple[list[Measurements], Counter[str]]:
     """Samples of a block of periods → one Measurements per period with a vehicle measured in
-    it, and the (vehicle, period) entries left out, per reason."""
-    needed = set(smap.quantities) | {"heading"}
+    it, and the (vehicle, period) entries left out, per reason. ``pose_columns``: 3 (x, y,
+    heading) or 4 (and altitude, ``core.POSE_COLUMNS`` of a pose with an altitude)."""
+    needed = set(smap.quantities) | {"heading"} | ({"alt"} if pose_columns == 4 else set())
     values = {"heading": samples.heading, "speed": samples.speed, "alt": samples.alt}
     known = samples.present.copy()
     skipped: Counter[str] = Counter()
@@ -113,7 +120,7 @@ def measurements(
     out = []
     ids = np.asarray(names, dtype=object)
     for j in np.flatnonzero(known.any(axis=0)).tolist():
-        out.append(_period(samples, ids, known[:, j], j, smap, grid, sigma, values))
+        out.append(_period(samples, ids, known[:, j], j, smap, grid, sigma, values, pose_columns))
     return out, skipped
 
 
@@ -126,11 +133,13 @@ def _period(
     grid: Grid,
     sigma: float,
     values: Mapping[str, NDArray[np.float64]],
+    pose_columns: int,
 ) -> Measurements:
     """Column j of a block → the Measurements of the vehicles ``who`` (N,)."""
     path = samples.path[who, j]  # (n, S + 1, 2)
     got = {"x": path[:, 0, 0], "y": path[:, 0, 1], **{q: v[who, j] for q, v in values.items()}}
-    pose = np.stack([path[:, 0, 0], path[:, 0, 1], got["heading"]], axis=1)
+    columns = ["x", "y", "heading", "alt"][:pose_columns]
+    pose = np.stack([got[c] for c in columns], axis=1)
     state = np.stack([got[q] for q in smap.quantities], axis=1).reshape(len(path), -1)
     k = samples.k0 + j
     return Measurements(
