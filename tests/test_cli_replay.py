@@ -10,11 +10,11 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
+import pyproj
 import pytest
 
 from rulec.cli import main
 
-pyproj = pytest.importorskip("pyproj", reason="the AIS file is in latitude/longitude")
 GEOD = pyproj.Geod(ellps="WGS84")
 
 STRAIGHT = """ruleset straight "Vessels keep their course and speed"

@@ -257,10 +257,6 @@ def test_the_ais_reader_loads_the_extract() -> None:
 
 COLREGS = ROOT / "rulesets" / "colregs.rules"
 M6A = "367531730"  # FDNY M6A, who gives way to NYPD 315 at 00:04 (examples/ais/alter_track.py)
-needs_replay = pytest.mark.skipif(
-    importlib.util.find_spec("rulec.tracks.measure") is None,
-    reason="`rulec replay` (rulec.tracks.measure, rulec.Monitor) is not in this tree",
-)
 
 
 def replay_station(tmp_path: Path, tracks: Path) -> dict[str, Any]:
@@ -277,7 +273,6 @@ def totals(verdicts: dict[str, Any]) -> tuple[int, int, int]:
     return c, u, m
 
 
-@needs_replay
 def test_the_ais_extract_replays_with_its_measured_verdicts(tmp_path: Path) -> None:
     verdicts = replay_station(tmp_path, EXTRACT)
     assert verdicts["periods"] == 59 and len(verdicts["vehicles"]) == 43
@@ -289,7 +284,6 @@ def test_the_ais_extract_replays_with_its_measured_verdicts(tmp_path: Path) -> N
     assert verdicts["vehicles"][M6A]["misbehaving_periods"] == [19]
 
 
-@needs_replay
 def test_a_vessel_that_turns_to_port_instead_of_giving_way_is_flagged(tmp_path: Path) -> None:
     altered = tmp_path / "altered.csv"
     spec = importlib.util.spec_from_file_location("alter_track", AIS / "alter_track.py")

@@ -5,13 +5,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pyproj
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rulec.tracks.project import Frame, course_to_heading, frame_for, wrap
 
-pyproj = pytest.importorskip("pyproj", reason="projecting latitude/longitude needs pyproj")
 GEOD = pyproj.Geod(ellps="WGS84")
 
 # frame_for rounds the origin to 1e-6 degrees (PROJ's aeqd is off by 1e-4 for |lat_0| < 1e-8)

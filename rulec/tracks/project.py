@@ -41,7 +41,7 @@ class Frame:
             import pyproj
         except ImportError:
             raise TrackError(
-                "latitude/longitude tracks need pyproj to be projected: pip install 'rulec[geo]'"
+                "latitude/longitude tracks need pyproj to be projected: pip install pyproj"
             ) from None
         return pyproj.Proj(
             f"+proj=aeqd +lat_0={self.lat0!r} +lon_0={self.lon0!r} +datum=WGS84 +units=m +no_defs"
