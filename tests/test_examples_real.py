@@ -276,7 +276,7 @@ def totals(verdicts: dict[str, Any]) -> tuple[int, int, int]:
 def test_the_ais_extract_replays_with_its_measured_verdicts(tmp_path: Path) -> None:
     verdicts = replay_station(tmp_path, EXTRACT)
     assert verdicts["periods"] == 59 and len(verdicts["vehicles"]) == 43
-    # docs/REPLAY-RESULTS.md: 1,955 vehicle-periods, 96.2 % cooperative, 0.5 % misbehaving
+    # README, Real traffic: 1,955 vehicle-periods, 96.2 % cooperative, 0.5 % misbehaving
     assert totals(verdicts) == (1880, 65, 10)
     for vessel in ISOLATED:  # nobody within 0.4 NM: never flagged, never undecided
         v = verdicts["vehicles"][vessel]
