@@ -261,6 +261,15 @@ def refs(expr: Expr, kind: RefKind | None = None) -> list[Ref]:
     return [n for n in expr.walk() if isinstance(n, Ref) and (kind is None or n.kind == kind)]
 
 
+def leaves(expr: Expr) -> Iterator[Expr]:
+    """The values an expression may take: the branches of its conditionals, in source order."""
+    if isinstance(expr, Cond):
+        yield from leaves(expr.then)
+        yield from leaves(expr.orelse)
+    else:
+        yield expr
+
+
 PRECEDENCE = {
     Cond: 1,
     Implies: 2,

@@ -12,7 +12,6 @@ which its lower bound exceeds its upper bound (an empty set of inputs)?
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 
 import z3
 
@@ -25,15 +24,6 @@ from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Input, Mode
 
 TOLERANCE = 1e-9
-
-
-def leaves(e: ex.Expr) -> Iterator[ex.Expr]:
-    """The values a decoder may take: the branches of its conditionals."""
-    if isinstance(e, ex.Cond):
-        yield from leaves(e.then)
-        yield from leaves(e.orelse)
-    else:
-        yield e
 
 
 def constant(e: ex.Expr) -> bool:
@@ -58,11 +48,11 @@ def check_decoders(ctx: CheckContext) -> list[Diagnostic]:
         for mode in ctx.model.modes.values():
             if inp.domain is not None and inp.name not in mode.bounds:
                 e = mode.decoder[inp.name]
-                if not all(constant(leaf) for leaf in leaves(e)):
+                if not all(constant(leaf) for leaf in ex.leaves(e)):
                     out += check_decoder(ctx, mode, inp, e)
             if inp.range is not None:
                 for e in mode.bounds.get(inp.name, (mode.decoder[inp.name],)):
-                    if not all(constant(leaf) for leaf in leaves(e)):
+                    if not all(constant(leaf) for leaf in ex.leaves(e)):
                         out += check_range(ctx, mode, inp, e)
     for mode in ctx.model.modes.values():
         for name, (lo, hi) in mode.bounds.items():

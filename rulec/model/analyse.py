@@ -1271,15 +1271,6 @@ def _expressions(model: ir.Model) -> Iterable[tuple[str, ex.Expr]]:
     yield from (("the pose", e) for e in (pose.x, pose.y, pose.heading, pose.altitude) if e)
 
 
-def _leaves(e: ex.Expr) -> Iterable[ex.Expr]:
-    """The values a decoder expression may take: the branches of its conditionals."""
-    if isinstance(e, ex.Cond):
-        yield from _leaves(e.then)
-        yield from _leaves(e.orelse)
-    else:
-        yield e
-
-
 def _check_input_domains(a: Analysis, model: ir.Model, agent: ir.AgentType) -> None:
     for inp in model.inputs:
         if inp.domain is None:
@@ -1288,7 +1279,7 @@ def _check_input_domains(a: Analysis, model: ir.Model, agent: ir.AgentType) -> N
         for mode in model.modes.values():
             if inp.name in mode.bounds:  # an interval on a finite domain: laws.check_structure
                 continue
-            for leaf in _leaves(mode.decoder[inp.name]):
+            for leaf in ex.leaves(mode.decoder[inp.name]):
                 if any(r.kind not in ("param", "constant") for r in ex.refs(leaf)):
                     continue
                 v = float(evaluate(leaf, Env(agent.values)))

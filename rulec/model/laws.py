@@ -11,7 +11,6 @@ checked by Z3 in :mod:`rulec.checker.decoders`).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 from rulec import expr as ex
@@ -73,15 +72,6 @@ def _constant(e: ex.Expr) -> bool:
     return all(r.kind in ("param", "constant") for r in ex.refs(e))
 
 
-def _leaves(e: ex.Expr) -> Iterable[ex.Expr]:
-    """The values an expression may take: the branches of its conditionals."""
-    if isinstance(e, ex.Cond):
-        yield from _leaves(e.then)
-        yield from _leaves(e.orelse)
-    else:
-        yield e
-
-
 def _value(e: ex.Expr, agent: ir.AgentType) -> float:
     return float(evaluate(e, Env(agent.values)))
 
@@ -126,7 +116,7 @@ def check_laws(a: Analysis, model: ir.Model, agent: ir.AgentType) -> None:
                     )
         for name, (dlo, dhi) in ranges.items():
             exprs = mode.bounds.get(name, (mode.decoder[name],))
-            for e in (leaf for x in exprs for leaf in _leaves(x)):
+            for e in (leaf for x in exprs for leaf in ex.leaves(x)):
                 if not _constant(e):
                     continue
                 v = _value(e, agent)
