@@ -32,7 +32,7 @@ def _parser() -> argparse.ArgumentParser:
         description="Compile, check and run cooperation rules for robot "
         "teams, and detect the robots that break them.",
     )
-    p.add_argument("--version", action="version", version=f"rulec {__version__}")
+    p.add_argument("-V", "--version", action="version", version=f"rulec {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
 
@@ -73,7 +73,7 @@ def _parser() -> argparse.ArgumentParser:
                        description="Compile a ruleset into a Python package (numpy and "
                        "rulec.runtime only): encoder, automaton, predictor, verifier.")  # fmt: skip
     k.add_argument("file", metavar="FILE", help="ruleset file (.rules)")
-    k.add_argument("-o", "--output", required=True, metavar="DIR", help="package directory")
+    _out_option(k, "package directory", required=True, also=("--output",))
     k.set_defaults(run=cmd_compile)
 
     t = sub.add_parser("test", help="run the test blocks of rulesets",
@@ -88,7 +88,7 @@ def _parser() -> argparse.ArgumentParser:
         "output's extension (with Graphviz `dot` if it is on PATH, else with matplotlib).",
     )
     g.add_argument("file", metavar="FILE", help="ruleset file (.rules)")
-    g.add_argument("-o", "--output", required=True, metavar="OUT", help="a .dot, .svg or .png file")
+    _out_option(g, "a .dot, .svg or .png file", required=True, metavar="FILE", also=("--output",))
     g.set_defaults(run=cmd_graph)
 
     m = sub.add_parser(
@@ -100,12 +100,7 @@ def _parser() -> argparse.ArgumentParser:
         "does not hold.",
     )
     m.add_argument("files", nargs="+", metavar="SCENARIO", help="scenario files (.toml)")
-    m.add_argument(
-        "--out",
-        default="out",
-        metavar="DIR",
-        help="output folder (one subfolder per scenario if several; default: out)",
-    )
+    _out_option(m, "output folder (one subfolder per scenario if several; default: out)", "out")
     m.set_defaults(run=cmd_simulate)
 
     r = sub.add_parser(
@@ -127,7 +122,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="SIGMA",
         help="largest noise std-dev (default: the ruleset's accuracy / 10)",
     )
-    r.add_argument("--out", default=None, metavar="DIR", help="write campaign.json and plots")
+    _out_option(r, "write campaign.json and plots into this folder")
     r.set_defaults(run=cmd_campaign)
     _replay_parser(sub)
     return p
@@ -148,7 +143,7 @@ def _replay_parser(sub: Any) -> None:
     p.add_argument(
         "tracks", nargs="+", metavar="TRACKS", help="track files (.csv, .json[.gz], .parquet)"
     )
-    p.add_argument("--out", default="out", metavar="DIR", help="output folder (default: out)")
+    _out_option(p, "output folder (default: out)", "out")
     p.add_argument(
         "--columns",
         default="",
@@ -212,6 +207,28 @@ def _replay_parser(sub: Any) -> None:
         help="standard deviation of a measured position on each axis (default 0)",
     )
     p.set_defaults(run=cmd_replay)  # fmt: skip
+
+
+def _out_option(
+    parser: argparse.ArgumentParser,
+    help: str,
+    default: str | None = None,
+    *,
+    required: bool = False,
+    metavar: str = "DIR",
+    also: tuple[str, ...] = (),
+) -> None:
+    """``-o/--out``, the one spelling of where a command writes (``also``: older spellings)."""
+    parser.add_argument(
+        "-o",
+        "--out",
+        *also,
+        dest="out",
+        default=default,
+        required=required,
+        metavar=metavar,
+        help=help,
+    )
 
 
 def _seconds(text: str) -> float:
@@ -313,21 +330,21 @@ def cmd_compile(args: argparse.Namespace) -> int:
 
     if _unreadable(args.file):
         return EXIT_USAGE
-    if not args.output.strip():
-        _say(f"rulec: error: the output folder name {args.output!r} is empty", sys.stderr)
+    if not args.out.strip():
+        _say(f"rulec: error: the output folder name {args.out!r} is empty", sys.stderr)
         return EXIT_USAGE
     from rulec.codegen import OutputError
 
     try:
-        written = compile_file(args.file, args.output)
+        written = compile_file(args.file, args.out)
     except RulecError as err:
         _print_diagnostics(err.diagnostics, err.sources)
         return EXIT_ERRORS
     except (OutputError, OSError) as err:
         reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
-        _say(f"rulec: error: {args.output}: {reason}", sys.stderr)
+        _say(f"rulec: error: {args.out}: {reason}", sys.stderr)
         return EXIT_USAGE
-    _say(f"{args.file}: wrote {len(written)} files to {args.output}")
+    _say(f"{args.file}: wrote {len(written)} files to {args.out}")
     return EXIT_OK
 
 
@@ -360,17 +377,17 @@ def cmd_graph(args: argparse.Namespace) -> int:
 
     if _unreadable(args.file):
         return EXIT_USAGE
-    if Path(args.output).suffix.lower() not in (".dot", ".svg", ".png"):
-        _say(f"rulec: error: {args.output}: use a .dot, .svg or .png output", sys.stderr)
+    if Path(args.out).suffix.lower() not in (".dot", ".svg", ".png"):
+        _say(f"rulec: error: {args.out}: use a .dot, .svg or .png output", sys.stderr)
         return EXIT_USAGE
     fe = front_end(args.file)
     if fe.model is None or not fe.ok:
         _print_diagnostics(fe.diagnostics, fe.sources)
         return EXIT_ERRORS
     try:
-        written, how = write_graph(fe.model, args.output)
+        written, how = write_graph(fe.model, args.out)
     except OSError as err:
-        _say(f"rulec: error: {args.output}: {err.strerror or err}", sys.stderr)
+        _say(f"rulec: error: {args.out}: {err.strerror or err}", sys.stderr)
         return EXIT_USAGE
     _say(f"wrote {' and '.join(str(w) for w in written)}, {how}")
     return EXIT_OK
