@@ -337,6 +337,10 @@ class PeriodVerdicts:
     resolved: Bool | None = None
     ids: tuple[str, ...] = ()
     k: int = 0
+    # (B, NR): each pair's own lower approximation and where it is exact, before consensus
+    own: Bool | None = None
+    own_exact: Bool | None = None
+    forced: Bool | None = None  # (B, NM) modes forced after consensus (§4.8)
 
     def row(self, observer: str, target: str) -> int | None:
         """The row of the pair (observer, target), None if the observer did not measure it."""
@@ -938,6 +942,9 @@ class Monitor:
             resolved | ~poss,
             tuple(obs.ids),
             int(obs.k),
+            kn.x,
+            kn.exact,
+            forced,
         )
 
     # --- memory: the modes each target may be in ----------------------------------------------

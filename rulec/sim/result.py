@@ -27,6 +27,13 @@ class MonitorTrace:
     reached on its own measurements alone; ``predicted[k, m]`` the predicted positions of the
     target for mode m over period k, (substeps+1, 2), NaN where not a candidate; ``measured[k]``
     the positions of the target as measured by the observer over period k.
+
+    Where recorded (None otherwise), per period and sub-event (K, NR): ``agreed`` and ``known``,
+    the target's sub-events after consensus and where they are known; ``own`` and ``own_exact``,
+    the observer's own lower approximation and where it is exact, before consensus; per period
+    and mode (K, NM): ``forced``, the modes forced after consensus, and ``resolved``, False
+    where a candidate is within accuracy only because its prediction from the measurement's
+    uncertainty box could not be resolved. Unobserved periods are all False.
     """
 
     observer: str
@@ -38,6 +45,12 @@ class MonitorTrace:
     predicted: NDArray[np.float64]
     measured: NDArray[np.float64]
     alone: tuple[str, ...] = ()  # the verdicts from the observer's own knowledge only
+    agreed: NDArray[np.bool_] | None = None
+    known: NDArray[np.bool_] | None = None
+    own: NDArray[np.bool_] | None = None
+    own_exact: NDArray[np.bool_] | None = None
+    forced: NDArray[np.bool_] | None = None
+    resolved: NDArray[np.bool_] | None = None
 
     @property
     def reputation(self) -> tuple[str, int | None]:
@@ -67,6 +80,11 @@ class RunResult:
     ``positions`` are the true positions at every integration sample, (periods·substeps + 1, N, 2);
     ``modes[k, i]`` the mode agent i was in during period k (index into ``mode_names``);
     ``goals[i]`` a goal or waypoint of agent i to draw, if its parameters have one (gx, gy).
+    Where recorded (empty or None otherwise): ``region_names``, the ruleset's sub-events in
+    order; ``rules_modes[k, i]`` the mode the rules chose for agent i in period k (it differs
+    from ``modes`` where the agent misbehaves); ``subevents[k, i, j]`` whether sub-event j of
+    agent i truly held at t_k; ``accuracy[i]`` the accuracy agent i's paths are verified to;
+    ``warnings``, the scenario's warnings as text.
     """
 
     scenario_file: str
@@ -85,6 +103,11 @@ class RunResult:
     consensus: tuple[ConsensusRecord, ...]
     log: tuple[Mapping[str, Any], ...] = field(default=())
     description: str = ""
+    region_names: tuple[str, ...] = ()
+    rules_modes: NDArray[np.int64] | None = None
+    subevents: NDArray[np.bool_] | None = None
+    accuracy: tuple[float, ...] = ()
+    warnings: tuple[str, ...] = ()
 
     @property
     def periods(self) -> int:

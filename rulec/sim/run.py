@@ -194,13 +194,32 @@ def _result(
         consensus=consensus,
         log=log,
         description=scenario.description,
+        region_names=tuple(str(r) for r in monitor.core.REGIONS),
+        rules_modes=np.stack([s.rules_mode for s in snaps]),
+        subevents=np.stack([s.subevents for s in snaps]).astype(bool),
+        accuracy=tuple(
+            float(a) for a in np.broadcast_to(monitor.core.accuracy(world.P), len(names))
+        ),
+        warnings=tuple(_warning_text(w) for w in scenario.warnings),
     )
+
+
+def _warning_text(d: Diagnostic) -> str:
+    """A scenario's warning → one line: where, what, and the hint."""
+    where = "" if d.span is None else f"{d.span.file}:{d.span.line}:{d.span.column}: "
+    hint = f" ({d.hint})" if d.hint else ""
+    return f"{where}{d.message}{hint}"
 
 
 def _goal(values: dict[str, float]) -> tuple[float, float] | None:
     """An agent's waypoint (`gx`, `gy`) to draw, if it has one within the simulated world."""
     goal = (values.get("gx", math.nan), values.get("gy", math.nan))
     return goal if all(abs(g) <= MAX_COORDINATE for g in goal) else None
+
+
+_EXTRA = ("agreed", "known", "own", "own_exact", "forced", "resolved")
+"""What a MonitorTrace records of PeriodVerdicts beyond the verdicts and paths, when given."""
+_BY_REGION = ("agreed", "known", "own", "own_exact")
 
 
 def _traces(
@@ -211,6 +230,7 @@ def _traces(
         {(int(o), int(t)) for st in steps for o, t in zip(st.observer, st.target, strict=True)}
     )
     K = len(steps)
+    nr = steps[0].agreed.shape[1] if steps else 0
     out: dict[tuple[str, str], MonitorTrace] = {}
     for o, t in pairs:
         verdicts = ["unobserved"] * K
@@ -220,6 +240,8 @@ def _traces(
         decided = np.zeros(K, dtype=bool)
         pred = np.full((K, nm, substeps + 1, 2), np.nan)
         meas = np.full((K, substeps + 1, 2), np.nan)
+        extra = {f: np.zeros((K, nr if f in _BY_REGION else nm), dtype=bool) for f in _EXTRA}
+        missing: set[str] = set()
         for k, st in enumerate(steps):
             rows = np.nonzero((st.observer == o) & (st.target == t))[0]
             if rows.size == 0:
@@ -233,8 +255,23 @@ def _traces(
             if st.predicted is not None:
                 pred[k] = np.where(st.candidates[r][:, None, None], st.predicted[r], np.nan)
             meas[k] = st.measured[r]
+            for f, a in extra.items():
+                value = getattr(st, f)
+                if value is None:
+                    missing.add(f)
+                else:
+                    a[k] = value[r]
         out[(names[o], names[t])] = MonitorTrace(
-            names[o], names[t], tuple(verdicts), cand, dist, decided, pred, meas, tuple(alone)
+            names[o],
+            names[t],
+            tuple(verdicts),
+            cand,
+            dist,
+            decided,
+            pred,
+            meas,
+            tuple(alone),
+            **{f: None if f in missing else a for f, a in extra.items()},
         )
     return out
 
