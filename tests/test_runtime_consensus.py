@@ -1,4 +1,4 @@
-"""Tests of rulec.runtime.consensus: logical consensus (eq. 8), round bounds, transports.
+"""Tests of rulec.runtime.consensus: logical consensus (eq. 8), round bounds.
 
 Random cases are drawn by hypothesis: graphs (connected ones as a random spanning tree plus extra
 edges), visibility V, the true sub-events s and lower approximations x0 (x0 = s where V = 1,
@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import re
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,13 +25,9 @@ from numpy.typing import NDArray
 
 from rulec.runtime.consensus import (
     ConsensusResult,
-    InProcessTransport,
-    Payload,
-    Transport,
     diameter,
     logical_consensus,
     optimal_rounds,
-    run_consensus_over,
 )
 
 BoolArray = NDArray[np.bool_]
@@ -263,27 +259,7 @@ def test_result_is_frozen_and_read_only_without_touching_the_inputs() -> None:
     own[0, 0] = True  # the caller's array stays writeable
 
 
-def test_in_process_transport_is_a_transport_and_delivers_to_neighbours_only() -> None:
-    transport = InProcessTransport(path(3))
-    assert isinstance(transport, Transport)
-    sent = {i: np.full((2, 1), i == 1) for i in range(3)}
-    inbox = transport.exchange(0, sent)
-    assert {i: [p.any() for p in ps] for i, ps in inbox.items()} == {
-        0: [True],
-        1: [False, False],
-        2: [True],
-    }
-
-
 # --- errors -----------------------------------------------------------------------------------
-
-
-class BadPayloadTransport:
-    """Answers every observer with one payload of the wrong shape."""
-
-    def exchange(self, round: int, outgoing: Mapping[int, Payload]) -> Mapping[int, list[Payload]]:
-        """Outgoing payloads → a (3,) payload for each observer."""
-        return {i: [np.zeros(3, dtype=np.bool_)] for i in outgoing}
 
 
 ONE = column(1, 0, 0)
@@ -329,17 +305,6 @@ ERRORS: list[tuple[str, Callable[[], Any], str]] = [
         "optimal-rounds-batch",
         lambda: optimal_rounds(ONE[np.newaxis], path(3)),
         "v has shape (1, 3, 1); expected (n, κ)",
-    ),
-    (
-        "transport-batch",
-        lambda: run_consensus_over(InProcessTransport(path(3)), ONE[np.newaxis], ONE[np.newaxis]),
-        "x0 has shape (1, 3, 1) and v (1, 3, 1); expected equal shapes (n, κ) — "
-        "one row per observer, one column per sub-event",
-    ),
-    (
-        "bad-payload",
-        lambda: run_consensus_over(BadPayloadTransport(), ONE, ONE),
-        "payload has shape (3,); expected (2, 1)",
     ),
 ]
 
@@ -430,40 +395,6 @@ def test_batch_equals_one_target_at_a_time(
             result.x[b], result.known[b], result.rounds[b], result.rounds_coverage[b]
         )
         assert_same(one, single)
-
-
-@PROPERTY
-@given(cases(any_graphs(), non_null=False), st.none() | st.integers(0, 8))
-def test_transport_version_equals_vectorised(case: Case, max_rounds: int | None) -> None:
-    got = run_consensus_over(InProcessTransport(case.a), case.x0, case.v, max_rounds=max_rounds)
-    assert_same(got, consensus(case, max_rounds=max_rounds))
-
-
-class SpyTransport:
-    """An InProcessTransport that records what it is asked to deliver."""
-
-    def __init__(self, a: BoolArray) -> None:
-        """Adjacency → a recording transport over it."""
-        self.inner = InProcessTransport(a)
-        self.calls: list[tuple[int, dict[int, Payload]]] = []
-
-    def exchange(self, round: int, outgoing: Mapping[int, Payload]) -> Mapping[int, list[Payload]]:
-        """Record, then deliver as in process."""
-        self.calls.append((round, dict(outgoing)))
-        return self.inner.exchange(round, outgoing)
-
-
-@PROPERTY
-@given(cases(connected_graphs(), non_null=True))
-def test_transport_is_driven_round_by_round_with_one_payload_per_observer(case: Case) -> None:
-    spy = SpyTransport(case.a)
-    result = run_consensus_over(spy, case.x0, case.v)
-    last = max(int(result.rounds), int(result.rounds_coverage))
-    assert [r for r, _ in spy.calls] == list(range(last + 1))  # the last round changes nothing
-    n, k = case.x0.shape
-    for _, outgoing in spy.calls:
-        assert sorted(outgoing) == list(range(n))
-        assert all(p.shape == (2, k) and not p.flags.writeable for p in outgoing.values())
 
 
 @PROPERTY

@@ -22,15 +22,15 @@ sees j; then x_ij is exact, since that observer's exact value has reached i as w
 ``known = w ∨ x``: a 1 is always exact, a 0 only where the coverage has reached.
 
 Everything is vectorised with boolean/integer matrix products; a leading batch axis handles many
-targets at once. A message-level version (:func:`run_consensus_over`) runs the same protocol
-through a :class:`Transport`, so that a networked transport plugs in without touching monitors.
+targets at once. This is the team's fixed point computed at once; what each robot sends and
+decides, round by round over a transport, is :mod:`rulec.runtime.protocol`, whose result over a
+reliable transport is this one exactly.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, fields
-from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -38,21 +38,14 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = [
     "BoolArray",
     "ConsensusResult",
-    "InProcessTransport",
     "IntArray",
-    "Payload",
-    "Transport",
     "diameter",
     "logical_consensus",
-    "observer_update",
     "optimal_rounds",
-    "run_consensus_over",
 ]
 
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
-Payload = BoolArray
-"""What one observer sends in one round: a (2, κ) bool array, rows (x_i, w_i)."""
 
 _Step = Callable[[BoolArray], BoolArray]
 
@@ -233,83 +226,3 @@ def _hop_distances(a: NDArray[np.int32], sources: BoolArray) -> IntArray:
             return dist
         dist[fresh] = hops
         reached = grown
-
-
-# --- message-level consensus over a transport -----------------------------------------------
-
-
-@runtime_checkable
-class Transport(Protocol):
-    """Delivers one round of messages between observers (in-process, simulated or networked)."""
-
-    def exchange(self, round: int, outgoing: Mapping[int, Payload]) -> Mapping[int, list[Payload]]:
-        """Round index, payload sent by each observer → payloads each observer received from its
-        neighbours (an observer missing from the answer received nothing)."""
-        ...
-
-
-class InProcessTransport:
-    """Delivers every payload to all neighbours in adjacency (n, n), instantly and reliably."""
-
-    def __init__(self, adjacency: ArrayLike) -> None:
-        """Adjacency (n, n), symmetric without self loops → a transport among n observers."""
-        a = _square_adjacency(adjacency)
-        self.neighbours: tuple[tuple[int, ...], ...] = tuple(
-            tuple(int(k) for k in np.flatnonzero(row)) for row in a
-        )
-
-    def exchange(self, round: int, outgoing: Mapping[int, Payload]) -> Mapping[int, list[Payload]]:
-        """Payload per observer → for each observer, the payloads of its neighbours that sent."""
-        return {
-            i: [outgoing[k] for k in ks if k in outgoing] for i, ks in enumerate(self.neighbours)
-        }
-
-
-def observer_update(
-    x: BoolArray, w: BoolArray, v: BoolArray, received: Sequence[Payload]
-) -> tuple[BoolArray, BoolArray]:
-    """One observer's estimates x, coverage w, visibility v (κ,) and the neighbours' payloads
-    → its (x⁺, w⁺), by the same rule as :func:`logical_consensus`."""
-    heard = np.zeros((2, x.shape[0]), dtype=np.bool_)
-    for payload in received:
-        if payload.shape != heard.shape:
-            raise ValueError(f"payload has shape {payload.shape}; expected {heard.shape}")
-        heard |= payload
-    return x | (~v & heard[0]), w | heard[1]
-
-
-def run_consensus_over(
-    transport: Transport, x0: ArrayLike, v: ArrayLike, *, max_rounds: int | None = None
-) -> ConsensusResult:
-    """Transport, lower approximations x0 and visibility v (n, κ) → the result of
-    :func:`logical_consensus`, computed message by message: each round every observer sends
-    (x_i, w_i) and updates with only what it received, until no observer's state changes."""
-    _check_max_rounds(max_rounds)
-    x, vis = _states(x0, v, batch_ok=False)
-    w = vis.copy()
-    rounds = rounds_w = t = 0
-    while max_rounds is None or t < max_rounds:
-        new_x, new_w = _round_over(transport, t, x, w, vis)
-        changed_x, changed_w = bool((new_x != x).any()), bool((new_w != w).any())
-        if not (changed_x or changed_w):
-            break
-        t += 1
-        rounds, rounds_w = (t if changed_x else rounds), (t if changed_w else rounds_w)
-        x, w = new_x, new_w
-    return ConsensusResult(x, w | x, np.asarray(rounds, np.int64), np.asarray(rounds_w, np.int64))
-
-
-def _round_over(
-    transport: Transport, t: int, x: BoolArray, w: BoolArray, v: BoolArray
-) -> tuple[BoolArray, BoolArray]:
-    """One round through the transport: states (n, κ) → next states (n, κ)."""
-    outgoing: dict[int, Payload] = {}
-    for i in range(x.shape[0]):
-        payload = np.stack([x[i], w[i]])
-        payload.setflags(write=False)
-        outgoing[i] = payload
-    inbox = transport.exchange(t, outgoing)
-    new_x, new_w = np.empty_like(x), np.empty_like(w)
-    for i in range(x.shape[0]):
-        new_x[i], new_w[i] = observer_update(x[i], w[i], v[i], inbox.get(i, []))
-    return new_x, new_w

@@ -16,7 +16,9 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Links", "MatrixLinks", "RangeLinks", "pair_links"]
+from rulec.runtime.spatial import neighbour_slots
+
+__all__ = ["CachedLinks", "Links", "MatrixLinks", "RangeLinks", "pair_links"]
 
 Bool = NDArray[np.bool_]
 Float = NDArray[np.float64]
@@ -29,6 +31,11 @@ class Links(Protocol):
     def among(self, members: Int) -> Bool:
         """Groups (T, W) of agent indices, -1 for padding → (T, W, W) adjacency within each
         group: symmetric, no self loops, False in padded rows and columns."""
+        ...
+
+    def pairs(self) -> tuple[Int, Int]:
+        """Every link as two directed pairs (a, b) and (b, a) of agent indices, (L,) each,
+        sorted by a, then b: who hears whom, whatever the targets."""
         ...
 
 
@@ -45,6 +52,13 @@ class MatrixLinks:
         a: Bool = self.matrix[safe[:, :, None], safe[:, None, :]]
         return a & valid[:, :, None] & valid[:, None, :] & _no_loops(members.shape[1])
 
+    def pairs(self) -> tuple[Int, Int]:
+        """The matrix's links as directed pairs (a, b), sorted by a, then b."""
+        m = np.asarray(self.matrix, dtype=bool).copy()
+        np.fill_diagonal(m, False)
+        a, b = np.nonzero(m | m.T)
+        return a.astype(np.int64), b.astype(np.int64)
+
 
 @dataclass(frozen=True)
 class RangeLinks:
@@ -60,6 +74,40 @@ class RangeLinks:
         d = np.hypot(p[:, :, None, 0] - p[:, None, :, 0], p[:, :, None, 1] - p[:, None, :, 1])
         near: Bool = d < self.comm_range
         return near & valid[:, :, None] & valid[:, None, :] & _no_loops(members.shape[1])
+
+    def pairs(self) -> tuple[Int, Int]:
+        """Directed pairs (a, b) with ``hypot(p_a − p_b) < comm_range``, sorted by a, then b;
+        found on the spatial grid (no N×N matrix)."""
+        p = np.asarray(self.positions, dtype=float)
+        n = p.shape[0]
+        if n < 2 or not self.comm_range > 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        slots, mask = neighbour_slots(p[:, :2], self.comm_range * (1 + 1e-9))
+        a = np.repeat(np.arange(n), slots.shape[1])[mask.ravel()]
+        b = slots.ravel()[mask.ravel()]
+        d = np.hypot(p[a, 0] - p[b, 0], p[a, 1] - p[b, 1])
+        keep = d < self.comm_range
+        a, b = a[keep], b[keep]
+        order = np.lexsort((b, a))
+        return a[order].astype(np.int64), b[order].astype(np.int64)
+
+
+class CachedLinks:
+    """Links whose pairs are computed once (a period's links asked by several stages)."""
+
+    def __init__(self, links: Links) -> None:
+        self.links = links
+        self._pairs: tuple[Int, Int] | None = None
+
+    def among(self, members: Int) -> Bool:
+        """As the wrapped links."""
+        return self.links.among(members)
+
+    def pairs(self) -> tuple[Int, Int]:
+        """As the wrapped links, computed on the first call."""
+        if self._pairs is None:
+            self._pairs = self.links.pairs()
+        return self._pairs
 
 
 def pair_links(ids: Sequence[str], pairs: Iterable[tuple[str, str]]) -> MatrixLinks:

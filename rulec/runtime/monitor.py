@@ -15,8 +15,9 @@ method whose result is a frozen dataclass that can be inspected (docs/MONITOR.md
 - ``sense``: visibility V and the observer's own lower approximation of the target's sub-events
   (§4.5–6), with the noise margin 3σ√2 of each measurement.
 - ``agree``: the logical consensus per target among its observers over the links (§4.7), all
-  targets in one batch (:func:`rulec.runtime.consensus.logical_consensus`). A per-robot protocol
-  can take its place: it receives the own knowledge and returns the agreed one.
+  targets in one batch: its fixed point at once (:func:`rulec.runtime.consensus.logical_consensus`),
+  or round by round through a transport, every robot running the per-robot protocol
+  (:mod:`rulec.runtime.protocol`): what a robot on board does, and what the simulator runs.
 - ``candidates``: the exact successors (§4.8) of the modes remembered for each pair, from the
   agreed knowledge and from the observer's own alone, and the paths to predict.
 - ``judge``: the predicted paths against the measured ones (§4.9, with the uncertainty box of
@@ -48,6 +49,7 @@ from rulec.runtime import sensing
 from rulec.runtime import verify as ver
 from rulec.runtime.links import Links, MatrixLinks, pair_links
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
+from rulec.runtime.protocol import Protocol, Transport, run_period
 from rulec.runtime.spatial import neighbour_slots
 
 __all__ = [
@@ -611,15 +613,34 @@ class Monitor:
         V[s] = self.core.visibility(pose[s], Pt[s], own_pose[s], P[own[s]], m[s])
         return V
 
-    def agree(self, kn: Knowledge, links: LinksLike = None) -> Knowledge:
+    def agree(
+        self,
+        kn: Knowledge,
+        links: LinksLike = None,
+        *,
+        transport: Transport | None = None,
+        protocol: Protocol | None = None,
+        robots: Sequence[str] | None = None,
+        team_size: int | None = None,
+    ) -> Knowledge:
         """Own knowledge → agreed knowledge: per target, the logical consensus among the
         observers that measure it (§4.7), all targets in one batch.
 
         ``links`` among the period's ids: a :class:`~rulec.runtime.links.Links`, a dense (N, N)
         boolean adjacency, pairs of ids, or None (no links: each observer keeps its own
-        knowledge). Stations take part in no consensus."""
+        knowledge). Stations take part in no consensus.
+
+        Without a ``transport`` the fixed point is computed at once
+        (:func:`rulec.runtime.consensus.logical_consensus`). With one, every robot runs the
+        per-robot protocol (:class:`rulec.runtime.protocol.Protocol`, or the one given, whose
+        ``counts`` then tell what was dropped) over it: ``robots``, the ids run in this process
+        (default: every registered agent of the period), ``team_size`` bounds the rounds
+        (default: the number of registered agents)."""
         with stage(self.timings, "consensus"):
-            return self._agree(kn, self._links(kn.observations.ids, links))
+            resolved = self._links(kn.observations.ids, links)
+            if transport is None:
+                return self._agree(kn, resolved)
+            return self._agree_by(kn, resolved, transport, protocol, robots, team_size)
 
     def candidates(self, kn: Knowledge) -> Candidates:
         """Knowledge → the successors (§4.8) of the modes remembered for each pair, from the
@@ -727,11 +748,13 @@ class Monitor:
             return cast(Links, links)
         return pair_links(ids, cast(Iterable[tuple[str, str]], links))
 
-    def _agree(self, kn: Knowledge, links: Links | None) -> Knowledge:
+    def _groups(
+        self, kn: Knowledge, links: Links | None
+    ) -> tuple[Int, Int, Int, Int, Bool, Bool, Bool]:
+        """The pairs grouped by target: (targets (T,), count (T,), row, slot (B,), X, V
+        (T, W, NR), adjacency among each group's observers (T, W, W); stations in none)."""
         obs = kn.observations
         own, tgt = _int(obs.observer), _int(obs.target)
-        if own.size == 0:
-            return kn
         targets, start, count = np.unique(tgt, return_index=True, return_counts=True)
         width = int(count.max())
         slot = np.arange(own.size) - np.repeat(start, count)
@@ -747,10 +770,51 @@ class Monitor:
             A = np.zeros((targets.size, width, width), dtype=bool)
         else:
             A = np.asarray(links.among(members), dtype=bool)
+        return targets, count, row, slot, X, V, A
+
+    def _agree(self, kn: Knowledge, links: Links | None) -> Knowledge:
+        if _int(kn.observations.observer).size == 0:
+            return kn
+        targets, count, row, slot, X, V, A = self._groups(kn, links)
         res = cons.logical_consensus(X, V, A)
         rounds = self._rounds(targets, count, res.rounds, V, A)
         agreed, known = np.asarray(res.x)[row, slot], np.asarray(res.known)[row, slot]
         return replace(kn, agreed=agreed, known=known, rounds=rounds)
+
+    def _agree_by(
+        self,
+        kn: Knowledge,
+        links: Links | None,
+        transport: Transport,
+        protocol: Protocol | None,
+        robots: Sequence[str] | None,
+        team_size: int | None,
+    ) -> Knowledge:
+        obs = kn.observations
+        _, _, is_station = self._arrays()
+        agents = [i for i in obs.ids if i in self._index and not is_station[self._index[i]]]
+        if team_size is None:
+            team_size = max(1, int(np.count_nonzero(~is_station)))
+        p = protocol if protocol is not None else Protocol(int(kn.x.shape[1]))
+        p.start(
+            obs.k,
+            obs.ids,
+            obs.observer,
+            obs.target,
+            kn.x,
+            kn.exact,
+            agents if robots is None else robots,
+            links,
+            team_size,
+        )
+        run_period(p, transport)
+        out = p.knowledge(kn)
+        if _int(obs.observer).size == 0:
+            return out
+        targets, count, _, _, _, V, A = self._groups(kn, links)
+        got = p.rounds()
+        rounds = np.array([got.get(int(t), 0) for t in targets], dtype=np.int64)
+        return replace(out, rounds=self._rounds(targets, count, rounds, V, A))
 
     def _rounds(
         self, targets: Int, count: Int, rounds: Int, V: Bool, A: Bool

@@ -32,9 +32,10 @@ from numpy.typing import NDArray
 from rulec.monitoring import position_states
 from rulec.runtime import sensing
 from rulec.runtime import verify as ver
-from rulec.runtime.links import Links, MatrixLinks
+from rulec.runtime.links import CachedLinks, Links, MatrixLinks
 from rulec.runtime.monitor import Agent, Candidates, Monitor, Observations, PeriodVerdicts, stage
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
+from rulec.runtime.protocol import InProcessTransport
 from rulec.sim.world import Decision, Snapshot, World
 
 __all__ = [
@@ -113,7 +114,9 @@ class Monitors:
         measured paths of its pairs."""
         obs, noise = self.observe(d, start, rng, substeps)
         m = self.monitor
-        return m.candidates(m.agree(m.sense(obs), links)), noise
+        cached = CachedLinks(links)
+        kn = m.agree(m.sense(obs), cached, transport=InProcessTransport(cached))
+        return m.candidates(kn), noise
 
     def verify(
         self, cand: Candidates, noise: Float, positions: Float, paths: Float

@@ -1,0 +1,912 @@
+"""The consensus as every robot runs it: one period's rounds, a pure state machine per robot.
+
+:func:`rulec.runtime.consensus.logical_consensus` computes what a team agrees on, given every
+observer's knowledge at once. A robot has only its own knowledge and the messages that reach it;
+this module is what it sends and decides (LANGUAGE.md §4.7, docs/NETWORK.md):
+
+- **Rows.** For each target j it measures, robot i holds its lower approximation x_ij (κ,) of
+  j's sub-events, exact where V_ij (``Knowledge.x``, ``Knowledge.exact``), and a coverage bit
+  vector w_ij = V_ij. A row about j from neighbour k updates it::
+
+      x_ij ← x_ij ∨ (¬V_ij ∧ x_kj),      w_ij ← w_ij ∨ w_kj
+
+  and ``known = w ∨ x``. Every message of the period is sound *whenever it arrives*: x_kj never
+  holds a false 1 and w_kj = 1 only where x_kj is exact, so a lost, late or repeated message can
+  only leave a sub-event unknown, never make one wrong. Only observers of j take part in j's
+  consensus: a row about a target the receiver does not measure is ignored, as in
+  :meth:`rulec.runtime.monitor.Monitor.agree`.
+- **Bundles.** In each round a robot sends one :class:`Bundle` — all its rows, even none — to its
+  neighbours. ``final`` marks a row that will not change any more; ``done`` a robot all of whose
+  rows are final: its last bundle of the period, after which nobody waits for it.
+- **Local termination.** A row (i, j) is final when w_ij is all ones (its estimates are exact),
+  or when every neighbour of i has been heard in this period and each one that measures j has
+  sent j as final (nothing can change it any more), or after the bound of R rounds (team size − 1
+  by default: a reliable network reaches the fixed point within it, since the members of j's
+  consensus are at most the team). A robot decides a target when its row is final.
+- **Sending on.** A robot that has decided keeps sending its final rows, until every neighbour
+  has said it is done or the bound is reached, in case its earlier bundles were lost; a row,
+  once final, no longer changes (the verdict taken then stays the verdict).
+- **Drops.** A bundle of another period, a copy already received (same sender and round), one
+  from the robot itself (a Zenoh session hears its own puts) or from a robot that is not a
+  neighbour is dropped and counted in :attr:`Protocol.counts`; a payload that does not decode
+  raises :class:`MessageError` for the transport to count.
+
+With every message delivered in the round it is sent (:class:`InProcessTransport`), the result
+equals :func:`~rulec.runtime.consensus.logical_consensus` exactly. Everything is vectorised over
+the rows of the robots a process runs — one robot on board, a whole team in the simulator: the
+code is the same, only the batch differs. Transports deliver bundles (:class:`Transport`):
+in process here, lossy in :mod:`rulec.runtime.faults`, over Zenoh in
+:mod:`rulec.runtime.zenoh_transport`.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, replace
+from numbers import Integral
+from typing import TYPE_CHECKING, Any, runtime_checkable
+from typing import Protocol as TypingProtocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from rulec.runtime.links import Links
+    from rulec.runtime.monitor import Knowledge
+
+__all__ = [
+    "VERSION",
+    "Bundle",
+    "Delivery",
+    "InProcessTransport",
+    "MessageError",
+    "Messages",
+    "Protocol",
+    "Transport",
+    "run_period",
+]
+
+Bool = NDArray[np.bool_]
+Int = NDArray[np.int64]
+
+VERSION = 1
+"""The version of the bundle format; a bundle of another version does not decode."""
+MAGIC = b"rc"
+_HEADER = struct.Struct("<2sBBIHHH")  # magic, version, flags, period, round, κ, rows
+_DONE = 1
+MAX_NAME = 255  # bytes of UTF-8 in a team, sender or target name
+MAX_ROUND = 0xFFFF
+MAX_PERIOD = 0xFFFFFFFF
+MAX_ROWS = 0xFFFF
+MAX_KAPPA = 0xFFFF
+
+
+class MessageError(ValueError):
+    """A payload that is not a bundle of this version (malformed, truncated, other version)."""
+
+
+# --- the wire unit -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Bundle:
+    """What one robot sends in one round of one period: its rows, one per target it measures.
+
+    ``x``, ``w`` (T, κ): the estimates and coverage of each target in ``targets``; ``final``
+    (T,): rows that will not change any more; ``done``: every row is final (the sender's last
+    bundle of the period). The wire format (:meth:`encode`) is documented in docs/NETWORK.md.
+    """
+
+    team: str
+    sender: str
+    period: int
+    round: int
+    targets: tuple[str, ...]
+    x: Bool
+    w: Bool
+    final: Bool
+    done: bool = False
+
+    def __post_init__(self) -> None:
+        x, w = np.asarray(self.x, dtype=bool), np.asarray(self.w, dtype=bool)
+        final = np.asarray(self.final, dtype=bool)
+        t = len(self.targets)
+        if x.ndim != 2 or x.shape[0] != t or w.shape != x.shape or final.shape != (t,):
+            raise ValueError(
+                f"a bundle of {t} targets needs x and w of shape ({t}, κ) and final ({t},); "
+                f"got {x.shape}, {w.shape}, {final.shape}"
+            )
+        for what, name in (("team", self.team), ("sender", self.sender)):
+            _check_name(name, what)
+        for name in self.targets:
+            _check_name(name, "target")
+        if not (0 <= int(self.period) <= MAX_PERIOD and 0 <= int(self.round) <= MAX_ROUND):
+            raise ValueError(f"period {self.period} or round {self.round} out of range")
+        if t > MAX_ROWS or x.shape[1] > MAX_KAPPA:
+            raise ValueError(f"a bundle holds at most {MAX_ROWS} rows of {MAX_KAPPA} bits")
+        for name, value in (("x", x), ("w", w), ("final", final)):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "targets", tuple(self.targets))
+        object.__setattr__(self, "done", bool(self.done))
+
+    @property
+    def kappa(self) -> int:
+        return int(self.x.shape[1])
+
+    def encode(self) -> bytes:
+        """The bundle as bytes: a 14-byte header (``rc``, version, flags, period, round, κ,
+        rows; little-endian), the team, sender and target names (a length byte, then UTF-8),
+        then the bits x, w (row-major) and final, packed most significant bit first."""
+        head = _HEADER.pack(
+            MAGIC,
+            VERSION,
+            _DONE if self.done else 0,
+            int(self.period),
+            int(self.round),
+            self.kappa,
+            len(self.targets),
+        )
+        names = b"".join(_name_bytes(n) for n in (self.team, self.sender, *self.targets))
+        bits = np.concatenate([self.x.ravel(), self.w.ravel(), self.final])
+        return head + names + np.packbits(bits).tobytes()
+
+    @classmethod
+    def decode(cls, data: bytes) -> Bundle:
+        """Bytes → the bundle they encode; MessageError if they are not one of this version."""
+        if not isinstance(data, bytes | bytearray | memoryview):
+            raise MessageError(f"a bundle is bytes, not {type(data).__name__}")
+        raw = bytes(data)
+        if len(raw) < _HEADER.size:
+            raise MessageError(f"{len(raw)} bytes: shorter than the {_HEADER.size}-byte header")
+        magic, version, flags, period, rnd, kappa, rows = _HEADER.unpack_from(raw)
+        if magic != MAGIC:
+            raise MessageError("not a rulec bundle (its first bytes are not 'rc')")
+        if version != VERSION:
+            raise MessageError(f"bundle version {version}; this runtime reads version {VERSION}")
+        if flags & ~_DONE:
+            raise MessageError(f"unknown flags {flags:#04x}")
+        at = _HEADER.size
+        names: list[str] = []
+        for _ in range(rows + 2):
+            if at >= len(raw):
+                raise MessageError("truncated in its names")
+            n = raw[at]
+            name = raw[at + 1 : at + 1 + n]
+            if n == 0 or len(name) != n:
+                raise MessageError("truncated or empty name")
+            try:
+                names.append(name.decode("utf-8"))
+            except UnicodeDecodeError as e:
+                raise MessageError(f"a name is not UTF-8: {e.reason}") from None
+            at += 1 + n
+        nbits = 2 * rows * kappa + rows
+        body = raw[at:]
+        if len(body) != (nbits + 7) // 8:
+            raise MessageError(
+                f"{len(body)} bytes of bits; {rows} rows of {kappa} sub-events need "
+                f"{(nbits + 7) // 8}"
+            )
+        bits = np.unpackbits(np.frombuffer(body, dtype=np.uint8)).astype(bool)
+        if bits[nbits:].any():
+            raise MessageError("padding bits are not zero")
+        size = rows * kappa
+        x = bits[:size].reshape(rows, kappa)
+        w = bits[size : 2 * size].reshape(rows, kappa)
+        final = bits[2 * size : nbits]
+        try:
+            return cls(names[0], names[1], period, rnd, tuple(names[2:]), x, w, final,
+                       bool(flags & _DONE))  # fmt: skip
+        except ValueError as e:
+            raise MessageError(str(e)) from None
+
+
+def _check_name(name: object, what: str) -> None:
+    if not isinstance(name, str) or not name or len(name.encode("utf-8")) > MAX_NAME:
+        raise ValueError(f"a {what} is a non-empty name of at most {MAX_NAME} bytes: {name!r}")
+
+
+def _name_bytes(name: str) -> bytes:
+    b = name.encode("utf-8")
+    return bytes([len(b)]) + b
+
+
+# --- bundles in a batch ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class Messages:
+    """Bundles of one period in columns, senders and targets as indices into ``ids``.
+
+    Per bundle (S,): ``sender``, ``round``, ``done`` and ``receiver`` (the robot it was delivered
+    to; -1 while it is only sent). Per row (M,): its ``bundle``, ``target``, ``x``, ``w`` (M, κ)
+    and ``final``. A bundle delivered to k neighbours appears as k bundles.
+    """
+
+    ids: tuple[str, ...]
+    period: int
+    sender: Int
+    round: Int
+    done: Bool
+    receiver: Int
+    bundle: Int
+    target: Int
+    x: Bool
+    w: Bool
+    final: Bool
+    team: str = "rulec"
+
+    @property
+    def kappa(self) -> int:
+        return int(self.x.shape[1])
+
+    @property
+    def size(self) -> int:
+        """The number of bundles."""
+        return int(self.sender.size)
+
+    @classmethod
+    def empty(cls, ids: Sequence[str], period: int, kappa: int, team: str = "rulec") -> Messages:
+        """No bundle."""
+        z = np.zeros(0, dtype=np.int64)
+        b = np.zeros((0, kappa), dtype=bool)
+        return cls(tuple(ids), period, z, z, z.astype(bool), z, z, z, b, b, z.astype(bool), team)
+
+    def copies(self, index: ArrayLike, receiver: ArrayLike) -> Delivery:
+        """Bundles ``index`` (D,) delivered to ``receiver`` (D,) (rows are not copied)."""
+        return Delivery(
+            ((self, np.asarray(index, dtype=np.int64), np.asarray(receiver, dtype=np.int64)),)
+        )
+
+    def delivered(self) -> Delivery:
+        """Every bundle delivered to its own ``receiver``."""
+        return self.copies(np.arange(self.size), self.receiver)
+
+    def take(self, index: ArrayLike, receiver: ArrayLike | None = None) -> Messages:
+        """The bundles ``index`` (D,) with their rows, as a new batch (receivers replaced by
+        ``receiver`` if given)."""
+        idx = np.asarray(index, dtype=np.int64)
+        starts, counts = self._row_spans()
+        rows, new_bundle = _expand(starts[idx], counts[idx])
+        return Messages(
+            self.ids,
+            self.period,
+            self.sender[idx],
+            self.round[idx],
+            self.done[idx],
+            self.receiver[idx] if receiver is None else np.asarray(receiver, dtype=np.int64),
+            new_bundle,
+            self.target[rows],
+            self.x[rows],
+            self.w[rows],
+            self.final[rows],
+            self.team,
+        )
+
+    def _row_spans(self) -> tuple[Int, Int]:
+        """Per bundle, the index of its first row and its number of rows (rows are grouped by
+        bundle, in bundle order)."""
+        counts = np.bincount(self.bundle, minlength=self.size).astype(np.int64)
+        return (np.cumsum(counts) - counts).astype(np.int64), counts
+
+    def bundles(self) -> list[Bundle]:
+        """One :class:`Bundle` per bundle, for the wire."""
+        starts, counts = self._row_spans()
+        out = []
+        for b in range(self.size):
+            s, c = int(starts[b]), int(counts[b])
+            out.append(
+                Bundle(
+                    self.team,
+                    self.ids[int(self.sender[b])],
+                    self.period,
+                    int(self.round[b]),
+                    tuple(self.ids[int(t)] for t in self.target[s : s + c]),
+                    self.x[s : s + c],
+                    self.w[s : s + c],
+                    self.final[s : s + c],
+                    bool(self.done[b]),
+                )
+            )
+        return out
+
+    @classmethod
+    def of(
+        cls,
+        bundles: Iterable[Bundle],
+        ids: Sequence[str],
+        period: int,
+        kappa: int,
+        receiver: str,
+        team: str = "rulec",
+    ) -> tuple[Messages, dict[str, int]]:
+        """Bundles received by ``receiver`` → (those of this team, period and κ whose sender is
+        in ``ids``, as Messages; the counts of the others by reason). Rows about targets not in
+        ``ids`` are left out (the receiver does not measure them)."""
+        index = {name: i for i, name in enumerate(ids)}
+        dropped: dict[str, int] = {}
+        kept: list[tuple[Bundle, list[int]]] = []
+        for b in bundles:
+            reason = None
+            if b.team != team:
+                reason = "other team"
+            elif b.period < period:
+                reason = "old period"
+            elif b.period > period:
+                reason = "future period"
+            elif b.kappa != kappa and b.targets:
+                reason = "malformed"
+            elif b.sender not in index:
+                reason = "unknown sender"
+            if reason is not None:
+                dropped[reason] = dropped.get(reason, 0) + 1
+                continue
+            kept.append((b, [r for r, t in enumerate(b.targets) if t in index]))
+        me = index.get(receiver, -1)
+        n = len(kept)
+        rows = [r for _, rs in kept for r in rs]
+        bundle_of = np.repeat(np.arange(n), [len(rs) for _, rs in kept]).astype(np.int64)
+
+        def stack(attr: str) -> Bool:
+            parts = [np.asarray(getattr(b, attr))[rs] for b, rs in kept]
+            if not parts or not rows:
+                return np.zeros((0, kappa), dtype=bool)
+            return np.concatenate(parts).reshape(len(rows), kappa)
+
+        return (
+            cls(
+                tuple(ids),
+                period,
+                np.array([index[b.sender] for b, _ in kept], dtype=np.int64),
+                np.array([b.round for b, _ in kept], dtype=np.int64),
+                np.array([b.done for b, _ in kept], dtype=bool),
+                np.full(n, me, dtype=np.int64),
+                bundle_of,
+                np.array([index[b.targets[r]] for b, rs in kept for r in rs], dtype=np.int64),
+                stack("x"),
+                stack("w"),
+                np.array([bool(b.final[r]) for b, rs in kept for r in rs], dtype=bool),
+                team,
+            ),
+            dropped,
+        )
+
+    @classmethod
+    def concat(cls, parts: Sequence[Messages]) -> Messages:
+        """Several batches of one period → one."""
+        first = parts[0]
+        offsets = np.cumsum([0] + [p.size for p in parts[:-1]]).astype(np.int64)
+
+        def cat(name: str) -> NDArray[Any]:
+            return np.concatenate([getattr(p, name) for p in parts])
+
+        return cls(
+            first.ids,
+            first.period,
+            cat("sender"),
+            cat("round"),
+            cat("done"),
+            cat("receiver"),
+            np.concatenate([p.bundle + o for p, o in zip(parts, offsets, strict=True)]),
+            cat("target"),
+            cat("x").reshape(-1, first.kappa),
+            cat("w").reshape(-1, first.kappa),
+            cat("final"),
+            first.team,
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Delivery:
+    """What reached the robots of a process in one round: parts (sent, bundle, receiver), copy c
+    of a part being bundle ``bundle[c]`` of the batch ``sent``, received by ``receiver[c]``. A
+    radio broadcast is one sent batch and a copy per listener; nothing is copied row by row."""
+
+    parts: tuple[tuple[Messages, Int, Int], ...] = ()
+
+    @property
+    def size(self) -> int:
+        """The number of bundles delivered."""
+        return sum(int(b.size) for _, b, _ in self.parts)
+
+    def __add__(self, other: Delivery) -> Delivery:
+        return Delivery(self.parts + other.parts)
+
+    def messages(self) -> list[Messages]:
+        """Each part as a batch of its own (receivers set), for inspection."""
+        return [sent.take(b, r) for sent, b, r in self.parts]
+
+
+def _expand(starts: Int, counts: Int) -> tuple[Int, Int]:
+    """Spans (start, count) (D,) → (the indices they cover, the span of each), concatenated."""
+    total = int(counts.sum())
+    owner = np.repeat(np.arange(starts.size, dtype=np.int64), counts)
+    first = (np.cumsum(counts) - counts).astype(np.int64)
+    offset = np.arange(total, dtype=np.int64) - np.repeat(first, counts)
+    return np.repeat(starts, counts) + offset, owner
+
+
+# --- the state machine -------------------------------------------------------------------------
+
+
+class Protocol:
+    """The consensus rounds of the robots one process runs, one period at a time.
+
+    ``kappa``: the number of sub-events per target; ``team``: the team's name, carried in every
+    bundle; ``max_rounds``: the bound on the rounds (None: team size − 1, within which a
+    reliable network reaches the fixed point; more gives lost bundles more chances). Use:
+    :meth:`start` with the period's own knowledge, then, until :attr:`done`, :meth:`outgoing` →
+    a transport → :meth:`deliver` → :meth:`advance` (:func:`run_period` does this), then
+    :meth:`knowledge`.
+    """
+
+    def __init__(self, kappa: int, *, team: str = "rulec", max_rounds: int | None = None) -> None:
+        if not isinstance(kappa, Integral) or kappa < 0:
+            raise ValueError(f"kappa is a number of sub-events >= 0, not {kappa!r}")
+        if max_rounds is not None and (not isinstance(max_rounds, int) or max_rounds < 0):
+            raise ValueError(f"max_rounds is None (no limit) or >= 0, not {max_rounds!r}")
+        _check_name(team, "team")
+        self.kappa: int = int(kappa)
+        self.team: str = team
+        self.max_rounds: int | None = max_rounds
+        self.counts: dict[str, int] = {}
+        self.period: int = -1
+        self.round: int = 0
+        self.bound: int = 0
+        self.settled: bool = False  # ended at a fixed point seen by a reliable transport
+        self.ids: tuple[str, ...] = ()
+        z, zb = np.zeros(0, dtype=np.int64), np.zeros((0, self.kappa), dtype=bool)
+        no = np.zeros(0, dtype=bool)
+        # rows (R,): key observer·N + target, sorted; estimates, visibility, coverage
+        self._key: Int = z
+        self._obs: Int = z
+        self._tgt: Int = z
+        self._x: Bool = zb
+        self._v: Bool = zb
+        self._w: Bool = zb
+        self._final: Bool = no
+        self._decided: Int = z
+        self._changed: Int = z
+        # robots here (G,); index → slot among them (-1: not here)
+        self._robots: Int = z
+        self._done: Bool = no
+        self._slot: Int = z
+        self._rows_of: tuple[Int, Int] = (z, z)
+        # neighbour pairs (P,): a (here) hears b; what a has heard of b this period
+        self._pa: Int = z
+        self._pb: Int = z
+        self._heard: Bool = no
+        self._kdone: Bool = no
+        self._last: Int = z
+        self._got: Bool = np.zeros((0, 4), dtype=bool)  # (P, rounds) bundles received
+        # entries (E,), one per row and neighbour pair of its observer
+        self._er: Int = z
+        self._eb: Int = z
+        self._holds: Bool = no
+        self._fin: Bool = no
+        self._plo: Int = z
+        self._entry_start: Int = z
+        self._outboxes: dict[int, Messages] = {}
+        self._out_index: dict[int, Int] = {}
+        self._links_cache: tuple[Int, Int, Int] | None = None
+
+    # --- a period ------------------------------------------------------------------------------
+
+    def start(
+        self,
+        period: int,
+        ids: Sequence[str],
+        observer: ArrayLike,
+        target: ArrayLike,
+        x: ArrayLike,
+        exact: ArrayLike,
+        robots: Sequence[str],
+        links: Links | None,
+        team_size: int,
+    ) -> None:
+        """Begin period ``period``: the rows (observer, target) (R,) of indices into ``ids``
+        with the observers' own lower approximations ``x`` and where they are exact (R, κ),
+        of which those whose observer is in ``robots`` are run here; ``links`` among ``ids``
+        (who hears whom; None: nobody); ``team_size``: how many robots the team has (the
+        bound on rounds is team_size − 1)."""
+        if not isinstance(team_size, Integral) or team_size < 1:
+            raise ValueError(f"team_size is a number of robots >= 1, not {team_size!r}")
+        team_size = int(team_size)
+        self.ids = tuple(ids)
+        n = len(self.ids)
+        index = {name: i for i, name in enumerate(self.ids)}
+        missing = [r for r in robots if r not in index]
+        if missing:
+            raise ValueError(f"robot {missing[0]!r} is not among the period's ids")
+        self.period, self.round, self.settled = int(period), 0, False
+        self.bound = team_size - 1 if self.max_rounds is None else self.max_rounds
+        self.counts = {}
+        here = np.array(sorted({index[r] for r in robots}), dtype=np.int64)
+        self._robots = here
+        self._slot = np.full(n, -1, dtype=np.int64)
+        self._slot[here] = np.arange(here.size)
+        obs, tgt = np.asarray(observer, dtype=np.int64), np.asarray(target, dtype=np.int64)
+        xs, vs = np.asarray(x, dtype=bool), np.asarray(exact, dtype=bool)
+        if xs.shape != (obs.size, self.kappa) or vs.shape != xs.shape or tgt.shape != obs.shape:
+            raise ValueError(
+                f"rows: observer {obs.shape}, target {tgt.shape}, x {xs.shape}, exact "
+                f"{vs.shape}; expected (R,), (R,), (R, {self.kappa}), (R, {self.kappa})"
+            )
+        mine = np.isin(obs, here) & (obs != tgt)
+        key = obs[mine] * n + tgt[mine]
+        order = np.argsort(key, kind="stable")
+        self._key = key[order]
+        if np.any(np.diff(self._key) == 0):
+            raise ValueError("a row (observer, target) appears twice")
+        self._obs, self._tgt = obs[mine][order], tgt[mine][order]
+        self._x = xs[mine][order].copy()
+        self._v = vs[mine][order].copy()
+        self._w = self._v.copy()
+        r = self._key.size
+        self._decided = np.full(r, -1, dtype=np.int64)
+        self._changed = np.zeros(r, dtype=np.int64)
+        self._final = np.zeros(r, dtype=bool)
+        # the neighbour pairs (a here, b anyone), sorted by a then b
+        if links is None:
+            pa, pb = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        else:
+            pa, pb = links.pairs()
+            pa, pb = np.asarray(pa, dtype=np.int64), np.asarray(pb, dtype=np.int64)
+        keep = np.isin(pa, here) & (pa != pb)
+        pkey = pa[keep] * n + pb[keep]
+        porder = np.argsort(pkey, kind="stable")
+        pkey = np.unique(pkey[porder])
+        self._pa, self._pb = pkey // n, pkey % n
+        npairs = pkey.size
+        self._heard = np.zeros(npairs, dtype=bool)
+        self._kdone = np.zeros(npairs, dtype=bool)
+        self._last = np.full(npairs, -1, dtype=np.int64)
+        # entries (row, neighbour pair): whether that neighbour measures the row's target, and
+        # whether it has sent it as final
+        lo = np.searchsorted(self._pa, self._obs, "left")
+        hi = np.searchsorted(self._pa, self._obs, "right")
+        self._eb, self._er = _expand(lo, hi - lo)
+        self._holds = np.zeros(self._eb.size, dtype=bool)
+        self._fin = np.zeros(self._eb.size, dtype=bool)
+        self._plo = lo.astype(np.int64)
+        self._entry_start = (np.cumsum(hi - lo) - (hi - lo)).astype(np.int64)
+        self._got = np.zeros((npairs, 4), dtype=bool)
+        self._outboxes = {}
+        self._out_index = {}
+        self._links_cache = None
+        self._done = np.zeros(here.size, dtype=bool)
+        rlo = np.searchsorted(self._obs, here, "left")
+        rhi = np.searchsorted(self._obs, here, "right")
+        self._rows_of = (rlo.astype(np.int64), (rhi - rlo).astype(np.int64))
+        self._finalise(np.asarray(self._w.all(axis=1) | (self.bound <= 0), dtype=np.bool_), 0)
+
+    @property
+    def done(self) -> bool:
+        """Every robot here has decided every target it measures."""
+        return bool(self._done.all())
+
+    @property
+    def serving(self) -> bool:
+        """Some robot here, though it may have decided, still has a neighbour that has not
+        said it is done, within the bound: it keeps sending its final rows, in case its
+        earlier bundles were lost."""
+        return self.round < self.bound and bool(self._open().any())
+
+    def _open(self) -> Bool:
+        """(G,) the robots here that still send: not done, or a neighbour not done."""
+        waiting = np.zeros(self._robots.size, dtype=bool)
+        if self._pa.size:
+            waiting = (
+                np.bincount(self._slot[self._pa], weights=~self._kdone, minlength=self._robots.size)
+                > 0
+            )
+        return ~self._done | (waiting & (self.round < self.bound))
+
+    def outgoing(self) -> Messages:
+        """This round's bundles of the robots here: all their rows, from each robot until it
+        has decided and heard every neighbour say it is done (or the bound is reached)."""
+        send = np.flatnonzero(self._open())
+        starts, counts = self._rows_of[0][send], self._rows_of[1][send]
+        rows, bundle = _expand(starts, counts)
+        out = Messages(
+            self.ids,
+            self.period,
+            self._robots[send],
+            np.full(send.size, self.round, dtype=np.int64),
+            self._done[send].copy(),
+            np.full(send.size, -1, dtype=np.int64),
+            bundle,
+            self._tgt[rows],
+            self._x[rows].copy(),
+            self._w[rows].copy(),
+            self._final[rows].copy(),
+            self.team,
+        )
+        self._count("bundles sent", send.size)
+        self._count("rows sent", rows.size)
+        out_index = np.full(self._key.size, -1, dtype=np.int64)
+        out_index[rows] = np.arange(rows.size)
+        self._outboxes[self.round] = out
+        self._out_index[self.round] = out_index
+        return out
+
+    def deliver(self, inbox: Delivery) -> None:
+        """Apply the bundles that reached the robots here; drop and count the others (see the
+        module's docstring)."""
+        for sent, index, receiver in inbox.parts:
+            self._deliver(sent, index, receiver)
+
+    def _deliver(self, sent: Messages, index: Int, rcv: Int) -> None:
+        d = int(index.size)
+        if d == 0:
+            return
+        if self._robots.size == 0:
+            self._count("unknown receiver", d)
+            return
+        if sent.team != self.team:
+            self._count("other team", d)
+            return
+        if sent.period != self.period:
+            self._count("old period" if sent.period < self.period else "future period", d)
+            return
+        if sent.ids != self.ids:
+            raise ValueError("the delivered bundles name agents by other ids than the period's")
+        if sent.kappa != self.kappa:
+            self._count("malformed", d)
+            return
+        n = len(self.ids)
+        snd, rnd = sent.sender[index], sent.round[index]
+        inside = (rcv >= 0) & (rcv < n)
+        slot = np.where(inside, self._slot[np.where(inside, rcv, 0)], -1)
+        ok = np.ones(d, dtype=bool)
+        ok = self._drop(ok, slot < 0, "unknown receiver")
+        ok = self._drop(ok, snd == rcv, "own")
+        pair = self._pair(rcv, snd)
+        ok = self._drop(ok, pair < 0, "not a neighbour")
+        ok = self._drop(ok, ok & ~self._first(pair, rnd, ok), "duplicate")
+        good = np.flatnonzero(ok)
+        if good.size == 0:
+            return
+        gp = pair[good]
+        self._got[gp, rnd[good]] = True
+        self._heard[gp] = True
+        self._kdone[gp] |= sent.done[index[good]]
+        np.maximum.at(self._last, gp, rnd[good])
+        self._count("bundles received", good.size)
+        accepted = np.zeros(self._pa.size, dtype=bool)
+        if self._is_outbox(sent):
+            # A batch this protocol sent: the rows are joined through the member links.
+            accepted[gp] = True
+            links = self._member_links()
+            out_index = self._out_index[int(sent.round[0])]
+            active = np.flatnonzero(accepted[links[2]] & (out_index[links[1]] >= 0))
+            r, m, pl = links[0][active], out_index[links[1][active]], links[2][active]
+        else:
+            starts, counts = sent._row_spans()
+            m, copy = _expand(starts[index[good]], counts[index[good]])
+            i, j = rcv[good][copy], sent.target[m]
+            r = np.where(j != i, self._row(i, j), -1)
+            has = r >= 0
+            r, m, pl = r[has], m[has], gp[copy[has]]
+        e = self._entry_start[r] + (pl - self._plo[r])
+        self._holds[e] = True
+        self._fin[e[sent.final[m]]] = True
+        live = ~self._final[r]  # a decided row no longer changes
+        r, m = r[live], m[live]
+        _or_rows(self._x, r, sent.x[m] & ~self._v[r])
+        _or_rows(self._w, r, sent.w[m])
+
+    def _first(self, pair: Int, rnd: Int, ok: Bool) -> Bool:
+        """Copies (pair, round) (D,) → not received before, and the first of equal ones."""
+        top = int(rnd[ok].max(initial=0))
+        if top >= self._got.shape[1]:
+            grown = np.zeros((self._got.shape[0], max(2 * self._got.shape[1], top + 1)), bool)
+            grown[:, : self._got.shape[1]] = self._got
+            self._got = grown
+        p, r = np.maximum(pair, 0), np.minimum(rnd, self._got.shape[1] - 1)
+        fresh = ok & ~self._got[p, r]
+        first = np.zeros(pair.size, dtype=bool)
+        cand = np.flatnonzero(fresh)
+        _, at = np.unique(p[cand] * self._got.shape[1] + r[cand], return_index=True)
+        first[cand[at]] = True
+        return first
+
+    def _is_outbox(self, sent: Messages) -> bool:
+        if sent.size == 0:
+            return False
+        box = self._outboxes.get(int(sent.round[0]))
+        return box is sent
+
+    def _member_links(self) -> tuple[Int, Int, Int]:
+        """(row r, row s, pair l) (L,): row s's target is row r's, and r's observer hears s's
+        over pair l — who passes what to whom when every sender is run here too."""
+        if self._links_cache is None:
+            order = np.argsort(self._tgt, kind="stable")
+            tg = self._tgt[order]
+            lo = np.searchsorted(tg, tg, "left")
+            hi = np.searchsorted(tg, tg, "right")
+            partner, owner = _expand(lo, hi - lo)
+            r, s_ = order[owner], order[partner]
+            keep = r != s_
+            r, s_ = r[keep], s_[keep]
+            pl = self._pair(self._obs[r], self._obs[s_])
+            keep = np.flatnonzero(pl >= 0)
+            keep = keep[np.argsort(r[keep], kind="stable")]  # grouped by receiving row
+            self._links_cache = (r[keep], s_[keep], pl[keep])
+        return self._links_cache
+
+    def advance(self, *, quiet: bool = False) -> None:
+        """End the round: mark the rows that can no longer change final, and the robots all of
+        whose rows are final done. ``quiet``: the transport delivered every bundle of the round
+        and no row changed, so none ever will (a fixed point): every row is final."""
+        t = self.round + 1
+        exact = self._w.all(axis=1)
+        heard_all = np.ones(self._robots.size, dtype=bool)
+        if self._pa.size:
+            unheard = np.bincount(
+                self._slot[self._pa], weights=~self._heard, minlength=self._robots.size
+            )
+            heard_all = unheard == 0
+        pending = np.bincount(self._er, weights=self._holds & ~self._fin, minlength=self._key.size)
+        settled = heard_all[self._slot[self._obs]] & (pending == 0) if self._key.size else exact
+        self._finalise(np.asarray(exact | settled | (t >= self.bound) | quiet, dtype=np.bool_), t)
+        if quiet:
+            self.settled = True
+        self.round = t
+
+    def note_changes(self, before: tuple[Bool, Bool]) -> bool:
+        """The rows' (x, w) at the start of the round → whether any changed (recording the round
+        in which each row's x last changed)."""
+        x0, w0 = before
+        moved = np.any(self._x != x0, axis=1)
+        self._changed[moved] = self.round + 1
+        return bool(moved.any() or np.any(self._w != w0))
+
+    def snapshot(self) -> tuple[Bool, Bool]:
+        """The rows' (x, w) now, for :meth:`note_changes`."""
+        return self._x.copy(), self._w.copy()
+
+    def waiting(self) -> dict[str, set[str]]:
+        """Per robot here that has not decided, the neighbours that have not said they are done
+        and whose bundle of the current round has not arrived."""
+        out: dict[str, set[str]] = {}
+        wait = ~self._kdone & (self._last < self.round)
+        for a, b in zip(self._pa[wait].tolist(), self._pb[wait].tolist(), strict=True):
+            if not self._done[self._slot[a]]:
+                out.setdefault(self.ids[a], set()).add(self.ids[b])
+        return out
+
+    # --- the outcome ---------------------------------------------------------------------------
+
+    def rows(self) -> tuple[Int, Int, Bool, Bool, Int]:
+        """(observer, target, x, known, decided round) of the rows run here, sorted by observer,
+        then target; the decided round counts exchanges (0: final before any)."""
+        return self._obs, self._tgt, self._x.copy(), self._x | self._w, self._decided.copy()
+
+    def rounds(self) -> dict[int, int]:
+        """Target index → the number of rounds after which no row about it changed its x."""
+        if self._tgt.size == 0:
+            return {}
+        targets, inverse = np.unique(self._tgt, return_inverse=True)
+        most = np.zeros(targets.size, dtype=np.int64)
+        np.maximum.at(most, inverse, self._changed)
+        return dict(zip(targets.tolist(), most.tolist(), strict=True))
+
+    def knowledge(self, kn: Knowledge) -> Knowledge:
+        """The own knowledge the period started from → with ``agreed`` and ``known`` of the rows
+        run here (the others keep their own) and ``rounds`` (target → (rounds, -1, -1))."""
+        obs = kn.observations
+        n = len(self.ids)
+        key = np.asarray(obs.observer, dtype=np.int64) * n + np.asarray(obs.target, dtype=np.int64)
+        at = _lookup(self._key, key)
+        hit = at >= 0
+        agreed, known = kn.agreed.copy(), kn.known.copy()
+        agreed[hit] = self._x[at[hit]]
+        known[hit] = self._x[at[hit]] | self._w[at[hit]]
+        rounds = {t: (r, -1, -1) for t, r in self.rounds().items()}
+        return replace(kn, agreed=agreed, known=known, rounds=rounds)
+
+    # --- internals -----------------------------------------------------------------------------
+
+    def _finalise(self, final: Bool, t: int) -> None:
+        new = final & ~self._final
+        self._decided[new] = t
+        self._final |= final
+        counts = self._rows_of[1]
+        open_rows = np.bincount(
+            self._slot[self._obs], weights=~self._final, minlength=self._robots.size
+        )
+        self._done = (open_rows == 0) | (counts == 0)
+
+    def _drop(self, ok: Bool, bad: Bool, reason: str) -> Bool:
+        hit = ok & bad
+        self._count(reason, int(hit.sum()))
+        return ok & ~bad
+
+    def _count(self, reason: str, k: int) -> None:
+        if k:
+            self.counts[reason] = self.counts.get(reason, 0) + int(k)
+
+    def _pair(self, a: Int, b: Int) -> Int:
+        """Pairs (a here, b) → their index among the neighbour pairs, -1 if not neighbours."""
+        return _lookup(self._pa * len(self.ids) + self._pb, a * len(self.ids) + b)
+
+    def _row(self, i: Int, j: Int) -> Int:
+        return _lookup(self._key, i * len(self.ids) + j)
+
+
+def _or_rows(into: Bool, rows: Int, values: Bool) -> None:
+    """into[rows[m]] |= values[m] for every m, repeated rows included."""
+    some = np.flatnonzero(values.any(axis=1))
+    if some.size == 0:
+        return
+    r, v = rows[some], values[some]
+    if r.size > 1 and np.any(r[1:] < r[:-1]):
+        order = np.argsort(r, kind="stable")
+        r, v = r[order], v[order]
+    starts = np.flatnonzero(np.concatenate([[True], r[1:] != r[:-1]]))
+    into[r[starts]] |= np.logical_or.reduceat(v, starts, axis=0)
+
+
+def _lookup(sorted_keys: Int, keys: Int) -> Int:
+    """Keys → their positions in sorted_keys, -1 where absent."""
+    if sorted_keys.size == 0:
+        return np.full(keys.shape, -1, dtype=np.int64)
+    at = np.minimum(np.searchsorted(sorted_keys, keys), sorted_keys.size - 1)
+    return np.where(sorted_keys[at] == keys, at, -1).astype(np.int64)
+
+
+# --- transports --------------------------------------------------------------------------------
+
+
+@runtime_checkable
+class Transport(TypingProtocol):
+    """Delivers the bundles of a round among robots: in process, lossy, over a network."""
+
+    reliable: bool
+    """Every bundle reaches every neighbour in the round it is sent (then a round that changes
+    nothing is a fixed point)."""
+
+    def exchange(self, round: int, outgoing: Messages, protocol: Protocol) -> Delivery:
+        """This round's bundles of the robots of ``protocol`` → the bundles that reach them in
+        this round (each copy with its receiver)."""
+        ...
+
+
+class InProcessTransport:
+    """Every bundle to every neighbour of its sender, in the round it is sent: links among the
+    period's ids (None: nobody hears anybody)."""
+
+    reliable = True
+
+    def __init__(self, links: Links | None) -> None:
+        self.links = links
+        self._pairs: tuple[Int, Int] | None = None
+
+    def exchange(self, round: int, outgoing: Messages, protocol: Protocol) -> Delivery:
+        """Copies of each bundle, one per neighbour of its sender."""
+        if self._pairs is None:
+            z = np.zeros(0, dtype=np.int64)
+            heard, speaker = (z, z) if self.links is None else self.links.pairs()
+            order = np.argsort(speaker, kind="stable")  # (a hears b) grouped by b
+            self._pairs = (speaker[order], heard[order])
+        by_speaker, listener = self._pairs
+        lo = np.searchsorted(by_speaker, outgoing.sender, "left")
+        hi = np.searchsorted(by_speaker, outgoing.sender, "right")
+        at, bundle = _expand(lo, hi - lo)
+        return outgoing.copies(bundle, listener[at])
+
+
+def run_period(protocol: Protocol, transport: Transport) -> Protocol:
+    """Drive a started protocol through its rounds over a transport until every robot here has
+    decided and, over an unreliable transport, no neighbour may still need its bundles (see
+    :attr:`Protocol.serving`). With a reliable transport, a round that changes no row ends the
+    period (the fixed point: every later round would change nothing)."""
+    while not protocol.done or (not transport.reliable and protocol.serving):
+        before = protocol.snapshot()
+        inbox = transport.exchange(protocol.round, protocol.outgoing(), protocol)
+        protocol.deliver(inbox)
+        moved = protocol.note_changes(before)
+        protocol.advance(quiet=transport.reliable and not moved)
+    return protocol
