@@ -533,7 +533,8 @@ class Protocol:
                 f"rows: observer {obs.shape}, target {tgt.shape}, x {xs.shape}, exact "
                 f"{vs.shape}; expected (R,), (R,), (R, {self.kappa}), (R, {self.kappa})"
             )
-        mine = np.isin(obs, here) & (obs != tgt)
+        valid = (obs >= 0) & (obs < n)
+        mine = valid & (self._slot[np.where(valid, obs, 0)] >= 0) & (obs != tgt)
         key = obs[mine] * n + tgt[mine]
         order = np.argsort(key, kind="stable")
         self._key = key[order]
@@ -553,10 +554,11 @@ class Protocol:
         else:
             pa, pb = links.pairs()
             pa, pb = np.asarray(pa, dtype=np.int64), np.asarray(pb, dtype=np.int64)
-        keep = np.isin(pa, here) & (pa != pb)
+        keep = (self._slot[pa] >= 0) & (pa != pb) if pa.size else pa.astype(bool)
         pkey = pa[keep] * n + pb[keep]
         porder = np.argsort(pkey, kind="stable")
-        pkey = np.unique(pkey[porder])
+        pkey = pkey[porder]
+        pkey = pkey[np.concatenate([[True], pkey[1:] != pkey[:-1]])] if pkey.size else pkey
         self._pa, self._pb = pkey // n, pkey % n
         npairs = pkey.size
         self._heard = np.zeros(npairs, dtype=bool)
@@ -672,7 +674,10 @@ class Protocol:
         self._got[gp, rnd[good]] = True
         self._heard[gp] = True
         self._kdone[gp] |= sent.done[index[good]]
-        np.maximum.at(self._last, gp, rnd[good])
+        if np.bincount(gp, minlength=self._pa.size).max(initial=0) <= 1:
+            self._last[gp] = np.maximum(self._last[gp], rnd[good])
+        else:
+            np.maximum.at(self._last, gp, rnd[good])
         self._count("bundles received", good.size)
         accepted = np.zeros(self._pa.size, dtype=bool)
         if self._is_outbox(sent):
@@ -706,8 +711,13 @@ class Protocol:
             self._got = grown
         p, r = np.maximum(pair, 0), np.minimum(rnd, self._got.shape[1] - 1)
         fresh = ok & ~self._got[p, r]
-        first = np.zeros(pair.size, dtype=bool)
         cand = np.flatnonzero(fresh)
+        if cand.size < 2 or (
+            np.all(r[cand] == r[cand[0]])
+            and np.bincount(p[cand], minlength=self._got.shape[0]).max() <= 1
+        ):
+            return np.asarray(fresh, dtype=np.bool_)  # one round, each pair once
+        first = np.zeros(pair.size, dtype=bool)
         _, at = np.unique(p[cand] * self._got.shape[1] + r[cand], return_index=True)
         first[cand[at]] = True
         return first
