@@ -392,3 +392,39 @@ def test_a_bundle_is_small() -> None:
     b = Bundle("rulec", "A1", 33, 2, ("A2",), np.ones((1, 3), bool), np.ones((1, 3), bool),
                np.ones(1, bool))  # fmt: skip
     assert len(b.encode()) == 14 + 6 + 3 + 3 + 1
+
+
+# --- in the Monitor, on a simulated swarm -------------------------------------------------------
+
+
+def test_monitor_agrees_the_same_with_the_protocol_as_at_once_on_a_swarm() -> None:
+    from pathlib import Path
+
+    from rulec.api import load_monitor
+    from rulec.pipeline import load
+    from rulec.runtime.links import CachedLinks, RangeLinks
+    from rulec.sim.campaign import swarm
+    from rulec.sim.monitors import monitors_for
+    from rulec.sim.world import World
+
+    ruleset = Path(__file__).resolve().parent.parent / "rulesets" / "planet.rules"
+    model, package = load(ruleset), load_monitor(ruleset)
+    scenario = swarm(ruleset, model, 60, 3)
+    world = World(scenario, model, package)
+    team = monitors_for(world, package)
+    rng = np.random.default_rng(3)
+    compared = 0
+    for k in range(3):
+        snap = world.step(k)
+        obs, _ = team.observe(snap, snap.positions[:, 0], rng, scenario.substeps)
+        kn = team.monitor.sense(obs)
+        links = CachedLinks(RangeLinks(snap.pose[:, :2], float(scenario.comm_range or np.inf)))
+        at_once = team.monitor.agree(kn, links)
+        for transport in (InProcessTransport(links), Local(links)):
+            by_rounds = team.monitor.agree(kn, links, transport=transport)
+            assert np.array_equal(at_once.agreed, by_rounds.agreed)
+            assert np.array_equal(at_once.known, by_rounds.known)
+            if transport.reliable:
+                assert at_once.rounds == by_rounds.rounds
+        compared += kn.x.shape[0]
+    assert compared > 100  # pairs judged: the swarm is dense enough to mean something
