@@ -313,7 +313,7 @@ def test_other_periods_duplicates_strangers_and_own_bundles_are_dropped_and_coun
 
 # --- the wire format ---------------------------------------------------------------------------
 
-names = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), min_size=1, max_size=8)
+names = st.text(st.characters(codec="utf-8"), min_size=1, max_size=8)
 
 
 @st.composite
