@@ -184,19 +184,27 @@ def test_verdict_matrix_has_the_reputation_of_every_pair(written: dict[str, Path
     assert _matrix_cells(page) == {pair: rep for pair, (rep, _) in REPUTATION.items()}
     table = page.split('<table id="verdict-matrix">')[1].split("</table>")[0]
     assert table.count('<td class="self">—</td>') == len(NAMES)
-    assert "from period 2 (t = 4 s)" in table
-    assert "from period 3 (t = 6 s)" in table
+    assert "from period 2 (4 s)" in table
+    assert "from period 3 (6 s)" in table
 
 
-def test_report_is_self_contained(written: dict[str, Path]) -> None:
-    page = written["report"].read_text(encoding="utf-8")
+def assert_self_contained(page: str) -> None:
+    """A page that needs nothing outside itself: images as data URIs, links only to its own
+    ids, no script, no style sheet or font from elsewhere."""
     sources = re.findall(r'src="([^"]*)"', page)
     assert len(sources) == 3
     assert all(s.startswith("data:image/png;base64,") for s in sources)
     without_images = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]*", "", page)
-    assert "http" not in without_images.lower()
-    assert "<script" not in page.lower()
-    assert "<link" not in page.lower()
+    lower = without_images.lower()
+    for outside in ("http", "<script", "<link", "@import", "url(", "<iframe", "<object", "//"):
+        assert outside not in lower, outside
+    ids = set(re.findall(r'id="([^"]*)"', page))
+    targets = re.findall(r'href="([^"]*)"', page)
+    assert all(t.startswith("#") and t[1:] in ids for t in targets), targets
+
+
+def test_report_is_self_contained(written: dict[str, Path]) -> None:
+    assert_self_contained(written["report"].read_text(encoding="utf-8"))
 
 
 def test_report_embeds_the_written_pngs(written: dict[str, Path]) -> None:
@@ -231,9 +239,9 @@ def test_report_shows_the_consensus_summary(written: dict[str, Path]) -> None:
 @pytest.mark.parametrize(
     ("kind", "size"),
     [
-        ("trajectories", (600, 800)),
+        ("trajectories", (600, 1300)),  # A2 is flagged: the paths and a zoom
         ("monitors", (650, 800)),  # two monitors watch A2: two columns of 400 px
-        ("consensus", (350, 800)),
+        ("consensus", (495, 1000)),  # three targets: 1.2 in + 1.25 in each
     ],
 )
 def test_pngs_are_valid_and_of_fixed_size(
@@ -316,3 +324,178 @@ def test_a_log_value_that_is_not_json_is_refused(tmp_path: Path) -> None:
     ):
         write_report(bad, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+# --- the explanations, on the shipped PLANET scenario ---------------------------------------------
+# The oracle is log.jsonl: it is written from the monitors' own per-period verdicts
+# (rulec.sim.run._log_record), not from the run result's traces that the report reads.
+
+ROOT = Path(__file__).resolve().parents[1]
+PLANET = ROOT / "scenarios" / "planet_a2_fast.toml"
+
+
+@pytest.fixture(scope="module")
+def planet(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunResult, dict[str, Path]]:
+    from rulec.sim.run import _accuracy, simulate
+    from rulec.sim.scenario import load_scenario
+
+    scenario, model = load_scenario(PLANET)
+    result = simulate(scenario, model)
+    out = tmp_path_factory.mktemp("planet")
+    return result, write_report(result, out, _accuracy(model))
+
+
+def _log(paths: dict[str, Path]) -> list[dict[str, object]]:
+    lines = paths["log"].read_text(encoding="utf-8").splitlines()
+    return [json.loads(line) for line in lines]
+
+
+def _panel(page: str, target: str, period: int) -> str:
+    found = re.search(
+        rf'<details class="[^"]*" id="why-{target}-{period}"[^>]*>(.*?)</details>', page, re.S
+    )
+    assert found is not None, (target, period)
+    return found.group(1)
+
+
+def _rows(table_html: str) -> list[list[str]]:
+    """An HTML table → its rows as lists of cell texts (tags stripped, spaces collapsed)."""
+    rows = re.findall(r"<tr>(.*?)</tr>", table_html, re.S)
+    cells = [re.findall(r"<t[hd][^>]*>(.*?)</t[hd]>", r, re.S) for r in rows]
+    return [[" ".join(re.sub(r"<[^>]+>", " ", c).split()) for c in row] for row in cells]
+
+
+def test_why_a2_was_flagged_at_66_s_and_by_whom(planet: tuple[RunResult, dict[str, Path]]) -> None:
+    _, paths = planet
+    page = paths["report"].read_text(encoding="utf-8")
+    record = next(r for r in _log(paths) if r["period"] == 33)
+    watching = [m for m in record["monitors"] if m["target"] == "A2"]  # type: ignore[attr-defined]
+    flagged = [m["observer"] for m in watching if m["verdict"] == "misbehaving"]
+    assert flagged == ["A1", "A3", "A4"]  # the scenario's [expect], by hand
+    panel = _panel(page, "A2", 33)
+    assert "period 33 (66 s): A2 flagged misbehaving by A1, A3 and A4</summary>" in panel
+    assert "A2 flew <b>Fast</b>; the rules chose <b>Right</b>" in panel
+    table = panel.split('<table class="candidates">')[1].split("</table>")[0]
+    rows = {r[0]: r for r in _rows(table)[1:]}
+    assert set(rows) == {m["observer"] for m in watching}
+    for m in watching:
+        row = rows[m["observer"]]
+        assert row[1] == m["verdict"] and row[2] == m["verdict_alone"]
+        assert row[3] == "Right*"  # Right is the only candidate, and forced
+        ((mode, distance),) = m["distances"].items()
+        assert mode == "Right" and distance > 6.0
+        assert row[4] == f"Right {distance:.2f} m > 6 m"
+    # A3 alone could not decide FRONT; the consensus gave it, from A1 and A4.
+    assert rows["A3"][2] == "uncertain" and "the consensus decided it" in rows["A3"][5]
+    sub = _rows(panel.split('<table class="subevents">')[1].split("</table>")[0])
+    assert sub[0] == ["Sub-event", "true", "own: A1", "own: A3", "own: A4", "agreed", "supplied by"]
+    front = next(r for r in sub if r[0] == "FRONT")
+    assert front == ["FRONT", "1", "1", "?", "1", "1", "A1, A4"]
+    agreed = watching[0]["agreed"]
+    assert all(m["agreed"] == agreed for m in watching)
+    for row in sub[1:]:
+        expected = agreed[row[0]]
+        assert row[5] == {True: "1", False: "0", None: "?"}[expected]
+    assert "(FRONT, from A1 and A4) make Right the only candidate" in panel
+
+
+def test_every_flagged_and_uncertain_period_is_explained(
+    planet: tuple[RunResult, dict[str, Path]],
+) -> None:
+    from rulec.report.explain import explain
+
+    result, paths = planet
+    flagged, uncertain = set(), set()
+    for record in _log(paths):
+        for m in record["monitors"]:  # type: ignore[attr-defined]
+            key = (m["target"], record["period"])
+            if m["verdict"] == "misbehaving":
+                flagged.add(key)
+            elif m["verdict"] == "uncertain":
+                uncertain.add(key)
+    explanations = explain(result)
+    got_flagged = {(e.target, e.periods[0]) for e in explanations if e.flagged}
+    assert got_flagged == flagged == {("A2", 33), ("A2", 34)}
+    assert all(len(e.periods) == 1 for e in explanations if e.flagged)
+    covered = [(e.target, k) for e in explanations for k in e.periods]
+    assert len(covered) == len(set(covered))
+    assert set(covered) == flagged | uncertain
+    page = paths["report"].read_text(encoding="utf-8")
+    for e in explanations:
+        assert f'id="why-{e.target}-{e.periods[0]}"' in page
+
+
+def test_every_agreed_sub_event_has_a_supplier(planet: tuple[RunResult, dict[str, Path]]) -> None:
+    """A lower approximation is never a false 1 and the consensus only spreads what an observer
+    decided: every agreed 1 comes from an observer's own 1, every agreed 0 from an exact 0."""
+    from rulec.report.explain import explain, suppliers
+
+    result, _ = planet
+    checked = 0
+    for e in explain(result):
+        for views in e.views:
+            for j in range(len(result.region_names)):
+                agreed = {v.agreed[j] for v in views} - {None}
+                by = suppliers(views, j)
+                if agreed:
+                    checked += 1
+                    assert by, (e.target, e.periods, result.region_names[j])
+                assert all(v.own[j] in agreed for v in views if v.observer in by)
+                assert not agreed or all(v.own[j] is None or v.own[j] in agreed for v in views), (
+                    "an own known value contradicts the agreed one"
+                )
+    assert checked > 100
+
+
+def test_timelines_frame_the_periods_flown_against_the_rules(
+    planet: tuple[RunResult, dict[str, Path]],
+) -> None:
+    _, paths = planet
+    page = paths["report"].read_text(encoding="utf-8")
+    records = _log(paths)
+    for name in ("A1", "A2", "A3", "A4"):
+        differs = [r["period"] for r in records if r["modes"][name] != r["rules_chose"][name]]  # type: ignore[index]
+        section = page.split(f"<h3>{name}</h3>")[1].split("</table>")[0]
+        framed = re.findall(r'<td class="mode differs"[^>]*title="period (\d+) ', section)
+        assert sorted({int(k) for k in framed}) == differs
+        assert len(framed) == 2 * len(differs)  # the flown row and the rules' row
+        if name == "A2":
+            assert differs == [33, 34, 35]
+    assert "period 33 (66 s): flew Fast (flew Fast, rules chose Right)" in page
+
+
+def test_trajectories_mark_who_flagged_and_zoom(planet: tuple[RunResult, dict[str, Path]]) -> None:
+    import matplotlib.image
+
+    from rulec.report.trajectories import extent, flags
+
+    result, paths = planet
+    assert [(f.observer, f.target, f.periods) for f in flags(result)] == [
+        ("A1", "A2", (33, 34)),
+        ("A3", "A2", (33, 34)),
+        ("A4", "A2", (33, 34)),
+    ]
+    assert matplotlib.image.imread(paths["trajectories"]).shape[:2] == (600, 1300)
+    x0, x1, y0, y1 = extent(result)  # fitted to the paths, not to the goals at x = ±3000
+    assert -1700 < x0 < -1400 and 1400 < x1 < 1700 and -900 < y0 < -620 and 640 < y1 < 900
+
+
+def test_the_planet_report_is_self_contained(planet: tuple[RunResult, dict[str, Path]]) -> None:
+    assert_self_contained(planet[1]["report"].read_text(encoding="utf-8"))
+
+
+def test_the_scenario_warnings_are_in_the_report(tmp_path: Path) -> None:
+    from rulec.sim.run import simulate
+    from rulec.sim.scenario import load_scenario
+
+    text = PLANET.read_text(encoding="utf-8").replace('ruleset = "../', f'ruleset = "{ROOT}/')
+    text = text.replace("noise = 0.5", "noise = 2.0").replace("duration = 120.0", "duration = 4.0")
+    path = tmp_path / "noisy.toml"
+    path.write_text(text, encoding="utf-8")
+    scenario, model = load_scenario(path)
+    result = simulate(scenario, model)
+    assert len(result.warnings) == 1 and "expect false alarms" in result.warnings[0]
+    page = write_report(result, tmp_path / "out")["report"].read_text(encoding="utf-8")
+    warnings = page.split('<div class="warnings">')[1].split("</div>")[0]
+    assert "noise 2 gives measured paths up to 17 (3σ at the start and at a sample)" in warnings
+    assert f"{path}:" in warnings

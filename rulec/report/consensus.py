@@ -19,16 +19,11 @@ from rulec.sim.result import RunResult
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
-    from matplotlib.typing import LineStyleType
 
-SIZE = (8.0, 3.5)
-"""Size of the figure in inches."""
-QUANTITIES: tuple[tuple[str, LineStyleType], ...] = (
-    ("rounds", "-"),
-    ("diameter", "--"),
-    ("optimal", ":"),
-)
-"""The columns of a target's series after the period, with the line style of each."""
+WIDTH = 10.0
+"""Width of the figure in inches."""
+ROW = 1.25
+"""Height in inches of one target's panel."""
 
 
 @dataclass(frozen=True)
@@ -59,42 +54,68 @@ def summarise_consensus(result: RunResult) -> list[ConsensusSummary]:
     ]
 
 
+def consensus_size(targets: int) -> tuple[float, float]:
+    """Number of targets with records → the size of the figure in inches."""
+    return WIDTH, 1.2 + ROW * max(targets, 1)
+
+
 def plot_consensus(result: RunResult) -> bytes:
-    """Run → PNG (800 × 350) of rounds, diameter and optimal bound per target over time."""
+    """Run → PNG of one panel per target, over time: the rounds the consensus used per period
+    (bars) against the graph's diameter (Theorem 1's bound, a step line) and the optimal bound
+    (dots)."""
+    series = consensus_series(result)
 
     def draw(fig: Figure) -> None:
-        _draw_consensus(fig.add_subplot(), result)
+        if not series:
+            ax = fig.add_subplot()
+            ax.text(0.5, 0.5, "no consensus rounds recorded", ha="center", transform=ax.transAxes)
+            ax.set_axis_off()
+            return
+        axes = fig.subplots(len(series), 1, sharex=True, squeeze=False)[:, 0]
+        top = max(int(a[:, 1:].max()) for a in series.values())
+        for ax, (target, a) in zip(axes, series.items(), strict=True):
+            _draw_target(ax, result, target, a, top)
+        axes[-1].set_xlabel("t [s] (period k starts at k·T)")
+        fig.suptitle("Consensus rounds per period against the graph diameter and the optimal bound")
+        handles, labels = axes[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize="small")
 
-    return render(draw, *SIZE)
+    return render(draw, *consensus_size(len(series)))
 
 
-def _draw_consensus(ax: Axes, result: RunResult) -> None:
-    """Axes, run → one line per target and quantity, colour per target, style per quantity."""
+def _draw_target(ax: Axes, result: RunResult, target: str, a: NDArray[np.int64], top: int) -> None:
+    """Axes, run, a target's series (period, rounds, diameter, optimal), the largest value →
+    its panel."""
     from matplotlib.ticker import MaxNLocator
 
-    series = consensus_series(result)
-    colours = agent_colours(result)
-    for target, a in series.items():
-        for j, (_, style) in enumerate(QUANTITIES, start=1):
-            ax.plot(a[:, 0] * result.period, a[:, j], style, marker=".", color=colours[target])
+    T = result.period
+    t = a[:, 0] * T
+    colour = agent_colours(result)[target]
+    ax.bar(t, a[:, 1], width=0.8 * T, align="edge", color=colour, alpha=0.7, label="rounds used")
+    ax.step(
+        np.append(t, t[-1] + T),
+        np.append(a[:, 2], a[-1, 2]),
+        where="post",
+        color="black",
+        linestyle="--",
+        linewidth=1.2,
+        label="diameter",
+    )
+    known = a[:, 3] >= 0
+    ax.plot(
+        t[known] + 0.4 * T,
+        a[known, 3],
+        "o",
+        color="white",
+        markeredgecolor="black",
+        markersize=4,
+        label="optimal",
+    )
+    ax.set_ylim(-0.1, top + 0.6)
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("rounds")
-    ax.set_title("Consensus rounds against graph diameter and optimal bound")
-    ax.grid(True, alpha=0.3)
-    if series:
-        _legend(ax, [(plain(t), colours[t], "-") for t in series])
-    else:
-        ax.text(0.5, 0.5, "no consensus rounds recorded", ha="center", transform=ax.transAxes)
-
-
-def _legend(ax: Axes, targets: list[tuple[str, str, LineStyleType]]) -> None:
-    """Axes, (label, colour, style) per target → a legend of the targets, then of the quantities."""
-    from matplotlib.lines import Line2D
-
-    entries = targets + [(quantity, "black", style) for quantity, style in QUANTITIES]
-    handles = [Line2D([], [], color=c, linestyle=s, label=text) for text, c, s in entries]
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="x-small")
+    ax.set_ylabel(plain(target), rotation=0, ha="right", va="center", fontweight="bold")
+    ax.grid(True, axis="x", alpha=0.3)
+    ax.set_xlim(0.0, result.periods * T)
 
 
 def _max_mean(values: NDArray[np.int64]) -> tuple[int, float]:

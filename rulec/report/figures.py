@@ -58,6 +58,25 @@ def render(draw: Callable[[Figure], None], width: float, height: float) -> bytes
     return buf.getvalue()
 
 
+MODE_PALETTE = (
+    "#1f77b4",
+    "#9467bd",
+    "#e377c2",
+    "#8c564b",
+    "#17becf",
+    "#bcbd22",
+    "#7f7f7f",
+    "#ff7f0e",
+)
+"""Colours of modes: blue, purple, pink, brown, cyan first, so that a mode is not read as a
+verdict (green, amber, red) where both are drawn together."""
+
+
+def mode_colour(index: int) -> str:
+    """Index of a mode → its colour in :data:`MODE_PALETTE` (cycling)."""
+    return MODE_PALETTE[index % len(MODE_PALETTE)]
+
+
 def colour(index: int) -> str:
     """Index of an agent or mode → its colour in :data:`PALETTE` (cycling)."""
     return PALETTE[index % len(PALETTE)]

@@ -1,7 +1,10 @@
 """HTML report: a run, its plots as PNG bytes and the accuracy → one self-contained page.
 
 The page needs nothing else: images are base64 data URIs, the CSS is inline, there is no script
-and no link. Every text that comes from the scenario or the ruleset is escaped with html.escape.
+and no link out of the page (only to its own panels). Every text that comes from the scenario or
+the ruleset is escaped with html.escape. It opens with the findings (who flagged whom, when),
+then the verdicts, a mode timeline per robot, the "why" panels of the flagged and uncertain
+periods (:mod:`rulec.report.explain_html`), the figures, and the agents.
 """
 
 from __future__ import annotations
@@ -12,7 +15,9 @@ from html import escape
 from pathlib import PurePath
 from string import Template
 
+from rulec.report import explain_html
 from rulec.report.consensus import ConsensusSummary, summarise_consensus
+from rulec.report.explain import when
 from rulec.report.figures import VERDICT_COLOURS
 from rulec.report.monitors import select_monitors
 from rulec.sim.result import REPUTATIONS, RunResult
@@ -41,20 +46,25 @@ td.self { color: #888; }
 .description { white-space: pre-wrap; }
 .legend span { display: inline-block; padding: 0.2em 0.6em; margin-right: 0.4em; }
 figure { margin: 1em 0; }
-figure img { max-width: 100%; border: 1px solid #ddd; }"""
+figure img { max-width: 100%; border: 1px solid #ddd; }
+.warnings { background: #fff3cd; border: 1px solid #e0b000; padding: 0.3em 1em; margin: 1em 0; }"""
 
 
 def render_html(
     result: RunResult, images: Mapping[str, bytes], accuracy: float | None = None
 ) -> str:
     """Run, PNGs by name ("trajectories", "monitors", "consensus"), accuracy → the page's text."""
+    found, timelines, why = explain_html.render_explanations(result, accuracy)
     sections = [
         _overview(result, accuracy),
-        _agents(result),
+        _section("Findings", found),
         _verdict_matrix(result),
-        _consensus(result, images["consensus"]),
+        _section("Mode timelines", timelines),
+        _section("Why: the flagged and uncertain periods", why),
         _trajectories(images["trajectories"]),
         _monitors(result, images["monitors"]),
+        _consensus(result, images["consensus"]),
+        _agents(result),
     ]
     title = f"rulec report: {PurePath(result.scenario_file).name}"
     body = "\n".join([f"<h1>{escape(title)}</h1>", *sections])
@@ -64,7 +74,7 @@ def render_html(
 def _css() -> str:
     """→ the page's style sheet, with one class per reputation in its colour."""
     rules = [f".rep-{r} {{ background: {VERDICT_COLOURS[r]}55; }}" for r in REPUTATIONS]
-    return "\n".join([CSS, *rules])
+    return "\n".join([CSS, explain_html.CSS, *rules])
 
 
 def _overview(result: RunResult, accuracy: float | None) -> str:
@@ -78,7 +88,13 @@ def _overview(result: RunResult, accuracy: float | None) -> str:
     ]
     rows = "".join(f"<tr><th>{escape(k)}</th><td>{escape(v)}</td></tr>" for k, v in items)
     description = f'<p class="description">{escape(result.description)}</p>'
-    return f'<table class="overview">{rows}</table>\n' + (description if result.description else "")
+    warnings = "".join(f"<li>{escape(w)}</li>" for w in result.warnings)
+    warned = f'<div class="warnings"><b>Warnings</b><ul>{warnings}</ul></div>' if warnings else ""
+    return (
+        f'<table class="overview">{rows}</table>\n'
+        + (description if result.description else "")
+        + warned
+    )
 
 
 def _agents(result: RunResult) -> str:
@@ -113,8 +129,11 @@ def _verdict_cell(result: RunResult, observer: str, target: str) -> str:
         return '<td class="self">—</td>'
     reputation, first = result.reputation(observer, target)
     title = escape(f"{observer} watching {target}")
-    when = "" if first is None else f"period {first} (t = {first * result.period:g} s)"
-    detail = f'<span class="first">from {when}</span>' if when else ""
+    detail = ""
+    if first is not None:
+        link = explain_html.anchor(target, first)
+        detail = f'<a class="first" href="#{link}">from {escape(when(first, result.period))}</a>'
+
     rep = escape(reputation)
     return f'<td class="rep rep-{rep}" title="{title}">{rep}{detail}</td>'
 
@@ -135,7 +154,11 @@ def _consensus(result: RunResult, png: bytes) -> str:
         "Optimal mean",
     ]
     table = _table(head, [_consensus_row(s) for s in summaries], "consensus")
-    caption = "Rounds used per period against the graph diameter and the optimal bound."
+    caption = (
+        "One panel per target: the rounds the consensus used in each period (bars) against "
+        "the diameter of its observers' communication graph (Theorem 1's bound, dashed) and "
+        "the optimal bound (dots)."
+    )
     return _section("Consensus", table + "\n" + _figure(png, "Consensus rounds", caption))
 
 
@@ -148,7 +171,13 @@ def _consensus_row(s: ConsensusSummary) -> list[str]:
 
 def _trajectories(png: bytes) -> str:
     """The trajectories plot → its section."""
-    caption = "True paths of the agents, goals and waypoints in black; misbehaving robots in red."
+    caption = (
+        "True paths of the agents; misbehaving robots in red; goals and waypoints in black "
+        "(arrows at the edge point to those outside the view). A marker per observer, stacked "
+        "above the target, shows where the target was when that observer first flagged it; "
+        "the flagged stretch of path is overdrawn in grey. The zoom shows the first flagged "
+        "stretch with the paths the flagging observer predicted for the modes it allowed."
+    )
     return _section("Trajectories", _figure(png, "Trajectories", caption))
 
 
@@ -161,8 +190,10 @@ def _monitors(result: RunResult, png: bytes) -> str:
         else f"The {len(shown)} most observed monitors (none watches a misbehaving robot)"
     )
     caption = (
-        f"{which}: the measured path of the target against the predicted path of every "
-        "candidate mode; below, the best candidate's Hausdorff distance and the verdicts."
+        f"{which}. Above: the measured path of the target against the predicted path of every "
+        "candidate mode, over the first flagged periods (else the worst fitting one) and one "
+        "period either side. Below, over time: the distance of each candidate (dots in the "
+        "modes' colours) and of the best one (line) against the accuracy, on the verdicts."
     )
     return _section("Monitors", _figure(png, "Monitors", caption))
 
