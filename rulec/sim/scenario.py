@@ -16,8 +16,10 @@ from typing import Any
 
 from rulec.diagnostics import Diagnostic, RulecError, Span, did_you_mean
 from rulec.model import DEFAULT_AGENT, Model
+from rulec.runtime.faults import FaultPlan
 from rulec.sim.behaviours import Behaviour as Behaviour  # re-exported
 from rulec.sim.behaviours import read_behaviour
+from rulec.sim.fault_table import read_faults
 from rulec.sim.reader import Reader, finite, show
 from rulec.syntax.parser import MAX_BYTES, decode
 
@@ -51,6 +53,7 @@ class Scenario:
     description: str = ""
     expect: Mapping[str, Any] = field(default_factory=dict)
     warnings: tuple[Diagnostic, ...] = ()
+    faults: FaultPlan | None = None  # a `[faults]` table: the consensus runs through it
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -67,6 +70,7 @@ TOP_KEYS = {
     "agent",
     "description",
     "expect",
+    "faults",
 }
 
 
@@ -191,6 +195,11 @@ def _read(r: Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> Sc
     expect = _expect(r, _table(r, data, "expect"), {a.name for a in agents}, tuple(model.modes))
     if timing.period is not None and duration > 0:
         _check_length(r, duration, timing.period, len(agents), len(model.modes), substeps)
+    faults = None
+    if "faults" in data:
+        names = tuple(a.name for a in agents)
+        faults, late = read_faults(r, data["faults"], names, seed, timing.period, duration)
+        warnings = (*warnings, *late)
     return Scenario(
         r.file,
         ruleset,
@@ -204,6 +213,7 @@ def _read(r: Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> Sc
         desc if isinstance(desc, str) else "",
         expect,
         warnings,
+        faults,
     )
 
 
