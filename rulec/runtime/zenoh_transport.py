@@ -1,0 +1,387 @@
+"""The consensus bundles of a team over Zenoh: sessions, key expressions, a round's deadline.
+
+:class:`ZenohTransport` is the :class:`rulec.runtime.protocol.Transport` of the robots that one
+process runs (one robot on board; several in a test), over a Zenoh session in *peer* mode: no
+router, multicast scouting off, explicit ``listen`` and ``connect`` endpoints
+(:class:`Endpoints`; docs/NETWORK.md). Everything a team says is under ``rulec/<team>/``
+(:func:`key`):
+
+- ``rulec/<team>/consensus/<period>/<sender>``: one :class:`~rulec.runtime.protocol.Bundle`
+  (``Bundle.encode()`` bytes) per robot and round. The period is in the key so that a tool, a
+  recorder or a router can select one period (``rulec/t/consensus/12/*``) without decoding
+  anything, and the sender so that a robot drops its own puts (a session hears them) before
+  decoding; the round is only in the bundle (rounds follow each other within milliseconds, and a
+  late bundle of the same period is still sound).
+- ``rulec/<team>/observations/<id>``, ``rulec/<team>/verdicts/<id>``: what a robot measures (from
+  a world or an autopilot bridge) and what it concludes (:mod:`rulec.runtime.frames`);
+- ``rulec/<team>/hello/<id>``, ``rulec/<team>/control``: readiness and the end of a run.
+
+A round ends when no robot here waits for a neighbour (``Protocol.waiting()`` is empty once the
+bundles that arrived are counted) or at its deadline (``round_timeout`` seconds after the round
+began). Bundles of a later round or period are held until their round; a late bundle of the
+current period is delivered at once (sound whenever it arrives); one of an earlier period is
+dropped, as is a payload that does not decode, and both are counted in :attr:`counts`.
+
+Only this module and the node and world processes import ``zenoh`` (the ``zenoh`` extra);
+generated monitors never do.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import re
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING, Any, Self
+
+import zenoh
+
+if TYPE_CHECKING:
+    from rulec.runtime.protocol import Bundle, Delivery, Messages, Protocol
+
+__all__ = [
+    "Endpoints",
+    "Inbox",
+    "NetworkError",
+    "ZenohTransport",
+    "check_chunk",
+    "config",
+    "key",
+    "open_session",
+]
+
+ROOT = "rulec"
+_CHUNK = re.compile(r"[^/*$#?\s]+")
+_LOCATOR = re.compile(r"[a-z][a-z0-9+-]*/[^\s/][^\s]*")
+_SOURCE = re.compile(r"\s+at\s+\S+\.rs:\d+\.?")  # where in Zenoh's sources an error arose
+DEFAULT_ROUND_TIMEOUT = 2.0
+"""Seconds a round waits for the neighbours' bundles before it ends without them."""
+
+
+class NetworkError(Exception):
+    """A session that cannot be opened or an endpoint or name that Zenoh refuses; the message
+    says which."""
+
+
+def check_chunk(name: str, what: str) -> str:
+    """A team name or robot id as one chunk of a key expression: non-empty, without ``/``,
+    ``*``, ``$``, ``#``, ``?`` or white space. ValueError otherwise."""
+    if not isinstance(name, str) or not _CHUNK.fullmatch(name):
+        raise ValueError(
+            f"{what} {name!r} cannot be a key chunk: use letters, digits, '-', '_', '.' "
+            "(no '/', '*', '$', '#', '?' or spaces)"
+        )
+    return name
+
+
+def key(team: str, kind: str, *chunks: object) -> str:
+    """``rulec/<team>/<kind>/<chunk>/…``: the key of a team's ``consensus`` (period, sender),
+    ``observations`` or ``verdicts`` (id), ``hello`` (id) or ``control``. A chunk ``*`` is the
+    wildcard of one chunk (for subscribers)."""
+    parts = [ROOT, check_chunk(team, "team"), kind]
+    for c in chunks:
+        s = str(c)
+        parts.append(s if s == "*" else check_chunk(s, "id"))
+    return "/".join(parts)
+
+
+@dataclass(frozen=True)
+class Endpoints:
+    """Where a session listens and which peers it connects to, as Zenoh locators
+    (``tcp/127.0.0.1:7447``, ``tcp/[::]:0``, ``udp/…``, ``tls/…``); ``config_file``: a Zenoh
+    configuration (JSON5) read first, for what the options do not cover (TLS, access control);
+    ``gossip``: peers learn of each other's listeners through the peers they connect to, so a
+    team forms a full mesh when each connects to one common peer."""
+
+    listen: tuple[str, ...] = ()
+    connect: tuple[str, ...] = ()
+    config_file: str | None = None
+    gossip: bool = True
+
+
+def _reason(err: BaseException) -> str:
+    """A Zenoh error's message without the places in Zenoh's sources it names."""
+    text = _SOURCE.sub("", str(err))
+    m = re.search(r'msg: "([^"]*)"', text)
+    return (m.group(1) if m else text).strip()
+
+
+def config(endpoints: Endpoints) -> zenoh.Config:
+    """The Zenoh configuration of a peer: ``mode`` peer, multicast scouting off, the given
+    endpoints (and the configuration file first, if any). NetworkError for a file or a locator
+    Zenoh refuses."""
+    for what, eps in (("listen", endpoints.listen), ("connect", endpoints.connect)):
+        for ep in eps:
+            if not _LOCATOR.fullmatch(ep):
+                raise NetworkError(
+                    f"--{what} {ep!r}: expected a Zenoh locator <protocol>/<address>, "
+                    "e.g. tcp/127.0.0.1:7447"
+                )
+    try:
+        if endpoints.config_file is not None:
+            if not Path(endpoints.config_file).is_file():
+                raise NetworkError(f"{endpoints.config_file}: no such Zenoh configuration file")
+            try:
+                c = zenoh.Config.from_file(endpoints.config_file)
+            except zenoh.ZError as err:
+                raise NetworkError(
+                    f"{endpoints.config_file}: not a Zenoh configuration: {_reason(err)}"
+                ) from None
+        else:
+            c = zenoh.Config()
+        c.insert_json5("mode", json.dumps("peer"))
+        c.insert_json5("scouting/multicast/enabled", "false")
+        c.insert_json5("scouting/gossip/enabled", json.dumps(endpoints.gossip))
+        c.insert_json5("listen/endpoints", json.dumps(list(endpoints.listen)))
+        c.insert_json5("connect/endpoints", json.dumps(list(endpoints.connect)))
+    except zenoh.ZError as err:
+        raise NetworkError(f"Zenoh configuration: {_reason(err)}") from None
+    return c
+
+
+def open_session(endpoints: Endpoints) -> zenoh.Session:
+    """A session of a peer with these endpoints; close it (``with``) when done, or the
+    interpreter may wait for it at exit. NetworkError if it cannot be opened (a listen address
+    in use, a locator Zenoh does not read)."""
+    try:
+        return zenoh.open(config(endpoints))
+    except zenoh.ZError as err:
+        shown = ", ".join(endpoints.listen) or "no endpoint"
+        raise NetworkError(
+            f"cannot open a Zenoh session listening on {shown}: {_reason(err)}"
+        ) from None
+
+
+class Inbox:
+    """A subscriber whose samples wait in a queue: (key, payload bytes), read with a timeout.
+
+    ``skip`` (key → bool) drops samples before they are queued (a robot's own puts) and counts
+    them in ``skipped``."""
+
+    def __init__(
+        self, session: zenoh.Session, key_expr: str, skip: Callable[[str], bool] | None = None
+    ) -> None:
+        self._queue: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
+        self._skip = skip
+        self.skipped = 0
+        self._subscriber = session.declare_subscriber(key_expr, self._put)
+
+    def _put(self, sample: zenoh.Sample) -> None:
+        k = str(sample.key_expr)
+        if self._skip is not None and self._skip(k):
+            self.skipped += 1
+            return
+        self._queue.put((k, sample.payload.to_bytes()))
+
+    def get(self, timeout: float) -> tuple[str, bytes] | None:
+        """The next sample, waiting at most ``timeout`` seconds (None: none came)."""
+        try:
+            if timeout <= 0:
+                return self._queue.get_nowait()
+            return self._queue.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def drain(self) -> list[tuple[str, bytes]]:
+        """Every sample waiting now."""
+        out: list[tuple[str, bytes]] = []
+        while True:
+            item = self.get(0)
+            if item is None:
+                return out
+            out.append(item)
+
+    def close(self) -> None:
+        self._subscriber.undeclare()  # type: ignore[no-untyped-call]
+
+
+class ZenohTransport:
+    """The consensus of the robots ``robots`` of this process over a Zenoh session.
+
+    Use as a context manager: it declares its subscriber on entry and undeclares it on exit (a
+    transport opened with :meth:`open` owns its session and closes it too). ``round_timeout``:
+    the seconds a round waits for the neighbours' bundles; ``clock``: a monotonic clock.
+    """
+
+    reliable = False  # a robot never sees the whole team, so never a global fixed point
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        team: str,
+        robots: Sequence[str],
+        *,
+        round_timeout: float = DEFAULT_ROUND_TIMEOUT,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if not round_timeout > 0:
+            raise ValueError(f"round_timeout is {round_timeout}; a number of seconds > 0")
+        self.session = session
+        self.team = check_chunk(team, "team")
+        self.robots = tuple(check_chunk(r, "robot id") for r in robots)
+        self.round_timeout = float(round_timeout)
+        self.clock = clock
+        self._counts: dict[str, int] = {}
+        self._owned = False
+        self._inbox: Inbox | None = None
+        self._held: list[Bundle] = []
+        self._own = 0  # own puts dropped by closed inboxes
+        self._prefix = key(team, "consensus") + "/"
+
+    @classmethod
+    def open(
+        cls, endpoints: Endpoints, team: str, robots: Sequence[str], **options: Any
+    ) -> ZenohTransport:
+        """A transport over a new session that it closes on exit."""
+        t = cls(open_session(endpoints), team, robots, **options)
+        t._owned = True
+        return t
+
+    # --- lifetime --------------------------------------------------------------------------------
+
+    def __enter__(self) -> Self:
+        if self._inbox is None:
+            mine = set(self.robots)
+            prefix = self._prefix
+
+            def own(k: str) -> bool:
+                return k.startswith(prefix) and k.rsplit("/", 1)[-1] in mine
+
+            self._inbox = Inbox(self.session, key(self.team, "consensus", "*", "*"), own)
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        value: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Undeclare the subscriber (and close the session if this transport opened it)."""
+        if self._inbox is not None:
+            self._inbox.close()
+            self._own += self._inbox.skipped
+            self._inbox = None
+        if self._owned and not self.session.is_closed():
+            self.session.close()  # type: ignore[no-untyped-call]
+
+    # --- the Transport interface -----------------------------------------------------------------
+
+    def send(self, outgoing: Messages) -> None:
+        """Put each bundle on ``rulec/<team>/consensus/<period>/<sender>``."""
+        for b in outgoing.bundles():
+            self._put(b)
+
+    def _put(self, b: Bundle) -> None:
+        self.session.put(key(self.team, "consensus", b.period, b.sender), b.encode())
+        self._count("bundles put")
+
+    def exchange(self, round: int, outgoing: Messages, protocol: Protocol) -> Delivery:
+        """Send this round's bundles, then gather the bundles for the robots here until none
+        waits for a neighbour or the round's deadline passes; each bundle is addressed to every
+        robot here but its sender (the protocol drops those from robots that are not
+        neighbours). The bundles of the robots here reach the others here at once; their
+        copies that the session hears are dropped (``own``)."""
+        from rulec.runtime.protocol import Delivery, Messages
+
+        inbox = self._require()
+        period = protocol.period
+        local = outgoing.bundles()  # heard at once by the other robots here
+        for bundle in local:
+            self._put(bundle)
+        wanted = {(i, k) for i, ks in protocol.waiting().items() for k in ks}
+        deadline = self.clock() + self.round_timeout
+        got: list[Bundle] = list(local)
+        keep: list[Bundle] = []
+        for b in self._held:  # held from earlier rounds: now due, still early, or too old
+            if b.period < period:
+                self._count("old period")
+            else:
+                (got if b.period == period and b.round <= round else keep).append(b)
+        self._held = keep
+        wanted = _heard(wanted, got, round)
+        while True:
+            left = deadline - self.clock()
+            item = inbox.get(0 if not wanted else left)
+            if item is None:
+                if wanted and left <= 0:
+                    self._count("rounds ended at the deadline")
+                if not wanted or left <= 0:
+                    break
+                continue
+            decoded = self._decode(*item)
+            if decoded is None:
+                continue
+            b = decoded
+            if b.period < period:
+                self._count("old period")
+            elif b.period > period or b.round > round:
+                self._held.append(b)
+                self._count("held")
+            else:
+                if b.round < round:
+                    self._count("late")
+                got.append(b)
+                wanted = _heard(wanted, [b], round)
+        out = Delivery()
+        for r in self.robots:
+            if r not in protocol.ids:
+                continue
+            to_r = [b for b in got if b.sender != r]
+            msgs, dropped = Messages.of(to_r, protocol.ids, period, protocol.kappa, r, self.team)
+            for reason, n in dropped.items():
+                self._count(reason, n)
+            out = out + msgs.delivered()
+        return out
+
+    # --- internals -------------------------------------------------------------------------------
+
+    def _require(self) -> Inbox:
+        if self._inbox is None:
+            raise RuntimeError("use a ZenohTransport in a `with` block: it declares a subscriber")
+        return self._inbox
+
+    def _decode(self, k: str, payload: bytes) -> Bundle | None:
+        """A sample → its bundle; None (counted) for a payload that does not decode, or whose
+        key does not name its period and sender."""
+        from rulec.runtime.protocol import Bundle, MessageError
+
+        try:
+            b = Bundle.decode(payload)
+        except MessageError:
+            self._count("malformed")
+            return None
+        if k != f"{self._prefix}{b.period}/{b.sender}" or b.team != self.team:
+            self._count("malformed")
+            return None
+        return b
+
+    def _count(self, what: str, n: int = 1) -> None:
+        self._counts[what] = self._counts.get(what, 0) + n
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """What the transport did and dropped, by reason: ``bundles put``, ``own`` (a robot's
+        own puts, heard by its session), ``held`` (early), ``late``, ``old period``,
+        ``malformed``, ``rounds ended at the deadline``, and the protocol's reasons for the
+        bundles it refused to address (``other team``, ``unknown sender``, …)."""
+        out = dict(self._counts)
+        own = self._own + (0 if self._inbox is None else self._inbox.skipped)
+        if own:
+            out["own"] = own
+        return out
+
+
+def _heard(
+    wanted: set[tuple[str, str]], bundles: Iterable[Bundle], round: int
+) -> set[tuple[str, str]]:
+    """(robot here, neighbour) pairs still waited for, after these bundles of the period: a
+    neighbour's bundle of this round, or its done bundle, ends the wait for it."""
+    came = {b.sender for b in bundles if b.round == round or b.done}
+    return {(i, k) for i, k in wanted if k not in came}
