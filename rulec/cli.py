@@ -101,6 +101,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     m.add_argument("files", nargs="+", metavar="SCENARIO", help="scenario files (.toml)")
     _out_option(m, "output folder (one subfolder per scenario if several; default: out)", "out")
+    _networked_options(sub, m)
     m.set_defaults(run=cmd_simulate)
 
     r = sub.add_parser(
@@ -425,11 +426,20 @@ def _output_problem(out: str, folders: Sequence[Path]) -> bool:
     return False
 
 
+def _networked_options(sub: Any, simulate: argparse.ArgumentParser) -> None:
+    """``rulec node`` and ``rulec simulate --transport`` (rulec/cli_node.py)."""
+    from rulec.cli_node import add_node_parser, add_transport_option
+
+    add_transport_option(simulate)
+    add_node_parser(sub)
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from rulec.cli_node import simulate_runner
     from rulec.diagnostics import RulecError
     from rulec.report.folders import OutputError, claim
-    from rulec.sim.run import run_scenario
 
+    run_scenario, network_errors = simulate_runner(args)
     status = EXIT_OK
     outs = _output_folders(args.files, Path(args.out))
     if _output_problem(args.out, outs):
@@ -444,6 +454,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                 claim(Path(args.out), "simulate")
         except RulecError as err:
             _print_diagnostics(err.diagnostics, err.sources)
+            status = max(status, EXIT_ERRORS)
+            continue
+        except network_errors as err:
+            _say(f"rulec: error: {file}: {err}", sys.stderr)
             status = max(status, EXIT_ERRORS)
             continue
         except (OutputError, OSError) as err:

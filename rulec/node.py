@@ -1,0 +1,380 @@
+"""One robot's monitor as a process (``rulec node``): its measurements in, the team's consensus
+over Zenoh, its verdicts out (docs/NETWORK.md).
+
+Every period: the robot's :class:`~rulec.runtime.monitor.Observations` (from a Zenoh key where a
+world or an autopilot bridge publishes them, or from a replayed track file) →
+``Monitor.sense`` → the consensus :class:`~rulec.runtime.protocol.Protocol` with its neighbours
+over :class:`~rulec.runtime.zenoh_transport.ZenohTransport` → ``Monitor.candidates`` →
+``Monitor.judge``. The verdicts are put on ``rulec/<team>/verdicts/<id>``
+(:func:`rulec.runtime.frames.verdicts_frame`) and logged as JSON lines.
+
+Before its first period a node says hello on ``rulec/<team>/hello/<id>`` (with the ids it has
+heard), so that whoever starts a team knows when every robot hears every other. It stops at the
+end-of-run message on ``rulec/<team>/control``, at SIGINT or SIGTERM, or when its source ends,
+closing its session in every case.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import signal
+import sys
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import Any, TextIO
+
+import numpy as np
+
+from rulec.runtime.frames import FrameError, ObservationsFrame, read_observations, verdicts_frame
+from rulec.runtime.monitor import Agent, Monitor, Observations, PeriodVerdicts
+from rulec.runtime.verify import VERDICTS
+from rulec.runtime.zenoh_transport import (
+    DEFAULT_ROUND_TIMEOUT,
+    Endpoints,
+    Inbox,
+    ZenohTransport,
+    check_chunk,
+    key,
+    open_session,
+)
+
+__all__ = ["END", "NodeError", "NodeOptions", "RobotMonitor", "Stopped", "run_node"]
+
+HELLO_EVERY = 0.1  # seconds between hellos while a node waits for its first period
+POLL = 0.2  # seconds between checks for a stop while waiting for data
+
+
+class NodeError(Exception):
+    """Options or inputs a node cannot run with; the message says which."""
+
+
+class Stopped(Exception):
+    """SIGINT or SIGTERM: stop after closing the session."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+END = "end of the run"
+
+
+@dataclass(frozen=True)
+class NodeOptions:
+    """What ``rulec node`` is asked (docs/NETWORK.md)."""
+
+    ruleset: str
+    robot: str
+    team: str = "rulec"
+    endpoints: Endpoints = field(default_factory=Endpoints)
+    tracks: tuple[str, ...] = ()  # replay these track files; none: observations over Zenoh
+    types: Mapping[str, str] = field(default_factory=dict)
+    default_type: str | None = None
+    sigma: float = 0.0
+    comm_range: float | None = None
+    peers: tuple[str, ...] = ()  # with tracks: wait until these robots are heard
+    start_timeout: float = 30.0
+    data_timeout: float | None = None  # seconds without data before the node gives up
+    round_timeout: float = DEFAULT_ROUND_TIMEOUT
+    max_rounds: int | None = None
+    log: str | None = None  # JSON lines; None: standard output
+
+
+# --- the monitor of one robot ------------------------------------------------------------------
+
+
+class RobotMonitor:
+    """One robot's monitors: sense → consensus over a transport → candidates → judge.
+
+    ``monitor``: a :class:`Monitor` whose registry holds the team (ids are added from a period's
+    roster as they come); ``robot``: the robot's id; ``team``: the consensus team's name.
+    """
+
+    def __init__(
+        self, monitor: Monitor, robot: str, team: str, max_rounds: int | None = None
+    ) -> None:
+        self.monitor, self.robot, self.team, self.max_rounds = monitor, robot, team, max_rounds
+        self.kappa = len(monitor.core.REGIONS)
+
+    def register(self, agents: Mapping[str, Agent]) -> None:
+        """Add the agents of a roster not registered yet."""
+        known = set(self.monitor.ids)
+        for name, a in agents.items():
+            if name not in known:
+                self.monitor.add(name, a.type, a.params, a.mode)
+
+    def period(
+        self, obs: Observations, neighbours: Sequence[str], transport: Any
+    ) -> tuple[PeriodVerdicts, dict[int, int], dict[str, int]]:
+        """The robot's observations of a period and the robots it hears → (its verdicts, the
+        consensus rounds per target, the protocol's counts)."""
+        from rulec.runtime.links import pair_links
+        from rulec.runtime.protocol import Protocol
+
+        mon = self.monitor
+        p = Protocol(self.kappa, team=self.team, max_rounds=self.max_rounds)
+        links = pair_links(obs.ids, [(self.robot, n) for n in neighbours if n != self.robot])
+        agreed = mon.agree(
+            mon.sense(obs), links, transport=transport, protocol=p, robots=[self.robot]
+        )
+        return mon.judge(mon.candidates(agreed)), p.rounds(), dict(p.counts)
+
+
+# --- sources -----------------------------------------------------------------------------------
+
+
+class ZenohSource:
+    """Observations frames put on ``rulec/<team>/observations/<id>``; the end-of-run message on
+    ``rulec/<team>/control``."""
+
+    def __init__(self, session: Any, team: str, robot: str) -> None:
+        self.frames = Inbox(session, key(team, "observations", robot))
+        self.control = Inbox(session, key(team, "control"))
+        self.bad = 0
+        self.world = False  # heard the world's hello
+
+    def poll(self, timeout: float) -> ObservationsFrame | str | None:
+        """The next frame, :data:`END`, or None if nothing came within ``timeout``."""
+        for _, payload in self.control.drain():
+            message = _json(payload)
+            if message.get("end"):
+                return END
+            if message.get("hello"):
+                self.world = True
+        item = self.frames.get(timeout)
+        if item is None:
+            return None
+        try:
+            return read_observations(item[1])
+        except FrameError:
+            self.bad += 1
+            return None
+
+    def close(self) -> None:
+        self.frames.close()
+        self.control.close()
+
+
+def _json(payload: bytes) -> dict[str, Any]:
+    try:
+        out = json.loads(payload.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError):
+        return {}
+    return out if isinstance(out, dict) else {}
+
+
+def track_frames(options: NodeOptions, monitor: Monitor) -> Iterator[ObservationsFrame]:
+    """A robot's periods from replayed track files: every period in which the robot is measured,
+    its pairs (``Monitor.observe`` with ``observers=[id]``) and the vehicles within the
+    communication range of its measured position (default: the largest sensor reach)."""
+    from rulec.replay import _comm_range, _timing, _types
+    from rulec.tracks import grid_for, load, resample
+    from rulec.tracks.measure import measurements, state_map
+
+    model = _model(options.ruleset)
+    core = monitor.core
+    loaded = load(options.tracks)
+    names = loaded.tracks.names
+    if options.robot not in names:
+        raise NodeError(f"--id {options.robot}: no vehicle of that id in the tracks")
+    types = _types(core, names, options.types, options.default_type)
+    period, P = _timing(core, types)
+    for v in names:
+        if v not in monitor.ids:
+            monitor.add(v, types[v])
+    comm = _comm_range(core, P, options.comm_range)
+    grid = grid_for(loaded.tracks, period, int(core.SUBSTEPS), None, None)
+    smap = state_map(model)
+    width = int(getattr(core, "POSE_COLUMNS", 3))
+    for k0 in range(0, grid.count, 128):
+        samples = resample(loaded.tracks, grid, k0, min(grid.count, k0 + 128))
+        for meas in measurements(samples, names, smap, grid, options.sigma, width)[0]:
+            if options.robot not in meas.ids:
+                continue
+            obs = monitor.observe(meas, observers=[options.robot])
+            xy = np.asarray(meas.path)[:, 0]
+            me = meas.ids.index(options.robot)
+            near = np.hypot(*(xy - xy[me]).T) < comm
+            heard = tuple(
+                i for i, n in zip(meas.ids, near, strict=True) if n and i != options.robot
+            )
+            yield ObservationsFrame(options.robot, obs, heard)
+
+
+def _model(ruleset: str) -> Any:
+    from rulec.api import load
+
+    return load(ruleset)
+
+
+# --- the process -------------------------------------------------------------------------------
+
+
+def _handlers() -> dict[int, Any]:
+    def stop(signum: int, frame: FrameType | None) -> None:
+        raise Stopped(signum)
+
+    old: dict[int, Any] = {}
+    for s in (signal.SIGINT, signal.SIGTERM):
+        old[int(s)] = signal.signal(s, stop)
+    return old
+
+
+def _record(
+    v: PeriodVerdicts, robot: str, rounds: Mapping[int, int], counts: Mapping[str, int], s: float
+) -> dict[str, Any]:
+    ids = v.ids
+    return {
+        "k": int(v.k),
+        "robot": robot,
+        "verdicts": [
+            {
+                "target": ids[int(t)],
+                "verdict": VERDICTS[int(c)],
+                "alone": VERDICTS[int(a)],
+            }
+            for t, c, a in zip(v.target.tolist(), v.verdict.tolist(), v.alone.tolist(), strict=True)
+        ],
+        "rounds": {ids[t]: r for t, r in sorted(rounds.items())},
+        "counts": dict(sorted(counts.items())),
+        "seconds": round(s, 6),
+    }
+
+
+def run_node(options: NodeOptions, out: TextIO | None = None) -> str:
+    """Run a robot's monitor until its source ends, the end-of-run message, or a signal
+    (:class:`Stopped` is raised after the session is closed). Returns why it stopped."""
+    from rulec.api import load_monitor
+    from rulec.monitoring import monitor_options
+
+    check_chunk(options.robot, "--id")
+    check_chunk(options.team, "--team")
+    model = _model(options.ruleset)
+    monitor = Monitor(load_monitor(options.ruleset), None, **monitor_options(model))
+    robot = RobotMonitor(monitor, options.robot, options.team, options.max_rounds)
+    old = _handlers()
+    try:
+        with (
+            contextlib.ExitStack() as files,
+            open_session(options.endpoints) as session,
+            ZenohTransport(
+                session, options.team, [options.robot], round_timeout=options.round_timeout
+            ) as transport,
+        ):
+            log = out or sys.stdout
+            if options.log is not None:
+                log = files.enter_context(Path(options.log).open("a", encoding="utf-8"))
+            return _loop(options, session, robot, transport, log)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _loop(
+    options: NodeOptions, session: Any, robot: RobotMonitor, transport: ZenohTransport, log: TextIO
+) -> str:
+    team, me = options.team, options.robot
+    hello = Hello(session, team, me)
+    verdict_key = key(team, "verdicts", me)
+    source = None if options.tracks else ZenohSource(session, team, me)
+    try:
+        if source is None:
+            hello.wait(options.peers, options.start_timeout)
+            frames: Iterator[ObservationsFrame] = track_frames(options, robot.monitor)
+        else:
+            frames = _zenoh_frames(source, hello, options)
+        reason = "source ended"
+        for frame in frames:
+            if isinstance(frame, str):
+                reason = frame
+                break
+            t0 = time.perf_counter()
+            before = transport.counts
+            robot.register(frame.agents)
+            v, rounds, counts = robot.period(frame.observations, frame.neighbours, transport)
+            after = transport.counts  # this period's, by reason
+            counts = {
+                **counts,
+                **{
+                    f"transport: {c}": n - before.get(c, 0)
+                    for c, n in after.items()
+                    if n != before.get(c, 0)
+                },
+            }
+            seconds = time.perf_counter() - t0
+            session.put(verdict_key, verdicts_frame(me, v, rounds, counts, seconds))
+            log.write(json.dumps(_record(v, me, rounds, counts, seconds)) + "\n")
+            log.flush()
+        log.write(json.dumps({"robot": me, "stopped": reason}) + "\n")
+        log.flush()
+        return reason
+    finally:
+        hello.close()
+        if source is not None:
+            source.close()
+
+
+def _zenoh_frames(source: ZenohSource, hello: Hello, options: NodeOptions) -> Iterator[Any]:
+    """Frames from the world (or a bridge), saying hello until the first; :data:`END` at the
+    end-of-run message; NodeError after ``data_timeout`` seconds without a frame."""
+    started = False
+    quiet_since = time.monotonic()
+    next_hello = 0.0
+    while True:
+        now = time.monotonic()
+        if not started and now >= next_hello:
+            hello.say(source.world)
+            next_hello = now + HELLO_EVERY
+        got = source.poll(HELLO_EVERY if not started else POLL)
+        if got == END:
+            yield END
+            return
+        if isinstance(got, ObservationsFrame):
+            started = True
+            quiet_since = time.monotonic()
+            yield got
+            continue
+        limit = options.data_timeout
+        if limit is not None and time.monotonic() - quiet_since > limit:
+            where = key(options.team, "observations", options.robot)
+            raise NodeError(f"no observations for {limit:g} s on {where}")
+
+
+class Hello:
+    """Readiness: a node puts ``{"id", "heard", "world"}`` on ``rulec/<team>/hello/<id>`` and
+    records the hellos of the others."""
+
+    def __init__(self, session: Any, team: str, robot: str) -> None:
+        self.session, self.team, self.robot = session, team, robot
+        self.heard: dict[str, set[str]] = {}  # id → the ids it has heard
+        self.inbox = Inbox(session, key(team, "hello", "*"), lambda k: k.endswith("/" + robot))
+
+    def say(self, world: bool = False) -> None:
+        for _, payload in self.inbox.drain():
+            message = _json(payload)
+            who, heard = message.get("id"), message.get("heard", [])
+            if isinstance(who, str) and isinstance(heard, list):
+                self.heard[who] = {str(h) for h in heard}
+        message = {"id": self.robot, "heard": sorted(self.heard), "world": world}
+        self.session.put(key(self.team, "hello", self.robot), json.dumps(message))
+
+    def wait(self, peers: Sequence[str], timeout: float) -> None:
+        """Say hello until every peer has been heard and has heard this robot; NodeError after
+        ``timeout`` seconds."""
+        end = time.monotonic() + timeout
+        while True:
+            self.say()
+            if all(self.robot in self.heard.get(p, set()) for p in peers):
+                self.say()  # once more, so that the last peer hears that it was heard
+                return
+            if time.monotonic() > end:
+                missing = [p for p in peers if self.robot not in self.heard.get(p, set())]
+                raise NodeError(f"after {timeout:g} s, not heard from: {', '.join(missing)}")
+            time.sleep(HELLO_EVERY)
+
+    def close(self) -> None:
+        self.inbox.close()

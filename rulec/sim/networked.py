@@ -1,0 +1,392 @@
+"""``rulec simulate --transport zenoh``: the world in this process, every robot a ``rulec node``
+process, the consensus between them over Zenoh on this machine (docs/NETWORK.md).
+
+Per period, in lock step: the world moves and senses exactly as in :func:`rulec.sim.run.simulate`
+(the same random draws, :meth:`rulec.sim.monitors.Monitors.observe`), puts each robot's
+observations rows, its neighbours in the communication graph and the roster on
+``rulec/<team>/observations/<id>`` (:func:`rulec.runtime.frames.observations_frame`), and waits
+for every robot's verdicts on ``rulec/<team>/verdicts/<id>``; they are assembled into the team's
+:class:`~rulec.runtime.monitor.PeriodVerdicts`, with the consensus's diameter and optimal rounds
+computed here from the links and the robots' visibility, and the run into the same
+:class:`~rulec.sim.result.RunResult` as in process. A node that exits or stays silent past the
+period's time limit stops the run with a :class:`NetworkRunError` that names it and shows the
+end of its error output.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rulec.model import Model
+from rulec.runtime import consensus as cons
+from rulec.runtime.frames import (
+    FrameError,
+    VerdictsFrame,
+    observations_frame,
+    read_verdicts,
+)
+from rulec.runtime.monitor import Agent, PeriodVerdicts
+from rulec.runtime.zenoh_transport import (
+    DEFAULT_ROUND_TIMEOUT,
+    Endpoints,
+    Inbox,
+    check_chunk,
+    key,
+    open_session,
+)
+from rulec.sim.comm import adjacency, comm_graph
+from rulec.sim.monitors import monitors_for
+from rulec.sim.result import RunResult
+from rulec.sim.run import Options, _result, check_bounded
+from rulec.sim.scenario import Scenario
+from rulec.sim.world import Snapshot, World
+
+__all__ = ["NetworkOptions", "NetworkRunError", "free_ports", "simulate_networked"]
+
+Bool = NDArray[np.bool_]
+TEAM = "sim"
+TAIL = 2000  # characters of a failed node's error output shown
+
+
+class NetworkRunError(Exception):
+    """A networked run that could not finish (a node that failed or stayed silent); the message
+    says which node, in which period, and why."""
+
+
+@dataclass(frozen=True)
+class NetworkOptions:
+    """Time limits of a networked run, in seconds: ``start`` for every node to hear every
+    other, ``round`` for a consensus round to wait for a neighbour, ``period`` for every node's
+    verdicts of a period (beyond the rounds' own limits); ``logs``: the folder of the nodes' JSON
+    lines logs (None: a temporary one)."""
+
+    start: float = 120.0
+    round: float = DEFAULT_ROUND_TIMEOUT
+    period: float = 60.0
+    logs: Path | None = None
+    team: str = TEAM
+
+
+def free_ports(n: int, host: str = "127.0.0.1") -> list[int]:
+    """n TCP ports free on ``host`` now (held open together, so that they differ)."""
+    socks = []
+    try:
+        for _ in range(n):
+            s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            s.bind((host, 0))
+            socks.append(s)
+        return [int(s.getsockname()[1]) for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
+def roster(scenario: Scenario, core: Any) -> dict[str, Agent]:
+    """Each agent's type, parameters and the mode known before the first period, as the
+    in-process monitors register them (:func:`rulec.sim.monitors.monitors_for`)."""
+    initial = str(core.MODES[core.INITIAL_MODE])
+    return {
+        a.name: Agent(a.type, dict(a.params), initial if a.mode is None else None)
+        for a in scenario.agents
+    }
+
+
+class Nodes:
+    """The node processes of a team, one per robot; on exit every one still running is stopped
+    (SIGTERM, then SIGKILL after a grace period)."""
+
+    def __init__(self, commands: Mapping[str, list[str]], logs: Path) -> None:
+        self.logs = logs
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self._err: dict[str, Any] = {}
+        env = dict(os.environ)
+        root = str(Path(__file__).resolve().parents[2])
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [root, env.get("PYTHONPATH")]))
+        for name, cmd in commands.items():
+            err = (logs / f"{name}.stderr").open("wb")
+            self._err[name] = err
+            self.procs[name] = subprocess.Popen(
+                cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err, env=env
+            )
+
+    def __enter__(self) -> Nodes:
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        value: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.stop(grace=0.0 if kind is not None else 10.0)
+
+    def failed(self) -> tuple[str, int] | None:
+        """A node that has exited (its name and status), if any."""
+        for name, p in self.procs.items():
+            code = p.poll()
+            if code is not None:
+                return name, code
+        return None
+
+    def stderr(self, name: str) -> str:
+        path = self.logs / f"{name}.stderr"
+        try:
+            text = path.read_text(encoding="utf-8", errors="replace")
+        except OSError:
+            return ""
+        return text[-TAIL:]
+
+    def stop(self, grace: float) -> dict[str, int]:
+        """Wait up to ``grace`` seconds for the nodes to exit, then terminate and kill the
+        others; their exit statuses."""
+        end = time.monotonic() + grace
+        for p in self.procs.values():
+            left = end - time.monotonic()
+            if left > 0:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    p.wait(left)
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.terminate()
+        for p in self.procs.values():
+            try:
+                p.wait(5.0)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        for err in self._err.values():
+            err.close()
+        return {n: int(p.returncode) for n, p in self.procs.items()}
+
+
+def node_command(
+    ruleset: Path, robot: str, team: str, listen: str, world: str, opts: NetworkOptions, log: Path
+) -> list[str]:
+    """The command line of one robot's node."""
+    return [
+        sys.executable, "-m", "rulec", "node", str(ruleset), "--id", robot, "--team", team,
+        "--listen", listen, "--connect", world, "--round-timeout", f"{opts.round}",
+        "--log", str(log),
+    ]  # fmt: skip
+
+
+def simulate_networked(
+    scenario: Scenario,
+    model: Model,
+    options: Options | None = None,
+    net: NetworkOptions | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> RunResult:
+    """A loaded scenario and its Model → the RunResult of its run with one node process per
+    robot over Zenoh on 127.0.0.1; NetworkRunError if a node fails."""
+    from rulec.api import load_monitor
+
+    opts, net = options or Options(), net or NetworkOptions()
+    names = scenario.names
+    for n in names:
+        try:
+            check_chunk(n, "agent name")
+        except ValueError as e:
+            raise NetworkRunError(f"{scenario.file}: {e}") from None
+    monitor = load_monitor(scenario.ruleset)
+    world = World(scenario, model, monitor)
+    monitors = monitors_for(world, monitor, opts.keep_predictions, opts.record_bounds)
+    agents = roster(scenario, monitor.core)
+    rng = np.random.default_rng(scenario.seed)
+    periods = max(1, math.floor(scenario.duration / world.period + 1e-9))
+    start = monitor.core.pose_in_mode(world.mode, world.state, world.P)[:, None, :2]
+    check_bounded(scenario, start, -1)
+    ports = free_ports(len(names) + 1)
+    world_ep = f"tcp/127.0.0.1:{ports[0]}"
+    snaps: list[Snapshot] = []
+    steps: list[PeriodVerdicts] = []
+    with tempfile.TemporaryDirectory(prefix="rulec-nodes-") as tmp:
+        logs = net.logs or Path(tmp)
+        logs.mkdir(parents=True, exist_ok=True)
+        with open_session(Endpoints(listen=(world_ep,))) as session:
+            verdicts = Inbox(session, key(net.team, "verdicts", "*"))
+            hellos = Inbox(session, key(net.team, "hello", "*"))
+            commands = {
+                n: node_command(
+                    scenario.ruleset, n, net.team, f"tcp/127.0.0.1:{p}", world_ep, net,
+                    logs / f"{n}.jsonl",
+                )
+                for n, p in zip(names, ports[1:], strict=True)
+            }  # fmt: skip
+            try:
+                with Nodes(commands, logs) as nodes:
+                    _wait_ready(session, hellos, nodes, names, net)
+                    hellos.close()
+                    for k in range(periods):
+                        snap = world.step(k)
+                        check_bounded(scenario, snap.positions, k)
+                        g = comm_graph(names, snap.pose[:, :2], scenario.comm_range, scenario.links)
+                        A = adjacency(g, names)
+                        obs, noise = monitors.observe(
+                            snap, snap.positions[:, 0], rng, scenario.substeps
+                        )
+                        measured = snap.positions[np.asarray(obs.target)] + noise
+                        obs = replace(obs, path=measured)
+                        for i, n in enumerate(names):
+                            heard = [names[j] for j in np.flatnonzero(A[i])]
+                            frame = observations_frame(n, obs, heard, agents)
+                            session.put(key(net.team, "observations", n), frame)
+                        got = _collect(verdicts, nodes, names, k, net)
+                        steps.append(assemble(got, names, A, opts.record_bounds))
+                        snaps.append(snap)
+                        if progress is not None:
+                            progress(k + 1, periods)
+                    session.put(key(net.team, "control"), json.dumps({"end": True}))
+                    codes = nodes.stop(grace=30.0)
+                    bad = {n: c for n, c in codes.items() if c != 0}
+                    if bad:
+                        n, c = next(iter(bad.items()))
+                        raise NetworkRunError(
+                            f"node {n} exited with status {c} after the run\n{nodes.stderr(n)}"
+                        )
+            finally:
+                verdicts.close()
+    return _result(scenario, model, monitor, world, snaps, steps, opts)
+
+
+def run_scenario_networked(
+    path: str | Path, out: Path, warn: Callable[[Any, dict[str, str]], None] | None = None
+) -> tuple[str, list[str]]:
+    """A scenario file → its report in ``out``, run over Zenoh (the nodes' logs in
+    ``out/nodes``); (a text summary, the unmet expectations), as
+    :func:`rulec.sim.run.run_scenario`."""
+    from rulec.report import write_report
+    from rulec.report.folders import claim
+    from rulec.sim.expect import check_expectations
+    from rulec.sim.run import _accuracy, summarise
+    from rulec.sim.scenario import load_scenario
+
+    scenario, model = load_scenario(path)
+    if warn is not None and scenario.warnings:
+        warn(scenario.warnings, {scenario.file: Path(scenario.file).read_text(encoding="utf-8")})
+    claim(out, "simulate")
+    result = simulate_networked(scenario, model, net=NetworkOptions(logs=out / "nodes"))
+    write_report(result, out, _accuracy(model))
+    problems = check_expectations(scenario.expect, result)
+    return summarise(result, problems, out), problems
+
+
+def _wait_ready(
+    session: Any, hellos: Inbox, nodes: Nodes, names: Sequence[str], net: NetworkOptions
+) -> None:
+    """Until every node has heard the world and every other node (their hellos say so)."""
+    heard: dict[str, tuple[set[str], bool]] = {}
+    want = set(names)
+    end = time.monotonic() + net.start
+    control = key(net.team, "control")
+    while True:
+        session.put(control, json.dumps({"hello": True}))
+        for _, payload in hellos.drain():
+            try:
+                m = json.loads(payload.decode("utf-8"))
+                heard[str(m["id"])] = ({str(h) for h in m["heard"]}, bool(m["world"]))
+            except (UnicodeDecodeError, ValueError, KeyError, TypeError):
+                continue
+        ready = [n for n in names if n in heard and heard[n][1] and heard[n][0] >= want - {n}]
+        if len(ready) == len(names):
+            return
+        dead = nodes.failed()
+        if dead is not None:
+            n, code = dead
+            raise NetworkRunError(
+                f"node {n} exited with status {code} before the run began\n{nodes.stderr(n)}"
+            )
+        if time.monotonic() > end:
+            late = [n for n in names if n not in ready]
+            raise NetworkRunError(
+                f"after {net.start:g} s, {len(late)} of {len(names)} nodes do not hear the "
+                f"whole team yet: {', '.join(late[:10])}"
+            )
+        time.sleep(0.05)
+
+
+def _collect(
+    inbox: Inbox, nodes: Nodes, names: Sequence[str], k: int, net: NetworkOptions
+) -> dict[str, VerdictsFrame]:
+    """Every node's verdicts of period k."""
+    got: dict[str, VerdictsFrame] = {}
+    end = time.monotonic() + net.period + len(names) * net.round
+    while len(got) < len(names):
+        item = inbox.get(0.1)
+        if item is not None:
+            try:
+                f = read_verdicts(item[1])
+            except FrameError as e:
+                raise NetworkRunError(f"period {k}: {item[0]}: {e}") from None
+            if f.verdicts.k == k and f.robot in names:
+                got[f.robot] = f
+            continue
+        dead = nodes.failed()
+        if dead is not None:
+            n, code = dead
+            raise NetworkRunError(
+                f"node {n} exited with status {code} in period {k}\n{nodes.stderr(n)}"
+            )
+        if time.monotonic() > end:
+            late = [n for n in names if n not in got]
+            raise NetworkRunError(
+                f"period {k}: no verdicts from {', '.join(late[:10])} within "
+                f"{end - time.monotonic() + net.period:g} s"
+            )
+    return got
+
+
+def assemble(
+    frames: Mapping[str, VerdictsFrame], names: Sequence[str], A: Bool, bounds: bool = True
+) -> PeriodVerdicts:
+    """The robots' verdicts of a period → the team's, rows sorted by target then observer;
+    ``rounds`` per target: the most rounds a robot's rows of it changed in, and (if ``bounds``)
+    the diameter and optimal rounds of its observers' links (-1 otherwise)."""
+    parts = [frames[n].verdicts for n in names if n in frames]
+    first = parts[0]
+
+    def cat(name: str) -> Any:
+        values = [getattr(p, name) for p in parts]
+        if any(v is None for v in values):
+            return None
+        return np.concatenate(values)
+
+    order = np.lexsort((cat("observer"), cat("target")))
+    fields: dict[str, Any] = {
+        f: (None if (v := cat(f)) is None else v[order])
+        for f in (
+            "observer", "target", "verdict", "alone", "candidates", "distances", "agreed",
+            "known", "predicted", "measured", "resolved", "own", "own_exact", "forced",
+        )
+    }  # fmt: skip
+    rounds: dict[int, int] = {}
+    for f in frames.values():
+        for t, r in f.rounds.items():
+            rounds[t] = max(rounds.get(t, 0), r)
+    tgt, obs, exact = fields["target"], fields["observer"], fields["own_exact"]
+    records: dict[int, tuple[int, int, int]] = {}
+    for t, r in sorted(rounds.items()):
+        if not bounds or exact is None:
+            records[t] = (r, -1, -1)
+            continue
+        rows = np.flatnonzero(tgt == t)
+        members = obs[rows]
+        a = A[np.ix_(members, members)]
+        records[t] = (r, cons.diameter(a), cons.optimal_rounds(exact[rows], a)[0])
+    return PeriodVerdicts(rounds=records, ids=tuple(first.ids), k=int(first.k), **fields)
