@@ -15,6 +15,7 @@ import json
 import re
 import subprocess
 import sys
+from html import unescape
 from pathlib import Path
 
 import numpy as np
@@ -362,7 +363,7 @@ def _rows(table_html: str) -> list[list[str]]:
     """An HTML table → its rows as lists of cell texts (tags stripped, spaces collapsed)."""
     rows = re.findall(r"<tr>(.*?)</tr>", table_html, re.S)
     cells = [re.findall(r"<t[hd][^>]*>(.*?)</t[hd]>", r, re.S) for r in rows]
-    return [[" ".join(re.sub(r"<[^>]+>", " ", c).split()) for c in row] for row in cells]
+    return [[" ".join(unescape(re.sub(r"<[^>]+>", " ", c)).split()) for c in row] for row in cells]
 
 
 def test_why_a2_was_flagged_at_66_s_and_by_whom(planet: tuple[RunResult, dict[str, Path]]) -> None:
@@ -390,7 +391,7 @@ def test_why_a2_was_flagged_at_66_s_and_by_whom(planet: tuple[RunResult, dict[st
     sub = _rows(panel.split('<table class="subevents">')[1].split("</table>")[0])
     assert sub[0] == ["Sub-event", "true", "own: A1", "own: A3", "own: A4", "agreed", "supplied by"]
     front = next(r for r in sub if r[0] == "FRONT")
-    assert front == ["FRONT", "1", "1", "?", "1", "1", "A1, A4"]
+    assert front == ["FRONT", "1", "1", "? → 1", "1", "1", "A1, A4"]
     agreed = watching[0]["agreed"]
     assert all(m["agreed"] == agreed for m in watching)
     for row in sub[1:]:

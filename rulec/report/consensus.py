@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from rulec.report.figures import agent_colours, plain, render
+from rulec.report.figures import plain, render
 from rulec.sim.result import RunResult
 
 if TYPE_CHECKING:
@@ -90,8 +90,7 @@ def _draw_target(ax: Axes, result: RunResult, target: str, a: NDArray[np.int64],
 
     T = result.period
     t = a[:, 0] * T
-    colour = agent_colours(result)[target]
-    ax.bar(t, a[:, 1], width=0.8 * T, align="edge", color=colour, alpha=0.7, label="rounds used")
+    ax.bar(t, a[:, 1], width=0.8 * T, align="edge", color="#607d8b", label="rounds used")
     ax.step(
         np.append(t, t[-1] + T),
         np.append(a[:, 2], a[-1, 2]),

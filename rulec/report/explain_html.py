@@ -47,7 +47,7 @@ details.why table td, details.why table th { font-size: 0.9em; }
 td.bit-1 { background: #c8e6c9; }
 td.bit-0 { background: #eeeeee; }
 td.bit-unknown { background: #fff3cd; }
-td.received { font-weight: bold; }
+td.received { font-weight: bold; background: #d6e4ff; white-space: nowrap; }
 td.left { text-align: left; }
 .beyond { color: #c62828; font-weight: bold; }
 .inside { color: #2e7d32; }
@@ -106,7 +106,8 @@ def why_panels(result: RunResult, explanations: Sequence[Explanation]) -> str:
         '<p class="note">Sub-events: 1 held, 0 did not, ? unknown. <i>own</i> is what each '
         "observer's own measurements decided (its lower approximation); <i>agreed</i> is the "
         "result of the consensus; <i>supplied by</i> names the observers whose own knowledge "
-        "had the agreed value; a bold cell is one an observer received through the consensus. "
+        "had the agreed value; ? → 1 is a value an observer lacked and received through the "
+        "consensus. "
         "<i>true</i> is the simulation's truth, which no observer sees.</p>"
     ]
     for target in result.names:
@@ -321,7 +322,7 @@ def _subevents(result: RunResult, e: Explanation) -> str:
                 else f"<td>{text}</td>"
             )
         for v in views:
-            cells.append(_bit(v.own[j], received=v.own[j] is None and v.agreed[j] is not None))
+            cells.append(_bit(v.own[j], v.agreed[j] if v.own[j] is None else None))
         shown = [views[0]] if len(agreed_sets) == 1 else list(views)
         cells += [_bit(v.agreed[j]) for v in shown]
         by = suppliers(views, j)
@@ -353,12 +354,18 @@ def _candidates(result: RunResult, e: Explanation) -> str:
         for m, mode in enumerate(v.candidates):
             ds = [p.distances[m] for p in per_period]
             lo, hi = min(ds), max(ds)
-            value = f"{lo:.2f} m" if lo == hi else f"{lo:.2f}–{hi:.2f} m"
-            css = "beyond" if lo > e.accuracy else ("inside" if hi <= e.accuracy else "")
-            sign = ">" if lo > e.accuracy else ("≤" if hi <= e.accuracy else "~")
-            dist.append(
-                f'<span class="{css}">{escape(mode)} {value} {sign} {e.accuracy:g} m</span>'
-            )
+            inside = sum(d <= e.accuracy for d in ds)
+            if lo == hi:
+                sign = "≤" if hi <= e.accuracy else ">"
+                text = f"{mode} {lo:.2f} m {sign} {e.accuracy:g} m"
+            else:
+                text = f"{mode} {lo:.2f}–{hi:.2f} m"
+                if 0 < inside < len(ds):
+                    text += f", ≤ {e.accuracy:g} m in {inside} of {len(ds)} periods"
+                else:
+                    text += f" {'≤' if inside else '>'} {e.accuracy:g} m"
+            css = "inside" if inside == len(ds) else ("beyond" if inside == 0 else "")
+            dist.append(f'<span class="{css}">{escape(text)}</span>')
         cands = ", ".join(escape(m) + ("*" if m in v.forced else "") for m in v.candidates)
         why = (
             reason(v, e.accuracy, result.region_names)
@@ -383,16 +390,26 @@ def _candidates(result: RunResult, e: Explanation) -> str:
 
 
 def _group_reason(v: View, e: Explanation, result: RunResult) -> str:
-    """The reason of a view over the periods of a group (its distances vary)."""
+    """The reason of an uncertain view over the periods of a group (its distances vary; its
+    candidates, forced modes and knowledge do not)."""
     i = next(n for n, w in enumerate(e.views[0]) if w.observer == v.observer)
-    reasons = {reason(vs[i], e.accuracy, result.region_names).split(" (")[0] for vs in e.views}
-    return "; ".join(sorted(reasons))
+    views = [vs[i] for vs in e.views]
+    if any(w.verdict != "uncertain" for w in views):
+        return "; ".join(sorted({reason(w, e.accuracy, result.region_names) for w in views}))
+    unknown = [r for r, a in zip(result.region_names, v.agreed, strict=True) if a is None]
+    open_ = f": {', '.join(unknown)} unknown" if unknown else ""
+    if any(m in v.forced for m in v.unresolved):
+        return "a forced candidate is within accuracy only through the unresolved uncertainty box"
+    return f"in every period a candidate within {e.accuracy:g} m, none forced{open_}"
 
 
-def _bit(value: bool | None, received: bool = False) -> str:
+def _bit(value: bool | None, received: bool | None = None) -> str:
+    """A sub-event's value → its cell; with the agreed value an observer received in place of
+    its own unknown, as '? → 1'."""
     text, css = BIT[value]
-    if received:
-        css += " received"
+    if received is not None:
+        text = f"? → {BIT[received][0]}"
+        css = "received"
     return f'<td class="{css}">{text}</td>'
 
 

@@ -172,7 +172,7 @@ def _draw_distances(ax: Axes, trace: MonitorTrace, period: float, accuracy: floa
         )
     times = (np.arange(len(trace.verdicts)) + 0.5) * period
     for m in range(trace.distances.shape[1]):
-        label = "each candidate" if m == 0 else None
+        label = "each candidate (its mode's colour)" if m == 0 else None
         ax.plot(times, trace.distances[:, m], ".", color=mode_colour(m), markersize=3, label=label)
     ax.plot(times, best_distances(trace), "-", color="black", linewidth=1.2, label="best candidate")
     if accuracy is not None:

@@ -73,13 +73,19 @@ def summarise(result: RunResult, problems: list[str], out: Path) -> str:
         "misbehaving)",
         ("observer \\ target".ljust(left) + "".join(n.ljust(width + 6) for n in names)).rstrip(),
     ]
+    flagged: dict[tuple[str, int], list[str]] = {}
     for o in names:
         row = o.ljust(left)
         for t in names:
             rep, first = result.reputation(o, t) if o != t else ("-", None)
-            cell = rep if first is None else f"{rep}@{first}"
-            row += cell.ljust(width + 6)
+            if first is not None:
+                flagged.setdefault((t, first), []).append(o)
+            row += rep.ljust(width + 6)
         lines.append(row.rstrip())
+    order = {n: i for i, n in enumerate(names)}
+    for (t, first), by in sorted(flagged.items(), key=lambda f: (order[f[0][0]], f[0][1])):
+        when = f"period {first} ({first * result.period:g} s)"
+        lines.append(f"{t} flagged misbehaving from {when} by {', '.join(by)}")
     if problems:
         lines += ["expectations NOT met:", *(f"  - {p}" for p in problems)]
     else:
