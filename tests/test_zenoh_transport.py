@@ -360,3 +360,17 @@ def test_a_team_over_zenoh_agrees_as_logical_consensus(seed: int) -> None:
             r = int(np.flatnonzero((o == i) & (t == j))[0])
             np.testing.assert_array_equal(xs[r], want.x[slot])
             np.testing.assert_array_equal(known[r], want.known[slot])
+
+
+def test_a_robot_without_neighbours_drops_what_it_overhears() -> None:
+    """Over Zenoh a robot hears every robot of its team; without a link in the period, each
+    bundle is `not a neighbour` (and nothing else happens)."""
+    ids = ("a", "b", "c")
+    alone = Protocol(3, team="t")
+    x = np.array([[True, False, False]])
+    alone.start(0, ids, np.array([0]), np.array([2]), x, np.zeros_like(x), ["a"], None, 3)
+    other = _protocol(0, ids, "b")
+    sent = other.outgoing()
+    alone.deliver(sent.copies(np.arange(sent.size), np.zeros(sent.size, dtype=np.int64)))
+    assert alone.counts["not a neighbour"] == sent.size == 1
+    np.testing.assert_array_equal(alone.rows()[2], x)

@@ -710,7 +710,8 @@ class Protocol:
             grown[:, : self._got.shape[1]] = self._got
             self._got = grown
         p, r = np.maximum(pair, 0), np.minimum(rnd, self._got.shape[1] - 1)
-        fresh = ok & ~self._got[p, r]
+        fresh = ok.copy()  # (a robot without neighbours has no row of _got to look at)
+        fresh[ok] = ~self._got[p[ok], r[ok]]
         cand = np.flatnonzero(fresh)
         if cand.size < 2 or (
             np.all(r[cand] == r[cand[0]])
