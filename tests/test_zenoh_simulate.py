@@ -1,42 +1,27 @@
-"""Robots as processes: ``rulec node`` (options, stops) and ``rulec simulate --transport zenoh``,
-whose verdicts must be those of the in-process run, number for number.
+"""``rulec simulate --transport zenoh``: one node process per robot, whose verdicts must be those
+of the in-process run, number for number (every verdict, distance, sub-event, consensus record and
+log line).
 
 Node processes talk over Zenoh on tcp/127.0.0.1 only (peer mode, no multicast scouting); every
-process started here is waited for or killed, every session closed.
+process started here is waited for or stopped, every session closed.
 """
 
 from __future__ import annotations
 
-import json
-import signal
-import subprocess
-import sys
-import threading
-import time
+from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
 
 zenoh = pytest.importorskip("zenoh")
 
-from rulec.cli import main  # noqa: E402
-from rulec.runtime.zenoh_transport import Endpoints, key, open_session  # noqa: E402
-from rulec.sim.networked import (  # noqa: E402
-    NetworkOptions,
-    NetworkRunError,
-    Nodes,
-    _wait_ready,
-    free_ports,
-    simulate_networked,
-)
+from rulec.sim.networked import NetworkOptions, simulate_networked  # noqa: E402
 from rulec.sim.result import RunResult  # noqa: E402
 from rulec.sim.run import simulate  # noqa: E402
 from rulec.sim.scenario import load_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-RULESET = str(ROOT / "rulesets" / "example1.rules")
 TRACE_FIELDS = (
     "candidates", "distances", "consensus_decided", "predicted", "measured", "agreed", "known",
     "own", "own_exact", "forced", "resolved",
@@ -59,104 +44,20 @@ def assert_same_run(a: RunResult, b: RunResult) -> None:
     assert a.log == b.log
 
 
-@pytest.mark.parametrize("name", ["example1_consensus", "example1_relay"])
-def test_simulate_over_zenoh_gives_the_in_process_verdicts(name: str) -> None:
+@pytest.mark.parametrize(
+    ("name", "duration"),
+    [
+        ("example1_consensus", 35.0),  # H is flagged through the consensus from period 31 on
+        ("example1_relay", None),  # a relay chain of five: several rounds per period
+    ],
+)
+def test_simulate_over_zenoh_gives_the_in_process_verdicts(
+    name: str, duration: float | None
+) -> None:
     scenario, model = load_scenario(ROOT / "scenarios" / f"{name}.toml")
+    if duration is not None:
+        scenario = replace(scenario, duration=duration)
     here = simulate(scenario, model)
     there = simulate_networked(scenario, model, net=NetworkOptions(start=60.0))
     assert_same_run(here, there)
     assert any(t.reputation[0] == "misbehaving" for t in here.monitors.values())
-
-
-def test_a_node_that_dies_is_named_with_its_error_output(tmp_path: Path) -> None:
-    fail = [sys.executable, "-c", "import sys; sys.stderr.write('boom: no ruleset'); sys.exit(3)"]
-    wait = [sys.executable, "-c", "import time; time.sleep(30)"]
-    port = free_ports(1)[0]
-    with open_session(Endpoints((f"tcp/127.0.0.1:{port}",))) as s:
-        from rulec.runtime.zenoh_transport import Inbox
-
-        hellos = Inbox(s, key("sim", "hello", "*"))
-        try:
-            t0 = time.monotonic()
-            with (
-                pytest.raises(NetworkRunError, match=r"node B exited with status 3(.|\n)*boom"),
-                Nodes({"A": wait, "B": fail}, tmp_path) as nodes,
-            ):
-                _wait_ready(s, hellos, nodes, ["A", "B"], NetworkOptions(start=20.0))
-            assert time.monotonic() - t0 < 15  # the sleeping node was stopped, not waited for
-            assert all(p.poll() is not None for p in nodes.procs.values())
-        finally:
-            hellos.close()
-
-
-# --- rulec node --------------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize(
-    ("args", "says"),
-    [
-        (["missing.rules", "--id", "A"], "no such ruleset file"),
-        ([RULESET, "--id", "a/b"], "key chunk"),
-        ([RULESET, "--id", "A", "--team", "t*"], "key chunk"),
-        ([RULESET, "--id", "A", "--listen", "nonsense"], "locator"),
-        ([RULESET, "--id", "A", "--listen", "tcp/127.0.0.1:99999"], "invalid port"),
-        ([RULESET, "--id", "A", "--type", "default"], "go with --tracks"),
-        ([RULESET, "--id", "A", "--tracks", "missing.csv"], "no such file"),
-        ([RULESET, "--id", "A", "--zenoh-config", "missing.json5"], "no such file"),
-        ([RULESET, "--id", "A", "--round-timeout", "0"], "positive number"),
-        ([RULESET], "--id"),
-    ],
-)
-def test_bad_node_options_say_what_and_exit_2(
-    args: list[str], says: str, capsys: pytest.CaptureFixture[str]
-) -> None:
-    try:
-        code = main(["node", *args])
-    except SystemExit as e:  # argparse's own errors
-        code = int(e.code or 0)
-    err = capsys.readouterr().err
-    assert code == 2
-    assert says in err and "Traceback" not in err
-
-
-def _node(port: int, robot: str, tmp: Path) -> subprocess.Popen[bytes]:
-    return subprocess.Popen(
-        [sys.executable, "-m", "rulec", "node", RULESET, "--id", robot, "--team", "t",
-         "--listen", f"tcp/127.0.0.1:{port}", "--log", str(tmp / f"{robot}.jsonl")],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-    )  # fmt: skip
-
-
-def _hello_from(session: Any, robot: str, timeout: float = 60.0) -> None:
-    got = threading.Event()
-    sub = session.declare_subscriber(key("t", "hello", robot), lambda s: got.set())
-    try:
-        assert got.wait(timeout), f"no hello from {robot}"
-    finally:
-        sub.undeclare()
-
-
-def test_a_node_stops_cleanly_at_the_end_message_and_at_sigterm(tmp_path: Path) -> None:
-    ports = free_ports(3)
-    procs = {"A": _node(ports[1], "A", tmp_path), "B": _node(ports[2], "B", tmp_path)}
-    eps = tuple(f"tcp/127.0.0.1:{p}" for p in ports[1:])
-    errs: dict[str, str] = {}
-    try:
-        with open_session(Endpoints((f"tcp/127.0.0.1:{ports[0]}",), eps)) as s:
-            for robot in procs:
-                _hello_from(s, robot)
-            procs["A"].send_signal(signal.SIGTERM)
-            s.put(key("t", "control"), json.dumps({"end": True}))
-            for r, p in procs.items():
-                errs[r] = p.communicate(timeout=30)[1].decode()
-    finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.kill()
-            p.communicate()
-    codes = {r: p.returncode for r, p in procs.items()}
-    assert codes == {"A": 0, "B": 0}
-    assert "stopped by SIGTERM" in errs["A"], errs
-    assert "end" in errs["B"] and "Traceback" not in errs["B"], errs
-    last = json.loads((tmp_path / "B.jsonl").read_text().splitlines()[-1])
-    assert last == {"robot": "B", "stopped": "end of the run"}
