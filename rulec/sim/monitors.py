@@ -32,10 +32,20 @@ from numpy.typing import NDArray
 from rulec.monitoring import position_states
 from rulec.runtime import sensing
 from rulec.runtime import verify as ver
+from rulec.runtime.faults import FaultPlan, LossyTransport
 from rulec.runtime.links import CachedLinks, Links, MatrixLinks
-from rulec.runtime.monitor import Agent, Candidates, Monitor, Observations, PeriodVerdicts, stage
+from rulec.runtime.monitor import (
+    Agent,
+    Candidates,
+    Knowledge,
+    Monitor,
+    Observations,
+    PeriodVerdicts,
+    stage,
+)
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
-from rulec.runtime.protocol import InProcessTransport
+from rulec.runtime.protocol import InProcessTransport, Protocol
+from rulec.sim.result import FaultRecord
 from rulec.sim.world import Decision, Snapshot, World
 
 __all__ = [
@@ -65,6 +75,8 @@ STAGES = (
 )
 """The stages timed by ``Monitors``; :func:`step_together` adds world, comm, motion+prediction."""
 _hausdorff = ver.hausdorff_paths  # the monitors' distance of paths (C, S, 2) → (C,)
+KEPT = ("bundles sent", "rows sent", "bundles received")
+"""The protocol's counts that are not drops."""
 
 
 @dataclass
@@ -77,6 +89,8 @@ class Monitors:
     noise: float  # σ of every measured position, each axis
     names: tuple[str, ...]
     period_s: float
+    faults: FaultPlan | None = None  # the consensus through it; crashed robots judge nothing
+    fault_log: list[FaultRecord] = field(default_factory=list)  # one record per period
     sensor_reach: float = field(init=False)
     region_reach: float = field(init=False)
 
@@ -115,8 +129,42 @@ class Monitors:
         obs, noise = self.observe(d, start, rng, substeps)
         m = self.monitor
         cached = CachedLinks(links)
-        kn = m.agree(m.sense(obs), cached, transport=InProcessTransport(cached))
+        if self.faults is None:
+            kn = m.agree(m.sense(obs), cached, transport=InProcessTransport(cached))
+        else:
+            kn = self._agree_through(self.faults, m.sense(obs), cached)
         return m.candidates(kn), noise
+
+    def _agree_through(self, plan: FaultPlan, kn: Knowledge, links: Links) -> Knowledge:
+        """The consensus of the period run by every robot's protocol over a LossyTransport of
+        the plan; what it did is appended to ``fault_log``."""
+        p = Protocol(int(kn.x.shape[1]))
+        transport = LossyTransport(links, plan)
+        agreed = self.monitor.agree(kn, links, transport=transport, protocol=p)
+        transport.end_period()
+        obs = kn.observations
+        own, tgt = np.asarray(obs.observer, dtype=np.int64), np.asarray(obs.target, dtype=np.int64)
+        decided = np.full(own.size, -1, dtype=np.int64)
+        r_obs, r_tgt, _, _, r_decided = p.rows()  # sorted by observer, then target
+        if r_obs.size:
+            n = len(obs.ids)
+            keys, want = r_obs * n + r_tgt, own * n + tgt
+            at = np.minimum(np.searchsorted(keys, want), keys.size - 1)
+            hit = keys[at] == want
+            decided[hit] = r_decided[at[hit]]
+        down = plan.down_mask(self.names, obs.k)
+        self.fault_log.append(
+            FaultRecord(
+                obs.k,
+                tuple(name for name, d in zip(self.names, down, strict=True) if d),
+                dict(transport.counts),
+                {k: v for k, v in p.counts.items() if k not in KEPT},
+                own,
+                tgt,
+                decided,
+            )
+        )
+        return agreed
 
     def verify(
         self, cand: Candidates, noise: Float, positions: Float, paths: Float
@@ -143,6 +191,15 @@ class Monitors:
             row, xy = self._seen(d, obs, tgt, rng)
         with stage(self.timings, "successors"):
             q0 = self._broadcast_state(d, tgt, tpose[:, :2])
+        if self.faults is not None and self.faults.crashes:
+            # A crashed robot judges nothing: its pairs go (the noise was drawn for them, so
+            # that the other pairs measure as they would without the crash).
+            up = ~self.faults.down_mask(self.names, d.k)[obs]
+            if not up.all():
+                index = np.cumsum(up) - 1
+                seen = up[row]
+                row, xy = index[row[seen]], xy[seen]
+                obs, tgt, tpose, q0, noise = obs[up], tgt[up], tpose[up], q0[up], noise[up]
         return self._observations(d, obs, tgt, tpose, q0, row, xy, substeps), noise
 
     # --- sensing ---------------------------------------------------------------------------------
@@ -283,4 +340,5 @@ def monitors_for(
         record_bounds=record_bounds,
         timings=timings,
     )
-    return Monitors(team, world.P, world.scenario.noise, world.scenario.names, world.period)
+    scenario = world.scenario
+    return Monitors(team, world.P, scenario.noise, scenario.names, world.period, scenario.faults)

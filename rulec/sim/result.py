@@ -74,6 +74,24 @@ class ConsensusRecord:
 
 
 @dataclass(frozen=True)
+class FaultRecord:
+    """What a scenario's `[faults]` did in one period: the robots ``down`` (crashed), the
+    transport's ``counts`` of bundle copies (``sent``, ``lost``, ``delivered``, ``delayed``:
+    delivered rounds late, ``late``: held past the end of the period and dropped), the
+    protocol's ``dropped`` copies by reason, and per pair of the period (``observer``, ``target``,
+    indices of the run's names, in the verdicts' order) the round of the consensus in which its
+    observer decided the target (0: before any exchange)."""
+
+    period: int
+    down: tuple[str, ...]
+    counts: Mapping[str, int]
+    dropped: Mapping[str, int]
+    observer: NDArray[np.int64]
+    target: NDArray[np.int64]
+    decided: NDArray[np.int64]
+
+
+@dataclass(frozen=True)
 class RunResult:
     """One run of a scenario.
 
@@ -108,6 +126,7 @@ class RunResult:
     subevents: NDArray[np.bool_] | None = None
     accuracy: tuple[float, ...] = ()
     warnings: tuple[str, ...] = ()
+    faults: tuple[FaultRecord, ...] | None = None  # per period, with a `[faults]` table
 
     @property
     def periods(self) -> int:
@@ -139,7 +158,7 @@ class RunResult:
             }
             for c in self.consensus
         ]
-        return {
+        out = {
             "scenario": self.scenario_file,
             "ruleset": self.ruleset_name,
             "periods": self.periods,
@@ -147,3 +166,9 @@ class RunResult:
             "verdicts": verdicts,
             "consensus": consensus,
         }
+        if self.faults is not None:
+            out["faults"] = {
+                k: sum(f.counts.get(k, 0) for f in self.faults)
+                for k in ("sent", "lost", "delivered", "delayed", "late")
+            }
+        return out

@@ -23,7 +23,7 @@ from rulec.model import Model
 from rulec.runtime.verify import VERDICTS
 from rulec.sim.comm import adjacency, comm_graph
 from rulec.sim.monitors import PeriodVerdicts, monitors_for
-from rulec.sim.result import ConsensusRecord, MonitorTrace, RunResult
+from rulec.sim.result import ConsensusRecord, FaultRecord, MonitorTrace, RunResult
 from rulec.sim.scenario import MAX_COORDINATE, Scenario, ScenarioError, load_scenario
 from rulec.sim.world import Snapshot, World
 
@@ -86,12 +86,31 @@ def summarise(result: RunResult, problems: list[str], out: Path) -> str:
     for (t, first), by in sorted(flagged.items(), key=lambda f: (order[f[0][0]], f[0][1])):
         when = f"period {first} ({first * result.period:g} s)"
         lines.append(f"{t} flagged misbehaving from {when} by {', '.join(by)}")
+    if result.faults is not None:
+        lines.append(fault_summary(result.faults, names))
     if problems:
         lines += ["expectations NOT met:", *(f"  - {p}" for p in problems)]
     else:
         lines.append("expectations met")
     lines.append(f"report: {out / 'report.html'}")
     return "\n".join(lines)
+
+
+def fault_summary(faults: tuple[FaultRecord, ...], names: tuple[str, ...]) -> str:
+    """A run's fault records → one line: the bundle copies sent, lost, delivered late and too
+    late, and the periods each crashed robot was down."""
+    total = {k: sum(f.counts.get(k, 0) for f in faults) for k in ("sent", "lost", "delayed")}
+    late = sum(f.counts.get("late", 0) for f in faults)
+    down = [
+        f"{n} {len(ks)} period{'s' if len(ks) != 1 else ''} from {ks[0]}"
+        for n in names
+        if (ks := [f.period for f in faults if n in f.down])
+    ]
+    return (
+        f"faults: {total['sent']} bundle copies sent, {total['lost']} lost, "
+        f"{total['delayed']} delivered late, {late} too late for their period; down: "
+        + (", ".join(down) or "none")
+    )
 
 
 def simulate_file(path: str | Path, options: Options | None = None) -> RunResult:
@@ -127,7 +146,8 @@ def simulate(
         snaps.append(snap)
         if progress is not None:
             progress(k + 1, periods)
-    return _result(scenario, model, monitor, world, snaps, steps, opts)
+    faults = tuple(monitors.fault_log) if scenario.faults is not None else None
+    return _result(scenario, model, monitor, world, snaps, steps, opts, faults)
 
 
 def check_bounded(scenario: Scenario, positions: Any, k: int) -> None:
@@ -162,6 +182,7 @@ def _result(
     snaps: list[Snapshot],
     steps: list[PeriodVerdicts],
     opts: Options,
+    faults: tuple[FaultRecord, ...] | None = None,
 ) -> RunResult:
     names = scenario.names
     positions = np.concatenate(
@@ -177,7 +198,7 @@ def _result(
     )
     log = (
         tuple(
-            _log_record(k, s, st, names, monitor)
+            _log_record(k, s, st, names, monitor, None if faults is None else faults[k])
             for k, (s, st) in enumerate(zip(snaps, steps, strict=True))
         )
         if opts.log
@@ -207,6 +228,7 @@ def _result(
             float(a) for a in np.broadcast_to(monitor.core.accuracy(world.P), len(names))
         ),
         warnings=tuple(_warning_text(w) for w in scenario.warnings),
+        faults=faults,
     )
 
 
@@ -283,11 +305,16 @@ def _traces(
 
 
 def _log_record(
-    k: int, snap: Snapshot, st: PeriodVerdicts, names: tuple[str, ...], monitor: Any
+    k: int,
+    snap: Snapshot,
+    st: PeriodVerdicts,
+    names: tuple[str, ...],
+    monitor: Any,
+    faults: FaultRecord | None = None,
 ) -> dict[str, Any]:
     core = monitor.core
     regions = core.REGIONS
-    mon = []
+    mon: list[dict[str, Any]] = []
     for r in range(st.observer.size):
         cand = [core.MODES[m] for m in np.nonzero(st.candidates[r])[0]]
         mon.append(
@@ -307,7 +334,9 @@ def _log_record(
                 "verdict_alone": VERDICTS[int(st.alone[r])],
             }
         )
-    return {
+        if faults is not None:
+            mon[-1]["decided_round"] = int(faults.decided[r])
+    record = {
         "period": k,
         "modes": {n: core.MODES[int(m)] for n, m in zip(names, snap.mode, strict=True)},
         "rules_chose": {n: core.MODES[int(m)] for n, m in zip(names, snap.rules_mode, strict=True)},
@@ -320,3 +349,6 @@ def _log_record(
         },
         "monitors": mon,
     }
+    if faults is not None:
+        record["faults"] = {"down": list(faults.down), **faults.counts, "dropped": faults.dropped}
+    return record
