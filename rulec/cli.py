@@ -126,6 +126,20 @@ def _parser() -> argparse.ArgumentParser:
     _out_option(r, "write campaign.json and plots into this folder")
     r.set_defaults(run=cmd_campaign)
     _replay_parser(sub)
+    f = sub.add_parser(
+        "fmt",
+        help="write rulesets in the canonical layout, comments kept",
+        description="Rewrite rulesets in the canonical layout, keeping their comments. A file "
+        "that does not parse is reported and left as it is. `-` reads standard input and writes "
+        "standard output.",
+    )
+    f.add_argument("files", nargs="+", metavar="FILE", help="ruleset files (.rules), or -")
+    f.add_argument(
+        "--check",
+        action="store_true",
+        help="change nothing; list the files that would change and exit 1 if there are any",
+    )
+    f.set_defaults(run=cmd_fmt)
     return p
 
 
@@ -323,6 +337,60 @@ def cmd_dump(args: argparse.Namespace) -> int:
         _print_diagnostics(fe.diagnostics, fe.sources)
         return EXIT_ERRORS
     return EXIT_OK
+
+
+def cmd_fmt(args: argparse.Namespace) -> int:
+    from rulec.syntax.fmt import format_text, write_atomically
+    from rulec.syntax.parser import decode
+
+    status, changed, unchanged = EXIT_OK, 0, 0
+    for file in args.files:
+        if file != "-" and (_unreadable(file) or not _rewritable(file)):
+            status = EXIT_USAGE
+            continue
+        try:
+            data = sys.stdin.buffer.read() if file == "-" else Path(file).read_bytes()
+        except OSError as e:
+            _say(f"rulec: error: {file}: cannot read it: {e.strerror or e}", sys.stderr)
+            status = EXIT_USAGE
+            continue
+        text, problem = decode(data, file)
+        done = format_text(text, file) if text is not None else None
+        if done is None or done.text is None:
+            found = done.diagnostics if done is not None else (problem,) if problem else ()
+            _say(render_all(found, {file: text or ""}), sys.stderr)
+            status = max(status, EXIT_ERRORS)
+            continue
+        if file == "-" and not args.check:
+            sys.stdout.write(done.text)
+            continue
+        if data == done.text.encode("utf-8"):
+            unchanged += 1
+            continue
+        if args.check:
+            _say(f"would reformat {file}")
+            changed, status = changed + 1, max(status, EXIT_ERRORS)
+            continue
+        try:
+            write_atomically(Path(file), done.text)
+        except OSError as e:
+            _say(f"rulec: error: {file}: cannot write it: {e.strerror or e}", sys.stderr)
+            status = EXIT_USAGE
+            continue
+        changed += 1
+        _say(f"reformatted {file}", sys.stderr)
+    if changed + unchanged:
+        verb = "would be reformatted" if args.check else "reformatted"
+        _say(f"rulec fmt: {changed} {verb}, {unchanged} already formatted", sys.stderr)
+    return status
+
+
+def _rewritable(file: str) -> bool:
+    """Say so and return False if ``file`` is not a regular file (a pipe cannot be rewritten)."""
+    if Path(file).is_file():
+        return True
+    _say(f"rulec: error: {file}: is not a regular file", sys.stderr)
+    return False
 
 
 def cmd_compile(args: argparse.Namespace) -> int:

@@ -152,10 +152,10 @@ def test_printing_keeps_the_written_form() -> None:
     printed = print_ruleset(tree)
     again, _ = parse(printed, "free.rules")
     assert again is not None and again.decls == tree.decls
-    assert "property x0: always q implies within 3 periods p or r" in printed
-    assert "property x1: always eventually within 1 period p" in printed
-    assert "property x2: always not q until p and r within 2 periods" in printed
-    assert "property x3: always (within 2 periods p) or r" in printed
+    assert "property x0: always (q implies within 3 periods p or r)" in printed
+    assert "property x1: always (eventually within 1 period p)" in printed
+    assert "property x2: always (not q until p and r within 2 periods)" in printed
+    assert "property x3: always ((within 2 periods p) or r)" in printed
     dumped = dump_model(front_end_text(src).require_model())
     assert "property x0: always q implies within 3 periods p or r" in dumped
     assert "property x4: always (p until (within 2 periods q) within 1 period) implies r" in dumped

@@ -1,13 +1,17 @@
 """Print: AST → rules text in the canonical layout (``rulec fmt``).
 
 Parsing the printed text gives back the same AST (spans aside): the round trip is a test.
-Comments are not kept in the AST, so printing drops them.
+Comments are not kept in the AST, so printing drops them; :mod:`rulec.syntax.fmt` carries them
+over from the text.
 """
 
 from __future__ import annotations
 
+from rulec import expr as ex
 from rulec.expr import unparse
 from rulec.syntax import ast
+
+WIDTH = 100  # a test block longer than this is written over three lines
 
 
 def _str(text: str) -> str:
@@ -66,7 +70,7 @@ def print_decl(d: ast.Decl) -> str:
         case ast.RuleDecl(source=src, target=t, guard=g):
             return f"rule {src.name if src else '*'} -> {t.name} when {u(g)}"
         case ast.SensorVisibility(range=r, fov=f):
-            return _block("visibility", [f"sensor range {u(r)}" + (f" fov {u(f)}" if f else "")])
+            return "visibility { sensor range " + u(r) + (f" fov {u(f)}" if f else "") + " }"
         case ast.TableVisibility(rows=rows):
             lines = [f"from {r.region.name} sees {', '.join(s.name for s in r.sees)}" for r in rows]
             return _block("visibility table", lines)
@@ -75,7 +79,8 @@ def print_decl(d: ast.Decl) -> str:
         case ast.TestDecl():
             return _print_test(d)
         case ast.PropertyDecl(name=n, expr=e):
-            return f"property {n.name}: always {u(e)}"
+            atomic = isinstance(e, ex.Name | ex.Bool | ex.Num | ex.Call | ex.Next | ex.InMode)
+            return f"property {n.name}: always " + (u(e) if atomic else f"({u(e)})")
     raise TypeError(f"cannot print {type(d).__name__}")
 
 
@@ -93,10 +98,21 @@ def _print_test(t: ast.TestDecl) -> str:
     if t.state:
         parts.append("state " + ", ".join(f"{a.name.name} = {unparse(a.expr)}" for a in t.state))
     parts.append(f"expect {t.expect.name}")
-    return f"test {_str(t.description)} {{ {' '.join(parts)} }}"
+    head = f"test {_str(t.description)}"
+    line = f"{head} {{ {' '.join(parts)} }}"
+    return line if len(line) <= WIDTH else _block(head, [" ".join(parts)])
+
+
+def print_params(items: list[ast.ParamItem]) -> str:
+    """Parameters declared together → `param a = 1, b = 2`."""
+    return "param " + ", ".join(f"{p.name.name} = {unparse(p.value)}" for p in items)
+
+
+def print_header(tree: ast.Ruleset) -> str:
+    """The first line: `ruleset NAME "description"`."""
+    return f"ruleset {tree.name.name}" + (f" {_str(tree.description)}" if tree.description else "")
 
 
 def print_ruleset(tree: ast.Ruleset) -> str:
     """AST → the whole file's canonical text."""
-    head = f"ruleset {tree.name.name}" + (f" {_str(tree.description)}" if tree.description else "")
-    return "\n".join([head, *(print_decl(d) for d in tree.decls)]) + "\n"
+    return "\n".join([print_header(tree), *(print_decl(d) for d in tree.decls)]) + "\n"
