@@ -39,10 +39,10 @@ def test_the_graph_of_example1() -> None:
     assert [n for n, d in g.nodes(data=True) if d["initial"]] == ["Cruise"]
     edges = [(u, v, d["rule"], d["guard"], d["span"].line) for u, v, d in g.edges(data=True)]
     assert sorted(edges, key=lambda e: e[2]) == [
-        ("Cruise", "Left", 0, "near", 36),
-        ("Left", "Right", 1, "clear", 37),
-        ("Right", "Cruise", 2, "on_track and not near", 38),
-        ("Right", "Left", 3, "near", 39),
+        ("Cruise", "Left", 0, "near", 42),
+        ("Left", "Right", 1, "clear", 43),
+        ("Right", "Cruise", 2, "on_track and not near", 44),
+        ("Right", "Left", 3, "near", 45),
     ]
 
 
@@ -63,7 +63,7 @@ def test_the_dot_text_marks_the_initial_mode_and_labels_the_guards() -> None:
     assert dot.startswith('digraph "example1" {\n')
     assert '"Cruise" [label="Cruise", peripheries=2];' in dot
     assert '"(start)" -> "Cruise";' in dot
-    assert '"Right" -> "Cruise" [label="on_track and not near", tooltip="line 38"];' in dot
+    assert '"Right" -> "Cruise" [label="on_track and not near", tooltip="line 44"];' in dot
     assert dot.endswith("}\n")
 
 

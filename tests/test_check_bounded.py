@@ -239,12 +239,12 @@ def test_example1_need_not_be_back_in_cruise_within_3_periods(
 def test_without_the_track_condition_the_response_is_proved(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    old = "rule Right  -> Cruise when on_track and not near"
+    old = "rule Right -> Cruise when on_track and not near"
     assert old in EXAMPLE1
     path = tmp_path / "e.rules"
     until = "property leave: always (in Right implies in Right until (in Cruise or in Left) "
     path.write_text(
-        EXAMPLE1.replace(old, "rule Right  -> Cruise when not near")
+        EXAMPLE1.replace(old, "rule Right -> Cruise when not near")
         + BACK
         + until
         + "within 1 period)\n"

@@ -148,7 +148,7 @@ def copies(rule: str, n: int) -> str:
 
 def test_thousands_of_rules_end_at_the_deadline_with_few_unknowns() -> None:
     """3,000 copies of one rule: about 4.5 million pairs, all left to the time limit."""
-    model = model_of(copies("rule Cruise -> Left   when near", 3000))
+    model = model_of(copies("rule Cruise -> Left when near", 3000))
     found, spent = timed(model, CheckOptions(time_limit=0.5))
     print(f"3,000 rules, 0.5 s budget: {spent:.2f} s, {len(found)} findings")
     codes = [d.code for d in found]
@@ -163,7 +163,7 @@ def test_thousands_of_rules_end_at_the_deadline_with_few_unknowns() -> None:
 def test_pairs_of_rules_are_each_checked_once() -> None:
     """The pairs of rules, one at a time, against every pair of the rules written."""
     extra = "rule * -> Cruise when clear\nrule * -> Left when near\nrule Left -> Cruise when near\n"
-    model = model_of(copies("rule Cruise -> Left   when near", 3) + extra)
+    model = model_of(copies("rule Cruise -> Left when near", 3) + extra)
     expected = []
     for i, first in enumerate(model.rules):
         for second in model.rules[i + 1 :]:

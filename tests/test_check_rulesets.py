@@ -61,7 +61,7 @@ def test_example1_no_cruise_near_is_proved(capsys: pytest.CaptureFixture[str]) -
     status = main(["check", str(ROOT / "rulesets" / "example1.rules"), "--format", "json"])
     payload = json.loads(capsys.readouterr().out)
     assert status == 0 and payload["ok"] is True
-    assert [(f["code"], f["line"]) for f in payload["findings"]] == [("property-proved", 55)]
+    assert [(f["code"], f["line"]) for f in payload["findings"]] == [("property-proved", 61)]
     assert payload["findings"][0]["message"] == (
         "property `no_cruise_near` holds: proved by k-induction (k = 1)"
     )

@@ -34,7 +34,7 @@ def failing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 def test_cli_reports_each_test_and_exits_zero(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["test", str(ROOT / "rulesets" / "example1.rules")]) == 0
     out = capsys.readouterr().out
-    assert 'example1.rules:52: test "an intruder inside d1 starts the manoeuvre": passed' in out
+    assert 'example1.rules:58: test "an intruder inside d1 starts the manoeuvre": passed' in out
     assert out.endswith("2 passed, 0 failed\n")
 
 
@@ -44,7 +44,7 @@ def test_cli_reports_a_failure_with_the_events_that_held(
     assert main(["test", str(failing)]) == 1
     out = capsys.readouterr().out
     assert (
-        f'{failing}:52: test "a wrong expectation": expected Right, got Left '
+        f'{failing}:58: test "a wrong expectation": expected Right, got Left '
         "(events that held: near, on_track)"
     ) in out
     assert out.endswith("1 passed, 1 failed\n")
@@ -70,7 +70,7 @@ def test_plugin_runs_rules_files_given_on_the_command_line(failing: Path) -> Non
 
 def test_plugin_collects_the_shipped_rulesets() -> None:
     result = _pytest("rulesets/", "--collect-only", cwd=ROOT)
-    assert "example1.rules::line52: an intruder inside d1 starts the manoeuvre" in result.stdout
+    assert "example1.rules::line58: an intruder inside d1 starts the manoeuvre" in result.stdout
 
 
 def test_plugin_does_not_collect_rules_outside_the_requested_paths(failing: Path) -> None:
