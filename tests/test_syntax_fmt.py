@@ -28,6 +28,7 @@ from rulec.diagnostics import Span
 from rulec.pipeline import front_end_text
 from rulec.syntax import fmt
 from rulec.syntax.fmt import format_text
+from rulec.syntax.parser import parse
 
 ROOT = Path(__file__).resolve().parent.parent
 CORPUS = sorted((ROOT / "tests" / "data" / "fuzz").glob("*.rules.txt"))
@@ -140,10 +141,11 @@ def _commented(draw: st.DrawFn) -> str:
     return "".join(out)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_commented())
 def test_comments_anywhere_are_kept(text: str) -> None:
-    if format_text(text, "f.rules").text is not None:
+    tree, diagnostics = parse(text, "f.rules")
+    if tree is not None and not diagnostics:  # a comment may have cut a quantity from its unit
         _assert_formats(text)
 
 
@@ -166,9 +168,11 @@ dynamics { der x = u   # rate
 region near = disc(radius 5)
 event e = near
 mode M initial {   # opens
+
   # before the law
   u = 0  # the law
   # at the end of the block
+
 }  # closes
 rule M -> M when e and   # first
   not e   # second

@@ -5,10 +5,10 @@ item per line indented by two spaces. What the AST does not hold is carried over
 
 - comments. A comment that ends a line of code stays at the end of the printed line that holds the
   code before it; a comment on a line of its own goes before the printed line that holds (or
-  follows) its place, at that line's indentation. A printed line that collects several line-ending
-  comments (a declaration written over several lines, printed on one) keeps the last at its end and
-  puts the others on lines of their own before it. Comments are kept word for word, trailing
-  spaces aside, in their order.
+  follows) its place, at that line's indentation. A printed line that collects several comments (a
+  declaration written over several lines, printed on one) keeps the last at its end if it ended a
+  line of code, and puts the others on lines of their own before it. Comments are kept word for
+  word, trailing spaces aside, in their order.
 - blank lines: one where the text had one or more between two declarations, comments or block
   items; none right after a `{` or before a `}`.
 - the grouping of parameters: `param a = 1, b = 2` stays one line, unless a comment stands between
@@ -189,10 +189,10 @@ def _place(lines: list[_Line], found: list[Comment]) -> list[Comment]:
             lines[k + 1].before.append(c)
         else:
             at_end.append(c)
-    for line in lines:
-        if len(line.trailing) > 1:
-            line.before = sorted(line.before + line.trailing[:-1], key=lambda c: c.start)
-            line.trailing = line.trailing[-1:]
+    for line in lines:  # only the line's last comment can stay at its end; the others go before
+        attached = sorted(line.before + line.trailing, key=lambda c: c.start)
+        last = attached[-1:] if line.trailing and attached[-1] is line.trailing[-1] else []
+        line.before, line.trailing = attached[: len(attached) - len(last)], last
     return at_end
 
 
