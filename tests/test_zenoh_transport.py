@@ -291,11 +291,11 @@ def test_late_bundles_are_delivered_and_silence_ends_at_the_deadline() -> None:
         assert 0.3 <= time.monotonic() - t0 < 3.0
         assert ta.counts["rounds ended at the deadline"] == 1
         p.advance()
-        sb.put(key("t", "consensus", 0, "b"), _bundle("b", 0, 0, [0, 1, 0]).encode())  # late
-        sb.put(key("t", "consensus", 0, "b"), _bundle("b", 0, 1, [0, 1, 0], True).encode())
+        # b's bundle of round 0, late, says it is done: delivered, and it ends the wait for b
+        sb.put(key("t", "consensus", 0, "b"), _bundle("b", 0, 0, [0, 1, 0], True).encode())
         got = ta.exchange(1, p.outgoing(), p)
-        assert got.size == 2 and ta.counts["late"] == 1
-        assert ta.counts["rounds ended at the deadline"] == 1  # b's done bundle ended the wait
+        assert got.size == 1 and ta.counts["late"] == 1
+        assert ta.counts["rounds ended at the deadline"] == 1
         p.deliver(got)
         assert p.waiting() == {}
 
@@ -324,6 +324,7 @@ def test_a_team_over_zenoh_agrees_as_logical_consensus(seed: int) -> None:
     # five processes' worth of sessions; the last runs two robots (one transport, one batch)
     groups = [[ids[0]], [ids[1]], [ids[2]], [ids[3]], [ids[4], ids[5]]]
     results: dict[str, tuple[Any, ...]] = {}
+    deadlines: dict[str, int] = {}
     errors: list[BaseException] = []
     with sessions(len(groups)) as ss:
         for s in ss[1:]:
@@ -339,6 +340,7 @@ def test_a_team_over_zenoh_agrees_as_logical_consensus(seed: int) -> None:
                     run_period(p, tr)
                     for r in robots:
                         results[r] = p.rows()
+                    deadlines[robots[0]] = tr.counts.get("rounds ended at the deadline", 0)
                     time.sleep(0.3)  # the last done bundles leave before the subscriber goes
             except BaseException as e:
                 errors.append(e)
@@ -351,6 +353,7 @@ def test_a_team_over_zenoh_agrees_as_logical_consensus(seed: int) -> None:
         for t in threads:
             t.join(60)
     assert not errors, errors
+    assert set(deadlines.values()) == {0}  # nobody waited in vain on a network without loss
     for j in range(n):
         rows = np.flatnonzero(tgt == j)
         members = obs[rows]
