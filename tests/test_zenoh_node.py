@@ -171,3 +171,17 @@ def test_two_nodes_replaying_tracks_judge_as_rulec_replay(tmp_path: Path) -> Non
                 got[(me, v["target"], rec["k"])] = v["verdict"]
     assert got == want
     assert sorted(want.values()).count("misbehaving") == 1
+
+
+def test_a_scenario_with_faults_is_refused_over_zenoh(tmp_path: Path) -> None:
+    from rulec.sim.networked import simulate_networked
+    from rulec.sim.scenario import load_scenario
+
+    text = (ROOT / "scenarios" / "example1_relay.toml").read_text(encoding="utf-8")
+    text = text.replace('"../rulesets/', f'"{ROOT}/rulesets/')
+    path = tmp_path / "lossy.toml"
+    path.write_text(text + "\n[faults]\nloss = 0.2\n", encoding="utf-8")
+    scenario, model = load_scenario(path)
+    assert scenario.faults is not None
+    with pytest.raises(NetworkRunError, match=r"\[faults\] table is applied .* in process only"):
+        simulate_networked(scenario, model)

@@ -199,6 +199,13 @@ def simulate_networked(
 
     opts, net = options or Options(), net or NetworkOptions()
     names = scenario.names
+    plan = getattr(scenario, "faults", None)
+    if plan is not None and not plan.faultless:
+        raise NetworkRunError(
+            f"{scenario.file}: its [faults] table is applied to the consensus in process only; "
+            "over Zenoh the bundles meet the network's own faults: run it without --transport "
+            "zenoh, or without the table"
+        )
     for n in names:
         try:
             check_chunk(n, "agent name")
