@@ -39,6 +39,7 @@ from rulec.syntax.printer import print_decl, print_header, print_params
 # that a `#` inside a string is not a comment.
 _STRING_OR_COMMENT = re.compile(r'"[^"\\\n]*(?:\\.[^"\\\n]*)*"|#[^\n]*')
 _BLANK_LINE = re.compile(r"\n[ \t\r\f\v]*\n")
+_WORD = re.compile(r"\S")
 
 
 @dataclass(frozen=True)
@@ -118,16 +119,18 @@ def _item_anchors(d: ast.Decl, code: str, at: _Offsets) -> list[int] | None:
         case ast.TestDecl():  # one line of items: from the first word after the description's `{`
             string = _STRING_OR_COMMENT.search(code, at.start(d.span))
             assert string is not None and string.group().startswith('"')
-            brace = code.index("{", string.end())
-            return [brace + 1 + len(code[brace + 1 :]) - len(code[brace + 1 :].lstrip())]
+            first = _WORD.search(code, code.index("{", string.end()) + 1)
+            assert first is not None
+            return [first.start()]
     return None
 
 
 def _lines(tree: ast.Ruleset, text: str, code: str, found: list[Comment]) -> list[_Line]:
     """The printed lines of ``tree``, each with the offset in ``text`` where its code starts."""
     at = _Offsets(text)
-    first = len(code) - len(code.lstrip())
-    lines = [_Line(first, 0, print_header(tree))]
+    first = _WORD.search(code)
+    assert first is not None
+    lines = [_Line(first.start(), 0, print_header(tree))]
     decls = list(tree.decls)
     i = 0
     while i < len(decls):
@@ -142,9 +145,9 @@ def _lines(tree: ast.Ruleset, text: str, code: str, found: list[Comment]) -> lis
                 group.append(nxt)
                 i += 1
             start = at.start(d.span)
-            before = code[:start].rstrip()
-            if before.endswith("param"):
-                start = len(before) - len("param")
+            keyword = code.rfind("param", 0, start)  # the item's `param`, unless a `,` is between
+            if keyword >= 0 and not code[keyword + len("param") : start].strip():
+                start = keyword
             lines.append(_Line(start, 0, print_params(group)))
             i += 1
             continue
