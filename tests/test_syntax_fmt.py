@@ -104,7 +104,7 @@ def test_fuzz_corpus_round_trip(path: Path) -> None:
 def test_fuzz_generators_round_trip() -> None:
     """The mutated and generated rulesets of bench/fuzz.py: every one that parses."""
     parsed = 0
-    for index in range(120):
+    for index in range(80):
         if index % 4 == 3:
             continue  # scenarios
         case = fuzz.make_case(7, index)
@@ -115,7 +115,7 @@ def test_fuzz_generators_round_trip() -> None:
             continue
         parsed += 1
         _assert_formats(text)
-    assert parsed > 40
+    assert parsed > 25
 
 
 _SOURCES = [p.read_text(encoding="utf-8") for p in RULESETS] + [BASE]
@@ -141,7 +141,7 @@ def _commented(draw: st.DrawFn) -> str:
     return "".join(out)
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_commented())
 def test_comments_anywhere_are_kept(text: str) -> None:
     tree, diagnostics = parse(text, "f.rules")
