@@ -505,6 +505,7 @@ def _agent(r: Reader, entry: Mapping[str, Any], index: int, model: Model) -> Age
         )
         typ = DEFAULT_AGENT
     state = _values(r, entry.get("state", {}), model.state_names, f"agent `{name}`: state", at)
+    _missing_states(r, entry, state, model, name, at)
     params = _values(r, entry.get("params", {}), tuple(model.params), f"agent `{name}`: params", at)
     mode = entry.get("mode")
     if mode is not None and not isinstance(mode, str):
@@ -530,6 +531,34 @@ def _agent(r: Reader, entry: Mapping[str, Any], index: int, model: Model) -> Age
     _check_requires(r, model, typ, params, name, at)
     behaviour = read_behaviour(r, beh, tuple(model.modes), name, (*at, key), MAX_PERIODS)
     return AgentSpec(name, typ, state, params, mode, behaviour, r.where(f"agent#{index}").line)
+
+
+def _missing_states(
+    r: Reader,
+    entry: Mapping[str, Any],
+    state: Mapping[str, float],
+    model: Model,
+    name: str,
+    at: tuple[str, ...],
+) -> None:
+    """Every state of the ruleset needs a start value: one that is not given is an error, never
+    a silent 0 (LANGUAGE.md §6)."""
+    raw = entry.get("state", {})
+    if not isinstance(raw, dict):
+        return  # already said: not a table
+    given = {k[:-4] if k.endswith("_deg") else k for k in raw}  # a bad value is said already
+    missing = [s for s in model.state_names if s not in state and s not in given]
+    if not missing:
+        return
+    listed = ", ".join(f"`{s}`" for s in missing)
+    example = ", ".join(f"{s} = {state.get(s, 0.0):g}" for s in model.state_names)
+    r.error(
+        f"agent `{name}`: no start value for state {listed}; every state of the ruleset "
+        f"({', '.join(model.state_names)}) needs one",
+        *at,
+        *(("state",) if "state" in entry else ()),
+        hint=f"give them all, e.g. state = {{ {example} }}",
+    )
 
 
 def agent_values(model: Model, typ: str, overrides: Mapping[str, float]) -> dict[str, float]:
