@@ -21,7 +21,7 @@ import networkx as nx
 from rulec.expr import unparse
 from rulec.model.ir import Model
 
-IMAGE_FORMATS = ("svg", "png")
+IMAGE_FORMATS = ("svg", "png", "pdf")
 START, ANY = "(start)", "(any)"  # not identifiers, so no mode has these names
 
 
@@ -97,24 +97,30 @@ def to_dot(graph: nx.MultiDiGraph) -> str:
     return "\n".join([*lines, "}"]) + "\n"
 
 
-def write_graph(model: Model, out: str | Path) -> tuple[list[Path], str]:
-    """A Model and an output path (.dot, .svg or .png) → the files written, and how it was drawn.
+GRAPH_FORMATS = ("dot", *IMAGE_FORMATS)
+NO_GRAPHVIZ = (
+    "drawn with matplotlib: Graphviz `dot` is not on PATH (install Graphviz for its layout, "
+    "or write a .dot file)"
+)
 
-    The DOT file is always written (beside an image, with the suffix .dot)."""
+
+def write_graph(model: Model, out: str | Path) -> tuple[list[Path], str]:
+    """A Model and an output path (.dot, .svg, .png or .pdf) → the one file written (the format
+    its suffix names, nothing beside it), and how it was drawn: DOT text as it is; an image with
+    Graphviz `dot` when it is on PATH, else with matplotlib, which the text then says."""
     out = Path(out)
     fmt = out.suffix.lower().lstrip(".")
-    if fmt not in ("dot", *IMAGE_FORMATS):
-        raise ValueError(f"unknown output format `{out.suffix}`: use .dot, .svg or .png")
+    if fmt not in GRAPH_FORMATS:
+        raise ValueError(f"unknown output format `{out.suffix}`: use .dot, .svg, .png or .pdf")
     graph = build_automaton(model)
     dot = to_dot(graph)
-    dot_path = out if fmt == "dot" else out.with_suffix(".dot")
-    dot_path.write_text(dot, encoding="utf-8")
     if fmt == "dot":
-        return [dot_path], "for Graphviz"
+        out.write_text(dot, encoding="utf-8")
+        return [out], "for Graphviz"
     if shutil.which("dot") and _graphviz(dot, out, fmt):
-        return [dot_path, out], "drawn with Graphviz"
+        return [out], "drawn with Graphviz"
     draw(graph, out, fmt)
-    return [dot_path, out], "drawn with matplotlib (Graphviz `dot` is not on PATH)"
+    return [out], NO_GRAPHVIZ
 
 
 def _graphviz(dot: str, out: Path, fmt: str) -> bool:
@@ -150,7 +156,7 @@ def layout(graph: nx.MultiDiGraph) -> dict[str, tuple[float, float]]:
 
 
 def draw(graph: nx.MultiDiGraph, out: Path, fmt: str) -> None:
-    """Draw the automaton with matplotlib into an SVG or PNG file."""
+    """Draw the automaton with matplotlib into an SVG, PNG or PDF file."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -176,7 +182,7 @@ def draw(graph: nx.MultiDiGraph, out: Path, fmt: str) -> None:
 
 
 def _metadata(fmt: str) -> dict[str, Any]:
-    return {"Date": None} if fmt == "svg" else {}
+    return {"Date": None} if fmt == "svg" else {"CreationDate": None} if fmt == "pdf" else {}
 
 
 def _draw_mode(ax: Any, at: tuple[float, float], name: str, initial: bool) -> None:

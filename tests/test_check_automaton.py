@@ -67,16 +67,18 @@ def test_the_dot_text_marks_the_initial_mode_and_labels_the_guards() -> None:
     assert dot.endswith("}\n")
 
 
-@pytest.mark.parametrize("suffix", [".svg", ".png"])
-def test_graph_writes_dot_and_an_image_with_matplotlib(
+@pytest.mark.parametrize("suffix", [".svg", ".png", ".pdf"])
+def test_graph_writes_only_the_image_with_matplotlib(
     tmp_path: Path, suffix: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     monkeypatch.setattr(automaton.shutil, "which", lambda name: None)
     out = tmp_path / f"ex1{suffix}"
     written, how = write_graph(front_end(EXAMPLE1).require_model(), out)
-    assert written == [tmp_path / "ex1.dot", out] and "matplotlib" in how
-    head = out.read_bytes()[:8]
-    assert head.startswith(b"\x89PNG") if suffix == ".png" else b"<svg" in out.read_bytes()[:400]
+    assert written == [out] and "Graphviz `dot` is not on PATH" in how
+    assert list(tmp_path.iterdir()) == [out]  # nothing beside it
+    head = out.read_bytes()[:400]
+    magic = {".png": b"\x89PNG", ".pdf": b"%PDF-", ".svg": b"<?xml"}[suffix]
+    assert head.startswith(magic) and (suffix != ".svg" or b"<svg" in head)
 
 
 def test_graph_uses_graphviz_when_dot_is_on_the_path(
@@ -90,9 +92,11 @@ def test_graph_uses_graphviz_when_dot_is_on_the_path(
     fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
     monkeypatch.setenv("PATH", f"{fake.parent}{os.pathsep}{os.environ['PATH']}")
     out = tmp_path / "ex1.svg"
-    _, how = write_graph(front_end(EXAMPLE1).require_model(), out)
-    assert how == "drawn with Graphviz"
-    assert out.read_text() == (tmp_path / "ex1.dot").read_text()
+    model = front_end(EXAMPLE1).require_model()
+    written, how = write_graph(model, out)
+    assert how == "drawn with Graphviz" and written == [out]
+    assert out.read_text() == automaton.to_dot(automaton.build_automaton(model))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bin", "ex1.svg"]
 
 
 def test_the_graph_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
