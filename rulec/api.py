@@ -22,6 +22,9 @@ class CheckReport:
     ruleset: str | None
     diagnostics: tuple[Diagnostic, ...]
     sources: dict[str, str]
+    z3: str = "done"
+    """Whether the Z3 checks ran: "done", "skipped" (static checks only, on request) or
+    "not-run" (the static checks found errors, which come first)."""
 
     @property
     def ok(self) -> bool:
@@ -32,7 +35,13 @@ class CheckReport:
 
     def to_json(self) -> dict[str, Any]:
         ordered = sorted(self.diagnostics, key=sort_key)
-        return {"ruleset": self.ruleset, "ok": self.ok, "findings": [d.to_json() for d in ordered]}
+        return {
+            "file": self.file,
+            "ruleset": self.ruleset,
+            "ok": self.ok,
+            "z3": self.z3,
+            "findings": [d.to_json() for d in ordered],
+        }
 
     def to_text(self) -> str:
         """Findings grouped by severity, errors first, then a summary line."""
@@ -45,8 +54,15 @@ class CheckReport:
         name = f" ({self.ruleset})" if self.ruleset else ""
         out.append(
             f"{self.file}{name}: {verdict}: {_n(e, 'error')}, {_n(w, 'warning')}, {_n(i, 'note')}"
+            + Z3_NOTES.get(self.z3, "")
         )
         return "\n".join(out)
+
+
+Z3_NOTES = {
+    "skipped": " (static checks only: the Z3 checks were skipped)",
+    "not-run": " (the Z3 checks did not run: fix the errors first)",
+}
 
 
 def _n(k: int, word: str) -> str:
@@ -64,12 +80,14 @@ def check_front_end(
     """FrontEnd → CheckReport: the static diagnostics, then (if there are none) the Z3 checks,
     within the limits of ``options`` (by default 2 s per query and 60 s in all)."""
     diagnostics = list(fe.diagnostics)
+    z3 = "skipped" if static_only else "not-run"
     if fe.ok and fe.model is not None and not static_only:
         from rulec.checker import check_model
 
         diagnostics += check_model(fe.model, options)
+        z3 = "done"
     name = fe.tree.name.name if fe.tree is not None else None
-    return CheckReport(fe.file, name, tuple(diagnostics), fe.sources)
+    return CheckReport(fe.file, name, tuple(diagnostics), fe.sources, z3)
 
 
 def check_file(

@@ -1,7 +1,8 @@
 """The `rulec` command: argument parsing only; every command calls the API.
 
-Exit status: 0 without errors, 1 when a ruleset (or a test, or a scenario) has errors, 2 for a usage
-or I/O problem.
+Exit status, the same for every command (docs/CLI.md): 0 done and nothing failed; 1 an input has
+errors (a ruleset, a scenario) or an outcome it states did not happen (a test, an expectation); 2
+the command could not do its work (usage, a missing file, an output it may not write).
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import argparse
 import json
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -43,7 +44,7 @@ def _parser() -> argparse.ArgumentParser:
         "(Z3), dead rules, unreachable modes, chattering, properties.",
     )
     c.add_argument("files", nargs="+", metavar="FILE", help="ruleset files (.rules)")
-    c.add_argument("--format", choices=("text", "json"), default="text", help="output format")
+    _format_option(c, "one JSON object per file")
     c.add_argument("--static-only", action="store_true", help="skip the Z3 checks")
     c.add_argument(
         "--timeout",
@@ -80,15 +81,24 @@ def _parser() -> argparse.ArgumentParser:
                        description="Run the `test` blocks of rulesets against their generated "
                        "monitors; exit status 1 if any fails.")  # fmt: skip
     t.add_argument("files", nargs="+", metavar="FILE", help="ruleset files (.rules)")
+    _format_option(t, "one JSON object per ruleset")
+    t.add_argument("--junit", metavar="FILE", help="also write the outcomes as JUnit XML")
     t.set_defaults(run=cmd_test)
     g = sub.add_parser(
         "graph",
         help="draw the mode automaton of a ruleset",
-        description="Write the mode automaton of a ruleset: DOT always, and SVG or PNG by the "
-        "output's extension (with Graphviz `dot` if it is on PATH, else with matplotlib).",
+        description="Write the mode automaton of a ruleset, in the one format the output's "
+        "suffix names: DOT text, or an SVG, PNG or PDF image drawn by Graphviz `dot` if it is "
+        "on PATH, else by matplotlib (the command then says so).",
     )
     g.add_argument("file", metavar="FILE", help="ruleset file (.rules)")
-    _out_option(g, "a .dot, .svg or .png file", required=True, metavar="FILE", also=("--output",))
+    _out_option(
+        g,
+        "a .dot, .svg, .png or .pdf file, in the format its suffix names",
+        required=True,
+        metavar="FILE",
+        also=("--output",),
+    )
     g.set_defaults(run=cmd_graph)
 
     m = sub.add_parser(
@@ -100,6 +110,7 @@ def _parser() -> argparse.ArgumentParser:
         "does not hold.",
     )
     m.add_argument("files", nargs="+", metavar="SCENARIO", help="scenario files (.toml)")
+    _format_option(m, "one JSON object per scenario")
     _out_option(m, "output folder (one subfolder per scenario if several; default: out)", "out")
     _networked_options(sub, m)
     m.set_defaults(run=cmd_simulate)
@@ -140,7 +151,40 @@ def _parser() -> argparse.ArgumentParser:
         help="change nothing; list the files that would change and exit 1 if there are any",
     )
     f.set_defaults(run=cmd_fmt)
+    _init_parser(sub)
     return p
+
+
+def _init_parser(sub: Any) -> None:
+    """``rulec init NAME`` (docs/CLI.md)."""
+    p = sub.add_parser(
+        "init",
+        help="start a ruleset: a folder with a ruleset and a scenario to check, test, simulate",
+        description="Create the folder NAME with NAME.rules, a ruleset with one of each construct "
+        "of the language, and NAME.toml, a scenario of it, ready for `rulec check`, `rulec test` "
+        "and `rulec simulate`. The folder must be new or empty.",
+    )
+    p.add_argument("name", metavar="NAME", help="the folder to create; it names the ruleset")
+    p.set_defaults(run=cmd_init)
+
+
+def cmd_init(args: argparse.Namespace) -> int:
+    from rulec.init import InitError, init
+
+    try:
+        written = init(args.name)
+    except InitError as err:
+        _say(f"rulec: error: {err}", sys.stderr)
+        return EXIT_USAGE
+    _say(f"wrote {', '.join(str(w) for w in written)}")
+    import shlex
+
+    rules, scenario = (shlex.quote(w.name) for w in written)
+    _say(
+        f"next: cd {shlex.quote(args.name)} && rulec check {rules} && rulec test {rules} && "
+        f"rulec simulate {scenario}"
+    )
+    return EXIT_OK
 
 
 def _replay_parser(sub: Any) -> None:
@@ -159,6 +203,7 @@ def _replay_parser(sub: Any) -> None:
         "tracks", nargs="+", metavar="TRACKS", help="track files (.csv, .json[.gz], .parquet)"
     )
     _out_option(p, "output folder (default: out)", "out")
+    _format_option(p, "one JSON object for the run")
     p.add_argument(
         "--columns",
         default="",
@@ -224,6 +269,16 @@ def _replay_parser(sub: Any) -> None:
     p.set_defaults(run=cmd_replay)  # fmt: skip
 
 
+def _format_option(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--format text|json``; json prints ``what`` on a line each (docs/CLI.md)."""
+    parser.add_argument(
+        "--format",
+        choices=("text", "json"),
+        default="text",
+        help=f"output format; json: {what} (default: text)",
+    )
+
+
 def _out_option(
     parser: argparse.ArgumentParser,
     help: str,
@@ -280,45 +335,73 @@ def _unreadable(file: str) -> bool:
     return True
 
 
-def _say(text: str, stream: TextIO | None = None) -> None:
+def _say(
+    text: str, stream: TextIO | None = None, colour: Callable[[str], str] | None = None
+) -> None:
     """Print ``text`` with its control characters escaped (a name or a string of a file cannot
-    drive the terminal)."""
+    drive the terminal), coloured by ``colour`` (a function of rulec.style) on a terminal."""
     from rulec.dump import printable
+    from rulec.style import colour_wanted
 
-    print(printable(text), file=stream or sys.stdout)
+    stream = stream or sys.stdout
+    text = printable(text)
+    if colour is not None and colour_wanted(stream):
+        text = colour(text)
+    print(text, file=stream)
 
 
 def _print_warnings(diags: Sequence[Diagnostic], sources: dict[str, str]) -> None:
     """Warnings go to standard error, so that standard output stays the report."""
+    from rulec.style import diagnostics
+
     if diags:
-        _say(render_all(diags, sources), sys.stderr)
+        _say(render_all(diags, sources), sys.stderr, diagnostics)
 
 
 def _print_diagnostics(diags: Sequence[Diagnostic], sources: dict[str, str]) -> None:
+    from rulec.style import diagnostics
+
     if diags:
-        _say(render_all(diags, sources))
+        _say(render_all(diags, sources), colour=diagnostics)
+
+
+def _emit(payload: dict[str, Any]) -> None:
+    """One JSON object on one line of standard output (``--format json``: docs/CLI.md)."""
+    from rulec.report.json_outputs import json_safe
+
+    print(json.dumps(json_safe(payload), allow_nan=False), flush=True)
+
+
+def _not_read(file: str, key: str = "file") -> dict[str, Any]:
+    """The JSON object of an input file that could not be read (its reason is on stderr)."""
+    return {key: file, "ok": False, "error": "cannot be read", "findings": []}
+
+
+def _findings(err: Any) -> list[dict[str, Any]]:
+    from rulec.diagnostics import sort_key
+
+    return [d.to_json() for d in sorted(err.diagnostics, key=sort_key)]
 
 
 def cmd_check(args: argparse.Namespace) -> int:
     from rulec.api import check_file
     from rulec.checker.context import CheckOptions
+    from rulec.style import diagnostics
 
     status = EXIT_OK
-    reports = []
     for file in args.files:
         if _unreadable(file):
             status = EXIT_USAGE
+            if args.format == "json":
+                _emit(_not_read(file))
             continue
         report = check_file(file, args.static_only, CheckOptions(time_limit=args.timeout))
-        reports.append(report)
         if not report.ok and status != EXIT_USAGE:
             status = EXIT_ERRORS
-    if args.format == "json" and reports:
-        payload = [r.to_json() for r in reports]
-        print(json.dumps(payload[0] if len(payload) == 1 else payload, indent=2))
-    else:
-        for r in reports:
-            _say(r.to_text())
+        if args.format == "json":
+            _emit(report.to_json())
+        else:
+            _say(report.to_text(), colour=diagnostics)
     return status
 
 
@@ -418,26 +501,57 @@ def cmd_compile(args: argparse.Namespace) -> int:
 
 
 def cmd_test(args: argparse.Namespace) -> int:
-    from rulec.diagnostics import RulecError
-    from rulec.testing.runner import run_tests
+    from rulec.style import verdicts
+    from rulec.testing.suites import Suite, junit_xml, run_suite
 
-    status, passed, failed = EXIT_OK, 0, 0
+    status, suites = EXIT_OK, list[Suite]()
+    if args.junit is not None and not _writable_file(args.junit):
+        return EXIT_USAGE
     for file in args.files:
         if _unreadable(file):
             status = EXIT_USAGE
+            if args.format == "json":
+                _emit(_not_read(file))
             continue
-        try:
-            outcomes = run_tests(file)
-        except RulecError as err:
-            _print_diagnostics(err.diagnostics, err.sources)
+        suite = run_suite(file)
+        suites.append(suite)
+        if not suite.ok:
             status = max(status, EXIT_ERRORS)
+        if args.format == "json":
+            _emit(suite.to_json())
             continue
-        for o in outcomes:
-            _say(o.report())
-        passed += sum(o.passed for o in outcomes)
-        failed += sum(not o.passed for o in outcomes)
-    print(f"{passed} passed, {failed} failed")
-    return max(status, EXIT_ERRORS if failed else EXIT_OK)
+        if not suite.compiled:
+            _print_diagnostics(suite.diagnostics, suite.sources)
+        for o in suite.outcomes:
+            _say(o.report(), colour=verdicts)
+    if args.format == "text":
+        passed, failed = sum(s.passed for s in suites), sum(s.failed for s in suites)
+        _say(f"{passed} passed, {failed} failed", colour=verdicts)
+    if args.junit is not None:
+        try:
+            Path(args.junit).write_text(junit_xml(suites), encoding="utf-8")
+        except OSError as err:
+            _say(f"rulec: error: {args.junit}: {err.strerror or err}", sys.stderr)
+            return EXIT_USAGE
+    return status
+
+
+def _writable_file(file: str) -> bool:
+    """Say so and return False if ``file`` cannot be an output file: an empty name, a folder, a
+    file in a folder that does not exist."""
+    path = Path(file)
+    why = (
+        "the name is empty"
+        if not file.strip()
+        else "is a folder"
+        if path.is_dir()
+        else "its folder does not exist"
+        if not path.parent.is_dir()
+        else None
+    )
+    if why is not None:
+        _say(f"rulec: error: {file!r}: {why}", sys.stderr)
+    return why is None
 
 
 def cmd_graph(args: argparse.Namespace) -> int:
@@ -446,8 +560,10 @@ def cmd_graph(args: argparse.Namespace) -> int:
 
     if _unreadable(args.file):
         return EXIT_USAGE
-    if Path(args.out).suffix.lower() not in (".dot", ".svg", ".png"):
-        _say(f"rulec: error: {args.out}: use a .dot, .svg or .png output", sys.stderr)
+    from rulec.automaton import GRAPH_FORMATS
+
+    if Path(args.out).suffix.lower().lstrip(".") not in GRAPH_FORMATS:
+        _say(f"rulec: error: {args.out}: use a .dot, .svg, .png or .pdf output", sys.stderr)
         return EXIT_USAGE
     fe = front_end(args.file)
     if fe.model is None or not fe.ok:
@@ -506,37 +622,131 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from rulec.cli_node import simulate_runner
     from rulec.diagnostics import RulecError
     from rulec.report.folders import OutputError, claim
+    from rulec.sim.run import ScenarioRun, execute_scenario
+    from rulec.sim.run import run_scenario as in_process
+    from rulec.style import verdicts
 
     run_scenario, network_errors = simulate_runner(args)
     status = EXIT_OK
     outs = _output_folders(args.files, Path(args.out))
     if _output_problem(args.out, outs):
         return EXIT_USAGE
+    as_json = args.format == "json"
     for file, out in zip(args.files, outs, strict=True):
         if _unreadable(file):
             status = EXIT_USAGE
+            if as_json:
+                _emit(_not_read(file, "scenario"))
             continue
+        bar = _PeriodBar(Path(file).name)
         try:
-            summary, problems = run_scenario(file, out, warn=_print_warnings)
+            run: ScenarioRun | None = None
+            if run_scenario is in_process:
+                run = execute_scenario(file, out, _print_warnings, bar)
+                summary, problems = run.summary, run.problems
+            else:
+                summary, problems = run_scenario(file, out, warn=_print_warnings)
             if out != Path(args.out):
                 claim(Path(args.out), "simulate")
         except RulecError as err:
-            _print_diagnostics(err.diagnostics, err.sources)
+            bar.close()
+            if as_json:
+                _emit({"scenario": file, "ok": False, "findings": _findings(err)})
+            else:
+                _print_diagnostics(err.diagnostics, err.sources)
             status = max(status, EXIT_ERRORS)
             continue
         except network_errors as err:
             _say(f"rulec: error: {file}: {err}", sys.stderr)
+            if as_json:
+                _emit({"scenario": file, "ok": False, "error": str(err), "findings": []})
             status = max(status, EXIT_ERRORS)
             continue
         except (OutputError, OSError) as err:
+            bar.close()
             reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
             _say(f"rulec: error: {out}: {reason}", sys.stderr)
+            if as_json:
+                _emit({"scenario": file, "ok": False, "error": reason, "findings": []})
             status = EXIT_USAGE
             continue
-        _say(summary)
+        if as_json:
+            _emit(_scenario_json(run) if run else _scenario_json_read(file, out, problems))
+        else:
+            _say(summary, colour=verdicts)
         if problems:
             status = max(status, EXIT_ERRORS)
     return status
+
+
+class _PeriodBar:
+    """The progress bar of one scenario: drawn on a terminal once a run takes over a second."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.bar: Any = None
+
+    def __call__(self, k: int, total: int) -> None:
+        from rulec.progress import Progress
+
+        if self.bar is None:
+            self.bar = Progress(total, label=f"{self.label} ", delay=1.0)
+        self.bar.advance(k - self.bar.done)
+
+    def close(self) -> None:
+        """A run that stopped midway: end the bar's line if it was drawn."""
+        if self.bar is not None and self.bar.shown and self.bar.done < self.bar.total:
+            self.bar.stream.write("\n")
+
+
+def _scenario_json_read(file: str, out: Path, problems: list[str]) -> dict[str, Any]:
+    """The object of ``rulec simulate --format json`` for a run in other processes (``--transport
+    zenoh``): from the scenario and the verdicts.json the run wrote, in the shape of
+    :func:`_scenario_json`."""
+    from rulec.model.evaluate import Env, evaluate
+    from rulec.sim.scenario import load_scenario
+
+    scenario, model = load_scenario(file)
+    written = json.loads((out / "verdicts.json").read_text(encoding="utf-8"))
+    return {
+        "scenario": written["scenario"],
+        "ok": not problems,
+        "ruleset": written["ruleset"],
+        "periods": written["periods"],
+        "period": float(evaluate(model.period, Env(model.values()))),
+        "agents": written["agents"],
+        "misbehaving": sorted(a.name for a in scenario.agents if a.behaviour.misbehaving),
+        "verdicts": written["verdicts"],
+        "expectations": {
+            "stated": bool(scenario.expect),
+            "met": not problems,
+            "problems": list(problems),
+        },
+        "out": str(out),
+        "report": str(out / "report.html"),
+    }
+
+
+def _scenario_json(run: Any) -> dict[str, Any]:
+    """A ScenarioRun → the object ``rulec simulate --format json`` prints (docs/CLI.md)."""
+    r = run.result
+    return {
+        "scenario": r.scenario_file,
+        "ok": not run.problems,
+        "ruleset": r.ruleset_name,
+        "periods": r.periods,
+        "period": r.period,
+        "agents": list(r.names),
+        "misbehaving": sorted(r.misbehaving),
+        "verdicts": r.verdicts_json()["verdicts"],
+        "expectations": {
+            "stated": run.expected,
+            "met": not run.problems,
+            "problems": list(run.problems),
+        },
+        "out": str(run.out),
+        "report": str(run.out / "report.html"),
+    }
 
 
 MAX_RUNS, MAX_JOBS = 100_000, 256
@@ -664,34 +874,68 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from rulec.replay import ReplayError, replay
     from rulec.report.folders import OutputError
     from rulec.report.replay import summary, write_replay
+    from rulec.style import verdicts
     from rulec.tracks import FormatError, TrackError
     from rulec.tracks.measure import StateError
 
+    as_json = args.format == "json"
+    failed = {"ruleset": args.ruleset, "files": list(args.tracks), "ok": False}
+
+    def fail(status: int, error: str, findings: list[dict[str, Any]] | None = None) -> int:
+        if as_json:
+            _emit({**failed, "error": error, "findings": findings or []})
+        return status
+
     if _unreadable(args.ruleset) or any(_unreadable(f) for f in args.tracks):
-        return EXIT_USAGE
+        return fail(EXIT_USAGE, "cannot be read")
     if _output_problem(args.out, ()):
-        return EXIT_USAGE
+        return fail(EXIT_USAGE, "output refused")
     try:
         options = _replay_options(args)
         if options.start is not None and options.end is not None and options.end <= options.start:
             raise ReplayError("--end must be after --start")
         result = replay(args.ruleset, args.tracks, options, progress=True)
     except RulecError as err:
-        _print_diagnostics(err.diagnostics, err.sources)
-        return EXIT_ERRORS
+        if not as_json:
+            _print_diagnostics(err.diagnostics, err.sources)
+        return fail(EXIT_ERRORS, "the ruleset has errors", _findings(err))
     except (ReplayError, TrackError, FormatError, StateError) as err:
         _say(f"rulec: error: {err}", sys.stderr)
-        return EXIT_USAGE
+        return fail(EXIT_USAGE, str(err))
     _print_bad_rows(result.loaded.read)
     try:
         written = write_replay(result, Path(args.out))
     except (OutputError, OSError) as err:
         reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
         _say(f"rulec: error: {args.out}: {reason}", sys.stderr)
-        return EXIT_USAGE
-    _say(summary(result))
-    _say(f"wrote {', '.join(str(p) for p in written.values())}")
+        return fail(EXIT_USAGE, reason)
+    if as_json:
+        _emit(_replay_json(result, written))
+    else:
+        _say(summary(result), colour=verdicts)
+        _say(f"wrote {', '.join(str(p) for p in written.values())}")
     return EXIT_OK
+
+
+def _replay_json(result: Any, written: dict[str, Path]) -> dict[str, Any]:
+    """A replay → the object ``rulec replay --format json`` prints (docs/CLI.md)."""
+    from rulec.report.track_map import flagged_vehicles
+
+    counts = [result.counts(i) for i in range(len(result.names))]
+    return {
+        "ruleset": result.ruleset,
+        "files": list(result.files),
+        "ok": True,
+        "periods": result.grid.count,
+        "period": result.grid.period,
+        "vehicles": len(result.names),
+        "judged": {
+            v: int(sum(c[j] for c in counts))
+            for j, v in enumerate(("cooperative", "uncertain", "misbehaving"))
+        },
+        "misbehaving": [result.names[v] for v in flagged_vehicles(result)],
+        "written": {kind: str(path) for kind, path in written.items()},
+    }
 
 
 def _print_bad_rows(report: Any) -> None:

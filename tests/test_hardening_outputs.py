@@ -97,7 +97,7 @@ def test_a_ruleset_without_regions_simulates(
     status, out = _cli(["simulate", str(path), "--out", str(tmp_path / "out")], capsys)
     assert status == 0, out
     assert (
-        "\nobserver \\ target  A1              A2\nA1                 -               cooperative\n"
+        "\nobserver \\ target  A1           A2\nA1                 -            cooperative\n"
         in out
     )
     assert (tmp_path / "out" / "verdicts.json").is_file()

@@ -291,7 +291,7 @@ def run_scenario_networked(
     result = simulate_networked(scenario, model, net=NetworkOptions(logs=out / "nodes"))
     write_report(result, out, _accuracy(model))
     problems = check_expectations(scenario.expect, result)
-    return summarise(result, problems, out), problems
+    return summarise(result, problems, out, bool(scenario.expect)), problems
 
 
 def _wait_ready(

@@ -37,6 +37,20 @@ class Options:
     log: bool = True
 
 
+@dataclass(frozen=True)
+class ScenarioRun:
+    """A scenario run for a report: its result, the unmet expectations, whether it states any."""
+
+    result: RunResult
+    problems: list[str]
+    expected: bool
+    out: Path
+
+    @property
+    def summary(self) -> str:
+        return summarise(self.result, self.problems, self.out, self.expected)
+
+
 def run_scenario(
     path: str | Path, out: Path, warn: Callable[[Any, dict[str, str]], None] | None = None
 ) -> tuple[str, list[str]]:
@@ -44,16 +58,28 @@ def run_scenario(
 
     ``warn`` receives the scenario's warnings (diagnostics) and its sources before the run.
     """
+    run = execute_scenario(path, out, warn)
+    return run.summary, run.problems
+
+
+def execute_scenario(
+    path: str | Path,
+    out: Path,
+    warn: Callable[[Any, dict[str, str]], None] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> ScenarioRun:
+    """A scenario file → its report in ``out`` and the :class:`ScenarioRun`; ``progress(k, n)``
+    is called after each of the n periods."""
     from rulec.report import write_report
     from rulec.sim.expect import check_expectations
 
     scenario, model = load_scenario(path)
     if warn is not None and scenario.warnings:
         warn(scenario.warnings, {scenario.file: Path(scenario.file).read_text(encoding="utf-8")})
-    result = simulate(scenario, model)
+    result = simulate(scenario, model, progress=progress)
     write_report(result, out, _accuracy(model))
     problems = check_expectations(scenario.expect, result)
-    return summarise(result, problems, out), problems
+    return ScenarioRun(result, problems, bool(scenario.expect), out)
 
 
 def _accuracy(model: Model) -> float:
@@ -62,26 +88,26 @@ def _accuracy(model: Model) -> float:
     return float(evaluate(model.accuracy, Env(model.values())))
 
 
-def summarise(result: RunResult, problems: list[str], out: Path) -> str:
-    """The verdict matrix and the expectations as text."""
+def summarise(result: RunResult, problems: list[str], out: Path, expected: bool = True) -> str:
+    """The verdict matrix and the expectations as text (``expected``: the scenario states some;
+    if not, the text says "no expectations" rather than that they are met)."""
     names = result.names
-    width = max(8, *(len(n) for n in names)) + 2
-    left = max(width + 4, len("observer \\ target") + 2)
-    lines = [
-        f"{result.scenario_file}: {result.periods} periods of {result.period:g} s, "
-        f"{len(names)} agents ({', '.join(sorted(result.misbehaving)) or 'none'} "
-        "misbehaving)",
-        ("observer \\ target".ljust(left) + "".join(n.ljust(width + 6) for n in names)).rstrip(),
-    ]
+    rows = [["observer \\ target", *names]]
     flagged: dict[tuple[str, int], list[str]] = {}
     for o in names:
-        row = o.ljust(left)
+        cells = [o]
         for t in names:
             rep, first = result.reputation(o, t) if o != t else ("-", None)
             if first is not None:
                 flagged.setdefault((t, first), []).append(o)
-            row += rep.ljust(width + 6)
-        lines.append(row.rstrip())
+            cells.append(rep)
+        rows.append(cells)
+    lines = [
+        f"{result.scenario_file}: {result.periods} periods of {result.period:g} s, "
+        f"{len(names)} agents ({', '.join(sorted(result.misbehaving)) or 'none'} "
+        "misbehaving)",
+        *table(rows),
+    ]
     order = {n: i for i, n in enumerate(names)}
     for (t, first), by in sorted(flagged.items(), key=lambda f: (order[f[0][0]], f[0][1])):
         when = f"period {first} ({first * result.period:g} s)"
@@ -91,7 +117,7 @@ def summarise(result: RunResult, problems: list[str], out: Path) -> str:
     if problems:
         lines += ["expectations NOT met:", *(f"  - {p}" for p in problems)]
     else:
-        lines.append("expectations met")
+        lines.append("expectations met" if expected else "no expectations")
     lines.append(f"report: {out / 'report.html'}")
     return "\n".join(lines)
 
@@ -111,6 +137,15 @@ def fault_summary(faults: tuple[FaultRecord, ...], names: tuple[str, ...]) -> st
         f"{total['delayed']} delivered late, {late} too late for their period; down: "
         + (", ".join(down) or "none")
     )
+
+
+def table(rows: list[list[str]], gap: int = 2) -> list[str]:
+    """Rows of cells → lines in which every column starts at one offset: each column as wide
+    as its widest cell, then ``gap`` spaces (trailing spaces dropped)."""
+    widths = [max(len(r[j]) for r in rows if j < len(r)) for j in range(max(map(len, rows)))]
+    return [
+        "".join(c.ljust(w + gap) for c, w in zip(r, widths, strict=False)).rstrip() for r in rows
+    ]
 
 
 def simulate_file(path: str | Path, options: Options | None = None) -> RunResult:
