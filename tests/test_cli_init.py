@@ -39,7 +39,8 @@ def test_init_check_test_simulate(tmp_path: Path) -> None:
     assert "demo.rules (demo): ok: 0 errors, 0 warnings, 2 notes" in out  # clean: not even warnings
     assert out.count("property-proved") == 2
     assert "4 passed, 0 failed" in out
-    assert "expectations met" in out and re.search(r"\nA +- +misbehaving@\d+\n", out)
+    assert "expectations met" in out and re.search(r"\nA +- +misbehaving\n", out)
+    assert re.search(r"\nB flagged misbehaving from period \d+ \(\d+ s\) by A\n", out)
     assert "Traceback" not in run.stderr and "warning" not in run.stderr
     assert (tmp_path / "demo" / "out" / "report.html").is_file()
 

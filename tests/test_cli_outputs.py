@@ -482,3 +482,25 @@ def test_graph_writes_only_the_file_asked_for(
         assert list(folder.iterdir()) == [out]
         said = capsys.readouterr().out
         assert ("Graphviz `dot` is not on PATH" in said) is (suffix != "dot")
+
+
+def test_simulate_json_of_a_run_in_other_processes_is_the_same(
+    files: SimpleNamespace, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`--transport zenoh` runs elsewhere and returns only the summary: its JSON is read back
+    from the scenario and verdicts.json, and must be the object of a run in this process."""
+    import rulec.cli_node
+    from rulec.sim.run import run_scenario
+
+    args = ["simulate", str(files.unmet), "--format", "json"]
+    assert main([*args, "-o", str(files.tmp / "here")]) == 1
+    (here,) = _lines(capsys)
+
+    def elsewhere(file: str, out: Path, warn: Any = None) -> tuple[str, list[str]]:
+        return run_scenario(file, out, warn)
+
+    monkeypatch.setattr(rulec.cli_node, "simulate_runner", lambda a: (elsewhere, ()))
+    assert main([*args, "-o", str(files.tmp / "there")]) == 1
+    (there,) = _lines(capsys)
+    assert there == {**here, "out": str(files.tmp / "there"), "report": there["report"]}
+    assert there["report"] == str(files.tmp / "there" / "report.html")
