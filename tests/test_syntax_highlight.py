@@ -15,8 +15,10 @@ import json
 import random
 import re
 import tomllib
+import zipfile
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 import lark
 import pytest
@@ -26,8 +28,9 @@ from hypothesis import strategies as st
 from pygments.token import Error, Keyword, Name, Number, Operator, Punctuation, String, Token
 from test_fuzz import fuzz
 
-from rulec.syntax import highlight
-from rulec.syntax.highlight import RulecLexer, textmate_json
+import rulec
+from rulec.syntax import highlight, vscode
+from rulec.syntax.highlight import RulecLexer
 from rulec.syntax.parser import KEYWORDS, _parser
 from rulec.units import UNITS
 
@@ -65,11 +68,38 @@ def test_the_units_are_the_grammars() -> None:
     assert {u.replace("\\/", "/") for u in units.group(1).split("|")} == set(UNITS)
 
 
-def test_the_committed_grammar_is_the_generated_one() -> None:
-    text = (VSCODE / "syntaxes" / "rulec.tmLanguage.json").read_text(encoding="utf-8")
-    assert text == textmate_json(), "run `python -m rulec.syntax.highlight > " + str(
-        (VSCODE / "syntaxes" / "rulec.tmLanguage.json").relative_to(ROOT)
-    )
+def test_the_committed_extension_is_the_written_one() -> None:
+    for name, text in vscode.files().items():
+        committed = (VSCODE / name).read_text(encoding="utf-8")
+        assert committed == text, f"run `python -m rulec.syntax.vscode editors/vscode` ({name})"
+
+
+def test_the_package_holds_the_extension(tmp_path: Path) -> None:
+    out = tmp_path / "rulec.vsix"
+    assert vscode.main([str(tmp_path / "ext"), "--vsix", str(out)]) == 0
+    with zipfile.ZipFile(out) as z:
+        assert z.testzip() is None
+        names = set(z.namelist())
+        assert names == {"extension.vsixmanifest", "[Content_Types].xml"} | {
+            f"extension/{n}" for n in vscode.files()
+        }
+        for name, text in vscode.files().items():
+            assert z.read(f"extension/{name}").decode() == text
+            assert (tmp_path / "ext" / name).read_text(encoding="utf-8") == text
+        manifest = ElementTree.fromstring(z.read("extension.vsixmanifest"))
+        types = ElementTree.fromstring(z.read("[Content_Types].xml"))
+    ns = {"v": "http://schemas.microsoft.com/developer/vsx-schema/2011"}
+    identity = manifest.find("v:Metadata/v:Identity", ns)
+    package = json.loads((VSCODE / "package.json").read_text(encoding="utf-8"))
+    assert identity is not None and identity.attrib["Id"] == package["name"]
+    assert identity.attrib["Version"] == package["version"] == rulec.__version__
+    assert identity.attrib["Publisher"] == package["publisher"]
+    asset = manifest.find("v:Assets/v:Asset", ns)
+    assert asset is not None and asset.attrib["Path"] == "extension/package.json"
+    assert {t.attrib["Extension"] for t in types} == {".json", ".vsixmanifest"}
+    again = tmp_path / "again.vsix"
+    vscode.write_vsix(again)
+    assert again.read_bytes() == out.read_bytes()
 
 
 def test_the_extension_declares_the_language_and_its_grammar() -> None:
