@@ -139,4 +139,3 @@ def textmate_grammar() -> dict[str, Any]:
         "patterns": [{"include": f"#{r.name}"} for r in [*RULES, INVALID]],
         "repository": repository,
     }
-
