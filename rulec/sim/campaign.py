@@ -28,6 +28,11 @@ Definitions used in the table:
   verdict on the culprit before its deviation is *premature* (it still behaved);
 - *consensus-decided*: a verdict that differs from the one the observer reaches on its own
   knowledge alone (``MonitorTrace.consensus_decided``).
+
+With ``loss`` > 0 every run's consensus goes through a :class:`~rulec.runtime.faults.FaultPlan`
+that loses each bundle copy with that probability (seeded by the run's noise seed, so that the
+same run at another loss level has the same team, noise and culprit): ``bench/bench_loss.py``
+compares detection and `uncertain` verdicts across loss levels.
 """
 
 from __future__ import annotations
@@ -47,9 +52,11 @@ from numpy.typing import NDArray
 
 from rulec.model import Model
 from rulec.progress import Progress
-from rulec.runtime.verify import MISBEHAVING, VERDICTS
+from rulec.runtime.faults import FaultPlan
+from rulec.runtime.verify import MISBEHAVING, UNCERTAIN, VERDICTS
 from rulec.sim.comm import Links, links
 from rulec.sim.monitors import PeriodVerdicts, monitors_for, step_together
+from rulec.sim.result import FaultRecord
 from rulec.sim.run import Options
 from rulec.sim.scenario import AgentSpec, Behaviour, Scenario
 from rulec.sim.world import Snapshot, World
@@ -195,12 +202,25 @@ def accuracy_of(model: Model) -> float:
     return float(evaluate(model.accuracy, Env(model.values())))
 
 
+def period_of(model: Model) -> float:
+    """The ruleset's period (s) with its default parameters."""
+    from rulec.model.evaluate import Env, evaluate
+
+    return float(evaluate(model.period, Env(model.values())))
+
+
 def scenario_for(
-    model: Model, ruleset: Path, seed: int, index: int, noise_max: float | None = None
+    model: Model,
+    ruleset: Path,
+    seed: int,
+    index: int,
+    noise_max: float | None = None,
+    loss: float = 0.0,
 ) -> Scenario:
     """Run ``index`` of the campaign ``seed`` → its random Scenario (team, geometry, noise σ
     from 0 to ``noise_max``, default accuracy / 10, seed of the noise, one culprit of a random
-    behaviour or none)."""
+    behaviour or none; with ``loss`` > 0, a fault plan losing that share of the consensus's
+    bundles, seeded by the noise seed)."""
     if model.name not in GENERATORS:
         known = ", ".join(sorted(GENERATORS))
         raise ValueError(f"no scenario generator for ruleset `{model.name}` (known: {known})")
@@ -215,17 +235,22 @@ def scenario_for(
     )
     top = accuracy_of(model) / 10.0 if noise_max is None else noise_max
     noise = float(rng.choice(NOISE_LEVELS)) * top
+    run_seed = int(rng.integers(2**31))
+    faults = None
+    if loss > 0:
+        faults = FaultPlan(seed=run_seed, loss=loss, period=period_of(model))
     return Scenario(
         file=f"<campaign {model.name} seed {seed} run {index}>",
         ruleset=ruleset,
         duration=draft.duration,
-        seed=int(rng.integers(2**31)),
+        seed=run_seed,
         substeps=20,
         noise=noise,
         comm_range=draft.comm_range,
         links=None,
         agents=agents,
         description=f"{draft.geometry}; {describe(behaviour, agents[culprit].name)}",
+        faults=faults,
     )
 
 
@@ -293,16 +318,23 @@ def swarm(
 
 
 def simulate_loaded(
-    scenario: Scenario, model: Model, monitor: Any, options: Options = FAST
+    scenario: Scenario,
+    model: Model,
+    monitor: Any,
+    options: Options = FAST,
+    faults: list[FaultRecord] | None = None,
 ) -> tuple[World, list[Snapshot], list[PeriodVerdicts]]:
     """A scenario with its model and loaded monitor → (world, snapshots, verdicts per period).
 
     The stages and the use of the random generator of :func:`rulec.sim.run.simulate`, so the
     same scenario gives the same verdicts, through :func:`rulec.sim.monitors.step_together`
-    (one RK4 batch per period) and :func:`rulec.sim.comm.links`.
+    (one RK4 batch per period) and :func:`rulec.sim.comm.links`. With a scenario's fault plan,
+    ``faults`` (a list) receives the record of each period.
     """
     world = World(scenario, model, monitor)
     monitors = monitors_for(world, monitor, options.keep_predictions, options.record_bounds)
+    if faults is not None:
+        monitors.fault_log = faults
     rng = np.random.default_rng(scenario.seed)
     periods = max(1, math.floor(scenario.duration / world.period + 1e-9))
 
@@ -338,6 +370,9 @@ class RunSummary:
     decided: tuple[int, int, int]  # consensus-decided verdicts, by team verdict
     detection_by_consensus: bool | None  # no observer flagging first would have alone
     seconds: float = field(default=0.0, compare=False)
+    loss: float = 0.0  # the probability that a consensus bundle is lost
+    uncertain: int = 0  # judged (observer, target, period) triples whose verdict is uncertain
+    copies: tuple[int, int, int] = (0, 0, 0)  # consensus bundle copies sent, lost, too late
 
     @property
     def latency(self) -> int | None:
@@ -363,8 +398,9 @@ def summarise_run(
     world: World,
     snaps: Sequence[Snapshot],
     steps: Sequence[PeriodVerdicts],
+    faults: Sequence[FaultRecord] = (),
 ) -> RunSummary:
-    """One simulated run → its RunSummary."""
+    """One simulated run (and its fault records, if any) → its RunSummary."""
     names = scenario.names
     team, alone = verdict_cube(steps, len(names))
     flagged = team == MISBEHAVING
@@ -408,7 +444,15 @@ def summarise_run(
         verdicts=int(judged.sum()),
         decided=(by_team[0], by_team[1], by_team[2]),
         detection_by_consensus=by_consensus,
+        loss=0.0 if scenario.faults is None else scenario.faults.loss,
+        uncertain=int((team == UNCERTAIN).sum()),
+        copies=(_total(faults, "sent"), _total(faults, "lost"), _total(faults, "late")),
     )
+
+
+def _total(faults: Sequence[FaultRecord], what: str) -> int:
+    """The sum of one count of the transport over a run's fault records."""
+    return sum(f.counts.get(what, 0) for f in faults)
 
 
 def _deviation(world: World, snaps: Sequence[Snapshot], c: int) -> tuple[int | None, str]:
@@ -449,15 +493,17 @@ class Plan:
     ruleset: Path
     seed: int
     noise_max: float | None = None
+    loss: float = 0.0
 
 
 def run_one(plan: Plan, index: int) -> RunSummary:
     """Run ``index`` of a campaign → its summary (in any process)."""
     model, monitor = _load(plan.ruleset)
     t0 = time.perf_counter()
-    scenario = scenario_for(model, plan.ruleset, plan.seed, index, plan.noise_max)
-    world, snaps, steps = simulate_loaded(scenario, model, monitor)
-    summary = summarise_run(index, scenario, world, snaps, steps)
+    scenario = scenario_for(model, plan.ruleset, plan.seed, index, plan.noise_max, plan.loss)
+    faults: list[FaultRecord] = []
+    world, snaps, steps = simulate_loaded(scenario, model, monitor, faults=faults)
+    summary = summarise_run(index, scenario, world, snaps, steps, faults)
     return RunSummary(**{**asdict(summary), "seconds": time.perf_counter() - t0})
 
 
@@ -670,11 +716,14 @@ def run_campaign(
     jobs: int | None = None,
     progress: bool = False,
     noise_max: float | None = None,
+    loss: float = 0.0,
 ) -> CampaignResult:
     """A ruleset file and a number of runs → the CampaignResult (runs in order; the same for any
     ``jobs``, default os.cpu_count(); jobs = 1 runs in this process). ``noise_max``: the
-    largest noise σ (default accuracy / 10); ``progress``: a progress bar on stderr."""
-    plan = Plan(Path(ruleset).resolve(), seed, noise_max)
+    largest noise σ (default accuracy / 10); ``loss``: the probability that a bundle copy of
+    the consensus is lost (0: the fault-free consensus); ``progress``: a progress bar on
+    stderr."""
+    plan = Plan(Path(ruleset).resolve(), seed, noise_max, loss)
     model, _ = _load(plan.ruleset)
     if model.name not in GENERATORS:
         scenario_for(model, plan.ruleset, seed, 0)  # raises with the list of known rulesets
