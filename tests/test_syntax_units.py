@@ -736,9 +736,14 @@ def quantities(draw: Any, dims: Dims, depth: int = 3) -> tuple[str, str]:
     return f"({a} / {b})", f"({a_si} / {b_si})"
 
 
-def _evaluate(text: str) -> float:
+def _outcome(text: str) -> float | str:
+    """The parameter's value, or what it evaluates to when that is not a finite number (a
+    zero divisor drawn by chance: `1 deg / (1 deg - 1 deg)`)."""
     fe = front_end_text(f"{BASE}param p = {text}\n", "t.rules")
-    assert fe.ok, (text, [d.message for d in fe.diagnostics])
+    if not fe.ok:
+        found = [re.search(r"evaluates to (\S+):", d.message) for d in fe.diagnostics]
+        assert all(found), (text, [d.message for d in fe.diagnostics])
+        return " ".join(m.group(1) for m in found if m)
     assert fe.model is not None
     return fe.model.agents["default"].values["p"]
 
@@ -747,7 +752,10 @@ def _evaluate(text: str) -> float:
 @given(st.sampled_from(BASIC).flatmap(lambda d: quantities(d)))
 def test_an_expression_with_units_is_the_expression_in_si(pair: tuple[str, str]) -> None:
     with_units, in_si = pair
-    got, want = _evaluate(with_units), _evaluate(in_si)
+    got, want = _outcome(with_units), _outcome(in_si)
+    if isinstance(got, str) or isinstance(want, str):
+        assert got == want, (with_units, in_si)
+        return
     same_nan = math.isnan(got) and math.isnan(want)
     assert same_nan or got == want or math.isclose(got, want, rel_tol=1e-9), (with_units, in_si)
 
