@@ -398,6 +398,8 @@ def test_why_a2_was_flagged_at_66_s_and_by_whom(planet: tuple[RunResult, dict[st
         expected = agreed[row[0]]
         assert row[5] == {True: "1", False: "0", None: "?"}[expected]
     assert "(FRONT, from A1 and A4) make Right the only candidate" in panel
+    assert '<details class="why flagged" id="why-A2-33" open>' in page
+    assert '<details class="why flagged" id="why-A2-34">' in page  # the next one is folded
 
 
 def test_every_flagged_and_uncertain_period_is_explained(

@@ -32,7 +32,7 @@ table.timeline th.row { text-align: right; padding-right: 0.5em; white-space: no
   background: none; font-weight: normal; }
 table.timeline th.tick { text-align: left; background: none; font-weight: normal;
   border-left: 1px solid #999; padding-left: 2px; white-space: nowrap; color: #555; }
-table.timeline td { width: 16px; min-width: 16px; height: 16px; }
+table.timeline td { width: var(--cell); min-width: var(--cell); height: 16px; }
 table.timeline td a { display: block; width: 100%; height: 100%; text-decoration: none; }
 table.timeline td.differs { outline: 2px solid #000; outline-offset: -2px; }
 table.timeline tr.observer td { vertical-align: middle; }
@@ -53,6 +53,10 @@ td.left { text-align: left; }
 .inside { color: #2e7d32; }
 .note { color: #555; font-size: 0.9em; }"""
 
+MAX_PANELS = 300
+"""Explanations of uncertain periods shown at most (every flagged period is explained)."""
+MAX_CELLS = 200_000
+"""Timeline cells drawn at most before only the flagged or misbehaving robots get one."""
 BIT = {True: ("1", "bit-1"), False: ("0", "bit-0"), None: ("?", "bit-unknown")}
 
 
@@ -62,22 +66,44 @@ def anchor(target: str, first: int) -> str:
 
 
 def findings(result: RunResult, explanations: Sequence[Explanation]) -> str:
-    """→ a list of the flagged periods: who flagged which target when, each linked to its panel."""
+    """→ a list of the flagged periods: who flagged which target when, consecutive periods with
+    the same observers and truth in one item, each period linked to its panel."""
     flagged = [e for e in explanations if e.flagged]
     if not flagged:
         return "<p>No robot was flagged misbehaving in any period.</p>"
-    items = []
+    runs: list[list[Explanation]] = []
     for e in flagged:
-        k = e.periods[0]
-        by = _names(e.flagged_by)
+        last = runs[-1][-1] if runs else None
+        if (
+            last is not None
+            and last.target == e.target
+            and last.periods[0] + 1 == e.periods[0]
+            and _story(last) == _story(e)
+        ):
+            runs[-1].append(e)
+        else:
+            runs.append([e])
+    items = []
+    for run in runs:
+        e = run[0]
+        periods = [r.periods[0] for r in run]
         truth = f"it flew {e.flew[0]} where the rules chose {e.rules_chose[0]}"
         if e.flew[0] == e.rules_chose[0]:
             truth = f"it flew {e.flew[0]}, as the rules chose (a false alarm)"
-        items.append(
-            f'<li><a href="#{anchor(e.target, k)}">{escape(e.target)} flagged misbehaving in '
-            f"{escape(when(k, result.period))}</a> by {escape(by)}; {escape(truth)}.</li>"
+        head = (
+            f'<a href="#{anchor(e.target, periods[0])}">{escape(e.target)} flagged misbehaving '
+            f"in {escape(span(periods, result.period))}</a>"
         )
+        each = ""
+        if len(periods) > 1:
+            links = ", ".join(f'<a href="#{anchor(e.target, k)}">{k}</a>' for k in periods)
+            each = f' <span class="note">(each period: {links})</span>'
+        items.append(f"<li>{head} by {escape(_names(e.flagged_by))}; {escape(truth)}.{each}</li>")
     return '<ul class="findings">\n' + "\n".join(items) + "\n</ul>"
+
+
+def _story(e: Explanation) -> tuple[object, ...]:
+    return (e.flagged_by, e.flew[0], e.rules_chose[0])
 
 
 def timelines(result: RunResult, explanations: Sequence[Explanation]) -> str:
@@ -85,21 +111,34 @@ def timelines(result: RunResult, explanations: Sequence[Explanation]) -> str:
     candidates (stripes in the modes' colours) on its verdict (the cell's colour), per period."""
     links = {(e.target, k): anchor(e.target, e.periods[0]) for e in explanations for k in e.periods}
     parts = [_legend(result)]
+    shown = list(result.names)
+    height = len(result.names) * 3 + len(result.monitors)
+    if height * result.periods > MAX_CELLS:
+        flagged = {e.target for e in explanations if e.flagged} | set(result.misbehaving)
+        shown = [n for n in result.names if n in flagged]
+        parts.append(
+            f'<p class="note">The run is too long for a timeline of every robot: the '
+            f"{len(shown)} flagged or misbehaving ones are shown.</p>"
+        )
     for i, target in enumerate(result.names):
-        rows = [_ticks(result)]
+        if target not in shown:
+            continue
+        rows = [_ticks(result, _tick(_cell(result.periods)))]
         rows.append(_mode_row(result, i, "flew", result.modes))
         if result.rules_modes is not None:
             rows.append(_mode_row(result, i, "rules chose", result.rules_modes))
         for obs in result.names:
             if (obs, target) in result.monitors:
                 rows.append(_observer_row(result, obs, target, links))
-        table = '<table class="timeline">\n' + "\n".join(rows) + "\n</table>"
+        style = f"--cell: {_cell(result.periods)}px"
+        table = f'<table class="timeline" style="{style}">\n' + "\n".join(rows) + "\n</table>"
         parts.append(f'<h3>{escape(target)}</h3>\n<div class="timeline-wrap">{table}</div>')
     return "\n".join(parts)
 
 
 def why_panels(result: RunResult, explanations: Sequence[Explanation]) -> str:
-    """→ one folded panel per explanation, by target; flagged ones open."""
+    """→ one folded panel per explanation, by target; the first of consecutive flagged periods
+    open. Every flagged period, and the first MAX_PANELS uncertain explanations."""
     if not explanations:
         return "<p>No period was flagged or left uncertain.</p>"
     parts = [
@@ -110,11 +149,21 @@ def why_panels(result: RunResult, explanations: Sequence[Explanation]) -> str:
         "consensus. "
         "<i>true</i> is the simulation's truth, which no observer sees.</p>"
     ]
+    uncertain = [e for e in explanations if not e.flagged]
+    kept = {id(e) for e in explanations if e.flagged} | {id(e) for e in uncertain[:MAX_PANELS]}
+    if len(uncertain) > MAX_PANELS:
+        parts.append(
+            f'<p class="note">The first {MAX_PANELS} of {len(uncertain)} explanations of '
+            "uncertain periods are shown; every flagged period is.</p>"
+        )
+    flagged = {(e.target, e.periods[0]) for e in explanations if e.flagged}
     for target in result.names:
-        mine = [e for e in explanations if e.target == target]
+        mine = [e for e in explanations if e.target == target and id(e) in kept]
         if mine:
             parts.append(f"<h3>{escape(target)}</h3>")
-            parts += [_panel(result, e) for e in mine]
+            for e in mine:
+                first = e.flagged and (target, e.periods[0] - 1) not in flagged
+                parts.append(_panel(result, e, opened=first))
     return "\n".join(parts)
 
 
@@ -131,8 +180,18 @@ def render_explanations(result: RunResult, accuracy: float | None) -> tuple[str,
 
 # --- timelines ---------------------------------------------------------------------------------
 
-TICK = 5
-"""A period label every TICK periods on the timelines."""
+WIDTH = 1100
+"""Pixels a timeline's periods take at most, before the cells reach their smallest size."""
+
+
+def _cell(periods: int) -> int:
+    """Periods → the width of a timeline's cell in pixels (from 6 to 16)."""
+    return max(6, min(16, WIDTH // max(periods, 1)))
+
+
+def _tick(cell: int) -> int:
+    """A cell's width → the periods between labels on the timeline (a label is ~70 px)."""
+    return next(t for t in (5, 10, 20, 50, 100, 200, 500, 1000, 10_000) if t * (cell + 1) >= 70)
 
 
 def _legend(result: RunResult) -> str:
@@ -152,11 +211,11 @@ def _legend(result: RunResult) -> str:
     )
 
 
-def _ticks(result: RunResult) -> str:
+def _ticks(result: RunResult, tick: int) -> str:
     cells = []
-    for k in range(0, result.periods, TICK):
-        width = min(TICK, result.periods - k)
-        label = f"{k} · {k * result.period:g} s" if width == TICK else ""
+    for k in range(0, result.periods, tick):
+        width = min(tick, result.periods - k)
+        label = f"{k} · {k * result.period:g} s" if width == tick else ""
         cells.append(f'<th class="tick" colspan="{width}">{escape(label)}</th>')
     return '<tr><th class="row">period · time</th>' + "".join(cells) + "</tr>"
 
@@ -212,14 +271,14 @@ def _observer_row(
 # --- why panels --------------------------------------------------------------------------------
 
 
-def _panel(result: RunResult, e: Explanation) -> str:
+def _panel(result: RunResult, e: Explanation, opened: bool) -> str:
     when_text = span(e.periods, result.period)
     if e.flagged:
         head = f"{when_text}: {e.target} flagged misbehaving by {_names(e.flagged_by)}"
     else:
         head = f"{when_text}: {e.target} uncertain to {_names(e.uncertain_to)}"
-    opened = " open" if e.flagged else ""
     css = "why flagged" if e.flagged else "why"
+    is_open = " open" if opened else ""
     body = [
         f"<p>{escape(_summary(result, e))}</p>",
         _truth(result, e),
@@ -227,7 +286,7 @@ def _panel(result: RunResult, e: Explanation) -> str:
         _candidates(result, e),
     ]
     return (
-        f'<details class="{css}" id="{anchor(e.target, e.periods[0])}"{opened}>'
+        f'<details class="{css}" id="{anchor(e.target, e.periods[0])}"{is_open}>'
         f"<summary>{escape(head)}</summary>\n" + "\n".join(body) + "\n</details>"
     )
 
