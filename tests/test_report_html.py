@@ -420,6 +420,11 @@ def test_every_flagged_and_uncertain_period_is_explained(
     got_flagged = {(e.target, e.periods[0]) for e in explanations if e.flagged}
     assert got_flagged == flagged == {("A2", 33), ("A2", 34)}
     assert all(len(e.periods) == 1 for e in explanations if e.flagged)
+    order = [(result.names.index(e.target), e.periods[0]) for e in explanations]
+    assert order == sorted(order)  # by target, then by period, as on the page
+    assert all(
+        list(e.periods) == list(range(e.periods[0], e.periods[-1] + 1)) for e in explanations
+    )
     covered = [(e.target, k) for e in explanations for k in e.periods]
     assert len(covered) == len(set(covered))
     assert set(covered) == flagged | uncertain
@@ -502,3 +507,26 @@ def test_the_scenario_warnings_are_in_the_report(tmp_path: Path) -> None:
     warnings = page.split('<div class="warnings">')[1].split("</div>")[0]
     assert "noise 2 gives measured paths up to 17 (3σ at the start and at a sample)" in warnings
     assert f"{path}:" in warnings
+
+
+def test_an_own_one_is_known_where_it_is_not_marked_exact() -> None:
+    """A lower approximation is never a false 1: an own 1 counts as known (and supplies an
+    agreed 1) whatever its exact flag; an own 0 counts only where exact."""
+    from rulec.report.explain import explain, suppliers
+
+    base = make_result()
+    trace = base.monitors[("A1", "A2")]
+    ones = np.zeros((PERIODS, 2), dtype=bool)
+    ones[:, 0] = True  # sub-event R1 measured 1 in every period, R2 measured 0
+    exact = np.zeros((PERIODS, 2), dtype=bool)  # nothing marked exact
+    agreed = ones.copy()
+    known = np.ones((PERIODS, 2), dtype=bool)
+    traced = dataclasses.replace(
+        trace, own=ones, own_exact=exact, agreed=agreed, known=known, forced=None, resolved=None
+    )
+    result = dataclasses.replace(base, region_names=("R1", "R2"), monitors={("A1", "A2"): traced})
+    e, later = [e for e in explain(result, ACCURACY) if e.flagged]  # A1 flags A2 at 2 and 3
+    (view,) = e.views[0]
+    assert (e.periods, later.periods) == ((2,), (3,))
+    assert view.own == (True, None) and view.agreed == (True, False)
+    assert suppliers(e.views[0], 0) == ("A1",) and suppliers(e.views[0], 1) == ()
