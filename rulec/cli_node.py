@@ -113,7 +113,7 @@ def add_node_parser(sub: Any) -> None:
         help="stop with an error after this long without observations (default: wait)",
     )  # fmt: skip
     p.add_argument(
-        "--log", default=None, metavar="FILE",
+        "-o", "--out", "--log", dest="log", default=None, metavar="FILE",
         help="append the verdicts as JSON lines to FILE (default: standard output)",
     )  # fmt: skip
     p.set_defaults(run=cmd_node)

@@ -13,7 +13,7 @@ from rulec.cli import _parser, main
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE1 = str(ROOT / "rulesets" / "example1.rules")
-WRITERS = {"compile", "graph", "simulate", "campaign", "replay"}
+WRITERS = {"compile", "graph", "simulate", "campaign", "replay", "node"}
 
 
 def _commands() -> dict[str, argparse.ArgumentParser]:
@@ -34,11 +34,11 @@ def test_every_command_that_writes_takes_o_and_out() -> None:
     writing = {
         name
         for name, p in commands.items()
-        if any(a.dest == "out" for a in p._actions if a.option_strings)
+        if any(a.dest in ("out", "log") for a in p._actions if a.option_strings)
     }
     assert writing >= WRITERS
     for name in writing:
-        (out,) = (a for a in commands[name]._actions if a.dest == "out")
+        (out,) = (a for a in commands[name]._actions if a.dest in ("out", "log"))
         assert out.option_strings[:2] == ["-o", "--out"], name
 
 

@@ -430,6 +430,11 @@ def test_exit_status_of_each_command(
     files: SimpleNamespace, capsys: pytest.CaptureFixture[str]
 ) -> None:
     o = files.tmp
+    formatted = o / "formatted.rules"
+    formatted.write_text(RULES)
+    assert main(["fmt", str(formatted)]) == 0  # now in the canonical layout
+    unparsable = o / "unparsable.rules"
+    unparsable.write_text("ruleset\n")
     r, good, broken, missing = (
         str(files.rules),
         str(files.good),
@@ -449,9 +454,12 @@ def test_exit_status_of_each_command(
         "campaign": ([str(EXAMPLE1), "--runs", "1", "--jobs", "1"], [broken, "--runs", "1"],
                      [str(EXAMPLE1), "--runs", "0"]),
         "init": ([str(o / "new")], None, [str(o)]),
+        "fmt": ([str(formatted)], [str(unparsable)], [missing]),
+        "node": (None, None, [missing, "--id", "A"]),
     }  # fmt: skip
     for command, (ok, errors, usage) in cases.items():
-        assert main([command, *ok]) == 0, command
+        if ok is not None:
+            assert main([command, *ok]) == 0, command
         if errors is not None:
             assert main([command, *errors]) == 1, command
         assert main([command, *usage]) == 2, command
