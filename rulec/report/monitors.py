@@ -28,6 +28,8 @@ PER_ROW = 4
 """Monitors side by side before the figure wraps to another row of columns."""
 FALLBACK = 4
 """Monitors shown when none watches a misbehaving robot: the most observed ones."""
+FOCUS = 4
+"""Periods the top panel of a monitor shows at most."""
 
 
 def select_monitors(result: RunResult) -> list[MonitorTrace]:
@@ -99,7 +101,7 @@ def _draw_grid(
 def focus(trace: MonitorTrace) -> tuple[int, int] | None:
     """Monitor → the periods (first, last) its top panel shows: its first run of misbehaving
     periods, else the observed period whose best candidate is farthest, one period either side
-    (within the observed ones); None if it never observed its target."""
+    (within the observed ones), FOCUS periods at most; None if it never observed its target."""
     observed = [k for k, v in enumerate(trace.verdicts) if v != "unobserved"]
     if not observed:
         return None
@@ -114,7 +116,7 @@ def focus(trace: MonitorTrace) -> tuple[int, int] | None:
         first = last = observed[int(np.argmax(scores))]
     lo = first - 1 if first - 1 in observed else first
     hi = last + 1 if last + 1 in observed else last
-    return lo, hi
+    return lo, min(hi, lo + FOCUS - 1)
 
 
 def _draw_paths(ax: Axes, trace: MonitorTrace, mode_names: Sequence[str], period: float) -> None:
@@ -191,7 +193,7 @@ def _draw_distances(ax: Axes, trace: MonitorTrace, period: float, accuracy: floa
     ax.set_ylim(bottom=0.0)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("Hausdorff distance [m]")
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.25), ncols=3, fontsize="x-small")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.25), ncols=2, fontsize="x-small")
 
 
 def _polyline(segments: NDArray[np.float64]) -> NDArray[np.float64]:

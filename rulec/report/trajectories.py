@@ -98,9 +98,8 @@ def _draw_trajectories(ax: Axes, result: RunResult, found: list[Flag], legend: b
     x0, x1, y0, y1 = extent(result)
     _draw_goals(ax, result.goals, (x0, x1, y0, y1))
     _draw_flags(ax, result, found, colours, label_times=True)
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal", adjustable="box")
+    ax.margins(PAD)  # autoscaled to the paths: goals outside them are arrows, not data
+    ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(plain(f"True paths: {PurePath(result.scenario_file).name}"))
