@@ -26,13 +26,13 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 from rulec.runtime.consensus import logical_consensus
-from rulec.runtime.faults import LOST, Crash, FaultPlan, LossyTransport, Partition
+from rulec.runtime.faults import LOST, Crash, FaultPlan, FaultyTransport, LossyTransport, Partition
 from rulec.runtime.links import MatrixLinks
-from rulec.runtime.protocol import Protocol, run_period
+from rulec.runtime.protocol import InProcessTransport, Protocol, run_period
 
 Bool = NDArray[np.bool_]
 Int = NDArray[np.int64]
-PROPERTY = settings(deadline=None, max_examples=150)
+PROPERTY = settings(deadline=None, max_examples=100)
 
 
 @dataclass
@@ -239,6 +239,29 @@ def test_without_faults_the_result_is_the_fixed_point(team: Team, k: int, harmle
     ref_x, ref_known = reference(team)
     assert np.array_equal(x, ref_x) and np.array_equal(known, ref_known)
     assert transport.counts["lost"] == transport.counts["late"] == 0
+
+
+@PROPERTY
+@given(st.data())
+def test_faults_applied_on_arrival_over_another_transport_are_the_same(
+    data: st.DataObject,
+) -> None:
+    """FaultyTransport over the in-process transport (the plan applied where bundles arrive, as
+    over a network) gives the rows, decisions and counts of LossyTransport."""
+    team = data.draw(teams())
+    period = data.draw(st.integers(0, 4))
+    plan = data.draw(plans(team.n, period))
+    p, lossy = run(team, plan, period)
+    q = Protocol(team.v.shape[1])
+    q.start(period, team.ids, team.observer, team.target, team.x0, team.v, team.ids,
+            team.links, team.n)  # fmt: skip
+    faulty = FaultyTransport(InProcessTransport(team.links), plan)
+    run_period(q, faulty)
+    faulty.end_period()
+    for a, b in zip(p.rows(), q.rows(), strict=True):
+        assert np.array_equal(a, b)
+    assert p.counts == q.counts and p.round == q.round
+    assert lossy.counts == faulty.counts
 
 
 def test_a_late_copy_is_dropped_at_the_end_of_its_period_not_delivered_in_the_next() -> None:

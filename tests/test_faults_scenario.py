@@ -121,6 +121,8 @@ BAD = {
                         "`groups`: unknown robot `A4`"),
     "partition twice": (_bad('["A1", "A2"], ["A3"]', '["A1", "A2"], ["A2"]'), 8,
                         "`groups`: robot `A2` is in two groups"),
+    "partition repeated": (_bad('["A1", "A2"], ["A3"]', '["A1", "A1"], ["A3"]'), 8,
+                           "`groups`: robot `A1` is twice in one group"),
     "partition one group": (_bad('["A1", "A2"], ["A3"]', '["A1", "A2"]'), 8,
                             "`groups` must be two or more non-empty lists"),
     "partition empty group": (_bad('["A1", "A2"], ["A3"]', '["A1"], []'), 8,

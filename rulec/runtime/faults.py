@@ -24,6 +24,10 @@ same rounds. It is computed, in this order:
 A time t of the plan (seconds) falls in period ⌊t / T⌋; a window [t0, t1) holds period k when
 t0 ≤ k·T < t1 (each up to 10⁻⁹ s), T = ``period``.
 
+:class:`LossyTransport` delivers the protocol's bundles in process through a plan;
+:class:`FaultyTransport` applies a plan where bundles arrive, over any other transport (a
+networked one: each receiver drops the copies the plan loses and holds the delayed ones).
+
 Every function has a vectorised form over arrays of senders and receivers (:meth:`FaultPlan.fates`,
 :meth:`FaultPlan.down_mask`) so that a simulator needs no Python loop per message; the scalar forms
 call them.
@@ -43,12 +47,13 @@ from numpy.typing import ArrayLike, NDArray
 
 if TYPE_CHECKING:
     from rulec.runtime.links import Links
-    from rulec.runtime.protocol import Delivery, Messages, Protocol
+    from rulec.runtime.protocol import Delivery, Messages, Protocol, Transport
 
 __all__ = [
     "LOST",
     "Crash",
     "FaultPlan",
+    "FaultyTransport",
     "LossyTransport",
     "Partition",
     "id_key",
@@ -356,3 +361,57 @@ class LossyTransport:
 
     def _count(self, what: str, k: int) -> None:
         self.counts[what] += int(k)
+
+
+class FaultyTransport:
+    """Another transport (in process, over a network) with a plan's faults applied where the
+    bundles arrive: of the copies ``inner`` delivers, those the plan loses are dropped, and
+    one sent in round r with fate d is held until round r + d (delivered at once if the network
+    brought it later than that). Over :class:`~rulec.runtime.protocol.InProcessTransport` this is
+    :class:`LossyTransport` (the same bundles in the same rounds); over a networked transport
+    every receiver applies the same fates, so a networked run loses what an in-process one does.
+    ``counts`` as LossyTransport's, ``sent`` counting the copies ``inner`` delivered."""
+
+    def __init__(self, inner: Transport, plan: FaultPlan) -> None:
+        self.inner = inner
+        self.plan = plan
+        self.reliable = bool(inner.reliable) and plan.faultless
+        self.counts: dict[str, int] = {"sent": 0, "lost": 0, "delivered": 0, "delayed": 0}
+        self.counts["late"] = 0
+        self._period: int | None = None
+        self._held: dict[int, list[tuple[Messages, Int, Int]]] = {}
+
+    def exchange(self, round: int, outgoing: Messages, protocol: Protocol) -> Delivery:
+        """This round's bundles through ``inner`` → those of them and of the held ones whose
+        round (sending round + fate) has come."""
+        from rulec.runtime.protocol import Delivery
+
+        if self._period != outgoing.period:
+            self.end_period()
+            self._period = outgoing.period
+        parts: list[tuple[Messages, Int, Int]] = []
+        for sent, index, receiver in self.inner.exchange(round, outgoing, protocol).parts:
+            sent_in = sent.round[index]
+            fate = self.plan.fates(sent.ids, sent.period, sent_in, sent.sender[index], receiver)
+            self.counts["sent"] += int(fate.size)
+            self.counts["lost"] += int(np.count_nonzero(fate == LOST))
+            due = np.where(fate == LOST, -1, sent_in + fate)
+            now = (due >= 0) & (due <= round)
+            self.counts["delayed"] += int(np.count_nonzero(now & (fate > 0)))
+            parts.append((sent, index[now], receiver[now]))
+            for d in np.unique(due[due > round]).tolist():
+                held = due == d
+                self._held.setdefault(int(d), []).append((sent, index[held], receiver[held]))
+        due_now = self._held.pop(round, [])
+        self.counts["delayed"] += sum(int(index.size) for _, index, _ in due_now)
+        arrived = Delivery(tuple(p for p in [*parts, *due_now] if p[1].size))
+        self.counts["delivered"] += arrived.size
+        return arrived
+
+    def end_period(self) -> int:
+        """Drop the copies still held (their period has ended) → how many were dropped."""
+        late = sum(int(index.size) for held in self._held.values() for _, index, _ in held)
+        self.counts["late"] += late
+        self._held = {}
+        self._period = None
+        return late

@@ -198,16 +198,17 @@ def _partition(
         )
         return None
     ok = True
-    seen: set[str] = set()
-    for g in groups:
+    seen: dict[str, int] = {}
+    for g_index, g in enumerate(groups):
         for who in g:
             if not _robot(r, who, known, at, "groups"):
                 ok = False
             elif who in seen:
-                r.error(f"`groups`: robot `{who}` is in two groups", at, "groups")
+                twice = "twice in one group" if seen[who] == g_index else "in two groups"
+                r.error(f"`groups`: robot `{who}` is {twice}", at, "groups")
                 ok = False
             else:
-                seen.add(who)
+                seen[who] = g_index
     window = _window(r, entry, at, ("from", "until"), False)
     if not ok or window is None:
         return None
