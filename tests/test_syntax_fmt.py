@@ -7,13 +7,14 @@ fuzz harness's own tokenizer (bench/fuzz.py), not with the formatter's scanner.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
 import random
 import stat
 import sys
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +27,7 @@ from test_fuzz import fuzz
 from rulec.cli import main
 from rulec.diagnostics import Span
 from rulec.pipeline import front_end_text
-from rulec.syntax import fmt
+from rulec.syntax import fmt, printer
 from rulec.syntax.fmt import format_text
 from rulec.syntax.parser import parse
 
@@ -141,12 +142,24 @@ def _commented(draw: st.DrawFn) -> str:
     return "".join(out)
 
 
+@contextlib.contextmanager
+def _width(columns: int) -> Iterator[None]:
+    """Print with a narrower page, so that many formulas are cut over several lines."""
+    saved = printer.WIDTH
+    printer.WIDTH = columns
+    try:
+        yield
+    finally:
+        printer.WIDTH = saved
+
+
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(_commented())
-def test_comments_anywhere_are_kept(text: str) -> None:
+@given(_commented(), st.sampled_from([100, 30]))
+def test_comments_anywhere_are_kept(text: str, width: int) -> None:
     tree, diagnostics = parse(text, "f.rules")
     if tree is not None and not diagnostics:  # a comment may have cut a quantity from its unit
-        _assert_formats(text)
+        with _width(width):
+            _assert_formats(text)
 
 
 # --- placement ------------------------------------------------------------------------------------
@@ -210,6 +223,34 @@ visibility { sensor range 9 }
 
 def test_comments_and_blank_lines_are_placed_by_position() -> None:
     assert _assert_formats(PLACED) == PLACED_OUT
+
+
+LONG = """ruleset w
+rule A -> B when (a or b   # first
+  or c) and not d and (ee and ff and gg implies hh) and iiiiiiiiiiii and jjjjjjjjjjjj and k  # last
+property p: always (next(not clear and not give_way and not stand_on) implies (in Goal implies
+  next(in Goal)) and (in Fast implies next(in Fast)) and (in Right implies next(in Right)))
+"""
+
+LONG_OUT = """ruleset w
+rule A -> B when (a or b or c)  # first
+    and not d
+    and (ee and ff and gg implies hh)
+    and iiiiiiiiiiii
+    and jjjjjjjjjjjj
+    and k  # last
+property p: always (next(not clear and not give_way and not stand_on)
+    implies (in Goal implies next(in Goal))
+        and (in Fast implies next(in Fast))
+        and (in Right implies next(in Right)))
+"""
+
+
+def test_long_formulas_are_cut_before_their_operators() -> None:
+    assert _assert_formats(LONG) == LONG_OUT
+    with _width(30):
+        narrow = _assert_formats(LONG)
+    assert "\n    and (ee and ff and gg\n        implies hh)\n    and iiiiiiiiiiii\n" in narrow
 
 
 def test_long_test_blocks_take_three_lines() -> None:

@@ -33,7 +33,7 @@ from pathlib import Path
 from rulec.diagnostics import Diagnostic, Span
 from rulec.syntax import ast
 from rulec.syntax.parser import parse
-from rulec.syntax.printer import print_decl, print_header, print_params
+from rulec.syntax.printer import print_decl_lines, print_header, print_params
 
 # A string or a comment of the language (grammars/rulec.lark: STRING, COMMENT); strings first, so
 # that a `#` inside a string is not a comment.
@@ -87,6 +87,7 @@ class _Line:
     text: str
     opens: bool = False  # a block's first line, ending in `{`
     closes: bool = False  # a block's `}`
+    continues: bool = False  # the next part of a formula cut over several lines
     end: int = 0  # offset after the source's last character of code of this line
     before: list[Comment] = field(default_factory=list)
     trailing: list[Comment] = field(default_factory=list)
@@ -151,13 +152,23 @@ def _lines(tree: ast.Ruleset, text: str, code: str, found: list[Comment]) -> lis
             lines.append(_Line(start, 0, print_params(group)))
             i += 1
             continue
-        printed = print_decl(d).split("\n")
+        printed_lines = print_decl_lines(d)
+        printed = [text for text, _, _ in printed_lines]
         start, end = at.start(d.span), at.end(d.span)
+        anchors = _item_anchors(d, code, at)
         if len(printed) == 1:
             lines.append(_Line(start, 0, printed[0]))
+        elif anchors is None:  # a formula cut before its operators
+            lines.append(_Line(start, 0, printed[0]))
+            for text, operand, op in printed_lines[1:]:
+                assert operand is not None and op is not None
+                before = at.start(operand.span)
+                keyword = code.rfind(op, lines[-1].anchor, before)
+                anchor = keyword if keyword > lines[-1].anchor else before
+                indent = len(text) - len(text.lstrip(" "))
+                lines.append(_Line(anchor, indent, text[indent:], continues=True))
         else:
-            anchors = _item_anchors(d, code, at)
-            assert anchors is not None and len(printed) == len(anchors) + 2, printed
+            assert len(printed) == len(anchors) + 2, printed
             assert code[end - 1] == "}", code[start:end]
             lines.append(_Line(start, 0, printed[0], opens=True))
             for anchor, item in zip(anchors, printed[1:-1], strict=True):
@@ -209,6 +220,7 @@ class _Out:
     end: int
     opens: bool = False
     closes: bool = False
+    continues: bool = False
 
 
 def _layout(text: str, lines: list[_Line], at_end: list[Comment]) -> str:
@@ -228,6 +240,7 @@ def _layout(text: str, lines: list[_Line], at_end: list[Comment]) -> str:
                 end,
                 line.opens,
                 line.closes,
+                line.continues,
             )
         )
     out += [_Out(c.text, None, c.start, c.start + len(c.text)) for c in at_end]
@@ -235,6 +248,7 @@ def _layout(text: str, lines: list[_Line], at_end: list[Comment]) -> str:
         i > 0
         and not out[i - 1].opens
         and not o.closes
+        and not o.continues
         and out[i - 1].end <= o.start
         and _BLANK_LINE.search(text, out[i - 1].end, o.start) is not None
         for i, o in enumerate(out)

@@ -8,10 +8,15 @@ over from the text.
 from __future__ import annotations
 
 from rulec import expr as ex
-from rulec.expr import unparse
+from rulec.expr import _prec, unparse
 from rulec.syntax import ast
 
-WIDTH = 100  # a test block longer than this is written over three lines
+WIDTH = 100  # a longer test block takes three lines; a longer formula is cut before `and`, `or`...
+INDENT = 4  # ... and `implies`, each level of them indented by this much more
+
+Line = tuple[str, ex.Expr | None, str | None]
+"""A printed line: its text, and for a line that continues a formula, the operand it starts with
+and the operator before that operand."""
 
 
 def _str(text: str) -> str:
@@ -36,6 +41,79 @@ def _block(head: str, items: list[str]) -> str:
 
 def print_decl(d: ast.Decl) -> str:
     """One declaration → its canonical text."""
+    return "\n".join(text for text, _, _ in print_decl_lines(d))
+
+
+def print_decl_lines(d: ast.Decl) -> list[Line]:
+    """One declaration → its canonical lines; a formula too long for one line is cut."""
+    match d:
+        case ast.Require(expr=e):
+            return _wrap("require ", e, 0, "")
+        case ast.Let(name=n, expr=e):
+            return _wrap(f"let {n.name} = ", e, 0, "")
+        case ast.EventDecl(name=n, expr=e):
+            return _wrap(f"event {n.name} = ", e, 0, "")
+        case ast.RuleDecl(source=src, target=t, guard=g):
+            return _wrap(f"rule {src.name if src else '*'} -> {t.name} when ", g, 0, "")
+        case ast.PropertyDecl(name=n, expr=e) if not _atomic(e):
+            return _wrap(f"property {n.name}: always (", e, 0, ")")
+    return [(line, None, None) for line in _print_decl(d).split("\n")]
+
+
+def _atomic(e: ex.Expr) -> bool:
+    return isinstance(e, ex.Name | ex.Bool | ex.Num | ex.Call | ex.Next | ex.InMode)
+
+
+def _chain(e: ex.Expr) -> tuple[str, list[tuple[ex.Expr, int]]] | None:
+    """A formula as a chain of one operator (`a and b and c`): the operator, and the operands
+    with the precedence each needs not to be parenthesised (as :func:`rulec.expr.unparse` does)."""
+    operands: list[tuple[ex.Expr, int]] = []
+    if isinstance(e, ex.And | ex.Or):
+        kind, left, right = (
+            type(e),
+            (4 if isinstance(e, ex.And) else 3),
+            5 if isinstance(e, ex.And) else 4,
+        )
+        while isinstance(e, kind):
+            operands.insert(0, (e.right, right))
+            e = e.left
+        return ("and" if kind is ex.And else "or"), [(e, left), *operands]
+    if isinstance(e, ex.Implies):
+        while isinstance(e, ex.Implies):
+            operands.append((e.left, 3))
+            e = e.right
+        return "implies", [*operands, (e, 2)]
+    return None
+
+
+def _wrap(
+    head: str, e: ex.Expr, prec: int, tail: str, column: int = 0, depth: int = 0
+) -> list[Line]:
+    """``head``, the formula ``e`` (parenthesised if its precedence is below ``prec``) and ``tail``,
+    on one line if it fits from ``column`` on, else cut before each operator of its chain."""
+    text = unparse(e)
+    parens = _prec(e) < prec
+    one = head + (f"({text})" if parens else text) + tail
+    chain = _chain(e)
+    if column + len(one) <= WIDTH or chain is None:
+        return [(one, None, None)]
+    if parens:
+        head, tail = head + "(", ")" + tail
+    op, operands = chain
+    inner = " " * (INDENT * (depth + 1))
+    lines: list[Line] = []
+    for i, (x, p) in enumerate(operands):
+        end = tail if i == len(operands) - 1 else ""
+        if i == 0:
+            lines += _wrap(head, x, p, end, column, depth + 1)
+            continue
+        first, *rest = _wrap(f"{op} ", x, p, end, len(inner), depth + 1)
+        lines.append((inner + first[0], x, op))
+        lines += rest
+    return lines
+
+
+def _print_decl(d: ast.Decl) -> str:
     u = unparse
     match d:
         case ast.ParamItem(name=n, value=v):
@@ -79,8 +157,7 @@ def print_decl(d: ast.Decl) -> str:
         case ast.TestDecl():
             return _print_test(d)
         case ast.PropertyDecl(name=n, expr=e):
-            atomic = isinstance(e, ex.Name | ex.Bool | ex.Num | ex.Call | ex.Next | ex.InMode)
-            return f"property {n.name}: always " + (u(e) if atomic else f"({u(e)})")
+            return f"property {n.name}: always " + (u(e) if _atomic(e) else f"({u(e)})")
     raise TypeError(f"cannot print {type(d).__name__}")
 
 
