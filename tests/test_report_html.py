@@ -23,6 +23,8 @@ import pytest
 from numpy.typing import NDArray
 
 from rulec.report import FILES, write_report
+from rulec.report.html import render_html
+from rulec.report.json_outputs import log_text
 from rulec.report.monitors import COLUMN, select_monitors
 from rulec.sim.result import ConsensusRecord, MonitorTrace, RunResult
 
@@ -503,7 +505,7 @@ def test_the_scenario_warnings_are_in_the_report(tmp_path: Path) -> None:
     scenario, model = load_scenario(path)
     result = simulate(scenario, model)
     assert len(result.warnings) == 1 and "expect false alarms" in result.warnings[0]
-    page = write_report(result, tmp_path / "out")["report"].read_text(encoding="utf-8")
+    page = render_html(result, dict.fromkeys(("trajectories", "monitors", "consensus"), b""))
     warnings = page.split('<div class="warnings">')[1].split("</div>")[0]
     assert "noise 2 gives measured paths up to 17 (3σ at the start and at a sample)" in warnings
     assert f"{path}:" in warnings
@@ -530,3 +532,37 @@ def test_an_own_one_is_known_where_it_is_not_marked_exact() -> None:
     assert (e.periods, later.periods) == ((2,), (3,))
     assert view.own == (True, None) and view.agreed == (True, False)
     assert suppliers(e.views[0], 0) == ("A1",) and suppliers(e.views[0], 1) == ()
+
+
+def test_message_faults_are_in_the_why_panels(tmp_path: Path) -> None:
+    """With a `[faults]` table, a panel gives its period's bundle copies and who was down, as
+    log.jsonl records them, and the round in which each observer decided the target."""
+    from rulec.sim.run import simulate
+    from rulec.sim.scenario import load_scenario
+
+    text = PLANET.read_text(encoding="utf-8").replace('ruleset = "../', f'ruleset = "{ROOT}/')
+    text = text.replace("duration = 120.0", "duration = 68.0").split("[expect]")[0]
+    text += '[faults]\nloss = 0.3\nseed = 3\n\n[[faults.crash]]\nrobot = "A4"\nat = 60.0\n'
+    text += "restart = 68.0\n"
+    path = tmp_path / "faulty.toml"
+    path.write_text(text, encoding="utf-8")
+    scenario, model = load_scenario(path)
+    result = simulate(scenario, model)
+    page = render_html(result, dict.fromkeys(("trajectories", "monitors", "consensus"), b""))
+    record = json.loads(log_text(result).splitlines()[33])
+    assert record["period"] == 33
+    faults = record["faults"]
+    assert faults["down"] == ["A4"]  # type: ignore[index]
+    rounds = ", ".join(
+        f"{m['observer']} {m['decided_round']}"
+        for m in record["monitors"]  # type: ignore[attr-defined]
+        if m["target"] == "A2"
+    )
+    panel = _panel(page, "A2", 33)
+    expected = (
+        f"Message faults: {faults['sent']} bundle copies sent, {faults['lost']} lost, "  # type: ignore[index]
+        f"{faults['delayed']} delivered late, {faults['late']} too late for the period; "  # type: ignore[index]
+        f"down: A4. Round in which each observer decided A2: {rounds}."
+    )
+    assert unescape(expected) in unescape(panel)
+    assert "<th>Message faults</th>" in page and "A4 in 4 periods from period 30 (60 s)" in page

@@ -282,6 +282,7 @@ def _panel(result: RunResult, e: Explanation, opened: bool) -> str:
     body = [
         f"<p>{escape(_summary(result, e))}</p>",
         _truth(result, e),
+        _faults(result, e),
         _subevents(result, e),
         _candidates(result, e),
     ]
@@ -355,6 +356,38 @@ def _truth(result: RunResult, e: Explanation) -> str:
         f'<p class="note">Truth: {escape(e.target)} flew <b>{escape(flew)}</b>; the rules chose '
         f"<b>{escape(chose)}</b>.</p>"
     )
+
+
+def _faults(result: RunResult, e: Explanation) -> str:
+    """The message faults of the explanation's periods (a scenario's `[faults]`), if any: the
+    bundle copies sent, lost, delivered late and too late, the robots down, and the round of the
+    consensus in which each observer decided the target (0: before any exchange)."""
+    if result.faults is None:
+        return ""
+    records = [f for f in result.faults if f.period in e.periods]
+    if not records:
+        return ""
+    count = {
+        k: sum(f.counts.get(k, 0) for f in records) for k in ("sent", "lost", "delayed", "late")
+    }
+    down = sorted({n for f in records for n in f.down}, key=result.names.index)
+    target = result.names.index(e.target)
+    rounds: dict[str, set[int]] = {}
+    for f in records:
+        for o, t, r in zip(f.observer, f.target, f.decided, strict=True):
+            if int(t) == target:
+                rounds.setdefault(result.names[int(o)], set()).add(int(r))
+    decided = ", ".join(
+        f"{o} {'/'.join(str(r) for r in sorted(rs))}"
+        for o, rs in sorted(rounds.items(), key=lambda i: result.names.index(i[0]))
+    )
+    text = (
+        f"Message faults: {count['sent']} bundle copies sent, {count['lost']} lost, "
+        f"{count['delayed']} delivered late, {count['late']} too late for the period; "
+        f"down: {', '.join(down) or 'none'}. Round in which each observer decided "
+        f"{e.target}: {decided or 'none'}."
+    )
+    return f'<p class="note faults">{escape(text)}</p>'
 
 
 def _subevents(result: RunResult, e: Explanation) -> str:

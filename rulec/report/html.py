@@ -86,6 +86,8 @@ def _overview(result: RunResult, accuracy: float | None) -> str:
         ("Accuracy", "not given" if accuracy is None else f"{accuracy:g} m"),
         ("Misbehaving", ", ".join(n for n in result.names if n in result.misbehaving) or "none"),
     ]
+    if result.faults is not None:
+        items.append(("Message faults", _fault_totals(result)))
     rows = "".join(f"<tr><th>{escape(k)}</th><td>{escape(v)}</td></tr>" for k, v in items)
     description = f'<p class="description">{escape(result.description)}</p>'
     warnings = "".join(f"<li>{escape(w)}</li>" for w in result.warnings)
@@ -94,6 +96,23 @@ def _overview(result: RunResult, accuracy: float | None) -> str:
         f'<table class="overview">{rows}</table>\n'
         + (description if result.description else "")
         + warned
+    )
+
+
+def _fault_totals(result: RunResult) -> str:
+    """Run with a `[faults]` table → its bundle copies sent, lost, late, and who was down when."""
+    faults = result.faults or ()
+    total = {
+        k: sum(f.counts.get(k, 0) for f in faults) for k in ("sent", "lost", "delayed", "late")
+    }
+    down = []
+    for name in result.names:
+        ks = [f.period for f in faults if name in f.down]
+        if ks:
+            down.append(f"{name} in {len(ks)} periods from {when(ks[0], result.period)}")
+    return (
+        f"{total['sent']} bundle copies sent, {total['lost']} lost, {total['delayed']} delivered "
+        f"late, {total['late']} too late; down: {'; '.join(down) or 'none'}"
     )
 
 

@@ -113,7 +113,7 @@ def summarise(result: RunResult, problems: list[str], out: Path, expected: bool 
         when = f"period {first} ({first * result.period:g} s)"
         lines.append(f"{t} flagged misbehaving from {when} by {', '.join(by)}")
     if result.faults is not None:
-        lines.append(fault_summary(result.faults, names))
+        lines.append(fault_summary(result.faults, names, result.period))
     if problems:
         lines += ["expectations NOT met:", *(f"  - {p}" for p in problems)]
     else:
@@ -122,13 +122,16 @@ def summarise(result: RunResult, problems: list[str], out: Path, expected: bool 
     return "\n".join(lines)
 
 
-def fault_summary(faults: tuple[FaultRecord, ...], names: tuple[str, ...]) -> str:
+def fault_summary(
+    faults: tuple[FaultRecord, ...], names: tuple[str, ...], period: float | None = None
+) -> str:
     """A run's fault records → one line: the bundle copies sent, lost, delivered late and too
     late, and the periods each crashed robot was down."""
     total = {k: sum(f.counts.get(k, 0) for f in faults) for k in ("sent", "lost", "delayed")}
     late = sum(f.counts.get("late", 0) for f in faults)
     down = [
-        f"{n} {len(ks)} period{'s' if len(ks) != 1 else ''} from {ks[0]}"
+        f"{n} {len(ks)} period{'s' if len(ks) != 1 else ''} from period {ks[0]}"
+        + ("" if period is None else f" ({ks[0] * period:g} s)")
         for n in names
         if (ks := [f.period for f in faults if n in f.down])
     ]
