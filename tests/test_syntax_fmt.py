@@ -190,6 +190,7 @@ mode M initial {   # opens
 rule M -> M when e and   # first
   not e   # second
 visibility { sensor range 9 }
+agent A { a = 1, b = 2 }  # about A
 # the end
 """
 
@@ -217,6 +218,10 @@ mode M initial {  # opens
 # first
 rule M -> M when e and not e  # second
 visibility { sensor range 9 }
+agent A {  # about A
+  a = 1
+  b = 2
+}
 # the end
 """
 
@@ -257,7 +262,7 @@ def test_long_test_blocks_take_three_lines() -> None:
     long = 'test "' + "x" * 90 + '" { mode M expect M }'
     done = format_text(PLACED + long + "  # t\n", "f.rules")
     assert done.text is not None
-    assert done.text.endswith('x" {\n  mode M expect M\n}  # t\n')
+    assert done.text.endswith('x" {  # t\n  mode M expect M\n}\n')
     _assert_formats(done.text)
 
 

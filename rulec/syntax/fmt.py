@@ -4,11 +4,13 @@ The layout is the printer's (:mod:`rulec.syntax.printer`): one declaration per l
 item per line indented by two spaces. What the AST does not hold is carried over from the text:
 
 - comments. A comment that ends a line of code stays at the end of the printed line that holds the
-  code before it; a comment on a line of its own goes before the printed line that holds (or
-  follows) its place, at that line's indentation. A printed line that collects several comments (a
-  declaration written over several lines, printed on one) keeps the last at its end if it ended a
-  line of code, and puts the others on lines of their own before it. Comments are kept word for
-  word, trailing spaces aside, in their order.
+  code before it (after a block written on one line: at the end of the block's first line); a
+  comment on a line of its own goes before the printed line that holds (or follows) its place, at
+  that line's indentation. A printed line that collects several comments (a declaration written
+  over several lines, printed on one) keeps the last at its end if it ended a line of code, and
+  puts the others on lines of their own before it. Comments are kept word for word, trailing spaces
+  aside, in their order.
+- formulas too long for a line are cut before their operators (:func:`printer.print_decl_lines`).
 - blank lines: one where the text had one or more between two declarations, comments or block
   items; none right after a `{` or before a `}`.
 - the grouping of parameters: `param a = 1, b = 2` stays one line, unless a comment stands between
@@ -88,6 +90,7 @@ class _Line:
     opens: bool = False  # a block's first line, ending in `{`
     closes: bool = False  # a block's `}`
     continues: bool = False  # the next part of a formula cut over several lines
+    header: _Line | None = None  # a `}` of a block written on one line: the block's first line
     end: int = 0  # offset after the source's last character of code of this line
     before: list[Comment] = field(default_factory=list)
     trailing: list[Comment] = field(default_factory=list)
@@ -170,10 +173,12 @@ def _lines(tree: ast.Ruleset, text: str, code: str, found: list[Comment]) -> lis
         else:
             assert len(printed) == len(anchors) + 2, printed
             assert code[end - 1] == "}", code[start:end]
-            lines.append(_Line(start, 0, printed[0], opens=True))
+            header = _Line(start, 0, printed[0], opens=True)
+            lines.append(header)
             for anchor, item in zip(anchors, printed[1:-1], strict=True):
                 lines.append(_Line(anchor, 2, item.removeprefix("  ")))
-            lines.append(_Line(end - 1, 0, "}", closes=True))
+            one_line = "\n" not in text[start:end]  # a comment after it is about the whole block
+            lines.append(_Line(end - 1, 0, "}", closes=True, header=header if one_line else None))
         i += 1
     for this, following in zip(lines, [*lines[1:], None], strict=True):
         stop = following.anchor if following is not None else len(code)
@@ -194,7 +199,8 @@ def _place(lines: list[_Line], found: list[Comment]) -> list[Comment]:
     at_end = []
     for c in found:
         if c.after_code is not None:
-            lines[bisect_right(anchors, c.after_code) - 1].trailing.append(c)
+            line = lines[bisect_right(anchors, c.after_code) - 1]
+            (line.header or line).trailing.append(c)
             continue
         k = bisect_right(anchors, c.start) - 1  # the last line starting before the comment
         if k >= 0 and c.start < lines[k].end:
