@@ -2,9 +2,9 @@
 
 :func:`write_report` writes verdicts.json (LANGUAGE.md §7), log.jsonl, trajectories.png (the
 paper's Fig. 11), monitors.png (Fig. 12), consensus.png and report.html, a self-contained page
-with all of them that explains every verdict (docs/REPORT.md), and marks the folder as rulec's (:data:`~rulec.report.folders.MARKER`); it
-writes into no other non-empty folder. One run always gives byte-identical files. Importing this
-package does not import matplotlib; plotting does.
+with all of them that explains every verdict (docs/REPORT.md), and marks the folder as rulec's
+(:data:`~rulec.report.folders.MARKER`); it writes into no other non-empty folder. One run always
+gives byte-identical files. Importing this package does not import matplotlib; plotting does.
 """
 
 from __future__ import annotations
