@@ -566,3 +566,56 @@ def test_message_faults_are_in_the_why_panels(tmp_path: Path) -> None:
     )
     assert unescape(expected) in unescape(panel)
     assert "<th>Message faults</th>" in page and "A4 in 4 periods from period 30 (60 s)" in page
+
+
+def test_a_long_run_gives_a_bounded_page_whose_links_all_resolve() -> None:
+    """Random verdicts over many periods: every flagged period is in the findings and has a
+    panel to link to, but the page stays within a few megabytes."""
+    from rulec.report import explain_html
+
+    rng = np.random.default_rng(7)
+    periods, names = 1500, tuple(f"R{i}" for i in range(8))
+    choices = ("cooperative", "uncertain", "misbehaving", "unobserved")
+    monitors = {}
+    for o in names:
+        for t in names:
+            if o != t:
+                verdicts = tuple(
+                    str(v) for v in rng.choice(choices, periods, p=[0.6, 0.3, 0.05, 0.05])
+                )
+                cand = rng.random((periods, 2)) < 0.7
+                monitors[(o, t)] = MonitorTrace(
+                    o,
+                    t,
+                    verdicts,
+                    cand,
+                    np.where(cand, rng.random((periods, 2)) * 2 * ACCURACY, np.nan),
+                    np.zeros(periods, dtype=bool),
+                    np.full((periods, 2, 2, 2), np.nan),
+                    np.zeros((periods, 2, 2)),
+                )
+    result = dataclasses.replace(
+        make_result(),
+        names=names,
+        types=("uav",) * len(names),
+        positions=np.zeros((periods + 1, len(names), 2)),
+        modes=rng.integers(0, 2, (periods, len(names))),
+        goals=(None,) * len(names),
+        monitors=monitors,
+        consensus=(),
+        log=(),
+        substeps=1,
+    )
+    page = render_html(result, dict.fromkeys(("trajectories", "monitors", "consensus"), b"x"), 1.0)
+    assert len(page) < 12_000_000
+    flagged = {
+        (t, k)
+        for (o, t), m in monitors.items()
+        for k, v in enumerate(m.verdicts)
+        if v == "misbehaving"
+    }
+    ids = set(re.findall(r'id="([^"]*)"', page))
+    assert {f"why-{t}-{k}" for t, k in flagged} <= ids
+    assert all(h[1:] in ids for h in re.findall(r'href="([^"]*)"', page))
+    assert f"The first {explain_html.MAX_FLAGGED} of " in page
+    assert "of 8 are shown, the flagged and misbehaving ones first" in page

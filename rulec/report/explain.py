@@ -152,10 +152,14 @@ def explain(
             continue
         run: list[tuple[int, tuple[View, ...]]] = []
         for k in range(result.periods):
-            views = tuple(_view(result, t, k) for t in traces if t.verdicts[k] != "unobserved")
-            verdicts = {v.verdict for v in views}
+            verdicts = {t.verdicts[k] for t in traces}
             flagged = FLAGGED in verdicts
             keep = flagged or (include_uncertain and UNCERTAIN in verdicts)
+            views = (
+                tuple(_view(result, t, k) for t in traces if t.verdicts[k] != "unobserved")
+                if keep
+                else ()
+            )
             if run and (not keep or flagged or not _same(run[-1], (k, views))):
                 out.append(_explanation(result, target, run, accuracy))
                 run = []

@@ -53,10 +53,13 @@ td.left { text-align: left; }
 .inside { color: #2e7d32; }
 .note { color: #555; font-size: 0.9em; }"""
 
-MAX_PANELS = 300
-"""Explanations of uncertain periods shown at most (every flagged period is explained)."""
-MAX_CELLS = 200_000
-"""Timeline cells drawn at most before only the flagged or misbehaving robots get one."""
+MAX_FLAGGED = 200
+"""Explanations of flagged periods shown at most (the findings list every one)."""
+MAX_PANELS = 200
+"""Explanations of uncertain periods shown at most."""
+MAX_CELLS = 50_000
+"""Timeline cells drawn at most (about 150 bytes each): past it, the flagged and misbehaving
+robots get a timeline first."""
 BIT = {True: ("1", "bit-1"), False: ("0", "bit-0"), None: ("?", "bit-unknown")}
 
 
@@ -111,14 +114,11 @@ def timelines(result: RunResult, explanations: Sequence[Explanation]) -> str:
     candidates (stripes in the modes' colours) on its verdict (the cell's colour), per period."""
     links = {(e.target, k): anchor(e.target, e.periods[0]) for e in explanations for k in e.periods}
     parts = [_legend(result)]
-    shown = list(result.names)
-    height = len(result.names) * 3 + len(result.monitors)
-    if height * result.periods > MAX_CELLS:
-        flagged = {e.target for e in explanations if e.flagged} | set(result.misbehaving)
-        shown = [n for n in result.names if n in flagged]
+    shown = _timeline_robots(result, explanations)
+    if len(shown) < len(result.names):
         parts.append(
-            f'<p class="note">The run is too long for a timeline of every robot: the '
-            f"{len(shown)} flagged or misbehaving ones are shown.</p>"
+            f'<p class="note">The run is too long for a timeline of every robot: {len(shown)} '
+            f"of {len(result.names)} are shown, the flagged and misbehaving ones first.</p>"
         )
     for i, target in enumerate(result.names):
         if target not in shown:
@@ -138,7 +138,7 @@ def timelines(result: RunResult, explanations: Sequence[Explanation]) -> str:
 
 def why_panels(result: RunResult, explanations: Sequence[Explanation]) -> str:
     """→ one folded panel per explanation, by target; the first of consecutive flagged periods
-    open. Every flagged period, and the first MAX_PANELS uncertain explanations."""
+    open. The first MAX_FLAGGED flagged and MAX_PANELS uncertain explanations."""
     if not explanations:
         return "<p>No period was flagged or left uncertain.</p>"
     parts = [
@@ -149,21 +149,26 @@ def why_panels(result: RunResult, explanations: Sequence[Explanation]) -> str:
         "consensus. "
         "<i>true</i> is the simulation's truth, which no observer sees.</p>"
     ]
+    flagged_ones = [e for e in explanations if e.flagged]
     uncertain = [e for e in explanations if not e.flagged]
-    kept = {id(e) for e in explanations if e.flagged} | {id(e) for e in uncertain[:MAX_PANELS]}
-    if len(uncertain) > MAX_PANELS:
-        parts.append(
-            f'<p class="note">The first {MAX_PANELS} of {len(uncertain)} explanations of '
-            "uncertain periods are shown; every flagged period is.</p>"
-        )
+    kept = {id(e) for e in flagged_ones[:MAX_FLAGGED]} | {id(e) for e in uncertain[:MAX_PANELS]}
+    for what, found, most in (
+        ("flagged", flagged_ones, MAX_FLAGGED),
+        ("uncertain", uncertain, MAX_PANELS),
+    ):
+        if len(found) > most:
+            parts.append(
+                f'<p class="note">The first {most} of {len(found)} explanations of {what} '
+                "periods are given in full; the others only by their heading.</p>"
+            )
     flagged = {(e.target, e.periods[0]) for e in explanations if e.flagged}
     for target in result.names:
-        mine = [e for e in explanations if e.target == target and id(e) in kept]
+        mine = [e for e in explanations if e.target == target]
         if mine:
             parts.append(f"<h3>{escape(target)}</h3>")
             for e in mine:
                 first = e.flagged and (target, e.periods[0] - 1) not in flagged
-                parts.append(_panel(result, e, opened=first))
+                parts.append(_panel(result, e, opened=first, full=id(e) in kept))
     return "\n".join(parts)
 
 
@@ -192,6 +197,22 @@ def _cell(periods: int) -> int:
 def _tick(cell: int) -> int:
     """A cell's width → the periods between labels on the timeline (a label is ~70 px)."""
     return next(t for t in (5, 10, 20, 50, 100, 200, 500, 1000, 10_000) if t * (cell + 1) >= 70)
+
+
+def _timeline_robots(result: RunResult, explanations: Sequence[Explanation]) -> list[str]:
+    """The robots that get a timeline: all, if their cells are at most MAX_CELLS; else the
+    flagged and misbehaving ones first, then the others, while the cells stay within it."""
+    flagged = {e.target for e in explanations if e.flagged} | set(result.misbehaving)
+    order = sorted(result.names, key=lambda n: (n not in flagged, result.names.index(n)))
+    shown: list[str] = []
+    cells = 0
+    for name in order:
+        rows = 3 + sum(1 for o in result.names if (o, name) in result.monitors)
+        if shown and cells + rows * result.periods > MAX_CELLS:
+            break
+        shown.append(name)
+        cells += rows * result.periods
+    return [n for n in result.names if n in shown]
 
 
 def _legend(result: RunResult) -> str:
@@ -271,7 +292,9 @@ def _observer_row(
 # --- why panels --------------------------------------------------------------------------------
 
 
-def _panel(result: RunResult, e: Explanation, opened: bool) -> str:
+def _panel(result: RunResult, e: Explanation, opened: bool, full: bool = True) -> str:
+    """An explanation → its panel; with ``full`` False, only its heading and one line (a run
+    with more explanations than are given in full)."""
     when_text = span(e.periods, result.period)
     if e.flagged:
         head = f"{when_text}: {e.target} flagged misbehaving by {_names(e.flagged_by)}"
@@ -279,13 +302,17 @@ def _panel(result: RunResult, e: Explanation, opened: bool) -> str:
         head = f"{when_text}: {e.target} uncertain to {_names(e.uncertain_to)}"
     css = "why flagged" if e.flagged else "why"
     is_open = " open" if opened else ""
-    body = [
-        f"<p>{escape(_summary(result, e))}</p>",
-        _truth(result, e),
-        _faults(result, e),
-        _subevents(result, e),
-        _candidates(result, e),
-    ]
+    body = (
+        [
+            f"<p>{escape(_summary(result, e))}</p>",
+            _truth(result, e),
+            _faults(result, e),
+            _subevents(result, e),
+            _candidates(result, e),
+        ]
+        if full
+        else ['<p class="note">Left out: the run has more such periods than are shown.</p>']
+    )
     return (
         f'<details class="{css}" id="{anchor(e.target, e.periods[0])}"{is_open}>'
         f"<summary>{escape(head)}</summary>\n" + "\n".join(body) + "\n</details>"
@@ -310,9 +337,9 @@ def _summary(result: RunResult, e: Explanation) -> str:
         bad = [v for v in views if v.verdict == FLAGGED]
         cands = _union(v.candidates for v in bad)
         dists = [d for v in bad for d in v.distances]
-        far = f"{min(dists):.2f}–{max(dists):.2f} m" if len(dists) > 1 else f"{dists[0]:.2f} m"
         if not dists:
-            return f"{_names(e.flagged_by)}: {held} left no mode possible."
+            return f"For {_names(e.flagged_by)}, {held} left no mode possible."
+        far = f"{min(dists):.2f}–{max(dists):.2f} m" if len(dists) > 1 else f"{dists[0]:.2f} m"
         only = "the only candidate" if len(cands) == 1 else "the candidates"
         s = (
             f"For {_names(e.flagged_by)}, {held} make {_names(cands)} {only}; "
