@@ -377,3 +377,12 @@ def test_a_robot_without_neighbours_drops_what_it_overhears() -> None:
     alone.deliver(sent.copies(np.arange(sent.size), np.zeros(sent.size, dtype=np.int64)))
     assert alone.counts["not a neighbour"] == sent.size == 1
     np.testing.assert_array_equal(alone.rows()[2], x)
+
+
+def test_the_protocol_names_each_robots_neighbours() -> None:
+    ids = ("a", "b", "c", "d")
+    p = Protocol(1, team="t")
+    x = np.zeros((2, 1), dtype=bool)
+    links = pair_links(ids, [("a", "b"), ("b", "c"), ("c", "d")])
+    p.start(0, ids, np.array([1, 2]), np.array([0, 3]), x, x, ["b", "c"], links, 4)
+    assert p.neighbours() == {"b": frozenset("ac"), "c": frozenset("bd")}

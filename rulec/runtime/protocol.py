@@ -778,6 +778,14 @@ class Protocol:
         """The rows' (x, w) now, for :meth:`note_changes`."""
         return self._x.copy(), self._w.copy()
 
+    def neighbours(self) -> dict[str, frozenset[str]]:
+        """Per robot here, the robots it hears in the period (its links), done or not: a
+        transport may drop a bundle from anyone else before decoding it."""
+        out: dict[str, set[str]] = {self.ids[int(r)]: set() for r in self._robots}
+        for a, b in zip(self._pa.tolist(), self._pb.tolist(), strict=True):
+            out[self.ids[a]].add(self.ids[b])
+        return {r: frozenset(ks) for r, ks in out.items()}
+
     def waiting(self) -> dict[str, set[str]]:
         """Per robot here that has not decided, the neighbours that have not said they are done
         and whose bundle of the current round has not arrived."""
