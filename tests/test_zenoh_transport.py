@@ -258,7 +258,8 @@ def test_the_transport_drops_own_old_and_malformed_and_holds_the_future() -> Non
         p = _protocol(5, ids, "a")
         sb.put(key("t", "consensus", 4, "b"), _bundle("b", 4, 0, [1, 0, 0]).encode())  # old
         sb.put(key("t", "consensus", 5, "b"), b"\x00not a bundle")  # malformed
-        sb.put(key("t", "consensus", 5, "x"), _bundle("b", 5, 0, [1, 1, 1]).encode())  # key lies
+        sb.put(key("t", "consensus", 5, "b"), _bundle("c", 5, 0, [1, 1, 1]).encode())  # key lies
+        sb.put(key("t", "consensus", 5, "c"), _bundle("c", 5, 0, [1, 1, 1]).encode())  # not heard
         sb.put(key("t", "consensus", 6, "b"), _bundle("b", 6, 0, [0, 0, 1]).encode())  # future
         sb.put(key("t", "consensus", 5, "b"), _bundle("b", 5, 0, [0, 1, 0]).encode())  # now
         t0 = time.monotonic()
@@ -266,7 +267,7 @@ def test_the_transport_drops_own_old_and_malformed_and_holds_the_future() -> Non
         assert time.monotonic() - t0 < TIMEOUT  # ended when b was heard, not at the deadline
         assert [(m.ids[int(s)], int(m.period)) for m in got for s in m.sender] == [("b", 5)]
         c = ta.counts
-        assert (c["old period"], c["malformed"], c["held"]) == (1, 2, 1)
+        assert (c["old period"], c["malformed"], c["held"], c["not a neighbour"]) == (1, 2, 1, 1)
         # the next period: the held bundle is delivered without waiting for anything new
         _until_heard(sa, sa)  # a's own puts of period 5 have come back by now
         assert ta.counts.get("own", 0) >= 1

@@ -228,7 +228,9 @@ class ZenohTransport:
         self._counts: dict[str, int] = {}
         self._owned = False
         self._inbox: Inbox | None = None
-        self._held: list[Bundle] = []
+        self._held: list[Bundle] = []  # of this period, for a later round
+        self._early: list[tuple[str, bytes]] = []  # of a later period, not decoded yet
+        self._hearing: tuple[tuple[int, int], frozenset[str]] | None = None
         self._own = 0  # own puts dropped by closed inboxes
         self._prefix = key(team, "consensus") + "/"
 
@@ -285,13 +287,15 @@ class ZenohTransport:
     def exchange(self, round: int, outgoing: Messages, protocol: Protocol) -> Delivery:
         """Send this round's bundles, then gather the bundles for the robots here until none
         waits for a neighbour or the round's deadline passes; each bundle is addressed to every
-        robot here but its sender (the protocol drops those from robots that are not
-        neighbours). The bundles of the robots here reach the others here at once; their
-        copies that the session hears are dropped (``own``)."""
+        robot here that hears its sender (``Protocol.neighbours``; a bundle from anyone else is
+        dropped by its key, before decoding: ``not a neighbour``). The bundles of the robots
+        here reach the others here at once; their copies that the session hears are dropped
+        (``own``)."""
         from rulec.runtime.protocol import Delivery, Messages
 
         inbox = self._require()
         period = protocol.period
+        heard = self._heard_by(protocol)
         local = outgoing.bundles()  # heard at once by the other robots here
         for bundle in local:
             self._put(bundle)
@@ -305,30 +309,25 @@ class ZenohTransport:
             else:
                 (got if b.period == period and b.round <= round else keep).append(b)
         self._held = keep
+        early, self._early = self._early, []
+        for raw in early:  # held from earlier periods, undecoded
+            due = self._sort(raw, period, round, heard, False)
+            if due is not None:
+                got.append(due)
         wanted = _heard(wanted, got, round)
         while True:
             left = deadline - self.clock()
-            item = inbox.get(0 if not wanted else left)
-            if item is None:
+            sample = inbox.get(0 if not wanted else left)
+            if sample is None:
                 if wanted and left <= 0:
                     self._count("rounds ended at the deadline")
                 if not wanted or left <= 0:
                     break
                 continue
-            decoded = self._decode(*item)
-            if decoded is None:
-                continue
-            b = decoded
-            if b.period < period:
-                self._count("old period")
-            elif b.period > period or b.round > round:
-                self._held.append(b)
-                self._count("held")
-            else:
-                if b.round < round:
-                    self._count("late")
-                got.append(b)
-                wanted = _heard(wanted, [b], round)
+            now = self._sort(sample, period, round, heard, True)
+            if now is not None:
+                got.append(now)
+                wanted = _heard(wanted, [now], round)
         out = Delivery()
         for r in self.robots:
             if r not in protocol.ids:
@@ -346,6 +345,48 @@ class ZenohTransport:
         if self._inbox is None:
             raise RuntimeError("use a ZenohTransport in a `with` block: it declares a subscriber")
         return self._inbox
+
+    def _heard_by(self, protocol: Protocol) -> frozenset[str]:
+        """The senders the robots here hear in the protocol's period (cached per period)."""
+        tag = (id(protocol), protocol.period)
+        if self._hearing is None or self._hearing[0] != tag:
+            names = frozenset().union(*protocol.neighbours().values())
+            self._hearing = (tag, names)
+        return self._hearing[1]
+
+    def _sort(
+        self, item: tuple[str, bytes], period: int, round: int, heard: frozenset[str], new: bool
+    ) -> Bundle | None:
+        """A sample → its bundle if it is due in this round of this period; otherwise it is
+        dropped (an earlier period, a sender no robot here hears, a malformed payload) or held
+        (a later period, undecoded; a later round), and counted (``held`` once, when new)."""
+        k, payload = item
+        per, _, sender = k[len(self._prefix) :].partition("/")
+        if not (k.startswith(self._prefix) and per.isdigit() and sender):
+            self._count("malformed")
+            return None
+        if int(per) < period:
+            self._count("old period")
+            return None
+        if int(per) > period:
+            self._early.append(item)
+            if new:
+                self._count("held")
+            return None
+        if sender not in heard:
+            self._count("not a neighbour")
+            return None
+        b = self._decode(k, payload)
+        if b is None:
+            return None
+        if b.round > round:
+            self._held.append(b)
+            if new:
+                self._count("held")
+            return None
+        if b.round < round:
+            self._count("late")
+        return b
 
     def _decode(self, k: str, payload: bytes) -> Bundle | None:
         """A sample → its bundle; None (counted) for a payload that does not decode, or whose
