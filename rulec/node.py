@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import signal
 import sys
 import time
@@ -44,7 +45,9 @@ from rulec.runtime.zenoh_transport import (
 
 __all__ = ["END", "NodeError", "NodeOptions", "RobotMonitor", "Stopped", "run_node"]
 
-HELLO_EVERY = 0.1  # seconds between hellos while a node waits for its first period
+HELLO_EVERY = 0.1  # seconds between looks at the hellos while a node waits for its first period
+HELLO_CHANGED = 0.2  # at most this often a hello when what a node has heard changes
+HELLO_REPEAT = 1.0  # and this often regardless
 POLL = 0.2  # seconds between checks for a stop while waiting for data
 
 
@@ -346,21 +349,30 @@ def _zenoh_frames(source: ZenohSource, hello: Hello, options: NodeOptions) -> It
 
 class Hello:
     """Readiness: a node puts ``{"id", "heard", "world"}`` on ``rulec/<team>/hello/<id>`` and
-    records the hellos of the others."""
+    records the hellos of the others. It says hello again when what it has heard changes (at
+    most every :data:`HELLO_CHANGED` seconds) and otherwise every :data:`HELLO_REPEAT` seconds,
+    so that a team of n robots forms in O(n²) messages, not O(n²) every tenth of a second."""
 
     def __init__(self, session: Any, team: str, robot: str) -> None:
         self.session, self.team, self.robot = session, team, robot
         self.heard: dict[str, set[str]] = {}  # id → the ids it has heard
         self.inbox = Inbox(session, key(team, "hello", "*"), lambda k: k.endswith("/" + robot))
+        self._said: tuple[tuple[str, ...], bool] | None = None
+        self._when = -math.inf
 
-    def say(self, world: bool = False) -> None:
+    def say(self, world: bool = False, force: bool = False) -> None:
         for _, payload in self.inbox.drain():
             message = _json(payload)
             who, heard = message.get("id"), message.get("heard", [])
             if isinstance(who, str) and isinstance(heard, list):
                 self.heard[who] = {str(h) for h in heard}
-        message = {"id": self.robot, "heard": sorted(self.heard), "world": world}
+        state = (tuple(sorted(self.heard)), world)
+        since = time.monotonic() - self._when
+        if not (force or since >= HELLO_REPEAT or (state != self._said and since >= HELLO_CHANGED)):
+            return
+        message = {"id": self.robot, "heard": list(state[0]), "world": world}
         self.session.put(key(self.team, "hello", self.robot), json.dumps(message))
+        self._said, self._when = state, time.monotonic()
 
     def wait(self, peers: Sequence[str], timeout: float) -> None:
         """Say hello until every peer has been heard and has heard this robot; NodeError after
@@ -369,7 +381,7 @@ class Hello:
         while True:
             self.say()
             if all(self.robot in self.heard.get(p, set()) for p in peers):
-                self.say()  # once more, so that the last peer hears that it was heard
+                self.say(force=True)  # once more: the last peer hears that it was heard
                 return
             if time.monotonic() > end:
                 missing = [p for p in peers if self.robot not in self.heard.get(p, set())]

@@ -62,6 +62,7 @@ __all__ = ["NetworkOptions", "NetworkRunError", "free_ports", "simulate_networke
 Bool = NDArray[np.bool_]
 TEAM = "sim"
 TAIL = 2000  # characters of a failed node's error output shown
+WORLD_HELLO = 0.25  # seconds between the world's hellos while the nodes gather
 
 
 class NetworkRunError(Exception):
@@ -302,8 +303,11 @@ def _wait_ready(
     want = set(names)
     end = time.monotonic() + net.start
     control = key(net.team, "control")
+    said = -math.inf
     while True:
-        session.put(control, json.dumps({"hello": True}))
+        if time.monotonic() - said >= WORLD_HELLO:
+            session.put(control, json.dumps({"hello": True}))
+            said = time.monotonic()
         for _, payload in hellos.drain():
             try:
                 m = json.loads(payload.decode("utf-8"))
