@@ -9,7 +9,9 @@ processes, and a simulated period end to end.
    protocol (`rulec.runtime.protocol`) over `ZenohTransport` on tcp/127.0.0.1, κ = 8, a random
    geometric graph of mean degree about 5, each robot observing its neighbours: the median time
    of a round (an exchange: put a bundle, wait for the neighbours') and its ratio to the round
-   trip, over PERIODS periods (default 10) started together by a coordinator;
+   trip, over PERIODS periods (default 10) started together by a coordinator, and the CPU time
+   a node spends per round (protocol and transport: what bounds a round when the processes
+   outnumber the cores);
 3. a period of `rulec simulate --transport zenoh scenarios/example1_relay.toml` end to end (the
    world moves and senses, puts the observations, every node senses, agrees, judges and puts its
    verdicts back), median, against the same period in process.
@@ -159,10 +161,10 @@ def node(robot: str, n: int, listen: str, coordinator: str) -> None:
             p = Protocol(KAPPA, team=TEAM)
             p.start(k, ids, obs, tgt, x, V, [robot], MatrixLinks(A), n)
             timed = Timed(tr)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             run_period(p, timed)  # type: ignore[arg-type]
-            took = time.perf_counter() - t0
-            result = {"id": robot, "k": k, "rounds": timed.times, "seconds": took}
+            took, cpu = time.perf_counter() - t0, time.process_time() - c0
+            result = {"id": robot, "k": k, "rounds": timed.times, "seconds": took, "cpu": cpu}
             s.put(key(TEAM, "verdicts", robot), json.dumps(result))
         hello.close()
         control.close()
@@ -180,6 +182,7 @@ def team_rounds(n: int, periods: int) -> dict[str, float]:
     later: list[float] = []
     whole: list[float] = []
     counts: list[int] = []
+    cpu: list[float] = []
     with tempfile.TemporaryDirectory() as tmp, open_session(Endpoints((here,))) as s:
         hellos = Inbox(s, key(TEAM, "hello", "*"))
         results = Inbox(s, key(TEAM, "verdicts", "*"))
@@ -204,6 +207,7 @@ def team_rounds(n: int, periods: int) -> dict[str, float]:
                     if time.monotonic() > end:
                         raise RuntimeError(f"period {k}: {n - len(got)} nodes did not answer")
                 for m in got.values():
+                    cpu.append(m["cpu"] / max(1, len(m["rounds"])))
                     rounds += m["rounds"]
                     later += m["rounds"][1:]
                     whole.append(m["seconds"])
@@ -218,6 +222,7 @@ def team_rounds(n: int, periods: int) -> dict[str, float]:
         "period": statistics.median(whole),
         "rounds": statistics.median(counts),
         "start": started,
+        "cpu": statistics.median(cpu),
     }
 
 
@@ -257,7 +262,7 @@ def main(argv: list[str]) -> None:
             f"{n:3d} nodes: round {r['round'] * 1e3:.2f} ms ({r['round'] / rtt:.1f}× the round "
             f"trip), after a period's first {r['later'] * 1e3:.2f} ms "
             f"({r['later'] / rtt:.1f}×); {r['rounds']:.0f} rounds, period {r['period'] * 1e3:.1f} "
-            f"ms; started in {r['start']:.1f} s"
+            f"ms; a node's CPU per round {r['cpu'] * 1e3:.2f} ms; started in {r['start']:.1f} s"
         )
     zenoh_s, here_s = period_latency()
     print(
