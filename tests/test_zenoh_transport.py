@@ -87,8 +87,8 @@ def _until_heard(sender: Any, receiver: Any, timeout: float = 10.0) -> None:
 
 
 def test_keys_have_one_chunk_per_name() -> None:
-    assert key("t", "consensus", 3, "A1") == "rulec/t/consensus/3/A1"
-    assert key("t", "consensus", "*", "*") == "rulec/t/consensus/*/*"
+    assert key("t", "consensus", 3, "A1", "B2") == "rulec/t/consensus/3/A1/B2"
+    assert key("t", "consensus", "*", "*", "B2") == "rulec/t/consensus/*/*/B2"
     assert key("team-1", "verdicts", "uav_7.b") == "rulec/team-1/verdicts/uav_7.b"
     for bad in ("a/b", "a*", "", " x", "$x", "a#b", "a?b", "a b"):
         with pytest.raises(ValueError, match="key chunk"):
@@ -256,21 +256,26 @@ def test_the_transport_drops_own_old_and_malformed_and_holds_the_future() -> Non
     ):
         _until_heard(sb, sa)
         p = _protocol(5, ids, "a")
-        sb.put(key("t", "consensus", 4, "b"), _bundle("b", 4, 0, [1, 0, 0]).encode())  # old
-        sb.put(key("t", "consensus", 5, "b"), b"\x00not a bundle")  # malformed
-        sb.put(key("t", "consensus", 5, "b"), _bundle("c", 5, 0, [1, 1, 1]).encode())  # key lies
-        sb.put(key("t", "consensus", 5, "c"), _bundle("c", 5, 0, [1, 1, 1]).encode())  # not heard
-        sb.put(key("t", "consensus", 6, "b"), _bundle("b", 6, 0, [0, 0, 1]).encode())  # future
-        sb.put(key("t", "consensus", 5, "b"), _bundle("b", 5, 0, [0, 1, 0]).encode())  # now
+
+        def put(period: int, sender: str, payload: bytes, receiver: str = "a") -> None:
+            sb.put(key("t", "consensus", period, sender, receiver), payload)
+
+        put(4, "b", _bundle("b", 4, 0, [1, 0, 0]).encode())  # old
+        put(5, "b", b"\x00not a bundle")  # malformed
+        put(5, "b", _bundle("c", 5, 0, [1, 1, 1]).encode())  # the key lies
+        put(5, "c", _bundle("c", 5, 0, [1, 1, 1]).encode())  # a does not hear c
+        put(5, "b", _bundle("b", 5, 0, [1, 1, 1]).encode(), "c")  # for c, not heard here
+        put(5, "a", _bundle("a", 5, 0, [1, 1, 1]).encode())  # names a as its sender
+        put(6, "b", _bundle("b", 6, 0, [0, 0, 1]).encode())  # future
+        put(5, "b", _bundle("b", 5, 0, [0, 1, 0]).encode())  # now
         t0 = time.monotonic()
         got = ta.exchange(0, p.outgoing(), p).messages()
         assert time.monotonic() - t0 < TIMEOUT  # ended when b was heard, not at the deadline
         assert [(m.ids[int(s)], int(m.period)) for m in got for s in m.sender] == [("b", 5)]
         c = ta.counts
         assert (c["old period"], c["malformed"], c["held"], c["not a neighbour"]) == (1, 2, 1, 1)
+        assert c["own"] == 1 and c["bundles put"] == 1  # one put: to b, a's only neighbour
         # the next period: the held bundle is delivered without waiting for anything new
-        _until_heard(sa, sa)  # a's own puts of period 5 have come back by now
-        assert ta.counts.get("own", 0) >= 1
         p6 = _protocol(6, ids, "a")
         t0 = time.monotonic()
         got6 = ta.exchange(0, p6.outgoing(), p6).messages()
@@ -293,7 +298,7 @@ def test_late_bundles_are_delivered_and_silence_ends_at_the_deadline() -> None:
         assert ta.counts["rounds ended at the deadline"] == 1
         p.advance()
         # b's bundle of round 0, late, says it is done: delivered, and it ends the wait for b
-        sb.put(key("t", "consensus", 0, "b"), _bundle("b", 0, 0, [0, 1, 0], True).encode())
+        sb.put(key("t", "consensus", 0, "b", "a"), _bundle("b", 0, 0, [0, 1, 0], True).encode())
         got = ta.exchange(1, p.outgoing(), p)
         assert got.size == 1 and ta.counts["late"] == 1
         assert ta.counts["rounds ended at the deadline"] == 1

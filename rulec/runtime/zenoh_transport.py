@@ -6,12 +6,15 @@ router, multicast scouting off, explicit ``listen`` and ``connect`` endpoints
 (:class:`Endpoints`; docs/NETWORK.md). Everything a team says is under ``rulec/<team>/``
 (:func:`key`):
 
-- ``rulec/<team>/consensus/<period>/<sender>``: one :class:`~rulec.runtime.protocol.Bundle`
-  (``Bundle.encode()`` bytes) per robot and round. The period is in the key so that a tool, a
-  recorder or a router can select one period (``rulec/t/consensus/12/*``) without decoding
-  anything, and the sender so that a robot drops its own puts (a session hears them) before
-  decoding; the round is only in the bundle (rounds follow each other within milliseconds, and a
-  late bundle of the same period is still sound).
+- ``rulec/<team>/consensus/<period>/<sender>/<receiver>``: one
+  :class:`~rulec.runtime.protocol.Bundle` (``Bundle.encode()`` bytes) per robot, round and
+  neighbour. Each robot subscribes to ``…/consensus/*/*/<id>`` only, so Zenoh carries a bundle
+  to its receiver alone: a robot's traffic per round grows with its neighbours, not with the
+  team (a put on a key per sender would reach every robot of the team). The period comes first
+  so that a recorder or a router can select one period (``rulec/t/consensus/12/**``) without
+  decoding anything; the sender lets a receiver drop a bundle from a robot it does not hear
+  before decoding it. The round is only in the bundle (rounds follow each other within
+  milliseconds, and a late bundle of the same period is still sound).
 - ``rulec/<team>/observations/<id>``, ``rulec/<team>/verdicts/<id>``: what a robot measures (from
   a world or an autopilot bridge) and what it concludes (:mod:`rulec.runtime.frames`);
 - ``rulec/<team>/hello/<id>``, ``rulec/<team>/control``: readiness and the end of a run.
@@ -79,9 +82,9 @@ def check_chunk(name: str, what: str) -> str:
 
 
 def key(team: str, kind: str, *chunks: object) -> str:
-    """``rulec/<team>/<kind>/<chunk>/…``: the key of a team's ``consensus`` (period, sender),
-    ``observations`` or ``verdicts`` (id), ``hello`` (id) or ``control``. A chunk ``*`` is the
-    wildcard of one chunk (for subscribers)."""
+    """``rulec/<team>/<kind>/<chunk>/…``: the key of a team's ``consensus`` (period, sender,
+    receiver), ``observations`` or ``verdicts`` (id), ``hello`` (id) or ``control``. A chunk
+    ``*`` is the wildcard of one chunk (for subscribers)."""
     parts = [ROOT, check_chunk(team, "team"), kind]
     for c in chunks:
         s = str(c)
@@ -163,12 +166,16 @@ class Inbox:
     them in ``skipped``."""
 
     def __init__(
-        self, session: zenoh.Session, key_expr: str, skip: Callable[[str], bool] | None = None
+        self,
+        session: zenoh.Session,
+        key_expr: str | Sequence[str],
+        skip: Callable[[str], bool] | None = None,
     ) -> None:
         self._queue: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
         self._skip = skip
         self.skipped = 0
-        self._subscriber = session.declare_subscriber(key_expr, self._put)
+        exprs = [key_expr] if isinstance(key_expr, str) else list(key_expr)
+        self._subscribers = [session.declare_subscriber(k, self._put) for k in exprs]
 
     def _put(self, sample: zenoh.Sample) -> None:
         k = str(sample.key_expr)
@@ -196,7 +203,9 @@ class Inbox:
             out.append(item)
 
     def close(self) -> None:
-        self._subscriber.undeclare()  # type: ignore[no-untyped-call]
+        for sub in self._subscribers:
+            sub.undeclare()  # type: ignore[no-untyped-call]
+        self._subscribers = []
 
 
 class ZenohTransport:
@@ -228,9 +237,9 @@ class ZenohTransport:
         self._counts: dict[str, int] = {}
         self._owned = False
         self._inbox: Inbox | None = None
-        self._held: list[Bundle] = []  # of this period, for a later round
+        self._held: list[tuple[str, Bundle]] = []  # (receiver, bundle) for a later round
         self._early: list[tuple[str, bytes]] = []  # of a later period, not decoded yet
-        self._hearing: tuple[tuple[int, int], frozenset[str]] | None = None
+        self._hearing: tuple[tuple[int, int], dict[str, frozenset[str]]] | None = None
         self._own = 0  # own puts dropped by closed inboxes
         self._prefix = key(team, "consensus") + "/"
 
@@ -251,9 +260,11 @@ class ZenohTransport:
             prefix = self._prefix
 
             def own(k: str) -> bool:
-                return k.startswith(prefix) and k.rsplit("/", 1)[-1] in mine
+                parts = k[len(prefix) :].split("/")
+                return len(parts) == 3 and parts[1] in mine
 
-            self._inbox = Inbox(self.session, key(self.team, "consensus", "*", "*"), own)
+            exprs = [key(self.team, "consensus", "*", "*", r) for r in self.robots]
+            self._inbox = Inbox(self.session, exprs, own)
         return self
 
     def __exit__(
@@ -265,7 +276,7 @@ class ZenohTransport:
         self.close()
 
     def close(self) -> None:
-        """Undeclare the subscriber (and close the session if this transport opened it)."""
+        """Undeclare the subscribers (and close the session if this transport opened it)."""
         if self._inbox is not None:
             self._inbox.close()
             self._own += self._inbox.skipped
@@ -275,43 +286,38 @@ class ZenohTransport:
 
     # --- the Transport interface -----------------------------------------------------------------
 
-    def send(self, outgoing: Messages) -> None:
-        """Put each bundle on ``rulec/<team>/consensus/<period>/<sender>``."""
-        for b in outgoing.bundles():
-            self._put(b)
-
-    def _put(self, b: Bundle) -> None:
-        self.session.put(key(self.team, "consensus", b.period, b.sender), b.encode())
-        self._count("bundles put")
-
     def exchange(self, round: int, outgoing: Messages, protocol: Protocol) -> Delivery:
-        """Send this round's bundles, then gather the bundles for the robots here until none
-        waits for a neighbour or the round's deadline passes; each bundle is addressed to every
-        robot here that hears its sender (``Protocol.neighbours``; a bundle from anyone else is
-        dropped by its key, before decoding: ``not a neighbour``). The bundles of the robots
-        here reach the others here at once; their copies that the session hears are dropped
-        (``own``)."""
+        """Send this round's bundles — one put per neighbour of the sender, on
+        ``rulec/<team>/consensus/<period>/<sender>/<receiver>``; a neighbour here gets it at
+        once — then gather the bundles addressed to the robots here until none waits for a
+        neighbour or the round's deadline passes."""
         from rulec.runtime.protocol import Delivery, Messages
 
         inbox = self._require()
         period = protocol.period
-        heard = self._heard_by(protocol)
-        local = outgoing.bundles()  # heard at once by the other robots here
-        for bundle in local:
-            self._put(bundle)
+        hears = self._hearing_of(protocol)
+        here = set(self.robots)
+        got: list[tuple[str, Bundle]] = []
+        for b in outgoing.bundles():
+            data = b.encode()
+            for q in sorted(hears.get(b.sender, ())):
+                if q in here:  # a neighbour in this process
+                    got.append((q, b))
+                else:
+                    self.session.put(key(self.team, "consensus", b.period, b.sender, q), data)
+                    self._count("bundles put")
         wanted = {(i, k) for i, ks in protocol.waiting().items() for k in ks}
         deadline = self.clock() + self.round_timeout
-        got: list[Bundle] = list(local)
-        keep: list[Bundle] = []
-        for b in self._held:  # held from earlier rounds: now due, still early, or too old
-            if b.period < period:
+        keep: list[tuple[str, Bundle]] = []
+        for rb in self._held:  # held from earlier rounds: now due, still early, or too old
+            if rb[1].period < period:
                 self._count("old period")
             else:
-                (got if b.period == period and b.round <= round else keep).append(b)
+                (got if rb[1].period == period and rb[1].round <= round else keep).append(rb)
         self._held = keep
         early, self._early = self._early, []
         for raw in early:  # held from earlier periods, undecoded
-            due = self._sort(raw, period, round, heard, False)
+            due = self._sort(raw, period, round, hears, False)
             if due is not None:
                 got.append(due)
         wanted = _heard(wanted, got, round)
@@ -324,7 +330,7 @@ class ZenohTransport:
                 if not wanted or left <= 0:
                     break
                 continue
-            now = self._sort(sample, period, round, heard, True)
+            now = self._sort(sample, period, round, hears, True)
             if now is not None:
                 got.append(now)
                 wanted = _heard(wanted, [now], round)
@@ -332,7 +338,7 @@ class ZenohTransport:
         for r in self.robots:
             if r not in protocol.ids:
                 continue
-            to_r = [b for b in got if b.sender != r]
+            to_r = [b for q, b in got if q == r]
             msgs, dropped = Messages.of(to_r, protocol.ids, period, protocol.kappa, r, self.team)
             for reason, n in dropped.items():
                 self._count(reason, n)
@@ -346,47 +352,54 @@ class ZenohTransport:
             raise RuntimeError("use a ZenohTransport in a `with` block: it declares a subscriber")
         return self._inbox
 
-    def _heard_by(self, protocol: Protocol) -> frozenset[str]:
-        """The senders the robots here hear in the protocol's period (cached per period)."""
+    def _hearing_of(self, protocol: Protocol) -> dict[str, frozenset[str]]:
+        """Per robot here, the robots it hears in the protocol's period (cached per period);
+        links are symmetric, so these are also the robots it sends to."""
         tag = (id(protocol), protocol.period)
         if self._hearing is None or self._hearing[0] != tag:
-            names = frozenset().union(*protocol.neighbours().values())
-            self._hearing = (tag, names)
+            self._hearing = (tag, protocol.neighbours())
         return self._hearing[1]
 
     def _sort(
-        self, item: tuple[str, bytes], period: int, round: int, heard: frozenset[str], new: bool
-    ) -> Bundle | None:
-        """A sample → its bundle if it is due in this round of this period; otherwise it is
-        dropped (an earlier period, a sender no robot here hears, a malformed payload) or held
-        (a later period, undecoded; a later round), and counted (``held`` once, when new)."""
+        self,
+        item: tuple[str, bytes],
+        period: int,
+        round: int,
+        hears: dict[str, frozenset[str]],
+        new: bool,
+    ) -> tuple[str, Bundle] | None:
+        """A sample → (its receiver here, its bundle) if it is due in this round of this period;
+        otherwise it is dropped (an earlier period, a sender its receiver does not hear, a
+        malformed payload) or held (a later period, undecoded; a later round), and counted
+        (``held`` once, when new)."""
         k, payload = item
-        per, _, sender = k[len(self._prefix) :].partition("/")
-        if not (k.startswith(self._prefix) and per.isdigit() and sender):
+        parts = k[len(self._prefix) :].split("/")
+        if not (k.startswith(self._prefix) and len(parts) == 3 and parts[0].isdigit()):
             self._count("malformed")
             return None
-        if int(per) < period:
+        per, sender, receiver = int(parts[0]), parts[1], parts[2]
+        if per < period:
             self._count("old period")
             return None
-        if int(per) > period:
+        if per > period:
             self._early.append(item)
             if new:
                 self._count("held")
             return None
-        if sender not in heard:
+        if sender not in hears.get(receiver, ()):
             self._count("not a neighbour")
             return None
         b = self._decode(k, payload)
         if b is None:
             return None
         if b.round > round:
-            self._held.append(b)
+            self._held.append((receiver, b))
             if new:
                 self._count("held")
             return None
         if b.round < round:
             self._count("late")
-        return b
+        return receiver, b
 
     def _decode(self, k: str, payload: bytes) -> Bundle | None:
         """A sample → its bundle; None (counted) for a payload that does not decode, or whose
@@ -398,7 +411,7 @@ class ZenohTransport:
         except MessageError:
             self._count("malformed")
             return None
-        if k != f"{self._prefix}{b.period}/{b.sender}" or b.team != self.team:
+        if not k.startswith(f"{self._prefix}{b.period}/{b.sender}/") or b.team != self.team:
             self._count("malformed")
             return None
         return b
@@ -408,8 +421,9 @@ class ZenohTransport:
 
     @property
     def counts(self) -> dict[str, int]:
-        """What the transport did and dropped, by reason: ``bundles put``, ``own`` (a robot's
-        own puts, heard by its session), ``held`` (early), ``late``, ``old period``,
+        """What the transport did and dropped, by reason: ``bundles put``, ``own`` (a bundle
+        that names a robot here as its sender), ``held`` (early), ``late``, ``old period``,
+        ``not a neighbour``,
         ``malformed``, ``rounds ended at the deadline``, and the protocol's reasons for the
         bundles it refused to address (``other team``, ``unknown sender``, …)."""
         out = dict(self._counts)
@@ -420,9 +434,9 @@ class ZenohTransport:
 
 
 def _heard(
-    wanted: set[tuple[str, str]], bundles: Iterable[Bundle], round: int
+    wanted: set[tuple[str, str]], bundles: Iterable[tuple[str, Bundle]], round: int
 ) -> set[tuple[str, str]]:
-    """(robot here, neighbour) pairs still waited for, after these bundles of the period: a
-    neighbour's bundle of this round, or its done bundle, ends the wait for it."""
-    came = {b.sender for b in bundles if b.round == round or b.done}
-    return {(i, k) for i, k in wanted if k not in came}
+    """(robot here, neighbour) pairs still waited for, after these (receiver, bundle) of the
+    period: a neighbour's bundle of this round, or its done bundle, ends the wait for it."""
+    came = {(q, b.sender) for q, b in bundles if b.round == round or b.done}
+    return wanted - came
