@@ -2,6 +2,7 @@
 
     python bench/bench_loss.py [--ruleset rulesets/planet.rules] [--runs N] [--seed S]
                                [--loss 0,0.1,0.2,0.3] [--jobs J]
+    python bench/bench_loss.py --scenario scenarios/example1_relay.toml [--seeds K] [--loss ...]
 
 Each level runs the same N random runs of ``rulec campaign`` (the same teams, noise and
 culprits: run i of seed S), the consensus of every period through a fault plan that loses each
@@ -10,6 +11,11 @@ manifested and detected misbehaviours, the detection rate, the latency (periods 
 deviation to the first `misbehaving` verdict by any observer), the runs whose detection came
 later than at 0 % loss, the share of judged (observer, target, period) verdicts that are
 `uncertain`, false alarms, and the share of bundle copies lost. Nothing is asserted.
+
+With ``--scenario``, one scenario instead, at each loss level with K fault seeds: per pair that
+flags a misbehaving target without faults, its detection latency (periods from its first
+`misbehaving` verdict without faults to its first with them; a pair that never flags counts as
+missed), and the share of `uncertain` verdicts.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import time
 from pathlib import Path
 
+from rulec.runtime.faults import FaultPlan
 from rulec.sim.campaign import CampaignResult, aggregate, run_campaign
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -66,6 +73,59 @@ def table(results: list[CampaignResult]) -> str:
     return "\n".join(lines)
 
 
+def scenario_table(path: str, levels: list[float], seeds: int) -> str:
+    """One scenario at several loss levels, ``seeds`` fault seeds each → a Markdown table."""
+    from dataclasses import replace
+
+    from rulec.sim.run import simulate
+    from rulec.sim.scenario import load_scenario
+
+    scenario, model = load_scenario(path)
+    base = simulate(scenario, model)
+    flagged = {
+        pair: trace.reputation[1]
+        for pair, trace in base.monitors.items()
+        if trace.reputation[0] == "misbehaving"
+    }
+    cols = (
+        "| loss | runs | pairs flagging without faults | flagged in the same period | later "
+        "(mean delay, periods) | never | uncertain verdicts |"
+    )
+    lines = [
+        f"{path}: {base.periods} periods; without faults "
+        + ", ".join(f"{o} flags {t} at {k}" for (o, t), k in sorted(flagged.items())),
+        "",
+        cols,
+        "|" + "---|" * (cols.count("|") - 1),
+    ]
+    period = base.period
+    for loss in levels:
+        same = later = never = 0
+        delays: list[int] = []
+        uncertain = judged = 0
+        for seed in range(seeds):
+            plan = FaultPlan(seed=seed, loss=loss, period=period)
+            run = simulate(replace(scenario, faults=plan), model)
+            for pair, k in flagged.items():
+                _, first = run.reputation(*pair)
+                if first is None:
+                    never += 1
+                elif k is not None and first > k:
+                    later += 1
+                    delays.append(first - k)
+                else:
+                    same += 1
+            for trace in run.monitors.values():
+                judged += sum(v != "unobserved" for v in trace.verdicts)
+                uncertain += sum(v == "uncertain" for v in trace.verdicts)
+        mean = f"{sum(delays) / len(delays):.1f}" if delays else "-"
+        lines.append(
+            f"| {100 * loss:.0f} % | {seeds} | {len(flagged)} | {same} | {later} ({mean}) "
+            f"| {never} | {100 * uncertain / max(judged, 1):.2f} % |"
+        )
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--ruleset", default=str(ROOT / "rulesets" / "planet.rules"))
@@ -73,10 +133,15 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--loss", default="0,0.1,0.2,0.3", help="loss levels, comma-separated")
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--scenario", default=None, help="one scenario file instead of a campaign")
+    ap.add_argument("--seeds", type=int, default=10, help="fault seeds per level (--scenario)")
     args = ap.parse_args()
     levels = [float(x) for x in args.loss.split(",")]
     if not levels or levels[0] != 0.0 or not all(0 <= x <= 1 for x in levels):
         ap.error("--loss: probabilities from 0 to 1, the first 0 (the level compared with)")
+    if args.scenario is not None:
+        print(scenario_table(args.scenario, levels, args.seeds))
+        return
     results = []
     t0 = time.perf_counter()
     for loss in levels:
