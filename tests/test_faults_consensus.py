@@ -264,6 +264,32 @@ def test_faults_applied_on_arrival_over_another_transport_are_the_same(
     assert lossy.counts == faulty.counts
 
 
+@PROPERTY
+@given(st.data())
+def test_over_a_late_network_a_copy_arrives_at_its_fate_or_when_it_comes(
+    data: st.DataObject,
+) -> None:
+    """FaultyTransport over a network that brings every copy one round late: a copy the plan
+    delays d rounds arrives in round r + max(d, 1); the rows are the replay of that schedule."""
+    team = data.draw(teams())
+    plan = data.draw(plans(team.n, 0))
+    network = LossyTransport(team.links, FaultPlan(delay=(1, 1)))
+    network.log = []
+    faulty = FaultyTransport(network, plan)
+    p = Protocol(team.v.shape[1])
+    p.start(0, team.ids, team.observer, team.target, team.x0, team.v, team.ids, team.links,
+            team.n)  # fmt: skip
+    run_period(p, faulty)
+    schedule = LossyTransport(team.links, plan)
+    schedule.log = []
+    for k, r, snd, rcv, _ in network.log:
+        fate = plan.fates(team.ids, k, r, snd, rcv)
+        schedule.log.append((k, r, snd, rcv, np.where(fate == LOST, LOST, np.maximum(fate, 1))))
+    x, known, decided = in_team_order(team, p)
+    rx, rknown = replay(team, schedule, decided)
+    assert np.array_equal(rx, x) and np.array_equal(rknown, known)
+
+
 def test_a_late_copy_is_dropped_at_the_end_of_its_period_not_delivered_in_the_next() -> None:
     """Two periods over one transport: a copy held past the end of period 0 never reaches
     period 1 (the protocol would drop it as old, and count it)."""
