@@ -171,7 +171,7 @@ def test_over_a_reliable_transport_the_result_is_the_fixed_point(team: Team) -> 
 def test_local_termination_alone_reaches_the_fixed_point_within_the_bound(team: Team) -> None:
     p = run_period(started(team), Local(team.links()))
     assert_fixed_point(p, team)
-    assert p.round <= max(team.n - 1, 0) + 1
+    assert p.round <= max(team.n - 1, 0)
     assert not p.settled
 
 
@@ -222,7 +222,7 @@ def test_whatever_is_lost_late_or_repeated_no_known_value_is_false(
     team: Team, data: st.DataObject
 ) -> None:
     p = run_period(started(team), Chaos(team, data))
-    assert p.done and p.round <= max(team.n - 1, 0) + 1
+    assert p.done and p.round <= max(team.n - 1, 0)
     _, tgt, x, known, decided = p.rows()
     truth = team.s[tgt - team.n]
     assert not (x & ~truth).any(), "a false 1"
@@ -309,6 +309,52 @@ def test_other_periods_duplicates_strangers_and_own_bundles_are_dropped_and_coun
                     np.zeros(0, bool))]  # fmt: skip
     _, dropped = Messages.of(other, team.ids, 0, team.kappa, "r0")
     assert dropped == {"other team": 1}
+
+
+def test_a_robot_at_its_bound_says_it_sends_no_more() -> None:
+    # A robot whose bound is reached flags its last bundle done, so that a neighbour with a
+    # larger bound (another roster size, another --max-rounds) does not wait for it.
+    team = Team(
+        2,
+        1,
+        1,
+        np.array([[False, True], [True, False]]),
+        np.ones((2, 1), dtype=bool),
+        np.zeros((2, 1, 1), dtype=bool),
+        np.zeros((1, 1), dtype=bool),
+        np.zeros((2, 1, 1), dtype=bool),
+    )
+    p = started(team, max_rounds=3)
+    flags = []
+    while not p.done:
+        out = p.outgoing()
+        flags.append(out.done.tolist())
+        p.deliver(Local(team.links()).exchange(p.round, out, p))
+        p.advance()
+    assert flags == [[False, False], [False, False], [True, True]]
+
+
+def test_wrong_sizes_and_indices_are_refused_or_dropped() -> None:
+    zeros = np.zeros((2, 1, 2), bool)
+    team = Team(2, 1, 2, np.array([[False, True], [True, False]]), np.ones((2, 1), bool),
+                zeros, np.zeros((1, 2), bool), zeros)  # fmt: skip
+    p = Protocol(2)
+    with pytest.raises(ValueError, match="indices of the 3 ids"):
+        p.start(0, team.ids, [0], [7], np.zeros((1, 2), bool), np.zeros((1, 2), bool),
+                team.ids[:2], team.links(), 2)  # fmt: skip
+    empty_other_kappa = Bundle("rulec", "r1", 0, 0, (), np.zeros((0, 5), bool),
+                               np.zeros((0, 5), bool), np.zeros(0, bool))  # fmt: skip
+    good = Bundle("rulec", "r1", 0, 0, ("t0",), np.zeros((1, 2), bool), np.zeros((1, 2), bool),
+                  np.zeros(1, bool))  # fmt: skip
+    got, dropped = Messages.of([empty_other_kappa, good], team.ids, 0, 2, "r0")
+    assert dropped == {"malformed": 1} and got.size == 1
+    none = Messages.empty(team.ids, 0, 0)
+    assert Messages.concat([none, none]).size == 0  # κ = 0 joins too
+    p = started(team)
+    out = p.outgoing()
+    r1 = out.sender.tolist().index(1)
+    p.deliver(out.copies([r1, r1], [0, 0]))  # the same bundle twice in one delivery
+    assert p.counts["duplicate"] == 1
 
 
 # --- the wire format ---------------------------------------------------------------------------

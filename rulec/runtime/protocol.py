@@ -335,7 +335,7 @@ class Messages:
                 reason = "old period"
             elif b.period > period:
                 reason = "future period"
-            elif b.kappa != kappa and b.targets:
+            elif b.kappa != kappa:
                 reason = "malformed"
             elif b.sender not in index:
                 reason = "unknown sender"
@@ -390,8 +390,8 @@ class Messages:
             cat("receiver"),
             np.concatenate([p.bundle + o for p, o in zip(parts, offsets, strict=True)]),
             cat("target"),
-            cat("x").reshape(-1, first.kappa),
-            cat("w").reshape(-1, first.kappa),
+            cat("x").reshape(sum(p.target.size for p in parts), first.kappa),
+            cat("w").reshape(sum(p.target.size for p in parts), first.kappa),
             cat("final"),
             first.team,
         )
@@ -534,6 +534,8 @@ class Protocol:
                 f"{vs.shape}; expected (R,), (R,), (R, {self.kappa}), (R, {self.kappa})"
             )
         valid = (obs >= 0) & (obs < n)
+        if np.any((tgt < 0) | (tgt >= n)) or np.any(~valid):
+            raise ValueError(f"rows: observer and target are indices of the {n} ids")
         mine = valid & (self._slot[np.where(valid, obs, 0)] >= 0) & (obs != tgt)
         key = obs[mine] * n + tgt[mine]
         order = np.argsort(key, kind="stable")
@@ -616,7 +618,8 @@ class Protocol:
             self.period,
             self._robots[send],
             np.full(send.size, self.round, dtype=np.int64),
-            self._done[send].copy(),
+            # done: no bundle follows, either every row is final or this is the last round
+            self._done[send] | (self.round >= self.bound - 1),
             np.full(send.size, -1, dtype=np.int64),
             bundle,
             self._tgt[rows],
@@ -673,7 +676,7 @@ class Protocol:
         gp = pair[good]
         self._got[gp, rnd[good]] = True
         self._heard[gp] = True
-        self._kdone[gp] |= sent.done[index[good]]
+        np.logical_or.at(self._kdone, gp, sent.done[index[good]])
         if np.bincount(gp, minlength=self._pa.size).max(initial=0) <= 1:
             self._last[gp] = np.maximum(self._last[gp], rnd[good])
         else:
