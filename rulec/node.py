@@ -102,6 +102,8 @@ class RobotMonitor:
     ) -> None:
         self.monitor, self.robot, self.team, self.max_rounds = monitor, robot, team, max_rounds
         self.kappa = len(monitor.core.REGIONS)
+        self.fates = np.zeros((0, 2), dtype=np.int64)  # the last period's sent copies
+        self.exchanges = 0  # the last period's rounds
 
     def register(self, agents: Mapping[str, Agent]) -> None:
         """Add the agents of a roster not registered yet."""
@@ -112,9 +114,10 @@ class RobotMonitor:
 
     def period(
         self, obs: Observations, neighbours: Sequence[str], transport: Any
-    ) -> tuple[PeriodVerdicts, dict[int, int], dict[str, int]]:
+    ) -> tuple[PeriodVerdicts, dict[int, int], dict[str, int], Any]:
         """The robot's observations of a period and the robots it hears → (its verdicts, the
-        consensus rounds per target, the protocol's counts)."""
+        consensus rounds per target, the protocol's counts, the round in which each verdict's
+        row was decided)."""
         from rulec.runtime.links import pair_links
         from rulec.runtime.protocol import Protocol
 
@@ -124,7 +127,20 @@ class RobotMonitor:
         agreed = mon.agree(
             mon.sense(obs), links, transport=transport, protocol=p, robots=[self.robot]
         )
-        return mon.judge(mon.candidates(agreed)), p.rounds(), dict(p.counts)
+        self.fates = np.array(getattr(transport, "sent_fates", []), dtype=np.int64).reshape(-1, 2)
+        self.exchanges = int(p.round)
+        if hasattr(transport, "end_period"):
+            transport.end_period()
+        v = mon.judge(mon.candidates(agreed))
+        r_obs, r_tgt, _, _, r_decided = p.rows()  # sorted by observer, then target
+        n = len(obs.ids)
+        decided = np.full(v.observer.size, -1, dtype=np.int64)
+        if r_obs.size:
+            keys, want = r_obs * n + r_tgt, v.observer * n + v.target
+            at = np.minimum(np.searchsorted(keys, want), keys.size - 1)
+            hit = keys[at] == want
+            decided[hit] = r_decided[at[hit]]
+        return v, p.rounds(), dict(p.counts), decided
 
 
 # --- sources -----------------------------------------------------------------------------------
@@ -298,7 +314,10 @@ def _loop(
             t0 = time.perf_counter()
             before = transport.counts
             robot.register(frame.agents)
-            v, rounds, counts = robot.period(frame.observations, frame.neighbours, transport)
+            transport.plan = frame.faults
+            v, rounds, counts, decided = robot.period(
+                frame.observations, frame.neighbours, transport
+            )
             after = transport.counts  # this period's, by reason
             counts = {
                 **counts,
@@ -309,7 +328,12 @@ def _loop(
                 },
             }
             seconds = time.perf_counter() - t0
-            session.put(verdict_key, verdicts_frame(me, v, rounds, counts, seconds))
+            session.put(
+                verdict_key,
+                verdicts_frame(
+                    me, v, rounds, counts, seconds, decided, robot.fates, robot.exchanges
+                ),
+            )
             log.write(json.dumps(_record(v, me, rounds, counts, seconds)) + "\n")
             log.flush()
         log.write(json.dumps({"robot": me, "stopped": reason}) + "\n")

@@ -173,15 +173,24 @@ def test_two_nodes_replaying_tracks_judge_as_rulec_replay(tmp_path: Path) -> Non
     assert sorted(want.values()).count("misbehaving") == 1
 
 
-def test_a_scenario_with_faults_is_refused_over_zenoh(tmp_path: Path) -> None:
+def test_a_faulty_network_over_zenoh_gives_the_in_process_verdicts() -> None:
+    """The lossy PLANET scenario (loss, delays, a partition, a crash) for its first 60 s: each
+    node applies the plan to the copies it receives, and the run is the in-process one, its
+    fault records included."""
+    from dataclasses import replace
+
+    from test_zenoh_simulate import assert_same_run
+
     from rulec.sim.networked import simulate_networked
+    from rulec.sim.run import simulate
     from rulec.sim.scenario import load_scenario
 
-    text = (ROOT / "scenarios" / "example1_relay.toml").read_text(encoding="utf-8")
-    text = text.replace('"../rulesets/', f'"{ROOT}/rulesets/')
-    path = tmp_path / "lossy.toml"
-    path.write_text(text + "\n[faults]\nloss = 0.2\n", encoding="utf-8")
-    scenario, model = load_scenario(path)
-    assert scenario.faults is not None
-    with pytest.raises(NetworkRunError, match=r"\[faults\] table is applied .* in process only"):
-        simulate_networked(scenario, model)
+    scenario, model = load_scenario(ROOT / "scenarios" / "planet_a2_fast_lossy.toml")
+    scenario = replace(scenario, duration=60.0)
+    here = simulate(scenario, model)
+    there = simulate_networked(scenario, model)
+    assert_same_run(here, there)
+    assert here.faults is not None and there.faults is not None
+    assert here.verdicts_json()["faults"] == there.verdicts_json()["faults"]
+    assert here.verdicts_json()["faults"]["lost"] > 0
+    assert any(f.down for f in here.faults)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -26,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rulec.runtime.faults import Crash, FaultPlan, Partition
 from rulec.runtime.monitor import Agent, Observations, PeriodVerdicts
 
 __all__ = [
@@ -35,6 +37,8 @@ __all__ = [
     "VerdictsFrame",
     "observations_frame",
     "pack",
+    "plan_json",
+    "plan_of",
     "read_observations",
     "read_verdicts",
     "rows_of",
@@ -140,6 +144,7 @@ class ObservationsFrame:
     observations: Observations
     neighbours: tuple[str, ...]
     agents: Mapping[str, Agent] = field(default_factory=dict)
+    faults: FaultPlan | None = None  # a simulator's plan of message faults, if any
 
 
 def rows_of(obs: Observations, observer: int) -> Observations:
@@ -181,9 +186,11 @@ def observations_frame(
     obs: Observations,
     neighbours: Sequence[str],
     agents: Mapping[str, Agent] | None = None,
+    faults: FaultPlan | None = None,
 ) -> bytes:
-    """A robot's observations of a period (only its rows are kept), the ids it hears, and the
-    roster (id → Agent) → the bytes of an ``observations`` frame."""
+    """A robot's observations of a period (only its rows are kept), the ids it hears, the
+    roster (id → Agent) and a simulator's fault plan → the bytes of an ``observations``
+    frame."""
     mine = rows_of(obs, obs.ids.index(robot)) if robot in obs.ids else None
     if mine is None:
         raise ValueError(f"robot {robot!r} is not among the period's ids")
@@ -205,6 +212,8 @@ def observations_frame(
         "finite": bool(mine.finite),
         "agents": roster,
     }
+    if faults is not None:
+        meta["faults"] = plan_json(faults)
     return pack(meta, arrays)
 
 
@@ -244,7 +253,55 @@ def read_observations(data: bytes) -> ObservationsFrame:
         raise FrameError(f"the frame's observations are not valid: {e}") from None
     if np.any(np.asarray(obs.observer) != ids.index(robot)):
         raise FrameError(f"the frame has rows of observers other than {robot!r}")
-    return ObservationsFrame(robot, obs, neighbours, agents)
+    plan = None if meta.get("faults") is None else plan_of(meta["faults"])
+    return ObservationsFrame(robot, obs, neighbours, agents, plan)
+
+
+def _end(t: float) -> float | None:
+    return None if math.isinf(t) else float(t)
+
+
+def plan_json(plan: FaultPlan) -> dict[str, Any]:
+    """A fault plan as JSON (an end at infinity as null)."""
+    return {
+        "seed": plan.seed,
+        "loss": plan.loss,
+        "delay": list(plan.delay),
+        "period": plan.period,
+        "partitions": [
+            {"groups": [sorted(g) for g in p.groups], "start": p.start, "end": _end(p.end)}
+            for p in plan.partitions
+        ],
+        "crashes": [{"robot": c.robot, "start": c.start, "end": _end(c.end)} for c in plan.crashes],
+    }
+
+
+def plan_of(data: Any) -> FaultPlan:
+    """JSON of :func:`plan_json` → the plan; FrameError if it is not one."""
+
+    def end(v: Any) -> float:
+        return math.inf if v is None else float(v)
+
+    try:
+        return FaultPlan(
+            seed=int(data["seed"]),
+            loss=float(data["loss"]),
+            delay=(int(data["delay"][0]), int(data["delay"][1])),
+            partitions=tuple(
+                Partition(
+                    tuple(frozenset(str(r) for r in g) for g in p["groups"]),
+                    float(p["start"]),
+                    end(p["end"]),
+                )
+                for p in data["partitions"]
+            ),
+            crashes=tuple(
+                Crash(str(c["robot"]), float(c["start"]), end(c["end"])) for c in data["crashes"]
+            ),
+            period=float(data["period"]),
+        )
+    except (KeyError, TypeError, ValueError, IndexError) as e:
+        raise FrameError(f"the frame's fault plan is not valid: {e}") from None
 
 
 # --- verdicts ----------------------------------------------------------------------------------
@@ -264,6 +321,9 @@ class VerdictsFrame:
     rounds: Mapping[int, int]
     counts: Mapping[str, int] = field(default_factory=dict)
     seconds: float = 0.0  # the wall time of the period at the robot
+    decided: NDArray[np.int64] | None = None  # (B,) the round each row was decided in
+    fates: NDArray[np.int64] | None = None  # (C, 2) (due round, delay) of the copies sent
+    exchanges: int = 0  # the rounds the robot ran
 
 
 def verdicts_frame(
@@ -272,13 +332,21 @@ def verdicts_frame(
     rounds: Mapping[int, int],
     counts: Mapping[str, int] | None = None,
     seconds: float = 0.0,
+    decided: NDArray[np.int64] | None = None,
+    fates: NDArray[np.int64] | None = None,
+    exchanges: int = 0,
 ) -> bytes:
-    """A robot's verdicts of a period → the bytes of a ``verdicts`` frame."""
+    """A robot's verdicts of a period (and the round each row was decided in) → the bytes of a
+    ``verdicts`` frame."""
     arrays: dict[str, NDArray[Any]] = {name: np.asarray(getattr(v, name)) for name in _VERDICTS}
     for name in _OPTIONAL:
         value = getattr(v, name)
         if value is not None:
             arrays[name] = np.asarray(value)
+    if decided is not None:
+        arrays["decided"] = np.asarray(decided, dtype=np.int64)
+    if fates is not None:
+        arrays["fates"] = np.asarray(fates, dtype=np.int64).reshape(-1, 2)
     meta = {
         "kind": "verdicts",
         "robot": robot,
@@ -287,6 +355,7 @@ def verdicts_frame(
         "rounds": {str(t): int(r) for t, r in rounds.items()},
         "counts": {str(c): int(n) for c, n in (counts or {}).items()},
         "seconds": float(seconds),
+        "exchanges": int(exchanges),
     }
     return pack(meta, arrays)
 
@@ -303,7 +372,7 @@ def read_verdicts(data: bytes) -> VerdictsFrame:
     except (TypeError, ValueError):
         raise FrameError("the frame's rounds or counts are not whole numbers") from None
     b = arrays["observer"].shape[0] if arrays["observer"].ndim == 1 else -1
-    present = [n for n in (*_VERDICTS, *_OPTIONAL) if n in arrays]
+    present = [n for n in (*_VERDICTS, *_OPTIONAL, "decided") if n in arrays]
     if b < 0 or any(arrays[name].shape[:1] != (b,) for name in present):
         raise FrameError("the frame's arrays do not have one row per pair")
 
@@ -336,4 +405,7 @@ def read_verdicts(data: bytes) -> VerdictsFrame:
         rounds,
         counts,
         float(seconds) if isinstance(seconds, int | float) else 0.0,
+        opt("decided", np.int64),
+        opt("fates", np.int64),
+        int(meta.get("exchanges", 0)) if isinstance(meta.get("exchanges", 0), int) else 0,
     )

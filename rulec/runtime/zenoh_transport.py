@@ -35,7 +35,7 @@ import json
 import queue
 import re
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING, Any, Self
 import zenoh
 
 if TYPE_CHECKING:
+    from rulec.runtime.faults import FaultPlan
     from rulec.runtime.protocol import Bundle, Delivery, Messages, Protocol
 
 __all__ = [
@@ -213,7 +214,10 @@ class ZenohTransport:
 
     Use as a context manager: it declares its subscriber on entry and undeclares it on exit (a
     transport opened with :meth:`open` owns its session and closes it too). ``round_timeout``:
-    the seconds a round waits for the neighbours' bundles; ``clock``: a monotonic clock.
+    the seconds a round waits for the neighbours' bundles; ``clock``: a monotonic clock;
+    ``plan``: a simulator's :class:`~rulec.runtime.faults.FaultPlan`, applied to every copy
+    received (lost, or due ``delay`` rounds later), as
+    :class:`~rulec.runtime.faults.LossyTransport` applies it in process.
     """
 
     reliable = False  # a robot never sees the whole team, so never a global fixed point
@@ -226,6 +230,7 @@ class ZenohTransport:
         *,
         round_timeout: float = DEFAULT_ROUND_TIMEOUT,
         clock: Callable[[], float] = time.monotonic,
+        plan: FaultPlan | None = None,
     ) -> None:
         if not round_timeout > 0:
             raise ValueError(f"round_timeout is {round_timeout}; a number of seconds > 0")
@@ -237,7 +242,14 @@ class ZenohTransport:
         self._counts: dict[str, int] = {}
         self._owned = False
         self._inbox: Inbox | None = None
-        self._held: list[tuple[str, Bundle]] = []  # (receiver, bundle) for a later round
+        self._held: list[tuple[int, str, Bundle]] = []  # (due round, receiver, bundle)
+        self._phys: dict[tuple[str, str], int] = {}  # (receiver, sender) → last round come
+        self._said_done: set[tuple[str, str]] = set()
+        self._phys_period = -1
+        self.plan: FaultPlan | None = plan
+        self.sent_fates: list[tuple[int, int]] = []
+        """With a plan: (due round, delay) of each copy sent since :meth:`end_period`, due -1
+        for a lost one."""
         self._early: list[tuple[str, bytes]] = []  # of a later period, not decoded yet
         self._hearing: tuple[tuple[int, int], dict[str, frozenset[str]]] | None = None
         self._own = 0  # own puts dropped by closed inboxes
@@ -295,32 +307,39 @@ class ZenohTransport:
 
         inbox = self._require()
         period = protocol.period
+        if period != self._phys_period:
+            self._phys, self._said_done, self._phys_period = {}, set(), period
         hears = self._hearing_of(protocol)
         here = set(self.robots)
         got: list[tuple[str, Bundle]] = []
         for b in outgoing.bundles():
             data = b.encode()
             for q in sorted(hears.get(b.sender, ())):
+                self._count("copies sent")
+                if self.plan is not None:  # the copy's fate, as the sender's side records it
+                    delay = self.plan.fate(b.period, b.round, b.sender, q)
+                    self.sent_fates.append((-1, 0) if delay is None else (b.round + delay, delay))
                 if q in here:  # a neighbour in this process
-                    got.append((q, b))
+                    self._arrive(q, b, round, got, True)
                 else:
                     self.session.put(key(self.team, "consensus", b.period, b.sender, q), data)
                     self._count("bundles put")
         wanted = {(i, k) for i, ks in protocol.waiting().items() for k in ks}
         deadline = self.clock() + self.round_timeout
-        keep: list[tuple[str, Bundle]] = []
-        for rb in self._held:  # held from earlier rounds: now due, still early, or too old
-            if rb[1].period < period:
+        keep: list[tuple[int, str, Bundle]] = []
+        for held in self._held:  # held from earlier rounds: now due, still early, or too old
+            due, q, b = held
+            if b.period < period:
                 self._count("old period")
+            elif b.period == period and due <= round:
+                self._deliver(q, b, round, due, got)
             else:
-                (got if rb[1].period == period and rb[1].round <= round else keep).append(rb)
+                keep.append(held)
         self._held = keep
         early, self._early = self._early, []
         for raw in early:  # held from earlier periods, undecoded
-            due = self._sort(raw, period, round, hears, False)
-            if due is not None:
-                got.append(due)
-        wanted = _heard(wanted, got, round)
+            self._sort(raw, period, round, hears, False, got)
+        wanted = self._still(wanted, round)
         while True:
             left = deadline - self.clock()
             sample = inbox.get(0 if not wanted else left)
@@ -330,10 +349,8 @@ class ZenohTransport:
                 if not wanted or left <= 0:
                     break
                 continue
-            now = self._sort(sample, period, round, hears, True)
-            if now is not None:
-                got.append(now)
-                wanted = _heard(wanted, [now], round)
+            self._sort(sample, period, round, hears, True, got)
+            wanted = self._still(wanted, round)
         out = Delivery()
         for r in self.robots:
             if r not in protocol.ids:
@@ -346,6 +363,16 @@ class ZenohTransport:
         return out
 
     # --- internals -------------------------------------------------------------------------------
+
+    def end_period(self) -> int:
+        """The period is over here: drop the copies held for a later round of it (counted as
+        ``held past the period``) and forget :attr:`sent_fates` → how many were dropped."""
+        self.sent_fates = []
+        late = [h for h in self._held if h[2].period <= self._phys_period]
+        self._held = [h for h in self._held if h[2].period > self._phys_period]
+        if late:
+            self._count("held past the period", len(late))
+        return len(late)
 
     def _require(self) -> Inbox:
         if self._inbox is None:
@@ -367,39 +394,79 @@ class ZenohTransport:
         round: int,
         hears: dict[str, frozenset[str]],
         new: bool,
-    ) -> tuple[str, Bundle] | None:
-        """A sample → (its receiver here, its bundle) if it is due in this round of this period;
-        otherwise it is dropped (an earlier period, a sender its receiver does not hear, a
-        malformed payload) or held (a later period, undecoded; a later round), and counted
-        (``held`` once, when new)."""
+        got: list[tuple[str, Bundle]],
+    ) -> None:
+        """A sample → (its receiver here, its bundle) appended to ``got`` if it is due in this
+        round of this period; otherwise it is dropped (an earlier period, a sender its receiver
+        does not hear, a malformed payload) or held (a later period, undecoded; a later round),
+        and counted (``held`` once, when new)."""
         k, payload = item
         parts = k[len(self._prefix) :].split("/")
         if not (k.startswith(self._prefix) and len(parts) == 3 and parts[0].isdigit()):
             self._count("malformed")
-            return None
+            return
         per, sender, receiver = int(parts[0]), parts[1], parts[2]
         if per < period:
             self._count("old period")
-            return None
+            return
         if per > period:
             self._early.append(item)
             if new:
                 self._count("held")
-            return None
+            return
         if sender not in hears.get(receiver, ()):
             self._count("not a neighbour")
-            return None
+            return
         b = self._decode(k, payload)
-        if b is None:
-            return None
-        if b.round > round:
-            self._held.append((receiver, b))
+        if b is not None:
+            self._arrive(receiver, b, round, got, new)
+
+    def _arrive(
+        self, receiver: str, b: Bundle, round: int, got: list[tuple[str, Bundle]], new: bool
+    ) -> None:
+        """A copy of this period for a robot here: noted as come, then through the fault plan
+        (if any: lost, or due some rounds later), then due now (into ``got``) or held."""
+        pair = (receiver, b.sender)
+        self._phys[pair] = max(self._phys.get(pair, -1), b.round)
+        if b.done:
+            self._said_done.add(pair)
+        due = b.round
+        if self.plan is not None:
+            delay = self.plan.fate(b.period, b.round, b.sender, receiver)
+            if delay is None:
+                self._count("lost by the plan")
+                return
+            if delay:
+                self._count("delayed by the plan")
+            due += delay
+        if due > round:
+            self._held.append((due, receiver, b))
             if new:
                 self._count("held")
-            return None
-        if b.round < round:
+            return
+        self._deliver(receiver, b, round, due, got)
+
+    def _deliver(
+        self, receiver: str, b: Bundle, round: int, due: int, got: list[tuple[str, Bundle]]
+    ) -> None:
+        if due < round:
             self._count("late")
-        return receiver, b
+        if self.plan is not None:
+            self._count("delivered")
+            if due > b.round:
+                self._count("delivered late by the plan")
+        got.append((receiver, b))
+
+    def _still(self, wanted: set[tuple[str, str]], round: int) -> set[tuple[str, str]]:
+        """The (robot here, neighbour) pairs still waited for: the neighbour's copy of this
+        round has not come (nor, without a fault plan, a copy saying it is done). With a plan
+        a copy counts when it comes, whatever its fate: a neighbour sends in every round while
+        the robot here has not decided, so once its copy of this round is in, every copy due
+        now is (the copies of a link come in order)."""
+        phys, done = self._phys, self._said_done
+        if self.plan is None:
+            return {w for w in wanted if phys.get(w, -1) < round and w not in done}
+        return {w for w in wanted if phys.get(w, -1) < round}
 
     def _decode(self, k: str, payload: bytes) -> Bundle | None:
         """A sample → its bundle; None (counted) for a payload that does not decode, or whose
@@ -431,12 +498,3 @@ class ZenohTransport:
         if own:
             out["own"] = own
         return out
-
-
-def _heard(
-    wanted: set[tuple[str, str]], bundles: Iterable[tuple[str, Bundle]], round: int
-) -> set[tuple[str, str]]:
-    """(robot here, neighbour) pairs still waited for, after these (receiver, bundle) of the
-    period: a neighbour's bundle of this round, or its done bundle, ends the wait for it."""
-    came = {(q, b.sender) for q, b in bundles if b.round == round or b.done}
-    return wanted - came

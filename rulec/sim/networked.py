@@ -10,7 +10,9 @@ for every robot's verdicts on ``rulec/<team>/verdicts/<id>``; they are assembled
 computed here from the links and the robots' visibility, and the run into the same
 :class:`~rulec.sim.result.RunResult` as in process. A node that exits or stays silent past the
 period's time limit stops the run with a :class:`NetworkRunError` that names it and shows the
-end of its error output.
+end of its error output. A scenario's fault plan goes to the nodes with their observations; each
+node's transport applies it to the copies it receives (:class:`ZenohTransport`), and the fault
+records are assembled from the fates of the copies the nodes sent.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from numpy.typing import NDArray
 
 from rulec.model import Model
 from rulec.runtime import consensus as cons
+from rulec.runtime.faults import FaultPlan
 from rulec.runtime.frames import (
     FrameError,
     VerdictsFrame,
@@ -51,8 +54,8 @@ from rulec.runtime.zenoh_transport import (
     open_session,
 )
 from rulec.sim.comm import adjacency, comm_graph
-from rulec.sim.monitors import monitors_for
-from rulec.sim.result import RunResult
+from rulec.sim.monitors import KEPT, monitors_for
+from rulec.sim.result import FaultRecord, RunResult
 from rulec.sim.run import Options, _result, check_bounded
 from rulec.sim.scenario import Scenario
 from rulec.sim.world import Snapshot, World
@@ -200,13 +203,7 @@ def simulate_networked(
 
     opts, net = options or Options(), net or NetworkOptions()
     names = scenario.names
-    plan = getattr(scenario, "faults", None)
-    if plan is not None and not plan.faultless:
-        raise NetworkRunError(
-            f"{scenario.file}: its [faults] table is applied to the consensus in process only; "
-            "over Zenoh the bundles meet the network's own faults: run it without --transport "
-            "zenoh, or without the table"
-        )
+    plan = scenario.faults  # applied by each node's transport to the copies it receives
     for n in names:
         try:
             check_chunk(n, "agent name")
@@ -224,6 +221,7 @@ def simulate_networked(
     world_ep = f"tcp/127.0.0.1:{ports[0]}"
     snaps: list[Snapshot] = []
     steps: list[PeriodVerdicts] = []
+    records: list[FaultRecord] = []
     with tempfile.TemporaryDirectory(prefix="rulec-nodes-") as tmp:
         logs = net.logs or Path(tmp)
         logs.mkdir(parents=True, exist_ok=True)
@@ -253,10 +251,12 @@ def simulate_networked(
                         obs = replace(obs, path=measured)
                         for i, n in enumerate(names):
                             heard = [names[j] for j in np.flatnonzero(A[i])]
-                            frame = observations_frame(n, obs, heard, agents)
+                            frame = observations_frame(n, obs, heard, agents, plan)
                             session.put(key(net.team, "observations", n), frame)
                         got = _collect(verdicts, nodes, names, k, net)
                         steps.append(assemble(got, names, A, opts.record_bounds))
+                        if plan is not None:
+                            records.append(fault_record(got, names, steps[-1], plan, k))
                         snaps.append(snap)
                         if progress is not None:
                             progress(k + 1, periods)
@@ -270,7 +270,8 @@ def simulate_networked(
                         )
             finally:
                 verdicts.close()
-    return _result(scenario, model, monitor, world, snaps, steps, opts)
+    faults = tuple(records) if plan is not None else None
+    return _result(scenario, model, monitor, world, snaps, steps, opts, faults)
 
 
 def run_scenario_networked(
@@ -361,6 +362,56 @@ def _collect(
                 f"{end - time.monotonic() + net.period:g} s"
             )
     return got
+
+
+def fault_record(
+    frames: Mapping[str, VerdictsFrame],
+    names: Sequence[str],
+    team: PeriodVerdicts,
+    plan: FaultPlan,
+    k: int,
+) -> FaultRecord:
+    """What the fault plan did in period k, as the in-process record says it: the fate of every
+    copy the nodes sent (lost; delivered, late or not, if due by the team's last round; held
+    past the period otherwise), the protocol's drops, and the rounds in which the rows were
+    decided, in the order of the team's verdicts."""
+    fates = [f.fates for f in frames.values() if f.fates is not None]
+    both = np.concatenate(fates) if fates else np.zeros((0, 2), dtype=np.int64)
+    due, delay = both[:, 0], both[:, 1]
+    last = max((f.exchanges for f in frames.values()), default=0) - 1  # the team's last round
+    arrived = (due >= 0) & (due <= last)
+    counts = {
+        "sent": int(due.size),
+        "lost": int(np.count_nonzero(due < 0)),
+        "delivered": int(np.count_nonzero(arrived)),
+        "delayed": int(np.count_nonzero(arrived & (delay > 0))),
+        "late": int(np.count_nonzero(due > last)),
+    }
+    dropped: dict[str, int] = {}
+    for f in frames.values():
+        for c, n in f.counts.items():
+            if not c.startswith("transport: ") and c not in KEPT:
+                dropped[c] = dropped.get(c, 0) + n
+    where = {
+        (int(o), int(t)): int(d)
+        for f in frames.values()
+        if f.decided is not None
+        for o, t, d in zip(f.verdicts.observer, f.verdicts.target, f.decided, strict=True)
+    }
+    decided = np.array(
+        [where.get((int(o), int(t)), -1) for o, t in zip(team.observer, team.target, strict=True)],
+        dtype=np.int64,
+    )
+    down = plan.down_mask(tuple(names), k)
+    return FaultRecord(
+        k,
+        tuple(n for n, d in zip(names, down, strict=True) if d),
+        counts,
+        dict(sorted(dropped.items())),
+        np.asarray(team.observer, dtype=np.int64),
+        np.asarray(team.target, dtype=np.int64),
+        decided,
+    )
 
 
 def assemble(
