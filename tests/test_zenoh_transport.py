@@ -392,3 +392,36 @@ def test_the_protocol_names_each_robots_neighbours() -> None:
     links = pair_links(ids, [("a", "b"), ("b", "c"), ("c", "d")])
     p.start(0, ids, np.array([1, 2]), np.array([0, 3]), x, x, ["b", "c"], links, 4)
     assert p.neighbours() == {"b": frozenset("ac"), "c": frozenset("bd")}
+
+
+def test_with_a_fault_plan_a_robot_waits_for_each_copy_whatever_its_fate() -> None:
+    """Every copy lost by the plan: the robot still waits for b's copy of each round (b sends
+    while a has not decided), even after a lost copy in which b said it was done."""
+    from rulec.runtime.faults import FaultPlan
+
+    ids = ("a", "b", "c")
+    with (
+        sessions(2) as (sa, sb),
+        ZenohTransport(sa, "t", ["a"], round_timeout=TIMEOUT, plan=FaultPlan(loss=1.0)) as ta,
+    ):
+        _until_heard(sb, sa)
+        p = _protocol(0, ids, "a")
+        done0 = _bundle("b", 0, 0, [0, 1, 0], True).encode()
+        sb.put(key("t", "consensus", 0, "b", "a"), done0)
+        assert ta.exchange(0, p.outgoing(), p).size == 0  # lost
+        p.advance()
+        later = threading.Timer(
+            0.3,
+            lambda: sb.put(
+                key("t", "consensus", 0, "b", "a"), _bundle("b", 0, 1, [0, 1, 0], True).encode()
+            ),
+        )
+        later.start()
+        t0 = time.monotonic()
+        try:
+            assert ta.exchange(1, p.outgoing(), p).size == 0
+        finally:
+            later.join()
+        assert time.monotonic() - t0 >= 0.25  # it waited for b's copy of round 1
+        assert ta.counts["lost by the plan"] == 2
+        assert "rounds ended at the deadline" not in ta.counts
