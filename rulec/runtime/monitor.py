@@ -811,8 +811,11 @@ class Monitor:
         out = p.knowledge(kn)
         if _int(obs.observer).size == 0:
             return out
-        targets, count, _, _, _, V, A = self._groups(kn, links)
         got = p.rounds()
+        if not self.record_bounds:  # only the targets are needed, not their groups' links
+            targets = np.unique(_int(obs.target)).tolist()
+            return replace(out, rounds={h: (got.get(h, 0), -1, -1) for h in targets})
+        targets, count, _, _, _, V, A = self._groups(kn, links)
         rounds = np.array([got.get(int(t), 0) for t in targets], dtype=np.int64)
         return replace(out, rounds=self._rounds(targets, count, rounds, V, A))
 
