@@ -16,7 +16,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from rulec.runtime.spatial import neighbour_slots
+from rulec.runtime.spatial import candidate_slots
 
 __all__ = ["CachedLinks", "Links", "MatrixLinks", "RangeLinks", "pair_links"]
 
@@ -82,14 +82,13 @@ class RangeLinks:
         n = p.shape[0]
         if n < 2 or not self.comm_range > 0:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-        slots, mask = neighbour_slots(p[:, :2], self.comm_range * (1 + 1e-9))
-        a = np.repeat(np.arange(n), slots.shape[1])[mask.ravel()]
-        b = slots.ravel()[mask.ravel()]
-        d = np.hypot(p[a, 0] - p[b, 0], p[a, 1] - p[b, 1])
-        keep = d < self.comm_range
-        a, b = a[keep], b[keep]
-        order = np.lexsort((b, a))
-        return a[order].astype(np.int64), b[order].astype(np.int64)
+        slots = candidate_slots(p[:, :2], self.comm_range * (1 + 1e-9))
+        a, at = np.nonzero((slots >= 0) & (slots != np.arange(n)[:, None]))
+        b = slots[a, at]
+        px, py = p[:, 0].copy(), p[:, 1].copy()
+        near = _closer(px[a] - px[b], py[a] - py[b], self.comm_range)
+        key = np.sort(a[near] * n + b[near])  # each pair is a candidate once
+        return (key // n).astype(np.int64), (key % n).astype(np.int64)
 
 
 class CachedLinks:
@@ -120,6 +119,20 @@ def pair_links(ids: Sequence[str], pairs: Iterable[tuple[str, str]]) -> MatrixLi
         if i is not None and j is not None and i != j:
             a[i, j] = a[j, i] = True
     return MatrixLinks(a)
+
+
+def _closer(dx: Float, dy: Float, r: float) -> Bool:
+    """``hypot(dx, dy) < r`` elementwise, decided on dx² + dy² where that is more than 10⁻¹²
+    (relative) from r²: the squares' rounding (a few 10⁻¹⁶) cannot change the comparison there;
+    hypot decides the others, and every r outside 10⁻¹⁵⁰ … 10¹⁵⁰ (no square overflows)."""
+    if not 1e-150 < r < 1e150:
+        closer: Bool = np.hypot(dx, dy) < r
+        return closer
+    q = dx * dx + dy * dy
+    inside = q < r * r * (1 - 1e-12)
+    band = ~inside & ~(q > r * r * (1 + 1e-12))  # NaN included
+    inside[band] = np.hypot(dx[band], dy[band]) < r
+    return inside
 
 
 def _no_loops(width: int) -> Bool:

@@ -18,16 +18,22 @@ def neighbour_slots(
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
     """(N, 2) positions and a radius → (slots (N, K), mask (N, K)), self excluded."""
     n = positions.shape[0]
-    if n <= SMALL or not np.isfinite(radius):
-        cand = np.broadcast_to(np.arange(n), (n, n))
-    else:
-        cand = _grid_candidates(positions, max(radius, 1e-9))
-    cand = np.asarray(cand, dtype=np.int64)
+    cand = candidate_slots(positions, radius)
     valid = cand >= 0
     safe = np.where(valid, cand, 0)
     d = positions[safe] - positions[:, None, :]
     valid &= (safe != np.arange(n)[:, None]) & (np.einsum("nkd,nkd->nk", d, d) <= radius * radius)
     return _compact(safe, valid)
+
+
+def candidate_slots(positions: NDArray[np.float64], radius: float) -> NDArray[np.int64]:
+    """(N, 2) positions and a radius → (N, K) candidates, -1 for padding: row i holds every
+    agent within ``radius`` of agent i, and others (those of the 3×3 grid cells around it, or
+    every agent of a small team), agent i itself included."""
+    n = positions.shape[0]
+    if n <= SMALL or not np.isfinite(radius):
+        return np.asarray(np.broadcast_to(np.arange(n), (n, n)), dtype=np.int64)
+    return _grid_candidates(positions, max(radius, 1e-9))
 
 
 def _grid_candidates(p: NDArray[np.float64], r: float) -> NDArray[np.int64]:
