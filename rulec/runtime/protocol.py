@@ -69,6 +69,7 @@ __all__ = [
 
 Bool = NDArray[np.bool_]
 Int = NDArray[np.int64]
+Words = NDArray[np.uint64]
 
 VERSION = 1
 """The version of the bundle format; a bundle of another version does not decode."""
@@ -468,28 +469,44 @@ class Protocol:
         self._final: Bool = no
         self._decided: Int = z
         self._changed: Int = z
+        self._row_slot: Int = z  # the slot of each row's observer
+        # x and w are views of these, padded with zeros to whole words (see _padded)
+        self._xp: Bool = _padded(zb)
+        self._wp: Bool = _padded(zb)
+        self._not_v: Words | None = None  # ¬V as words (R, W), once a batch is joined by links
         # robots here (G,); index → slot among them (-1: not here)
         self._robots: Int = z
         self._done: Bool = no
         self._slot: Int = z
         self._rows_of: tuple[Int, Int] = (z, z)
-        # neighbour pairs (P,): a (here) hears b; what a has heard of b this period
+        # neighbour pairs (P,): a (here) hears b, key a·N + b; what a has heard of b this period
         self._pa: Int = z
         self._pb: Int = z
+        self._pkey: Int = z
+        self._pair_slot: Int = z  # the slot of a
+        self._by_sender: tuple[Int, Int] | None = None  # keys b·N + a sorted, and their pairs
         self._heard: Bool = no
         self._kdone: Bool = no
         self._last: Int = z
         self._got: Bool = np.zeros((0, 4), dtype=bool)  # (P, rounds) bundles received
-        # entries (E,), one per row and neighbour pair of its observer
-        self._er: Int = z
-        self._eb: Int = z
+        # entries (E,), one per row and neighbour pair of its observer, grouped by row: row r's
+        # are entry_start[r] + (pair − plo[r]) for its observer's pairs plo[r], plo[r] + 1, …
         self._holds: Bool = no
         self._fin: Bool = no
         self._plo: Int = z
         self._entry_start: Int = z
+        self._entry_rows: Int = z  # the rows with at least one entry
+        # what advance and _open read, kept until what they are computed from changes
+        self._pending: Bool | None = None  # (R,) an entry holds and is not final
+        self._heard_all: Bool | None = None  # (G,) every neighbour heard
+        self._waiting: Bool | None = None  # (G,) a neighbour not done
+        # the rows given to start (B,), and where each is among the rows here (-1: not here)
+        self._given: tuple[Int, Int] | None = None
+        self._given_at: Int = z
         self._outboxes: dict[int, Messages] = {}
-        self._out_index: dict[int, Int] = {}
-        self._links_cache: tuple[Int, Int, Int] | None = None
+        self._out_rows: dict[int, Int | None] = {}  # the rows sent (None: every row, in order)
+        self._packed: dict[int, _Packed] = {}
+        self._links_cache: _MemberLinks | None = None
 
     # --- a period ------------------------------------------------------------------------------
 
@@ -543,13 +560,18 @@ class Protocol:
         if np.any(np.diff(self._key) == 0):
             raise ValueError("a row (observer, target) appears twice")
         self._obs, self._tgt = obs[mine][order], tgt[mine][order]
-        self._x = xs[mine][order].copy()
+        self._given = (obs.copy(), tgt.copy())
+        self._given_at = np.full(obs.size, -1, dtype=np.int64)
+        self._given_at[np.flatnonzero(mine)[order]] = np.arange(order.size)
         self._v = vs[mine][order].copy()
-        self._w = self._v.copy()
+        self._xp, self._wp = _padded(xs[mine][order]), _padded(self._v)
+        self._x, self._w = self._xp[:, : self.kappa], self._wp[:, : self.kappa]
+        self._not_v = None
         r = self._key.size
         self._decided = np.full(r, -1, dtype=np.int64)
         self._changed = np.zeros(r, dtype=np.int64)
         self._final = np.zeros(r, dtype=bool)
+        self._row_slot = self._slot[self._obs]
         # the neighbour pairs (a here, b anyone), sorted by a then b
         if links is None:
             pa, pb = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
@@ -558,10 +580,12 @@ class Protocol:
             pa, pb = np.asarray(pa, dtype=np.int64), np.asarray(pb, dtype=np.int64)
         keep = (self._slot[pa] >= 0) & (pa != pb) if pa.size else pa.astype(bool)
         pkey = pa[keep] * n + pb[keep]
-        porder = np.argsort(pkey, kind="stable")
-        pkey = pkey[porder]
-        pkey = pkey[np.concatenate([[True], pkey[1:] != pkey[:-1]])] if pkey.size else pkey
-        self._pa, self._pb = pkey // n, pkey % n
+        if pkey.size > 1 and not np.all(pkey[1:] > pkey[:-1]):  # not sorted, or repeated
+            pkey = np.sort(pkey)
+            pkey = pkey[np.concatenate([[True], pkey[1:] != pkey[:-1]])]
+        self._pa, self._pb, self._pkey = pkey // n, pkey % n, pkey
+        self._pair_slot = self._slot[self._pa]
+        self._by_sender = None
         npairs = pkey.size
         self._heard = np.zeros(npairs, dtype=bool)
         self._kdone = np.zeros(npairs, dtype=bool)
@@ -569,15 +593,17 @@ class Protocol:
         # entries (row, neighbour pair): whether that neighbour measures the row's target, and
         # whether it has sent it as final
         lo = np.searchsorted(self._pa, self._obs, "left")
-        hi = np.searchsorted(self._pa, self._obs, "right")
-        self._eb, self._er = _expand(lo, hi - lo)
-        self._holds = np.zeros(self._eb.size, dtype=bool)
-        self._fin = np.zeros(self._eb.size, dtype=bool)
+        count = np.searchsorted(self._pa, self._obs, "right") - lo
         self._plo = lo.astype(np.int64)
-        self._entry_start = (np.cumsum(hi - lo) - (hi - lo)).astype(np.int64)
+        self._entry_start = (np.cumsum(count) - count).astype(np.int64)
+        self._entry_rows = np.flatnonzero(count > 0)
+        self._holds = np.zeros(int(count.sum()), dtype=bool)
+        self._fin = np.zeros(self._holds.size, dtype=bool)
+        self._pending = self._heard_all = self._waiting = None
         self._got = np.zeros((npairs, 4), dtype=bool)
         self._outboxes = {}
-        self._out_index = {}
+        self._out_rows = {}
+        self._packed = {}
         self._links_cache = None
         self._done = np.zeros(here.size, dtype=bool)
         rlo = np.searchsorted(self._obs, here, "left")
@@ -599,13 +625,10 @@ class Protocol:
 
     def _open(self) -> Bool:
         """(G,) the robots here that still send: not done, or a neighbour not done."""
-        waiting = np.zeros(self._robots.size, dtype=bool)
-        if self._pa.size:
-            waiting = (
-                np.bincount(self._slot[self._pa], weights=~self._kdone, minlength=self._robots.size)
-                > 0
-            )
-        return ~self._done | (waiting & (self.round < self.bound))
+        if self._waiting is None:
+            undone = self._pair_slot[~self._kdone]
+            self._waiting = np.bincount(undone, minlength=self._robots.size) > 0
+        return ~self._done | (self._waiting & (self.round < self.bound))
 
     def outgoing(self) -> Messages:
         """This round's bundles of the robots here: all their rows, from each robot until it
@@ -613,6 +636,12 @@ class Protocol:
         send = np.flatnonzero(self._open())
         starts, counts = self._rows_of[0][send], self._rows_of[1][send]
         rows, bundle = _expand(starts, counts)
+        every = rows.size == self._key.size  # then rows is 0, 1, …: the robots' spans cover them
+        if every:
+            tgt, x, w = self._tgt.copy(), self._x.copy(), self._w.copy()
+            final = self._final.copy()
+        else:
+            tgt, x, w, final = self._tgt[rows], self._x[rows], self._w[rows], self._final[rows]
         out = Messages(
             self.ids,
             self.period,
@@ -622,18 +651,17 @@ class Protocol:
             self._done[send] | (self.round >= self.bound - 1),
             np.full(send.size, -1, dtype=np.int64),
             bundle,
-            self._tgt[rows],
-            self._x[rows].copy(),
-            self._w[rows].copy(),
-            self._final[rows].copy(),
+            tgt,
+            x,
+            w,
+            final,
             self.team,
         )
         self._count("bundles sent", send.size)
         self._count("rows sent", rows.size)
-        out_index = np.full(self._key.size, -1, dtype=np.int64)
-        out_index[rows] = np.arange(rows.size)
         self._outboxes[self.round] = out
-        self._out_index[self.round] = out_index
+        self._out_rows[self.round] = None if every else rows
+        self._packed.pop(self.round, None)
         return out
 
     def deliver(self, inbox: Delivery) -> None:
@@ -667,7 +695,8 @@ class Protocol:
         ok = np.ones(d, dtype=bool)
         ok = self._drop(ok, slot < 0, "unknown receiver")
         ok = self._drop(ok, snd == rcv, "own")
-        pair = self._pair(rcv, snd)
+        own = self._is_outbox(sent)
+        pair = self._pair_by_sender(snd, rcv) if own else self._pair(rcv, snd)
         ok = self._drop(ok, pair < 0, "not a neighbour")
         ok = self._drop(ok, ok & ~self._first(pair, rnd, ok), "duplicate")
         good = np.flatnonzero(ok)
@@ -675,35 +704,83 @@ class Protocol:
             return
         gp = pair[good]
         self._got[gp, rnd[good]] = True
-        self._heard[gp] = True
-        np.logical_or.at(self._kdone, gp, sent.done[index[good]])
+        if not self._heard[gp].all():
+            self._heard[gp] = True
+            self._heard_all = None
+        done = sent.done[index[good]]
+        if np.any(done & ~self._kdone[gp]):
+            np.logical_or.at(self._kdone, gp, done)
+            self._waiting = None
         if np.bincount(gp, minlength=self._pa.size).max(initial=0) <= 1:
             self._last[gp] = np.maximum(self._last[gp], rnd[good])
         else:
             np.maximum.at(self._last, gp, rnd[good])
         self._count("bundles received", good.size)
-        accepted = np.zeros(self._pa.size, dtype=bool)
-        if self._is_outbox(sent):
-            # A batch this protocol sent: the rows are joined through the member links.
-            accepted[gp] = True
-            links = self._member_links()
-            out_index = self._out_index[int(sent.round[0])]
-            active = np.flatnonzero(accepted[links[2]] & (out_index[links[1]] >= 0))
-            r, m, pl = links[0][active], out_index[links[1][active]], links[2][active]
+        if own:
+            self._join_outbox(sent, gp)
         else:
-            starts, counts = sent._row_spans()
-            m, copy = _expand(starts[index[good]], counts[index[good]])
-            i, j = rcv[good][copy], sent.target[m]
-            r = np.where(j != i, self._row(i, j), -1)
-            has = r >= 0
-            r, m, pl = r[has], m[has], gp[copy[has]]
-        e = self._entry_start[r] + (pl - self._plo[r])
-        self._holds[e] = True
-        self._fin[e[sent.final[m]]] = True
+            self._join_rows(sent, index[good], rcv[good], gp)
+
+    def _join_rows(self, sent: Messages, bundles: Int, receivers: Int, pairs: Int) -> None:
+        """Apply the rows of the accepted copies (D,): bundle ``bundles[c]`` of ``sent``
+        received by ``receivers[c]`` over neighbour pair ``pairs[c]``."""
+        starts, counts = sent._row_spans()
+        m, copy = _expand(starts[bundles], counts[bundles])
+        i, j = receivers[copy], sent.target[m]
+        r = np.where(j != i, self._row(i, j), -1)
+        has = r >= 0
+        r, m, pl = r[has], m[has], pairs[copy[has]]
+        self._mark(self._entry_start[r] + (pl - self._plo[r]), sent.final[m])
         live = ~self._final[r]  # a decided row no longer changes
         r, m = r[live], m[live]
         _or_rows(self._x, r, sent.x[m] & ~self._v[r])
         _or_rows(self._w, r, sent.w[m])
+
+    def _join_outbox(self, sent: Messages, pairs: Int) -> None:
+        """Apply the rows of a batch this protocol sent, its bundles accepted over the neighbour
+        pairs ``pairs`` (D,): joined through the member links, the rows as words. A pair
+        accepted brings every row its sender sent, as all of a robot's rows are sent. A decided
+        row is left out: it no longer changes, and its entries are no longer read."""
+        links = self._member_links()
+        accepted = np.zeros(self._pa.size, dtype=bool)
+        accepted[pairs] = True
+        use = accepted[links.pair] & ~self._final[links.row]
+        if use.all():
+            r, s, e, starts = links.row, links.src, links.entry, links.starts
+        else:
+            keep = np.flatnonzero(use)
+            r, s, e = links.row[keep], links.src[keep], links.entry[keep]
+            starts = _group_starts(r)
+        if r.size == 0:
+            return
+        box = self._packed_outbox(int(sent.round[0]))
+        m = s if box.index is None else box.index[s]
+        self._mark(e, sent.final[m])
+        if self._not_v is None:
+            self._not_v = _words(_padded(~self._v))
+        x = np.take(box.x, m, axis=0) & np.take(self._not_v, r, axis=0)
+        rows = r[starts]  # the receiving rows, each once
+        _words(self._xp)[rows] |= np.bitwise_or.reduceat(x, starts, axis=0)
+        _words(self._wp)[rows] |= np.bitwise_or.reduceat(np.take(box.w, m, axis=0), starts, axis=0)
+
+    def _mark(self, entry: Int, final: Bool) -> None:
+        """Entries (K,) whose neighbour has sent the row's target, ``final`` (K,) as final."""
+        self._holds[entry] = True
+        self._fin[entry[final]] = True
+        self._pending = None
+
+    def _packed_outbox(self, rnd: int) -> _Packed:
+        """The outbox of round ``rnd`` as words."""
+        box = self._packed.get(rnd)
+        if box is None:
+            out, rows = self._outboxes[rnd], self._out_rows[rnd]
+            index = None
+            if rows is not None:
+                index = np.full(self._key.size, -1, dtype=np.int64)
+                index[rows] = np.arange(rows.size)
+            x, w = _words(_padded(out.x)), _words(_padded(out.w))
+            box = self._packed[rnd] = _Packed(x, w, index)
+        return box
 
     def _first(self, pair: Int, rnd: Int, ok: Bool) -> Bool:
         """Copies (pair, round) (D,) → not received before, and the first of equal ones."""
@@ -732,22 +809,26 @@ class Protocol:
         box = self._outboxes.get(int(sent.round[0]))
         return box is sent
 
-    def _member_links(self) -> tuple[Int, Int, Int]:
-        """(row r, row s, pair l) (L,): row s's target is row r's, and r's observer hears s's
-        over pair l — who passes what to whom when every sender is run here too."""
+    def _member_links(self) -> _MemberLinks:
+        """Who passes what to whom when every sender is run here too (see :class:`_MemberLinks`),
+        computed once a period."""
         if self._links_cache is None:
-            order = np.argsort(self._tgt, kind="stable")
+            order = _stable_order(self._tgt)
             tg = self._tgt[order]
-            lo = np.searchsorted(tg, tg, "left")
-            hi = np.searchsorted(tg, tg, "right")
-            partner, owner = _expand(lo, hi - lo)
-            r, s_ = order[owner], order[partner]
-            keep = r != s_
-            r, s_ = r[keep], s_[keep]
-            pl = self._pair(self._obs[r], self._obs[s_])
-            keep = np.flatnonzero(pl >= 0)
-            keep = keep[np.argsort(r[keep], kind="stable")]  # grouped by receiving row
-            self._links_cache = (r[keep], s_[keep], pl[keep])
+            first = np.flatnonzero(np.concatenate([[True], tg[1:] != tg[:-1]])) if tg.size else tg
+            size = np.diff(np.append(first, tg.size))
+            group = np.repeat(np.arange(first.size), size)  # of each row in target order
+            lo, count = np.empty_like(order), np.empty_like(order)
+            lo[order], count[order] = first[group], size[group]
+            at, r = _expand(lo, count)  # each row with every row of its target, in row order
+            s = order[at]
+            keep = r != s
+            r, s = r[keep], s[keep]
+            pl = self._pair(self._obs[r], self._obs[s])
+            keep = pl >= 0
+            r, s, pl = r[keep], s[keep], pl[keep]
+            e = self._entry_start[r] + (pl - self._plo[r])
+            self._links_cache = _MemberLinks(r, s, pl, e, _group_starts(r))
         return self._links_cache
 
     def advance(self, *, quiet: bool = False) -> None:
@@ -756,14 +837,16 @@ class Protocol:
         and no row changed, so none ever will (a fixed point): every row is final."""
         t = self.round + 1
         exact = self._w.all(axis=1)
-        heard_all = np.ones(self._robots.size, dtype=bool)
-        if self._pa.size:
-            unheard = np.bincount(
-                self._slot[self._pa], weights=~self._heard, minlength=self._robots.size
-            )
-            heard_all = unheard == 0
-        pending = np.bincount(self._er, weights=self._holds & ~self._fin, minlength=self._key.size)
-        settled = heard_all[self._slot[self._obs]] & (pending == 0) if self._key.size else exact
+        if self._heard_all is None:
+            unheard = self._pair_slot[~self._heard]
+            self._heard_all = np.bincount(unheard, minlength=self._robots.size) == 0
+        if self._pending is None:
+            self._pending = np.zeros(self._key.size, dtype=bool)
+            if self._entry_rows.size:
+                waiting_for = self._holds & ~self._fin
+                first = self._entry_start[self._entry_rows]
+                self._pending[self._entry_rows] = np.logical_or.reduceat(waiting_for, first)
+        settled = self._heard_all[self._row_slot] & ~self._pending if self._key.size else exact
         self._finalise(np.asarray(exact | settled | (t >= self.bound) | quiet, dtype=np.bool_), t)
         if quiet:
             self.settled = True
@@ -819,9 +902,12 @@ class Protocol:
         """The own knowledge the period started from → with ``agreed`` and ``known`` of the rows
         run here (the others keep their own) and ``rounds`` (target → (rounds, -1, -1))."""
         obs = kn.observations
-        n = len(self.ids)
-        key = np.asarray(obs.observer, dtype=np.int64) * n + np.asarray(obs.target, dtype=np.int64)
-        at = _lookup(self._key, key)
+        o, t = np.asarray(obs.observer, dtype=np.int64), np.asarray(obs.target, dtype=np.int64)
+        given = self._given
+        if given is not None and np.array_equal(o, given[0]) and np.array_equal(t, given[1]):
+            at = self._given_at  # the rows given to start
+        else:
+            at = _lookup(self._key, o * len(self.ids) + t)
         hit = at >= 0
         agreed, known = kn.agreed.copy(), kn.known.copy()
         agreed[hit] = self._x[at[hit]]
@@ -835,11 +921,8 @@ class Protocol:
         new = final & ~self._final
         self._decided[new] = t
         self._final |= final
-        counts = self._rows_of[1]
-        open_rows = np.bincount(
-            self._slot[self._obs], weights=~self._final, minlength=self._robots.size
-        )
-        self._done = (open_rows == 0) | (counts == 0)
+        open_rows = np.bincount(self._row_slot[~self._final], minlength=self._robots.size)
+        self._done = open_rows == 0
 
     def _drop(self, ok: Bool, bad: Bool, reason: str) -> Bool:
         hit = ok & bad
@@ -852,10 +935,72 @@ class Protocol:
 
     def _pair(self, a: Int, b: Int) -> Int:
         """Pairs (a here, b) → their index among the neighbour pairs, -1 if not neighbours."""
-        return _lookup(self._pa * len(self.ids) + self._pb, a * len(self.ids) + b)
+        return _lookup(self._pkey, a * len(self.ids) + b)
+
+    def _pair_by_sender(self, b: Int, a: Int) -> Int:
+        """As :meth:`_pair` (a hears b), searched by b first: a batch sent here is copied to
+        the neighbours of each sender in turn, which makes these keys nearly sorted."""
+        if self._by_sender is None:
+            order = _stable_order(self._pb)  # by b, then a: the pairs are sorted by a
+            self._by_sender = (self._pb[order] * len(self.ids) + self._pa[order], order)
+        keys, order = self._by_sender
+        at = _lookup(keys, b * len(self.ids) + a)
+        return np.where(at >= 0, order[np.maximum(at, 0)], -1) if order.size else at
 
     def _row(self, i: Int, j: Int) -> Int:
         return _lookup(self._key, i * len(self.ids) + j)
+
+
+@dataclass(frozen=True, eq=False)
+class _MemberLinks:
+    """Per link (L,), grouped by receiving row: ``row`` r, ``src`` s (row s's target is row
+    r's, and r's observer hears s's), their neighbour ``pair`` and the ``entry`` of (r, pair);
+    ``starts`` (U,): the first link of each receiving row."""
+
+    row: Int
+    src: Int
+    pair: Int
+    entry: Int
+    starts: Int
+
+
+@dataclass(frozen=True, eq=False)
+class _Packed:
+    """An outbox's estimates ``x`` and coverage ``w`` as words (M, W) (:func:`_words`);
+    ``index`` (R,): each row's row in the outbox (-1: not sent; None: the outbox holds every
+    row, in order)."""
+
+    x: Words
+    w: Words
+    index: Int | None
+
+
+def _padded(bits: Bool) -> Bool:
+    """Bits (M, κ) → (M, 8·W), W = max(1, ⌈κ/8⌉): the bits, then False up to whole words."""
+    out = np.zeros((bits.shape[0], 8 * max(1, -(-bits.shape[1] // 8))), dtype=bool)
+    out[:, : bits.shape[1]] = bits
+    return out
+
+
+def _words(padded: Bool) -> Words:
+    """Padded bits (M, 8·W) (:func:`_padded`) → a view of them as words (M, W), 8 bits (one
+    byte each, 0 or 1) to a word: ``|`` and ``&`` of words are those of the bits."""
+    return padded.view(np.uint64)
+
+
+def _group_starts(keys: Int) -> Int:
+    """Sorted keys (L,) → the index of the first of each run of equal keys."""
+    if keys.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    return np.flatnonzero(np.concatenate([[True], keys[1:] != keys[:-1]]))
+
+
+def _stable_order(values: Int) -> Int:
+    """``np.argsort(values, kind="stable")`` (equal values in their order), by a radix sort when
+    they fit in 16 bits (agent indices of a team of up to 65,536)."""
+    if values.size and int(values.min()) >= 0 and int(values.max()) <= 0xFFFF:
+        return np.argsort(values.astype(np.uint16), kind="stable").astype(np.int64)
+    return np.argsort(values, kind="stable").astype(np.int64)
 
 
 def _or_rows(into: Bool, rows: Int, values: Bool) -> None:
@@ -911,7 +1056,7 @@ class InProcessTransport:
         if self._pairs is None:
             z = np.zeros(0, dtype=np.int64)
             heard, speaker = (z, z) if self.links is None else self.links.pairs()
-            order = np.argsort(speaker, kind="stable")  # (a hears b) grouped by b
+            order = _stable_order(speaker)  # (a hears b) grouped by b
             self._pairs = (speaker[order], heard[order])
         by_speaker, listener = self._pairs
         lo = np.searchsorted(by_speaker, outgoing.sender, "left")
