@@ -71,10 +71,10 @@ class Team:
 
 
 @st.composite
-def teams(draw: st.DrawFn, max_n: int = 6) -> Team:
+def teams(draw: st.DrawFn, max_n: int = 6, max_kappa: int = 3) -> Team:
     n = draw(st.integers(1, max_n))
     m = draw(st.integers(1, 3))
-    kappa = draw(st.integers(0, 3))
+    kappa = draw(st.integers(0, max_kappa))
     bits = st.lists(st.booleans(), min_size=n * n, max_size=n * n)
     a = np.array(draw(bits), dtype=bool).reshape(n, n)
     a = np.triu(a, 1)
@@ -180,6 +180,42 @@ def test_local_termination_alone_reaches_the_fixed_point_within_the_bound(team: 
 def test_bundles_through_the_wire_give_the_same_result(team: Team) -> None:
     p = run_period(started(team), Wire(team))
     assert_fixed_point(p, team)
+
+
+class Taken(InProcessTransport):
+    """The in-process copies, each part delivered as a batch of its own (:meth:`Messages.take`):
+    the rows joined one by one, not through the member links of a batch the protocol sent."""
+
+    def exchange(self, round: int, outgoing: Messages, protocol: Protocol) -> Delivery:
+        parts = []
+        for sent, index, receiver in super().exchange(round, outgoing, protocol).parts:
+            taken = sent.take(index, receiver)
+            parts.append((taken, np.arange(taken.size), taken.receiver))
+        return Delivery(tuple(parts))
+
+
+@settings(deadline=None, max_examples=150)
+@given(teams(max_n=7, max_kappa=10), st.data())
+def test_a_batch_sent_here_is_joined_as_its_copies_are_row_by_row(
+    team: Team, data: st.DataObject
+) -> None:
+    from rulec.runtime.faults import FaultPlan, FaultyTransport
+
+    here = [r for r in team.ids[: team.n] if data.draw(st.booleans())] or ["r0"]
+    loss = data.draw(st.sampled_from([0.0, 0.3]))
+    plan = FaultPlan(seed=data.draw(st.integers(0, 99)), loss=loss, delay=(0, 2))
+    bound = data.draw(st.sampled_from([None, 1, 8]))
+    faulty = data.draw(st.booleans()) or loss > 0
+    seen = []
+    for inner in (InProcessTransport(team.links()), Taken(team.links())):
+        transport = FaultyTransport(inner, plan) if faulty else inner
+        p = Protocol(team.kappa, max_rounds=bound)
+        obs, tgt, x, v = team.rows()
+        p.start(0, team.ids, obs, tgt, x, v, here, team.links(), team.n)
+        run_period(p, transport)
+        rows = [a.tolist() for a in p.rows()]
+        seen.append((rows, p.rounds(), p.counts, p.round, p.settled, p.waiting()))
+    assert seen[0] == seen[1]
 
 
 # --- any delivery schedule: never a false value -------------------------------------------------
