@@ -8,6 +8,7 @@ Random teams are drawn by hypothesis: robots, targets, who measures whom, links,
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -310,6 +311,93 @@ def test_rows_decide_by_their_local_rules_on_a_path() -> None:
     *_, decided = p.rows()
     assert decided.tolist() == [0, 1, 2, 3]  # exact at once, then one hop per round
     assert p.rounds() == {n: 3}
+
+
+def local_rules(
+    team: Team, bound: int, reliable: bool, fate: Callable[[int, int, int], int] | None = None
+) -> tuple[dict[tuple[int, int], int], int]:
+    """The rounds of a period, robot by robot and row by row as docs/NETWORK.md states the
+    rules, each copy delivered ``fate(round, sender, receiver)`` rounds late (-1: lost; None:
+    every copy at once) → (each row's decided round, the rounds run)."""
+    n = team.n
+    rows = {(i, j) for i in range(n) for j in range(team.m) if team.measures[i, j]}
+    x = {r: team.x0[r].copy() for r in rows}
+    w = {r: team.v[r].copy() for r in rows}
+    hears = {i: [k for k in range(n) if team.adjacency[i, k]] for i in range(n)}
+    final = {r: bool(w[r].all()) or bound <= 0 for r in rows}
+    decided = {r: 0 for r in rows if final[r]}
+    done = {i: all(final[r] for r in rows if r[0] == i) for i in range(n)}
+    heard: set[tuple[int, int]] = set()
+    said_done: set[tuple[int, int]] = set()
+    holds: set[tuple[int, int, int]] = set()  # (i, j, k): k sent j to i …
+    fin: set[tuple[int, int, int]] = set()  # … as final
+    due: dict[int, list[tuple[int, int, dict[int, tuple[Bool, Bool, bool]], bool]]] = {}
+    t = 0
+    while True:
+        waits = {i: any((i, k) not in said_done for k in hears[i]) for i in range(n)}
+        senders = [k for k in range(n) if not done[k] or (waits[k] and t < bound)]
+        if all(done.values()) and (reliable or not senders):  # nobody serves a neighbour
+            break
+        for k in senders:
+            box = {j: (x[k, j].copy(), w[k, j].copy(), final[k, j]) for (o, j) in rows if o == k}
+            for i in hears[k]:
+                late = 0 if fate is None else fate(t, k, i)
+                if late >= 0:
+                    due.setdefault(t + late, []).append((k, i, box, done[k] or t >= bound - 1))
+        moved = False
+        for k, i, box, says_done in due.pop(t, []):
+            heard.add((i, k))
+            if says_done:
+                said_done.add((i, k))
+            for j, (xk, wk, fk) in box.items():
+                if (i, j) not in rows:
+                    continue
+                holds.add((i, j, k))
+                if fk:
+                    fin.add((i, j, k))
+                if not final[i, j]:
+                    new_x, new_w = x[i, j] | (xk & ~team.v[i, j]), w[i, j] | wk
+                    moved |= bool((new_x != x[i, j]).any() or (new_w != w[i, j]).any())
+                    x[i, j], w[i, j] = new_x, new_w
+        t += 1
+        for i, j in rows:
+            settled = all((i, k) in heard for k in hears[i]) and not any(
+                (i, j, k) in holds and (i, j, k) not in fin for k in hears[i]
+            )
+            if not final[i, j] and (
+                w[i, j].all() or settled or t >= bound or (reliable and not moved)
+            ):
+                final[i, j], decided[i, j] = True, t
+        done = {i: all(final[r] for r in rows if r[0] == i) for i in range(n)}
+    return decided, t
+
+
+@PROPERTY
+@given(teams(), st.sampled_from([None, 1, 2]), st.integers(0, 99))
+def test_rows_decide_in_the_rounds_the_local_rules_say(
+    team: Team, bound: int | None, seed: int
+) -> None:
+    from rulec.runtime.faults import FaultPlan, FaultyTransport
+
+    plan = FaultPlan(seed=seed, loss=0.3, delay=(0, 2))
+
+    def fate(t: int, k: int, i: int) -> int:
+        ids = list(team.ids)
+        return int(plan.fates(ids, 0, t, np.array([k]), np.array([i]))[0])
+
+    limit = team.n - 1 if bound is None else bound
+    for transport in (
+        InProcessTransport(team.links()),
+        Local(team.links()),
+        FaultyTransport(InProcessTransport(team.links()), plan),
+    ):
+        p = run_period(started(team, max_rounds=bound), transport)
+        faulty = isinstance(transport, FaultyTransport)
+        want, rounds = local_rules(team, limit, transport.reliable, fate if faulty else None)
+        obs, tgt, *_, decided = p.rows()
+        got = {(int(i), int(j) - team.n): int(d) for i, j, d in zip(obs, tgt, decided, strict=True)}
+        assert got == want
+        assert p.round == rounds
 
 
 # --- drops are counted -------------------------------------------------------------------------
