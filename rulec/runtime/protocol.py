@@ -442,6 +442,10 @@ class Protocol:
     :meth:`knowledge`.
     """
 
+    TABLE = 2048
+    """Up to this many robots here, their pairs are read from a (G, G) table (16 MB at most)
+    rather than searched."""
+
     def __init__(self, kappa: int, *, team: str = "rulec", max_rounds: int | None = None) -> None:
         if not isinstance(kappa, Integral) or kappa < 0:
             raise ValueError(f"kappa is a number of sub-events >= 0, not {kappa!r}")
@@ -485,6 +489,7 @@ class Protocol:
         self._pkey: Int = z
         self._pair_slot: Int = z  # the slot of a
         self._by_sender: tuple[Int, Int] | None = None  # keys b·N + a sorted, and their pairs
+        self._table: NDArray[np.int32] | None = None  # pairs by slots (a, b), see _pair_table
         self._heard: Bool = no
         self._kdone: Bool = no
         self._last: Int = z
@@ -555,7 +560,8 @@ class Protocol:
             raise ValueError(f"rows: observer and target are indices of the {n} ids")
         mine = valid & (self._slot[np.where(valid, obs, 0)] >= 0) & (obs != tgt)
         key = obs[mine] * n + tgt[mine]
-        order = np.argsort(key, kind="stable")
+        by_target = _stable_order(tgt[mine])
+        order = by_target[_stable_order(obs[mine][by_target])]  # = argsort(key, "stable")
         self._key = key[order]
         if np.any(np.diff(self._key) == 0):
             raise ValueError("a row (observer, target) appears twice")
@@ -585,7 +591,7 @@ class Protocol:
             pkey = pkey[np.concatenate([[True], pkey[1:] != pkey[:-1]])]
         self._pa, self._pb, self._pkey = pkey // n, pkey % n, pkey
         self._pair_slot = self._slot[self._pa]
-        self._by_sender = None
+        self._by_sender = self._table = None
         npairs = pkey.size
         self._heard = np.zeros(npairs, dtype=bool)
         self._kdone = np.zeros(npairs, dtype=bool)
@@ -696,7 +702,7 @@ class Protocol:
         ok = self._drop(ok, slot < 0, "unknown receiver")
         ok = self._drop(ok, snd == rcv, "own")
         own = self._is_outbox(sent)
-        pair = self._pair_by_sender(snd, rcv) if own else self._pair(rcv, snd)
+        pair = self._pair_by_sender(snd, rcv, slot) if own else self._pair(rcv, snd)
         ok = self._drop(ok, pair < 0, "not a neighbour")
         ok = self._drop(ok, ok & ~self._first(pair, rnd, ok), "duplicate")
         good = np.flatnonzero(ok)
@@ -824,7 +830,7 @@ class Protocol:
             s = order[at]
             keep = r != s
             r, s = r[keep], s[keep]
-            pl = self._pair(self._obs[r], self._obs[s])
+            pl = self._pair_here(self._obs[r], self._obs[s])
             keep = pl >= 0
             r, s, pl = r[keep], s[keep], pl[keep]
             e = self._entry_start[r] + (pl - self._plo[r])
@@ -937,9 +943,31 @@ class Protocol:
         """Pairs (a here, b) → their index among the neighbour pairs, -1 if not neighbours."""
         return _lookup(self._pkey, a * len(self.ids) + b)
 
-    def _pair_by_sender(self, b: Int, a: Int) -> Int:
-        """As :meth:`_pair` (a hears b), searched by b first: a batch sent here is copied to
-        the neighbours of each sender in turn, which makes these keys nearly sorted."""
+    def _pair_here(self, a: Int, b: Int) -> Int:
+        """As :meth:`_pair`, for robots a and b both here."""
+        table = self._pair_table()
+        if table is None:
+            return self._pair(a, b)
+        return table[self._slot[a], self._slot[b]].astype(np.int64)
+
+    def _pair_table(self) -> NDArray[np.int32] | None:
+        """(G, G): the pair (a hears b) of robots here by their slots, -1 if not neighbours;
+        None when more than :attr:`TABLE` robots are here."""
+        g = self._robots.size
+        if self._table is None and g <= self.TABLE:
+            self._table = np.full((g, g), -1, dtype=np.int32)
+            both = np.flatnonzero(self._slot[self._pb] >= 0)
+            self._table[self._pair_slot[both], self._slot[self._pb[both]]] = both
+        return self._table
+
+    def _pair_by_sender(self, b: Int, a: Int, slot: Int) -> Int:
+        """As :meth:`_pair` (a hears b), for b here and a of ``slot`` (-1: not here): read from
+        the table, or searched by b first: a batch sent here is copied to the neighbours of
+        each sender in turn, which makes these keys nearly sorted."""
+        table = self._pair_table()
+        if table is not None:
+            at = table[np.maximum(slot, 0), self._slot[b]].astype(np.int64)
+            return np.where(slot >= 0, at, -1)
         if self._by_sender is None:
             order = _stable_order(self._pb)  # by b, then a: the pairs are sorted by a
             self._by_sender = (self._pb[order] * len(self.ids) + self._pa[order], order)
