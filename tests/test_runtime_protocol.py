@@ -208,15 +208,18 @@ def test_a_batch_sent_here_is_joined_as_its_copies_are_row_by_row(
     bound = data.draw(st.sampled_from([None, 1, 8]))
     faulty = data.draw(st.booleans()) or loss > 0
     seen = []
-    for inner in (InProcessTransport(team.links()), Taken(team.links())):
+    for inner, table in ((InProcessTransport(team.links()), 2048),
+                         (InProcessTransport(team.links()), 0),  # pairs searched
+                         (Taken(team.links()), 2048)):  # fmt: skip
         transport = FaultyTransport(inner, plan) if faulty else inner
         p = Protocol(team.kappa, max_rounds=bound)
+        p.TABLE = table
         obs, tgt, x, v = team.rows()
         p.start(0, team.ids, obs, tgt, x, v, here, team.links(), team.n)
         run_period(p, transport)
         rows = [a.tolist() for a in p.rows()]
         seen.append((rows, p.rounds(), p.counts, p.round, p.settled, p.waiting()))
-    assert seen[0] == seen[1]
+    assert seen[0] == seen[1] == seen[2]
 
 
 # --- any delivery schedule: never a false value -------------------------------------------------
