@@ -151,6 +151,7 @@ class ZenohSource:
     ``rulec/<team>/control``."""
 
     def __init__(self, session: Any, team: str, robot: str) -> None:
+        self.robot = robot
         self.frames = Inbox(session, key(team, "observations", robot))
         self.control = Inbox(session, key(team, "control"))
         self.bad = 0
@@ -168,10 +169,14 @@ class ZenohSource:
         if item is None:
             return None
         try:
-            return read_observations(item[1])
+            frame = read_observations(item[1])
         except FrameError:
             self.bad += 1
             return None
+        if frame.robot != self.robot:  # another robot's observations on this one's key
+            self.bad += 1
+            return None
+        return frame
 
     def close(self) -> None:
         self.frames.close()

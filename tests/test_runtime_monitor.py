@@ -34,9 +34,15 @@ def test_the_documented_example_prints_what_the_docs_say() -> None:
     assert run.stdout == printed.group(1)
 
 
+OPTIONAL = {"zenoh_transport.py": {"zenoh"}}
+"""Runtime modules that a client imports on purpose, with the optional dependency they bring
+(the `zenoh` extra); the runtime's package and generated monitors never import them."""
+
+
 def test_the_runtime_imports_only_numpy_the_standard_library_and_itself() -> None:
-    allowed = set(sys.stdlib_module_names) | {"numpy", "__future__"}
     for path in sorted((ROOT / "rulec" / "runtime").glob("*.py")):
+        allowed = set(sys.stdlib_module_names) | {"numpy", "__future__"}
+        allowed |= OPTIONAL.get(path.name, set())
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             names = []
             if isinstance(node, ast.Import):
@@ -46,6 +52,18 @@ def test_the_runtime_imports_only_numpy_the_standard_library_and_itself() -> Non
             for name in names:
                 ok = name.split(".")[0] in allowed or name.startswith("rulec.runtime")
                 assert ok or name == "rulec.runtime", (path.name, name)
+
+
+def test_the_runtime_package_and_a_monitor_do_not_bring_optional_dependencies() -> None:
+    code = (
+        "import sys, rulec.runtime, rulec.runtime.monitor, rulec.runtime.protocol, "
+        "rulec.runtime.faults; "
+        "print(sorted(m for m in ('zenoh', 'rulec.runtime.zenoh_transport') if m in sys.modules))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True
+    )
+    assert out.stdout.strip() == "[]"
 
 
 # --- a small two-aircraft situation ---------------------------------------------------------------

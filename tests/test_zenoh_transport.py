@@ -425,3 +425,31 @@ def test_with_a_fault_plan_a_robot_waits_for_each_copy_whatever_its_fate() -> No
         assert time.monotonic() - t0 >= 0.25  # it waited for b's copy of round 1
         assert ta.counts["lost by the plan"] == 2
         assert "rounds ended at the deadline" not in ta.counts
+
+
+def test_hostile_keys_and_floods_neither_crash_nor_outlast_the_deadline() -> None:
+    ids = ("a", "b", "c")
+    ticks = [0.0]
+
+    def clock() -> float:  # every look at the clock costs a tenth of a second
+        ticks[0] += 0.1
+        return ticks[0]
+
+    with (
+        sessions(2) as (sa, sb),
+        ZenohTransport(sa, "t", ["a"], round_timeout=1.0, clock=clock) as ta,
+    ):
+        _until_heard(sb, sa)
+        p = _protocol(5, ids, "a")
+        junk = _bundle("b", 5, 0, [1, 0, 0]).encode()
+        sb.put("rulec/t/consensus/\u00b2/b/a", junk)  # a digit that int() refuses
+        sb.put("rulec/t/consensus/" + "9" * 5000 + "/b/a", junk)  # past int()'s digit limit
+        sb.put(key("t", "consensus", 9, "b", "a"), junk)  # far in the future: not held
+        for _ in range(300):
+            sb.put(key("t", "consensus", 4, "b", "a"), junk)  # a flood of an old period
+        time.sleep(0.5)  # let the samples arrive before the round begins
+        ta.exchange(0, p.outgoing(), p)
+        c = ta.counts
+        assert c["malformed"] == 2 and c["future period"] == 1
+        assert ticks[0] <= 1.0 + 0.1 * 4  # the round ended at its deadline despite the flood
+        assert c["rounds ended at the deadline"] == 1

@@ -445,6 +445,7 @@ class Protocol:
     TABLE = 2048
     """Up to this many robots here, their pairs are read from a (G, G) table (16 MB at most)
     rather than searched."""
+    _starts = 0  # periods started by any protocol of this process
 
     def __init__(self, kappa: int, *, team: str = "rulec", max_rounds: int | None = None) -> None:
         if not isinstance(kappa, Integral) or kappa < 0:
@@ -460,6 +461,7 @@ class Protocol:
         self.round: int = 0
         self.bound: int = 0
         self.settled: bool = False  # ended at a fixed point seen by a reliable transport
+        self.started: int = 0  # which start of this process's protocols began the period
         self.ids: tuple[str, ...] = ()
         z, zb = np.zeros(0, dtype=np.int64), np.zeros((0, self.kappa), dtype=bool)
         no = np.zeros(0, dtype=bool)
@@ -542,6 +544,8 @@ class Protocol:
         if missing:
             raise ValueError(f"robot {missing[0]!r} is not among the period's ids")
         self.period, self.round, self.settled = int(period), 0, False
+        Protocol._starts += 1
+        self.started = Protocol._starts  # tells this period's state from any earlier one
         self.bound = team_size - 1 if self.max_rounds is None else self.max_rounds
         self.counts = {}
         here = np.array(sorted({index[r] for r in robots}), dtype=np.int64)

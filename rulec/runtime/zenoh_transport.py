@@ -59,6 +59,10 @@ __all__ = [
 ]
 
 ROOT = "rulec"
+_PERIOD = re.compile(r"[0-9]{1,10}")  # ASCII digits only: int() of other digits fails
+HOLD_PERIODS = 2  # bundles of at most this many periods ahead are held; later ones dropped
+MAX_HELD = 100_000  # undecoded bundles held for later periods, at most
+MAX_SAMPLES_PER_ROUND = 1_000_000  # a round ends after this many samples, deadline or not
 _CHUNK = re.compile(r"[^/*$#?\s]+")
 _LOCATOR = re.compile(r"[a-z][a-z0-9+-]*/[^\s/][^\s]*")
 _SOURCE = re.compile(r"\s+at\s+\S+\.rs:\d+\.?")  # where in Zenoh's sources an error arose
@@ -251,7 +255,7 @@ class ZenohTransport:
         """With a plan: (due round, delay) of each copy sent since :meth:`end_period`, due -1
         for a lost one."""
         self._early: list[tuple[str, bytes]] = []  # of a later period, not decoded yet
-        self._hearing: tuple[tuple[int, int], dict[str, frozenset[str]]] | None = None
+        self._hearing: tuple[tuple[int, int, int], dict[str, frozenset[str]]] | None = None
         self._own = 0  # own puts dropped by closed inboxes
         self._prefix = key(team, "consensus") + "/"
 
@@ -340,15 +344,20 @@ class ZenohTransport:
         for raw in early:  # held from earlier periods, undecoded
             self._sort(raw, period, round, hears, False, got)
         wanted = self._still(wanted, round)
+        taken = 0
         while True:
             left = deadline - self.clock()
+            if left <= 0 or taken >= MAX_SAMPLES_PER_ROUND:
+                # the deadline holds however fast samples come (a flood, a replay)
+                if wanted:
+                    self._count("rounds ended at the deadline")
+                break
             sample = inbox.get(0 if not wanted else left)
             if sample is None:
-                if wanted and left <= 0:
-                    self._count("rounds ended at the deadline")
-                if not wanted or left <= 0:
+                if not wanted:
                     break
                 continue
+            taken += 1
             self._sort(sample, period, round, hears, True, got)
             wanted = self._still(wanted, round)
         out = Delivery()
@@ -382,7 +391,7 @@ class ZenohTransport:
     def _hearing_of(self, protocol: Protocol) -> dict[str, frozenset[str]]:
         """Per robot here, the robots it hears in the protocol's period (cached per period);
         links are symmetric, so these are also the robots it sends to."""
-        tag = (id(protocol), protocol.period)
+        tag = (id(protocol), protocol.period, protocol.started)
         if self._hearing is None or self._hearing[0] != tag:
             self._hearing = (tag, protocol.neighbours())
         return self._hearing[1]
@@ -402,7 +411,7 @@ class ZenohTransport:
         and counted (``held`` once, when new)."""
         k, payload = item
         parts = k[len(self._prefix) :].split("/")
-        if not (k.startswith(self._prefix) and len(parts) == 3 and parts[0].isdigit()):
+        if not (k.startswith(self._prefix) and len(parts) == 3 and _PERIOD.fullmatch(parts[0])):
             self._count("malformed")
             return
         per, sender, receiver = int(parts[0]), parts[1], parts[2]
@@ -410,6 +419,9 @@ class ZenohTransport:
             self._count("old period")
             return
         if per > period:
+            if per > period + HOLD_PERIODS or len(self._early) >= MAX_HELD:
+                self._count("future period")
+                return
             self._early.append(item)
             if new:
                 self._count("held")
