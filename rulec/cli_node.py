@@ -4,24 +4,15 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from rulec.cli import _metres, _seconds
+
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE = 0, 1, 2
 TRANSPORTS = ("in-process", "zenoh")
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not 0 < value < math.inf:
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
-    return value
 
 
 def _rounds(text: str) -> int:
@@ -31,16 +22,6 @@ def _rounds(text: str) -> int:
         value = -1
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected a whole number of rounds >= 0, got {text!r}")
-    return value
-
-
-def _distance(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not 0 <= value < math.inf:
-        raise argparse.ArgumentTypeError(f"expected a distance in metres (0 or more), got {text!r}")
     return value
 
 
@@ -84,11 +65,11 @@ def add_node_parser(sub: Any) -> None:
         help="with --tracks: agent type of a vehicle, or of all the others; repeatable",
     )  # fmt: skip
     p.add_argument(
-        "--sigma", type=_distance, default=0.0, metavar="METRES",
+        "--sigma", type=_metres, default=0.0, metavar="METRES",
         help="with --tracks: standard deviation of a measured position (default 0)",
     )  # fmt: skip
     p.add_argument(
-        "--comm-range", type=_distance, default=None, metavar="METRES",
+        "--comm-range", type=_metres, default=None, metavar="METRES",
         help="with --tracks: the robots heard are those closer than this (default: the "
         "largest sensor reach)",
     )  # fmt: skip
@@ -97,7 +78,7 @@ def add_node_parser(sub: Any) -> None:
         help="with --tracks: wait until these robots are heard before the first period",
     )  # fmt: skip
     p.add_argument(
-        "--round-timeout", type=_positive, default=2.0, metavar="SECONDS",
+        "--round-timeout", type=_seconds, default=2.0, metavar="SECONDS",
         help="how long a consensus round waits for a neighbour (default 2)",
     )  # fmt: skip
     p.add_argument(
@@ -105,11 +86,11 @@ def add_node_parser(sub: Any) -> None:
         help="at most N consensus rounds a period (default: team size - 1)",
     )  # fmt: skip
     p.add_argument(
-        "--start-timeout", type=_positive, default=30.0, metavar="SECONDS",
+        "--start-timeout", type=_seconds, default=30.0, metavar="SECONDS",
         help="with --peers: how long to wait for them (default 30)",
     )  # fmt: skip
     p.add_argument(
-        "--data-timeout", type=_positive, default=None, metavar="SECONDS",
+        "--data-timeout", type=_seconds, default=None, metavar="SECONDS",
         help="stop with an error after this long without observations (default: wait)",
     )  # fmt: skip
     p.add_argument(
