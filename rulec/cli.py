@@ -626,7 +626,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from rulec.sim.run import run_scenario as in_process
     from rulec.style import verdicts
 
-    run_scenario, network_errors = simulate_runner(args)
+    try:
+        run_scenario, network_errors = simulate_runner(args)
+    except ImportError as err:
+        print(
+            f"rulec simulate: error: {err}; --transport zenoh needs Zenoh: "
+            "pip install 'rulec[zenoh]'",
+            file=sys.stderr,
+        )
+        return EXIT_USAGE
     status = EXIT_OK
     outs = _output_folders(args.files, Path(args.out))
     if _output_problem(args.out, outs):

@@ -48,3 +48,18 @@ def test_compile_and_graph_keep_their_old_spelling(spelling: str, tmp_path: Path
     assert (tmp_path / "pkg" / "__init__.py").is_file()
     assert main(["graph", EXAMPLE1, spelling, str(tmp_path / "g.dot")]) == 0
     assert (tmp_path / "g.dot").read_text().startswith("digraph")
+
+
+def test_the_zenoh_transport_without_zenoh_says_how_to_get_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "zenoh", None)  # as if eclipse-zenoh were not installed
+    for name in ("rulec.runtime.zenoh_transport", "rulec.sim.networked"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    scenario = str(Path(__file__).resolve().parent.parent / "scenarios" / "example1_relay.toml")
+    code = main(["simulate", "--transport", "zenoh", scenario, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "pip install 'rulec[zenoh]'" in err and "Traceback" not in err
