@@ -277,92 +277,6 @@ class FaultPlan:
 # --- an in-process transport through a plan ----------------------------------------------------
 
 
-class LossyTransport:
-    """The protocol's bundles delivered in process through a :class:`FaultPlan`.
-
-    Each bundle goes to every neighbour of its sender over ``links`` (among the period's ids),
-    one copy per neighbour, and each copy meets its fate: lost, delivered in the round it is
-    sent, or held and delivered ``d`` rounds later. A held copy whose round never comes — its
-    period ended first (:meth:`end_period`, or an exchange of another period) — is dropped.
-    ``counts``: ``sent`` copies, ``lost``, ``delivered``, ``delayed`` (delivered late) and
-    ``late`` (dropped at the end of their period), summed over the periods it carried.
-    """
-
-    def __init__(self, links: Links | None, plan: FaultPlan) -> None:
-        self.links = links
-        self.plan = plan
-        self.reliable = plan.faultless
-        self.counts: dict[str, int] = {"sent": 0, "lost": 0, "delivered": 0, "delayed": 0}
-        self.counts["late"] = 0
-        self._pairs: tuple[Int, Int] | None = None
-        self._period: int | None = None
-        self._held: dict[int, list[tuple[Messages, Int, Int]]] = {}
-        self.log: list[tuple[int, int, Int, Int, Int]] | None = None
-        """If set to a list, every exchange appends (period, round, sender, receiver, fate) of
-        the copies sent in it (arrays), for tests."""
-
-    def exchange(self, round: int, outgoing: Messages, protocol: Protocol) -> Delivery:
-        """This round's bundles → the copies that arrive in this round: those sent now with
-        delay 0 and those held for this round."""
-        from rulec.runtime.protocol import Delivery
-
-        if self._period != outgoing.period:
-            self.end_period()
-            self._period = outgoing.period
-        sender, receiver, bundle = self._copies(outgoing)
-        fate = self.plan.fates(outgoing.ids, outgoing.period, round, sender, receiver)
-        if self.log is not None:
-            self.log.append((outgoing.period, round, sender, receiver, fate))
-        self._count("sent", fate.size)
-        self._count("lost", int(np.count_nonzero(fate == LOST)))
-        now = fate == 0
-        for d in np.unique(fate[fate > 0]).tolist():
-            held = fate == d
-            self._held.setdefault(round + d, []).append((outgoing, bundle[held], receiver[held]))
-        parts = [(outgoing, bundle[now], receiver[now])]
-        due = self._held.pop(round, [])
-        for _, index, _ in due:
-            self._count("delayed", index.size)
-        parts += due
-        arrived = Delivery(tuple(p for p in parts if p[1].size))
-        self._count("delivered", arrived.size)
-        return arrived
-
-    def end_period(self) -> int:
-        """Drop the copies still held (their period has ended) → how many were dropped."""
-        late = sum(int(index.size) for held in self._held.values() for _, index, _ in held)
-        self._count("late", late)
-        self._held = {}
-        self._period = None
-        return late
-
-    @property
-    def held(self) -> int:
-        """The copies held for a later round of the current period."""
-        return sum(int(index.size) for held in self._held.values() for _, index, _ in held)
-
-    def _copies(self, outgoing: Messages) -> tuple[Int, Int, Int]:
-        """Bundles (S,) → per copy (C,): sender, receiver (a neighbour of it) and bundle."""
-        if self._pairs is None:
-            z = np.zeros(0, dtype=np.int64)
-            heard, speaker = (z, z) if self.links is None else self.links.pairs()
-            order = np.argsort(speaker, kind="stable")
-            self._pairs = (
-                np.asarray(speaker, dtype=np.int64)[order],
-                np.asarray(heard, dtype=np.int64)[order],
-            )
-        by_speaker, listener = self._pairs
-        lo = np.searchsorted(by_speaker, outgoing.sender, "left")
-        count = np.searchsorted(by_speaker, outgoing.sender, "right") - lo
-        bundle = np.repeat(np.arange(outgoing.size, dtype=np.int64), count)
-        first = np.cumsum(count) - count
-        at = np.repeat(lo, count) + np.arange(int(count.sum())) - np.repeat(first, count)
-        return outgoing.sender[bundle], listener[at], bundle
-
-    def _count(self, what: str, k: int) -> None:
-        self.counts[what] += int(k)
-
-
 class FaultyTransport:
     """Another transport (in process, over a network) with a plan's faults applied where the
     bundles arrive: of the copies ``inner`` delivers, those the plan loses are dropped, and
@@ -380,6 +294,9 @@ class FaultyTransport:
         self.counts["late"] = 0
         self._period: int | None = None
         self._held: dict[int, list[tuple[Messages, Int, Int]]] = {}
+        self.log: list[tuple[int, int, Int, Int, Int]] | None = None
+        """If set to a list, every exchange appends (period, round sent, sender, receiver,
+        fate) of the copies ``inner`` delivered in it (arrays), for tests."""
 
     def exchange(self, round: int, outgoing: Messages, protocol: Protocol) -> Delivery:
         """This round's bundles through ``inner`` → those of them and of the held ones whose
@@ -393,6 +310,12 @@ class FaultyTransport:
         for sent, index, receiver in self.inner.exchange(round, outgoing, protocol).parts:
             sent_in = sent.round[index]
             fate = self.plan.fates(sent.ids, sent.period, sent_in, sent.sender[index], receiver)
+            if self.log is not None:
+                for r in np.unique(sent_in).tolist():
+                    at = sent_in == r
+                    self.log.append(
+                        (sent.period, r, sent.sender[index][at], receiver[at], fate[at])
+                    )
             self.counts["sent"] += int(fate.size)
             self.counts["lost"] += int(np.count_nonzero(fate == LOST))
             due = np.where(fate == LOST, -1, sent_in + fate)
@@ -415,3 +338,27 @@ class FaultyTransport:
         self._held = {}
         self._period = None
         return late
+
+    @property
+    def held(self) -> int:
+        """The copies held for a later round of the current period."""
+        return sum(int(index.size) for held in self._held.values() for _, index, _ in held)
+
+
+class LossyTransport(FaultyTransport):
+    """The protocol's bundles delivered in process through a :class:`FaultPlan`: a
+    :class:`FaultyTransport` over :class:`~rulec.runtime.protocol.InProcessTransport`.
+
+    Each bundle goes to every neighbour of its sender over ``links`` (among the period's ids),
+    one copy per neighbour, and each copy meets its fate: lost, delivered in the round it is
+    sent, or held and delivered ``d`` rounds later. A held copy whose round never comes — its
+    period ended first (:meth:`end_period`, or an exchange of another period) — is dropped.
+    ``counts``: ``sent`` copies, ``lost``, ``delivered``, ``delayed`` (delivered late) and
+    ``late`` (dropped at the end of their period), summed over the periods it carried.
+    """
+
+    def __init__(self, links: Links | None, plan: FaultPlan) -> None:
+        from rulec.runtime.protocol import InProcessTransport
+
+        super().__init__(InProcessTransport(links), plan)
+        self.links = links
