@@ -475,8 +475,6 @@ def test_wrong_sizes_and_indices_are_refused_or_dropped() -> None:
                   np.zeros(1, bool))  # fmt: skip
     got, dropped = Messages.of([empty_other_kappa, good], team.ids, 0, 2, "r0")
     assert dropped == {"malformed": 1} and got.size == 1
-    none = Messages.empty(team.ids, 0, 0)
-    assert Messages.concat([none, none]).size == 0  # κ = 0 joins too
     p = started(team)
     out = p.outgoing()
     r1 = out.sender.tolist().index(1)

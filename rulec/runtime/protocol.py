@@ -45,7 +45,7 @@ import struct
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from numbers import Integral
-from typing import TYPE_CHECKING, Any, runtime_checkable
+from typing import TYPE_CHECKING, runtime_checkable
 from typing import Protocol as TypingProtocol
 
 import numpy as np
@@ -373,30 +373,6 @@ class Messages:
             dropped,
         )
 
-    @classmethod
-    def concat(cls, parts: Sequence[Messages]) -> Messages:
-        """Several batches of one period → one."""
-        first = parts[0]
-        offsets = np.cumsum([0] + [p.size for p in parts[:-1]]).astype(np.int64)
-
-        def cat(name: str) -> NDArray[Any]:
-            return np.concatenate([getattr(p, name) for p in parts])
-
-        return cls(
-            first.ids,
-            first.period,
-            cat("sender"),
-            cat("round"),
-            cat("done"),
-            cat("receiver"),
-            np.concatenate([p.bundle + o for p, o in zip(parts, offsets, strict=True)]),
-            cat("target"),
-            cat("x").reshape(sum(p.target.size for p in parts), first.kappa),
-            cat("w").reshape(sum(p.target.size for p in parts), first.kappa),
-            cat("final"),
-            first.team,
-        )
-
 
 @dataclass(frozen=True, eq=False)
 class Delivery:
@@ -592,7 +568,7 @@ class Protocol:
         pkey = pa[keep] * n + pb[keep]
         if pkey.size > 1 and not np.all(pkey[1:] > pkey[:-1]):  # not sorted, or repeated
             pkey = np.sort(pkey)
-            pkey = pkey[np.concatenate([[True], pkey[1:] != pkey[:-1]])]
+            pkey = pkey[_group_starts(pkey)]
         self._pa, self._pb, self._pkey = pkey // n, pkey % n, pkey
         self._pair_slot = self._slot[self._pa]
         self._by_sender = self._table = None
@@ -825,7 +801,7 @@ class Protocol:
         if self._links_cache is None:
             order = _stable_order(self._tgt)
             tg = self._tgt[order]
-            first = np.flatnonzero(np.concatenate([[True], tg[1:] != tg[:-1]])) if tg.size else tg
+            first = _group_starts(tg)
             size = np.diff(np.append(first, tg.size))
             group = np.repeat(np.arange(first.size), size)  # of each row in target order
             lo, count = np.empty_like(order), np.empty_like(order)
@@ -1044,7 +1020,7 @@ def _or_rows(into: Bool, rows: Int, values: Bool) -> None:
     if r.size > 1 and np.any(r[1:] < r[:-1]):
         order = np.argsort(r, kind="stable")
         r, v = r[order], v[order]
-    starts = np.flatnonzero(np.concatenate([[True], r[1:] != r[:-1]]))
+    starts = _group_starts(r)
     into[r[starts]] |= np.logical_or.reduceat(v, starts, axis=0)
 
 

@@ -54,7 +54,6 @@ __all__ = [
     "PeriodVerdicts",
     "monitors_for",
     "stage",
-    "start_knowledge",
     "step_together",
 ]
 
@@ -301,18 +300,6 @@ def step_together(
     with stage(t, "world"):
         snap = world.move(d, samples[:n].copy(), positions[:n].copy())
     return snap, monitors.verify(cand, noise, snap.positions, positions[n:])
-
-
-def start_knowledge(scenario: Any, core: Any) -> Bool:
-    """What observers know of each agent's mode before t_0 (N, NM): the initial mode, unless the
-    scenario starts the agent elsewhere (then any mode)."""
-    start = np.zeros((len(scenario.agents), len(core.MODES)), dtype=bool)
-    for i, a in enumerate(scenario.agents):
-        if a.mode is None:
-            start[i, core.INITIAL_MODE] = True
-        else:
-            start[i] = True
-    return start
 
 
 def monitors_for(
