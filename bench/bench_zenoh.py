@@ -252,8 +252,17 @@ def main(argv: list[str]) -> None:
     if argv and argv[0] == "node":
         node(argv[1], int(argv[2]), argv[3], argv[4])
         return
-    teams = [int(t) for t in (argv[0] if argv else "4,16,64").split(",")]
-    periods = int(argv[1]) if len(argv) > 1 else 10
+    import argparse
+
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("teams", nargs="?", default="4,16,64", help="team sizes (default 4,16,64)")
+    p.add_argument("periods", nargs="?", type=int, default=10, help="periods (default 10)")
+    args = p.parse_args(argv)
+    try:
+        teams = [int(t) for t in args.teams.split(",")]
+    except ValueError:
+        p.error(f"TEAMS is a comma-separated list of team sizes, not {args.teams!r}")
+    periods = args.periods
     rtt = round_trip()
     print(f"round trip of a 64-byte put, two processes: {rtt * 1e6:.0f} µs (median of 1000)")
     for n in teams:
