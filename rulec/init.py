@@ -11,6 +11,7 @@ import keyword
 import re
 from pathlib import Path
 
+from rulec.syntax.fmt import format_text
 from rulec.syntax.parser import KEYWORDS
 
 
@@ -135,8 +136,9 @@ def init(folder: str | Path) -> list[Path]:
             f"{folder}: the folder is not empty; rulec init writes only into a new or empty one"
         )
     name = ruleset_name(root)
+    rules = RULES.replace("@NAME@", name).replace("@FILE@", name)
     files = {
-        root / f"{name}.rules": RULES.replace("@NAME@", name).replace("@FILE@", name),
+        root / f"{name}.rules": format_text(rules).text or rules,  # in `rulec fmt`'s layout
         root / f"{name}.toml": SCENARIO.replace("@FILE@", name),
     }
     try:

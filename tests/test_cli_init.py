@@ -30,8 +30,8 @@ def _shell(command: str, cwd: Path) -> subprocess.CompletedProcess[str]:
 
 def test_init_check_test_simulate(tmp_path: Path) -> None:
     run = _shell(
-        "rulec init demo && cd demo && rulec check *.rules && rulec test *.rules && "
-        "rulec simulate *.toml",
+        "rulec init demo && cd demo && rulec fmt --check *.rules && rulec check *.rules && "
+        "rulec test *.rules && rulec simulate *.toml",
         tmp_path,
     )
     assert run.returncode == 0, run.stdout + run.stderr
