@@ -34,7 +34,7 @@ def test_the_documented_example_prints_what_the_docs_say() -> None:
     assert run.stdout == printed.group(1)
 
 
-OPTIONAL = {"zenoh_transport.py": {"zenoh"}}
+OPTIONAL = {"zenoh_transport.py": {"zenoh"}, "keys.py": {"cryptography"}}
 """Runtime modules that a client imports on purpose, with the optional dependency they bring
 (the `zenoh` extra); the runtime's package and generated monitors never import them."""
 

@@ -550,8 +550,8 @@ def test_a_damaged_bundle_is_refused_or_decodes_to_a_valid_one(
     [
         (b"", "shorter than the 14-byte header"),
         (b"xx" + bytes(12), "not a rulec bundle"),
-        (b"rc\x02" + bytes(11), "bundle version 2; this runtime reads version 1"),
-        (b"rc\x01\x04" + bytes(10), "unknown flags 0x04"),
+        (b"rc\x03" + bytes(11), "bundle version 3; this runtime reads version 2"),
+        (b"rc\x02\x04" + bytes(10), "unknown flags 0x04"),
     ],
 )
 def test_malformed_bundles_say_why(raw: bytes, message: str) -> None:

@@ -51,6 +51,8 @@ from typing import Protocol as TypingProtocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rulec.runtime.claims import ClaimError, Evidence, SignedClaim
+
 if TYPE_CHECKING:
     from rulec.runtime.links import Links
     from rulec.runtime.monitor import Knowledge
@@ -71,11 +73,15 @@ Bool = NDArray[np.bool_]
 Int = NDArray[np.int64]
 Words = NDArray[np.uint64]
 
-VERSION = 1
-"""The version of the bundle format; a bundle of another version does not decode."""
+VERSION = 2
+"""The version of the bundle format; a bundle of another version does not decode (version 2 added
+the claims section of the resilient consensus)."""
 MAGIC = b"rc"
 _HEADER = struct.Struct("<2sBBIHHH")  # magic, version, flags, period, round, κ, rows
 _DONE = 1
+_CLAIMS = 2  # a claims section follows the bits
+_COUNT = struct.Struct("<H")
+MAX_CLAIMS = 0xFFFF
 MAX_NAME = 255  # bytes of UTF-8 in a team, sender or target name
 MAX_ROUND = 0xFFFF
 MAX_PERIOD = 0xFFFFFFFF
@@ -96,7 +102,9 @@ class Bundle:
 
     ``x``, ``w`` (T, κ): the estimates and coverage of each target in ``targets``; ``final``
     (T,): rows that will not change any more; ``done``: every row is final (the sender's last
-    bundle of the period). The wire format (:meth:`encode`) is documented in docs/NETWORK.md.
+    bundle of the period). ``claims`` and ``evidence``: the signed claims and the proofs of
+    equivocation the resilient consensus floods (:mod:`rulec.runtime.resilient`; empty in the
+    plain one). The wire format (:meth:`encode`) is documented in docs/NETWORK.md.
     """
 
     team: str
@@ -108,6 +116,8 @@ class Bundle:
     w: Bool
     final: Bool
     done: bool = False
+    claims: tuple[SignedClaim, ...] = ()
+    evidence: tuple[Evidence, ...] = ()
 
     def __post_init__(self) -> None:
         x, w = np.asarray(self.x, dtype=bool), np.asarray(self.w, dtype=bool)
@@ -131,6 +141,10 @@ class Bundle:
             object.__setattr__(self, name, value)
         object.__setattr__(self, "targets", tuple(self.targets))
         object.__setattr__(self, "done", bool(self.done))
+        object.__setattr__(self, "claims", tuple(self.claims))
+        object.__setattr__(self, "evidence", tuple(self.evidence))
+        if len(self.claims) > MAX_CLAIMS or len(self.evidence) > MAX_CLAIMS:
+            raise ValueError(f"a bundle holds at most {MAX_CLAIMS} claims and {MAX_CLAIMS} proofs")
 
     @property
     def kappa(self) -> int:
@@ -139,11 +153,14 @@ class Bundle:
     def encode(self) -> bytes:
         """The bundle as bytes: a 14-byte header (``rc``, version, flags, period, round, κ,
         rows; little-endian), the team, sender and target names (a length byte, then UTF-8),
-        then the bits x, w (row-major) and final, packed most significant bit first."""
+        then the bits x, w (row-major) and final, packed most significant bit first; then, with
+        flag 2, the number of claims (u16), the signed claims, the number of proofs (u16) and
+        the proofs (:mod:`rulec.runtime.claims`)."""
+        signed = bool(self.claims or self.evidence)
         head = _HEADER.pack(
             MAGIC,
             VERSION,
-            _DONE if self.done else 0,
+            (_DONE if self.done else 0) | (_CLAIMS if signed else 0),
             int(self.period),
             int(self.round),
             self.kappa,
@@ -151,7 +168,11 @@ class Bundle:
         )
         names = b"".join(_name_bytes(n) for n in (self.team, self.sender, *self.targets))
         bits = np.concatenate([self.x.ravel(), self.w.ravel(), self.final])
-        return head + names + np.packbits(bits).tobytes()
+        out = head + names + np.packbits(bits).tobytes()
+        if signed:
+            out += _COUNT.pack(len(self.claims)) + b"".join(c.encode() for c in self.claims)
+            out += _COUNT.pack(len(self.evidence)) + b"".join(e.encode() for e in self.evidence)
+        return out
 
     @classmethod
     def decode(cls, data: bytes) -> Bundle:
@@ -166,7 +187,7 @@ class Bundle:
             raise MessageError("not a rulec bundle (its first bytes are not 'rc')")
         if version != VERSION:
             raise MessageError(f"bundle version {version}; this runtime reads version {VERSION}")
-        if flags & ~_DONE:
+        if flags & ~(_DONE | _CLAIMS):
             raise MessageError(f"unknown flags {flags:#04x}")
         at = _HEADER.size
         names: list[str] = []
@@ -183,8 +204,14 @@ class Bundle:
                 raise MessageError(f"a name is not UTF-8: {e.reason}") from None
             at += 1 + n
         nbits = 2 * rows * kappa + rows
+        nbytes = (nbits + 7) // 8
+        claims: tuple[SignedClaim, ...] = ()
+        evidence: tuple[Evidence, ...] = ()
+        if flags & _CLAIMS:
+            claims, evidence = _signed_section(raw, at + nbytes)
+            raw = raw[: at + nbytes]
         body = raw[at:]
-        if len(body) != (nbits + 7) // 8:
+        if len(body) != nbytes:
             raise MessageError(
                 f"{len(body)} bytes of bits; {rows} rows of {kappa} sub-events need "
                 f"{(nbits + 7) // 8}"
@@ -198,9 +225,39 @@ class Bundle:
         final = bits[2 * size : nbits]
         try:
             return cls(names[0], names[1], period, rnd, tuple(names[2:]), x, w, final,
-                       bool(flags & _DONE))  # fmt: skip
+                       bool(flags & _DONE), claims, evidence)  # fmt: skip
         except ValueError as e:
             raise MessageError(str(e)) from None
+
+
+def _signed_section(raw: bytes, at: int) -> tuple[tuple[SignedClaim, ...], tuple[Evidence, ...]]:
+    """The claims section of a bundle, starting at ``at`` and running to the end of ``raw``."""
+    if at > len(raw):
+        raise MessageError("truncated in its bits")
+    claims: list[SignedClaim] = []
+    evidence: list[Evidence] = []
+    try:
+        count, at = _count(raw, at)
+        for _ in range(count):
+            claim, at = SignedClaim.parse(raw, at)
+            claims.append(claim)
+        count, at = _count(raw, at)
+        for _ in range(count):
+            proof, at = Evidence.parse(raw, at)
+            evidence.append(proof)
+    except ClaimError as e:
+        raise MessageError(f"a claim does not decode: {e}") from None
+    if at != len(raw):
+        raise MessageError(f"{len(raw) - at} bytes after the claims section")
+    if not claims and not evidence:
+        raise MessageError("an empty claims section (its flag is set)")
+    return tuple(claims), tuple(evidence)
+
+
+def _count(raw: bytes, at: int) -> tuple[int, int]:
+    if at + _COUNT.size > len(raw):
+        raise MessageError("truncated in its claims section")
+    return int(_COUNT.unpack_from(raw, at)[0]), at + _COUNT.size
 
 
 def _check_name(name: object, what: str) -> None:
@@ -222,7 +279,8 @@ class Messages:
 
     Per bundle (S,): ``sender``, ``round``, ``done`` and ``receiver`` (the robot it was delivered
     to; -1 while it is only sent). Per row (M,): its ``bundle``, ``target``, ``x``, ``w`` (M, κ)
-    and ``final``. A bundle delivered to k neighbours appears as k bundles.
+    and ``final``. A bundle delivered to k neighbours appears as k bundles. ``claims`` and
+    ``evidence``: per bundle (S,), its signed claims and proofs (None: none in any bundle).
     """
 
     ids: tuple[str, ...]
@@ -237,10 +295,17 @@ class Messages:
     w: Bool
     final: Bool
     team: str = "rulec"
+    claims: tuple[tuple[SignedClaim, ...], ...] | None = None
+    evidence: tuple[tuple[Evidence, ...], ...] | None = None
 
     @property
     def kappa(self) -> int:
         return int(self.x.shape[1])
+
+    def signed(self, b: int) -> tuple[tuple[SignedClaim, ...], tuple[Evidence, ...]]:
+        """Bundle b's claims and proofs."""
+        claims = () if self.claims is None else self.claims[b]
+        return claims, () if self.evidence is None else self.evidence[b]
 
     @property
     def size(self) -> int:
@@ -283,6 +348,8 @@ class Messages:
             self.w[rows],
             self.final[rows],
             self.team,
+            None if self.claims is None else tuple(self.claims[i] for i in idx.tolist()),
+            None if self.evidence is None else tuple(self.evidence[i] for i in idx.tolist()),
         )
 
     def _row_spans(self) -> tuple[Int, Int]:
@@ -297,6 +364,7 @@ class Messages:
         out = []
         for b in range(self.size):
             s, c = int(starts[b]), int(counts[b])
+            claims, evidence = self.signed(b)
             out.append(
                 Bundle(
                     self.team,
@@ -308,6 +376,8 @@ class Messages:
                     self.w[s : s + c],
                     self.final[s : s + c],
                     bool(self.done[b]),
+                    claims,
+                    evidence,
                 )
             )
         return out
@@ -349,6 +419,8 @@ class Messages:
         rows = [r for _, rs in kept for r in rs]
         bundle_of = np.repeat(np.arange(n), [len(rs) for _, rs in kept]).astype(np.int64)
 
+        signed = any(b.claims or b.evidence for b, _ in kept)
+
         def stack(attr: str) -> Bool:
             parts = [np.asarray(getattr(b, attr))[rs] for b, rs in kept]
             if not parts or not rows:
@@ -369,6 +441,8 @@ class Messages:
                 stack("w"),
                 np.array([bool(b.final[r]) for b, rs in kept for r in rs], dtype=bool),
                 team,
+                tuple(b.claims for b, _ in kept) if signed else None,
+                tuple(b.evidence for b, _ in kept) if signed else None,
             ),
             dropped,
         )
