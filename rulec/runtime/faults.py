@@ -47,7 +47,7 @@ from numpy.typing import ArrayLike, NDArray
 
 if TYPE_CHECKING:
     from rulec.runtime.links import Links
-    from rulec.runtime.protocol import Delivery, Messages, Protocol, Transport
+    from rulec.runtime.protocol import ConsensusRounds, Delivery, Messages, Transport
 
 __all__ = [
     "LOST",
@@ -298,7 +298,7 @@ class FaultyTransport:
         """If set to a list, every exchange appends (period, round sent, sender, receiver,
         fate) of the copies ``inner`` delivered in it (arrays), for tests."""
 
-    def exchange(self, round: int, outgoing: Messages, protocol: Protocol) -> Delivery:
+    def exchange(self, round: int, outgoing: Messages, protocol: ConsensusRounds) -> Delivery:
         """This round's bundles through ``inner`` → those of them and of the held ones whose
         round (sending round + fate) has come."""
         from rulec.runtime.protocol import Delivery

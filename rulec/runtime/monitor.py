@@ -49,7 +49,7 @@ from rulec.runtime import sensing
 from rulec.runtime import verify as ver
 from rulec.runtime.links import Links, MatrixLinks, pair_links
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
-from rulec.runtime.protocol import Protocol, Transport, run_period
+from rulec.runtime.protocol import ConsensusRounds, Protocol, Transport, run_period
 from rulec.runtime.spatial import neighbour_slots
 
 __all__ = [
@@ -619,7 +619,7 @@ class Monitor:
         links: LinksLike = None,
         *,
         transport: Transport | None = None,
-        protocol: Protocol | None = None,
+        protocol: ConsensusRounds | None = None,
         robots: Sequence[str] | None = None,
         team_size: int | None = None,
     ) -> Knowledge:
@@ -786,7 +786,7 @@ class Monitor:
         kn: Knowledge,
         links: Links | None,
         transport: Transport,
-        protocol: Protocol | None,
+        protocol: ConsensusRounds | None,
         robots: Sequence[str] | None,
         team_size: int | None,
     ) -> Knowledge:

@@ -45,7 +45,7 @@ import struct
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from numbers import Integral
-from typing import TYPE_CHECKING, runtime_checkable
+from typing import TYPE_CHECKING, Any, TypeVar, runtime_checkable
 from typing import Protocol as TypingProtocol
 
 import numpy as np
@@ -60,6 +60,7 @@ if TYPE_CHECKING:
 __all__ = [
     "VERSION",
     "Bundle",
+    "ConsensusRounds",
     "Delivery",
     "InProcessTransport",
     "MessageError",
@@ -1106,7 +1107,61 @@ def _lookup(sorted_keys: Int, keys: Int) -> Int:
     return np.where(sorted_keys[at] == keys, at, -1).astype(np.int64)
 
 
+R = TypeVar("R", bound="ConsensusRounds")
+
+
 # --- transports --------------------------------------------------------------------------------
+
+
+class ConsensusRounds(TypingProtocol):
+    """What transports and :func:`run_period` use of a consensus run round by round:
+    :class:`Protocol` (eq. 8) or :class:`rulec.runtime.resilient.ResilientProtocol` (liars)."""
+
+    period: int
+    round: int
+    ids: tuple[str, ...]
+    kappa: int
+    started: int
+    counts: dict[str, int]
+
+    @property
+    def done(self) -> bool: ...
+
+    @property
+    def serving(self) -> bool: ...
+
+    def start(
+        self,
+        period: int,
+        ids: Sequence[str],
+        observer: ArrayLike,
+        target: ArrayLike,
+        x: ArrayLike,
+        exact: ArrayLike,
+        robots: Sequence[str],
+        links: Links | None,
+        team_size: int,
+    ) -> None: ...
+
+    def outgoing(self) -> Messages: ...
+
+    def deliver(self, delivery: Delivery) -> None: ...
+
+    def advance(self, *, quiet: bool = False) -> None: ...
+
+    def snapshot(self) -> Any: ...
+
+    def note_changes(self, before: Any) -> bool: ...
+
+    def neighbours(self) -> dict[str, frozenset[str]]: ...
+
+    def waiting(self) -> dict[str, set[str]]: ...
+
+    def rows(self) -> tuple[Int, Int, Bool, Bool, Int]: ...
+
+    def rounds(self) -> dict[int, int]: ...
+
+    def knowledge(self, kn: Knowledge) -> Knowledge: ...
 
 
 @runtime_checkable
@@ -1117,7 +1172,7 @@ class Transport(TypingProtocol):
     """Every bundle reaches every neighbour in the round it is sent (then a round that changes
     nothing is a fixed point)."""
 
-    def exchange(self, round: int, outgoing: Messages, protocol: Protocol) -> Delivery:
+    def exchange(self, round: int, outgoing: Messages, protocol: ConsensusRounds) -> Delivery:
         """This round's bundles of the robots of ``protocol`` → the bundles that reach them in
         this round (each copy with its receiver)."""
         ...
@@ -1133,7 +1188,7 @@ class InProcessTransport:
         self.links = links
         self._pairs: tuple[Int, Int] | None = None
 
-    def exchange(self, round: int, outgoing: Messages, protocol: Protocol) -> Delivery:
+    def exchange(self, round: int, outgoing: Messages, protocol: ConsensusRounds) -> Delivery:
         """Copies of each bundle, one per neighbour of its sender."""
         if self._pairs is None:
             z = np.zeros(0, dtype=np.int64)
@@ -1147,7 +1202,7 @@ class InProcessTransport:
         return outgoing.copies(bundle, listener[at])
 
 
-def run_period(protocol: Protocol, transport: Transport) -> Protocol:
+def run_period(protocol: R, transport: Transport) -> R:
     """Drive a started protocol through its rounds over a transport until every robot here has
     decided and, over an unreliable transport, no neighbour may still need its bundles (see
     :attr:`Protocol.serving`). With a reliable transport, a round that changes no row ends the

@@ -19,8 +19,8 @@ router, multicast scouting off, explicit ``listen`` and ``connect`` endpoints
   a world or an autopilot bridge) and what it concludes (:mod:`rulec.runtime.frames`);
 - ``rulec/<team>/hello/<id>``, ``rulec/<team>/control``: readiness and the end of a run.
 
-A round ends when no robot here waits for a neighbour (``Protocol.waiting()`` is empty once the
-bundles that arrived are counted) or at its deadline (``round_timeout`` seconds after the round
+A round ends when no robot here waits for a neighbour (its protocol's ``waiting()`` is empty once
+the bundles that arrived are counted) or at its deadline (``round_timeout`` seconds after the round
 began). Bundles of a later round or period are held until their round; a late bundle of the
 current period is delivered at once (sound whenever it arrives); one of an earlier period is
 dropped, as is a payload that does not decode, and both are counted in :attr:`counts`.
@@ -45,7 +45,7 @@ import zenoh
 
 if TYPE_CHECKING:
     from rulec.runtime.faults import FaultPlan
-    from rulec.runtime.protocol import Bundle, Delivery, Messages, Protocol
+    from rulec.runtime.protocol import Bundle, ConsensusRounds, Delivery, Messages
 
 __all__ = [
     "Endpoints",
@@ -302,7 +302,7 @@ class ZenohTransport:
 
     # --- the Transport interface -----------------------------------------------------------------
 
-    def exchange(self, round: int, outgoing: Messages, protocol: Protocol) -> Delivery:
+    def exchange(self, round: int, outgoing: Messages, protocol: ConsensusRounds) -> Delivery:
         """Send this round's bundles — one put per neighbour of the sender, on
         ``rulec/<team>/consensus/<period>/<sender>/<receiver>``; a neighbour here gets it at
         once — then gather the bundles addressed to the robots here until none waits for a
@@ -388,7 +388,7 @@ class ZenohTransport:
             raise RuntimeError("use a ZenohTransport in a `with` block: it declares a subscriber")
         return self._inbox
 
-    def _hearing_of(self, protocol: Protocol) -> dict[str, frozenset[str]]:
+    def _hearing_of(self, protocol: ConsensusRounds) -> dict[str, frozenset[str]]:
         """Per robot here, the robots it hears in the protocol's period (cached per period);
         links are symmetric, so these are also the robots it sends to."""
         tag = (id(protocol), protocol.period, protocol.started)
