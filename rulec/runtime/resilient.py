@@ -320,7 +320,7 @@ class ResilientProtocol:
             if sent.period != self.period:
                 self._count("old period" if sent.period < self.period else "future period")
                 continue
-            starts, counts = sent._row_spans() if not self.signed else (None, None)
+            starts, counts = sent._row_spans()
             for b, q in zip(index.tolist(), receiver.tolist(), strict=True):
                 k = int(sent.sender[b])
                 if not (0 <= q < len(self.ids)) or not self._is_here[q]:
@@ -341,14 +341,13 @@ class ResilientProtocol:
                     self._said_done.add((q, k))
                 if self.signed:
                     claims, proofs = sent.signed(b)
-                    if counts is None and _has_rows(sent, b):
+                    if counts[b]:  # estimates without signatures: nothing to believe
                         self._count("unsigned")
                     for proof in proofs:
                         self._take_proof(q, proof)
                     for signed in claims:
                         self._take_claim(q, signed)
                 else:
-                    assert starts is not None and counts is not None
                     lo = int(starts[b])
                     for m in range(lo, lo + int(counts[b])):
                         self._take_report(q, k, int(sent.target[m]), sent.x[m], sent.w[m])
@@ -551,8 +550,3 @@ class ResilientProtocol:
 
     def _count(self, reason: str, k: int = 1) -> None:
         self.counts[reason] = self.counts.get(reason, 0) + k
-
-
-def _has_rows(sent: Messages, b: int) -> bool:
-    """Whether bundle b of a batch carries rows (unsigned estimates)."""
-    return bool(np.any(sent.bundle == b))
