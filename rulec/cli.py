@@ -152,7 +152,15 @@ def _parser() -> argparse.ArgumentParser:
     )
     f.set_defaults(run=cmd_fmt)
     _init_parser(sub)
+    _keys_parser(sub)
     return p
+
+
+def _keys_parser(sub: Any) -> None:
+    """``rulec keys`` (rulec/cli_keys.py)."""
+    from rulec.cli_keys import add_keys_parser
+
+    add_keys_parser(sub)
 
 
 def _init_parser(sub: Any) -> None:

@@ -13,7 +13,7 @@ from rulec.cli import _parser, main
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE1 = str(ROOT / "rulesets" / "example1.rules")
-WRITERS = {"compile", "graph", "simulate", "campaign", "replay", "node"}
+WRITERS = {"compile", "graph", "simulate", "campaign", "replay", "node", "keys"}
 
 
 def _commands() -> dict[str, argparse.ArgumentParser]:

@@ -128,7 +128,7 @@ def _lines(capsys: pytest.CaptureFixture[str]) -> list[dict[str, Any]]:
 
 
 def test_the_docs_give_a_shape_for_each_command() -> None:
-    assert set(_documented()) == {"check", "test", "simulate", "replay"}
+    assert set(_documented()) == {"check", "test", "simulate", "replay", "keys"}
 
 
 def test_check_json_is_one_object_per_file(
@@ -456,6 +456,8 @@ def test_exit_status_of_each_command(
         "init": ([str(o / "new")], None, [str(o)]),
         "fmt": ([str(formatted)], [str(unparsable)], [missing]),
         "node": (None, None, [missing, "--id", "A"]),
+        "keys": (["t", "--robots", "A", "-o", str(o / "k1")], [str(files.bad), "-o", str(o / "k2")],
+                 ["t", "--robots", "A", "-o", str(files.rules)]),
     }  # fmt: skip
     for command, (ok, errors, usage) in cases.items():
         if ok is not None:
