@@ -111,13 +111,15 @@ def _delay(r: Reader, raw: Mapping[str, Any]) -> tuple[int, int]:
     return (int(bounds[0]), int(bounds[1]))
 
 
-def _entries(r: Reader, raw: Mapping[str, Any], key: str) -> list[Mapping[str, Any]]:
-    """`[[faults.KEY]]` → its tables (problems reported)."""
+def _entries(
+    r: Reader, raw: Mapping[str, Any], key: str, table: str = "faults"
+) -> list[Mapping[str, Any]]:
+    """`[[TABLE.KEY]]` → its tables (problems reported)."""
     value = raw.get(key, [])
     if not isinstance(value, list) or not all(isinstance(e, dict) for e in value):
         r.error(
-            f"`{key}` must be tables `[[faults.{key}]]`, not {show(value)}",
-            "faults",
+            f"`{key}` must be tables `[[{table}.{key}]]`, not {show(value)}",
+            table,
             key,
         )
         return []

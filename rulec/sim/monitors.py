@@ -45,8 +45,10 @@ from rulec.runtime.monitor import (
 )
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
 from rulec.runtime.protocol import InProcessTransport, Protocol
+from rulec.sim.perturb import missing
 from rulec.sim.result import FaultRecord
 from rulec.sim.world import Decision, Snapshot, World
+from rulec.sim.world_table import WorldPlan
 
 __all__ = [
     "STAGES",
@@ -90,6 +92,7 @@ class Monitors:
     period_s: float
     faults: FaultPlan | None = None  # the consensus through it; crashed robots judge nothing
     fault_log: list[FaultRecord] = field(default_factory=list)  # one record per period
+    world: WorldPlan | None = None  # a `[world]` table: its dropouts and blackouts
     sensor_reach: float = field(init=False)
     region_reach: float = field(init=False)
 
@@ -190,15 +193,19 @@ class Monitors:
             row, xy = self._seen(d, obs, tgt, rng)
         with stage(self.timings, "successors"):
             q0 = self._broadcast_state(d, tgt, tpose[:, :2])
+        # A crashed robot judges nothing, and a missing measurement is not judged: those pairs
+        # go (the noise was drawn for them, so that the other pairs measure as they would
+        # without the crash or the dropout).
+        up = np.ones(obs.size, dtype=bool)
         if self.faults is not None and self.faults.crashes:
-            # A crashed robot judges nothing: its pairs go (the noise was drawn for them, so
-            # that the other pairs measure as they would without the crash).
-            up = ~self.faults.down_mask(self.names, d.k)[obs]
-            if not up.all():
-                index = np.cumsum(up) - 1
-                seen = up[row]
-                row, xy = index[row[seen]], xy[seen]
-                obs, tgt, tpose, q0, noise = obs[up], tgt[up], tpose[up], q0[up], noise[up]
+            up &= ~self.faults.down_mask(self.names, d.k)[obs]
+        if self.world is not None and self.world.drops:
+            up &= ~missing(self.world, self.names, d.k, self.period_s, obs, tgt)
+        if not up.all():
+            index = np.cumsum(up) - 1
+            seen = up[row]
+            row, xy = index[row[seen]], xy[seen]
+            obs, tgt, tpose, q0, noise = obs[up], tgt[up], tpose[up], q0[up], noise[up]
         return self._observations(d, obs, tgt, tpose, q0, row, xy, substeps), noise
 
     # --- sensing ---------------------------------------------------------------------------------
@@ -328,4 +335,12 @@ def monitors_for(
         timings=timings,
     )
     scenario = world.scenario
-    return Monitors(team, world.P, scenario.noise, scenario.names, world.period, scenario.faults)
+    return Monitors(
+        team,
+        world.P,
+        scenario.noise,
+        scenario.names,
+        world.period,
+        scenario.faults,
+        world=scenario.world,
+    )

@@ -21,6 +21,7 @@ from rulec.sim.behaviours import Behaviour as Behaviour  # re-exported
 from rulec.sim.behaviours import read_behaviour
 from rulec.sim.fault_table import read_faults
 from rulec.sim.reader import Reader, finite, show
+from rulec.sim.world_table import WorldPlan, read_world
 from rulec.syntax.parser import MAX_BYTES, decode
 
 
@@ -54,6 +55,7 @@ class Scenario:
     expect: Mapping[str, Any] = field(default_factory=dict)
     warnings: tuple[Diagnostic, ...] = ()
     faults: FaultPlan | None = None  # a `[faults]` table: the consensus runs through it
+    world: WorldPlan | None = None  # a `[world]` table: the world is not the monitors' model
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -71,6 +73,7 @@ TOP_KEYS = {
     "description",
     "expect",
     "faults",
+    "world",
 }
 
 
@@ -200,6 +203,11 @@ def _read(r: Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> Sc
         names = tuple(a.name for a in agents)
         faults, late = read_faults(r, data["faults"], names, seed, timing.period, duration)
         warnings = (*warnings, *late)
+    world = None
+    if "world" in data:
+        names = tuple(a.name for a in agents)
+        step = None if timing.period is None else timing.period / substeps
+        world = read_world(r, data["world"], names, seed, step)
     return Scenario(
         r.file,
         ruleset,
@@ -214,6 +222,7 @@ def _read(r: Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> Sc
         expect,
         warnings,
         faults,
+        world,
     )
 
 

@@ -26,6 +26,8 @@ from rulec.monitoring import position_states as _position_states
 from rulec.runtime.integrate import rk4
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
 from rulec.runtime.spatial import neighbour_slots
+from rulec.runtime.verify import hausdorff_paths
+from rulec.sim.perturb import Truth
 from rulec.sim.scenario import Scenario, ScenarioError
 
 Array = NDArray[np.float64]
@@ -91,6 +93,8 @@ class World:
     xy: tuple[int, int] | None = field(init=False)  # the states that are the pose's x and y
     history: list[tuple[NDArray[np.bool_], Array]] = field(default_factory=list)
     signals: np.random.Generator = field(init=False)  # the inputs of set-valued laws
+    truth: Truth | None = field(init=False, default=None)  # a `[world]` table that moves
+    errors: list[Array] = field(default_factory=list)  # with `truth`: per period, see `bias`
 
     def __post_init__(self) -> None:
         core = self.monitor.core
@@ -116,6 +120,13 @@ class World:
             raise ScenarioError(
                 [_problem(sc, "a `bias` behaviour needs a pose whose x and y are states")]
             )
+        if sc.world is not None and sc.world.moves:
+            if self.xy is None:
+                raise ScenarioError(
+                    [_problem(sc, "a `[world]` motion needs a pose whose x and y are states")]
+                )
+            self.truth = Truth(sc.world, core, self.P, self.xy, self.period)
+            self.truth.begin(self.mode, self.state)
 
     def step(self, k: int) -> Snapshot:
         """Advance the world over period k: sense, decide, move."""
@@ -129,7 +140,10 @@ class World:
         """Period k up to the decision: every agent's sub-events, the rules' choice and the mode
         it enters."""
         core = self.monitor.core
-        pose = core.pose_in_mode(self.mode, self.state, self.P)
+        if self.truth is not None and self.truth.actual is not None:
+            pose = core.pose(self.state, self.truth.actual, self.P)  # the lagged inputs
+        else:
+            pose = core.pose_in_mode(self.mode, self.state, self.P)
         slots, mask = neighbour_slots(pose[:, :2], self.reach)
         S = core.subevents(pose, pose[slots], mask, self.P)  # whole poses: filters read them
         self.history.append((S, self.state.copy()))
@@ -172,9 +186,16 @@ class World:
 
     def bias(self, d: Decision, samples: Array) -> Array:
         """The generated RK4 samples of every agent in its mode → the true ones: a `bias` agent
-        (once active) is integrated again with its velocity turned by its heading bias."""
+        (once active) is integrated again with its velocity turned by its heading bias.
+
+        With a `[world]` table that moves, every agent is integrated again under it
+        (:class:`rulec.sim.perturb.Truth`), and ``errors`` receives the period's model errors
+        (N,): the Hausdorff distance of each agent's true path from the path of the model in its
+        mode from its true state (NaN for a set-valued law or an active `bias`)."""
         b = self.behaviours
         biased = np.nonzero((b.kind == "bias") & (d.k * self.period >= b.start - 1e-9))[0]
+        if self.truth is not None:
+            return self._truth(d, samples, biased)
         if biased.size:
             samples[biased] = _rk4_biased(
                 self.monitor.core,
@@ -200,6 +221,24 @@ class World:
                 self.signals,
             )
         return samples
+
+    def _truth(self, d: Decision, samples: Array, biased: NDArray[np.int64]) -> Array:
+        """The true samples of the period under the `[world]` table (see :meth:`bias`)."""
+        assert self.truth is not None and self.xy is not None
+        core, n = self.monitor.core, self.scenario.substeps
+        turn = np.zeros(d.mode.size)
+        turn[biased] = self.behaviours.heading[biased]
+        free = np.asarray(core.SET_VALUED, dtype=bool)[d.mode]
+        free[biased] = False
+        chosen = int(np.count_nonzero(free))
+        signal = _signal(self.signals, n, chosen, int(core.N_INPUTS)) if chosen else None
+        true = self.truth.motion(d.mode, d.state, n, turn, free, signal)
+        xy = list(self.xy)
+        error = hausdorff_paths(true[..., xy], samples[..., xy])
+        error[free] = np.nan
+        error[biased] = np.nan
+        self.errors.append(error)
+        return true
 
 
 def _rk4_biased(
@@ -230,11 +269,8 @@ def _rk4_signal(
     a third of the time r is one extreme (0 or 1 per input) held all period, a third one uniform
     value held all period, a third a new uniform value every step. Inputs with a fixed law follow
     it. The same RK4 (``rulec.runtime.integrate``)."""
-    b, nu = Q.shape[0], int(core.N_INPUTS)
-    r = rng.random((n, b, nu))
-    kind = rng.integers(0, 3, b)
-    r[:, kind < 2] = r[0, kind < 2]
-    r[:, kind == 0] = np.round(r[:, kind == 0])
+    b = Q.shape[0]
+    r = _signal(rng, n, b, int(core.N_INPUTS))
     held: dict[str, Array] = {}
 
     def f(q: Array) -> Array:
@@ -250,6 +286,16 @@ def _rk4_signal(
         q = rk4(f, q, np.full(b, T / n), 1)[:, -1]
         out[:, k + 1] = q
     return out
+
+
+def _signal(rng: np.random.Generator, n: int, b: int, nu: int) -> Array:
+    """The input signal of b agents in set-valued modes over n steps → the fractions r (n, b,
+    nu) of the way from each input's lower bound to its upper one (:func:`_rk4_signal`)."""
+    r = rng.random((n, b, nu))
+    kind = rng.integers(0, 3, b)
+    r[:, kind < 2] = r[0, kind < 2]
+    r[:, kind == 0] = np.round(r[:, kind == 0])
+    return r
 
 
 def _problem(sc: Scenario, message: str) -> Any:
