@@ -13,6 +13,8 @@ from rulec.cli import _metres, _seconds
 
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE = 0, 1, 2
 TRANSPORTS = ("in-process", "zenoh")
+CLAIMS = ("signed", "unsigned")  # rulec.node.CLAIMS
+MAX_LIARS = 1000
 
 
 def _rounds(text: str) -> int:
@@ -22,6 +24,18 @@ def _rounds(text: str) -> int:
         value = -1
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected a whole number of rounds >= 0, got {text!r}")
+    return value
+
+
+def _liars(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= MAX_LIARS:
+        raise argparse.ArgumentTypeError(
+            f"expected a whole number of liars from 0 to {MAX_LIARS}, got {text!r}"
+        )
     return value
 
 
@@ -86,6 +100,26 @@ def add_node_parser(sub: Any) -> None:
         help="at most N consensus rounds a period (default: team size - 1)",
     )  # fmt: skip
     p.add_argument(
+        "--keys", default=None, metavar="DIR",
+        help="the team's roster and this robot's private key (DIR/roster.toml, DIR/ID.key, "
+        "as `rulec keys` writes them): the consensus floods signed claims",
+    )  # fmt: skip
+    p.add_argument(
+        "--f", dest="f", type=_liars, default=0, metavar="N",
+        help="liars tolerated besides the target (default 0); N >= 1 needs --keys or "
+        "--claims unsigned",
+    )  # fmt: skip
+    p.add_argument(
+        "--claims", choices=CLAIMS, default=None,
+        help="signed: claims signed with --keys (the default with --keys); unsigned: f+1 "
+        "agreeing neighbours, no keys (default without --keys: the plain consensus)",
+    )  # fmt: skip
+    p.add_argument(
+        "--session", default="", metavar="NAME",
+        help="the run's name, signed into every claim: claims of another run are refused "
+        "(default: empty); the same for every node of a run",
+    )  # fmt: skip
+    p.add_argument(
         "--start-timeout", type=_seconds, default=30.0, metavar="SECONDS",
         help="with --peers: how long to wait for them (default 30)",
     )  # fmt: skip
@@ -133,8 +167,10 @@ def cmd_node(args: argparse.Namespace) -> int:
         return fail(f"--zenoh-config {args.zenoh_config}: no such file")
     if not args.tracks and (args.type or args.peers or args.comm_range is not None):
         return fail("--type, --comm-range and --peers go with --tracks")
+    if args.keys is not None and not Path(args.keys).is_dir():
+        return fail(f"--keys {args.keys}: no such folder")
     try:
-        from rulec.node import NodeError, NodeOptions, Stopped, run_node
+        from rulec.node import NodeError, NodeOptions, Stopped, resolve_claims, run_node
         from rulec.replay import ReplayError
         from rulec.runtime.zenoh_transport import Endpoints, NetworkError, check_chunk
         from rulec.tracks import TrackError
@@ -142,13 +178,14 @@ def cmd_node(args: argparse.Namespace) -> int:
 
         check_chunk(args.id, "--id")
         check_chunk(args.team, "--team")
+        claims = resolve_claims(args.keys, args.f, args.claims, args.session)
         types, default = _types(args.type)
         peers = tuple(p.strip() for p in args.peers.split(",") if p.strip())
         for peer in peers:
             check_chunk(peer, "--peers")
     except ImportError as err:
         return fail(f"{err}; rulec node needs Zenoh: pip install 'rulec[zenoh]'")
-    except ValueError as err:
+    except (ValueError, NodeError) as err:
         return fail(str(err))
     options = NodeOptions(
         ruleset=str(ruleset),
@@ -168,6 +205,10 @@ def cmd_node(args: argparse.Namespace) -> int:
         round_timeout=args.round_timeout,
         max_rounds=args.max_rounds,
         log=args.log,
+        keys=args.keys,
+        f=args.f,
+        claims=claims,
+        session=args.session,
     )
     try:
         reason = run_node(options)

@@ -5,8 +5,11 @@ Every period: the robot's :class:`~rulec.runtime.monitor.Observations` (from a Z
 world or an autopilot bridge publishes them, or from a replayed track file) →
 ``Monitor.sense`` → the consensus :class:`~rulec.runtime.protocol.Protocol` with its neighbours
 over :class:`~rulec.runtime.zenoh_transport.ZenohTransport` → ``Monitor.candidates`` →
-``Monitor.judge``. The verdicts are put on ``rulec/<team>/verdicts/<id>``
-(:func:`rulec.runtime.frames.verdicts_frame`) and logged as JSON lines.
+``Monitor.judge``. With ``--keys``, ``--claims`` or ``--f`` the consensus is a
+:class:`~rulec.runtime.resilient.ResilientProtocol` kept for the run (signed claims checked
+against the roster of ``--keys``, read at start by :func:`load_keys`). The verdicts are put on
+``rulec/<team>/verdicts/<id>`` (:func:`rulec.runtime.frames.verdicts_frame`) and logged as JSON
+lines.
 
 Before its first period a node says hello on ``rulec/<team>/hello/<id>`` (with the ids it has
 heard), so that whoever starts a team knows when every robot hears every other. It stops at the
@@ -31,7 +34,10 @@ from typing import Any, TextIO
 import numpy as np
 
 from rulec.runtime.frames import FrameError, ObservationsFrame, read_observations, verdicts_frame
+from rulec.runtime.keys import Keyring, Roster
 from rulec.runtime.monitor import Agent, Monitor, Observations, PeriodVerdicts
+from rulec.runtime.protocol import Protocol
+from rulec.runtime.resilient import ResilientProtocol
 from rulec.runtime.verify import VERDICTS
 from rulec.runtime.zenoh_transport import (
     DEFAULT_ROUND_TIMEOUT,
@@ -43,7 +49,17 @@ from rulec.runtime.zenoh_transport import (
     open_session,
 )
 
-__all__ = ["END", "NodeError", "NodeOptions", "RobotMonitor", "Stopped", "run_node"]
+__all__ = [
+    "CLAIMS",
+    "END",
+    "NodeError",
+    "NodeOptions",
+    "RobotMonitor",
+    "Stopped",
+    "load_keys",
+    "resolve_claims",
+    "run_node",
+]
 
 HELLO_EVERY = 0.1  # seconds between looks at the hellos while a node waits for its first period
 HELLO_CHANGED = 0.2  # at most this often a hello when what a node has heard changes
@@ -64,6 +80,37 @@ class Stopped(Exception):
 
 
 END = "end of the run"
+CLAIMS = ("signed", "unsigned")
+"""The resilient consensus's variants (``--claims``): signed claims, or f + 1 agreeing reports."""
+
+
+def resolve_claims(keys: str | None, f: int, claims: str | None, session: str = "") -> str | None:
+    """The consensus options of a node → the variant it runs: ``signed`` (the default with a
+    folder of ``keys``), ``unsigned``, or None (eq. 8, no liars tolerated); NodeError for a
+    combination that cannot run."""
+    if claims is not None and claims not in CLAIMS:
+        raise NodeError(f"--claims is signed or unsigned, not {claims!r}")
+    if not isinstance(f, int) or isinstance(f, bool) or f < 0:
+        raise NodeError(f"--f is a number of liars >= 0, not {f!r}")
+    mode = claims or ("signed" if keys is not None else None)
+    if mode is None and f >= 1:
+        raise NodeError(
+            f"--f {f}: liars are tolerated with signed claims (--keys DIR) or with "
+            "--claims unsigned"
+        )
+    if mode == "signed" and keys is None:
+        raise NodeError("--claims signed needs --keys DIR: the roster and this robot's key")
+    if mode == "unsigned" and keys is not None:
+        raise NodeError("--claims unsigned uses no keys: leave out --keys, or sign the claims")
+    if mode is None and session:
+        raise NodeError("--session goes with --keys or --claims: only claims carry it")
+    try:
+        size = len(session.encode("utf-8"))
+    except UnicodeEncodeError:
+        size = -1
+    if not 0 <= size <= 255:
+        raise NodeError("--session: a run's name is UTF-8 text of at most 255 bytes")
+    return mode
 
 
 @dataclass(frozen=True)
@@ -85,6 +132,10 @@ class NodeOptions:
     round_timeout: float = DEFAULT_ROUND_TIMEOUT
     max_rounds: int | None = None
     log: str | None = None  # JSON lines; None: standard output
+    keys: str | None = None  # a folder of keys (roster.toml, <id>.key): signed claims
+    f: int = 0  # liars tolerated besides the target
+    claims: str | None = None  # "signed", "unsigned", or None: the plain consensus
+    session: str = ""  # the run's name, signed into every claim
 
 
 # --- the monitor of one robot ------------------------------------------------------------------
@@ -94,13 +145,21 @@ class RobotMonitor:
     """One robot's monitors: sense → consensus over a transport → candidates → judge.
 
     ``monitor``: a :class:`Monitor` whose registry holds the team (ids are added from a period's
-    roster as they come); ``robot``: the robot's id; ``team``: the consensus team's name.
+    roster as they come); ``robot``: the robot's id; ``team``: the consensus team's name;
+    ``resilient``: the resilient consensus, run every period in place of a fresh
+    :class:`~rulec.runtime.protocol.Protocol` (None: the plain one).
     """
 
     def __init__(
-        self, monitor: Monitor, robot: str, team: str, max_rounds: int | None = None
+        self,
+        monitor: Monitor,
+        robot: str,
+        team: str,
+        max_rounds: int | None = None,
+        resilient: ResilientProtocol | None = None,
     ) -> None:
         self.monitor, self.robot, self.team, self.max_rounds = monitor, robot, team, max_rounds
+        self.resilient = resilient  # kept for the run: whom it excludes lasts
         self.kappa = len(monitor.core.REGIONS)
         self.fates = np.zeros((0, 2), dtype=np.int64)  # the last period's sent copies
         self.exchanges = 0  # the last period's rounds
@@ -116,13 +175,15 @@ class RobotMonitor:
         self, obs: Observations, neighbours: Sequence[str], transport: Any
     ) -> tuple[PeriodVerdicts, dict[int, int], dict[str, int], Any]:
         """The robot's observations of a period and the robots it hears → (its verdicts, the
-        consensus rounds per target, the protocol's counts, the round in which each verdict's
-        row was decided)."""
+        consensus rounds per target, the protocol's counts (the resilient one's refusals by
+        reason, and its alarms as ``alarm: KIND``), the round in which each verdict's row was
+        decided)."""
         from rulec.runtime.links import pair_links
-        from rulec.runtime.protocol import Protocol
 
         mon = self.monitor
-        p = Protocol(self.kappa, team=self.team, max_rounds=self.max_rounds)
+        p: Protocol | ResilientProtocol = self.resilient or Protocol(
+            self.kappa, team=self.team, max_rounds=self.max_rounds
+        )
         links = pair_links(obs.ids, [(self.robot, n) for n in neighbours if n != self.robot])
         agreed = mon.agree(
             mon.sense(obs), links, transport=transport, protocol=p, robots=[self.robot]
@@ -140,7 +201,11 @@ class RobotMonitor:
             at = np.minimum(np.searchsorted(keys, want), keys.size - 1)
             hit = keys[at] == want
             decided[hit] = r_decided[at[hit]]
-        return v, p.rounds(), dict(p.counts), decided
+        counts = dict(p.counts)
+        if isinstance(p, ResilientProtocol):
+            for alarm in p.alarms:
+                counts[f"alarm: {alarm.kind}"] = counts.get(f"alarm: {alarm.kind}", 0) + 1
+        return v, p.rounds(), counts, decided
 
 
 # --- sources -----------------------------------------------------------------------------------
@@ -277,9 +342,23 @@ def run_node(options: NodeOptions, out: TextIO | None = None) -> str:
 
     check_chunk(options.robot, "--id")
     check_chunk(options.team, "--team")
+    claims = resolve_claims(options.keys, options.f, options.claims, options.session)
+    keyring, roster = load_keys(options)
     model = _model(options.ruleset)
     monitor = Monitor(load_monitor(options.ruleset), None, **monitor_options(model))
-    robot = RobotMonitor(monitor, options.robot, options.team, options.max_rounds)
+    resilient = None
+    if claims is not None:
+        resilient = ResilientProtocol(
+            len(monitor.core.REGIONS),
+            options.f,
+            signed=claims == "signed",
+            keys=keyring,
+            roster=roster,
+            team=options.team,
+            session=options.session,
+            max_rounds=options.max_rounds,
+        )
+    robot = RobotMonitor(monitor, options.robot, options.team, options.max_rounds, resilient)
     old = _handlers()
     try:
         with (
@@ -296,6 +375,21 @@ def run_node(options: NodeOptions, out: TextIO | None = None) -> str:
     finally:
         for s, h in old.items():
             signal.signal(s, h)
+
+
+def load_keys(options: NodeOptions) -> tuple[Keyring | None, Roster | None]:
+    """``--keys DIR`` → (this robot's keyring, the team's roster), both checked (the roster is
+    of the node's team, the robot is in it, its key matches): KeyFileError (a RulecError, with
+    the file, line and column of every problem) or NodeError; (None, None) without keys."""
+    from rulec.keyfiles import ROSTER, load_keyring, load_roster
+
+    if options.keys is None:
+        return None, None
+    folder = Path(options.keys)
+    if not folder.is_dir():
+        raise NodeError(f"--keys {folder}: no such folder")
+    roster = load_roster(folder / ROSTER, team=options.team)
+    return load_keyring(folder, [options.robot], roster), roster
 
 
 def _loop(
