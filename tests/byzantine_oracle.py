@@ -38,9 +38,11 @@ Liar strategies (a liar knows the truth s; "all" = every sub-event claimed known
 ``false-coverage``        claims its own x0 with every sub-event known (its zeros as exact)
 ========================  ================================================================
 
-Every liar except ``drop`` also relays the valid claims it stored, as a correct member does,
-and sends its lie in every round. The target may lie too (``target_lies``): it sends claims
-(or rows) of all ones in its own name, which nobody counts.
+Every liar except ``drop`` sends its lie in every round and relays every distinct valid claim
+of another signer that it has heard (both claims of an equivocator too): each once, in the
+round after it heard it, or all of them in every round with ``resend``. It relays no proofs.
+The target may lie too (``target_lies``): it sends claims (or rows) of all ones in its own name,
+which nobody counts.
 """
 
 from __future__ import annotations
@@ -77,8 +79,9 @@ class Case:
     ``adjacency``: per robot, the set of its neighbours (symmetric, no self loops).
     ``x0``/``exact``: per member, its lower approximation and where it is exact (κ bits each).
     ``truth``: the target's true sub-events s (liars lie about them). ``liars``: robot →
-    strategy, robots other than the target. ``lost``: the copies (round, sender, receiver) the
-    network loses. ``rounds``: how many rounds to run. ``resend``: robots re-send their whole
+    strategy, robots other than the target, at most f of them unless ``beyond`` (outside the
+    guarantee, to compare runs). ``lost``: the copies (round, sender, receiver) the network
+    loses. ``rounds``: how many rounds to run. ``resend``: robots re-send their whole
     store every round (as over an unreliable transport) instead of only what is new.
     """
 
@@ -95,6 +98,7 @@ class Case:
     rounds: int | None = None
     resend: bool = False
     target_lies: bool = False
+    beyond: bool = False  # allow more than f liars: outside the guarantee, to compare runs
 
     def __post_init__(self) -> None:
         """Check the case is one the specification describes."""
@@ -102,7 +106,7 @@ class Case:
             raise ValueError("the target is never a member of its own consensus")
         if self.target in self.liars:
             raise ValueError("the target lies through target_lies, not as one of the liars")
-        if len(self.liars) > self.f:
+        if len(self.liars) > self.f and not self.beyond:
             raise ValueError(f"{len(self.liars)} liars; at most f = {self.f}")
         for a in range(self.n):
             if a in self.adjacency[a] or any(a not in self.adjacency[b] for b in self.adjacency[a]):
@@ -176,8 +180,9 @@ class Alarm:
 @dataclass
 class Outcome:
     """Per correct member: ``accepted`` after the last round, ``history`` (round → accepted
-    after that many rounds), its ``alarms`` (in the order raised, each (kind, subevent) once),
-    the signers (or neighbours) it ``excluded``, and ``counts`` of what it refused by reason."""
+    after that many rounds), its ``alarms`` (in the order raised, each once per sub-event or
+    equivocating signer), the signers (or neighbours) it ``excluded``, and ``counts`` of what
+    it refused by reason."""
 
     accepted: dict[int, tuple[Value, ...]]
     history: list[dict[int, tuple[Value, ...]]]
@@ -205,6 +210,10 @@ class Outcome:
             ):
                 last = t
         return last
+
+
+def _count(counts: dict[str, int], reason: str) -> None:
+    counts[reason] = counts.get(reason, 0) + 1
 
 
 def _ones(row: tuple[Value, ...]) -> tuple[bool, ...]:
@@ -263,8 +272,9 @@ def _claim(case: Case, signer: int, x: Bits, known: Bits, *, period: int = PERIO
 
 
 class _SignedMember:
-    """What one member (correct, or a liar relaying) holds: its store (signer → the first
-    valid claim), whom it excluded, the items to send next round, its alarms."""
+    """What one member holds: its store (signer → the first valid claim), whom it excluded,
+    the items to send next round, its alarms; and, for a liar's relays, every distinct valid
+    claim of another signer it heard (``heard``, those of the last round ``heard_fresh``)."""
 
     def __init__(self, case: Case, me: int) -> None:
         self.case, self.me = case, me
@@ -276,7 +286,10 @@ class _SignedMember:
         self.fresh: list[Item] = [own]  # round 0 sends the own claim
         self.next: list[Item] = []
         self.alarms: list[Alarm] = []
-        self._raised: set[tuple[str, int | None]] = set()
+        self._raised: set[tuple[str, int | None, frozenset[int]]] = set()
+        self.heard: list[Claim] = []
+        self.heard_fresh: list[Claim] = []
+        self._heard_next: list[Claim] = []
 
     def outgoing(self, resend: bool) -> list[Item]:
         """This round's items: what was first stored last round, or everything held."""
@@ -291,11 +304,16 @@ class _SignedMember:
             return
         reason = _refusal(item, self.case.n)
         if reason is not None:
-            counts[reason] = counts.get(reason, 0) + 1
+            _count(counts, reason)
             return
         if item.target != self.case.target:
             return
         s = item.signer
+        if s != self.me and item not in self.heard:
+            self.heard.append(item)
+            self._heard_next.append(item)
+        if s in self.excluded:
+            return
         held = self.store.get(s)
         if held is None:
             self.store[s] = item
@@ -309,11 +327,13 @@ class _SignedMember:
         same = (a.team, a.session, a.period, a.target, a.signer) == (
             b.team, b.session, b.period, b.target, b.signer)  # fmt: skip
         if bad is not None or not same or a.content() == b.content():
-            counts["bad evidence"] = counts.get("bad evidence", 0) + 1
+            _count(counts, "bad evidence")
             return
         self._exclude(e)
 
     def _exclude(self, e: Evidence) -> None:
+        """Exclude an equivocator and forward the proof, whether this member found it (two
+        claims received) or received it: proofs flood as claims do."""
         s = e.first.signer
         if s in self.excluded:
             return
@@ -323,12 +343,18 @@ class _SignedMember:
         self.alarm("equivocation", None, frozenset({s}))
 
     def alarm(self, kind: str, sub: int | None, signers: frozenset[int]) -> None:
-        if (kind, sub) not in self._raised:
-            self._raised.add((kind, sub))
+        key = (kind, sub, signers if sub is None else frozenset())  # once per sub-event/signer
+        if key not in self._raised:
+            self._raised.add(key)
             self.alarms.append(Alarm(kind, self.me, self.case.target, sub, signers))
 
     def end_round(self) -> None:
         self.fresh, self.next = self.next, []
+        self.heard_fresh, self._heard_next = self._heard_next, []
+
+    def relays(self, resend: bool) -> list[Claim]:
+        """A liar's relays this round (see the module's docstring)."""
+        return list(self.heard if resend else self.heard_fresh)
 
     def accepted(self) -> tuple[Value, ...]:
         """The accept rule on the current store (alarms raised as a side effect)."""
@@ -361,7 +387,7 @@ def _all(case: Case, value: bool) -> Bits:
     return (value,) * case.kappa
 
 
-def _signed_lie(case: Case, liar: int, to: int, t: int) -> list[Claim]:
+def signed_lie(case: Case, liar: int, to: int, t: int) -> list[Claim]:
     """The claims a liar sends to neighbour ``to`` in round t besides its relays."""
     strategy, every = case.liars[liar], _all(case, True)
     lie = {"flip": _not_truth(case.truth), "always-1": _all(case, True),
@@ -403,7 +429,7 @@ def run_signed(case: Case) -> Outcome:
         for _, q, items in sends:  # in sender order, then item order
             if q in members:
                 for item in items:
-                    members[q].receive(item, counts if q in case.correct else {})
+                    members[q].receive(item, counts)
         for m in members.values():
             m.end_round()
         history.append({r: members[r].accepted() for r in correct})
@@ -430,8 +456,7 @@ def _signed_items(
         return members[u].outgoing(case.resend)
     if case.liars[u] == "drop":
         return []
-    relays = [i for i in members[u].outgoing(case.resend) if isinstance(i, Claim) and i.signer != u]
-    return [*_signed_lie(case, u, q, t), *relays]
+    return [*signed_lie(case, u, q, t), *members[u].relays(case.resend)]
 
 
 # --- the unsigned variant -----------------------------------------------------------------------
@@ -451,7 +476,7 @@ def _row(values: Sequence[Value]) -> Row:
     return Row(tuple(v == 1 for v in values), tuple(v is not None for v in values))
 
 
-def _unsigned_lie(case: Case, liar: int, to: int, t: int) -> Row | None:
+def unsigned_lie(case: Case, liar: int, to: int, t: int) -> Row | None:
     strategy, every = case.liars[liar], _all(case, True)
     if strategy == "flip":
         return Row(_not_truth(case.truth), every)
@@ -478,13 +503,11 @@ class _UnsignedMember:
         self.reported: dict[int, list[set[int]]] = {}
         self.excluded: set[int] = set()
         self.alarms: list[Alarm] = []
-        self._raised: set[tuple[str, int | None]] = set()
+        self._raised: set[tuple[str, int | None, frozenset[int]]] = set()
 
     def receive(self, k: int, row: Row, counts: dict[str, int]) -> None:
         if row.period != PERIOD:
-            counts["old period" if row.period < PERIOD else "future period"] = (
-                counts.get("old period" if row.period < PERIOD else "future period", 0) + 1
-            )
+            _count(counts, "old period" if row.period < PERIOD else "future period")
             return
         if k == self.case.target:
             return
@@ -493,12 +516,13 @@ class _UnsignedMember:
             if row.x[sub] or row.w[sub]:
                 seen[sub].add(int(row.x[sub]))
                 if len(seen[sub]) == 2 and k not in self.excluded:
-                    self.excluded.add(k)
-                    self.alarm("equivocation", None, frozenset({k}))
+                    self.excluded.add(k)  # no alarm: the proof is not transferable
+                    _count(counts, "contradicting reports")
 
     def alarm(self, kind: str, sub: int | None, who: frozenset[int]) -> None:
-        if (kind, sub) not in self._raised:
-            self._raised.add((kind, sub))
+        key = (kind, sub, frozenset())  # once per sub-event
+        if key not in self._raised:
+            self._raised.add(key)
             self.alarms.append(Alarm(kind, self.me, self.case.target, sub, who))
 
     def accepted(self) -> tuple[Value, ...]:
@@ -526,7 +550,8 @@ class _UnsignedMember:
 def run_unsigned(case: Case) -> Outcome:
     """The unsigned variant on a case → its outcome (see the module's docstring)."""
     correct = sorted(case.correct)
-    members = {r: _UnsignedMember(case, r) for r in correct}
+    # liars receive too, as correct members do (only what they refuse is seen: their counts)
+    members = {r: _UnsignedMember(case, r) for r in sorted(case.members)}
     counts: dict[str, int] = {}
     now = {r: members[r].accepted() for r in correct}
     history = [dict(now)]
@@ -534,8 +559,12 @@ def run_unsigned(case: Case) -> Outcome:
         for u in range(case.n):
             for q in sorted(case.adjacency[u]):
                 row = _unsigned_row(case, now, u, q, t)
-                if row is not None and q in members and (t, u, q) not in case.lost:
+                if row is None or (t, u, q) in case.lost:
+                    continue
+                if q in members:
                     members[q].receive(u, row, counts)
+                elif row.period != PERIOD:  # a bundle of another period is refused by anyone
+                    _count(counts, "old period" if row.period < PERIOD else "future period")
         now = {r: members[r].accepted() for r in correct}
         history.append(dict(now))
     return Outcome(
@@ -553,7 +582,7 @@ def _unsigned_row(
     if u == case.target:
         return Row(_all(case, True), _all(case, True)) if case.target_lies else None
     if u in case.liars:
-        return _unsigned_lie(case, u, q, t)
+        return unsigned_lie(case, u, q, t)
     if u in now:
         return _row(now[u])
     return None  # not a member

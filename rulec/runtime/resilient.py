@@ -296,7 +296,7 @@ class ResilientProtocol:
         at = np.array(rows, dtype=np.int64)
         x = self._x[at] if at.size else np.zeros((0, self.kappa), dtype=bool)
         w = self._known[at] if at.size else np.zeros((0, self.kappa), dtype=bool)
-        signed = self.signed and any(claims or proofs)
+        signed = self.signed and (any(claims) or any(proofs))
         return Messages(
             self.ids,
             self.period,

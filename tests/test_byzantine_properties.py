@@ -1,0 +1,503 @@
+"""Properties of the resilient consensus on random cases, against the reference in
+tests/byzantine_oracle.py (written from the specification, not from rulec.runtime.resilient).
+
+Random cases: a few robots, one target, its members linked by a random spanning tree plus extra
+links (some through non-members and the target), κ sub-events with a random truth s, each
+member's view of each sub-event whole, partial (measuring some of the 1s) or none; up to f liars
+among the members, each with a strategy; a random set of lost copies.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+from byzantine_oracle import (
+    PERIOD,
+    SESSION,
+    STRATEGIES,
+    TEAM,
+    UNSIGNED_STRATEGIES,
+    Case,
+    Outcome,
+    Value,
+    diameter_among,
+    knowledge,
+    run_signed,
+    run_unsigned,
+    signed_bound,
+    signed_lie,
+    symmetric,
+    unsigned_bound,
+    unsigned_lie,
+)
+from byzantine_oracle import Claim as OracleClaim
+from byzantine_oracle import Row as OracleRow
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rulec.runtime.claims import Claim, SignedClaim
+from rulec.runtime.consensus import logical_consensus
+from rulec.runtime.keys import Keyring, Roster, simulation_keys
+from rulec.runtime.links import MatrixLinks
+from rulec.runtime.protocol import (
+    ConsensusRounds,
+    Delivery,
+    InProcessTransport,
+    Int,
+    Messages,
+    run_period,
+)
+from rulec.runtime.resilient import ResilientProtocol
+
+ORACLE = settings(
+    deadline=None, max_examples=80, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
+
+Run = Callable[[Case], Outcome]
+
+
+# --- random cases -------------------------------------------------------------------------------
+
+
+@st.composite
+def cases(
+    draw: st.DrawFn,
+    *,
+    signed: bool = True,
+    liars: bool = True,
+    loss: bool = True,
+    f: int | None = None,
+    beyond: bool = False,
+) -> Case:
+    """A random case (see the module's docstring)."""
+    n = draw(st.integers(3, 8))
+    target = draw(st.integers(0, n - 1))
+    others = [r for r in range(n) if r != target]
+    members = draw(st.lists(st.sampled_from(others), min_size=2, unique=True))
+    edges = []
+    order = draw(st.permutations(members))
+    for i in range(1, len(order)):  # a spanning tree of the members
+        edges.append((order[i], order[draw(st.integers(0, i - 1))]))
+    pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
+    edges += draw(st.lists(st.sampled_from(pairs), max_size=n))
+    kappa = draw(st.integers(1, 3))
+    truth = tuple(draw(st.lists(st.booleans(), min_size=kappa, max_size=kappa)))
+    x0, exact = {}, {}
+    for m in members:
+        views = draw(st.lists(st.sampled_from(("whole", "partial", "none")), min_size=kappa,
+                              max_size=kappa))  # fmt: skip
+        ones = draw(st.lists(st.booleans(), min_size=kappa, max_size=kappa))
+        x0[m], exact[m] = knowledge(truth, views, ones)
+    f = draw(st.integers(0, 2)) if f is None else f
+    most = f + 2 if beyond else f
+    liar_set = draw(st.lists(st.sampled_from(members), max_size=most, unique=True)) if liars else []
+    kinds = STRATEGIES if signed else UNSIGNED_STRATEGIES
+    lying = {m: draw(st.sampled_from(kinds)) for m in liar_set}
+    rounds = n
+    lost: frozenset[tuple[int, int, int]] = frozenset()
+    resend = False
+    if loss and draw(st.booleans()):
+        copies = [(t, a, b) for t in range(rounds) for a, b in pairs + [(b, a) for a, b in pairs]]
+        lost = frozenset(draw(st.lists(st.sampled_from(copies), max_size=3 * n)))
+        resend = draw(st.booleans())
+    return Case(n, target, frozenset(members), symmetric(n, edges), x0, exact, truth, f,
+                lying, lost, rounds, resend, draw(st.booleans()), beyond)  # fmt: skip
+
+
+def _sound(case: Case, out: Outcome) -> None:
+    """Every value any correct member accepted, after any round, is the truth."""
+    for t, accepted in enumerate(out.history):
+        for r, row in accepted.items():
+            for sub, v in enumerate(row):
+                assert v is None or v == case.truth[sub], (t, r, sub)
+
+
+def _live(case: Case, out: Outcome, bound: Callable[[Case, int, int], float]) -> None:
+    """Every correct member resolves every sub-event by its bound t*(r, l)."""
+    for r in case.correct:
+        for sub in range(case.kappa):
+            t_star = bound(case, r, sub)
+            if t_star != float("inf"):
+                got = out.resolved_at(r, sub)
+                assert got is not None and got <= t_star, (r, sub, got, t_star)
+
+
+# --- the reference on its own -------------------------------------------------------------------
+
+
+@ORACLE
+@given(cases(signed=True))
+def test_reference_signed_never_accepts_a_false_bit(case: Case) -> None:
+    out = run_signed(case)
+    _sound(case, out)
+    equivocators = {m for m, s in case.liars.items() if s == "equivocate"}
+    assert all(ex <= equivocators for ex in out.excluded.values())
+
+
+@ORACLE
+@given(cases(signed=False))
+def test_reference_unsigned_never_accepts_a_false_bit(case: Case) -> None:
+    out = run_unsigned(case)
+    _sound(case, out)
+    equivocators = {m for m, s in case.liars.items() if s == "equivocate"}
+    assert all(ex <= equivocators for ex in out.excluded.values())
+
+
+@ORACLE
+@given(st.data())
+def test_reference_meets_its_liveness_bounds_over_a_reliable_network(data: st.DataObject) -> None:
+    for run, bound, signed in ((run_signed, signed_bound, True),
+                               (run_unsigned, unsigned_bound, False)):  # fmt: skip
+        case = data.draw(cases(signed=signed, loss=False))
+        _live(case, run(case), bound)
+
+
+@ORACLE
+@given(cases(signed=True, loss=False))
+def test_reference_is_exact_within_the_diameter_of_the_correct_members(case: Case) -> None:
+    """If the correct members are connected and each sub-event is known by f+1 of them, every
+    correct member is exact within diam(G_C) rounds (signed)."""
+    diam = diameter_among(case.adjacency, case.correct)
+    enough = all(
+        sum(case.known(c)[sub] for c in case.correct) >= case.f + 1 for sub in range(case.kappa)
+    )
+    out = run_signed(case)
+    if diam != float("inf") and enough:
+        assert int(diam) < len(out.history)
+        assert all(None not in row for row in out.history[int(diam)].values())
+
+
+@ORACLE
+@given(cases(liars=False, loss=False, f=0))
+def test_reference_at_f0_is_eq8(case: Case) -> None:
+    members = sorted(case.members)
+    a = np.array([[b in case.adjacency[m] for b in members] for m in members], dtype=bool)
+    ref = logical_consensus([case.x0[m] for m in members], [case.exact[m] for m in members], a)
+    for run in (run_signed, run_unsigned):
+        out = run(case)
+        for i, m in enumerate(members):
+            assert tuple(v == 1 for v in out.accepted[m]) == tuple(ref.x[i])
+            assert tuple(v is not None for v in out.accepted[m]) == tuple(ref.known[i])
+        assert out.rounds() == int(ref.rounds)
+
+
+# --- the implementation driven on a case --------------------------------------------------------
+
+
+def _name(i: int) -> str:
+    return f"R{i}"
+
+
+class CaseTransport:
+    """In process over the case's links, with its losses, its liars' bundles replaced by what
+    their strategy sends (the reference's: tests/byzantine_oracle.py) and the target lying if
+    it does. A liar's relays are those of the reference: every distinct valid claim of another
+    signer delivered to it, once in the next round (every round with ``resend``)."""
+
+    def __init__(self, case: Case, links: MatrixLinks, ring: Keyring, roster: Roster,
+                 signed: bool) -> None:  # fmt: skip
+        self.case, self.ring, self.roster, self.signed = case, ring, roster, signed
+        self.inner = InProcessTransport(links)
+        self.reliable = not case.lost
+        self.ids = tuple(_name(i) for i in range(case.n))
+        self.heard: dict[int, list[SignedClaim]] = {u: [] for u in case.liars}
+        self.fresh: dict[int, list[SignedClaim]] = {u: [] for u in case.liars}
+
+    def exchange(self, round: int, outgoing: Messages, protocol: ConsensusRounds) -> Delivery:
+        case = self.case
+        liars = set(case.liars) | ({case.target} if case.target_lies else set())
+        parts = []
+        for sent, index, receiver in self.inner.exchange(round, outgoing, protocol).parts:
+            keep = [
+                c
+                for c in range(index.size)
+                if int(sent.sender[index[c]]) not in liars
+                and (round, int(sent.sender[index[c]]), int(receiver[c])) not in case.lost
+            ]
+            parts.append((sent, index[keep], receiver[keep]))
+        for u in sorted(liars):
+            held = self.heard.get(u, []) if case.resend else self.fresh.get(u, [])
+            for q in sorted(case.adjacency[u]):
+                if (round, u, q) not in case.lost:
+                    lie = self._lie(u, q, round, tuple(held))
+                    if lie is not None:
+                        parts.append((lie, np.array([0]), np.array([q])))
+        self._hear(parts)
+        return Delivery(tuple(parts))
+
+    def _hear(self, parts: list[tuple[Messages, Int, Int]]) -> None:
+        """What the liars heard this round: the valid claims of others, each once."""
+        fresh: dict[int, list[SignedClaim]] = {u: [] for u in self.case.liars}
+        for sent, index, receiver in parts:
+            for b, q in zip(index.tolist(), receiver.tolist(), strict=True):
+                if q not in fresh:
+                    continue
+                for c in sent.signed(b)[0]:
+                    slot = (c.claim.team, c.claim.session, c.claim.period, c.claim.target)
+                    valid = self.roster.check(c) is None and c.claim.signer != _name(q)
+                    ours = slot == (TEAM, SESSION, PERIOD, _name(self.case.target))
+                    if valid and ours and c not in self.heard[q]:
+                        self.heard[q].append(c)
+                        fresh[q].append(c)
+        self.fresh = fresh
+
+    def _lie(self, u: int, q: int, t: int, relays: tuple[SignedClaim, ...]) -> Messages | None:
+        case = self.case
+        if u != case.target and case.liars[u] == "drop":
+            return None
+        if self.signed:
+            items = signed_lie(case, u, q, t) if u != case.target else [
+                OracleClaim(TEAM, SESSION, PERIOD, u, u, (True,) * case.kappa,
+                            (True,) * case.kappa)]  # fmt: skip
+            claims = tuple(self._sign(c) for c in items) + relays
+            return self._bundle(u, t, PERIOD, claims, None)
+        row = unsigned_lie(case, u, q, t) if u != case.target else OracleRow(
+            (True,) * case.kappa, (True,) * case.kappa)  # fmt: skip
+        assert row is not None
+        return self._bundle(u, t, row.period, (), row)
+
+    def _sign(self, c: OracleClaim) -> SignedClaim:
+        """A reference claim → a real one: signed by its signer's key if valid, with a wrong
+        signature if forged, unsigned, or by an unknown signer's own key."""
+        names = self.ids
+        signer = names[c.signer] if c.signer < self.case.n else "stranger"
+        claim = Claim(c.team, c.session, c.period, names[c.target], signer, c.x, c.known)
+        if c.sig == "none":
+            return SignedClaim(claim)
+        if c.sig == "forged":
+            return SignedClaim(claim, bytes(64))
+        if signer == "stranger":
+            return STRANGER.sign(claim)
+        return self.ring.sign(claim)
+
+    def _bundle(
+        self, u: int, t: int, period: int, claims: tuple[SignedClaim, ...], row: OracleRow | None
+    ) -> Messages:
+        kappa = self.case.kappa
+        rows = 0 if row is None else 1
+        x = np.array([row.x] if row else np.zeros((0, kappa)), dtype=bool).reshape(rows, kappa)
+        w = np.array([row.w] if row else np.zeros((0, kappa)), dtype=bool).reshape(rows, kappa)
+        return Messages(self.ids, period, np.array([u]), np.array([t]), np.array([False]),
+                        np.array([-1]), np.zeros(rows, dtype=np.int64),
+                        np.full(rows, self.case.target, dtype=np.int64), x, w,
+                        np.zeros(rows, dtype=bool), TEAM, (claims,), ((),))  # fmt: skip
+
+
+STRANGER = simulation_keys(["stranger"], seed=99)[0]
+
+
+Key = tuple[str, int | None, frozenset[int]]
+
+
+@dataclass
+class Implemented:
+    """What the implementation decided for the correct members of a case: ``accepted`` at the
+    end and ``history`` (round count → accepted, read through ``rows()`` before each exchange),
+    ``alarms`` as (kind, subevent or None, signers), ``excluded``, and the protocol itself."""
+
+    accepted: dict[int, tuple[Value, ...]]
+    history: list[dict[int, tuple[Value, ...]]]
+    alarms: dict[int, set[Key]]
+    excluded: dict[int, frozenset[int]]
+    protocol: ResilientProtocol
+
+    def resolved_at(self, r: int, sub: int) -> int | None:
+        """As Outcome.resolved_at: the round count from which r knows ``sub`` to the end."""
+        if self.accepted[r][sub] is None:
+            return None
+        t = len(self.history) - 1
+        while t > 0 and self.history[t - 1][r][sub] is not None:
+            t -= 1
+        return t
+
+
+class Recording(CaseTransport):
+    """A CaseTransport that reads the correct members' rows before every exchange."""
+
+    def __init__(self, *args: object) -> None:
+        super().__init__(*args)  # type: ignore[arg-type]
+        self.history: list[dict[int, tuple[Value, ...]]] = []
+
+    def exchange(self, round: int, outgoing: Messages, protocol: ConsensusRounds) -> Delivery:
+        assert round == len(self.history)
+        self.history.append(_accepted(self.case, protocol))
+        return super().exchange(round, outgoing, protocol)
+
+
+def _accepted(case: Case, protocol: ConsensusRounds) -> dict[int, tuple[Value, ...]]:
+    obs, _, xs, known, _ = protocol.rows()
+    return {
+        int(o): tuple(int(b) if k else None for b, k in zip(xr, kr, strict=True))
+        for o, xr, kr in zip(obs.tolist(), xs, known, strict=True)
+        if int(o) in case.correct
+    }
+
+
+def run_implementation(case: Case, *, signed: bool) -> Implemented:
+    """The case through ResilientProtocol (every robot in this process), for at most
+    ``case.run_rounds`` rounds."""
+    ids = [_name(i) for i in range(case.n)]
+    a = np.array([[b in case.adjacency[r] for b in range(case.n)] for r in range(case.n)])
+    links = MatrixLinks(a)
+    ring, roster = simulation_keys(ids, seed=11, team=TEAM)
+    members = sorted(case.members)
+    p = ResilientProtocol(case.kappa, case.f, signed=signed, keys=ring, roster=roster, team=TEAM,
+                          session=SESSION, max_rounds=case.run_rounds,
+                          resend=case.resend)  # fmt: skip
+    x = np.array([case.x0[m] for m in members], dtype=bool).reshape(len(members), case.kappa)
+    v = np.array([case.exact[m] for m in members], dtype=bool).reshape(len(members), case.kappa)
+    p.start(PERIOD, ids, members, [case.target] * len(members), x, v, ids, links, case.n)
+    transport = Recording(case, links, ring, roster, signed)
+    run_period(p, transport)
+    accepted = _accepted(case, p)
+    index = {name: i for i, name in enumerate(ids)}
+    alarms: dict[int, set[Key]] = {r: set() for r in case.correct}
+    for al in p.alarms:
+        r = index[al.robot]
+        if r in case.correct:
+            sub = None if al.kind == "equivocation" else al.subevent
+            alarms[r].add((al.kind, sub, frozenset(index[s] for s in al.signers)))
+    excluded = {
+        r: frozenset(index[s] for s in p.excluded.get(_name(r), frozenset())) for r in case.correct
+    }
+    return Implemented(accepted, [*transport.history, accepted], alarms, excluded, p)
+
+
+KINDS = {"equivocation": "equivocation", "conflict": "conflict", "contradiction": "contradicts own"}
+REFUSALS = ("unsigned", "unknown signer", "forged", "replayed", "bad evidence", "old period",
+            "contradicting reports")  # fmt: skip
+"""The counts the specification names (the reference counts these only)."""
+
+
+def _alarms(alarms: dict[int, set[Key]]) -> dict[int, set[Key]]:
+    """Alarms as compared: the signers of an equivocation; of the others, kind and sub-event
+    (the implementation names no signers there)."""
+    return {
+        r: {(k, sub, who if k == "equivocation" else frozenset()) for k, sub, who in al}
+        for r, al in alarms.items()
+    }
+
+
+def _oracle_alarms(out: Outcome) -> dict[int, set[Key]]:
+    return _alarms({r: {(KINDS[a.kind], a.subevent, a.signers) for a in al}
+                    for r, al in out.alarms.items()})  # fmt: skip
+
+
+def _both(case: Case, signed: bool) -> tuple[Implemented, Outcome]:
+    """The implementation, then the reference for as many rounds as the implementation ran
+    (over a reliable transport it stops at the first round that changes nothing)."""
+    imp = run_implementation(case, signed=signed)
+    assert imp.protocol.round <= case.run_rounds
+    run = run_signed if signed else run_unsigned
+    return imp, run(replace(case, rounds=imp.protocol.round))
+
+
+def _equivocators(case: Case) -> set[int]:
+    return {m for m, s in case.liars.items() if s == "equivocate"}
+
+
+# --- the implementation's properties ------------------------------------------------------------
+
+IMPLEMENTATION = settings(
+    deadline=None, max_examples=60, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
+
+
+@IMPLEMENTATION
+@given(st.booleans(), st.data())
+def test_every_accepted_bit_is_true_under_at_most_f_liars_and_any_loss(
+    signed: bool, data: st.DataObject
+) -> None:
+    case = data.draw(cases(signed=signed))
+    imp = run_implementation(case, signed=signed)
+    for t, accepted in enumerate(imp.history):
+        for r, row in accepted.items():
+            for sub, v in enumerate(row):
+                assert v is None or v == case.truth[sub], (t, r, sub)
+    # the own knowledge is never overridden
+    for r, row in imp.accepted.items():
+        assert all(row[sub] == own for sub, own in enumerate(case.own(r)) if own is not None)
+
+
+@IMPLEMENTATION
+@given(st.booleans(), st.data())
+def test_every_sub_event_resolves_by_its_bound_over_a_reliable_transport(
+    signed: bool, data: st.DataObject
+) -> None:
+    case = data.draw(cases(signed=signed, loss=False))
+    imp = run_implementation(case, signed=signed)
+    bound = signed_bound if signed else unsigned_bound
+    for r in case.correct:
+        for sub in range(case.kappa):
+            t_star = bound(case, r, sub)
+            if t_star != float("inf"):
+                got = imp.resolved_at(r, sub)
+                assert got is not None and got <= t_star, (r, sub, got, t_star)
+    diam = diameter_among(case.adjacency, case.correct)
+    enough = all(
+        sum(case.known(c)[sub] for c in case.correct) >= case.f + 1 for sub in range(case.kappa)
+    )
+    if signed and enough and diam != float("inf"):
+        assert int(diam) < len(imp.history)
+        assert all(None not in row for row in imp.history[int(diam)].values())
+
+
+@IMPLEMENTATION
+@given(cases(signed=True, beyond=True))
+def test_only_equivocating_liars_are_excluded_and_by_a_proof(case: Case) -> None:
+    """Even with more than f liars: a correct robot excludes only signers that signed two
+    claims, and raises an equivocation alarm naming exactly them."""
+    imp = run_implementation(case, signed=True)
+    for r in case.correct:
+        assert imp.excluded[r] <= _equivocators(case)
+        named = {who for k, _, who in imp.alarms[r] if k == "equivocation"}
+        assert named == {frozenset({s}) for s in imp.excluded[r]}
+
+
+@IMPLEMENTATION
+@given(st.booleans(), st.booleans(), cases(liars=False, loss=False, f=0))
+def test_with_f0_and_no_liars_it_is_eq8_with_coverage(
+    signed: bool, resend: bool, case: Case
+) -> None:
+    case = replace(case, resend=resend, target_lies=False)
+    members = sorted(case.members)
+    a = np.array([[b in case.adjacency[m] for b in members] for m in members], dtype=bool)
+    ref = logical_consensus([case.x0[m] for m in members], [case.exact[m] for m in members], a)
+    imp = run_implementation(case, signed=signed)
+    for i, m in enumerate(members):
+        assert tuple(v == 1 for v in imp.accepted[m]) == tuple(ref.x[i])
+        assert tuple(v is not None for v in imp.accepted[m]) == tuple(ref.known[i])
+    assert imp.protocol.rounds() == {case.target: int(ref.rounds)}
+    assert not imp.protocol.alarms
+
+
+@settings(deadline=None, max_examples=120, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])  # fmt: skip
+@given(st.booleans(), st.data())
+def test_the_implementation_equals_the_reference(signed: bool, data: st.DataObject) -> None:
+    """Accepted vectors after every round, alarms, exclusions and refusals by reason, on random
+    cases with up to f + 2 liars (beyond the guarantee too: conflicts, contradictions)."""
+    case = data.draw(cases(signed=signed, beyond=True))
+    imp, out = _both(case, signed)
+    assert imp.history == out.history
+    assert _alarms(imp.alarms) == _oracle_alarms(out)
+    if signed:
+        assert imp.excluded == out.excluded
+    counts = {k: v for k, v in imp.protocol.counts.items() if k in REFUSALS}
+    assert counts == out.counts
+
+
+def test_a_proof_is_forwarded_in_a_round_in_which_no_claim_is_sent() -> None:
+    """Liar 3 equivocates to 4 and 5; 0 finds the proof in round 2 and sends it to 4 in round
+    3, and 4 forwards it to 7 in round 4, a round in which nobody has a claim left to send.
+    (A bundle with proofs but no claims was once sent bare: 7 never excluded 3.)"""
+    adjacency = symmetric(8, [(0, 1), (0, 4), (1, 5), (3, 4), (3, 5), (3, 6), (4, 7)])
+    members = (0, 1, 3, 4, 5, 6, 7)
+    zero, one = (False,) * 3, (True,) * 3
+    case = Case(8, 2, frozenset(members), adjacency, dict.fromkeys(members, zero),
+                dict.fromkeys(members, one), zero, 1, {3: "equivocate"})  # fmt: skip
+    imp, out = _both(case, True)
+    assert out.excluded[7] == imp.excluded[7] == frozenset({3})
+    assert imp.excluded == out.excluded
