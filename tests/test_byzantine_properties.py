@@ -9,8 +9,11 @@ among the members, each with a strategy; a random set of lost copies.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import copy
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from byzantine_oracle import (
@@ -37,10 +40,12 @@ from byzantine_oracle import Row as OracleRow
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from rulec.api import load_monitor
 from rulec.runtime.claims import Claim, SignedClaim
-from rulec.runtime.consensus import logical_consensus
+from rulec.runtime.consensus import BoolArray, logical_consensus
 from rulec.runtime.keys import Keyring, Roster, simulation_keys
-from rulec.runtime.links import MatrixLinks
+from rulec.runtime.links import CachedLinks, MatrixLinks
+from rulec.runtime.monitor import Knowledge, Monitor, PeriodVerdicts
 from rulec.runtime.protocol import (
     ConsensusRounds,
     Delivery,
@@ -50,7 +55,13 @@ from rulec.runtime.protocol import (
     run_period,
 )
 from rulec.runtime.resilient import ResilientProtocol
+from rulec.runtime.verify import UNCERTAIN
+from rulec.sim.comm import adjacency, comm_graph
+from rulec.sim.monitors import monitors_for
+from rulec.sim.scenario import Scenario, load_scenario
+from rulec.sim.world import World
 
+ROOT = Path(__file__).resolve().parent.parent
 ORACLE = settings(
     deadline=None, max_examples=80, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
 )
@@ -501,3 +512,168 @@ def test_a_proof_is_forwarded_in_a_round_in_which_no_claim_is_sent() -> None:
     imp, out = _both(case, True)
     assert out.excluded[7] == imp.excluded[7] == frozenset({3})
     assert imp.excluded == out.excluded
+
+
+# --- verdicts through rulec.Monitor ---------------------------------------------------------------
+
+
+class TeamLiars:
+    """In process over a team's links, the liars' bundles replaced: their own claims (signed)
+    or rows (unsigned) about every target by the lies of their strategy about the target's true
+    sub-events ``truth`` (N, κ); what a liar relays of others' claims is left as it is."""
+
+    reliable = True
+
+    def __init__(self, links: CachedLinks, liars: dict[str, str], truth: BoolArray,
+                 ring: Keyring, signed: bool) -> None:  # fmt: skip
+        self.inner = InProcessTransport(links)
+        self.liars, self.truth, self.ring, self.signed = liars, truth, ring, signed
+
+    def exchange(self, round: int, outgoing: Messages, protocol: ConsensusRounds) -> Delivery:
+        parts = []
+        for sent, index, receiver in self.inner.exchange(round, outgoing, protocol).parts:
+            names = [sent.ids[int(sent.sender[b])] for b in index.tolist()]
+            honest = [c for c, u in enumerate(names) if u not in self.liars]
+            parts.append((sent, index[honest], receiver[honest]))
+            for c, u in enumerate(names):
+                if u in self.liars and self.liars[u] != "drop":
+                    b, q = int(index[c]), int(receiver[c])
+                    parts.append((self._lie(sent, b, q, round), np.array([0]), np.array([q])))
+        return Delivery(tuple(parts))
+
+    def _lie(self, sent: Messages, b: int, q: int, t: int) -> Messages:
+        one = sent.take(np.array([b]), np.array([-1]))
+        u, how = sent.ids[int(sent.sender[b])], self.liars[sent.ids[int(sent.sender[b])]]
+        flip = (q + t) % 2 == 0 if how == "equivocate" else True
+        if not self.signed:
+            s = self.truth[one.target]
+            x = {"always-1": np.ones_like(s), "always-0": np.zeros_like(s),
+                 "false-coverage": one.x}.get(how, ~s if flip else s)  # fmt: skip
+            period = one.period - 1 if how == "replay" else one.period
+            return replace(one, x=x, w=np.ones_like(one.w), period=period)
+        claims, _ = one.signed(0)
+        lies: list[SignedClaim] = []
+        for c in claims:
+            if c.claim.signer != u:
+                lies.append(c)  # a relay
+                continue
+            lies += self._claims(c.claim, sent.ids, how, flip)
+        return replace(one, claims=(tuple(lies),), evidence=((),))
+
+    def _claims(self, c: Claim, ids: tuple[str, ...], how: str, flip: bool) -> list[SignedClaim]:
+        s = tuple(bool(b) for b in self.truth[ids.index(c.target)])
+        every = (True,) * len(s)
+        wrong = tuple(not b for b in s)
+        told = {"always-1": every, "always-0": (False,) * len(s), "false-coverage": c.x}
+        lie = replace(c, x=told.get(how, wrong if flip else s), known=every)
+        if how == "replay":
+            return [self.ring.sign(c), self.ring.sign(replace(lie, period=c.period - 1))]
+        if how == "forge":
+            others = [replace(lie, signer=o) for o in ids if o not in (c.signer, c.target)]
+            return [self.ring.sign(c), *(SignedClaim(o, bytes(64)) for o in others)]
+        return [self.ring.sign(lie)]
+
+
+NAMES = ("example1_consensus", "example1_relay", "example1_hidden_cause", "example1_stuck")
+_LOADED: dict[str, tuple[Scenario, Any]] = {}
+
+
+def _load(name: str) -> tuple[Scenario, Any]:
+    if name not in _LOADED:
+        _LOADED[name] = load_scenario(ROOT / "scenarios" / f"{name}.toml")
+    return _LOADED[name]
+
+
+def _judge(m: Monitor, kn: Knowledge, measured: Any) -> PeriodVerdicts:
+    cand = m.candidates(kn)
+    return m.judge(cand, m.predict(cand), measured)
+
+
+def _periods(name: str, periods: int) -> Iterator[tuple[Monitor, Knowledge, CachedLinks, Any, Any]]:
+    """The periods of a scenario (noise 0): the monitor, its own knowledge, the links, the
+    targets' true sub-events per row and their measured paths."""
+    base, model = _load(name)
+    scenario = replace(base, noise=0.0)
+    pkg = load_monitor(scenario.ruleset)
+    world = World(scenario, model, pkg)
+    mons = monitors_for(world, pkg)
+    rng = np.random.default_rng(scenario.seed)
+    for k in range(periods):
+        snap = world.step(k)
+        g = comm_graph(scenario.names, snap.pose[:, :2], scenario.comm_range, scenario.links)
+        links = CachedLinks(MatrixLinks(adjacency(g, scenario.names)))
+        obs, noise = mons.observe(snap, snap.positions[:, 0], rng, scenario.substeps)
+        tgt = np.asarray(obs.target)
+        yield (mons.monitor, mons.monitor.sense(obs), links,
+               np.asarray(snap.subevents, dtype=bool), snap.positions[tgt] + noise)  # fmt: skip
+
+
+def _resilient(kn: Knowledge, f: int, signed: bool, ring: Keyring, roster: Roster) -> Any:
+    return ResilientProtocol(int(kn.x.shape[1]), f, signed=signed, keys=ring, roster=roster,
+                             resend=False)  # fmt: skip
+
+
+@settings(deadline=None, max_examples=8, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])  # fmt: skip
+@given(st.data())
+def test_liars_only_ever_turn_a_verdict_into_uncertain(data: st.DataObject) -> None:
+    """Per period, the verdict of each correct observer after the resilient consensus under up
+    to f liars is the verdict from the true sub-events, or `uncertain`; every sub-event it
+    knows is true."""
+    name = data.draw(st.sampled_from(NAMES))
+    scenario, _ = _load(name)
+    signed = data.draw(st.booleans())
+    f = data.draw(st.integers(1, 2))
+    who = data.draw(st.lists(st.sampled_from(scenario.names), min_size=1, max_size=f, unique=True))
+    kinds = STRATEGIES if signed else UNSIGNED_STRATEGIES
+    liars = {u: data.draw(st.sampled_from(kinds)) for u in who}
+    ring, roster = simulation_keys(scenario.names, seed=5)
+    for m, kn, links, truth_all, measured in _periods(name, data.draw(st.integers(2, 6))):
+        obs = kn.observations
+        tgt, own = np.asarray(obs.target), np.asarray(obs.observer)
+        correct = np.array([obs.ids[i] not in liars for i in own.tolist()], dtype=bool)
+        truth = truth_all[tgt]
+        got = m.agree(kn, links, transport=TeamLiars(links, liars, truth_all, ring, signed),
+                      protocol=_resilient(kn, f, signed, ring, roster))  # fmt: skip
+        known = got.known & correct[:, None]
+        assert np.array_equal(got.agreed[known], truth[known]), "a known sub-event is false"
+        exact = replace(kn, agreed=truth, known=np.ones_like(truth))
+        v_truth = _judge(copy.copy(m), exact, measured).verdict
+        v = _judge(m, got, measured).verdict
+        assert np.all((v == v_truth) | (v == UNCERTAIN) | ~correct), (v, v_truth)
+
+
+def test_one_liar_fools_eq8_into_a_wrong_verdict_and_not_the_resilient_consensus() -> None:
+    """A recorded case: example1_relay, period 0 (noise 0). H is stuck in Cruise while K flies
+    in its sector S1FL: H misbehaves. Of H's observers, K (inside S1FL: a measured 1) and O1 see
+    S1FL occupied; O2 and O3 cannot; the links are a chain K - O1 - O2 - O3. O2 lies with false
+    coverage: its rows say every sub-event is exact, so its 0 for S1FL looks exact. Plain
+    eq. (8) takes it: O3 believes S1FL empty and judges H `cooperative`. The resilient consensus
+    with f = 1 needs two signers (two neighbours) for S1FL: signed, O3 holds K's and O1's
+    claims, which O2 relays (it lies in its own claims only), and judges H `misbehaving`;
+    unsigned, O3's one neighbour is O2: S1FL stays unknown, H is `uncertain` to it. Never
+    `cooperative`; and if O2 drops everything, `uncertain` in both."""
+    scenario, _ = _load("example1_relay")
+    ring, roster = simulation_keys(scenario.names, seed=5)
+    liars = {"O2": "false-coverage"}
+    m, kn, links, truth_all, measured = next(_periods("example1_relay", 1))
+    exact = replace(kn, agreed=truth_all[np.asarray(kn.observations.target)],
+                    known=np.ones_like(kn.known))  # fmt: skip
+
+    def o3_on_h(agreed: Knowledge) -> tuple[str, bool | None]:
+        v = _judge(copy.copy(m), agreed, measured)
+        (rec,) = [r for r in m.records(v) if (r["observer"], r["target"]) == ("O3", "H")]
+        return rec["verdict"], rec["agreed"]["S1FL"]
+
+    assert o3_on_h(exact) == ("misbehaving", True)
+    plain = m.agree(kn, links, transport=TeamLiars(links, liars, truth_all, ring, False))
+    assert o3_on_h(plain) == ("cooperative", False)  # fooled
+    for signed in (True, False):
+        resilient = m.agree(kn, links, transport=TeamLiars(links, liars, truth_all, ring, signed),
+                            protocol=_resilient(kn, 1, signed, ring, roster))  # fmt: skip
+        expected = ("misbehaving", True) if signed else ("uncertain", None)
+        assert o3_on_h(resilient) == expected
+        quiet = TeamLiars(links, {"O2": "drop"}, truth_all, ring, signed)
+        dropped = m.agree(kn, links, transport=quiet,
+                          protocol=_resilient(kn, 1, signed, ring, roster))  # fmt: skip
+        assert o3_on_h(dropped) == ("uncertain", None)
