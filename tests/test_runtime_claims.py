@@ -3,6 +3,8 @@ carry them (rulec.runtime.claims, rulec.runtime.keys, the claims section of a bu
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -43,6 +45,35 @@ def test_a_claim_decodes_to_itself(c: Claim) -> None:
     signed = SignedClaim(c, bytes(64))
     assert SignedClaim.decode(signed.encode()) == signed
     assert SignedClaim.decode(SignedClaim(c).encode()) == SignedClaim(c)
+
+
+def _canonical(c: Claim) -> bytes:
+    """The canonical bytes as the module docstring lays them out, written out again."""
+    out = b"rulec-claim" + bytes([1]) + c.period.to_bytes(4, "little")
+    out += len(c.x).to_bytes(2, "little")
+    for name in (c.team, c.session, c.target, c.signer):
+        raw = name.encode("utf-8")
+        out += bytes([len(raw)]) + raw
+    bits = "".join("1" if b else "0" for b in c.x + c.known)
+    bits += "0" * (-len(bits) % 8)
+    return out + bytes(int(bits[i : i + 8], 2) for i in range(0, len(bits), 8))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(claims(), min_size=1, max_size=4), st.data())
+def test_a_claims_bytes_are_its_own_however_often_asked(
+    cs: list[Claim], data: st.DataObject
+) -> None:
+    """message() is computed once per claim: each claim keeps its own bytes, asked any number
+    of times in any order, and a claim made from another by replace() has its own."""
+    order = data.draw(st.lists(st.sampled_from(range(len(cs))), max_size=12))
+    for i in order:
+        assert cs[i].message() == _canonical(cs[i])
+    for c in cs:
+        assert c.message() == c.message() == _canonical(c)
+        other = replace(c, period=(c.period + 1) % 2**32)
+        assert other.message() == _canonical(other) != c.message()
+        assert other == replace(c, period=other.period) and hash(other) == hash(replace(other))
 
 
 @settings(max_examples=200, deadline=None)

@@ -87,13 +87,19 @@ class Claim:
         return self.x[subevent] if self.known[subevent] else None
 
     def message(self) -> bytes:
-        """The canonical bytes that are signed (module docstring)."""
+        """The canonical bytes that are signed (module docstring). A claim does not change, so
+        they are computed once: a roster's memory and every relay of a copy ask for them."""
+        done: bytes | None = self.__dict__.get("_message")
+        if done is not None:
+            return done
         head = TAG + _HEAD.pack(VERSION, self.period, self.kappa)
         names = b"".join(
             _name_bytes(n) for n in (self.team, self.session, self.target, self.signer)
         )
         bits = np.packbits(np.array(self.x + self.known, dtype=bool)).tobytes()
-        return head + names + bits
+        out = head + names + bits
+        object.__setattr__(self, "_message", out)
+        return out
 
     @classmethod
     def parse(cls, data: bytes, at: int = 0) -> tuple[Claim, int]:
