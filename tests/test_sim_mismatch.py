@@ -216,13 +216,13 @@ def test_dropouts_take_the_stated_share_and_blackouts_their_window(tmp_path: Pat
     share = 1 - kept / total
     assert abs(share - p) < 3 * math.sqrt(p * (1 - p) / total), share
     text = base + '\n[world]\n[[world.blackout]]\nobserver = "A1"\ntarget = "A2"\nfrom = 10.0\n'
-    text += "until = 20.0\n"
+    text += "until = 15.0\n"
     s2, m2 = load_scenario(_write(tmp_path, text, "c.toml"))
     black = simulate(s2, m2)
     k = np.arange(black.periods) * black.period
-    window = (k >= 10.0) & (k < 20.0)
+    window = (k >= 10.0) & (k < 15.0)  # period 15 (t = 15 s) is measured again
     seen = np.array(black.monitors[("A1", "A2")].verdicts) != "unobserved"
-    assert not seen[window].any()
+    assert not seen[window].any() and seen[15]
     assert np.array_equal(seen[~window], measured[("A1", "A2")][~window])
     for pair, m in measured.items():
         if pair != ("A1", "A2"):
@@ -466,7 +466,8 @@ def test_a_mismatch_campaign_finds_where_false_alarms_start() -> None:
     assert rows[0]["false_alarm_runs"] == 0 and rows[0]["error_max"] == 0.0
     assert rows[1]["false_alarm_runs"] > 0
     assert 9.9 <= rows[1]["error_max"] < 11.0  # 10 m on a straight track, a little less turning
-    assert result.onset() == 5.0 == result.advised_onset()
+    assert result.onset() == 5.0 == result.advised_onset() == result.budget_onset()
+    assert result.accuracy_onset() == 5.0
     assert "false alarms start at wind 5 m/s" in result.table()
     assert budget(5.0, 0.0) == 5.0
     assert budget(6.0, 0.3) == pytest.approx(6.0 - 2 * 0.9 * math.sqrt(2))

@@ -216,6 +216,18 @@ class MismatchResult:
         ]
         return min(hit) if hit else None
 
+    def budget_onset(self) -> float | None:
+        """The smallest level at which a cooperative robot's measured model error exceeded the
+        budget in some period (from there on the guarantee no longer covers it)."""
+        hit = [r["level"] for r in self.rows() if r["over_budget"]]
+        return min(hit) if hit else None
+
+    def accuracy_onset(self) -> float | None:
+        """The smallest level at which a cooperative robot's measured model error exceeded the
+        accuracy in some period."""
+        hit = [r["level"] for r in self.rows() if r["error_max"] > self.accuracy]
+        return min(hit) if hit else None
+
     def table(self) -> str:
         """The campaign as a Markdown table with a title and the advice compared."""
         unit = UNITS[self.kind]
@@ -249,6 +261,7 @@ class MismatchResult:
             )
             lines.append("| " + " | ".join(cells) + " |")
         onset, advised = self.onset(), self.advised_onset()
+        over, beyond = self.budget_onset(), self.accuracy_onset()
         lines.append("")
         lines.append(
             "(at a level with false alarms, a culprit may be flagged for the mismatch rather than "
@@ -259,6 +272,10 @@ class MismatchResult:
             + ("no level tried" if onset is None else f"{self.kind} {onset:g} {unit}".rstrip())
             + "; the accuracy advice (closed-form error > budget) at "
             + ("no level tried" if advised is None else f"{advised:g} {unit}".rstrip())
+            + "; the measured model error exceeds the budget from "
+            + ("no level tried" if over is None else f"{over:g} {unit}".rstrip())
+            + " and the accuracy from "
+            + ("no level tried" if beyond is None else f"{beyond:g} {unit}".rstrip())
         )
         return "\n".join(lines)
 
