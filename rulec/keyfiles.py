@@ -61,6 +61,7 @@ SCENARIO_TEAM = "sim"
 MAX_ROSTER = 4 << 20  # bytes
 MAX_KEY = 16 << 10  # bytes; an Ed25519 PKCS#8 PEM is 119
 MAX_NAME = 255  # UTF-8 bytes: the longest name a claim carries (rulec.runtime.claims)
+MAX_FILE_NAME = 255  # bytes of a file's name on common file systems
 _NAME = re.compile(r"[^/*$#?\s]+")  # one chunk of a Zenoh key (rulec.runtime.zenoh_transport)
 _BARE = re.compile(r"[A-Za-z0-9_-]+")  # a TOML bare key
 _HEX = re.compile(r"[0-9A-Fa-f]*")
@@ -324,28 +325,34 @@ def _private_key(
             f"(its robots: {known})",
             did_you_mean(robot, roster.keys),
         )
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
     try:
-        info = path.stat()
+        fd = os.open(path, flags)  # non-blocking: a FIFO in its place cannot hang the node
     except OSError as err:
         what = "does not exist" if isinstance(err, FileNotFoundError) else err.strerror
         return _key_problem(
             path, f"no private key for robot `{robot}`: {path} {what}", "`rulec keys` makes them"
         )
-    if not stat.S_ISREG(info.st_mode):
-        return _key_problem(path, f"the key of robot `{robot}` is not a regular file")
-    if os.name == "posix" and info.st_mode & 0o077:
-        return _key_problem(
-            path,
-            f"the private key of robot `{robot}` can be read by others (mode "
-            f"{stat.S_IMODE(info.st_mode):04o}): it is refused",
-            f"a private key is for its owner alone: chmod 600 {path}",
-        )
-    if info.st_size > MAX_KEY:
-        return _key_problem(path, f"is not a private key: it is over {MAX_KEY} bytes")
-    try:
-        data = path.read_bytes()
+    try:  # checked and read through one descriptor
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            return _key_problem(path, f"the key of robot `{robot}` is not a regular file")
+        if os.name == "posix" and info.st_mode & 0o077:
+            return _key_problem(
+                path,
+                f"the private key of robot `{robot}` can be read by others (mode "
+                f"{stat.S_IMODE(info.st_mode):04o}): it is refused",
+                f"a private key is for its owner alone: chmod 600 {path}",
+            )
+        data = b""
+        while len(data) <= MAX_KEY and (chunk := os.read(fd, MAX_KEY + 1 - len(data))):
+            data += chunk
     except OSError as err:
         return _key_problem(path, f"cannot read the key of robot `{robot}`: {err.strerror}")
+    finally:
+        os.close(fd)
+    if len(data) > MAX_KEY:
+        return _key_problem(path, f"is not a private key: it is over {MAX_KEY} bytes")
     key = _parse_key(path, data)
     if isinstance(key, Diagnostic):
         return key
@@ -468,14 +475,22 @@ def write_team(
         raise ValueError(why)
     if not ids:
         raise ValueError("a team needs at least one robot")
-    seen: set[str] = set()
+    seen: dict[str, str] = {}
     for robot in ids:
         why = check_name(robot, "a robot id")
         if why:
             raise ValueError(why)
-        if robot in seen:
+        if len(key_path(".", robot).name.encode("utf-8")) > MAX_FILE_NAME:
+            raise ValueError(f"robot id {robot!r} is too long for its key file's name")
+        first = seen.get(robot.casefold())
+        if first == robot:
             raise ValueError(f"robot id {robot!r} is given twice")
-        seen.add(robot)
+        if first is not None:
+            raise ValueError(
+                f"robot ids {first!r} and {robot!r} differ only in case: their key files "
+                "would be one file on a file system that ignores case"
+            )
+        seen[robot.casefold()] = robot
     out = Path(folder)
     problem = keys_folder_problem(out, force)
     if problem:
@@ -506,10 +521,11 @@ def write_team(
 def _write_file(path: Path, data: bytes, mode: int, replace: bool) -> None:
     """``data`` → ``path`` whole or not at all, with ``mode``; FileExistsError if it exists
     and not ``replace``."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".rulec-", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
-            os.fchmod(f.fileno(), mode)  # mkstemp made it 0600: nobody else could open it
+            if hasattr(os, "fchmod"):  # mkstemp made it 0600: nobody else could open it
+                os.fchmod(f.fileno(), mode)
             f.write(data)
             f.flush()
             os.fsync(f.fileno())

@@ -8,6 +8,7 @@ import json
 import os
 import re
 import stat
+import threading
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -167,6 +168,8 @@ def test_a_failure_midway_leaves_no_key_and_no_roster(
         ("t", [], "at least one robot"),
         ("t", ["A", "A"], "robot id 'A' is given twice"),
         ("t", ["A", "b c"], "a robot id 'b c' is not a name"),
+        ("t", ["a1", "B", "A1"], "robot ids 'a1' and 'A1' differ only in case"),
+        ("t", ["B", "x" * 252], "is too long for its key file's name"),
     ],
 )
 def test_bad_names_are_refused_before_anything_is_written(
@@ -322,6 +325,48 @@ def test_a_key_others_can_read_is_refused(team: Path, mode: int) -> None:
     assert f"chmod 600 {key_path(team, 'A1')}" in got
     key_path(team, "A1").chmod(0o400)  # read-only for its owner is fine
     load_keyring(team, ["A1"])
+
+
+def test_a_pipe_or_a_huge_file_in_a_keys_place_is_refused_without_hanging(team: Path) -> None:
+    path = key_path(team, "A1")
+    path.unlink()
+    os.mkfifo(path, 0o600)
+    returned, unblocked = threading.Event(), []
+
+    def writer() -> None:  # a reader blocked on the pipe is let go after 5 s, and it is told
+        if not returned.wait(5.0):
+            unblocked.append(True)
+            os.close(os.open(path, os.O_WRONLY | os.O_NONBLOCK))
+
+    helper = threading.Thread(target=writer)
+    helper.start()
+    try:
+        got = _key_problem(team, None)
+    finally:
+        returned.set()
+        helper.join()
+    assert "is not a regular file" in got and not unblocked  # opened without blocking
+    path.unlink()
+    assert "is over 16384 bytes" in _key_problem(team, b"-" * (16 << 10 | 1))
+
+
+@settings(max_examples=15, deadline=None)
+@given(names, st.lists(names, min_size=1, max_size=4, unique_by=str.casefold))
+def test_any_team_of_names_is_written_and_read_back(team: str, ids: list[str]) -> None:
+    """Oracle: the public keys of the private keys read back are the roster's, robot by robot,
+    and each robot's key signs what the roster checks."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        write_team(Path(tmp) / "k", team, ids)
+        roster = load_roster(Path(tmp) / "k" / ROSTER, team)
+        ring = load_keyring(Path(tmp) / "k", ids)
+        assert list(roster.keys) == ids
+        for r in ids:
+            signed = ring.sign(claim(r, team))
+            assert roster.check(signed) is None
+            assert all(roster.check(SignedClaim(claim(o, team), signed.signature)) == "forged"
+                       for o in ids if o != r)  # fmt: skip
 
 
 def test_a_missing_key_a_folder_and_a_robot_not_in_the_roster(team: Path) -> None:
