@@ -585,28 +585,42 @@ def check_team(folder: str | Path, team: str | None = None) -> TeamCheck:
 
 
 def _read_text(path: Path, limit: int, what: str) -> str:
+    """A roster's text: a regular file (opened without blocking), that not everyone may
+    write, of at most ``limit`` bytes of UTF-8; KeyFileError otherwise."""
     file = str(path)
+
+    def refuse(why: str, hint: str | None = None) -> KeyFileError:
+        message = f"cannot read the {what} {file}: {why}"
+        return KeyFileError([Diagnostic(what, "error", message, Span(file, 1, 1, 1, 2), hint)])
+
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
     try:
-        with path.open("rb") as stream:
-            head = stream.read(limit + 1)
-        if len(head) > limit:
-            raise ValueError(f"it is over {limit} bytes")
-        return head.decode("utf-8")
-    except (OSError, ValueError) as err:  # UnicodeDecodeError is a ValueError
-        if isinstance(err, FileNotFoundError):
-            why = "does not exist"
-        elif isinstance(err, IsADirectoryError):
-            why = "is a folder"
-        elif isinstance(err, OSError):
-            why = err.strerror or type(err).__name__
-        elif isinstance(err, UnicodeDecodeError):
-            why = "is not UTF-8 text"
-        else:
-            why = str(err)
-        raise KeyFileError(
-            [
-                Diagnostic(
-                    what, "error", f"cannot read the {what} {file}: {why}", Span(file, 1, 1, 1, 2)
-                )
-            ]
-        ) from None
+        fd = os.open(path, flags)
+    except OSError as err:
+        why = "does not exist" if isinstance(err, FileNotFoundError) else err.strerror
+        raise refuse(why or type(err).__name__) from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise refuse("is a folder")
+        if not stat.S_ISREG(info.st_mode):
+            raise refuse("is not a regular file")
+        if os.name == "posix" and info.st_mode & 0o002:
+            raise refuse(
+                f"anyone may write it (mode {stat.S_IMODE(info.st_mode):04o}), and so add a key "
+                "to the team",
+                f"chmod o-w {path}",
+            )
+        data = b""
+        while len(data) <= limit and (chunk := os.read(fd, limit + 1 - len(data))):
+            data += chunk
+    except OSError as err:
+        raise refuse(err.strerror or type(err).__name__) from None
+    finally:
+        os.close(fd)
+    if len(data) > limit:
+        raise refuse(f"it is over {limit} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise refuse("is not UTF-8 text") from None

@@ -10,8 +10,9 @@ import re
 import stat
 import threading
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import pytest
 from cryptography.hazmat.primitives import serialization
@@ -37,6 +38,7 @@ from rulec.keyfiles import (
 from rulec.runtime.claims import Claim, SignedClaim
 
 ROOT = Path(__file__).resolve().parent.parent
+T = TypeVar("T")
 SCENARIO = ROOT / "scenarios" / "example1_relay.toml"
 
 
@@ -266,6 +268,43 @@ def test_a_roster_that_cannot_be_read(tmp_path: Path) -> None:
         load_roster(tmp_path / "bin.toml")
     with pytest.raises(KeyFileError, match="is a folder"):
         load_roster(tmp_path)
+    (tmp_path / "open.toml").write_text(GOOD)
+    (tmp_path / "open.toml").chmod(0o666)
+    with pytest.raises(KeyFileError, match=r"anyone may write it \(mode 0666\)"):
+        load_roster(tmp_path / "open.toml")
+    (tmp_path / "open.toml").chmod(0o664)  # a group that may write it is the owner's choice
+    assert load_roster(tmp_path / "open.toml").team == "alpha"
+    (tmp_path / "big.toml").write_text("#" * (4 << 20 | 1))
+    with pytest.raises(KeyFileError, match="over 4194304 bytes"):
+        load_roster(tmp_path / "big.toml")
+    os.mkfifo(tmp_path / "pipe.toml")
+
+    def read_pipe() -> None:
+        with pytest.raises(KeyFileError, match="is not a regular file"):
+            load_roster(tmp_path / "pipe.toml")
+
+    _unblocked(tmp_path / "pipe.toml", read_pipe)
+
+
+def _unblocked(fifo: Path, call: Callable[[], T]) -> T:
+    """``call()``, which reads the pipe ``fifo``; fails if it blocked on opening it (a reader
+    blocked on the pipe is let go after 5 s, so that the test ends)."""
+    returned, unblocked = threading.Event(), []
+
+    def writer() -> None:
+        if not returned.wait(5.0):
+            unblocked.append(True)
+            os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+
+    helper = threading.Thread(target=writer)
+    helper.start()
+    try:
+        out = call()
+    finally:
+        returned.set()
+        helper.join()
+    assert not unblocked, "it blocked on opening a pipe"
+    return out
 
 
 # --- key files that cannot be used --------------------------------------------------------------
@@ -331,21 +370,8 @@ def test_a_pipe_or_a_huge_file_in_a_keys_place_is_refused_without_hanging(team: 
     path = key_path(team, "A1")
     path.unlink()
     os.mkfifo(path, 0o600)
-    returned, unblocked = threading.Event(), []
-
-    def writer() -> None:  # a reader blocked on the pipe is let go after 5 s, and it is told
-        if not returned.wait(5.0):
-            unblocked.append(True)
-            os.close(os.open(path, os.O_WRONLY | os.O_NONBLOCK))
-
-    helper = threading.Thread(target=writer)
-    helper.start()
-    try:
-        got = _key_problem(team, None)
-    finally:
-        returned.set()
-        helper.join()
-    assert "is not a regular file" in got and not unblocked  # opened without blocking
+    got = _unblocked(path, lambda: _key_problem(team, None))
+    assert "is not a regular file" in got
     path.unlink()
     assert "is over 16384 bytes" in _key_problem(team, b"-" * (16 << 10 | 1))
 
