@@ -112,6 +112,14 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("files", nargs="+", metavar="SCENARIO", help="scenario files (.toml)")
     _format_option(m, "one JSON object per scenario")
     _out_option(m, "output folder (one subfolder per scenario if several; default: out)", "out")
+    m.add_argument(
+        "--resilience",
+        choices=("signed", "unsigned", "off"),
+        default=None,
+        help="run the consensus with signed claims, unsigned reports or plain eq. (8) (off), "
+        "whatever the scenario's [resilience] says (its f and liars stay): e.g. off shows what "
+        "its liars do without resilience",
+    )
     _networked_options(sub, m)
     m.set_defaults(run=cmd_simulate)
 
@@ -658,10 +666,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         try:
             run: ScenarioRun | None = None
             if run_scenario is in_process:
-                run = execute_scenario(file, out, _print_warnings, bar)
+                run = execute_scenario(file, out, _print_warnings, bar, args.resilience)
                 summary, problems = run.summary, run.problems
             else:
-                summary, problems = run_scenario(file, out, warn=_print_warnings)
+                chosen = {} if args.resilience is None else {"claims": args.resilience}
+                summary, problems = run_scenario(file, out, warn=_print_warnings, **chosen)
             if out != Path(args.out):
                 claim(Path(args.out), "simulate")
         except RulecError as err:

@@ -407,7 +407,7 @@ def test_the_table_header_is_aligned_with_its_columns(
 
     result = SimpleNamespace(
         names=tuple(names), reputation=reputation, scenario_file="s.toml", periods=3, period=1.0,
-        misbehaving=frozenset(), faults=None,
+        misbehaving=frozenset(), faults=None, resilience=None,
     )  # fmt: skip
     text = summarise(result, [], Path("o"), expected=False)  # type: ignore[arg-type]
     lines = text.splitlines()

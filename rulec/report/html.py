@@ -59,6 +59,7 @@ def render_html(
         _overview(result, accuracy),
         _section("Findings", found),
         _verdict_matrix(result),
+        _liars(result),
         _section("Mode timelines", timelines),
         _section("Why: the flagged and uncertain periods", why),
         _trajectories(images["trajectories"]),
@@ -114,6 +115,55 @@ def _fault_totals(result: RunResult) -> str:
         f"{total['sent']} bundle copies sent, {total['lost']} lost, {total['delayed']} delivered "
         f"late, {total['late']} too late; down: {'; '.join(down) or 'none'}"
     )
+
+
+def _liars(result: RunResult) -> str:
+    """Run with a `[resilience]` or `[liars]` table → who lied when, what the consensus refused
+    and the alarms raised (who about whom, from when); nothing otherwise."""
+    records = result.resilience
+    if records is None:
+        return ""
+    how = {"signed": "signed claims", "unsigned": "unsigned reports", "off": "plain eq. (8)"}
+    last = records[-1] if records else None
+    head = (
+        f"<p>Consensus: {escape(how[last.claims] if last else how['off'])}, "
+        f"f = {last.f if last else 0}.</p>"
+    )
+    liars = sorted({r for rec in records for r in rec.liars})
+    rows = []
+    for name in liars:
+        ks = [rec.period for rec in records if name in rec.liars]
+        rows.append([escape(name), escape(f"{len(ks)} from {when(ks[0], result.period)}")])
+    parts = [head]
+    if rows:
+        lied = sum(rec.sent.get("lies", 0) for rec in records)
+        withheld = sum(rec.sent.get("withheld", 0) for rec in records)
+        parts.append(_table(["Liar", "Periods lying"], rows, "liars"))
+        parts.append(f"<p>{lied} bundle copies replaced by lies, {withheld} withheld.</p>")
+    else:
+        parts.append("<p>No robot lied.</p>")
+    refused: dict[str, int] = {}
+    for rec in records:
+        for c, n in rec.refused.items():
+            refused[c] = refused.get(c, 0) + n
+    if refused:
+        listed = ", ".join(f"{escape(c)} {n}" for c, n in sorted(refused.items()))
+        parts.append(f"<p>Refused or dropped by the consensus: {listed}.</p>")
+    alarms: dict[tuple[str, str, str, tuple[str, ...]], list[int]] = {}
+    for rec in records:
+        for kind, robot, target, _, signers in rec.alarms:
+            alarms.setdefault((robot, kind, target, signers), []).append(rec.period)
+    if alarms:
+        arows = [
+            [escape(robot), escape(kind), escape(target), escape(", ".join(signers) or "—"),
+             escape(when(ks[0], result.period)), str(len(ks))]
+            for (robot, kind, target, signers), ks in sorted(alarms.items())
+        ]  # fmt: skip
+        parts.append(_table(["Raised by", "Alarm", "About", "Signers", "First", "Times"],
+                            arows, "alarms"))  # fmt: skip
+    else:
+        parts.append("<p>No alarm was raised.</p>")
+    return _section("Liars and alarms", "\n".join(parts))
 
 
 def _agents(result: RunResult) -> str:

@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from rulec.monitoring import position_states
 from rulec.runtime import sensing
 from rulec.runtime import verify as ver
-from rulec.runtime.faults import FaultPlan, LossyTransport
+from rulec.runtime.faults import FaultPlan, FaultyTransport
 from rulec.runtime.links import CachedLinks, Links, MatrixLinks
 from rulec.runtime.monitor import (
     Agent,
@@ -44,9 +44,12 @@ from rulec.runtime.monitor import (
     stage,
 )
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
-from rulec.runtime.protocol import InProcessTransport, Protocol
+from rulec.runtime.protocol import ConsensusRounds, InProcessTransport, Protocol, Transport
+from rulec.runtime.resilient import ResilientProtocol
+from rulec.sim.liar_table import Resilience
+from rulec.sim.liars import LiarPlan, Liars, LiarState
 from rulec.sim.perturb import missing
-from rulec.sim.result import FaultRecord
+from rulec.sim.result import FaultRecord, ResilienceRecord
 from rulec.sim.world import Decision, Snapshot, World
 from rulec.sim.world_table import WorldPlan
 
@@ -93,6 +96,13 @@ class Monitors:
     faults: FaultPlan | None = None  # the consensus through it; crashed robots judge nothing
     fault_log: list[FaultRecord] = field(default_factory=list)  # one record per period
     world: WorldPlan | None = None  # a `[world]` table: its dropouts and blackouts
+    resilience: Resilience | None = None  # which consensus, with a `[resilience]` table
+    liars: LiarPlan | None = None  # who lies, with `[liars]` tables
+    seed: int = 0  # of the scenario: the simulated team's keys
+    resilience_log: list[ResilienceRecord] = field(default_factory=list)  # one per period
+    _protocol: ResilientProtocol | None = field(default=None, init=False, repr=False)
+    _liar_states: dict[str, LiarState] | None = field(default=None, init=False, repr=False)
+    _team_keys: tuple[Any, Any] | None = field(default=None, init=False, repr=False)
     sensor_reach: float = field(init=False)
     region_reach: float = field(init=False)
 
@@ -131,19 +141,84 @@ class Monitors:
         obs, noise = self.observe(d, start, rng, substeps)
         m = self.monitor
         cached = CachedLinks(links)
-        if self.faults is None:
+        if self.faults is None and self.resilience is None and self.liars is None:
             kn = m.agree(m.sense(obs), cached, transport=InProcessTransport(cached))
         else:
             kn = self._agree_through(self.faults, m.sense(obs), cached)
         return m.candidates(kn), noise
 
-    def _agree_through(self, plan: FaultPlan, kn: Knowledge, links: Links) -> Knowledge:
-        """The consensus of the period run by every robot's protocol over a LossyTransport of
-        the plan; what it did is appended to ``fault_log``."""
-        p = Protocol(int(kn.x.shape[1]))
-        transport = LossyTransport(links, plan)
-        agreed = self.monitor.agree(kn, links, transport=transport, protocol=p)
-        transport.end_period()
+    @property
+    def claims(self) -> str:
+        """The consensus run: ``signed``, ``unsigned`` or ``off`` (plain eq. (8))."""
+        return "off" if self.resilience is None else self.resilience.claims
+
+    def _consensus(self, kappa: int) -> ConsensusRounds:
+        """The period's protocol: eq. (8) afresh, or the run's resilient one (it keeps whom
+        each robot excluded from one period to the next)."""
+        if self.claims == "off":
+            return Protocol(kappa)
+        if self._protocol is None:
+            assert self.resilience is not None
+            keys, roster = self._keys()
+            reliable = self.faults is None or self.faults.faultless
+            self._protocol = ResilientProtocol(
+                kappa,
+                self.resilience.f,
+                signed=self.claims == "signed",
+                keys=keys,
+                roster=roster,
+                team="rulec" if roster is None else roster.team,
+                resend=not reliable,
+            )
+        return self._protocol
+
+    def _keys(self) -> tuple[Any, Any]:
+        """The team's keyring and roster (signed claims), None otherwise."""
+        if self.claims != "signed":
+            return None, None
+        if self._team_keys is None:
+            from rulec.runtime.keys import simulation_keys
+            from rulec.sim.liar_table import team_keys
+
+            folder = None if self.resilience is None else self.resilience.keys
+            if folder is None:
+                self._team_keys = simulation_keys(self.names, self.seed)
+            else:
+                self._team_keys = team_keys(folder, self.names)
+        return self._team_keys
+
+    def _lying(self, kappa: int) -> dict[str, LiarState]:
+        """Each liar's state, made once a run."""
+        if self._liar_states is None:
+            keys, roster = self._keys()
+            plan = self.liars or LiarPlan()
+            team = "rulec" if roster is None else roster.team
+            self._liar_states = {
+                x.robot: LiarState(
+                    x, kappa, self.claims, keys=keys, team=team, period_s=plan.period
+                )
+                for x in plan.liars
+            }
+        return self._liar_states
+
+    def _agree_through(self, plan: FaultPlan | None, kn: Knowledge, links: Links) -> Knowledge:
+        """The consensus of the period run by every robot's protocol (eq. (8) or the resilient
+        one) over the in-process transport, its liars lying, through the fault plan (if any);
+        what it did is appended to ``fault_log`` and ``resilience_log``."""
+        kappa = int(kn.x.shape[1])
+        p = self._consensus(kappa)
+        liars = self._lying(kappa)
+        transport: Transport = InProcessTransport(links)
+        lying = Liars(transport, liars) if liars else None
+        if lying is not None:
+            transport = lying
+        faulty = FaultyTransport(transport, plan) if plan is not None else None
+        agreed = self.monitor.agree(kn, links, transport=faulty or transport, protocol=p)
+        if self.resilience is not None or self.liars is not None:
+            self._record_resilience(kn.observations.k, p, lying)
+        if faulty is None or plan is None:
+            return agreed
+        faulty.end_period()
         obs = kn.observations
         own, tgt = np.asarray(obs.observer, dtype=np.int64), np.asarray(obs.target, dtype=np.int64)
         decided = np.full(own.size, -1, dtype=np.int64)
@@ -159,7 +234,7 @@ class Monitors:
             FaultRecord(
                 obs.k,
                 tuple(name for name, d in zip(self.names, down, strict=True) if d),
-                dict(transport.counts),
+                dict(faulty.counts),
                 {k: v for k, v in p.counts.items() if k not in KEPT},
                 own,
                 tgt,
@@ -167,6 +242,27 @@ class Monitors:
             )
         )
         return agreed
+
+    def _record_resilience(self, k: int, p: ConsensusRounds, lying: Liars | None) -> None:
+        """What the period's consensus refused and raised, and what the liars did."""
+        now = dict(lying.counts) if lying is not None else {}  # a transport of the period
+        active = () if self.liars is None else tuple(x.robot for x in self.liars.active(k))
+        alarms = tuple(getattr(p, "alarms", ()))
+        excluded = getattr(p, "excluded", {})
+        self.resilience_log.append(
+            ResilienceRecord(
+                k,
+                self.claims,
+                0 if self.resilience is None else self.resilience.f,
+                active,
+                {c: now.get(c, 0) for c in ("lies", "withheld")},
+                {c: n for c, n in sorted(p.counts.items()) if c not in KEPT},
+                tuple(
+                    (a.kind, a.robot, a.target, int(a.subevent), tuple(a.signers)) for a in alarms
+                ),
+                {r: tuple(sorted(s)) for r, s in sorted(excluded.items()) if s},
+            )
+        )
 
     def verify(
         self, cand: Candidates, noise: Float, positions: Float, paths: Float
@@ -343,4 +439,7 @@ def monitors_for(
         world.period,
         scenario.faults,
         world=scenario.world,
+        resilience=scenario.resilience,
+        liars=scenario.liars,
+        seed=scenario.seed,
     )

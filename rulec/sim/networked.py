@@ -275,7 +275,10 @@ def simulate_networked(
 
 
 def run_scenario_networked(
-    path: str | Path, out: Path, warn: Callable[[Any, dict[str, str]], None] | None = None
+    path: str | Path,
+    out: Path,
+    warn: Callable[[Any, dict[str, str]], None] | None = None,
+    claims: str | None = None,
 ) -> tuple[str, list[str]]:
     """A scenario file → its report in ``out``, run over Zenoh (the nodes' logs in
     ``out/nodes``); (a text summary, the unmet expectations), as
@@ -283,10 +286,13 @@ def run_scenario_networked(
     from rulec.report import write_report
     from rulec.report.folders import claim
     from rulec.sim.expect import check_expectations
+    from rulec.sim.liar_table import with_claims
     from rulec.sim.run import _accuracy, summarise
     from rulec.sim.scenario import load_scenario
 
     scenario, model = load_scenario(path)
+    if claims is not None:
+        scenario = replace(scenario, resilience=with_claims(scenario.resilience, claims))
     if warn is not None and scenario.warnings:
         warn(scenario.warnings, {scenario.file: Path(scenario.file).read_text(encoding="utf-8")})
     claim(out, "simulate")

@@ -92,6 +92,24 @@ class FaultRecord:
 
 
 @dataclass(frozen=True)
+class ResilienceRecord:
+    """What the consensus did with liars in one period (a scenario's `[resilience]` or
+    `[liars]` tables): the kind of ``claims`` (``signed``, ``unsigned``, ``off``) and ``f``, the
+    ``liars`` active, their ``lies`` (copies replaced) and ``withheld`` copies (in ``sent``),
+    what the protocol ``refused`` (or dropped) by reason, the ``alarms`` raised (kind, robot,
+    target, sub-event or -1, signers) and whom each robot ``excluded`` so far."""
+
+    period: int
+    claims: str
+    f: int
+    liars: tuple[str, ...]
+    sent: Mapping[str, int]
+    refused: Mapping[str, int]
+    alarms: tuple[tuple[str, str, str, int, tuple[str, ...]], ...]
+    excluded: Mapping[str, tuple[str, ...]]
+
+
+@dataclass(frozen=True)
 class RunResult:
     """One run of a scenario.
 
@@ -127,6 +145,7 @@ class RunResult:
     accuracy: tuple[float, ...] = ()
     warnings: tuple[str, ...] = ()
     faults: tuple[FaultRecord, ...] | None = None  # per period, with a `[faults]` table
+    resilience: tuple[ResilienceRecord, ...] | None = None  # per period, with liars' tables
 
     @property
     def periods(self) -> int:
@@ -171,4 +190,36 @@ class RunResult:
                 k: sum(f.counts.get(k, 0) for f in self.faults)
                 for k in ("sent", "lost", "delivered", "delayed", "late")
             }
+        if self.resilience is not None:
+            out["resilience"] = resilience_totals(self.resilience)
         return out
+
+
+def resilience_totals(records: tuple[ResilienceRecord, ...]) -> dict[str, Any]:
+    """A run's resilience records → the totals of verdicts.json: the consensus, the liars, the
+    copies they replaced and withheld, the refusals by reason, the alarms by kind and by
+    (robot, target), and whom each robot excluded at the end."""
+    refused: dict[str, int] = {}
+    kinds: dict[str, int] = {}
+    pairs: dict[tuple[str, str, str], int] = {}
+    for rec in records:
+        for c, n in rec.refused.items():
+            refused[c] = refused.get(c, 0) + n
+        for kind, robot, target, _, _ in rec.alarms:
+            kinds[kind] = kinds.get(kind, 0) + 1
+            pairs[(kind, robot, target)] = pairs.get((kind, robot, target), 0) + 1
+    last = records[-1] if records else None
+    return {
+        "claims": last.claims if last else "off",
+        "f": last.f if last else 0,
+        "liars": sorted({r for rec in records for r in rec.liars}),
+        "lies": sum(rec.sent.get("lies", 0) for rec in records),
+        "withheld": sum(rec.sent.get("withheld", 0) for rec in records),
+        "refused": dict(sorted(refused.items())),
+        "alarms": dict(sorted(kinds.items())),
+        "alarms_by": [
+            {"kind": k, "robot": r, "target": t, "count": n}
+            for (k, r, t), n in sorted(pairs.items())
+        ],
+        "excluded": {r: list(s) for r, s in (last.excluded.items() if last else ())},
+    }

@@ -23,7 +23,13 @@ from rulec.model import Model
 from rulec.runtime.verify import VERDICTS
 from rulec.sim.comm import adjacency, comm_graph
 from rulec.sim.monitors import PeriodVerdicts, monitors_for
-from rulec.sim.result import ConsensusRecord, FaultRecord, MonitorTrace, RunResult
+from rulec.sim.result import (
+    ConsensusRecord,
+    FaultRecord,
+    MonitorTrace,
+    ResilienceRecord,
+    RunResult,
+)
 from rulec.sim.scenario import MAX_COORDINATE, Scenario, ScenarioError, load_scenario
 from rulec.sim.world import Snapshot, World
 
@@ -52,13 +58,17 @@ class ScenarioRun:
 
 
 def run_scenario(
-    path: str | Path, out: Path, warn: Callable[[Any, dict[str, str]], None] | None = None
+    path: str | Path,
+    out: Path,
+    warn: Callable[[Any, dict[str, str]], None] | None = None,
+    claims: str | None = None,
 ) -> tuple[str, list[str]]:
     """A scenario file → its report in ``out``; (a text summary, the unmet expectations).
 
-    ``warn`` receives the scenario's warnings (diagnostics) and its sources before the run.
+    ``warn`` receives the scenario's warnings (diagnostics) and its sources before the run;
+    ``claims`` replaces the scenario's kind of consensus (``signed``, ``unsigned``, ``off``).
     """
-    run = execute_scenario(path, out, warn)
+    run = execute_scenario(path, out, warn, claims=claims)
     return run.summary, run.problems
 
 
@@ -67,13 +77,20 @@ def execute_scenario(
     out: Path,
     warn: Callable[[Any, dict[str, str]], None] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    claims: str | None = None,
 ) -> ScenarioRun:
     """A scenario file → its report in ``out`` and the :class:`ScenarioRun`; ``progress(k, n)``
-    is called after each of the n periods."""
+    is called after each of the n periods; ``claims`` replaces the scenario's kind of consensus
+    (``rulec simulate --resilience``)."""
+    from dataclasses import replace
+
     from rulec.report import write_report
     from rulec.sim.expect import check_expectations
+    from rulec.sim.liar_table import with_claims
 
     scenario, model = load_scenario(path)
+    if claims is not None:
+        scenario = replace(scenario, resilience=with_claims(scenario.resilience, claims))
     if warn is not None and scenario.warnings:
         warn(scenario.warnings, {scenario.file: Path(scenario.file).read_text(encoding="utf-8")})
     result = simulate(scenario, model, progress=progress)
@@ -114,6 +131,8 @@ def summarise(result: RunResult, problems: list[str], out: Path, expected: bool 
         lines.append(f"{t} flagged misbehaving from {when} by {', '.join(by)}")
     if result.faults is not None:
         lines.append(fault_summary(result.faults, names, result.period))
+    if result.resilience is not None:
+        lines.append(resilience_summary(result.resilience))
     if problems:
         lines += ["expectations NOT met:", *(f"  - {p}" for p in problems)]
     else:
@@ -139,6 +158,32 @@ def fault_summary(
         f"faults: {total['sent']} bundle copies sent, {total['lost']} lost, "
         f"{total['delayed']} delivered late, {late} too late for their period; down: "
         + (", ".join(down) or "none")
+    )
+
+
+def resilience_summary(records: tuple[ResilienceRecord, ...]) -> str:
+    """A run's resilience records → one line: the consensus, the liars, what was refused and
+    the alarms raised (who about whom)."""
+    from rulec.sim.result import resilience_totals
+
+    t = resilience_totals(records)
+    how = {"signed": "signed claims", "unsigned": "unsigned reports", "off": "plain eq. (8)"}
+    head = f"resilience: {how[t['claims']]}, f = {t['f']}"
+    liars = ", ".join(t["liars"]) or "none"
+    refused = sum(t["refused"].values())
+    reasons = ", ".join(f"{c} {n}" for c, n in t["refused"].items())
+    alarms = sum(t["alarms"].values())
+    said = "; ".join(
+        f"{a['robot']}: {a['kind']} about {a['target']}"
+        + (f" ×{a['count']}" if a["count"] > 1 else "")
+        for a in t["alarms_by"]
+    )
+    return (
+        f"{head}; liars: {liars} ({t['lies']} copies lied, {t['withheld']} withheld); "
+        f"refused {refused}"
+        + (f" ({reasons})" if reasons else "")
+        + f"; alarms {alarms}"
+        + (f" ({said})" if said else "")
     )
 
 
@@ -185,7 +230,9 @@ def simulate(
         if progress is not None:
             progress(k + 1, periods)
     faults = tuple(monitors.fault_log) if scenario.faults is not None else None
-    return _result(scenario, model, monitor, world, snaps, steps, opts, faults)
+    lying = scenario.resilience is not None or scenario.liars is not None
+    resilience = tuple(monitors.resilience_log) if lying else None
+    return _result(scenario, model, monitor, world, snaps, steps, opts, faults, resilience)
 
 
 def check_bounded(scenario: Scenario, positions: Any, k: int) -> None:
@@ -221,6 +268,7 @@ def _result(
     steps: list[PeriodVerdicts],
     opts: Options,
     faults: tuple[FaultRecord, ...] | None = None,
+    resilience: tuple[ResilienceRecord, ...] | None = None,
 ) -> RunResult:
     names = scenario.names
     positions = np.concatenate(
@@ -236,7 +284,15 @@ def _result(
     )
     log = (
         tuple(
-            _log_record(k, s, st, names, monitor, None if faults is None else faults[k])
+            _log_record(
+                k,
+                s,
+                st,
+                names,
+                monitor,
+                None if faults is None else faults[k],
+                None if resilience is None else resilience[k],
+            )
             for k, (s, st) in enumerate(zip(snaps, steps, strict=True))
         )
         if opts.log
@@ -267,6 +323,7 @@ def _result(
         ),
         warnings=tuple(_warning_text(w) for w in scenario.warnings),
         faults=faults,
+        resilience=resilience,
     )
 
 
@@ -349,6 +406,7 @@ def _log_record(
     names: tuple[str, ...],
     monitor: Any,
     faults: FaultRecord | None = None,
+    resilience: ResilienceRecord | None = None,
 ) -> dict[str, Any]:
     core = monitor.core
     regions = core.REGIONS
@@ -389,4 +447,23 @@ def _log_record(
     }
     if faults is not None:
         record["faults"] = {"down": list(faults.down), **faults.counts, "dropped": faults.dropped}
+    if resilience is not None:
+        record["resilience"] = {
+            "claims": resilience.claims,
+            "f": resilience.f,
+            "liars": list(resilience.liars),
+            **resilience.sent,
+            "refused": dict(resilience.refused),
+            "alarms": [
+                {
+                    "kind": kind,
+                    "robot": robot,
+                    "target": target,
+                    "subevent": sub,
+                    "signers": list(signers),
+                }
+                for kind, robot, target, sub, signers in resilience.alarms
+            ],
+            "excluded": {r: list(s) for r, s in resilience.excluded.items()},
+        }
     return record

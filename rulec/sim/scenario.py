@@ -20,6 +20,8 @@ from rulec.runtime.faults import FaultPlan
 from rulec.sim.behaviours import Behaviour as Behaviour  # re-exported
 from rulec.sim.behaviours import read_behaviour
 from rulec.sim.fault_table import read_faults
+from rulec.sim.liar_table import Resilience, read_liars, read_resilience
+from rulec.sim.liars import LiarPlan
 from rulec.sim.reader import Reader, finite, show
 from rulec.sim.world_table import WorldPlan, read_world
 from rulec.syntax.parser import MAX_BYTES, decode
@@ -56,6 +58,8 @@ class Scenario:
     warnings: tuple[Diagnostic, ...] = ()
     faults: FaultPlan | None = None  # a `[faults]` table: the consensus runs through it
     world: WorldPlan | None = None  # a `[world]` table: the world is not the monitors' model
+    resilience: Resilience | None = None  # a `[resilience]` table: which consensus, f, keys
+    liars: LiarPlan | None = None  # `[liars.NAME]` tables: who lies, how, when
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -74,6 +78,8 @@ TOP_KEYS = {
     "expect",
     "faults",
     "world",
+    "resilience",
+    "liars",
 }
 
 
@@ -208,6 +214,15 @@ def _read(r: Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> Sc
         names = tuple(a.name for a in agents)
         step = None if timing.period is None else timing.period / substeps
         world = read_world(r, data["world"], names, seed, step)
+    names = tuple(a.name for a in agents)
+    resilience = None
+    if "resilience" in data:
+        resilience = read_resilience(r, data["resilience"], names, Path(r.file).parent)
+    liars = None
+    if "liars" in data:
+        f = 0 if resilience is None else resilience.f
+        liars, late = read_liars(r, data["liars"], names, timing.period, duration, f)
+        warnings = (*warnings, *late)
     return Scenario(
         r.file,
         ruleset,
@@ -223,6 +238,8 @@ def _read(r: Reader, data: Mapping[str, Any], ruleset: Path, model: Model) -> Sc
         warnings,
         faults,
         world,
+        resilience,
+        liars,
     )
 
 
