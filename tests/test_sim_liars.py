@@ -401,3 +401,17 @@ def test_keys_from_a_folder_of_rulec_keys(tmp_path: Path) -> None:
     messages = [(d.message, d.span.file if d.span else "") for d in err.value.diagnostics]
     assert any("cannot sign for the team" in m and f.endswith("s.toml") for m, f in messages)
     assert any("A2" in m and f.endswith("A2.key") for m, f in messages)
+
+
+def test_a_liar_never_sends_a_proof_against_itself() -> None:
+    """Its honest protocol sees its lie come back (two claims of its own) and holds the proof;
+    the liar does not forward it, so only an equivocation the others see excludes it."""
+    p = protocol("signed")
+    assert isinstance(p, ResilientProtocol)
+    state = LiarState(Liar("L", "flip", about=frozenset({"T"})), K, "signed", keys=RING)
+    for k in range(2):
+        start(p, 7 + k)
+        run_period(p, Liars(InProcessTransport(LINKS), {"L": state}))
+    assert "L" in p.excluded["L"]  # its own protocol caught it
+    assert all("L" not in p.excluded[q] for q in ("A", "B", "C", "T"))
+    assert all(a.robot == "L" for a in p.alarms if a.kind == "equivocation"), p.alarms

@@ -43,6 +43,9 @@ and ``false-coverage`` say its regions are empty, ``flip`` and ``always-1`` that
 rows or claims about itself are added to its bundles (plain eq. (8) believes them; the resilient
 protocol never counts a target about itself).
 
+A liar's own protocol runs honestly beside its lies, so it sees them come back and would prove
+itself an equivocator: a liar never sends a proof against itself.
+
 Every lie is a function of the liar's honest bundle, its own knowledge, the period, the receiver
 and (``replay``) the previous period — never of the round: a round in which nothing changes is
 followed by rounds in which nothing changes, so the in-process fixed-point shortcut (a reliable
@@ -324,8 +327,10 @@ class LiarState:
                 claims.append(c)  # its honest claims, besides which it lies
             elif s != "drop" and c.claim.signer != me:
                 claims.append(c)  # relays, as a correct robot
-        evidence = tuple(
-            e for e in bundle.evidence if not (s == "drop" and e.first.claim.target in lied)
+        evidence = tuple(  # never a proof against itself (its honest part holds its lies)
+            e
+            for e in bundle.evidence
+            if e.signer != me and not (s == "drop" and e.first.claim.target in lied)
         )
         for t in about:
             if s == "replay":
