@@ -34,7 +34,8 @@ Liar strategies (a liar knows the truth s; "all" = every sub-event claimed known
                           member's, ¬s, all known) besides its honest claim; unsigned: a row
                           of the previous period (dropped as old)
 ``forge``                 signed only: claims ¬s in every other member's name (not verifying),
-                          one unsigned and one by an unknown signer, besides its honest claim
+                          one unsigned, one by an unknown signer and a false proof that the
+                          first other member equivocated, besides its honest claim
 ``false-coverage``        claims its own x0 with every sub-event known (its zeros as exact)
 ========================  ================================================================
 
@@ -49,7 +50,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 Bits = tuple[bool, ...]
 Value = int | None  # an accepted sub-event: 1, 0 or None (unknown)
@@ -272,18 +273,20 @@ def _claim(case: Case, signer: int, x: Bits, known: Bits, *, period: int = PERIO
 
 
 class _SignedMember:
-    """What one member holds: its store (signer → the first valid claim), whom it excluded,
-    the items to send next round, its alarms; and, for a liar's relays, every distinct valid
-    claim of another signer it heard (``heard``, those of the last round ``heard_fresh``)."""
+    """What one robot holds: its store (signer → the first valid claim; empty if it does not
+    measure the target), whom it excluded, the items to send next round, its alarms; and, for
+    a liar's relays, every distinct valid claim of another signer it heard (``heard``, those of
+    the last round ``heard_fresh``). Every robot checks, keeps and forwards proofs: exclusion is
+    of a robot, for the run, not of one target's consensus."""
 
     def __init__(self, case: Case, me: int) -> None:
         self.case, self.me = case, me
-        own = _claim(case, me, case.x0[me], case.known(me))
-        self.own = own
-        self.store: dict[int, Claim] = {me: own}
+        self.member = me in case.members
+        own = [_claim(case, me, case.x0[me], case.known(me))] if self.member else []
+        self.store: dict[int, Claim] = dict.fromkeys([me] if own else [], *own)
         self.evidence: dict[int, Evidence] = {}
         self.excluded: set[int] = set()
-        self.fresh: list[Item] = [own]  # round 0 sends the own claim
+        self.fresh: list[Item] = list(own)  # round 0 sends the own claim
         self.next: list[Item] = []
         self.alarms: list[Alarm] = []
         self._raised: set[tuple[str, int | None, frozenset[int]]] = set()
@@ -302,11 +305,11 @@ class _SignedMember:
         if isinstance(item, Evidence):
             self._evidence(item, counts)
             return
+        if not self.member or item.target != self.case.target:
+            return  # not this robot's consensus: ignored before anything is checked
         reason = _refusal(item, self.case.n)
         if reason is not None:
             _count(counts, reason)
-            return
-        if item.target != self.case.target:
             return
         s = item.signer
         if s != self.me and item not in self.heard:
@@ -323,11 +326,13 @@ class _SignedMember:
 
     def _evidence(self, e: Evidence, counts: dict[str, int]) -> None:
         a, b = e.first, e.second
+        if a.signer in self.excluded:
+            return  # proven already: nothing to check
         bad = _refusal(a, self.case.n) or _refusal(b, self.case.n)
         same = (a.team, a.session, a.period, a.target, a.signer) == (
             b.team, b.session, b.period, b.target, b.signer)  # fmt: skip
         if bad is not None or not same or a.content() == b.content():
-            _count(counts, "bad evidence")
+            _count(counts, "false proof")
             return
         self._exclude(e)
 
@@ -387,8 +392,9 @@ def _all(case: Case, value: bool) -> Bits:
     return (value,) * case.kappa
 
 
-def signed_lie(case: Case, liar: int, to: int, t: int) -> list[Claim]:
-    """The claims a liar sends to neighbour ``to`` in round t besides its relays."""
+def signed_lie(case: Case, liar: int, to: int, t: int) -> list[Item]:
+    """The claims (and proofs) a liar sends to neighbour ``to`` in round t besides its
+    relays."""
     strategy, every = case.liars[liar], _all(case, True)
     lie = {"flip": _not_truth(case.truth), "always-1": _all(case, True),
            "always-0": _all(case, False)}  # fmt: skip
@@ -409,13 +415,14 @@ def signed_lie(case: Case, liar: int, to: int, t: int) -> list[Claim]:
                   for m in sorted(case.members) if m != liar]  # fmt: skip
         unsigned = _claim(case, liar, _not_truth(case.truth), every, sig="none")
         stranger = _claim(case, case.n, _not_truth(case.truth), every)
-        return [honest, *forged, unsigned, stranger]
+        framed: list[Item] = [Evidence(replace(c, x=case.truth), c) for c in forged[:1]]
+        return [honest, *forged, unsigned, stranger, *framed]
     return []  # drop
 
 
 def run_signed(case: Case) -> Outcome:
     """The signed variant on a case → its outcome (see the module's docstring)."""
-    members = {m: _SignedMember(case, m) for m in sorted(case.members)}
+    members = {m: _SignedMember(case, m) for m in range(case.n)}
     correct = sorted(case.correct)
     counts: dict[str, int] = {}
     history = [{r: members[r].accepted() for r in correct}]
@@ -426,10 +433,11 @@ def run_signed(case: Case) -> Outcome:
                 items = _signed_items(case, members, u, q, t)
                 if items and (t, u, q) not in case.lost:
                     sends.append((u, q, items))
-        for _, q, items in sends:  # in sender order, then item order
-            if q in members:
-                for item in items:
-                    members[q].receive(item, counts)
+        for _, q, items in sends:  # in sender order; of one bundle, proofs first
+            proofs = [i for i in items if isinstance(i, Evidence)]
+            honest = q not in case.liars and not (q == case.target and case.target_lies)
+            for item in [*proofs, *(i for i in items if isinstance(i, Claim))]:
+                members[q].receive(item, counts if honest else {})  # a liar's are not counted
         for m in members.values():
             m.end_round()
         history.append({r: members[r].accepted() for r in correct})
@@ -446,13 +454,9 @@ def _signed_items(
     case: Case, members: dict[int, _SignedMember], u: int, q: int, t: int
 ) -> list[Item]:
     """What robot u sends to its neighbour q in round t."""
-    if u == case.target:
-        if not case.target_lies:
-            return []
+    if u == case.target and case.target_lies:
         return [_claim(case, u, _all(case, True), _all(case, True))]
-    if u not in members:
-        return []  # a robot that does not measure the target sends nothing about it
-    if u not in case.liars:
+    if u not in case.liars:  # correct; one that does not measure the target sends proofs only
         return members[u].outgoing(case.resend)
     if case.liars[u] == "drop":
         return []
@@ -562,8 +566,9 @@ def run_unsigned(case: Case) -> Outcome:
                 if row is None or (t, u, q) in case.lost:
                     continue
                 if q in members:
-                    members[q].receive(u, row, counts)
-                elif row.period != PERIOD:  # a bundle of another period is refused by anyone
+                    members[q].receive(u, row, counts if q in case.correct else {})
+                elif row.period != PERIOD and not (q == case.target and case.target_lies):
+                    # a bundle of another period is refused by anyone
                     _count(counts, "old period" if row.period < PERIOD else "future period")
         now = {r: members[r].accepted() for r in correct}
         history.append(dict(now))

@@ -149,8 +149,9 @@ def test_a_ring_with_one_liar_accepts_only_the_truth(strategy: str) -> None:
 def test_refusals_are_counted_by_reason() -> None:
     forged = run_signed(_ring("forge", rounds=1))
     # round 0: the liar sends to 3 and 5 a forged claim of each other member (5 of them), one
-    # unsigned, one of an unknown signer
-    assert forged.counts == {"forged": 10, "unsigned": 2, "unknown signer": 2}
+    # unsigned, one of an unknown signer and a false proof against member 0
+    assert forged.counts == {"forged": 10, "unsigned": 2, "unknown signer": 2, "false proof": 2}
+    assert all(not ex for ex in forged.excluded.values())
     replayed = run_signed(_ring("replay", rounds=2))
     assert replayed.counts == {"replayed": 2 * 2 * 6}
 

@@ -36,12 +36,13 @@ from byzantine_oracle import (
     unsigned_lie,
 )
 from byzantine_oracle import Claim as OracleClaim
+from byzantine_oracle import Evidence as OracleEvidence
 from byzantine_oracle import Row as OracleRow
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rulec.api import load_monitor
-from rulec.runtime.claims import Claim, SignedClaim
+from rulec.runtime.claims import Claim, Evidence, SignedClaim
 from rulec.runtime.consensus import BoolArray, logical_consensus
 from rulec.runtime.keys import Keyring, Roster, simulation_keys
 from rulec.runtime.links import CachedLinks, MatrixLinks
@@ -219,24 +220,23 @@ class CaseTransport:
     def exchange(self, round: int, outgoing: Messages, protocol: ConsensusRounds) -> Delivery:
         case = self.case
         liars = set(case.liars) | ({case.target} if case.target_lies else set())
-        parts = []
+        copies: list[tuple[int, int, Messages, int]] = []  # (sender, receiver, batch, bundle)
         for sent, index, receiver in self.inner.exchange(round, outgoing, protocol).parts:
-            keep = [
-                c
-                for c in range(index.size)
-                if int(sent.sender[index[c]]) not in liars
-                and (round, int(sent.sender[index[c]]), int(receiver[c])) not in case.lost
-            ]
-            parts.append((sent, index[keep], receiver[keep]))
+            for b, q in zip(index.tolist(), receiver.tolist(), strict=True):
+                u = int(sent.sender[b])
+                if u not in liars and (round, u, q) not in case.lost:
+                    copies.append((u, q, sent, b))
         for u in sorted(liars):
             held = self.heard.get(u, []) if case.resend else self.fresh.get(u, [])
             for q in sorted(case.adjacency[u]):
                 if (round, u, q) not in case.lost:
                     lie = self._lie(u, q, round, tuple(held))
                     if lie is not None:
-                        parts.append((lie, np.array([0]), np.array([q])))
-        self._hear(parts)
-        return Delivery(tuple(parts))
+                        copies.append((u, q, lie, 0))
+        copies.sort(key=lambda c: (c[0], c[1]))  # in sender order, as the reference
+        parts = [(sent, np.array([b]), np.array([q])) for _, q, sent, b in copies]
+        self._hear(parts)  # the liars hear what reaches them; the protocol does not run them
+        return Delivery(tuple(p for p in parts if int(p[2][0]) not in liars))
 
     def _hear(self, parts: list[tuple[Messages, Int, Int]]) -> None:
         """What the liars heard this round: the valid claims of others, each once."""
@@ -262,8 +262,13 @@ class CaseTransport:
             items = signed_lie(case, u, q, t) if u != case.target else [
                 OracleClaim(TEAM, SESSION, PERIOD, u, u, (True,) * case.kappa,
                             (True,) * case.kappa)]  # fmt: skip
-            claims = tuple(self._sign(c) for c in items) + relays
-            return self._bundle(u, t, PERIOD, claims, None)
+            claims = tuple(self._sign(c) for c in items if isinstance(c, OracleClaim))
+            proofs = tuple(
+                Evidence(self._sign(e.first), self._sign(e.second))
+                for e in items
+                if isinstance(e, OracleEvidence)
+            )
+            return self._bundle(u, t, PERIOD, claims + relays, None, proofs)
         row = unsigned_lie(case, u, q, t) if u != case.target else OracleRow(
             (True,) * case.kappa, (True,) * case.kappa)  # fmt: skip
         assert row is not None
@@ -284,7 +289,13 @@ class CaseTransport:
         return self.ring.sign(claim)
 
     def _bundle(
-        self, u: int, t: int, period: int, claims: tuple[SignedClaim, ...], row: OracleRow | None
+        self,
+        u: int,
+        t: int,
+        period: int,
+        claims: tuple[SignedClaim, ...],
+        row: OracleRow | None,
+        proofs: tuple[Evidence, ...] = (),
     ) -> Messages:
         kappa = self.case.kappa
         rows = 0 if row is None else 1
@@ -293,7 +304,7 @@ class CaseTransport:
         return Messages(self.ids, period, np.array([u]), np.array([t]), np.array([False]),
                         np.array([-1]), np.zeros(rows, dtype=np.int64),
                         np.full(rows, self.case.target, dtype=np.int64), x, w,
-                        np.zeros(rows, dtype=bool), TEAM, (claims,), ((),))  # fmt: skip
+                        np.zeros(rows, dtype=bool), TEAM, (claims,), (proofs,))  # fmt: skip
 
 
 STRANGER = simulation_keys(["stranger"], seed=99)[0]
@@ -359,7 +370,9 @@ def run_implementation(case: Case, *, signed: bool) -> Implemented:
                           resend=case.resend)  # fmt: skip
     x = np.array([case.x0[m] for m in members], dtype=bool).reshape(len(members), case.kappa)
     v = np.array([case.exact[m] for m in members], dtype=bool).reshape(len(members), case.kappa)
-    p.start(PERIOD, ids, members, [case.target] * len(members), x, v, ids, links, case.n)
+    lying = set(case.liars) | ({case.target} if case.target_lies else set())
+    here = [name for i, name in enumerate(ids) if i not in lying]  # the transport plays liars
+    p.start(PERIOD, ids, members, [case.target] * len(members), x, v, here, links, case.n)
     transport = Recording(case, links, ring, roster, signed)
     run_period(p, transport)
     accepted = _accepted(case, p)
@@ -377,7 +390,7 @@ def run_implementation(case: Case, *, signed: bool) -> Implemented:
 
 
 KINDS = {"equivocation": "equivocation", "conflict": "conflict", "contradiction": "contradicts own"}
-REFUSALS = ("unsigned", "unknown signer", "forged", "replayed", "bad evidence", "old period",
+REFUSALS = ("unsigned", "unknown signer", "forged", "replayed", "false proof", "old period",
             "contradicting reports")  # fmt: skip
 """The counts the specification names (the reference counts these only)."""
 
