@@ -13,10 +13,13 @@ import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from rulec import __version__
 from rulec.diagnostics import Diagnostic, render_all
+
+if TYPE_CHECKING:
+    from rulec.sim.generate import Layout
 
 EXIT_OK, EXIT_ERRORS, EXIT_USAGE = 0, 1, 2
 
@@ -131,7 +134,7 @@ def _parser() -> argparse.ArgumentParser:
         "the false alarms, the detection rate and latency per behaviour and the share of "
         "verdicts decided by consensus; with --out, also campaign.json and PNG plots.",
     )
-    r.add_argument("ruleset", metavar="RULESET", help="ruleset file (.rules): planet or example1")
+    r.add_argument("ruleset", metavar="RULESET", help="ruleset file (.rules)")
     r.add_argument("--runs", type=int, default=100, metavar="N", help="number of runs (100)")
     r.add_argument("--seed", type=int, default=0, metavar="S", help="campaign seed (0)")
     r.add_argument("--jobs", type=int, default=None, metavar="J", help="workers (all cores)")
@@ -141,6 +144,33 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         metavar="SIGMA",
         help="largest noise std-dev (default: the ruleset's accuracy / 10)",
+    )
+    r.add_argument(
+        "--agents",
+        metavar="N|LO-HI",
+        default=None,
+        help="robots in a team: N, or from LO to HI (default 2-5)",
+    )
+    r.add_argument(
+        "--area",
+        type=float,
+        default=None,
+        metavar="SIDE",
+        help="side of the square the robots' tracks meet in (default: the regions' reach)",
+    )
+    r.add_argument(
+        "--geometry",
+        default=None,
+        metavar="G",
+        help="how the first two robots meet: head-on, crossing, overtaking, random (every robot "
+        "on its own track) or mixed (default: one of the first three per run); any of --agents, "
+        "--area, --geometry replaces the preset teams of planet and example1",
+    )
+    r.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run on the workers of a Dask scheduler (tcp://HOST:PORT); needs rulec[dask]",
     )
     _out_option(r, "write campaign.json and plots into this folder")
     r.set_defaults(run=cmd_campaign)
@@ -792,13 +822,28 @@ def _campaign_problem(args: argparse.Namespace) -> str | None:
         return f"--seed must be zero or positive, not {args.seed}"
     if args.noise_max is not None and not 0 <= args.noise_max <= MAX_COORDINATE:
         return f"--noise-max must be from 0 to {MAX_COORDINATE:g}, not {args.noise_max:g}"
-    return None
+    if args.scheduler is not None and not args.scheduler.strip():
+        return "--scheduler must be the address of a Dask scheduler, such as tcp://HOST:8786"
+    try:
+        layout = _layout(args)
+    except ValueError as err:
+        return str(err)
+    return layout.problem()
+
+
+def _layout(args: argparse.Namespace) -> Layout:
+    """The team options of ``rulec campaign`` → a Layout; ValueError on a bad --agents."""
+    from rulec.sim.generate import Layout, parse_agents
+
+    agents = None if args.agents is None else parse_agents(args.agents)
+    return Layout(agents, args.area, args.geometry)
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
     from rulec.diagnostics import RulecError
     from rulec.report.folders import OutputError
     from rulec.sim.campaign import run_campaign
+    from rulec.sim.cluster import MissingExtra, SchedulerError
 
     problem = _campaign_problem(args)
     if problem is not None:
@@ -807,11 +852,20 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     if args.out is not None and _output_problem(args.out, ()):
         return EXIT_USAGE
     try:
-        result = run_campaign(args.ruleset, args.runs, args.seed, args.jobs, True, args.noise_max)
+        result = run_campaign(
+            args.ruleset,
+            args.runs,
+            args.seed,
+            args.jobs,
+            True,
+            args.noise_max,
+            layout=_layout(args),
+            scheduler=args.scheduler,
+        )
     except RulecError as err:
         _print_diagnostics(err.diagnostics, err.sources)
         return EXIT_ERRORS
-    except ValueError as err:
+    except (ValueError, MissingExtra, SchedulerError) as err:
         _say(f"rulec: error: {err}", sys.stderr)
         return EXIT_USAGE
     _say(result.table())

@@ -142,6 +142,17 @@ def test_a_run_summary_matches_the_run_result() -> None:
         assert sum(summary.decided) == decided
 
 
+def test_preset_campaigns_are_as_before_the_generic_generator(
+    planet_campaign: tuple[CampaignResult, CampaignResult],
+) -> None:
+    """A digest of the runs (the columns the teams decide) as planet's preset gave them before
+    campaigns could draft teams of any ruleset (rulec.sim.generate)."""
+    keys = ("index", "seed", "agents", "noise", "behaviour", "description", "periods")
+    keys += ("deviation", "deviated", "detection", "false_alarms", "verdicts", "decided")
+    rows = [[getattr(r, k) for k in keys] for r in planet_campaign[0].runs]
+    assert _digest(json.dumps(rows).encode()) == "a49a24e0bc0bacb9"
+
+
 # --- the swarm generator --------------------------------------------------------------------------
 
 

@@ -37,9 +37,12 @@ compares detection and `uncertain` verdicts across loss levels.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
+import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
@@ -55,6 +58,7 @@ from rulec.progress import Progress
 from rulec.runtime.faults import FaultPlan
 from rulec.runtime.verify import MISBEHAVING, UNCERTAIN, VERDICTS
 from rulec.sim.comm import Links, links
+from rulec.sim.generate import DEFAULT_LAYOUT, Draft, Layout, Profile, draft
 from rulec.sim.monitors import PeriodVerdicts, monitors_for, step_together
 from rulec.sim.result import FaultRecord
 from rulec.sim.run import Options
@@ -62,6 +66,7 @@ from rulec.sim.scenario import AgentSpec, Behaviour, Scenario
 from rulec.sim.world import Snapshot, World
 
 KINDS = ("none", "stuck", "force", "swap", "delay", "bias")
+ONE_MODE = ("none", "delay", "bias")  # the behaviours of a ruleset of one mode
 NOISE_LEVELS = (0.0, 0.25, 0.5, 0.75, 1.0)  # × the largest noise σ (default accuracy / 10)
 FAST = Options(keep_predictions=False, record_bounds=False, log=False)
 BLOCK = 4  # runs per task sent to a worker
@@ -130,18 +135,6 @@ def _misbehaviour(rng: Rng, kind: str, modes: Sequence[str], before: float) -> B
         sign = float(rng.choice((-1.0, 1.0)))
         return Behaviour(kind, start=start, heading=sign * math.radians(rng.uniform(10, 30)))
     return Behaviour()
-
-
-@dataclass(frozen=True)
-class Draft:
-    """What a ruleset's generator decides: the agents (all cooperative), the duration, the
-    communication range, the geometry and when the conflict is (s)."""
-
-    agents: tuple[AgentSpec, ...]
-    duration: float
-    comm_range: float
-    geometry: str
-    conflict: float
 
 
 def _planet(model: Model, rng: Rng) -> Draft:
@@ -216,22 +209,46 @@ def scenario_for(
     index: int,
     noise_max: float | None = None,
     loss: float = 0.0,
+    layout: Layout = DEFAULT_LAYOUT,
 ) -> Scenario:
     """Run ``index`` of the campaign ``seed`` → its random Scenario (team, geometry, noise σ
     from 0 to ``noise_max``, default accuracy / 10, seed of the noise, one culprit of a random
     behaviour or none; with ``loss`` > 0, a fault plan losing that share of the consensus's
-    bundles, seeded by the noise seed)."""
-    if model.name not in GENERATORS:
-        known = ", ".join(sorted(GENERATORS))
-        raise ValueError(f"no scenario generator for ruleset `{model.name}` (known: {known})")
+    bundles, seeded by the noise seed). The team is the ruleset's preset (:data:`GENERATORS`)
+    with the default ``layout``, else drafted from the ruleset (:mod:`rulec.sim.generate`)."""
     rng = np.random.default_rng([seed, index])
-    draft = GENERATORS[model.name](model, rng)
-    kind = str(rng.choice(KINDS))
-    culprit = int(rng.integers(len(draft.agents)))
-    behaviour = _misbehaviour(rng, kind, model.mode_names, max(draft.conflict - 5.0, 0.0))
+    team = draft_for(model, ruleset, rng, layout)
+    file = f"<campaign {model.name} seed {seed} run {index}>"
+    return scenario_of(model, ruleset, team, rng, file, noise_max, loss)
+
+
+def draft_for(model: Model, ruleset: Path, rng: Rng, layout: Layout = DEFAULT_LAYOUT) -> Draft:
+    """The team of one run: the ruleset's preset with the default layout, else the generic
+    draft of its profile; DraftError if its robots cannot be placed."""
+    if layout.default and model.name in GENERATORS:
+        return GENERATORS[model.name](model, rng)
+    return draft(profile_of(ruleset), rng, layout)
+
+
+def scenario_of(
+    model: Model,
+    ruleset: Path,
+    team: Draft,
+    rng: Rng,
+    file: str,
+    noise_max: float | None = None,
+    loss: float = 0.0,
+) -> Scenario:
+    """A drafted team and the run's random generator (after the draft) → the run's Scenario,
+    named ``file``: the culprit and its behaviour, the noise σ, the seed of the noise and the
+    fault plan."""
+    modes = model.mode_names
+    kind = str(rng.choice(KINDS if len(modes) > 1 else ONE_MODE))
+    culprit = int(rng.integers(len(team.agents)))
+    behaviour = _misbehaviour(rng, kind, modes, max(team.conflict - 5.0, 0.0))
     agents = tuple(
         AgentSpec(a.name, a.type, a.state, a.params, a.mode, behaviour) if i == culprit else a
-        for i, a in enumerate(draft.agents)
+        for i, a in enumerate(team.agents)
     )
     top = accuracy_of(model) / 10.0 if noise_max is None else noise_max
     noise = float(rng.choice(NOISE_LEVELS)) * top
@@ -240,16 +257,16 @@ def scenario_for(
     if loss > 0:
         faults = FaultPlan(seed=run_seed, loss=loss, period=period_of(model))
     return Scenario(
-        file=f"<campaign {model.name} seed {seed} run {index}>",
+        file=file,
         ruleset=ruleset,
-        duration=draft.duration,
+        duration=team.duration,
         seed=run_seed,
         substeps=20,
         noise=noise,
-        comm_range=draft.comm_range,
+        comm_range=team.comm_range,
         links=None,
         agents=agents,
-        description=f"{draft.geometry}; {describe(behaviour, agents[culprit].name)}",
+        description=f"{team.geometry}; {describe(behaviour, agents[culprit].name)}",
         faults=faults,
     )
 
@@ -472,35 +489,86 @@ def _deviation(world: World, snaps: Sequence[Snapshot], c: int) -> tuple[int | N
 
 
 _WORKER: dict[str, Any] = {}
+_LOADING = threading.Lock()  # workers may be threads of one process (dask)
 
 
 def _load(ruleset: Path) -> tuple[Model, Any]:
     """The ruleset's model and monitor, loaded once per process."""
     key = str(ruleset)
-    if key not in _WORKER:
-        from rulec.api import load_monitor
-        from rulec.pipeline import load
+    with _LOADING:
+        if key not in _WORKER:
+            from rulec.api import load_monitor
+            from rulec.pipeline import load
 
-        _WORKER[key] = (load(ruleset), load_monitor(ruleset))
+            _WORKER[key] = (load(ruleset), load_monitor(ruleset))
     cached: tuple[Model, Any] = _WORKER[key]
     return cached
 
 
+def ruleset_here(plan: Plan) -> Path:
+    """The plan's ruleset as a file of this machine: its path if that file holds the plan's
+    text (or the plan carries none), else a copy of the text in a folder of the temporary
+    directory named by its digest (a worker on another machine)."""
+    if not plan.source:
+        return plan.ruleset
+    digest = hashlib.sha256(plan.source.encode("utf-8")).hexdigest()
+    key = f"here {plan.ruleset} {digest}"
+    with _LOADING:
+        if key not in _WORKER:
+            _WORKER[key] = _materialise(plan.ruleset, plan.source, digest)
+    here: Path = _WORKER[key]
+    return here
+
+
+def _materialise(path: Path, text: str, digest: str) -> Path:
+    """A ruleset's path, text and digest → a file of this machine that holds the text."""
+    try:
+        if hashlib.sha256(path.read_bytes()).hexdigest() == digest:
+            return path
+    except OSError:
+        pass
+    folder = Path(tempfile.gettempdir()) / f"rulec-campaign-{digest[:16]}"
+    folder.mkdir(exist_ok=True)
+    copy = folder / path.name
+    if not copy.exists():
+        part = folder / f".{path.name}.{os.getpid()}.{threading.get_ident()}"
+        part.write_text(text, encoding="utf-8")
+        part.replace(copy)  # atomic: another worker may be writing the same
+    return copy
+
+
+def profile_of(ruleset: Path) -> Profile:
+    """The ruleset's generator profile, probed once per process."""
+    key = f"profile {ruleset}"
+    if key not in _WORKER:
+        model, monitor = _load(ruleset)
+        _WORKER[key] = Profile.of(model, monitor.core)
+    profile: Profile = _WORKER[key]
+    return profile
+
+
 @dataclass(frozen=True)
 class Plan:
-    """What every run of a campaign shares: the ruleset, the seed and the largest noise σ."""
+    """What every run of a campaign shares: the ruleset (its path, and its text for workers on
+    other machines), the seed, the largest noise σ, the consensus's loss and the teams'
+    layout."""
 
     ruleset: Path
     seed: int
     noise_max: float | None = None
     loss: float = 0.0
+    layout: Layout = DEFAULT_LAYOUT
+    source: str = ""  # the ruleset's text; empty: read it from ``ruleset``
 
 
 def run_one(plan: Plan, index: int) -> RunSummary:
-    """Run ``index`` of a campaign → its summary (in any process)."""
-    model, monitor = _load(plan.ruleset)
+    """Run ``index`` of a campaign → its summary (in any process, on any machine)."""
+    ruleset = ruleset_here(plan)
+    model, monitor = _load(ruleset)
     t0 = time.perf_counter()
-    scenario = scenario_for(model, plan.ruleset, plan.seed, index, plan.noise_max, plan.loss)
+    scenario = scenario_for(
+        model, ruleset, plan.seed, index, plan.noise_max, plan.loss, plan.layout
+    )
     faults: list[FaultRecord] = []
     world, snaps, steps = simulate_loaded(scenario, model, monitor, faults=faults)
     summary = summarise_run(index, scenario, world, snaps, steps, faults)
@@ -717,22 +785,39 @@ def run_campaign(
     progress: bool = False,
     noise_max: float | None = None,
     loss: float = 0.0,
+    layout: Layout = DEFAULT_LAYOUT,
+    scheduler: str | None = None,
 ) -> CampaignResult:
     """A ruleset file and a number of runs → the CampaignResult (runs in order; the same for any
     ``jobs``, default os.cpu_count(); jobs = 1 runs in this process). ``noise_max``: the
     largest noise σ (default accuracy / 10); ``loss``: the probability that a bundle copy of
-    the consensus is lost (0: the fault-free consensus); ``progress``: a progress bar on
-    stderr."""
-    plan = Plan(Path(ruleset).resolve(), seed, noise_max, loss)
+    the consensus is lost (0: the fault-free consensus); ``layout``: the teams (the ruleset's
+    preset by default, :mod:`rulec.sim.generate` otherwise); ``scheduler``: the address of a
+    Dask scheduler whose workers run the campaign instead (:mod:`rulec.sim.cluster`; ``jobs``
+    is then ignored); ``progress``: a progress bar on stderr."""
+    path = Path(ruleset).resolve()
+    plan = Plan(path, seed, noise_max, loss, layout)
     model, _ = _load(plan.ruleset)
-    if model.name not in GENERATORS:
-        scenario_for(model, plan.ruleset, seed, 0)  # raises with the list of known rulesets
-    jobs = max(1, jobs or os.cpu_count() or 1)
+    if not (layout.default and model.name in GENERATORS):
+        profile_of(plan.ruleset)  # DraftError now, if the robots cannot be placed
     bar = Progress(runs, label=f"{model.name} ") if progress else None
     t0 = time.perf_counter()
-    summaries = sorted(_execute(plan, runs, jobs, bar), key=lambda r: r.index)
+    if scheduler is not None:
+        from rulec.sim.cluster import run_on_cluster
+
+        plan = Plan(path, seed, noise_max, loss, layout, path.read_text(encoding="utf-8"))
+        jobs, done = run_on_cluster(scheduler, plan, _blocks(runs), bar)
+    else:
+        jobs = max(1, jobs or os.cpu_count() or 1)
+        done = list(_execute(plan, runs, jobs, bar))
+    summaries = sorted(done, key=lambda r: r.index)
     wall = time.perf_counter() - t0
     return CampaignResult(model.name, seed, jobs, accuracy_of(model), tuple(summaries), wall)
+
+
+def _blocks(runs: int) -> list[list[int]]:
+    """The run indices 0 .. runs - 1 in blocks of BLOCK, one task each."""
+    return [list(range(lo, min(lo + BLOCK, runs))) for lo in range(0, runs, BLOCK)]
 
 
 def _execute(plan: Plan, runs: int, jobs: int, bar: Progress | None) -> Iterator[RunSummary]:
@@ -743,7 +828,7 @@ def _execute(plan: Plan, runs: int, jobs: int, bar: Progress | None) -> Iterator
             if bar is not None:
                 bar.advance()
         return
-    blocks = [list(range(lo, min(lo + BLOCK, runs))) for lo in range(0, runs, BLOCK)]
+    blocks = _blocks(runs)
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures: list[Future[list[RunSummary]]] = [pool.submit(_run_block, plan, b) for b in blocks]
         try:
