@@ -28,7 +28,16 @@ from rulec.api import load_monitor
 from rulec.cli import main
 from rulec.pipeline import front_end_text, load
 from rulec.sim import campaign as cp
-from rulec.sim.generate import GEOMETRIES, DraftError, Layout, Profile, draft, parse_agents
+from rulec.sim.generate import (
+    FAR,
+    GEOMETRIES,
+    DraftError,
+    Layout,
+    Profile,
+    _most_periods,
+    draft,
+    parse_agents,
+)
 from rulec.sim.scenario import Scenario, load_scenario
 from rulec.sim.scenario_file import scenario_text
 from rulec.sim.world import World
@@ -191,6 +200,52 @@ def test_what_the_probes_find() -> None:
         ("default", 1.5, 9.0, 15.0),
         ("Fast", 2.2, 9.0, 15.0),
     ]
+
+
+@pytest.mark.parametrize("name", ["aisle", "planet", "example1"])
+def test_goals_lie_far_ahead_on_each_track(name: str) -> None:
+    """Each robot's goal-like parameters are the point FAR × scale ahead of its start on the
+    heading its pose has there."""
+    path = RULESETS[name]
+    model, monitor = load(path), load_monitor(path)
+    profile = Profile.of(model, monitor.core)
+    ((px, py),) = profile.anchors
+    for i in range(4):
+        team = draft(profile, np.random.default_rng([5, i]), Layout(geometry=GEOMETRIES[i]))
+        for a in team.agents:
+            P = monitor.core.param_row(a.type, dict(a.params))[None]
+            Q = np.array([[a.state[s] for s in model.state_names]])
+            pose = monitor.core.pose_in_mode(np.array([monitor.core.INITIAL_MODE]), Q, P)[0]
+            dx, dy = a.params[px] - a.state["x"], a.params[py] - a.state["y"]
+            scale = max(k.scale for k in profile.kinds)
+            assert math.isclose(math.hypot(dx, dy), FAR * scale, rel_tol=1e-9)
+            turn = math.remainder(math.atan2(dy, dx) - pose[2], 2 * math.pi)
+            assert abs(turn) < 1e-9
+
+
+def test_a_parameter_subtracted_from_x_but_not_moving_with_it_is_no_goal(tmp_path: Path) -> None:
+    text = AISLE.read_text(encoding="utf-8").replace(
+        "let brg = atan2(gy - y, gx - x)",
+        "param x_wall = 50\nlet brg = atan2(gy - y, gx - x) + 0.001 * ((x - x_wall) + x_wall)",
+    )
+    path = tmp_path / "wall.rules"
+    path.write_text(text, encoding="utf-8")
+    profile = Profile.of(load(path), load_monitor(path).core)
+    assert profile.anchors == (("gx", "gy"),)
+
+
+def test_a_run_lasts_as_long_as_the_scenario_loader_allows() -> None:
+    """The longest run of N robots of M modes is what the loader's own check accepts, one more
+    period is refused."""
+    from rulec.sim.reader import Reader
+    from rulec.sim.scenario import _check_length
+
+    for agents, modes in ((2, 3), (100, 3), (100, 40), (30, 7)):
+        most = _most_periods(agents, modes)
+        for periods, ok in ((most, True), (most + 1, False)):
+            r = Reader("<t>", "")
+            _check_length(r, periods * 2.0, 2.0, agents, modes, 20)
+            assert (not r.problems) == ok, (agents, modes, periods)
 
 
 # --- campaigns of rulesets no preset knows --------------------------------------------------------
