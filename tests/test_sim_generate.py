@@ -223,7 +223,7 @@ def test_goals_lie_far_ahead_on_each_track(name: str) -> None:
             assert abs(turn) < 1e-9
 
 
-def test_a_parameter_subtracted_from_x_but_not_moving_with_it_is_no_goal(tmp_path: Path) -> None:
+def test_a_parameter_read_otherwise_than_against_x_is_no_goal(tmp_path: Path) -> None:
     text = AISLE.read_text(encoding="utf-8").replace(
         "let brg = atan2(gy - y, gx - x)",
         "param x_wall = 50\nlet brg = atan2(gy - y, gx - x) + 0.001 * ((x - x_wall) + x_wall)",

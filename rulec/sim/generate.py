@@ -13,10 +13,10 @@ What the probes find, for each agent type sharing the default type's period:
 - *heading*: a state or a parameter that turns the pose's heading by as much as it changes (``psi``
   of a unicycle, ``psi0`` of Example 1's nominal track); without one the robots fly as the
   dynamics make them, and the generator places them along the path they fly;
-- *goal-like parameters* (*anchors*): parameters that move with the position, i.e. the closed
-  loop (every mode's derivatives) is the same after shifting the x state and the parameter by
-  the same amount but not after shifting x alone (a waypoint ``gx, gy``; a nominal track's point
-  ``x0, y0``); they are put on the robot's track, far ahead;
+- *goal-like parameters* (*anchors*): parameters that the ruleset reads only as a difference
+  with the x or the y state, i.e. the coordinates of a point (a waypoint ``gx - x``; a nominal
+  track's point ``x - x0``); they are put on the robot's track, far ahead (``require``s may read
+  them too: a value that breaks one is not used, below);
 - *speed*: a state that sets how fast the pose moves (``v``) is given the type's speed parameter
   (one named like ``v``, ``speed`` or ``v_cruise``; 0.7 × one named ``v_max``), and without such
   a parameter the speed at which a robot crosses its farthest region in 6 periods; a ruleset
@@ -186,7 +186,7 @@ class Profile:
         period = float(np.asarray(core.period(core.param_row(types[0])), dtype=float))
         altitude = _state_of(model, model.pose.altitude)
         heading = _heading_var(model, core, xy)
-        anchors = _anchors(model, core, xy)
+        anchors = _anchors(model, xy)
         band = _band(model) if altitude is not None else math.inf
         known = cls(model, core, (), period, xy, heading, None, altitude, band, anchors)
         known = replace(known, speed_state=_speed_state(known, types[0]))
@@ -252,68 +252,54 @@ def _turns(h: Array) -> bool:
     return bool(np.all(np.isfinite(d)) and np.allclose(d, (0.37, -1.1), atol=1e-9))
 
 
-def _closed_loop(core: Any, Q: Array, P: Array) -> Array:
-    """What a robot does at states (B, NS) with params (NP,): every mode's derivatives and its
-    own-state conditions, (B, modes × NS + conditions)."""
-    modes = len(core.MODES)
-    b = Q.shape[0]
-    Qm = np.repeat(Q, modes, axis=0)
-    Pm = np.repeat(P[None], b * modes, axis=0)
-    with np.errstate(all="ignore"):
-        d = np.asarray(core.deriv(np.tile(np.arange(modes), b), Qm, Pm), dtype=float)
-        x = np.asarray(core.conditions(Q, np.repeat(P[None], b, axis=0)), dtype=float)
-    return np.concatenate([d.reshape(b, -1), x.reshape(b, -1)], axis=1)
-
-
-def _same(a: Array, b: Array) -> bool:
-    """Two arrays of derivatives equal but for rounding (NaN equal to NaN)."""
-    with np.errstate(all="ignore"):
-        return bool(np.allclose(a, b, rtol=1e-7, atol=1e-9, equal_nan=True))
-
-
-def _subtracted(model: Model, state: str) -> list[str]:
-    """The parameters an expression of the ruleset subtracts from ``state`` or ``state`` from
-    (``gx - x``, ``x - x0``), in declaration order."""
-    exprs = [*(let.expr for let in model.lets.values()), *model.dynamics.values()]
-    exprs += [e.expr for e in model.events.values()] + [r.guard for r in model.rules]
+def _expressions(model: Model) -> list[ex.Expr]:
+    """Every expression of the ruleset but its ``require``s, tests and properties."""
+    out = [p.expr for p in model.params.values()] + [model.period, model.accuracy]
+    out += [let.expr for let in model.lets.values()] + list(model.dynamics.values())
+    out += [e.expr for e in model.events.values()] + [r.guard for r in model.rules]
+    pose = model.pose
+    out += [pose.x, pose.y, pose.heading, *([pose.altitude] if pose.altitude else [])]
     for m in model.modes.values():
-        exprs += [*m.decoder.values(), *(b for pair in m.bounds.values() for b in pair)]
-    found: set[str] = set()
-    for e in exprs:
+        out += [*m.decoder.values(), *(b for pair in m.bounds.values() for b in pair)]
+    for region in model.regions.values():
+        shape = region.shape
+        out += [getattr(shape, f) for f in shape.__dataclass_fields__]
+        out += [e for f in region.filters for e in (f.lo, f.hi)]
+    if isinstance(model.visibility, SensorVisibility):
+        out += [model.visibility.range, *([model.visibility.fov] if model.visibility.fov else [])]
+    return out
+
+
+def _anchors(model: Model, xy: tuple[int, int]) -> tuple[tuple[str | None, str | None], ...]:
+    """The parameters that move with x and with y (see the module docstring), paired in
+    declaration order."""
+    x, y = (model.state_names[i] for i in xy)
+    xs, ys = _read_against(model, x), _read_against(model, y)
+    n = max(len(xs), len(ys))
+    return tuple((xs[k] if k < len(xs) else None, ys[k] if k < len(ys) else None) for k in range(n))
+
+
+def _read_against(model: Model, state: str) -> list[str]:
+    """The parameters that the ruleset reads only as a difference with ``state`` (``gx - x``,
+    ``x - x0``), in declaration order."""
+    subtracted: set[str] = set()
+    paired: set[int] = set()  # the ids of their Ref nodes in such differences
+    reads: list[ex.Ref] = []
+    for e in _expressions(model):
         for node in e.walk():
+            if isinstance(node, ex.Ref) and node.kind == "param":
+                reads.append(node)
             if isinstance(node, ex.Arith) and node.op == "-":
                 ends = (node.left, node.right)
                 if any(
                     isinstance(r, ex.Ref) and r.kind == "state" and r.name == state for r in ends
                 ):
-                    found |= {r.name for r in ends if isinstance(r, ex.Ref) and r.kind == "param"}
-    return [p for p in model.params if p in found]
-
-
-def _anchors(
-    model: Model, core: Any, xy: tuple[int, int]
-) -> tuple[tuple[str | None, str | None], ...]:
-    """The parameters that move with x and with y (see the module docstring), paired in
-    declaration order: subtracted from the coordinate somewhere, and the closed loop the same at
-    a few states after shifting both by the same amount."""
-    rng = np.random.default_rng(0xA11C)
-    Q = rng.uniform(-1.0, 1.0, (6, len(model.states)))
-    Q[0] = 0.0
-    Q[:, list(xy)] = rng.uniform(-1000.0, 1000.0, (6, 2))
-    P = core.param_row()
-    names = list(core.PARAM_NAMES)
-    before = _closed_loop(core, Q, P)
-    found: list[list[str]] = [[], []]
-    for axis, i in enumerate(xy):
-        moved = Q.copy()
-        moved[:, i] += 97.1
-        for name in _subtracted(model, model.state_names[i]):
-            shifted = core.param_row("default", {name: float(P[names.index(name)]) + 97.1})
-            if _same(_closed_loop(core, moved, shifted), before):
-                found[axis].append(name)
-    xs, ys = found
-    n = max(len(xs), len(ys))
-    return tuple((xs[k] if k < len(xs) else None, ys[k] if k < len(ys) else None) for k in range(n))
+                    for r in ends:
+                        if isinstance(r, ex.Ref) and r.kind == "param":
+                            subtracted.add(r.name)
+                            paired.add(id(r))
+    elsewhere = {r.name for r in reads if id(r) not in paired}
+    return [p for p in model.params if p in subtracted - elsewhere]
 
 
 def _scale(model: Model, core: Any, typ: str) -> tuple[float, float, float]:
