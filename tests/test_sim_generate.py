@@ -195,6 +195,15 @@ def test_what_the_probes_find() -> None:
         "planet": (("state", 2), 3, None, (("gx", "gy"),)),
         "example1": (("param", "psi0"), None, None, (("x0", "y0"),)),
     }
+    planet = Profile.of(load(RULESETS["planet"]), load_monitor(RULESETS["planet"]).core)
+    assert [(k.name, k.speed) for k in planet.kinds] == [
+        ("default", 18.0),  # v_cruise of each type, into the speed state v
+        ("Locomove", 20.0),
+        ("Skywalker", 15.0),
+    ]
+    colregs = Profile.of(load(RULESETS["colregs"]), load_monitor(RULESETS["colregs"]).core)
+    (vessel,) = colregs.kinds  # no speed parameter: crossing d_clear (0.5 NM) in 6 periods
+    assert math.isclose(vessel.speed, 926.0 / (6 * 30.0)) and vessel.reach == 926.0
     aisle = Profile.of(load(AISLE), load_monitor(AISLE).core)
     assert [(k.name, k.speed, k.reach, k.sensor) for k in aisle.kinds] == [
         ("default", 1.5, 9.0, 15.0),
