@@ -65,7 +65,7 @@ def run_on_cluster(
         futures = [client.submit(_run_block, plan, block, pure=False) for block in blocks]
         done: list[RunSummary] = []
         try:
-            for future in as_completed(futures):
+            for future in as_completed(futures, loop=client.loop):
                 summaries = future.result()
                 done.extend(summaries)
                 if bar is not None:
