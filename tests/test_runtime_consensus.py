@@ -215,6 +215,15 @@ def test_own_value_is_kept_where_the_paper_update_would_oscillate() -> None:
     assert (int(result.rounds), int(result.rounds_coverage)) == (1, 0)
 
 
+def test_a_seer_keeps_its_own_value_whatever_its_neighbours_send() -> None:
+    # The V·x term of eq. (8): where an observer sees, its own value is final. With lower
+    # approximations as inputs no neighbour ever holds a 1 that a seer lacks, so only inputs
+    # that break that contract (a 1 beside a seer's exact 0) can show the gate is there.
+    result = logical_consensus(column(1, 0, 1), column(0, 1, 0), path(3))
+    assert result.x[:, 0].tolist() == [True, False, True]
+    assert result.known[:, 0].tolist() == [True, True, True]
+
+
 def test_null_column_without_a_one_stays_unknown() -> None:
     v = np.array([[1, 0], [0, 0], [0, 0]], dtype=np.bool_)
     x0 = np.array([[1, 0], [0, 0], [0, 0]], dtype=np.bool_)

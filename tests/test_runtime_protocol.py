@@ -167,6 +167,22 @@ def test_over_a_reliable_transport_the_result_is_the_fixed_point(team: Team) -> 
     assert_fixed_point(p, team)
 
 
+@pytest.mark.parametrize("wire", [False, True])
+def test_a_seer_keeps_its_own_value_whatever_its_neighbours_send(wire: bool) -> None:
+    # As in logical_consensus: where a robot sees, its own value is final; only inputs that
+    # break the lower-approximation contract (a 1 beside a seer's exact 0) can show it. The
+    # seer r1 sees sub-event 0 only, so its row is not decided before it hears r0 and r2.
+    a = np.array([[0, 1, 0], [1, 0, 1], [0, 1, 0]], dtype=bool)
+    v = np.array([[[0, 1]], [[1, 0]], [[0, 1]]], dtype=bool)
+    x0 = np.array([[[1, 0]], [[0, 0]], [[1, 0]]], dtype=bool)
+    team = Team(3, 1, 2, a, np.ones((3, 1), dtype=bool), v, np.zeros((1, 2), dtype=bool), x0)
+    transport = Wire(team) if wire else InProcessTransport(team.links())
+    got = outcome(run_period(started(team), transport), team)
+    x = [got[i, 0][0] for i in range(3)]
+    assert x == [[True, False], [False, False], [True, False]]
+    assert all(got[i, 0][1] == [True, True] for i in range(3))
+
+
 @PROPERTY
 @given(teams())
 def test_local_termination_alone_reaches_the_fixed_point_within_the_bound(team: Team) -> None:
