@@ -414,6 +414,8 @@ def _loop(
             before = transport.counts
             robot.register(frame.agents)
             transport.plan = frame.faults
+            if frame.liars is not None and transport.rewrite is None:
+                transport.rewrite = _lies(frame.liars, robot)
             v, rounds, counts, decided = robot.period(
                 frame.observations, frame.neighbours, transport
             )
@@ -442,6 +444,18 @@ def _loop(
         hello.close()
         if source is not None:
             source.close()
+
+
+def _lies(plan: Mapping[str, Any], robot: RobotMonitor) -> Any:
+    """A simulator's liar plan (``rulec.sim.liars.plan_json``) → the robot's lies, as its
+    transport's ``rewrite`` hook (None: it does not lie)."""
+    from rulec.sim.liars import node_liar
+
+    try:
+        state = node_liar(plan, robot.robot, robot.kappa, robot.resilient)
+    except ValueError as e:
+        raise NodeError(f"the world's liar plan: {e}") from None
+    return None if state is None else state.rewrite
 
 
 def _zenoh_frames(source: ZenohSource, hello: Hello, options: NodeOptions) -> Iterator[Any]:

@@ -58,6 +58,9 @@ def test_a_liar_and_the_culprit_cannot_excuse_it_with_resilience() -> None:
     scenario, result = run(EXCUSES, duration=14.0)
     assert check_expectations(scenario.expect, result) == []  # type: ignore[arg-type]
     assert reputation(result, "A4", "A1") == "misbehaving"
+    # unsigned reports too: the target is never counted about itself
+    scenario, unsigned = run(EXCUSES, "unsigned", duration=14.0)
+    assert check_expectations(scenario.expect, unsigned) == []  # type: ignore[arg-type]
     scenario, plain = run(EXCUSES, "off", duration=14.0)
     assert reputation(plain, "A4", "A1") != "misbehaving"  # excused without resilience
     assert reputation(plain, "A2", "A1") == "misbehaving"  # A2 sees A1's regions itself
@@ -180,3 +183,17 @@ def test_without_the_tables_the_outputs_are_those_of_eq_8(name: str) -> None:
             r.pop("resilience", None)
         texts.append((verdicts, log))
     assert texts[0] == texts[1]
+
+
+def test_an_exclusion_lasts_for_the_run() -> None:
+    """A5 equivocates about A1 in period 5 only: the robots that caught it still exclude it in
+    the periods after (the run keeps one resilient protocol)."""
+    plan = LiarPlan((Liar("A5", "equivocate", 10.0, 12.0, frozenset({"A1"})),), 2.0)
+    _, result = run(FRAMES, liars=plan, duration=16.0)
+    records = result.resilience  # type: ignore[attr-defined]
+    assert [rec.liars for rec in records[4:7]] == [(), ("A5",), ()]
+    caught = {r for r, s in records[5].excluded.items() if "A5" in s and r != "A5"}
+    assert caught, records[5]
+    for rec in records[6:]:
+        assert all("A5" in rec.excluded.get(r, ()) for r in caught), rec.period
+    assert any(a[0] == "equivocation" for a in records[5].alarms)

@@ -415,3 +415,41 @@ def test_a_liar_never_sends_a_proof_against_itself() -> None:
     assert "L" in p.excluded["L"]  # its own protocol caught it
     assert all("L" not in p.excluded[q] for q in ("A", "B", "C", "T"))
     assert all(a.robot == "L" for a in p.alarms if a.kind == "equivocation"), p.alarms
+
+
+def test_a_liar_plan_travels_in_an_observations_frame() -> None:
+    from rulec.runtime.frames import FrameError, observations_frame, read_observations
+    from rulec.runtime.monitor import Observations
+    from rulec.sim.liars import LiarPlan, node_liar, plan_json, plan_of
+
+    plan = LiarPlan(
+        (Liar("A", "flip", 2.0, 8.0, frozenset({"T", "A"})), Liar("B", "drop")), period=2.0
+    )
+    assert plan_of(plan_json(plan)) == plan
+    with pytest.raises(ValueError, match="not a liar plan"):
+        plan_of({"period": 1.0, "liars": [{"robot": "A"}]})
+    with pytest.raises(ValueError, match="not a liar plan"):
+        plan_of({"period": 1.0, "liars": [{"robot": "A", "strategy": "fib", "from": 0,
+                                           "until": None, "about": None}]})  # fmt: skip
+    z = np.zeros(1)
+    obs = Observations(
+        k=0, t=0.0, ids=IDS, observer=np.array([1]), target=np.array([4]),
+        pose=np.zeros((1, 3)), state=np.zeros((1, 1)), sigma=z, observer_pose=np.zeros((1, 3)),
+        seen_pair=np.zeros(0, dtype=np.int64), seen_pose=np.zeros((0, 3)), seen_sigma=np.zeros(0),
+    )  # fmt: skip
+    frame = read_observations(observations_frame("A", obs, ["B"], liars=plan_json(plan)))
+    assert frame.liars is not None and plan_of(frame.liars) == plan
+    assert read_observations(observations_frame("A", obs, ["B"])).liars is None
+    # a node of A lies in its own consensus, one of C does not lie
+    resilient = ResilientProtocol(K, 1, keys=RING, roster=ROSTER)
+    state = node_liar(frame.liars, "A", K, resilient)
+    assert state is not None and state.mode == "signed" and state.liar == plan.liars[0]
+    assert node_liar(frame.liars, "C", K, resilient) is None
+    plain = node_liar(frame.liars, "A", K, None)
+    assert plain is not None and plain.mode == "off"
+    from rulec.runtime.frames import pack, unpack
+
+    meta, arrays = unpack(observations_frame("A", obs, ["B"]), "observations")
+    meta["liars"] = [1, 2]
+    with pytest.raises(FrameError, match="liar plan"):
+        read_observations(pack(meta, arrays))

@@ -61,3 +61,34 @@ def test_simulate_over_zenoh_gives_the_in_process_verdicts(
     there = simulate_networked(scenario, model, net=NetworkOptions(start=60.0))
     assert_same_run(here, there)
     assert any(t.reputation[0] == "misbehaving" for t in here.monitors.values())
+
+
+@pytest.mark.parametrize(
+    ("name", "claims"),
+    [
+        ("planet_liar_frames", None),  # signed claims, f = 1: the liar fails
+        ("planet_liar_excuses", "off"),  # plain eq. (8): the liars excuse A1 before A4
+    ],
+)
+def test_liars_lie_over_zenoh_as_in_process(name: str, claims: str | None) -> None:
+    """The world sends the liar plan with the observations and starts the nodes with the
+    scenario's consensus; each liar's node lies through its transport's rewrite hook."""
+    from rulec.sim.liar_table import with_claims
+
+    scenario, model = load_scenario(ROOT / "scenarios" / f"{name}.toml")
+    scenario = replace(scenario, duration=12.0, resilience=with_claims(scenario.resilience, claims))
+    here = simulate(scenario, model)
+    there = simulate_networked(scenario, model, net=NetworkOptions(start=60.0))
+    a, b = here.verdicts_json(), there.verdicts_json()
+    ra, rb = a.pop("resilience"), b.pop("resilience")
+    assert a == b
+    for pair, ta in here.monitors.items():
+        assert ta.verdicts == there.monitors[pair].verdicts, pair
+    assert here.consensus == there.consensus
+    assert ra["liars"] == rb["liars"] and rb["lies"] > 0  # the nodes lied
+    if claims is None:
+        assert here.reputation("A4", "A1")[0] == "cooperative"
+        assert [(x["kind"], x["robot"]) for x in rb["alarms_by"]] == [("equivocation", "A5")]
+    else:
+        assert here.reputation("A4", "A1")[0] != "misbehaving"
+        assert here.reputation("A2", "A1")[0] == "misbehaving"

@@ -145,6 +145,7 @@ class ObservationsFrame:
     neighbours: tuple[str, ...]
     agents: Mapping[str, Agent] = field(default_factory=dict)
     faults: FaultPlan | None = None  # a simulator's plan of message faults, if any
+    liars: Mapping[str, Any] | None = None  # a simulator's liar plan, as JSON, if any
 
 
 def rows_of(obs: Observations, observer: int) -> Observations:
@@ -187,10 +188,11 @@ def observations_frame(
     neighbours: Sequence[str],
     agents: Mapping[str, Agent] | None = None,
     faults: FaultPlan | None = None,
+    liars: Mapping[str, Any] | None = None,
 ) -> bytes:
     """A robot's observations of a period (only its rows are kept), the ids it hears, the
-    roster (id → Agent) and a simulator's fault plan → the bytes of an ``observations``
-    frame."""
+    roster (id → Agent), a simulator's fault plan and its liar plan (JSON,
+    ``rulec.sim.liars.plan_json``) → the bytes of an ``observations`` frame."""
     mine = rows_of(obs, obs.ids.index(robot)) if robot in obs.ids else None
     if mine is None:
         raise ValueError(f"robot {robot!r} is not among the period's ids")
@@ -214,6 +216,8 @@ def observations_frame(
     }
     if faults is not None:
         meta["faults"] = plan_json(faults)
+    if liars is not None:
+        meta["liars"] = dict(liars)
     return pack(meta, arrays)
 
 
@@ -254,7 +258,10 @@ def read_observations(data: bytes) -> ObservationsFrame:
     if np.any(np.asarray(obs.observer) != ids.index(robot)):
         raise FrameError(f"the frame has rows of observers other than {robot!r}")
     plan = None if meta.get("faults") is None else plan_of(meta["faults"])
-    return ObservationsFrame(robot, obs, neighbours, agents, plan)
+    liars = meta.get("liars")
+    if liars is not None and not isinstance(liars, dict):
+        raise FrameError("the frame's liar plan is not a JSON object")
+    return ObservationsFrame(robot, obs, neighbours, agents, plan, liars)
 
 
 def _end(t: float) -> float | None:

@@ -47,6 +47,9 @@ if TYPE_CHECKING:
     from rulec.runtime.faults import FaultPlan
     from rulec.runtime.protocol import Bundle, ConsensusRounds, Delivery, Messages
 
+    Rewrite = Callable[[Bundle, str, ConsensusRounds], Bundle | None]
+    """What a robot here sends a neighbour in place of a bundle (None: nothing)."""
+
 __all__ = [
     "Endpoints",
     "Inbox",
@@ -221,7 +224,10 @@ class ZenohTransport:
     the seconds a round waits for the neighbours' bundles; ``clock``: a monotonic clock;
     ``plan``: a simulator's :class:`~rulec.runtime.faults.FaultPlan`, applied to every copy
     received (lost, or due ``delay`` rounds later), as
-    :class:`~rulec.runtime.faults.LossyTransport` applies it in process.
+    :class:`~rulec.runtime.faults.LossyTransport` applies it in process; ``rewrite``: a hook
+    ``(bundle, receiver, protocol) → bundle or None`` applied to each bundle of a robot here for
+    each neighbour before it is encoded (what is sent instead; None: nothing): a simulated liar's
+    lies (:meth:`rulec.sim.liars.LiarState.rewrite`).
     """
 
     reliable = False  # a robot never sees the whole team, so never a global fixed point
@@ -235,6 +241,7 @@ class ZenohTransport:
         round_timeout: float = DEFAULT_ROUND_TIMEOUT,
         clock: Callable[[], float] = time.monotonic,
         plan: FaultPlan | None = None,
+        rewrite: Rewrite | None = None,
     ) -> None:
         if not round_timeout > 0:
             raise ValueError(f"round_timeout is {round_timeout}; a number of seconds > 0")
@@ -251,6 +258,7 @@ class ZenohTransport:
         self._said_done: set[tuple[str, str]] = set()
         self._phys_period = -1
         self.plan: FaultPlan | None = plan
+        self.rewrite: Rewrite | None = rewrite
         self.sent_fates: list[tuple[int, int]] = []
         """With a plan: (due round, delay) of each copy sent since :meth:`end_period`, due -1
         for a lost one."""
@@ -316,9 +324,22 @@ class ZenohTransport:
         hears = self._hearing_of(protocol)
         here = set(self.robots)
         got: list[tuple[str, Bundle]] = []
-        for b in outgoing.bundles():
-            data = b.encode()
-            for q in sorted(hears.get(b.sender, ())):
+        for honest in outgoing.bundles():
+            data_of = {id(honest): (honest, honest.encode())}  # the bundle kept: its id stays its
+            for q in sorted(hears.get(honest.sender, ())):
+                b = honest
+                if self.rewrite is not None:
+                    lie = self.rewrite(honest, q, protocol)
+                    if lie is None:
+                        self._count("withheld by the rewrite")
+                        continue
+                    if lie is not honest:
+                        self._count("rewritten")
+                    b = lie
+                encoded = data_of.get(id(b))
+                if encoded is None:
+                    encoded = data_of[id(b)] = (b, b.encode())
+                data = encoded[1]
                 self._count("copies sent")
                 if self.plan is not None:  # the copy's fate, as the sender's side records it
                     delay = self.plan.fate(b.period, b.round, b.sender, q)

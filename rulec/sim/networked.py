@@ -54,8 +54,9 @@ from rulec.runtime.zenoh_transport import (
     open_session,
 )
 from rulec.sim.comm import adjacency, comm_graph
+from rulec.sim.liars import plan_json
 from rulec.sim.monitors import KEPT, monitors_for
-from rulec.sim.result import FaultRecord, RunResult
+from rulec.sim.result import FaultRecord, ResilienceRecord, RunResult
 from rulec.sim.run import Options, _result, check_bounded
 from rulec.sim.scenario import Scenario
 from rulec.sim.world import Snapshot, World
@@ -180,14 +181,42 @@ class Nodes:
 
 
 def node_command(
-    ruleset: Path, robot: str, team: str, listen: str, world: str, opts: NetworkOptions, log: Path
+    ruleset: Path,
+    robot: str,
+    team: str,
+    listen: str,
+    world: str,
+    opts: NetworkOptions,
+    log: Path,
+    consensus: Sequence[str] = (),
 ) -> list[str]:
-    """The command line of one robot's node."""
+    """The command line of one robot's node (``consensus``: its options of the resilient
+    consensus, ``--f``, ``--claims``, ``--keys``)."""
     return [
         sys.executable, "-m", "rulec", "node", str(ruleset), "--id", robot, "--team", team,
         "--listen", listen, "--connect", world, "--round-timeout", f"{opts.round}",
-        "--log", str(log),
+        "--log", str(log), *consensus,
     ]  # fmt: skip
+
+
+def consensus_options(scenario: Scenario, team: str, folder: Path) -> list[str]:
+    """A scenario's `[resilience]` → the nodes' options: none for plain eq. (8); ``--f`` and
+    ``--claims``, and with signed claims ``--keys``: the scenario's folder of keys, or a team's
+    keys written into ``folder`` (fresh ones: signatures differ from the in-process run's, what
+    is accepted does not)."""
+    r = scenario.resilience
+    if r is None or r.claims == "off":
+        return []
+    out = ["--f", str(r.f), "--claims", r.claims]
+    if r.claims == "signed":
+        keys = r.keys
+        if keys is None:
+            from rulec.keyfiles import write_team
+
+            keys = folder
+            write_team(keys, team, scenario.names)
+        out += ["--keys", str(keys)]
+    return out
 
 
 def simulate_networked(
@@ -204,6 +233,9 @@ def simulate_networked(
     opts, net = options or Options(), net or NetworkOptions()
     names = scenario.names
     plan = scenario.faults  # applied by each node's transport to the copies it receives
+    lies = None if scenario.liars is None else plan_json(scenario.liars)  # each liar's node lies
+    lying = scenario.resilience is not None or scenario.liars is not None
+    resilience: list[ResilienceRecord] = []
     for n in names:
         try:
             check_chunk(n, "agent name")
@@ -228,10 +260,11 @@ def simulate_networked(
         with open_session(Endpoints(listen=(world_ep,))) as session:
             verdicts = Inbox(session, key(net.team, "verdicts", "*"))
             hellos = Inbox(session, key(net.team, "hello", "*"))
+            consensus = consensus_options(scenario, net.team, Path(tmp) / "keys")
             commands = {
                 n: node_command(
                     scenario.ruleset, n, net.team, f"tcp/127.0.0.1:{p}", world_ep, net,
-                    logs / f"{n}.jsonl",
+                    logs / f"{n}.jsonl", consensus,
                 )
                 for n, p in zip(names, ports[1:], strict=True)
             }  # fmt: skip
@@ -251,12 +284,14 @@ def simulate_networked(
                         obs = replace(obs, path=measured)
                         for i, n in enumerate(names):
                             heard = [names[j] for j in np.flatnonzero(A[i])]
-                            frame = observations_frame(n, obs, heard, agents, plan)
+                            frame = observations_frame(n, obs, heard, agents, plan, lies)
                             session.put(key(net.team, "observations", n), frame)
                         got = _collect(verdicts, nodes, names, k, net)
                         steps.append(assemble(got, names, A, opts.record_bounds))
                         if plan is not None:
                             records.append(fault_record(got, names, steps[-1], plan, k))
+                        if lying:
+                            resilience.append(resilience_record(got, scenario, k))
                         snaps.append(snap)
                         if progress is not None:
                             progress(k + 1, periods)
@@ -271,7 +306,8 @@ def simulate_networked(
             finally:
                 verdicts.close()
     faults = tuple(records) if plan is not None else None
-    return _result(scenario, model, monitor, world, snaps, steps, opts, faults)
+    kept = tuple(resilience) if lying else None
+    return _result(scenario, model, monitor, world, snaps, steps, opts, faults, kept)
 
 
 def run_scenario_networked(
@@ -417,6 +453,40 @@ def fault_record(
         np.asarray(team.observer, dtype=np.int64),
         np.asarray(team.target, dtype=np.int64),
         decided,
+    )
+
+
+def resilience_record(
+    frames: Mapping[str, VerdictsFrame], scenario: Scenario, k: int
+) -> ResilienceRecord:
+    """What the consensus did with liars in period k, from the nodes' counts: the liars lying,
+    the copies their nodes rewrote and withheld, the refusals by reason and the alarms. A node
+    reports its alarms by kind only, so an alarm's target is left empty, its sub-event -1, and
+    nobody's exclusions are known here."""
+    r = scenario.resilience
+    refused: dict[str, int] = {}
+    alarms: list[tuple[str, str, str, int, tuple[str, ...]]] = []
+    sent = {"lies": 0, "withheld": 0}
+    for robot, f in sorted(frames.items()):
+        for c, n in f.counts.items():
+            if c == "transport: rewritten":
+                sent["lies"] += n
+            elif c == "transport: withheld by the rewrite":
+                sent["withheld"] += n
+            elif c.startswith("alarm: "):
+                alarms += [(c[len("alarm: ") :], robot, "", -1, ())] * n
+            elif not c.startswith("transport: ") and c not in KEPT:
+                refused[c] = refused.get(c, 0) + n
+    liars = () if scenario.liars is None else tuple(x.robot for x in scenario.liars.active(k))
+    return ResilienceRecord(
+        k,
+        "off" if r is None else r.claims,
+        0 if r is None else r.f,
+        liars,
+        sent,
+        dict(sorted(refused.items())),
+        tuple(alarms),
+        {},
     )
 
 
