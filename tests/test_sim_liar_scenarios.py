@@ -13,6 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from rulec.runtime.faults import FaultPlan
 from rulec.sim.expect import check_expectations
 from rulec.sim.liar_table import Resilience
 from rulec.sim.liars import STRATEGIES, Liar, LiarPlan
@@ -43,9 +44,17 @@ def test_a_liar_cannot_frame_a_cooperative_robot_with_resilience() -> None:
     scenario, result = run(FRAMES, duration=14.0)
     assert check_expectations(scenario.expect, result) == []  # type: ignore[arg-type]
     assert all(reputation(result, o, "A1") == "cooperative" for o in ("A2", "A3", "A4"))
+    # A4 does not see A1's FRONT, nor its flanks and the ring ahead; A2 and A3 (f + 1 correct
+    # observers) sign them empty, the liar alone signs them occupied: A4 accepts them empty
+    front = result.region_names.index("FRONT")  # type: ignore[attr-defined]
+    trace = result.monitors[("A4", "A1")]  # type: ignore[attr-defined]
+    lying = slice(5, 7)
+    assert not trace.own_exact[lying, front].any()
+    assert trace.known[lying].all() and not trace.agreed[lying, front].any()
     # the attack, without resilience: A4, which does not see A1's FRONT, is fooled
     scenario, plain = run(FRAMES, "off", duration=14.0)
     assert reputation(plain, "A4", "A1") == "misbehaving"
+    assert plain.monitors[("A4", "A1")].agreed[5, front]  # type: ignore[attr-defined]
     assert check_expectations(scenario.expect, plain)  # type: ignore[arg-type]
     # the liar lied in both runs, from 10 s (period 5)
     for r in (result, plain):
@@ -105,8 +114,9 @@ NAMES = ("A1", "A2", "A3", "A4", "A5")
 
 
 @st.composite
-def plans(draw: st.DrawFn) -> tuple[str, LiarPlan]:
-    """One liar besides the targets (f = 1), and maybe a robot lying about itself."""
+def plans(draw: st.DrawFn) -> tuple[str, LiarPlan, FaultPlan | None]:
+    """One liar besides the targets (f = 1), maybe a robot lying about itself, maybe losses and
+    delays."""
     liar = draw(st.sampled_from(NAMES))
     about = draw(st.sets(st.sampled_from(NAMES), min_size=1, max_size=3) | st.none())
     start = draw(st.sampled_from([0.0, 2.0]))
@@ -115,7 +125,9 @@ def plans(draw: st.DrawFn) -> tuple[str, LiarPlan]:
     if itself is not None and itself != liar:
         kind = draw(st.sampled_from(("always-0", "always-1", "false-coverage", "flip")))
         chosen.append(Liar(itself, kind, about=frozenset({itself})))
-    return draw(st.sampled_from(("signed", "unsigned"))), LiarPlan(tuple(chosen), 2.0)
+    lossy = draw(st.booleans())  # then the protocol re-sends what it holds in every round
+    faults = FaultPlan(draw(st.integers(0, 99)), 0.3, (0, 1), period=2.0) if lossy else None
+    return draw(st.sampled_from(("signed", "unsigned"))), LiarPlan(tuple(chosen), 2.0), faults
 
 
 def _frozen(about: set[str] | None) -> frozenset[str] | None:
@@ -123,14 +135,16 @@ def _frozen(about: set[str] | None) -> frozenset[str] | None:
 
 
 @settings(
-    max_examples=8, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+    max_examples=10, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
 )
 @given(plans())
-def test_liars_never_make_a_cooperative_robot_misbehaving(case: tuple[str, LiarPlan]) -> None:
+def test_liars_never_make_a_cooperative_robot_misbehaving(
+    case: tuple[str, LiarPlan, FaultPlan | None],
+) -> None:
     """The oracle is the scenario itself: every robot flies by the rules, so no correct observer
     may ever judge one `misbehaving`, whatever one liar (and robots about themselves) say."""
-    claims, plan = case
-    _, result = run(FRAMES, claims, liars=plan, duration=8.0)
+    claims, plan, faults = case
+    _, result = run(FRAMES, claims, liars=plan, duration=8.0, faults=faults)
     liars = {x.robot for x in plan.liars if x.about != frozenset({x.robot})}
     for (observer, target), trace in result.monitors.items():  # type: ignore[attr-defined]
         if observer in liars:

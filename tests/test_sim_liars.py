@@ -336,6 +336,7 @@ def line_of(tables: str, offset: int) -> int:
         ('[resilience]\nkey = "k"\n', 1, 1, "unknown key `key`"),
         ('[resilience]\nkeys = "nowhere/"\n', 1, 1, "is not a folder"),
         ("[resilience]\nkeys = 3\n", 1, 1, "`keys` must name a folder"),
+        ('[resilience]\nf = 1\nclaims = "unsigned"\nkeys = "."\n', 3, 1, "go with signed claims"),
         ("resilience = 3\n", 0, 1, "`resilience` must be a table"),
         ('[liars.A9]\nstrategy = "flip"\n', 0, 1, "unknown robot `A9`"),
         ("[liars.A1]\nfrom = 1.0\n", 0, 1, "needs `strategy`"),

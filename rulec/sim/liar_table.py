@@ -112,6 +112,14 @@ def read_resilience(r: Reader, raw: Any, names: tuple[str, ...], folder: Path) -
                     "the scenario's seed",
                 )
                 keys = None
+            elif claims != "signed":
+                r.error(
+                    f"`keys` go with signed claims; `claims` is {claims!r}",
+                    "resilience",
+                    "keys",
+                    hint='leave `keys` out, or set `claims = "signed"`',
+                )
+                keys = None
             elif not _team_keys(r, keys, names):
                 keys = None
     return Resilience(int(f), str(claims), keys)
