@@ -239,8 +239,9 @@ class MismatchResult:
         )
         if self.noise is not None:
             head += f"; model-error budget θ − m = {budget(self.accuracy, self.noise):.3g}"
+        level = f"{self.kind} [{unit}]" if unit else self.kind
         cols = (
-            f"| {self.kind} [{unit}] | runs | false alarms (runs / pairs) | detected / manifested "
+            f"| {level} | runs | false alarms (runs / pairs) | detected / manifested "
             "| rate | uncertain | model error max (p99) | agent-periods over budget "
             "| closed-form error |"
         )
