@@ -173,6 +173,7 @@ def _parser() -> argparse.ArgumentParser:
         help="run on the workers of a Dask scheduler (tcp://HOST:PORT); needs rulec[dask]",
     )
     _out_option(r, "write campaign.json and plots into this folder")
+    _liar_options(r)
     r.set_defaults(run=cmd_campaign)
     _replay_parser(sub)
     f = sub.add_parser(
@@ -804,7 +805,7 @@ def _scenario_json(run: Any) -> dict[str, Any]:
     }
 
 
-MAX_RUNS, MAX_JOBS = 100_000, 256
+MAX_RUNS, MAX_JOBS, MAX_LIARS, MAX_PERIODS = 100_000, 256, 64, 1_000_000
 
 
 def _campaign_problem(args: argparse.Namespace) -> str | None:
@@ -839,6 +840,80 @@ def _layout(args: argparse.Namespace) -> Layout:
     return Layout(agents, args.area, args.geometry)
 
 
+def _liar_options(r: argparse.ArgumentParser) -> None:
+    """The options of ``rulec campaign`` that make it a campaign with liars."""
+    g = r.add_argument_group(
+        "liars",
+        "any of these runs each scenario three times on one world: with the resilient "
+        "consensus, with plain eq. (8) and the same liars, and without liars (docs/CLI.md)",
+    )
+    g.add_argument(
+        "--liars",
+        nargs="?",
+        const="random",
+        default=None,
+        metavar="K",
+        help="robots lying in each run (alone: 1 to f drawn per run, none when f = 0)",
+    )
+    g.add_argument(
+        "--f",
+        default=None,
+        metavar="F",
+        help="liars the resilient consensus tolerates, or several (1,2) to draw from per run "
+        "(default: K, or 0, 1 or 2 per run)",
+    )
+    g.add_argument(
+        "--strategy",
+        default=None,
+        metavar="S",
+        help="the liars' strategy: flip, always-1, always-0, equivocate, drop, replay, forge, "
+        "false-coverage, or mix (one per liar); default: one drawn per run",
+    )
+    g.add_argument(
+        "--periods",
+        type=int,
+        default=None,
+        metavar="P",
+        help="simulate only the first P periods of each run (default: whole runs)",
+    )
+    g.add_argument(
+        "--claims",
+        default=None,
+        metavar="C",
+        help="the resilient consensus: signed (default), unsigned, or off (plain eq. (8) only)",
+    )
+
+
+def _liar_problem(args: argparse.Namespace) -> str | None:
+    """What is wrong with the liar options of ``rulec campaign``."""
+    from rulec.sim.liar_campaign import CLAIMS
+    from rulec.sim.liars import STRATEGIES
+
+    if args.liars not in (None, "random"):
+        try:
+            args.liars = int(args.liars)
+        except ValueError:
+            return f"--liars takes a number of robots, not {args.liars!r}"
+        if not 0 <= args.liars <= MAX_LIARS:
+            return f"--liars must be from 0 to {MAX_LIARS}, not {args.liars}"
+    if args.f is not None:
+        try:
+            fs = tuple(int(x) for x in str(args.f).split(","))
+        except ValueError:
+            return f"--f takes a number of liars or several separated by commas, not {args.f!r}"
+        if not all(0 <= x <= MAX_LIARS for x in fs):
+            return f"--f must be from 0 to {MAX_LIARS}, not {args.f}"
+        args.f = fs[0] if len(fs) == 1 else fs
+    known = (*STRATEGIES, "mix")
+    if args.strategy is not None and args.strategy not in known:
+        return f"--strategy must be one of {', '.join(known)}, not {args.strategy!r}"
+    if args.periods is not None and not 1 <= args.periods <= MAX_PERIODS:
+        return f"--periods must be from 1 to {MAX_PERIODS}, not {args.periods}"
+    if args.claims is not None and args.claims not in CLAIMS:
+        return f"--claims must be one of {', '.join(CLAIMS)}, not {args.claims!r}"
+    return None
+
+
 def cmd_campaign(args: argparse.Namespace) -> int:
     from rulec.diagnostics import RulecError
     from rulec.report.folders import OutputError
@@ -846,11 +921,15 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     from rulec.sim.cluster import MissingExtra, SchedulerError
 
     problem = _campaign_problem(args)
+    if problem is None and _with_liars(args):
+        problem = _liar_problem(args)
     if problem is not None:
         _say(f"rulec: error: {problem}", sys.stderr)
         return EXIT_USAGE
     if args.out is not None and _output_problem(args.out, ()):
         return EXIT_USAGE
+    if _with_liars(args):
+        return _liar_campaign(args)
     try:
         result = run_campaign(
             args.ruleset,
@@ -877,6 +956,60 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         _say(f"false alarm: run {run.index} ({run.description}): {pairs}{tail}")
     if len(alarms) > 10:
         _say(f"... and {len(alarms) - 10} more runs with false alarms (see campaign.json)")
+    if args.out is not None:
+        try:
+            files = result.write(Path(args.out))
+        except (OutputError, OSError) as err:
+            reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+            _say(f"rulec: error: {args.out}: {reason}", sys.stderr)
+            return EXIT_USAGE
+        _say(f"wrote {', '.join(str(f) for f in files)}")
+    return EXIT_OK
+
+
+def _with_liars(args: argparse.Namespace) -> bool:
+    keys = ("liars", "f", "strategy", "claims", "periods")
+    return any(getattr(args, k, None) is not None for k in keys)
+
+
+def _liar_campaign(args: argparse.Namespace) -> int:
+    """``rulec campaign`` with liars: the table, the runs with wrong verdicts, the files."""
+    from rulec.diagnostics import RulecError
+    from rulec.report.folders import OutputError
+    from rulec.sim.liar_campaign import run_liar_campaign
+
+    liars = args.liars if isinstance(args.liars, int) else None
+    f = args.f if args.f is not None else liars
+    try:
+        result = run_liar_campaign(
+            args.ruleset,
+            args.runs,
+            args.seed,
+            args.jobs,
+            liars=liars,
+            f=f,
+            strategy=args.strategy,
+            claims=args.claims or "signed",
+            noise_max=args.noise_max,
+            periods=args.periods,
+            progress=True,
+        )
+    except RulecError as err:
+        _print_diagnostics(err.diagnostics, err.sources)
+        return EXIT_ERRORS
+    except ValueError as err:
+        _say(f"rulec: error: {err}", sys.stderr)
+        return EXIT_USAGE
+    _say(result.table())
+    wrong = result.wrong_runs
+    for run in wrong[:10]:
+        arm = run.arm("on")
+        shown = "; ".join(
+            f"{o} on {t} at period {k}: {got}, the truth {truth}"
+            for o, t, k, got, truth in (arm.wrong_examples if arm else ())
+        )
+        liars_of = ", ".join(f"{n} {s}" for n, s in zip(run.liars, run.strategies, strict=True))
+        _say(f"wrong verdict with resilience: run {run.index} (f = {run.f}, {liars_of}): {shown}")
     if args.out is not None:
         try:
             files = result.write(Path(args.out))
