@@ -922,7 +922,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
     problem = _campaign_problem(args)
     if problem is None and _with_liars(args):
-        problem = _liar_problem(args)
+        problem = _liar_problem(args) or _not_with_liars(args)
     if problem is not None:
         _say(f"rulec: error: {problem}", sys.stderr)
         return EXIT_USAGE
@@ -965,6 +965,14 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             return EXIT_USAGE
         _say(f"wrote {', '.join(str(f) for f in files)}")
     return EXIT_OK
+
+
+def _not_with_liars(args: argparse.Namespace) -> str | None:
+    """The options of a plain campaign that a campaign with liars does not take, if any given."""
+    given = [f"--{k}" for k in ("agents", "area", "geometry", "scheduler") if getattr(args, k)]
+    if not given:
+        return None
+    return f"{', '.join(given)} cannot be combined with the liar options (--liars, --f, ...)"
 
 
 def _with_liars(args: argparse.Namespace) -> bool:

@@ -323,6 +323,15 @@ def test_bad_team_options_are_refused(
     assert captured.err == f"rulec: error: {message}\n" and captured.out == ""
 
 
+def test_team_options_are_refused_with_liars(capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["campaign", str(AISLE), "--runs", "2", "--liars", "1", "--agents", "3"]
+    assert main([*args, "--scheduler", "tcp://127.0.0.1:8786"]) == 2
+    assert capsys.readouterr().err == (
+        "rulec: error: --agents, --scheduler cannot be combined with the liar options "
+        "(--liars, --f, ...)\n"
+    )
+
+
 def test_a_ruleset_whose_robots_cannot_be_placed(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
