@@ -19,7 +19,15 @@ unknown), after the last round and after every round, its alarms and the signers
 
 A round t (0, 1, …) is: every robot sends, the copies not lost are delivered, every receiver
 updates; ``history[t + 1]`` is the accepted vectors after round t, ``history[0]`` those before
-any exchange (the own knowledge alone).
+any exchange (the own knowledge alone). Receivers take the copies in sender order, and of one
+bundle its proofs before its claims. Choices where the specification leaves room:
+
+- a proof of equivocation is checked, kept and forwarded (once) by every robot that receives
+  it, member of the target's consensus or not, since exclusion is of a robot for the run;
+- a claim about a target the receiver does not measure is ignored before it is checked;
+- unsigned, a neighbour that reports both values of a sub-event is no longer counted, without
+  an alarm (nothing proves it to anyone else), and counted as "contradicting reports";
+- ``counts`` are those of the correct robots (and of the target unless it lies).
 
 Liar strategies (a liar knows the truth s; "all" = every sub-event claimed known):
 

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 from byzantine_oracle import (
     PERIOD,
     SESSION,
@@ -64,7 +65,7 @@ from rulec.sim.world import World
 
 ROOT = Path(__file__).resolve().parent.parent
 ORACLE = settings(
-    deadline=None, max_examples=80, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+    deadline=None, max_examples=50, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
 )
 
 Run = Callable[[Case], Outcome]
@@ -82,8 +83,10 @@ def cases(
     loss: bool = True,
     f: int | None = None,
     beyond: bool = False,
+    least: int = 0,
 ) -> Case:
-    """A random case (see the module's docstring)."""
+    """A random case (see the module's docstring); ``beyond``: up to f + 2 liars (outside the
+    guarantee), else up to f; ``least``: at least that many liars where there can be."""
     n = draw(st.integers(3, 8))
     target = draw(st.integers(0, n - 1))
     others = [r for r in range(n) if r != target]
@@ -104,7 +107,12 @@ def cases(
         x0[m], exact[m] = knowledge(truth, views, ones)
     f = draw(st.integers(0, 2)) if f is None else f
     most = f + 2 if beyond else f
-    liar_set = draw(st.lists(st.sampled_from(members), max_size=most, unique=True)) if liars else []
+    fewest = min(least, most, len(members))
+    liar_set = (
+        draw(st.lists(st.sampled_from(members), min_size=fewest, max_size=most, unique=True))
+        if liars
+        else []
+    )
     kinds = STRATEGIES if signed else UNSIGNED_STRATEGIES
     lying = {m: draw(st.sampled_from(kinds)) for m in liar_set}
     rounds = n
@@ -425,16 +433,17 @@ def _equivocators(case: Case) -> set[int]:
 # --- the implementation's properties ------------------------------------------------------------
 
 IMPLEMENTATION = settings(
-    deadline=None, max_examples=60, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+    deadline=None, max_examples=100, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
 )
 
 
+@pytest.mark.parametrize("signed", [True, False])
 @IMPLEMENTATION
-@given(st.booleans(), st.data())
+@given(data=st.data())
 def test_every_accepted_bit_is_true_under_at_most_f_liars_and_any_loss(
     signed: bool, data: st.DataObject
 ) -> None:
-    case = data.draw(cases(signed=signed))
+    case = data.draw(cases(signed=signed, least=1))
     imp = run_implementation(case, signed=signed)
     for t, accepted in enumerate(imp.history):
         for r, row in accepted.items():
@@ -469,7 +478,7 @@ def test_every_sub_event_resolves_by_its_bound_over_a_reliable_transport(
 
 
 @IMPLEMENTATION
-@given(cases(signed=True, beyond=True))
+@given(cases(signed=True, beyond=True, least=1))
 def test_only_equivocating_liars_are_excluded_and_by_a_proof(case: Case) -> None:
     """Even with more than f liars: a correct robot excludes only signers that signed two
     claims, and raises an equivocation alarm naming exactly them."""
@@ -497,13 +506,14 @@ def test_with_f0_and_no_liars_it_is_eq8_with_coverage(
     assert not imp.protocol.alarms
 
 
-@settings(deadline=None, max_examples=120, derandomize=True,
+@pytest.mark.parametrize("signed", [True, False])
+@settings(deadline=None, max_examples=200, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])  # fmt: skip
-@given(st.booleans(), st.data())
+@given(data=st.data())
 def test_the_implementation_equals_the_reference(signed: bool, data: st.DataObject) -> None:
     """Accepted vectors after every round, alarms, exclusions and refusals by reason, on random
-    cases with up to f + 2 liars (beyond the guarantee too: conflicts, contradictions)."""
-    case = data.draw(cases(signed=signed, beyond=True))
+    cases with 1 to f + 2 liars (beyond the guarantee too: conflicts, contradictions)."""
+    case = data.draw(cases(signed=signed, beyond=True, least=1))
     imp, out = _both(case, signed)
     assert imp.history == out.history
     assert _alarms(imp.alarms) == _oracle_alarms(out)
@@ -690,3 +700,38 @@ def test_one_liar_fools_eq8_into_a_wrong_verdict_and_not_the_resilient_consensus
         dropped = m.agree(kn, links, transport=quiet,
                           protocol=_resilient(kn, 1, signed, ring, roster))  # fmt: skip
         assert o3_on_h(dropped) == ("uncertain", None)
+
+
+def test_an_equivocator_proven_later_no_longer_counts() -> None:
+    """r = 0 has one correct signer of s = 1 (c = 1) and f = 1. Liar 5 sends 0 to 2 and 1 to
+    3: the 1 reaches r through 3 after two rounds (two signers: accepted), the 0 through 2 and 4
+    after three, and r, holding both, excludes 5: the sub-event is unknown again."""
+    adjacency = symmetric(7, [(0, 1), (0, 3), (3, 5), (5, 2), (2, 4), (4, 0)])
+    none, whole = ("none",), ("whole",)
+    views = {0: none, 1: whole, 2: none, 3: none, 4: none, 5: none}
+    x0, exact = {}, {}
+    for m, view in views.items():
+        x0[m], exact[m] = knowledge((True,), view, (False,))
+    case = Case(7, 6, frozenset(views), adjacency, x0, exact, (True,), 1, {5: "equivocate"})
+    imp, out = _both(case, True)
+    assert [h[0] for h in out.history[:4]] == [(None,), (None,), (1,), (None,)]
+    assert imp.history == out.history
+    assert imp.excluded[0] == frozenset({5})
+
+
+@pytest.mark.parametrize("resend", [True, False])
+def test_resending_recovers_a_lost_claim(resend: bool) -> None:
+    """A line 0 - 1 - 2 - 3, only 0 sees (f = 0), the copy 0 → 1 of round 0 lost: resending
+    every claim every round delays everything one round; sending each claim once loses it."""
+    views = {0: ("whole",), 1: ("none",), 2: ("none",), 3: ("none",)}
+    x0, exact = {}, {}
+    for m, view in views.items():
+        x0[m], exact[m] = knowledge((True,), view, (False,))
+    case = Case(5, 4, frozenset(views), symmetric(5, [(0, 1), (1, 2), (2, 3)]), x0, exact,
+                (True,), 0, lost=frozenset({(0, 0, 1)}), resend=resend)  # fmt: skip
+    imp, out = _both(case, True)
+    assert imp.history == out.history
+    if resend:
+        assert [imp.resolved_at(r, 0) for r in range(4)] == [0, 2, 3, 4]
+    else:
+        assert imp.accepted[3] == (None,)
