@@ -4,7 +4,21 @@ tests/byzantine_oracle.py (written from the specification, not from rulec.runtim
 Random cases: a few robots, one target, its members linked by a random spanning tree plus extra
 links (some through non-members and the target), κ sub-events with a random truth s, each
 member's view of each sub-event whole, partial (measuring some of the 1s) or none; up to f liars
-among the members, each with a strategy; a random set of lost copies.
+among the members (1 to f + 2 where the implementation is compared with the reference), each
+with a strategy; a random set of lost copies. The implementation runs the correct robots only:
+its transport (:class:`CaseTransport`) plays the liars as the reference does.
+
+Mutants of rulec/runtime/resilient.py (each a one-line edit, reverted) and the tests that kill
+them: certificates of f signers instead of f + 1 — every_accepted_bit, resolves_by_its_bound,
+f0 eq8, equals_the_reference, both verdict tests; the target counted as a signer —
+every_accepted_bit, equals_the_reference; the target counted as a reporter (unsigned) —
+equals_the_reference; signatures not checked, a replayed period accepted, proofs not checked —
+only_equivocating_liars_are_excluded, equals_the_reference; a second, different claim of a
+signer ignored (no exclusion) — equals_the_reference, proof_is_forwarded, proven_later; an
+excluded signer still counted — equals_the_reference, proven_later; a certificate overriding
+the own value — equals_the_reference; a neighbour that contradicts itself still counted
+(unsigned) — equals_the_reference; a conflict accepted as 0 — equals_the_reference; claims
+never resent — resending_recovers_a_lost_claim.
 """
 
 from __future__ import annotations
