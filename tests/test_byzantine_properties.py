@@ -59,6 +59,7 @@ from hypothesis import strategies as st
 from rulec.api import load_monitor
 from rulec.runtime.claims import Claim, Evidence, SignedClaim
 from rulec.runtime.consensus import BoolArray, logical_consensus
+from rulec.runtime.faults import FaultPlan, LossyTransport
 from rulec.runtime.keys import Keyring, Roster, simulation_keys
 from rulec.runtime.links import CachedLinks, MatrixLinks
 from rulec.runtime.monitor import Knowledge, Monitor, PeriodVerdicts
@@ -68,6 +69,7 @@ from rulec.runtime.protocol import (
     InProcessTransport,
     Int,
     Messages,
+    Transport,
     run_period,
 )
 from rulec.runtime.resilient import ResilientProtocol
@@ -557,13 +559,13 @@ def test_a_proof_is_forwarded_in_a_round_in_which_no_claim_is_sent() -> None:
 class TeamLiars:
     """In process over a team's links, the liars' bundles replaced: their own claims (signed)
     or rows (unsigned) about every target by the lies of their strategy about the target's true
-    sub-events ``truth`` (N, κ); what a liar relays of others' claims is left as it is."""
-
-    reliable = True
+    sub-events ``truth`` (N, κ); what a liar relays of others' claims is left as it is. Over
+    ``inner`` (default: every copy delivered), which may lose copies."""
 
     def __init__(self, links: CachedLinks, liars: dict[str, str], truth: BoolArray,
-                 ring: Keyring, signed: bool) -> None:  # fmt: skip
-        self.inner = InProcessTransport(links)
+                 ring: Keyring, signed: bool, inner: Transport | None = None) -> None:  # fmt: skip
+        self.inner = InProcessTransport(links) if inner is None else inner
+        self.reliable = self.inner.reliable
         self.liars, self.truth, self.ring, self.signed = liars, truth, ring, signed
 
     def exchange(self, round: int, outgoing: Messages, protocol: ConsensusRounds) -> Delivery:
@@ -586,7 +588,7 @@ class TeamLiars:
             s = self.truth[one.target]
             x = {"always-1": np.ones_like(s), "always-0": np.zeros_like(s),
                  "false-coverage": one.x}.get(how, ~s if flip else s)  # fmt: skip
-            period = one.period - 1 if how == "replay" else one.period
+            period = _other(one.period) if how == "replay" else one.period
             return replace(one, x=x, w=np.ones_like(one.w), period=period)
         claims, _ = one.signed(0)
         lies: list[SignedClaim] = []
@@ -604,11 +606,16 @@ class TeamLiars:
         told = {"always-1": every, "always-0": (False,) * len(s), "false-coverage": c.x}
         lie = replace(c, x=told.get(how, wrong if flip else s), known=every)
         if how == "replay":
-            return [self.ring.sign(c), self.ring.sign(replace(lie, period=c.period - 1))]
+            return [self.ring.sign(c), self.ring.sign(replace(lie, period=_other(c.period)))]
         if how == "forge":
             others = [replace(lie, signer=o) for o in ids if o not in (c.signer, c.target)]
             return [self.ring.sign(c), *(SignedClaim(o, bytes(64)) for o in others)]
         return [self.ring.sign(lie)]
+
+
+def _other(period: int) -> int:
+    """A period to replay from: the one before, or in period 0 the one after."""
+    return period - 1 if period else period + 1
 
 
 NAMES = ("example1_consensus", "example1_relay", "example1_hidden_cause", "example1_stuck")
@@ -645,9 +652,11 @@ def _periods(name: str, periods: int) -> Iterator[tuple[Monitor, Knowledge, Cach
                np.asarray(snap.subevents, dtype=bool), snap.positions[tgt] + noise)  # fmt: skip
 
 
-def _resilient(kn: Knowledge, f: int, signed: bool, ring: Keyring, roster: Roster) -> Any:
+def _resilient(
+    kn: Knowledge, f: int, signed: bool, ring: Keyring, roster: Roster, resend: bool = False
+) -> Any:
     return ResilientProtocol(int(kn.x.shape[1]), f, signed=signed, keys=ring, roster=roster,
-                             resend=False)  # fmt: skip
+                             resend=resend)  # fmt: skip
 
 
 @settings(deadline=None, max_examples=8, derandomize=True,
@@ -655,8 +664,8 @@ def _resilient(kn: Knowledge, f: int, signed: bool, ring: Keyring, roster: Roste
 @given(st.data())
 def test_liars_only_ever_turn_a_verdict_into_uncertain(data: st.DataObject) -> None:
     """Per period, the verdict of each correct observer after the resilient consensus under up
-    to f liars is the verdict from the true sub-events, or `uncertain`; every sub-event it
-    knows is true."""
+    to f liars, over a transport that loses none, 30 % or 60 % of the copies, is the verdict
+    from the true sub-events, or `uncertain`; every sub-event it knows is true."""
     name = data.draw(st.sampled_from(NAMES))
     scenario, _ = _load(name)
     signed = data.draw(st.booleans())
@@ -665,13 +674,17 @@ def test_liars_only_ever_turn_a_verdict_into_uncertain(data: st.DataObject) -> N
     kinds = STRATEGIES if signed else UNSIGNED_STRATEGIES
     liars = {u: data.draw(st.sampled_from(kinds)) for u in who}
     ring, roster = simulation_keys(scenario.names, seed=5)
+    loss = data.draw(st.sampled_from((0.0, 0.3, 0.6)))
     for m, kn, links, truth_all, measured in _periods(name, data.draw(st.integers(2, 6))):
+        plan = FaultPlan(seed=kn.observations.k, loss=loss)
+        inner = LossyTransport(links, plan) if loss else None
         obs = kn.observations
         tgt, own = np.asarray(obs.target), np.asarray(obs.observer)
         correct = np.array([obs.ids[i] not in liars for i in own.tolist()], dtype=bool)
         truth = truth_all[tgt]
-        got = m.agree(kn, links, transport=TeamLiars(links, liars, truth_all, ring, signed),
-                      protocol=_resilient(kn, f, signed, ring, roster))  # fmt: skip
+        transport = TeamLiars(links, liars, truth_all, ring, signed, inner)
+        protocol = _resilient(kn, f, signed, ring, roster, resend=bool(loss))
+        got = m.agree(kn, links, transport=transport, protocol=protocol)
         known = got.known & correct[:, None]
         assert np.array_equal(got.agreed[known], truth[known]), "a known sub-event is false"
         exact = replace(kn, agreed=truth, known=np.ones_like(truth))
