@@ -248,3 +248,21 @@ def test_bad_liar_options_are_refused_before_any_run(
     code = main(["campaign", str(PLANET), "--runs", "1", *extra])
     err = capsys.readouterr().err
     assert code == 2 and message in err, err
+
+
+def test_only_an_equivocator_is_excluded_by_correct_robots() -> None:
+    """A liar that signs one lie for everyone is never proven to equivocate by a correct robot
+    (its own protocol sees its lies come back, and is not counted); one that tells different
+    neighbours different things is, and correct robots exclude it."""
+    consistent = run_liar_campaign(
+        PLANET, 2, seed=4, jobs=1, liars=1, f=1, strategy="flip", periods=8
+    )
+    assert all((r.arm("on") or pytest.fail()).alarms == 0 for r in consistent.runs)
+    assert all((r.arm("on") or pytest.fail()).excluded == 0 for r in consistent.runs)
+    twofaced = run_liar_campaign(
+        PLANET, 2, seed=4, jobs=1, liars=1, f=1, strategy="equivocate", periods=8
+    )
+    arms = [r.arm("on") for r in twofaced.runs]
+    assert all(a is not None and a.wrong == 0 for a in arms)
+    assert sum(a.excluded for a in arms if a is not None) > 0
+    assert sum(a.alarms for a in arms if a is not None) > 0

@@ -39,7 +39,7 @@ out):
 - costs per period: bundle copies delivered, claim copies delivered, claims signed (by correct
   robots and liars), signatures verified in the process (one roster for the team: each claim
   once) and ``Roster.check`` calls (each robot's checks: on board each is a verification),
-  rounds, alarms raised, and the seconds spent in it.
+  rounds, the alarms raised and exclusions held by correct robots, and the seconds spent in it.
 
 The three arms and the truth verify the same candidate modes from the same measurements: every
 mode's path of every measured pair is integrated once per period, with the world's motion in one
@@ -285,8 +285,8 @@ class ArmSummary:
     signed: int
     verified: int
     checks: int
-    alarms: int
-    excluded: int  # (robot, signer) exclusions at the end of the run
+    alarms: int  # raised by correct robots
+    excluded: int  # (correct robot, signer) exclusions at the end of the run
     lies: int  # bundle copies a liar replaced
     withheld: int  # bundle copies a liar did not send
     seconds: float = field(default=0.0, compare=False)  # in the consensus, over the periods
@@ -471,7 +471,8 @@ def _agree(arm: _Arm, kn: Knowledge, comm: CachedLinks, kappa: int) -> Knowledge
     arm.lies += liars.counts["lies"]
     arm.withheld += liars.counts["withheld"]
     if isinstance(protocol, ResilientProtocol):
-        arm.alarms += len(protocol.alarms)
+        # a liar's own protocol sees its lies come back: its alarms are not a correct robot's
+        arm.alarms += sum(a.robot not in arm.states for a in protocol.alarms)
     return agreed
 
 
@@ -515,7 +516,8 @@ def summarise_arm(
                 detection = k
     excluded = 0
     if arm.protocol is not None:
-        excluded = sum(len(s) for s in arm.protocol.excluded.values())
+        gone = arm.protocol.excluded.items()
+        excluded = sum(len(s) for r, s in gone if r not in arm.states)
     return ArmSummary(
         verdicts=verdicts,
         uncertain=uncertain,
