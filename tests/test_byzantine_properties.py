@@ -659,7 +659,7 @@ def _resilient(
                              resend=resend)  # fmt: skip
 
 
-@settings(deadline=None, max_examples=8, derandomize=True,
+@settings(deadline=None, max_examples=15, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])  # fmt: skip
 @given(st.data())
 def test_liars_only_ever_turn_a_verdict_into_uncertain(data: st.DataObject) -> None:
