@@ -405,17 +405,19 @@ def test_keys_from_a_folder_of_rulec_keys(tmp_path: Path) -> None:
 
 
 def test_a_liar_never_sends_a_proof_against_itself() -> None:
-    """Its honest protocol sees its lie come back (two claims of its own) and holds the proof;
-    the liar does not forward it, so only an equivocation the others see excludes it."""
+    """Its honest protocol sees its lie come back (two claims of its own) and holds the proof,
+    which it reports as its own key misused without excluding itself; the liar does not forward
+    the proof, so only an equivocation the others see excludes it."""
     p = protocol("signed")
     assert isinstance(p, ResilientProtocol)
     state = LiarState(Liar("L", "flip", about=frozenset({"T"})), K, "signed", keys=RING)
     for k in range(2):
         start(p, 7 + k)
         run_period(p, Liars(InProcessTransport(LINKS), {"L": state}))
-    assert "L" in p.excluded["L"]  # its own protocol caught it
+    assert not p.excluded["L"]  # a robot never excludes itself
+    assert [a.kind for a in p.alarms if a.robot == "L"] == ["own key misused"], p.alarms
     assert all("L" not in p.excluded[q] for q in ("A", "B", "C", "T"))
-    assert all(a.robot == "L" for a in p.alarms if a.kind == "equivocation"), p.alarms
+    assert not [a for a in p.alarms if a.kind == "equivocation"], p.alarms
 
 
 def test_a_liar_plan_travels_in_an_observations_frame() -> None:

@@ -72,9 +72,10 @@ Int = NDArray[np.int64]
 @dataclass(frozen=True)
 class Alarm:
     """Something a robot saw that correct robots never cause: ``kind`` is ``equivocation``
-    (``signers`` = the signer proven to have signed two claims), ``conflict`` (f + 1 signers
-    for each value of ``subevent``: more than f liars) or ``contradicts own`` (f + 1 signers
-    against the robot's own value)."""
+    (``signers`` = the signer proven to have signed two claims), ``own key misused`` (a valid
+    claim in the robot's own name that it did not sign: its key signs for someone else too),
+    ``conflict`` (f + 1 signers for each value of ``subevent``: more than f liars) or
+    ``contradicts own`` (f + 1 signers against the robot's own value)."""
 
     kind: str
     robot: str
@@ -134,6 +135,7 @@ class ResilientProtocol:
         self.max_rounds: int | None = max_rounds
         self.resend: bool = bool(resend)
         self.excluded: dict[str, set[str]] = {}
+        self._misused: set[str] = set()  # robots here that saw another claim in their name
         self.alarms: list[Alarm] = []
         self.counts: dict[str, int] = {}
         self.period: int = -1
@@ -185,7 +187,7 @@ class ResilientProtocol:
         ResilientProtocol._starts += 1
         self.started = ResilientProtocol._starts
         self.bound = int(team_size) - 1 if self.max_rounds is None else self.max_rounds
-        self.counts, self.alarms = {}, []
+        self.counts, self.alarms, self._misused = {}, [], set()
         here = sorted({self._index[r] for r in robots})
         self._here = here
         self._is_here = np.zeros(n, dtype=bool)
@@ -461,12 +463,22 @@ class ResilientProtocol:
         proof, raise the alarm."""
         name = self.ids[q]
         signer = proof.signer
+        target = proof.first.claim.target
+        if signer == name:
+            # Two claims in q's own name: q signed one, so its key signed the other too. A robot
+            # does not exclude itself (it never counts its own claims), but says so, once.
+            if name not in self._misused:
+                self._misused.add(name)
+                self._proofs[q].append(proof)
+                self._held_proofs.setdefault(q, []).append(proof)
+                self.alarms.append(Alarm("own key misused", name, target, -1, (signer,)))
+            return
         if signer in self.excluded[name]:
             return
         self.excluded[name].add(signer)
         self._proofs[q].append(proof)
         self._held_proofs.setdefault(q, []).append(proof)
-        self.alarms.append(Alarm("equivocation", name, proof.first.claim.target, -1, (signer,)))
+        self.alarms.append(Alarm("equivocation", name, target, -1, (signer,)))
         for row in self._rows_of[q]:
             if signer in self._store[row]:
                 self._learnt(row)

@@ -247,7 +247,8 @@ class Monitors:
         """What the period's consensus refused and raised, and what the liars did."""
         now = dict(lying.counts) if lying is not None else {}  # a transport of the period
         active = () if self.liars is None else tuple(x.robot for x in self.liars.active(k))
-        alarms = tuple(getattr(p, "alarms", ()))
+        # a liar's own monitor sees its lies come back: what it raises is not a correct robot's
+        alarms = tuple(a for a in getattr(p, "alarms", ()) if a.robot not in active)
         excluded = getattr(p, "excluded", {})
         self.resilience_log.append(
             ResilienceRecord(

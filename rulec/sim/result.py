@@ -96,8 +96,9 @@ class ResilienceRecord:
     """What the consensus did with liars in one period (a scenario's `[resilience]` or
     `[liars]` tables): the kind of ``claims`` (``signed``, ``unsigned``, ``off``) and ``f``, the
     ``liars`` active, their ``lies`` (copies replaced) and ``withheld`` copies (in ``sent``),
-    what the protocol ``refused`` (or dropped) by reason, the ``alarms`` raised (kind, robot,
-    target, sub-event or -1, signers) and whom each robot ``excluded`` so far."""
+    what the protocol ``refused`` (or dropped) by reason, the ``alarms`` raised by robots that
+    are not lying in the period (kind, robot, target, sub-event or -1, signers: a liar's own
+    monitor sees its lies come back) and whom each robot ``excluded`` so far."""
 
     period: int
     claims: str
