@@ -165,9 +165,12 @@ behavior = { kind = "swap", mode = "Goal", instead = "Fast" }
 def test_simulate_does_what_the_finding_says(tmp_path: Path, accuracy: str, caught: bool) -> None:
     """A2 flies Fast wherever the rules choose Goal, A1 beside it sees all its regions (A2 is in
     A1's ring, so the rules hold Goal): at accuracy 6 the checker says Fast kept up for Goal is not
-    flagged, and it is not in 20 periods; at 3 the default type has no such finding, and A2 is
-    flagged in the first period."""
-    model = variant(tmp_path, PLANET, "accuracy 6.0", f"accuracy {accuracy}")
+    flagged, and verifying each period alone (`window 1`, the Hausdorff distance the search uses)
+    it is not in 20 periods; at 3 the default type has no such finding, and A2 is flagged in the
+    first period. The finding is about one period: over the default window the deviation
+    accumulates, and A2 is flagged (LANGUAGE.md §4.9)."""
+    per_period = f"accuracy {accuracy}\nwindow 1\ndistance hausdorff"
+    model = variant(tmp_path, PLANET, "accuracy 6.0", per_period)
     (tmp_path / "pair.toml").write_text(PAIR)
     found = [
         d
@@ -182,6 +185,9 @@ def test_simulate_does_what_the_finding_says(tmp_path: Path, accuracy: str, caug
         (d,) = found
         assert "`Fast` flown for `Goal` is not flagged within 20 periods" in d.message
         assert result.reputation("A1", "A2") == ("cooperative", None)
+        variant(tmp_path, PLANET, "accuracy 6.0", f"accuracy {accuracy}")
+        status, first = simulate_file(tmp_path / "pair.toml").reputation("A1", "A2")
+        assert status == "misbehaving" and first is not None and first <= 4
 
 
 def test_out_of_time_the_search_is_not_run() -> None:

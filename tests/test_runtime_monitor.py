@@ -322,9 +322,11 @@ def test_monitor_equals_the_pair_by_pair_oracle(name: str, seed: int) -> None:
     m = PACKAGES[name]
     agents = random_team(name, rng, int(rng.integers(3, 7)))
     ids = list(agents)
-    mon = Monitor(m, {i: rulec.Agent(*a) for i, a in agents.items()}, keep_predictions=False)
+    # The oracle verifies each period alone (tests/test_runtime_window.py checks windows).
+    team = {i: rulec.Agent(*a) for i, a in agents.items()}
+    mon = Monitor(m, team, keep_predictions=False, window=1)
     oracle = Oracle(m, agents)
-    tower = Monitor(m, {i: rulec.Agent(*a) for i, a in agents.items()})
+    tower = Monitor(m, team, window=1)
     tower.add_station("tower")
     everything = Oracle(m, agents, "tower")
     P = np.stack([oracle.P[i] for i in ids])

@@ -51,6 +51,8 @@ RULE_SOURCES = (
 RULE_TARGETS = (1, 2, 2, 3, 0)
 VISIBILITY = "sensor"
 SUBSTEPS = 20
+WINDOW = 5  # periods verified together (LANGUAGE.md §4.9)
+DISTANCE = "aligned"  # predicted against measured paths: aligned | hausdorff
 POSE_COLUMNS = 3  # x, y, heading
 REL_COLUMNS = 3  # in_regions reads ahead, left, course
 
@@ -758,14 +760,17 @@ def verify(
 ) -> tuple[Array, Array]:
     """Candidates M (B, N_MODES), measured positions (B, S + 1, 2) -> (within, distance).
 
-    ``distance`` (B, N_MODES): Hausdorff distance between predicted and measured samples over
-    the period (inf for non-candidates); ``within`` = distance <= accuracy (eq. 9). A set-valued
-    candidate (SET_VALUED) is verified against its reachable set instead (``verify_sets``): its
-    distance is the largest distance from a measured sample to the box of its time.
+    ``distance`` (B, N_MODES): the DISTANCE (time-aligned or Hausdorff) between predicted and
+    measured samples over the period (inf for non-candidates); ``within`` = distance <= accuracy
+    (eq. 9). A set-valued candidate (SET_VALUED) is verified against its reachable set instead
+    (``verify_sets``): its distance is the largest distance from a measured sample to the box of
+    its time.
     """
     cand = np.asarray(M, dtype=bool)
     sets = cand & SET_VALUED
-    within, distance = _ver.verify(predict, accuracy, cand & ~sets, Q0, P, measured_xy, substeps)
+    within, distance = _ver.verify(
+        predict, accuracy, cand & ~sets, Q0, P, measured_xy, substeps, DISTANCE
+    )
     if sets.any():
         b, k = np.nonzero(sets)
         Qb, Pb = np.asarray(Q0, dtype=float)[b], np.asarray(P, dtype=float)[b]

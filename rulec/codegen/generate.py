@@ -163,6 +163,8 @@ def constants(g: Gen) -> str:
         *tuple_lines("RULE_TARGETS", [str(list(m.modes).index(r.target)) for r in m.rules]),
         f"VISIBILITY = {text(_visibility_kind(m))}",
         "SUBSTEPS = 20",
+        f"WINDOW = {m.window}  # periods verified together (LANGUAGE.md §4.9)",
+        f"DISTANCE = {text(m.distance)}  # predicted against measured paths: aligned | hausdorff",
         f"POSE_COLUMNS = {pose_columns(m)}  # x, y, heading"
         + (", altitude" * (m.pose.altitude is not None)),
         f"REL_COLUMNS = {rel_columns(m)}  # in_regions reads {_geo.REL_NAMES[rel_columns(m)]}",

@@ -178,6 +178,8 @@ def analyse(tree: ast.Ruleset, source: str = "") -> tuple[ir.Model | None, list[
 SINGLE = {
     ast.Period: "period",
     ast.Accuracy: "accuracy",
+    ast.Window: "window",
+    ast.Distance: "distance",
     ast.Pose: "pose",
     ast.Dynamics: "dynamics",
     ast.SensorVisibility: "visibility",
@@ -498,6 +500,8 @@ def build_model(a: Analysis, sha256: str) -> ir.Model:
         ),
         period=_single_const(a, "period", ast.Period),
         accuracy=_single_const(a, "accuracy", ast.Accuracy),
+        window=_window(a),
+        distance=_distance(a),
         states=states,
         inputs=inputs,
         pose=_build_pose(a),
@@ -789,6 +793,44 @@ def _single_const(a: Analysis, word: str, cls: type[ast.Period | ast.Accuracy]) 
         f"add e.g. `{word} 1.0`",
     )
     return ex.Num(a.tree.span, 1.0)
+
+
+def _window(a: Analysis) -> int:
+    """`window N` → N, a whole number 1 … ir.MAX_WINDOW (default ir.DEFAULT_WINDOW)."""
+    decl = a.singles.get("window")
+    if not isinstance(decl, ast.Window):
+        return ir.DEFAULT_WINDOW
+    try:
+        value = float(decl.value)
+    except ValueError:
+        value = math.nan
+    if not (value.is_integer() and 1 <= value <= ir.MAX_WINDOW):
+        a.error(
+            "syntax",
+            f"the window is {decl.value}; it is a whole number of periods, 1 … {ir.MAX_WINDOW}",
+            decl.span,
+            f"e.g. `window {ir.DEFAULT_WINDOW}`; `window 1` verifies each period alone",
+        )
+        return ir.DEFAULT_WINDOW
+    return int(value)
+
+
+def _distance(a: Analysis) -> str:
+    """`distance NAME` → NAME, one of ir.DISTANCES (default the first, `aligned`)."""
+    decl = a.singles.get("distance")
+    if not isinstance(decl, ast.Distance):
+        return ir.DISTANCES[0]
+    if decl.name.name not in ir.DISTANCES:
+        a.error(
+            "syntax",
+            f"unknown distance `{decl.name.name}`; expected "
+            + " or ".join(f"`{d}`" for d in ir.DISTANCES),
+            decl.name.span,
+            "`aligned` compares positions at the same sample times, `hausdorff` the sets of "
+            "samples (eq. 9 of the paper)",
+        )
+        return ir.DISTANCES[0]
+    return decl.name.name
 
 
 def _build_pose(a: Analysis) -> ir.Pose:

@@ -18,6 +18,9 @@ from rulec.diagnostics import Span
 from rulec.expr import Expr
 
 DEFAULT_AGENT = "default"
+DEFAULT_WINDOW = 5  # periods verified together when a ruleset declares no `window`
+MAX_WINDOW = 20  # the largest `window` (the hypotheses' memory grows with it)
+DISTANCES = ("aligned", "hausdorff")  # `distance`: the first is the default
 Type = Literal["real", "boolean", "region", "mode"]
 
 
@@ -241,6 +244,8 @@ class Model:
     visibility: Visibility | None
     tests: tuple[Test, ...]
     properties: tuple[Property, ...]
+    window: int = DEFAULT_WINDOW  # the periods verified together (LANGUAGE.md §4.9)
+    distance: str = DISTANCES[0]  # how predicted and measured paths are compared
 
     @property
     def state_names(self) -> tuple[str, ...]:

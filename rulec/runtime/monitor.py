@@ -47,6 +47,7 @@ from numpy.typing import ArrayLike, NDArray
 from rulec.runtime import consensus as cons
 from rulec.runtime import sensing
 from rulec.runtime import verify as ver
+from rulec.runtime import window as win
 from rulec.runtime.links import Links, MatrixLinks, pair_links
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
 from rulec.runtime.protocol import ConsensusRounds, Protocol, Transport, run_period
@@ -69,7 +70,16 @@ Float = NDArray[np.float64]
 Int = NDArray[np.int64]
 Label = Sequence[str] | Callable[[int], str] | None  # how a validation error names row i
 LinksLike = Links | NDArray[np.bool_] | Iterable[tuple[str, str]] | None
-STAGES = ("lower", "consensus", "successors", "prediction", "verification", "box", "sets")
+STAGES = (
+    "lower",
+    "consensus",
+    "successors",
+    "prediction",
+    "verification",
+    "box",
+    "sets",
+    "window",
+)
 """The stages a :class:`Monitor` times (into its ``timings``), in order."""
 KEY = 1 << 31  # memory key of a pair: observer code · KEY + target code
 
@@ -305,6 +315,8 @@ class Candidates:
     rows: Int
     modes: Int
     keys: Int  # (B,) memory keys of the pairs
+    # (B, NX) the own-state conditions at the measured states and where they are known
+    conditions: tuple[Bool, Bool] | None = None
 
     @property
     def observations(self) -> Observations:
@@ -343,6 +355,14 @@ class PeriodVerdicts:
     own: Bool | None = None
     own_exact: Bool | None = None
     forced: Bool | None = None  # (B, NM) modes forced after consensus (§4.8)
+    # Verification over a window (rulec.runtime.window), where the window covers 2 periods or
+    # more: (B,) no sequence of modes the rules allow explains one of the windows ending in
+    # period k; the verdict of period k verified alone (window 1); the largest over the pair's
+    # anchors of the distance of their best hypothesis; the hypotheses kept.
+    window: Bool | None = None
+    single: Int | None = None
+    window_distance: Float | None = None
+    hypotheses: Int | None = None
 
     def row(self, observer: str, target: str) -> int | None:
         """The row of the pair (observer, target), None if the observer did not measure it."""
@@ -370,7 +390,10 @@ class Monitor:
     y, if they are (then σ > 0 is verified from the uncertainty box and own-state conditions on
     the position are decided at its corners); ``decidable``: per own-state condition
     (``core.CONDITIONS``), whether the corner test decides it (an affine reading of the
-    position); ``rulec.monitor`` computes both from the ruleset. ``keep_predictions``: predict
+    position); ``rulec.monitor`` computes both from the ruleset. ``window``: the periods verified
+    together (LANGUAGE.md §4.9; default the ruleset's ``window``, 1 for a package without one);
+    ``distance``: ``"aligned"`` or ``"hausdorff"`` (default the ruleset's ``distance``,
+    ``"hausdorff"`` for a package without one). ``keep_predictions``: predict
     every mode possible alone and keep the paths in the verdicts; ``record_bounds``: compute
     each consensus's diameter and optimal rounds; ``timings``: a dict that accumulates the
     seconds of each of :data:`STAGES`.
@@ -383,6 +406,8 @@ class Monitor:
         *,
         position_states: tuple[int, int] | None = None,
         decidable: Sequence[bool] | None = None,
+        window: int | None = None,
+        distance: str | None = None,
         keep_predictions: bool = True,
         record_bounds: bool = True,
         timings: dict[str, float] | None = None,
@@ -398,6 +423,16 @@ class Monitor:
                 f"decidable needs one entry per condition ({nx}), not {len(decidable)}"
             )
         self.position_states = position_states
+        size = int(getattr(self.core, "WINDOW", 1)) if window is None else window
+        if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+            raise ValueError(f"window must be a whole number ≥ 1, not {window!r}")
+        self.distance = (
+            str(getattr(self.core, "DISTANCE", "hausdorff")) if distance is None else distance
+        )
+        self._compare = ver.distance_of(self.distance)
+        self.window = (
+            None if size == 1 else win.Window(self.core, size, self._compare, position_states)
+        )
         self.decidable = None if decidable is None else tuple(bool(d) for d in decidable)
         self.keep_predictions = keep_predictions
         self.record_bounds = record_bounds
@@ -659,7 +694,7 @@ class Monitor:
             team = (np.asarray(team[0], dtype=bool), np.asarray(team[1], dtype=bool))
             chosen = alone[0] if self.keep_predictions else alone[0] & team[0]
             rows, modes = np.nonzero(chosen)
-        return Candidates(kn, prev, alone, team, rows, modes, keys)
+        return Candidates(kn, prev, alone, team, rows, modes, keys, (x_val, x_known))
 
     def predict(self, cand: Candidates, rows: Int | None = None, modes: Int | None = None) -> Float:
         """Candidates (rows, modes) (C,) (default: ``cand.rows``, ``cand.modes``) → their
@@ -694,7 +729,8 @@ class Monitor:
         with stage(self.timings, "verification"):
             distances = np.full(cand.alone[0].shape, np.inf)
             resolved = np.ones(distances.shape, dtype=bool)
-            distances[rows, modes] = ver.hausdorff_paths(paths, meas[rows])
+            distances[rows, modes] = self._compare(paths, meas[rows])
+            centre = distances.copy()
         self._sets(cand, rows, modes, meas, distances, resolved)
         self._box(cand, rows, modes, paths, meas, distances, resolved)
         with stage(self.timings, "verification"):
@@ -703,11 +739,16 @@ class Monitor:
             with stage(self.timings, "prediction"):
                 more = self.predict(cand, more_rows, more_modes)
             with stage(self.timings, "verification"):
-                distances[more_rows, more_modes] = ver.hausdorff_paths(more, meas[more_rows])
+                distances[more_rows, more_modes] = self._compare(more, meas[more_rows])
+                centre[more_rows, more_modes] = distances[more_rows, more_modes]
             self._sets(cand, more_rows, more_modes, meas, distances, resolved)
             self._box(cand, more_rows, more_modes, more, meas, distances, resolved)
+        found = None
+        if self.window is not None:
+            with stage(self.timings, "window"):
+                found = self._window(cand, distances, centre, resolved, meas)
         with stage(self.timings, "verification"):
-            return self._verdicts(cand, distances, resolved, meas, paths)
+            return self._verdicts(cand, distances, resolved, meas, paths, found)
 
     def records(self, v: PeriodVerdicts) -> list[dict[str, Any]]:
         """The verdicts of a period by name, one dict per pair: observer, target, verdict,
@@ -917,7 +958,7 @@ class Monitor:
                 measured[r],
                 acc[r],
                 sensing.margin(sigma[r]),
-                distance=ver.hausdorff_paths,
+                distance=self._compare,
             )
             distances[r, m] = box.distance
             resolved[r, m] = box.resolved
@@ -979,11 +1020,68 @@ class Monitor:
         needed: Bool = rest & ~(cooperative | uncertain)
         return needed
 
+    def _window(
+        self, cand: Candidates, distances: Float, centre: Float, resolved: Bool, measured: Float
+    ) -> win.WindowVerdict:
+        """The period's verification (distances (B, NM), those of the paths from the measured
+        states, and where they were resolved) → the window's conclusions
+        (:class:`rulec.runtime.window.Window`)."""
+        assert self.window is not None
+        obs = cand.observations
+        poss, alone_p = cand.team[0], cand.alone[0]
+        start = win.Start(
+            self._close(cand, distances) & poss,
+            centre,
+            resolved,
+            np.any(alone_p != poss, axis=1),
+        )
+        Pt = cand.target_params
+        acc = np.asarray(self.core.accuracy(Pt), dtype=float)
+        return self.window.step(
+            cand.keys,
+            Pt,
+            acc,
+            _float(obs.state),
+            _float(obs.sigma),
+            measured,
+            start,
+            lambda rows: self._moves(cand, rows),
+        )
+
+    def _moves(self, cand: Candidates, rows: Int) -> tuple[Bool, Bool]:
+        """Rows (R,) of the period's pairs → δ's possible successors (R, NM, NM) of each mode
+        (one source mode at a time) from the agreed knowledge and from the own one."""
+        kn, nm = cand.knowledge, len(self.core.MODES)
+        if cand.conditions is None:
+            obs = cand.observations
+            Pt = kn.P[_int(obs.target)]
+            x_val, x_known = self._conditions(_float(obs.state), Pt, _float(obs.sigma))
+        else:
+            x_val, x_known = cand.conditions
+        one = np.tile(np.eye(nm, dtype=bool), (rows.size, 1))
+        at = np.repeat(rows, nm)
+        team = self.predictor.successors(one, kn.agreed[at], kn.known[at], x_val[at], x_known[at])
+        own = self.predictor.successors(
+            one, kn.x[at], (kn.exact | kn.x)[at], x_val[at], x_known[at]
+        )
+        shape = (rows.size, nm, nm)
+        return (
+            np.asarray(team[0], dtype=bool).reshape(shape),
+            np.asarray(own[0], dtype=bool).reshape(shape),
+        )
+
     def _verdicts(
-        self, cand: Candidates, distances: Float, resolved: Bool, measured: Float, paths: Float
+        self,
+        cand: Candidates,
+        distances: Float,
+        resolved: Bool,
+        measured: Float,
+        paths: Float,
+        found: win.WindowVerdict | None = None,
     ) -> PeriodVerdicts:
-        """Distances (B, NM) of the candidates → the verdicts of the period; remember the
-        candidates within accuracy (all modes where none is)."""
+        """Distances (B, NM) of the candidates and the window's conclusions (if the window
+        covers 2 periods or more) → the verdicts of the period; remember the candidates within
+        accuracy (all modes where none is)."""
         obs, kn = cand.observations, cand.knowledge
         (alone_p, alone_f), (poss, forced) = cand.alone, cand.team
         close = self._close(cand, distances)
@@ -994,11 +1092,17 @@ class Monitor:
         if self.keep_predictions:
             predicted = np.full((*alone_p.shape, *paths.shape[1:]), np.nan)
             predicted[cand.rows, cand.modes] = paths
+        verdict = ver.verdict(within, forced, resolved)
+        alone = ver.verdict(close & alone_p, alone_f, resolved)
+        single = verdict
+        if found is not None:
+            verdict = _with_window(verdict, found.unexplained, found.unsure)
+            alone = _with_window(alone, found.alone, found.unsure)
         return PeriodVerdicts(
             _int(obs.observer),
             _int(obs.target),
-            ver.verdict(within, forced, resolved),
-            ver.verdict(close & alone_p, alone_f, resolved),
+            verdict,
+            alone,
             poss,
             np.where(poss, distances, np.inf),
             kn.agreed,
@@ -1012,6 +1116,10 @@ class Monitor:
             kn.x,
             kn.exact,
             forced,
+            None if found is None else found.unexplained,
+            None if found is None else single,
+            None if found is None else found.distance,
+            None if found is None else found.hypotheses,
         )
 
     # --- memory: the modes each target may be in ----------------------------------------------
@@ -1132,6 +1240,13 @@ class Monitor:
                 raise ValueError(f"Measurements.state[{s!r}] has shape {c.shape}; expected ({n},)")
         state = np.stack(cols, axis=1).reshape(n, len(names))
         return _array(state, state.shape, "Measurements.state", meas.ids)
+
+
+def _with_window(verdict: Int, unexplained: Bool, unsure: Bool) -> Int:
+    """A period's verdicts (B,) → `misbehaving` where the window is unexplained, and at most
+    `uncertain` where it is explained only by unresolved box searches."""
+    out = np.where(unsure & (verdict == ver.COOPERATIVE), ver.UNCERTAIN, verdict)
+    return np.where(unexplained, ver.MISBEHAVING, out).astype(np.int64)
 
 
 # --- validation helpers --------------------------------------------------------------------------

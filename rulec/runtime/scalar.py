@@ -121,9 +121,10 @@ class ScalarLayer:
         agent: str = "default",
         params: Mapping[str, float] | None = None,
     ) -> dict[str, float]:
-        """The Hausdorff distance (§4.9) of each mode's path over one period from ``state`` (every
-        state given) to the measured positions (S + 1, 2) at the period's S + 1 samples:
-        {mode: distance}. The path is integrated with S substeps."""
+        """The distance (§4.9: the ruleset's `distance`, time-aligned or Hausdorff) of each
+        mode's path over one period from ``state`` (every state given) to the measured positions
+        (S + 1, 2) at the period's S + 1 samples: {mode: distance}. The path is integrated with S
+        substeps."""
         chosen = self._modes(modes)
         idx = np.array([self._mode(m) for m in chosen], dtype=np.int64)
         q, P = self._full_state(state), self._params(agent, params)
@@ -178,9 +179,8 @@ class ScalarLayer:
         Pn = np.broadcast_to(P, (idx.size, np.size(P)))
         samples = core.simulate(idx, Q, Pn, measured.shape[0] - 1)
         paths = np.asarray(core.positions(idx[:, None], samples, Pn[:, None, :]), dtype=float)
-        d = _ver.hausdorff_paths(
-            paths, np.ascontiguousarray(np.broadcast_to(measured, paths.shape))
-        )
+        compare = _ver.distance_of(str(getattr(core, "DISTANCE", "hausdorff")))
+        d = compare(paths, np.ascontiguousarray(np.broadcast_to(measured, paths.shape)))
         resolved = np.ones(idx.size, dtype=bool)
         sets = np.asarray(getattr(core, "SET_VALUED", np.zeros(core.N_MODES, bool)), bool)[idx]
         if np.any(sets):

@@ -11,12 +11,16 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "COOPERATIVE",
+    "DISTANCES",
     "MISBEHAVING",
     "UNCERTAIN",
     "VERDICTS",
     "BoxVerdict",
     "SetVerdict",
+    "aligned",
+    "aligned_paths",
     "box_distance",
+    "distance_of",
     "hausdorff",
     "hausdorff_paths",
     "predict",
@@ -40,6 +44,36 @@ def hausdorff(a: ArrayLike, b: ArrayLike) -> Any:
     diff = pa[..., :, None, :] - pb[..., None, :, :]
     d = np.sqrt(np.sum(diff * diff, axis=-1))
     return np.maximum(d.min(axis=-1).max(axis=-1), d.min(axis=-2).max(axis=-1))
+
+
+def aligned(a: ArrayLike, b: ArrayLike) -> Any:
+    """Point samples a, b (..., N, d) taken at the same times → their time-aligned distance
+    (...): the largest distance between the samples of one time, max_i |a_i − b_i|."""
+    diff = np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)
+    return np.sqrt(np.sum(diff * diff, axis=-1)).max(axis=-1)
+
+
+@np.errstate(all="ignore")  # IEEE arithmetic: a path past the float range gives inf, silently
+def aligned_paths(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Paths a, b (C, S, 2) → their time-aligned distances (C,) (:func:`aligned`); NaN where a
+    sample is NaN."""
+    dx = a[..., 0] - b[..., 0]
+    dy = a[..., 1] - b[..., 1]
+    out: NDArray[np.float64] = np.sqrt((dx * dx + dy * dy).max(axis=-1))
+    return out
+
+
+DISTANCES = ("aligned", "hausdorff")
+"""The distances of predicted and measured paths a ruleset may choose (`distance`, §4.9)."""
+
+
+def distance_of(name: str) -> Callable[[NDArray[np.float64], NDArray[np.float64]], Any]:
+    """A distance's name (:data:`DISTANCES`) → paths (C, S, 2) twice → distances (C,)."""
+    if name == "aligned":
+        return aligned_paths
+    if name == "hausdorff":
+        return hausdorff_paths
+    raise ValueError(f"unknown distance {name!r}; expected one of {DISTANCES}")
 
 
 CHUNK = 64  # candidate paths per block of hausdorff_paths (its buffers stay in cache)
@@ -118,19 +152,22 @@ def verify(
     P: ArrayLike,
     measured_xy: ArrayLike,
     substeps: int | None = None,
+    distance: str = "hausdorff",
 ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
     """A monitor's ``predict`` and ``accuracy``, candidates M (B, NM), measured positions
-    (B, S + 1, 2) → (within, distance) (B, NM): the Hausdorff distance between predicted and
-    measured samples over the period (inf for non-candidates), within = distance ≤ accuracy."""
+    (B, S + 1, 2) → (within, distance) (B, NM): the ``distance`` (:data:`DISTANCES`) between
+    predicted and measured samples over the period (inf for non-candidates), within = distance
+    ≤ accuracy."""
     measured = np.asarray(measured_xy, dtype=float)
     steps = measured.shape[-2] - 1 if substeps is None else substeps
     cand = np.asarray(M, dtype=bool)
     b, k = np.nonzero(cand)
     predicted = predict(cand, Q0, P, steps)[b, k]
-    distance = np.full(cand.shape, np.inf)
-    distance[b, k] = hausdorff(predicted, measured[b])
-    within: NDArray[np.bool_] = distance <= accuracy(np.asarray(P, dtype=float))[..., None]
-    return within, distance
+    found = np.full(cand.shape, np.inf)
+    compare = hausdorff if distance == "hausdorff" else distance_of(distance)
+    found[b, k] = compare(np.asarray(predicted, dtype=float), measured[b])
+    within: NDArray[np.bool_] = found <= accuracy(np.asarray(P, dtype=float))[..., None]
+    return within, found
 
 
 @np.errstate(all="ignore")  # IEEE arithmetic: a box past the float range is inf, silently

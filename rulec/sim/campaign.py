@@ -56,6 +56,7 @@ from numpy.typing import NDArray
 from rulec.model import Model
 from rulec.progress import Progress
 from rulec.runtime.faults import FaultPlan
+from rulec.runtime.motion import integrate_by_mode, positions_by_mode
 from rulec.runtime.verify import MISBEHAVING, UNCERTAIN, VERDICTS
 from rulec.sim.comm import Links, links
 from rulec.sim.generate import DEFAULT_LAYOUT, Draft, Layout, Profile, draft
@@ -390,6 +391,11 @@ class RunSummary:
     loss: float = 0.0  # the probability that a consensus bundle is lost
     uncertain: int = 0  # judged (observer, target, period) triples whose verdict is uncertain
     copies: tuple[int, int, int] = (0, 0, 0)  # consensus bundle copies sent, lost, too late
+    # The culprit's accumulated deviation: the largest, over the windows of the monitors' W
+    # periods that end at or after its deviation, distance between its path and the path of the
+    # rules' choices from its state at the window's start (m; None: nothing manifested).
+    accumulated: float | None = None
+    window: int = 1  # the monitors' window (periods)
 
     @property
     def latency(self) -> int | None:
@@ -419,6 +425,8 @@ def summarise_run(
 ) -> RunSummary:
     """One simulated run (and its fault records, if any) → its RunSummary."""
     names = scenario.names
+    window = int(getattr(world.monitor.core, "WINDOW", 1))
+    accumulated = None
     team, alone = verdict_cube(steps, len(names))
     flagged = team == MISBEHAVING
     culprits = [i for i, a in enumerate(scenario.agents) if a.behaviour.misbehaving]
@@ -433,6 +441,8 @@ def summarise_run(
         c = culprits[0]
         kind = scenario.agents[c].behaviour.kind
         deviation, how = _deviation(world, snaps, c)
+        if deviation is not None:
+            accumulated = _accumulated(world, snaps, c, deviation, window)
         hits = np.nonzero(flagged[:, :, c].any(axis=1))[0]
         early = hits[hits < deviation] if deviation is not None else hits
         late = hits[hits >= deviation] if deviation is not None else hits[:0]
@@ -464,7 +474,44 @@ def summarise_run(
         loss=0.0 if scenario.faults is None else scenario.faults.loss,
         uncertain=int((team == UNCERTAIN).sum()),
         copies=(_total(faults, "sent"), _total(faults, "lost"), _total(faults, "late")),
+        accumulated=accumulated,
+        window=window,
     )
+
+
+def _accumulated(world: World, snaps: Sequence[Snapshot], c: int, deviation: int, w: int) -> float:
+    """Robot c's accumulated deviation over windows of ``w`` periods (RunSummary.accumulated):
+    from its true state at each window's start, the modes the rules choose (δ from its mode before
+    the window, on its true sub-events and the rules' own predicted state) integrated period by
+    period, against its true path; the largest time-aligned distance over the windows."""
+    core, k = world.monitor.core, len(snaps)
+    starts = [int(a) for a in range(max(0, deviation - w + 1), k)]
+    if not starts:
+        return 0.0
+    P = np.repeat(world.P[c][None], len(starts), axis=0)
+    q = np.stack([snaps[a].state[c] for a in starts])
+    initial = int(core.INITIAL_MODE)
+    mode = np.array([snaps[a - 1].mode[c] if a > 0 else initial for a in starts], dtype=np.int64)
+    worst = np.zeros(len(starts))
+    first = np.array(starts, dtype=np.int64)
+    for j in range(w):
+        at = first + j
+        on = at < k
+        if not on.any():
+            break
+        S = np.stack([snaps[int(i)].subevents[c] for i in at[on]])
+        mode[on] = np.asarray(core.step(mode[on], S, q[on], P[on]), dtype=np.int64)
+        steps = snaps[0].samples.shape[1] - 1
+        samples = integrate_by_mode(core, mode[on], q[on], P[on], steps)
+        rules = positions_by_mode(core, mode[on], samples, P[on], world.xy)
+        flown = np.stack([snaps[int(i)].positions[c] for i in at[on]])
+        with np.errstate(all="ignore"):
+            gap = np.sqrt(((rules - flown) ** 2).sum(axis=-1)).max(axis=-1)
+        worst[on] = np.fmax(worst[on], gap)
+        q[on] = samples[:, -1]
+    # Only windows that end at or after the deviation count.
+    ends = np.minimum(first + w - 1, k - 1)
+    return float(np.max(worst[ends >= deviation], initial=0.0))
 
 
 def _total(faults: Sequence[FaultRecord], what: str) -> int:
@@ -609,6 +656,24 @@ class CampaignResult:
             out.append({**row, "detection_rate": hit / len(rs)})
         return sorted(out, key=lambda r: -r["manifested"])
 
+    def window_rows(self) -> list[dict[str, Any]]:
+        """The manifested runs whose accumulated deviation over the window exceeds the accuracy,
+        per behaviour and per first deviation (then all of them), and those whose does not:
+        runs, detected ones, the rate and the latency (mean, median, max)."""
+        manifested = [r for r in self.runs if r.manifested and r.accumulated is not None]
+        over = [r for r in manifested if r.accumulated > self.accuracy]  # type: ignore[operator]
+        out = []
+        for kind in KINDS[1:]:
+            rs = [r for r in over if r.behaviour == kind]
+            if rs:
+                out.append(_detection_row("behaviour", kind, rs))
+        for how in sorted({r.deviated for r in over}):
+            out.append(_detection_row("deviated", how, [r for r in over if r.deviated == how]))
+        out.append(_detection_row("all", f"> {self.accuracy:g} m", over))
+        under = [r for r in manifested if r not in over]
+        out.append(_detection_row("all", f"≤ {self.accuracy:g} m", under))
+        return out
+
     @property
     def false_alarm_runs(self) -> list[RunSummary]:
         """Runs in which some cooperative robot was ended up flagged."""
@@ -628,6 +693,7 @@ class CampaignResult:
             "accuracy": self.accuracy,
             "rows": self.rows(),
             "deviation_rows": self.deviation_rows(),
+            "window_rows": self.window_rows(),
             "runs": [{**asdict(r), "latency": r.latency} for r in self.runs],
         }
 
@@ -673,6 +739,21 @@ def aggregate(kind: str, runs: Sequence[RunSummary]) -> dict[str, Any]:
     }
 
 
+def _detection_row(group: str, name: str, runs: Sequence[RunSummary]) -> dict[str, Any]:
+    """Manifested runs → runs, detected, rate and latency statistics."""
+    lat = np.array([r.latency for r in runs if r.latency is not None], dtype=float)
+    return {
+        "group": group,
+        "name": name,
+        "runs": len(runs),
+        "detected": int(lat.size),
+        "detection_rate": lat.size / len(runs) if runs else None,
+        "latency_mean": float(lat.mean()) if lat.size else None,
+        "latency_median": float(np.median(lat)) if lat.size else None,
+        "latency_max": int(lat.max()) if lat.size else None,
+    }
+
+
 def format_table(c: CampaignResult) -> str:
     """A CampaignResult → a Markdown table with a title line and the notes it needs."""
     noise = sorted({r.noise for r in c.runs})
@@ -691,6 +772,23 @@ def format_table(c: CampaignResult) -> str:
     for r in c.deviation_rows():
         rate = f"{100 * r['detection_rate']:.1f} %"
         lines.append(f"| {r['deviated']} | {r['manifested']} | {r['detected']} | {rate} |")
+    window = max((r.window for r in c.runs), default=1)
+    acc = (
+        f"| accumulated deviation over the window (W = {window}) | behaviour or first deviation "
+        "| manifested runs | detected | rate | latency mean / median / max |"
+    )
+    lines += ["", acc, _rule(acc)]
+    for r in c.window_rows():
+        rate = "-" if r["detection_rate"] is None else f"{100 * r['detection_rate']:.1f} %"
+        lat = (
+            "-"
+            if r["latency_mean"] is None
+            else f"{r['latency_mean']:.2f} / {r['latency_median']:g} / {r['latency_max']}"
+        )
+        over, name = (
+            (r["name"], "all") if r["group"] == "all" else (f"> {c.accuracy:g} m", r["name"])
+        )
+        lines.append(f"| {over} | {name} | {r['runs']} | {r['detected']} | {rate} | {lat} |")
     return "\n".join(lines)
 
 

@@ -76,6 +76,7 @@ STAGES = (
     "verification",
     "box",
     "sets",
+    "window",
 )
 """The stages timed by ``Monitors``; :func:`step_together` adds world, comm, motion+prediction."""
 _hausdorff = ver.hausdorff_paths  # the monitors' distance of paths (C, S, 2) → (C,)
@@ -412,8 +413,10 @@ def monitors_for(
     keep_predictions: bool = True,
     record_bounds: bool = True,
     timings: dict[str, float] | None = None,
+    window: int | None = None,
 ) -> Monitors:
-    """The monitors of a world's team, built from its scenario and Model."""
+    """The monitors of a world's team, built from its scenario and Model; ``window``: the
+    periods verified together (default the ruleset's)."""
     from rulec.sim.knowledge import corner_decidable
 
     core = monitor.core
@@ -427,6 +430,7 @@ def monitors_for(
         agents,
         position_states=position_states(world.model),
         decidable=corner_decidable(world.model),
+        window=window,
         keep_predictions=keep_predictions,
         record_bounds=record_bounds,
         timings=timings,

@@ -48,6 +48,20 @@ class Accuracy(Node):
 
 
 @dataclass(frozen=True, slots=True)
+class Window(Node):
+    """`window N`: the number of periods verified together (text of the number as written)."""
+
+    value: str
+
+
+@dataclass(frozen=True, slots=True)
+class Distance(Node):
+    """`distance NAME`: how a predicted path is compared with the measured one."""
+
+    name: Ident
+
+
+@dataclass(frozen=True, slots=True)
 class StateDecl(Node):
     names: tuple[Ident, ...]
 
@@ -204,6 +218,8 @@ Decl = (
     | Require
     | Period
     | Accuracy
+    | Window
+    | Distance
     | StateDecl
     | InputDecl
     | Pose

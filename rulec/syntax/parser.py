@@ -30,6 +30,8 @@ DECL_KEYWORDS = [
     "require",
     "period",
     "accuracy",
+    "window",
+    "distance",
     "state",
     "input",
     "pose",
@@ -102,6 +104,8 @@ KEYWORDS = frozenset(
         "require",
         "period",
         "accuracy",
+        "window",
+        "distance",
     ]
 )
 
@@ -580,6 +584,12 @@ class _Build(Transformer[Token, Any]):
 
     def accuracy_decl(self, meta: Any, e: ex.Expr) -> ast.Accuracy:
         return ast.Accuracy(self._span(meta), e)
+
+    def window_decl(self, meta: Any, value: Token) -> ast.Window:
+        return ast.Window(self._span(meta), str(value))
+
+    def distance_decl(self, meta: Any, name: Token) -> ast.Distance:
+        return ast.Distance(self._span(meta), self._id(name))
 
     def state_decl(self, meta: Any, *names: Token) -> ast.StateDecl:
         return ast.StateDecl(self._span(meta), tuple(self._id(n) for n in names))

@@ -124,6 +124,10 @@ def _print_decl(d: ast.Decl) -> str:
             return f"period {u(e)}"
         case ast.Accuracy(expr=e):
             return f"accuracy {u(e)}"
+        case ast.Window(value=v):
+            return f"window {v}"
+        case ast.Distance(name=n):
+            return f"distance {n.name}"
         case ast.StateDecl(names=ns):
             return "state " + ", ".join(n.name for n in ns)
         case ast.InputDecl(name=n, range=(lo, hi)):
