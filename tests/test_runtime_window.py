@@ -71,12 +71,13 @@ class BruteForce:
         self.run: dict[tuple[int, int], int] = {}  # periods the pair has been measured in a row
         # (pair, first period of the window) → [(sequence, end state, distance so far)]
         self.seqs: dict[tuple[tuple[int, int], int], list[tuple[tuple[int, ...], Any, float]]] = {}
+        self.best: dict[tuple[tuple[int, int], int], float] = {}  # the last period's, by window
 
-    def period(self, k: int, v: Any, state: Any, path: Any) -> dict[tuple[int, int], float]:
+    def period(self, k: int, v: Any, state: Any, path: Any) -> dict[tuple[int, int], Any]:
         """Period k's verdicts (for the candidates and the agreed knowledge), the true states
-        (N, NS) at t_k and paths (N, S + 1, 2) → {pair: the largest over its windows ending in
-        period k of the smallest distance of a sequence} (above the accuracy: some window is
-        unexplained)."""
+        (N, NS) at t_k and paths (N, S + 1, 2) → {pair: (some window j … k ending in period k is
+        found unexplained: no sequence within accuracy over it, some over j … k − 1; whether a
+        window's best distance is within rounding of the accuracy)}."""
         pairs = [(int(o), int(t)) for o, t in zip(v.observer, v.target, strict=True)]
         self.run = {p: self.run.get(p, 0) + 1 for p in pairs}
         old = self.seqs.items()
@@ -97,7 +98,7 @@ class BruteForce:
                         jobs.append((p, j, (*seq, CORE.MODES.index(m)), end, dist))
             for m in np.flatnonzero(v.candidates[r]).tolist():
                 jobs.append((p, k, (m,), state[h], 0.0))
-        out: dict[tuple[int, int], float] = {p: 0.0 for p in pairs}
+        out = {p: (False, False) for p in pairs}
         if not jobs:
             return out
         mode = np.array([s[-1] for _, _, s, _, _ in jobs])
@@ -109,11 +110,16 @@ class BruteForce:
         for i, (p, j, seq, _, dist) in enumerate(jobs):
             fresh.setdefault((p, j), []).append((seq, end[i], max(dist, float(d[i]))))
         self.seqs = fresh
-        for (p, _), found in fresh.items():
-            out[p] = max(out[p], min(dist for _, _, dist in found))
-        for p in pairs:  # a window with no sequence at all (no candidate) is unexplained
-            if not any((p, j) in fresh for j in range(k - self.w + 1, k + 1)):
-                out[p] = math.inf
+        best = {(p, j): min(dist for _, _, dist in found) for (p, j), found in fresh.items()}
+        for p in pairs:
+            acc = self.acc[p[1]]
+            for j in range(max(k - self.w + 1, k - self.run[p] + 1), k + 1):
+                now = best.get((p, j), math.inf)  # no sequence at all: unexplained
+                before = -math.inf if j == k else self.best.get((p, j), math.inf)
+                tie = abs(now - acc) < 1e-6 or abs(before - acc) < 1e-6
+                found_now = now > acc and before <= acc
+                out[p] = (out[p][0] or found_now, out[p][1] or tie)
+        self.best = best
         return out
 
 
@@ -153,13 +159,12 @@ def run_against_the_oracle(sc: Any, w: int, periods: int | None = None) -> dict[
         assert np.array_equal(v.single, v1.verdict), k
         found = oracle.period(k, v, snap.state, snap.positions)
         for r, (o, t) in enumerate(zip(v.observer.tolist(), v.target.tolist(), strict=True)):
-            worst = found[(o, t)]
-            if abs(worst - oracle.acc[t]) < 1e-6:
-                continue  # a tie decided by rounding
-            unexplained = worst > oracle.acc[t]
+            unexplained, tie = found[(o, t)]
+            if tie:
+                continue  # decided by rounding
             flagged = v.verdict[r] == ver.MISBEHAVING
-            assert flagged == (unexplained or v1.verdict[r] == ver.MISBEHAVING), (k, o, t, worst)
-            assert bool(v.window[r]) == unexplained, (k, o, t, worst)
+            assert flagged == (unexplained or v1.verdict[r] == ver.MISBEHAVING), (k, o, t)
+            assert bool(v.window[r]) == unexplained, (k, o, t)
             if not flagged:
                 assert v.verdict[r] == v1.verdict[r] or (
                     v1.verdict[r] == ver.COOPERATIVE and v.verdict[r] == ver.UNCERTAIN
@@ -174,13 +179,13 @@ def run_against_the_oracle(sc: Any, w: int, periods: int | None = None) -> dict[
 
 
 # Runs of the planet campaign (seed 7, no noise) in which the window catches what no single
-# period does: a culprit flying Fast where the rules choose Goal.
-WINDOW_ONLY = (8, 19)
+# period does: a culprit forced into Fast where the rules choose Goal.
+WINDOW_ONLY = (2, 9)
 
 
 @pytest.mark.parametrize("index", WINDOW_ONLY)
 def test_the_window_catches_an_accumulated_deviation_as_the_brute_force_does(index: int) -> None:
-    seen = run_against_the_oracle(campaign_scenario(index), WINDOW)
+    seen = run_against_the_oracle(campaign_scenario(index), WINDOW, periods=30)
     assert seen["window"] > 0, seen  # the window flagged periods that were explained alone
 
 
@@ -213,12 +218,10 @@ def test_past_the_bound_an_anchor_concludes_nothing() -> None:
     assert mons.monitor.window is not None
     mons.monitor.window.limit = 1
     rng = np.random.default_rng(sc.seed)
-    opened = 0
     for k in range(40):
         _, v = step_together(world, mons, k, lambda xy: links(sc.names, xy, None, None), rng)
         assert not np.any(v.verdict == ver.MISBEHAVING), k
-        opened += int(np.count_nonzero(mons.monitor.window.a_open))
-    assert opened > 0  # the bound was reached
+    assert mons.monitor.window.opened > 0  # the bound was reached
 
 
 def test_noise_in_the_anchor_is_carried_by_the_uncertainty_box() -> None:

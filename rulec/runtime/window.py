@@ -19,11 +19,13 @@ explains the whole window so far (:func:`rulec.runtime.verify.verify_box` over t
 paths), and counts as resolved only if that search was decided. An anchor lives W periods (it
 then covers periods k … k + W − 1).
 
-A pair is *unexplained* in period k when one of its anchors taken in k − W + 1 … k has no
-hypothesis left: no sequence the rules allow explains periods j … k from the measured state at
-t_j. For a cooperative target with σ = 0 the true sequence always survives (its prediction is the
-true path); with σ > 0 it survives while the noise is within the margin of the box search, as
-for one period. An anchor *concludes nothing* (it is dropped from the verdict, which falls back to
+A pair is *unexplained* in period k when one of its anchors taken in k − W + 1 … k is left
+without a hypothesis in period k: no sequence the rules allow explains periods j … k from the
+measured state at t_j, while some explained j … k − 1. The anchor is then dropped: the periods
+after are judged by the anchors taken later. For a cooperative target with σ = 0 the true
+sequence always survives (its prediction is the true path); with σ > 0 it survives while the
+noise is within the margin of the box search, as for one period.
+An anchor *concludes nothing* (it is dropped from the verdict, which falls back to
 the other anchors and to the period's own verification) when:
 
 - it would hold more than :data:`HYPOTHESES` hypotheses (the bound),
@@ -117,6 +119,7 @@ class Window:
         self.xy = position_states
         self.sets = np.asarray(getattr(core, "SET_VALUED", (False,) * len(core.MODES)), dtype=bool)
         self.paths = 0  # paths of one period integrated so far (hypotheses and box searches)
+        self.opened = 0  # anchors that concluded nothing so far (the bound, set-valued laws, ...)
         self._clear(0)
 
     def _clear(self, steps: int) -> None:
@@ -271,8 +274,14 @@ class Window:
         distance = np.zeros(b)
         np.maximum.at(distance, a.row, np.where(a.open, 0.0, best))
         hyps = np.bincount(a.row[h_anchor], minlength=b).astype(np.int64)
-        self.a_key, self.a_age, self.a_state, self.a_sigma = keys[a.row], a.age, a.state, a.sigma
-        self.a_open, self.a_team = a.open, a.team
+        # Only the anchors with hypotheses go on: one found unexplained is reported in this
+        # period, and one that concludes nothing has nothing more to say.
+        live = count > 0
+        self.opened += int(np.count_nonzero(a.open))
+        self.h_anchor = (np.cumsum(live) - 1)[h_anchor]
+        self.a_key, self.a_age = keys[a.row[live]], a.age[live]
+        self.a_state, self.a_sigma = a.state[live], a.sigma[live]
+        self.a_open, self.a_team = a.open[live], a.team[live]
         self.p_key, self.p_path, self.p_sigma = keys.copy(), hist, hist_sigma
         return WindowVerdict(unexplained, alone, doubt, distance, hyps)
 
