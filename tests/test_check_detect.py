@@ -167,7 +167,7 @@ def test_simulate_does_what_the_finding_says(tmp_path: Path, accuracy: str, caug
     A1's ring, so the rules hold Goal): at accuracy 6 the checker says Fast kept up for Goal is not
     flagged, and verifying each period alone (`window 1`, the Hausdorff distance the search uses)
     it is not in 20 periods; at 3 the default type has no such finding, and A2 is flagged in the
-    first period. The finding is about one period: over the default window the deviation
+    first period. The finding is about one period: over a window of 5 periods the deviation
     accumulates, and A2 is flagged (LANGUAGE.md §4.9)."""
     per_period = f"accuracy {accuracy}\nwindow 1\ndistance hausdorff"
     model = variant(tmp_path, PLANET, "accuracy 6.0", per_period)
@@ -185,7 +185,7 @@ def test_simulate_does_what_the_finding_says(tmp_path: Path, accuracy: str, caug
         (d,) = found
         assert "`Fast` flown for `Goal` is not flagged within 20 periods" in d.message
         assert result.reputation("A1", "A2") == ("cooperative", None)
-        variant(tmp_path, PLANET, "accuracy 6.0", f"accuracy {accuracy}")
+        variant(tmp_path, PLANET, "accuracy 6.0", f"accuracy {accuracy}\nwindow 5")
         status, first = simulate_file(tmp_path / "pair.toml").reputation("A1", "A2")
         assert status == "misbehaving" and first is not None and first <= 4
 

@@ -140,9 +140,9 @@ def run_against_the_oracle(sc: Any, w: int, periods: int | None = None) -> dict[
     """A scenario, simulated with monitors over a window of ``w`` periods and with monitors of
     one period, checked against the brute force period by period → counts of what was seen."""
     world = World(sc, MODEL, PACKAGE)
-    mons = monitors_for(world, PACKAGE, keep_predictions=False, window=w)
+    mons = monitors_for(world, PACKAGE, keep_predictions=False, window=w, distance="aligned")
     world1 = World(sc, MODEL, PACKAGE)
-    mons1 = monitors_for(world1, PACKAGE, keep_predictions=False, window=1)
+    mons1 = monitors_for(world1, PACKAGE, keep_predictions=False, window=1, distance="aligned")
     oracle = BruteForce(sc.agents, world.P, w)
     rng, rng1 = np.random.default_rng(sc.seed), np.random.default_rng(sc.seed)
 
@@ -214,7 +214,7 @@ def test_past_the_bound_an_anchor_concludes_nothing() -> None:
     need two hypotheses concludes nothing instead of dropping one."""
     sc = campaign_scenario(WINDOW_ONLY[0], "none")
     world = World(sc, MODEL, PACKAGE)
-    mons = monitors_for(world, PACKAGE, keep_predictions=False, window=4)
+    mons = monitors_for(world, PACKAGE, keep_predictions=False, window=4, distance="aligned")
     assert mons.monitor.window is not None
     mons.monitor.window.limit = 1
     rng = np.random.default_rng(sc.seed)
@@ -233,7 +233,7 @@ def test_noise_in_the_anchor_is_carried_by_the_uncertainty_box() -> None:
     P = np.asarray(CORE.param_row("default", {"gx": 80.0, "gy": 0.0}), dtype=float)
     sigma = 0.7
     mon = Monitor(PACKAGE, {"A": rulec.Agent("default", {"gx": 80.0, "gy": 0.0})},
-                  position_states=(0, 1), window=5)  # fmt: skip
+                  position_states=(0, 1), window=5, distance="aligned")  # fmt: skip
     mon.add_station("S")
     q = np.array([0.0, 0.0, 0.0, 18.0])
     worst = 0.0
@@ -279,17 +279,18 @@ def test_window_and_distance_are_read_formatted_and_generated(tmp_path: Path) ->
     from rulec.syntax.fmt import format_text
 
     plain = front_end_text(SMALL)
-    assert plain.model is not None and (plain.model.window, plain.model.distance) == (5, "aligned")
-    text = SMALL + "window 3\ndistance hausdorff\n"
+    assert plain.model is not None
+    assert (plain.model.window, plain.model.distance) == (1, "hausdorff")
+    text = SMALL + "window 3\ndistance aligned\n"
     fe = front_end_text(text)
-    assert fe.model is not None and (fe.model.window, fe.model.distance) == (3, "hausdorff")
+    assert fe.model is not None and (fe.model.window, fe.model.distance) == (3, "aligned")
     assert format_text(text).text == text
     (tmp_path / "w.rules").write_text(text, encoding="utf-8")
     m = rulec.load_monitor(tmp_path / "w.rules")
-    assert (m.core.WINDOW, m.core.DISTANCE) == (3, "hausdorff")
+    assert (m.core.WINDOW, m.core.DISTANCE) == (3, "aligned")
     mon = Monitor(m, {"A": "default"})
-    assert mon.window is not None and mon.window.size == 3 and mon.distance == "hausdorff"
-    assert Monitor(m, window=1, distance="aligned").window is None
+    assert mon.window is not None and mon.window.size == 3 and mon.distance == "aligned"
+    assert Monitor(m, window=1, distance="hausdorff").window is None
 
 
 @pytest.mark.parametrize(

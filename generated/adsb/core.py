@@ -53,8 +53,8 @@ RULE_SOURCES = (
 RULE_TARGETS = (1, 2, 3, 0)
 VISIBILITY = "sensor"
 SUBSTEPS = 20
-WINDOW = 5  # periods verified together (LANGUAGE.md §4.9)
-DISTANCE = "aligned"  # predicted against measured paths: aligned | hausdorff
+WINDOW = 1  # periods verified together (LANGUAGE.md §4.9)
+DISTANCE = "hausdorff"  # predicted against measured paths: aligned | hausdorff
 POSE_COLUMNS = 4  # x, y, heading, altitude
 REL_COLUMNS = 4  # in_regions reads ahead, left, course, up
 

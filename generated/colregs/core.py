@@ -51,8 +51,8 @@ RULE_SOURCES = (
 RULE_TARGETS = (1, 2, 2, 3, 0)
 VISIBILITY = "sensor"
 SUBSTEPS = 20
-WINDOW = 5  # periods verified together (LANGUAGE.md §4.9)
-DISTANCE = "aligned"  # predicted against measured paths: aligned | hausdorff
+WINDOW = 1  # periods verified together (LANGUAGE.md §4.9)
+DISTANCE = "hausdorff"  # predicted against measured paths: aligned | hausdorff
 POSE_COLUMNS = 3  # x, y, heading
 REL_COLUMNS = 3  # in_regions reads ahead, left, course
 

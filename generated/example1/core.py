@@ -50,8 +50,8 @@ RULE_SOURCES = (
 RULE_TARGETS = (1, 2, 0, 1)
 VISIBILITY = "table"
 SUBSTEPS = 20
-WINDOW = 5  # periods verified together (LANGUAGE.md §4.9)
-DISTANCE = "aligned"  # predicted against measured paths: aligned | hausdorff
+WINDOW = 1  # periods verified together (LANGUAGE.md §4.9)
+DISTANCE = "hausdorff"  # predicted against measured paths: aligned | hausdorff
 POSE_COLUMNS = 3  # x, y, heading
 REL_COLUMNS = 2  # in_regions reads ahead, left
 

@@ -809,17 +809,17 @@ def _window(a: Analysis) -> int:
             "syntax",
             f"the window is {decl.value}; it is a whole number of periods, 1 … {ir.MAX_WINDOW}",
             decl.span,
-            f"e.g. `window {ir.DEFAULT_WINDOW}`; `window 1` verifies each period alone",
+            "e.g. `window 5`; `window 1` verifies each period alone",
         )
         return ir.DEFAULT_WINDOW
     return int(value)
 
 
 def _distance(a: Analysis) -> str:
-    """`distance NAME` → NAME, one of ir.DISTANCES (default the first, `aligned`)."""
+    """`distance NAME` → NAME, one of ir.DISTANCES (default ir.DEFAULT_DISTANCE)."""
     decl = a.singles.get("distance")
     if not isinstance(decl, ast.Distance):
-        return ir.DISTANCES[0]
+        return ir.DEFAULT_DISTANCE
     if decl.name.name not in ir.DISTANCES:
         a.error(
             "syntax",
@@ -829,7 +829,7 @@ def _distance(a: Analysis) -> str:
             "`aligned` compares positions at the same sample times, `hausdorff` the sets of "
             "samples (eq. 9 of the paper)",
         )
-        return ir.DISTANCES[0]
+        return ir.DEFAULT_DISTANCE
     return decl.name.name
 
 

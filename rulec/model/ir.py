@@ -18,9 +18,10 @@ from rulec.diagnostics import Span
 from rulec.expr import Expr
 
 DEFAULT_AGENT = "default"
-DEFAULT_WINDOW = 5  # periods verified together when a ruleset declares no `window`
+DEFAULT_WINDOW = 1  # periods verified together when a ruleset declares no `window`
 MAX_WINDOW = 20  # the largest `window` (the hypotheses' memory grows with it)
-DISTANCES = ("aligned", "hausdorff")  # `distance`: the first is the default
+DISTANCES = ("aligned", "hausdorff")  # what `distance` may say
+DEFAULT_DISTANCE = "hausdorff"  # when a ruleset declares no `distance`
 Type = Literal["real", "boolean", "region", "mode"]
 
 
@@ -245,7 +246,7 @@ class Model:
     tests: tuple[Test, ...]
     properties: tuple[Property, ...]
     window: int = DEFAULT_WINDOW  # the periods verified together (LANGUAGE.md §4.9)
-    distance: str = DISTANCES[0]  # how predicted and measured paths are compared
+    distance: str = DEFAULT_DISTANCE  # how predicted and measured paths are compared
 
     @property
     def state_names(self) -> tuple[str, ...]:

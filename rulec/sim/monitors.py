@@ -414,9 +414,11 @@ def monitors_for(
     record_bounds: bool = True,
     timings: dict[str, float] | None = None,
     window: int | None = None,
+    distance: str | None = None,
 ) -> Monitors:
     """The monitors of a world's team, built from its scenario and Model; ``window``: the
-    periods verified together (default the ruleset's)."""
+    periods verified together, ``distance``: ``"aligned"`` or ``"hausdorff"`` (default the
+    ruleset's)."""
     from rulec.sim.knowledge import corner_decidable
 
     core = monitor.core
@@ -431,6 +433,7 @@ def monitors_for(
         position_states=position_states(world.model),
         decidable=corner_decidable(world.model),
         window=window,
+        distance=distance,
         keep_predictions=keep_predictions,
         record_bounds=record_bounds,
         timings=timings,
