@@ -43,6 +43,9 @@ def _alternatives(words: list[str] | tuple[str, ...]) -> str:
 
 _NUMBER = r"[0-9]+(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?"
 _NAME = r"[A-Za-z_][A-Za-z0-9_]*"
+# a reserved word starts where a name could: not inside a name, but right after a number, as the
+# parser's lexer reads `5not` (a number, then `not`)
+_WORD_START = r"(?<![A-Za-z_])"
 # a number and its unit, as the grammar's QUANTITY: the unit ends the word and is not a name being
 # assigned (`{ a = 5 m = 2 }` is `a = 5` and `m = 2`)
 _QUANTITY = rf"({_NUMBER})([ \t]*)({_alternatives(list(UNITS))})(?![A-Za-z0-9_])(?![ \t]*=(?!=))"
@@ -71,12 +74,12 @@ RULES: tuple[Rule, ...] = (
     Rule("number", _NUMBER, Number, "constant.numeric.rulec"),
     Rule(
         "declaration",
-        rf"\b{_alternatives(DECLARATIONS)}\b",
+        rf"{_WORD_START}{_alternatives(DECLARATIONS)}\b",
         Keyword.Declaration,
         "storage.type.declaration.rulec",
     ),
-    Rule("literal", rf"\b{_alternatives(LITERALS)}\b", Keyword.Constant, "constant.language.rulec"),
-    Rule("keyword", rf"\b{_alternatives(WORDS)}\b", Keyword, "keyword.control.rulec"),
+    Rule("literal", rf"{_WORD_START}{_alternatives(LITERALS)}\b", Keyword.Constant, "constant.language.rulec"),
+    Rule("keyword", rf"{_WORD_START}{_alternatives(WORDS)}\b", Keyword, "keyword.control.rulec"),
     Rule(
         "function",
         rf"\b{_alternatives(list(FUNCTIONS))}(?=[ \t]*\()",
