@@ -78,7 +78,12 @@ RULES: tuple[Rule, ...] = (
         Keyword.Declaration,
         "storage.type.declaration.rulec",
     ),
-    Rule("literal", rf"{_WORD_START}{_alternatives(LITERALS)}\b", Keyword.Constant, "constant.language.rulec"),
+    Rule(
+        "literal",
+        rf"{_WORD_START}{_alternatives(LITERALS)}\b",
+        Keyword.Constant,
+        "constant.language.rulec",
+    ),
     Rule("keyword", rf"{_WORD_START}{_alternatives(WORDS)}\b", Keyword, "keyword.control.rulec"),
     Rule(
         "function",
