@@ -91,3 +91,73 @@ def test_refused_claims_are_counted_by_reason() -> None:
     # one valid signer is not enough with f = 1: T's sub-events stay unknown for B
     kn_x, kn = p.rows()[2], p.rows()[3]
     assert not kn.any() and not kn_x.any()
+
+
+def _one_link() -> tuple[list[str], object, object, MatrixLinks]:
+    ids = ["A", "B", "T"]
+    ring, roster = simulation_keys(ids, seed=1)
+    links = MatrixLinks(np.array([[0, 1, 0], [1, 0, 0], [0, 0, 0]], dtype=bool))
+    return ids, ring, roster, links
+
+
+def _bundle(ids: list[str], period: int, claims: tuple, proofs: tuple = ()) -> Delivery:
+    e = Messages.empty(ids, period, 2)
+    sent = Messages(ids, period, np.array([0]), np.array([0]), np.array([False]),
+                    np.array([-1]), e.bundle, e.target, e.x, e.w, e.final, "rulec",
+                    (claims,), (proofs,))  # fmt: skip
+    return Delivery(((sent, np.array([0]), np.array([1])),))
+
+
+def _claim_of(signer: str, x: tuple[bool, ...], period: int = 7, session: str = "") -> Claim:
+    return Claim("rulec", session, period, "T", signer, x, (True, True))
+
+
+def test_a_robot_never_signs_a_period_twice() -> None:
+    ids, ring, roster, links = _one_link()
+    p = ResilientProtocol(2, 1, keys=ring, roster=roster)  # type: ignore[arg-type]
+    x = np.zeros((2, 2), dtype=bool)
+    p.start(7, ids, [0, 1], [2, 2], x, x, ids, links, 3)
+    for again in (7, 6):
+        try:
+            p.start(again, ids, [0, 1], [2, 2], ~x, x, ids, links, 3)
+        except ValueError as e:
+            assert "never starts a period again" in str(e)
+        else:
+            raise AssertionError(f"period {again} started again")
+
+
+def test_a_proof_of_another_run_excludes_nobody() -> None:
+    from rulec.runtime.claims import Evidence
+
+    ids, ring, roster, links = _one_link()
+    p = ResilientProtocol(2, 1, keys=ring, roster=roster, session="run 2")  # type: ignore[arg-type]
+    x = np.zeros((2, 2), dtype=bool)
+    p.start(7, ids, [0, 1], [2, 2], x, x, ["B"], links, 3)
+    old = Evidence(ring.sign(_claim_of("A", (True, False), session="run 1")),  # type: ignore[attr-defined]
+                   ring.sign(_claim_of("A", (False, False), session="run 1")))  # type: ignore[attr-defined]  # fmt: skip
+    p.deliver(_bundle(ids, 7, (), (old,)))
+    assert not p.excluded["B"] and p.counts == {"false proof": 1}
+
+
+def test_a_copy_in_another_robots_name_does_not_keep_the_genuine_one_out() -> None:
+    ids, ring, roster, links = _one_link()
+    p = ResilientProtocol(2, 0, keys=ring, roster=roster)  # type: ignore[arg-type]
+    x = np.zeros((2, 2), dtype=bool)
+    p.start(7, ids, [0, 1], [2, 2], x, x, ["B"], links, 3)
+    p.deliver(_bundle(ids, 7, ()))  # first: an empty bundle in A's name, round 0
+    p.deliver(_bundle(ids, 7, (ring.sign(_claim_of("A", (True, False))),)))  # type: ignore[attr-defined]
+    assert p.rows()[3].all() and p.rows()[2][0].tolist() == [True, False]
+    assert p.counts == {"repeat": 1}
+
+
+def test_a_flood_of_claims_costs_a_bounded_number_of_checks() -> None:
+    ids, ring, roster, links = _one_link()
+    p = ResilientProtocol(2, 1, keys=ring, roster=roster)  # type: ignore[arg-type]
+    x = np.zeros((2, 2), dtype=bool)
+    p.start(7, ids, [0, 1], [2, 2], x, x, ["B"], links, 3)
+    before = roster.checked  # type: ignore[attr-defined]
+    forged = tuple(SignedClaim(_claim_of("A", (True, False)), bytes([i % 256]) * 64)
+                   for i in range(500))  # fmt: skip
+    p.deliver(_bundle(ids, 7, forged))
+    assert roster.checked - before <= 4 * 3  # type: ignore[attr-defined]
+    assert p.counts["too many claims"] == 500 - 12 and p.counts["forged"] == 12

@@ -176,6 +176,12 @@ class ResilientProtocol:
         ``x`` and where they are exact (R, κ); those of the ``robots`` are run here."""
         if not isinstance(team_size, Integral) or team_size < 1:
             raise ValueError(f"team_size is a number of robots >= 1, not {team_size!r}")
+        if self.signed and self.period >= 0 and int(period) <= self.period:
+            # a second claim of a robot for one target and period is a proof that it equivocated
+            raise ValueError(
+                f"period {period} comes after period {self.period}: a robot signs one claim per "
+                "target and period, and never starts a period again"
+            )
         self.ids = tuple(ids)
         n = len(self.ids)
         self._index = {name: i for i, name in enumerate(self.ids)}
@@ -335,14 +341,15 @@ class ResilientProtocol:
                     continue
                 rnd = int(sent.round[b])
                 if (q, k, rnd) in self._seen:
+                    # counted, but applied all the same: a bundle's sender is not authenticated,
+                    # and a copy sent in another's name must not keep the genuine one out
                     self._count("repeat")
-                    continue
                 self._seen.add((q, k, rnd))
                 self._last[(q, k)] = max(self._last.get((q, k), -1), rnd)
                 if sent.done[b]:
                     self._said_done.add((q, k))
                 if self.signed:
-                    claims, proofs = sent.signed(b)
+                    claims, proofs = self._capped(q, *sent.signed(b))
                     if counts[b]:  # estimates without signatures: nothing to believe
                         self._count("unsigned")
                     for proof in proofs:
@@ -433,9 +440,9 @@ class ResilientProtocol:
             return
         held = self._store[row].get(claim.signer)
         if held is c or (held is not None and held == c):
-            return
+            return  # held already
         assert self.roster is not None
-        reason = self.roster.check(c)
+        reason = self.roster.check(c)  # before exclusion: a forgery is counted as one
         if reason is not None:
             self._count(reason)
             return
@@ -447,10 +454,37 @@ class ResilientProtocol:
             self._outbox[q].append(c)
             self._learnt(row)
             return
+        if held.claim == claim:
+            return  # another valid signature of the same claim proves nothing
         self._exclude(q, Evidence(held, c))
+
+    def _capped(
+        self, q: int, claims: tuple[SignedClaim, ...], proofs: tuple[Evidence, ...]
+    ) -> tuple[tuple[SignedClaim, ...], tuple[Evidence, ...]]:
+        """A bundle's claims and proofs for robot q, cut to a bound on what correct robots send
+        it — a correct robot holds one claim per signer of the roster and target, and sends q
+        those about the targets q measures; the bound is four times that, and one proof per
+        signer — so that a flood costs a bounded number of verifications (the rest is counted as
+        ``too many claims`` or ``too many proofs``)."""
+        assert self.roster is not None
+        signers = max(1, len(self.roster.keys))
+        most = 4 * signers * len(self._rows_of[q])
+        mine = [c for c in claims if self._measures(q, c.claim.target)]
+        if len(mine) > most or len(proofs) > signers:
+            self._count("too many claims", max(0, len(mine) - most))
+            self._count("too many proofs", max(0, len(proofs) - signers))
+        return tuple(mine[:most]), proofs[:signers]
+
+    def _measures(self, q: int, target: str) -> bool:
+        j = self._index.get(target)
+        return j is not None and (q, j) in self._row
 
     def _take_proof(self, q: int, proof: Evidence) -> None:
         if proof.signer in self.excluded[self.ids[q]]:
+            return
+        claims = (proof.first.claim, proof.second.claim)
+        if any(c.team != self.team or c.session != self.session for c in claims):
+            self._count("false proof")  # a proof of another run says nothing of this one
             return
         assert self.roster is not None
         if not self.roster.proves(proof):
