@@ -88,7 +88,9 @@ def test_liars_lie_over_zenoh_as_in_process(name: str, claims: str | None) -> No
     assert ra["liars"] == rb["liars"] and rb["lies"] > 0  # the nodes lied
     if claims is None:
         assert here.reputation("A4", "A1")[0] == "cooperative"
-        assert [(x["kind"], x["robot"]) for x in rb["alarms_by"]] == [("equivocation", "A5")]
+        # the liar signs one lie for everyone: no correct robot is shown an equivocation (the
+        # liar's own node sees its lie come back, which is not a correct robot's alarm)
+        assert ra["alarms_by"] == rb["alarms_by"] == []
     else:
         assert here.reputation("A4", "A1")[0] != "misbehaving"
         assert here.reputation("A2", "A1")[0] == "misbehaving"

@@ -460,10 +460,12 @@ def resilience_record(
     frames: Mapping[str, VerdictsFrame], scenario: Scenario, k: int
 ) -> ResilienceRecord:
     """What the consensus did with liars in period k, from the nodes' counts: the liars lying,
-    the copies their nodes rewrote and withheld, the refusals by reason and the alarms. A node
+    the copies their nodes rewrote and withheld, the refusals by reason and the alarms of the
+    nodes that are not lying (as in process). A node
     reports its alarms by kind only, so an alarm's target is left empty, its sub-event -1, and
     nobody's exclusions are known here."""
     r = scenario.resilience
+    liars = () if scenario.liars is None else tuple(x.robot for x in scenario.liars.active(k))
     refused: dict[str, int] = {}
     alarms: list[tuple[str, str, str, int, tuple[str, ...]]] = []
     sent = {"lies": 0, "withheld": 0}
@@ -474,10 +476,10 @@ def resilience_record(
             elif c == "transport: withheld by the rewrite":
                 sent["withheld"] += n
             elif c.startswith("alarm: "):
-                alarms += [(c[len("alarm: ") :], robot, "", -1, ())] * n
+                if robot not in liars:  # a liar's node sees its own lies come back
+                    alarms += [(c[len("alarm: ") :], robot, "", -1, ())] * n
             elif not c.startswith("transport: ") and c not in KEPT:
                 refused[c] = refused.get(c, 0) + n
-    liars = () if scenario.liars is None else tuple(x.robot for x in scenario.liars.active(k))
     return ResilienceRecord(
         k,
         "off" if r is None else r.claims,
