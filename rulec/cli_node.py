@@ -116,8 +116,13 @@ def add_node_parser(sub: Any) -> None:
     )  # fmt: skip
     p.add_argument(
         "--session", default="", metavar="NAME",
-        help="the run's name, signed into every claim: claims of another run are refused "
-        "(default: empty); the same for every node of a run",
+        help="with --keys, required: a name unique to the run, shared by the team, signed "
+        "into every claim (claims of another run with the same session and keys could be "
+        "replayed)",
+    )  # fmt: skip
+    p.add_argument(
+        "--simulated", action="store_true",
+        help="accept the fault and liar plans a simulated world sends; never on a robot",
     )  # fmt: skip
     p.add_argument(
         "--start-timeout", type=_seconds, default=30.0, metavar="SECONDS",
@@ -209,6 +214,7 @@ def cmd_node(args: argparse.Namespace) -> int:
         f=args.f,
         claims=claims,
         session=args.session,
+        simulated=args.simulated,
     )
     try:
         reason = run_node(options)

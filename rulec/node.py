@@ -11,6 +11,11 @@ against the roster of ``--keys``, read at start by :func:`load_keys`). The verdi
 ``rulec/<team>/verdicts/<id>`` (:func:`rulec.runtime.frames.verdicts_frame`) and logged as JSON
 lines.
 
+A frame of a period not after the last one run is dropped (``stale observations``): run again,
+it would make the robot sign a second claim for the period, as an equivocator does. A frame's
+fault and liar plans are followed only by a node of a simulated world (``--simulated``); any
+other node runs the frame without them (``plans ignored``).
+
 Before its first period a node says hello on ``rulec/<team>/hello/<id>`` (with the ids it has
 heard), so that whoever starts a team knows when every robot hears every other. It stops at the
 end-of-run message on ``rulec/<team>/control``, at SIGINT or SIGTERM, or when its source ends,
@@ -80,14 +85,17 @@ class Stopped(Exception):
 
 
 END = "end of the run"
+STALE = "stale observations"  # a frame of a period not after the last one run: dropped
+IGNORED = "plans ignored"  # a frame's fault or liar plan, on a node not run by a simulated world
 CLAIMS = ("signed", "unsigned")
 """The resilient consensus's variants (``--claims``): signed claims, or f + 1 agreeing reports."""
 
 
 def resolve_claims(keys: str | None, f: int, claims: str | None, session: str = "") -> str | None:
     """The consensus options of a node → the variant it runs: ``signed`` (the default with a
-    folder of ``keys``), ``unsigned``, or None (eq. 8, no liars tolerated); NodeError for a
-    combination that cannot run."""
+    folder of ``keys``; it needs a ``session``, the run's name, since a claim signed in a run
+    with the same session and keys verifies again), ``unsigned`` (no session: nothing carries
+    it), or None (eq. 8, no liars tolerated); NodeError for a combination that cannot run."""
     if claims is not None and claims not in CLAIMS:
         raise NodeError(f"--claims is signed or unsigned, not {claims!r}")
     if not isinstance(f, int) or isinstance(f, bool) or f < 0:
@@ -102,8 +110,13 @@ def resolve_claims(keys: str | None, f: int, claims: str | None, session: str = 
         raise NodeError("--claims signed needs --keys DIR: the roster and this robot's key")
     if mode == "unsigned" and keys is not None:
         raise NodeError("--claims unsigned uses no keys: leave out --keys, or sign the claims")
-    if mode is None and session:
-        raise NodeError("--session goes with --keys or --claims: only claims carry it")
+    if mode != "signed" and session:
+        raise NodeError("--session goes with --keys: only signed claims carry it")
+    if mode == "signed" and not session:
+        raise NodeError(
+            "--keys needs --session NAME: a name unique to the run, shared by the team "
+            "(claims of another run with the same session and keys could be replayed)"
+        )
     try:
         size = len(session.encode("utf-8"))
     except UnicodeEncodeError:
@@ -135,7 +148,8 @@ class NodeOptions:
     keys: str | None = None  # a folder of keys (roster.toml, <id>.key): signed claims
     f: int = 0  # liars tolerated besides the target
     claims: str | None = None  # "signed", "unsigned", or None: the plain consensus
-    session: str = ""  # the run's name, signed into every claim
+    session: str = ""  # the run's name, signed into every claim (required with keys)
+    simulated: bool = False  # accept the fault and liar plans of the frames (a simulated world)
 
 
 # --- the monitor of one robot ------------------------------------------------------------------
@@ -406,22 +420,38 @@ def _loop(
         else:
             frames = _zenoh_frames(source, hello, options)
         reason = "source ended"
+        last: int | None = None  # the last period run
+        dropped: dict[str, int] = {}  # frames dropped and plans ignored over the run
         for frame in frames:
             if isinstance(frame, str):
                 reason = frame
                 break
+            k = int(frame.observations.k)
+            if last is not None and k <= last:  # run again, it would sign a second claim of k
+                dropped[STALE] = dropped.get(STALE, 0) + 1
+                log.write(json.dumps({"robot": me, "k": k, "dropped": STALE, "last": last}))
+                log.write("\n")
+                log.flush()
+                continue
+            last = k
             t0 = time.perf_counter()
             before = transport.counts
             robot.register(frame.agents)
-            transport.plan = frame.faults
-            if frame.liars is not None and transport.rewrite is None:
-                transport.rewrite = _lies(frame.liars, robot)
+            plans = frame.faults is not None or frame.liars is not None
+            ignored = plans and not options.simulated
+            if ignored:
+                dropped[IGNORED] = dropped.get(IGNORED, 0) + 1
+            else:
+                transport.plan = frame.faults
+                if frame.liars is not None and transport.rewrite is None:
+                    transport.rewrite = _lies(frame.liars, robot)
             v, rounds, counts, decided = robot.period(
                 frame.observations, frame.neighbours, transport
             )
             after = transport.counts  # this period's, by reason
             counts = {
                 **counts,
+                **({IGNORED: 1} if ignored else {}),
                 **{
                     f"transport: {c}": n - before.get(c, 0)
                     for c, n in after.items()
@@ -437,7 +467,10 @@ def _loop(
             )
             log.write(json.dumps(_record(v, me, rounds, counts, seconds)) + "\n")
             log.flush()
-        log.write(json.dumps({"robot": me, "stopped": reason}) + "\n")
+        end: dict[str, Any] = {"robot": me, "stopped": reason}
+        if dropped:
+            end["counts"] = dict(sorted(dropped.items()))
+        log.write(json.dumps(end) + "\n")
         log.flush()
         return reason
     finally:

@@ -1,6 +1,8 @@
 """``rulec node --keys``: a node that runs the resilient consensus over Zenoh accepts a sub-event
 that f + 1 signers of its roster claim, refuses and counts a forged claim, one of an unknown
-signer and an unsigned one, and will not start with keys that cannot be used.
+signer, an unsigned one and one of another run (session), drops a repeated or older period's
+observations, ignores the fault and liar plans of a frame unless started by a simulated world,
+and will not start with keys that cannot be used or without the run's session.
 
 The node is a process on tcp/127.0.0.1; the test plays its neighbour O1 (and the world), putting
 its observations and O1's bundles on their keys; every process is waited for or killed."""
@@ -25,15 +27,18 @@ from test_zenoh_node import _hello_from  # noqa: E402
 from rulec.cli import main  # noqa: E402
 from rulec.keyfiles import load_keyring, write_team  # noqa: E402
 from rulec.runtime.claims import Claim, SignedClaim  # noqa: E402
+from rulec.runtime.faults import FaultPlan  # noqa: E402
 from rulec.runtime.frames import observations_frame, read_verdicts  # noqa: E402
 from rulec.runtime.protocol import Bundle  # noqa: E402
 from rulec.runtime.zenoh_transport import Endpoints, Inbox, key, open_session  # noqa: E402
+from rulec.sim.liars import Liar, LiarPlan, plan_json  # noqa: E402
 from rulec.sim.networked import free_ports, roster  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "example1_relay.toml"
 RULESET = str(ROOT / "rulesets" / "example1.rules")
 TEAM = ("H", "K", "O1", "O2", "O3")
+SESSION = "run-2"
 
 
 def _world() -> tuple[Any, dict[str, Any], int, int]:
@@ -67,10 +72,12 @@ def _world() -> tuple[Any, dict[str, Any], int, int]:
     return obs, agents, int(kn.x.shape[1]), int(unknown[0])
 
 
-def _claim(signer: str, period: int, kappa: int, sub: int, value: bool = True) -> Claim:
+def _claim(
+    signer: str, period: int, kappa: int, sub: int, value: bool = True, session: str = SESSION
+) -> Claim:
     known = tuple(i == sub for i in range(kappa))
     x = tuple(value and k for k in known)
-    return Claim("t", "", period, "H", signer, x, known)
+    return Claim("t", session, period, "H", signer, x, known)
 
 
 def _bundle(period: int, kappa: int, claims: tuple[SignedClaim, ...]) -> bytes:
@@ -87,12 +94,13 @@ def test_a_node_with_keys_accepts_signed_claims_and_counts_the_refused(tmp_path:
 
     def periods(k: int) -> tuple[SignedClaim, ...]:
         o1, k_claim = ring.sign(_claim("O1", k, kappa, sub)), _claim("K", k, kappa, sub)
-        if k == 0:  # two valid signers (f + 1 with f = 1), and three claims to refuse
+        if k == 0:  # two valid signers (f + 1 with f = 1), and four claims to refuse
             z = _claim("Z", k, kappa, sub)
             unknown = SignedClaim(z, stranger.sign(z.message()))
             unsigned = SignedClaim(_claim("O3", k, kappa, sub))
             forged = SignedClaim(k_claim, ring.sign(_claim("O1", k, kappa, sub, False)).signature)
-            return (unsigned, o1, forged, unknown, ring.sign(k_claim))
+            earlier = ring.sign(_claim("O1", k, kappa, sub, False, "run-1"))  # another run's
+            return (unsigned, o1, forged, unknown, earlier, ring.sign(k_claim))
         if k == 1:  # one valid signer: not enough, whatever a claim forged in K's name says
             return (o1, SignedClaim(k_claim, o1.signature))
         if k == 2:  # K signs two different claims: proof that it lies; it is excluded
@@ -104,9 +112,13 @@ def test_a_node_with_keys_accepts_signed_claims_and_counts_the_refused(tmp_path:
     command = [
         sys.executable, "-m", "rulec", "node", RULESET, "--id", "O2", "--team", "t",
         "--listen", f"tcp/127.0.0.1:{ports[1]}", "--connect", f"tcp/127.0.0.1:{ports[0]}",
-        "--keys", str(tmp_path / "keys"), "--f", "1", "--max-rounds", "1",
+        "--keys", str(tmp_path / "keys"), "--session", SESSION, "--f", "1", "--max-rounds", "1",
         "--round-timeout", "20", "--log", str(tmp_path / "O2.jsonl"),
     ]  # fmt: skip
+    # period 3's frame carries plans that would make O2 a silent liar and lose every copy it
+    # receives: a node not started by a simulated world ignores them
+    lies = plan_json(LiarPlan((Liar("O2", "drop"),)))
+    loss = FaultPlan(loss=1.0)
     with open_session(Endpoints((f"tcp/127.0.0.1:{ports[0]}",))) as s:
         proc = subprocess.Popen(
             command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
@@ -115,7 +127,11 @@ def test_a_node_with_keys_accepts_signed_claims_and_counts_the_refused(tmp_path:
         try:
             _hello_from(s, "O2")
             for k in range(4):
-                frame = observations_frame("O2", replace(obs, k=k), ["O1"], agents)
+                plans = (loss, lies) if k == 3 else (None, None)
+                frame = observations_frame("O2", replace(obs, k=k), ["O1"], agents, *plans)
+                if k in (1, 3):  # again period 0's frame, and then the older period 1's
+                    again = observations_frame("O2", replace(obs, k=k - 1 - k // 2), ["O1"])
+                    s.put(key("t", "observations", "O2"), again)
                 s.put(key("t", "observations", "O2"), frame)
                 s.put(
                     key("t", "consensus", k, "O1", "O2"),
@@ -133,20 +149,32 @@ def test_a_node_with_keys_accepts_signed_claims_and_counts_the_refused(tmp_path:
     assert proc.returncode == 0, err
     lines = [json.loads(x) for x in (tmp_path / "O2.jsonl").read_text().splitlines()]
     *records, last = lines
-    assert last == {"robot": "O2", "stopped": "end of the run"}
+    stale = {"robot": "O2", "dropped": "stale observations"}
+    assert last == {
+        "robot": "O2",
+        "stopped": "end of the run",
+        "counts": {"plans ignored": 1, "stale observations": 2},
+    }
+    assert records[1] == {**stale, "k": 0, "last": 0}
+    assert records[4] == {**stale, "k": 1, "last": 2}
+    records = [r for r in records if "dropped" not in r]
     assert [r["k"] for r in records] == [0, 1, 2, 3]
     rounds = [r["rounds"]["H"] for r in records]
     counts = [r["counts"] for r in records]
     # period 0: O1 and K sign S1FL = 1 → accepted in round 0 (H's row changed: rounds 1)
     assert rounds[0] == 1
-    refused = {r: counts[0].get(r, 0) for r in ("forged", "unknown signer", "unsigned")}
-    assert refused == {"forged": 1, "unknown signer": 1, "unsigned": 1}
+    refused = {r: counts[0].get(r, 0) for r in ("forged", "unknown signer", "unsigned", "replayed")}
+    assert refused == {"forged": 1, "unknown signer": 1, "unsigned": 1, "replayed": 1}
     # period 1: only O1 is a valid signer; the claim forged in K's name does not count
     assert rounds[1] == 0 and counts[1].get("forged") == 1
     assert "unsigned" not in counts[1] and "unknown signer" not in counts[1]
     # periods 2 and 3: K equivocated; excluded, its claims count no more
     assert rounds[2] == 0 and counts[2].get("alarm: equivocation") == 1
     assert rounds[3] == 0 and counts[3].get("excluded signer") == 1
+    # period 3: the plans were ignored; O2 told no lie, and received O1's bundle
+    assert counts[3].get("plans ignored") == 1
+    assert all("plans ignored" not in c for c in counts[:3])
+    assert not any(c.startswith("transport: withheld") for c in counts[3])
 
 
 @pytest.mark.parametrize(
@@ -156,8 +184,11 @@ def test_a_node_with_keys_accepts_signed_claims_and_counts_the_refused(tmp_path:
         (["--f", "-1"], "expected a whole number of liars"),
         (["--claims", "signed"], "--claims signed needs --keys DIR"),
         (["--claims", "unsigned", "--keys", "."], "--claims unsigned uses no keys"),
-        (["--session", "s1"], "--session goes with --keys or --claims"),
-        (["--claims", "unsigned", "--session", "x" * 256], "at most 255 bytes"),
+        (["--session", "s1"], "--session goes with --keys: only signed claims carry it"),
+        (["--claims", "unsigned", "--session", "s1"], "--session goes with --keys"),
+        (["--keys", "."], "--keys needs --session NAME: a name unique to the run"),
+        (["--keys", ".", "--session", ""], "claims of another run with the same session"),
+        (["--keys", ".", "--session", "x" * 256], "at most 255 bytes"),
         (["--keys", "nowhere"], "--keys nowhere: no such folder"),
         (["--claims", "maybe"], "invalid choice"),
     ],
@@ -186,12 +217,13 @@ def test_a_node_will_not_start_with_keys_it_cannot_use(
         (["--id", "C", "--team", "t"], "C.key:1:1: error[key]: robot `C` is not in the roster"),
     ]
     for args, says in cases:
-        assert main(["node", RULESET, *args, "--keys", str(keys)]) == 1
+        assert main(["node", RULESET, *args, "--keys", str(keys), "--session", "s"]) == 1
         err = capsys.readouterr().err
         assert says in err and "Traceback" not in err, err
+    good = ["node", RULESET, "--id", "A", "--team", "t", "--session", "s"]
     (keys / "A.key").chmod(0o644)
-    assert main(["node", RULESET, "--id", "A", "--team", "t", "--keys", str(keys)]) == 1
+    assert main([*good, "--keys", str(keys)]) == 1
     assert "can be read by others" in capsys.readouterr().err
     (keys / "A.key").unlink()
-    assert main(["node", RULESET, "--id", "A", "--team", "t", "--keys", str(keys)]) == 1
+    assert main([*good, "--keys", str(keys)]) == 1
     assert "no private key for robot `A`" in capsys.readouterr().err

@@ -94,3 +94,35 @@ def test_liars_lie_over_zenoh_as_in_process(name: str, claims: str | None) -> No
     else:
         assert here.reputation("A4", "A1")[0] != "misbehaving"
         assert here.reputation("A2", "A1")[0] == "misbehaving"
+
+
+def test_a_keys_folder_of_another_team_runs_as_its_roster_team(tmp_path: Path) -> None:
+    """A scenario's `[resilience] keys` of team `survey`: in process the claims are that team's;
+    over Zenoh the world and its nodes run as `survey` too (a node refuses a roster of another
+    team than its own), every node with the same fresh session, and the verdicts are equal."""
+    from rulec.keyfiles import write_team
+    from rulec.sim.liar_table import Resilience
+    from rulec.sim.networked import consensus_options, network_team
+
+    scenario, model = load_scenario(ROOT / "scenarios" / "planet_liar_frames.toml")
+    write_team(tmp_path / "keys", "survey", list(scenario.names))
+    r = scenario.resilience
+    assert r is not None and r.claims == "signed"
+    scenario = replace(
+        scenario, duration=4.0, resilience=Resilience(r.f, "signed", tmp_path / "keys")
+    )
+    assert network_team(scenario, "sim") == "survey"
+    assert network_team(replace(scenario, resilience=r), "sim") == "sim"  # keys of the run's own
+    one, two = (consensus_options(scenario, "survey", tmp_path) for _ in range(2))
+    sessions = [o[o.index("--session") + 1] for o in (one, two)]
+    assert all(sessions) and sessions[0] != sessions[1]  # fresh for each run
+    here = simulate(scenario, model)
+    there = simulate_networked(
+        scenario, model, net=NetworkOptions(start=60.0, logs=tmp_path / "nodes")
+    )
+    a, b = here.verdicts_json(), there.verdicts_json()
+    a.pop("resilience"), b.pop("resilience")
+    assert a == b
+    assert here.consensus == there.consensus
+    logs = sorted((tmp_path / "nodes").glob("*.jsonl"))
+    assert len(logs) == len(scenario.names)

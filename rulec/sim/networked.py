@@ -26,6 +26,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import uuid
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -190,20 +191,24 @@ def node_command(
     log: Path,
     consensus: Sequence[str] = (),
 ) -> list[str]:
-    """The command line of one robot's node (``consensus``: its options of the resilient
-    consensus, ``--f``, ``--claims``, ``--keys``)."""
+    """The command line of one robot's node, which follows the fault and liar plans the world
+    sends (``--simulated``); ``consensus``: its options of the resilient consensus, ``--f``,
+    ``--claims``, ``--keys``, ``--session``."""
     return [
         sys.executable, "-m", "rulec", "node", str(ruleset), "--id", robot, "--team", team,
         "--listen", listen, "--connect", world, "--round-timeout", f"{opts.round}",
-        "--log", str(log), *consensus,
+        "--log", str(log), "--simulated", *consensus,
     ]  # fmt: skip
 
 
-def consensus_options(scenario: Scenario, team: str, folder: Path) -> list[str]:
+def consensus_options(
+    scenario: Scenario, team: str, folder: Path, session: str | None = None
+) -> list[str]:
     """A scenario's `[resilience]` → the nodes' options: none for plain eq. (8); ``--f`` and
-    ``--claims``, and with signed claims ``--keys``: the scenario's folder of keys, or a team's
-    keys written into ``folder`` (fresh ones: signatures differ from the in-process run's, what
-    is accepted does not)."""
+    ``--claims``, and with signed claims ``--keys`` (the scenario's folder of keys, or a team's
+    keys written into ``folder``: fresh ones, whose signatures differ from the in-process run's,
+    what is accepted does not) and ``--session``: ``session``, or a fresh name for the run (so
+    that no claim of an earlier run with the same keys verifies in this one)."""
     r = scenario.resilience
     if r is None or r.claims == "off":
         return []
@@ -215,8 +220,25 @@ def consensus_options(scenario: Scenario, team: str, folder: Path) -> list[str]:
 
             keys = folder
             write_team(keys, team, scenario.names)
-        out += ["--keys", str(keys)]
+        out += ["--keys", str(keys), "--session", session or uuid.uuid4().hex]
     return out
+
+
+def network_team(scenario: Scenario, team: str) -> str:
+    """The team a networked run of ``scenario`` runs as: with signed claims and a folder of
+    keys, the team of its roster (as in process, where the claims are that team's); ``team``
+    otherwise. NetworkRunError for a roster whose team cannot name a Zenoh key."""
+    r = scenario.resilience
+    if r is None or r.claims != "signed" or r.keys is None:
+        return team
+    from rulec.keyfiles import ROSTER, load_roster
+
+    name = load_roster(r.keys / ROSTER).team
+    try:
+        check_chunk(name, "the roster's team")
+    except ValueError as e:
+        raise NetworkRunError(f"{scenario.file}: {r.keys / ROSTER}: {e}") from None
+    return name
 
 
 def simulate_networked(
@@ -231,6 +253,7 @@ def simulate_networked(
     from rulec.api import load_monitor
 
     opts, net = options or Options(), net or NetworkOptions()
+    net = replace(net, team=network_team(scenario, net.team))
     names = scenario.names
     plan = scenario.faults  # applied by each node's transport to the copies it receives
     lies = None if scenario.liars is None else plan_json(scenario.liars)  # each liar's node lies
