@@ -405,12 +405,19 @@ def _parse_key(path: Path, data: bytes) -> Ed25519PrivateKey | Diagnostic:
 
 def _kind(key: object) -> str:
     """What to call a private key that is not an Ed25519 one."""
-    from cryptography.hazmat.primitives.asymmetric import dsa, ec, ed448, rsa, x448, x25519
+    import warnings
 
+    from cryptography.hazmat.primitives.asymmetric import ec, ed448, rsa, x448, x25519
+
+    with warnings.catch_warnings():  # DSA is deprecated in cryptography ≥ 51: naming it warns
+        warnings.simplefilter("ignore")
+        from cryptography.hazmat.primitives.asymmetric import dsa
+
+        dsa_key: type = dsa.DSAPrivateKey
     kinds: list[tuple[type, str]] = [
         (rsa.RSAPrivateKey, "an RSA key"),
         (ec.EllipticCurvePrivateKey, "an elliptic-curve (ECDSA) key"),
-        (dsa.DSAPrivateKey, "a DSA key"),
+        (dsa_key, "a DSA key"),
         (ed448.Ed448PrivateKey, "an Ed448 key"),
         (x25519.X25519PrivateKey, "an X25519 key (for key exchange, not for signing)"),
         (x448.X448PrivateKey, "an X448 key (for key exchange, not for signing)"),
