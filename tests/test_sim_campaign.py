@@ -261,3 +261,38 @@ def test_hausdorff_equals_the_runtime_one() -> None:
     b = a + rng.normal(0, 1, a.shape)
     assert np.array_equal(_hausdorff(a, b), ver.hausdorff(a, b))
     assert _hausdorff(a[:0], b[:0]).shape == (0,)
+
+
+def test_an_edited_ruleset_is_compiled_again(tmp_path: Path) -> None:
+    """One process, two campaigns, the file edited between them: the second campaign runs the
+    edited ruleset (the compiled model, monitor and profile are keyed by the text's digest)."""
+    from rulec.sim.generate import Layout
+
+    source = (ROOT / "tests" / "data" / "campaign" / "aisle.rules").read_text("utf-8")
+    path = tmp_path / "aisle.rules"
+    path.write_text(source, "utf-8")
+    layout = Layout(agents=(2, 2))
+    before = run_campaign(path, 2, seed=1, jobs=1, layout=layout)
+    assert before.accuracy == 0.5
+    path.write_text(source.replace("accuracy 0.5", "accuracy 0.8"), "utf-8")
+    after = run_campaign(path, 2, seed=1, jobs=1, layout=layout)
+    assert after.accuracy == 0.8
+
+
+def test_a_stale_copy_of_the_ruleset_is_rewritten(tmp_path: Path) -> None:
+    """A worker that cannot read the plan's path uses the copy in the temporary directory only
+    if it holds the plan's text; any other content there is replaced."""
+    from rulec.sim import campaign as cp
+
+    text = (ROOT / "tests" / "data" / "campaign" / "aisle.rules").read_text("utf-8")
+    text += f"\n# {tmp_path.name}\n"  # a digest of this test's own
+    plan = cp.Plan(tmp_path / "gone" / "aisle.rules", 1, source=text)
+    digest = hashlib.sha256(text.encode("utf-8")).hexdigest()
+    folder = Path(cp.tempfile.gettempdir()) / f"rulec-campaign-{digest[:16]}"
+    folder.mkdir(exist_ok=True)
+    (folder / "aisle.rules").write_text("agent Evil {}\n", "utf-8")
+    try:
+        assert cp.ruleset_here(plan).read_text("utf-8") == text
+    finally:
+        (folder / "aisle.rules").unlink()
+        folder.rmdir()

@@ -46,7 +46,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -71,6 +71,7 @@ ONE_MODE = ("none", "delay", "bias")  # the behaviours of a ruleset of one mode
 NOISE_LEVELS = (0.0, 0.25, 0.5, 0.75, 1.0)  # × the largest noise σ (default accuracy / 10)
 FAST = Options(keep_predictions=False, record_bounds=False, log=False)
 BLOCK = 4  # runs per task sent to a worker
+SUBSTEPS = 20  # integration steps a period of every run
 Rng = np.random.Generator
 
 
@@ -211,24 +212,29 @@ def scenario_for(
     noise_max: float | None = None,
     loss: float = 0.0,
     layout: Layout = DEFAULT_LAYOUT,
+    digest: str = "",
 ) -> Scenario:
     """Run ``index`` of the campaign ``seed`` → its random Scenario (team, geometry, noise σ
     from 0 to ``noise_max``, default accuracy / 10, seed of the noise, one culprit of a random
     behaviour or none; with ``loss`` > 0, a fault plan losing that share of the consensus's
     bundles, seeded by the noise seed). The team is the ruleset's preset (:data:`GENERATORS`)
-    with the default ``layout``, else drafted from the ruleset (:mod:`rulec.sim.generate`)."""
+    with the default ``layout``, else drafted from the ruleset (:mod:`rulec.sim.generate`);
+    ``digest``: the sha256 of the ruleset's text (:func:`digest_of`; empty: hash the file)."""
     rng = np.random.default_rng([seed, index])
-    team = draft_for(model, ruleset, rng, layout)
+    team = draft_for(model, ruleset, rng, layout, digest)
     file = f"<campaign {model.name} seed {seed} run {index}>"
     return scenario_of(model, ruleset, team, rng, file, noise_max, loss)
 
 
-def draft_for(model: Model, ruleset: Path, rng: Rng, layout: Layout = DEFAULT_LAYOUT) -> Draft:
+def draft_for(
+    model: Model, ruleset: Path, rng: Rng, layout: Layout = DEFAULT_LAYOUT, digest: str = ""
+) -> Draft:
     """The team of one run: the ruleset's preset with the default layout, else the generic
-    draft of its profile; DraftError if its robots cannot be placed."""
+    draft of its profile (``digest``: as for :func:`profile_of`); DraftError if its robots
+    cannot be placed."""
     if layout.default and model.name in GENERATORS:
         return GENERATORS[model.name](model, rng)
-    return draft(profile_of(ruleset), rng, layout)
+    return draft(profile_of(ruleset, digest), rng, layout)
 
 
 def scenario_of(
@@ -262,7 +268,7 @@ def scenario_of(
         ruleset=ruleset,
         duration=team.duration,
         seed=run_seed,
-        substeps=20,
+        substeps=SUBSTEPS,
         noise=noise,
         comm_range=team.comm_range,
         links=None,
@@ -539,9 +545,16 @@ _WORKER: dict[str, Any] = {}
 _LOADING = threading.Lock()  # workers may be threads of one process (dask)
 
 
-def _load(ruleset: Path) -> tuple[Model, Any]:
-    """The ruleset's model and monitor, loaded once per process."""
-    key = str(ruleset)
+def digest_of(ruleset: Path) -> str:
+    """A ruleset file → the sha256 (hex) of its bytes: with its path, the key of what a process
+    compiled from it, so that an edited file is compiled again."""
+    return hashlib.sha256(ruleset.read_bytes()).hexdigest()
+
+
+def _load(ruleset: Path, digest: str = "") -> tuple[Model, Any]:
+    """The ruleset's model and monitor, loaded once per process and version of its text:
+    ``digest`` is the sha256 of the text (:func:`digest_of`; read from the file if empty)."""
+    key = f"load {ruleset} {digest or digest_of(ruleset)}"
     with _LOADING:
         if key not in _WORKER:
             from rulec.api import load_monitor
@@ -558,7 +571,7 @@ def ruleset_here(plan: Plan) -> Path:
     directory named by its digest (a worker on another machine)."""
     if not plan.source:
         return plan.ruleset
-    digest = hashlib.sha256(plan.source.encode("utf-8")).hexdigest()
+    digest = plan.digest or hashlib.sha256(plan.source.encode("utf-8")).hexdigest()
     key = f"here {plan.ruleset} {digest}"
     with _LOADING:
         if key not in _WORKER:
@@ -577,18 +590,24 @@ def _materialise(path: Path, text: str, digest: str) -> Path:
     folder = Path(tempfile.gettempdir()) / f"rulec-campaign-{digest[:16]}"
     folder.mkdir(exist_ok=True)
     copy = folder / path.name
-    if not copy.exists():
+    try:  # a copy left by an earlier run (or by anyone) is used only if it holds the text
+        same = hashlib.sha256(copy.read_bytes()).hexdigest() == digest
+    except OSError:
+        same = False
+    if not same:
         part = folder / f".{path.name}.{os.getpid()}.{threading.get_ident()}"
         part.write_text(text, encoding="utf-8")
         part.replace(copy)  # atomic: another worker may be writing the same
     return copy
 
 
-def profile_of(ruleset: Path) -> Profile:
-    """The ruleset's generator profile, probed once per process."""
-    key = f"profile {ruleset}"
+def profile_of(ruleset: Path, digest: str = "") -> Profile:
+    """The ruleset's generator profile, probed once per process and version of its text
+    (``digest``: as for :func:`_load`)."""
+    digest = digest or digest_of(ruleset)
+    key = f"profile {ruleset} {digest}"
     if key not in _WORKER:
-        model, monitor = _load(ruleset)
+        model, monitor = _load(ruleset, digest)
         _WORKER[key] = Profile.of(model, monitor.core)
     profile: Profile = _WORKER[key]
     return profile
@@ -596,9 +615,9 @@ def profile_of(ruleset: Path) -> Profile:
 
 @dataclass(frozen=True)
 class Plan:
-    """What every run of a campaign shares: the ruleset (its path, and its text for workers on
-    other machines), the seed, the largest noise σ, the consensus's loss and the teams'
-    layout."""
+    """What every run of a campaign shares: the ruleset (its path, the sha256 of its text, and
+    the text for workers on other machines), the seed, the largest noise σ, the consensus's
+    loss and the teams' layout."""
 
     ruleset: Path
     seed: int
@@ -606,15 +625,16 @@ class Plan:
     loss: float = 0.0
     layout: Layout = DEFAULT_LAYOUT
     source: str = ""  # the ruleset's text; empty: read it from ``ruleset``
+    digest: str = ""  # the sha256 of the text (digest_of); empty: hash the file when loaded
 
 
 def run_one(plan: Plan, index: int) -> RunSummary:
     """Run ``index`` of a campaign → its summary (in any process, on any machine)."""
     ruleset = ruleset_here(plan)
-    model, monitor = _load(ruleset)
+    model, monitor = _load(ruleset, plan.digest)
     t0 = time.perf_counter()
     scenario = scenario_for(
-        model, ruleset, plan.seed, index, plan.noise_max, plan.loss, plan.layout
+        model, ruleset, plan.seed, index, plan.noise_max, plan.loss, plan.layout, plan.digest
     )
     faults: list[FaultRecord] = []
     world, snaps, steps = simulate_loaded(scenario, model, monitor, faults=faults)
@@ -894,16 +914,18 @@ def run_campaign(
     Dask scheduler whose workers run the campaign instead (:mod:`rulec.sim.cluster`; ``jobs``
     is then ignored); ``progress``: a progress bar on stderr."""
     path = Path(ruleset).resolve()
-    plan = Plan(path, seed, noise_max, loss, layout)
-    model, _ = _load(plan.ruleset)
+    text = path.read_bytes()
+    digest = hashlib.sha256(text).hexdigest()
+    plan = Plan(path, seed, noise_max, loss, layout, digest=digest)
+    model, _ = _load(plan.ruleset, digest)
     if not (layout.default and model.name in GENERATORS):
-        profile_of(plan.ruleset)  # DraftError now, if the robots cannot be placed
+        profile_of(plan.ruleset, digest)  # DraftError now, if the robots cannot be placed
     bar = Progress(runs, label=f"{model.name} ") if progress else None
     t0 = time.perf_counter()
     if scheduler is not None:
         from rulec.sim.cluster import run_on_cluster
 
-        plan = Plan(path, seed, noise_max, loss, layout, path.read_text(encoding="utf-8"))
+        plan = replace(plan, source=text.decode("utf-8"))
         jobs, done = run_on_cluster(scheduler, plan, _blocks(runs), bar)
     else:
         jobs = max(1, jobs or os.cpu_count() or 1)
