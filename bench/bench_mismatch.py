@@ -19,7 +19,9 @@ then where false alarms start and where the advice puts it. The noise σ is fixe
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import sys
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -52,8 +54,8 @@ def parse(text: str) -> tuple[str, list[float]]:
         values = [float(x) for x in levels.split(",") if x.strip()]
     except ValueError:
         raise argparse.ArgumentTypeError(f"levels must be numbers, not {levels!r}") from None
-    if not values or any(not v >= 0 for v in values):
-        raise argparse.ArgumentTypeError(f"levels must be numbers >= 0, not {levels!r}")
+    if not values or any(not (math.isfinite(v) and v >= 0) for v in values):
+        raise argparse.ArgumentTypeError(f"levels must be finite numbers >= 0, not {levels!r}")
     return kind, values
 
 
@@ -73,12 +75,18 @@ def main() -> None:
     args = ap.parse_args()
     if args.runs < 1:
         ap.error("--runs must be at least 1")
-    if args.noise is not None and not args.noise >= 0:
-        ap.error("--noise must be >= 0")
+    if args.noise is not None and not (math.isfinite(args.noise) and args.noise >= 0):
+        ap.error("--noise must be a finite number >= 0")
     noise = args.noise if args.noise is not None else accuracy_of(load(args.ruleset)) / 20
     for kind, levels in args.mismatch or [parse(d) for d in DEFAULT]:
         t0 = time.perf_counter()
-        result = run_mismatch(args.ruleset, kind, levels, args.runs, args.seed, args.jobs, noise)
+        try:
+            result = run_mismatch(
+                args.ruleset, kind, levels, args.runs, args.seed, args.jobs, noise
+            )
+        except ValueError as e:
+            print(f"bench_mismatch: {e}", file=sys.stderr)
+            sys.exit(2)
         print(result.table())
         print(f"({time.perf_counter() - t0:.0f} s)\n", flush=True)
 

@@ -6,6 +6,10 @@ bad values are refused at their key, and the monitors judge a mismatched world w
 from __future__ import annotations
 
 import math
+import os
+import re
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -474,3 +478,40 @@ def test_a_mismatch_campaign_finds_where_false_alarms_start() -> None:
     assert plan_for("heading_noise", 2.0, 1).heading_noise == pytest.approx(math.radians(2.0))
     with pytest.raises(ValueError, match="unknown mismatch"):
         plan_for("gust", 1.0, 0)
+
+
+@pytest.mark.parametrize(
+    ("kind", "level", "message"),
+    [
+        ("lag", 0.02, "a shorter lag is too stiff for the RK4"),
+        ("dropout", 1.5, "`dropout` must be a probability from 0 to 1, not 1.5"),
+        ("heading_noise", 200.0, "from 0 to 180, not 200"),
+        ("wind", math.inf, "a mismatch level must be a finite number"),
+        ("speed_noise", 2e6, "`speed_noise` must be a std-dev from 0 to 1e+06"),
+    ],
+)
+def test_a_mismatch_level_keeps_the_world_table_s_limits(
+    kind: str, level: float, message: str
+) -> None:
+    """A mismatch plan is refused where the same value in a `[world]` table is: planet's step
+    is 2 s / 20 = 0.1 s, so a lag of 0.02 s is too stiff; the lag of one step is not."""
+    with pytest.raises(ValueError, match=re.escape(message)):
+        run_mismatch(ROOT / "rulesets" / "planet.rules", kind, [0.0, level], 1, 0, 1, 0.0)
+    assert plan_for("lag", 0.1, 0, 0.1).lag == 0.1
+    with pytest.raises(ValueError, match="too stiff"):
+        plan_for("lag", 0.05, 0, 0.1)
+
+
+def test_the_bench_refuses_a_bad_level_with_a_message() -> None:
+    """bench_mismatch.py: a message and exit status 2, never a traceback."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    for args in (["--mismatch", "lag=0,0.02,0.1"], ["--mismatch", "wind=inf"], ["--noise", "inf"]):
+        done = subprocess.run(
+            [sys.executable, str(ROOT / "bench" / "bench_mismatch.py"), *args, "--runs", "2"],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=120,
+        )
+        assert done.returncode == 2, (args, done.stderr)
+        assert "Traceback" not in done.stderr and "must be" in done.stderr, (args, done.stderr)

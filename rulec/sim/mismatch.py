@@ -35,16 +35,18 @@ import numpy as np
 
 from rulec.model import Model
 from rulec.sim.campaign import (
+    SUBSTEPS,
     RunSummary,
     _load,
     accuracy_of,
+    digest_of,
     period_of,
     scenario_for,
     simulate_loaded,
     summarise_run,
 )
 from rulec.sim.result import FaultRecord
-from rulec.sim.world_table import WorldPlan
+from rulec.sim.world_table import WorldPlan, world_limit
 
 MISMATCH_KINDS = ("lag", "speed_noise", "heading_noise", "wind", "shear", "dropout")
 """The kinds of mismatch a campaign grows, and the unit of their level: lag τ (s), speed noise σ
@@ -61,12 +63,18 @@ UNITS = {
 }
 
 
-def plan_for(kind: str, level: float, seed: int) -> WorldPlan:
-    """A kind of mismatch and its level → the WorldPlan of a run whose seed is ``seed``."""
+def plan_for(kind: str, level: float, seed: int, step: float | None = None) -> WorldPlan:
+    """A kind of mismatch, its level, the seed of a run and its integration step (period /
+    substeps; None: unknown) → the run's WorldPlan; ValueError if the level is outside the
+    limits of a `[world]` table (:func:`rulec.sim.world_table.world_limit`: a lag shorter
+    than the step, a dropout above 1, a heading noise above 180°, ...)."""
     if kind not in MISMATCH_KINDS:
         raise ValueError(f"unknown mismatch `{kind}`; known: {', '.join(MISMATCH_KINDS)}")
     if not (math.isfinite(level) and level >= 0):
         raise ValueError(f"a mismatch level must be a finite number >= 0, not {level:g}")
+    key = "heading_noise_deg" if kind == "heading_noise" else kind
+    if (why := world_limit(key, level, step)) is not None:
+        raise ValueError(f"mismatch {kind}={level:g}: {why}")
     by_kind: dict[str, dict[str, Any]] = {
         "lag": {"lag": level},
         "speed_noise": {"speed_noise": level},
@@ -76,6 +84,11 @@ def plan_for(kind: str, level: float, seed: int) -> WorldPlan:
         "dropout": {"dropout": level},
     }
     return WorldPlan(seed, **by_kind[kind])
+
+
+def step_of(model: Model) -> float:
+    """The integration step (s) of a campaign's runs of the ruleset: its period / substeps."""
+    return period_of(model) / SUBSTEPS
 
 
 def predicted_error(kind: str, level: float, period: float, speed: float) -> float | None:
@@ -121,16 +134,17 @@ class Job:
     kind: str
     noise: float | None  # the measurement noise σ of every run (None: the campaign's draw)
     budget: float | None  # of the model error, when the noise is given
+    digest: str = ""  # the sha256 of the ruleset's text (campaign.digest_of); empty: hash the file
 
 
 def run_one(job: Job, level: float, index: int) -> MismatchRun:
     """Run ``index`` of the campaign at one level of the mismatch → its MismatchRun."""
-    model, monitor = _load(job.ruleset)
-    scenario = scenario_for(model, job.ruleset, job.seed, index)
+    model, monitor = _load(job.ruleset, job.digest)
+    scenario = scenario_for(model, job.ruleset, job.seed, index, digest=job.digest)
     scenario = replace(
         scenario,
         noise=scenario.noise if job.noise is None else job.noise,
-        world=plan_for(job.kind, level, scenario.seed),
+        world=plan_for(job.kind, level, scenario.seed, period_of(model) / scenario.substeps),
         description=f"{scenario.description}; {job.kind} {level:g}",
     )
     faults: list[FaultRecord] = []
@@ -310,13 +324,14 @@ def run_mismatch(
     same for any ``jobs``, default os.cpu_count(); 1 runs in this process). ``noise``: the
     measurement noise σ of every run (None: the campaign's random levels)."""
     path = Path(ruleset).resolve()
+    digest = digest_of(path)
+    model, _ = _load(path, digest)
     for level in levels:
-        plan_for(kind, level, 0)  # raises on an unknown kind or a bad level
+        plan_for(kind, level, 0, step_of(model))  # raises on an unknown kind or a bad level
     if noise is not None and not (math.isfinite(noise) and noise >= 0):
         raise ValueError(f"the noise σ must be a finite number >= 0, not {noise:g}")
-    model, _ = _load(path)
     acc = accuracy_of(model)
-    job = Job(path, seed, kind, noise, None if noise is None else budget(acc, noise))
+    job = Job(path, seed, kind, noise, None if noise is None else budget(acc, noise), digest)
     tasks = [(float(level), i) for level in levels for i in range(runs)]
     jobs = max(1, jobs or os.cpu_count() or 1)
     if jobs == 1 or len(tasks) <= 1:

@@ -130,14 +130,8 @@ def read_world(
                 hint=did_you_mean(key, WORLD_KEYS) or _takes(WORLD_KEYS),
             )
     lag = _amount(r, raw, "lag", "seconds", MAX_DRIFT)
-    if lag > 0 and step is not None and lag < step:
-        r.error(
-            f"`lag` must be 0 or at least the integration step ({step:g} s = period / "
-            f"substeps), not {lag:g}: a shorter lag is too stiff for the RK4",
-            "world",
-            "lag",
-            hint="raise `substeps`, or leave the lag out",
-        )
+    if (why := world_limit("lag", lag, step)) is not None:
+        r.error(why, "world", "lag", hint="raise `substeps`, or leave the lag out")
     speed_noise = _amount(r, raw, "speed_noise", "a std-dev", MAX_DRIFT)
     heading_noise = _heading_noise(r, raw)
     wind = _pair(r, raw, "wind", "world")
@@ -146,10 +140,8 @@ def read_world(
     dropout = 0.0
     if "dropout" in raw:
         dropout = r.number(raw, "dropout", 0.0, "world")
-        if not 0.0 <= dropout <= 1.0:
-            r.error(
-                f"`dropout` must be a probability from 0 to 1, not {dropout:g}", "world", "dropout"
-            )
+        if (why := world_limit("dropout", dropout)) is not None:
+            r.error(why, "world", "dropout")
     own_seed = raw.get("seed", seed)
     if not _integer(own_seed) or not 0 <= own_seed <= MAX_SEED:
         r.error(f"`seed` must be a non-negative integer, not {show(own_seed)}", "world", "seed")
@@ -172,6 +164,36 @@ def read_world(
         dropout,
         blackouts,
     )
+
+
+def world_limit(key: str, value: float, step: float | None = None) -> str | None:
+    """A `[world]` quantity (``key``: `lag` s, `speed_noise`, `heading_noise` rad,
+    `heading_noise_deg`, `dropout`, `shear`, or `wind` for one component of it), its value and
+    the integration step (period / substeps; None: unknown) → why the value is refused, or None
+    if it is within the limits every plan of the world must keep (the scenario loader's and
+    those of a mismatch campaign)."""
+    if not finite(value):
+        return f"`{key}` must be a finite number, not {value:g}"
+    tops = {
+        "lag": ("seconds", MAX_DRIFT),
+        "speed_noise": ("a std-dev", MAX_DRIFT),
+        "heading_noise": ("a std-dev in radians", math.pi),
+        "heading_noise_deg": ("a std-dev in degrees", 180.0),
+    }
+    if key in tops:
+        what, top = tops[key]
+        if not 0.0 <= value <= top:
+            return f"`{key}` must be {what} from 0 to {top:g}, not {value:g}"
+    if key == "lag" and value > 0 and step is not None and value < step:
+        return (
+            f"`lag` must be 0 or at least the integration step ({step:g} s = period / "
+            f"substeps), not {value:g}: a shorter lag is too stiff for the RK4"
+        )
+    if key == "dropout" and not 0.0 <= value <= 1.0:
+        return f"`dropout` must be a probability from 0 to 1, not {value:g}"
+    if key in ("shear", "wind") and abs(value) > MAX_DRIFT:
+        return f"`{key}` must be from {-MAX_DRIFT:g} to {MAX_DRIFT:g}, not {value:g}"
+    return None
 
 
 def _takes(keys: set[str]) -> str:
