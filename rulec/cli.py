@@ -825,6 +825,8 @@ def _campaign_problem(args: argparse.Namespace) -> str | None:
         return f"--noise-max must be from 0 to {MAX_COORDINATE:g}, not {args.noise_max:g}"
     if args.scheduler is not None and not args.scheduler.strip():
         return "--scheduler must be the address of a Dask scheduler, such as tcp://HOST:8786"
+    if args.scheduler is not None and args.jobs is not None:
+        return "--jobs and --scheduler do not go together: the scheduler's workers run the runs"
     try:
         layout = _layout(args)
     except ValueError as err:

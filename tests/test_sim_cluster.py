@@ -106,3 +106,42 @@ def test_a_scheduler_that_does_not_answer(
     err = capsys.readouterr().err
     assert err.startswith(f"rulec: error: cannot reach the Dask scheduler at {address}: ")
     assert err.count("\n") == 1
+
+
+@pytest.mark.parametrize("address", ["garbage", "tcp://", "tcp://host", "tcp://h:0", "udp://h:1"])
+def test_a_malformed_address_is_refused_before_any_client(
+    address: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """No connection is tried (and no Client left to be collected) for an address that is not
+    [tcp://]HOST:PORT: one line, exit status 2."""
+
+    def no_client(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a Client was made")
+
+    monkeypatch.setattr(distributed, "Client", no_client)
+    assert main(["campaign", str(AISLE), "--runs", "2", "--scheduler", address]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        "rulec: error: --scheduler must be the address of a Dask scheduler, such as "
+        f"tcp://HOST:8786, not {address!r}\n"
+    )
+    assert cluster.host_port("tcp://127.0.0.1:8786") == ("127.0.0.1", 8786)
+    assert cluster.host_port("[::1]:99") == ("::1", 99)
+
+
+def test_a_run_that_fails_on_a_worker_is_one_line(
+    scheduler: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A worker that cannot run a block (here: the plan's ruleset is on no file system it has,
+    and the plan carries no text) fails the campaign with a SchedulerError, not a traceback."""
+    from rulec.sim import campaign as cp
+
+    plan = cp.Plan(tmp_path / "nowhere.rules", 3, layout=Layout(agents=(2, 2)))
+    with pytest.raises(cluster.SchedulerError, match=r"^a run failed on a Dask worker of .*: "):
+        cluster.run_on_cluster(scheduler, plan, [[0], [1]])
+
+
+def test_jobs_and_a_scheduler_do_not_go_together(capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["campaign", str(AISLE), "--runs", "2", "--jobs", "2", "--scheduler", "tcp://h:1"]
+    assert main(args) == 2
+    assert "--jobs and --scheduler do not go together" in capsys.readouterr().err

@@ -14,6 +14,8 @@ rulec (and numpy) as this machine. Dask is the optional extra ``rulec[dask]``; w
 from __future__ import annotations
 
 import importlib
+import re
+import socket
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -34,15 +36,40 @@ class SchedulerError(RuntimeError):
     """The scheduler cannot be reached, or has no workers; the message says which."""
 
 
+ADDRESS = re.compile(
+    r"(?:(?P<scheme>tcp|tls)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>[0-9]{1,5})"
+)
+"""A scheduler's address: [tcp:// or tls://]HOST:PORT, HOST a name, an IPv4 or a [IPv6]."""
+
+
+def host_port(address: str) -> tuple[str, int]:
+    """A scheduler's address → (host, port); SchedulerError if it is not [tcp://]HOST:PORT."""
+    m = ADDRESS.fullmatch(address.strip())
+    port = int(m["port"]) if m else 0
+    if m is None or not 1 <= port <= 65535:
+        raise SchedulerError(
+            f"--scheduler must be the address of a Dask scheduler, such as tcp://HOST:8786, "
+            f"not {address!r}"
+        )
+    return m["host"].strip("[]"), port
+
+
 def _client(address: str) -> Any:
     """A Dask client of the scheduler at ``address``; MissingExtra without Dask, SchedulerError
-    if it does not answer."""
+    if the address is malformed or nothing answers at it (checked with a plain TCP connection
+    first, so that no half-made Client is left behind)."""
+    host, port = host_port(address)
     try:
         distributed: Any = importlib.import_module("distributed")
     except ImportError:
         raise MissingExtra(
             f"--scheduler runs the campaign on Dask, which is not installed: {EXTRA}"
         ) from None
+    try:
+        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT).close()
+    except OSError as err:
+        reason = err.strerror or str(err) or type(err).__name__
+        raise SchedulerError(f"cannot reach the Dask scheduler at {address}: {reason}") from None
     try:
         return distributed.Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as err:
@@ -66,7 +93,14 @@ def run_on_cluster(
         done: list[RunSummary] = []
         try:
             for future in as_completed(futures, loop=client.loop):
-                summaries = future.result()
+                try:
+                    summaries = future.result()
+                except Exception as err:  # a worker died, or cannot run rulec's code
+                    why = str(err).splitlines()[0] if str(err) else ""
+                    raise SchedulerError(
+                        f"a run failed on a Dask worker of {address}: "
+                        f"{type(err).__name__}{': ' + why if why else ''}"
+                    ) from None
                 done.extend(summaries)
                 if bar is not None:
                     bar.advance(len(summaries))
