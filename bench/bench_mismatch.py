@@ -11,7 +11,8 @@ for `dropout`, to what is measured). Printed, per kind and level: false alarms (
 detected and manifested misbehaviours, the detection rate, the share of judged verdicts that
 are `uncertain`, the largest one-period model error of a cooperative robot (and its 99th
 percentile), how many cooperative agent-periods exceed the accuracy advice's budget (θ − m,
-rulec.sim.mismatch), and the closed-form model error of a straight track where there is one;
+rulec.sim.mismatch: an advice, not a guarantee, except at σ = 0 or for laws that translate with
+their start), and the closed-form model error of a straight track where there is one;
 then where false alarms start and where the advice puts it. The noise σ is fixed for every run
 (default: accuracy / 20) so that the budget is one number. Nothing is asserted.
 """

@@ -473,6 +473,7 @@ def test_a_mismatch_campaign_finds_where_false_alarms_start() -> None:
     assert result.onset() == 5.0 == result.advised_onset() == result.budget_onset()
     assert result.accuracy_onset() == 5.0
     assert "false alarms start at wind 5 m/s" in result.table()
+    assert "advised model-error budget θ − m = 6 (an advice, not a guarantee)" in result.table()
     assert budget(5.0, 0.0) == 5.0
     assert budget(6.0, 0.3) == pytest.approx(6.0 - 2 * 0.9 * math.sqrt(2))
     assert plan_for("heading_noise", 2.0, 1).heading_noise == pytest.approx(math.radians(2.0))
@@ -515,3 +516,16 @@ def test_the_bench_refuses_a_bad_level_with_a_message() -> None:
         )
         assert done.returncode == 2, (args, done.stderr)
         assert "Traceback" not in done.stderr and "must be" in done.stderr, (args, done.stderr)
+
+
+def test_speed_noise_leaves_a_robot_at_rest_at_rest(tmp_path: Path) -> None:
+    """LANGUAGE.md §6: the speed error scales a velocity of norm s > 0 to max(s + ε_v, 0); a
+    velocity of norm 0 has no direction and stays 0, whatever ε_v."""
+    moving = EXAMPLE1.format(duration=20.0, psi0=30.0)
+    moving += "\n[world]\nspeed_noise = 5.0\nheading_noise_deg = 10.0\nseed = 3\n"
+    still = moving.replace("psi0_deg = 30.0", "psi0_deg = 30.0, v = 0.0")
+    assert still != moving
+    a, b = _world(tmp_path, moving), _world(tmp_path, still)
+    for k in range(10):
+        assert np.abs(a.step(k).positions[0, -1]).max() > 0  # the cruising robot moves
+        assert not b.step(k).positions[0].any()  # the one at rest stays at the origin

@@ -14,11 +14,16 @@ state (``World.errors``): what a monitor with exact measurements would see.
 
 The accuracy advice compared with: `rulec simulate` warns when the measurement noise alone can
 exceed the accuracy (2m > accuracy with m = 3σ√2, the margin of LANGUAGE.md §4.6), and the noise
-guarantee (LANGUAGE.md §9) holds while every measured position errs by at most m. A one-period
-model error e adds to the measurement error, so the same argument keeps a cooperative robot from
-being flagged while e ≤ θ − m, with θ = max(accuracy − m, m + accuracy / 8) at most the accuracy:
-the *budget* accuracy − 2m for m ≤ 7/16 of the accuracy. :func:`predicted_error` gives e for
-each kind where it has a closed form (a straight track at speed v over one period T).
+guarantee (LANGUAGE.md §9) holds while every measured position errs by at most m. The *budget*
+θ − m, with θ = max(accuracy − m, m + accuracy / 8) at most the accuracy (accuracy − 2m for
+m ≤ 7/16 of the accuracy), is an advice on how large a one-period model error e may be, not a
+guarantee: the box search drops a piece of the start box once its spread is at most θ − m, which
+is safe when the true path is within m of the measured one, and a model error moves the true
+path away from every path the model predicts. The argument carries over to e ≤ θ − m only at
+σ = 0, or for laws whose paths translate with their start (so that a start nearby explains the
+shifted path); otherwise the campaigns measure where false alarms start, and the budget is what
+they are compared with. :func:`predicted_error` gives e for each kind where it has a closed form
+(a straight track at speed v over one period T).
 """
 
 from __future__ import annotations
@@ -107,8 +112,10 @@ def predicted_error(kind: str, level: float, period: float, speed: float) -> flo
 
 
 def budget(accuracy: float, noise: float) -> float:
-    """The model error a cooperative robot's path may have and still be guaranteed not flagged,
-    at measurement noise σ: θ − m (module docstring), 0 if the noise alone takes it all."""
+    """The advised budget of a cooperative robot's one-period model error at measurement noise
+    σ: θ − m (module docstring), 0 if the noise alone takes it all. An advice the campaigns are
+    compared with, not a guarantee (proven only for σ = 0 or laws that translate with their
+    start)."""
     m = 3 * noise * math.sqrt(2)
     theta = min(accuracy, max(accuracy - m, m + accuracy / 8))
     return max(theta - m, 0.0)
@@ -232,7 +239,7 @@ class MismatchResult:
 
     def budget_onset(self) -> float | None:
         """The smallest level at which a cooperative robot's measured model error exceeded the
-        budget in some period (from there on the guarantee no longer covers it)."""
+        advised budget in some period."""
         hit = [r["level"] for r in self.rows() if r["over_budget"]]
         return min(hit) if hit else None
 
@@ -252,7 +259,10 @@ class MismatchResult:
             f"period {self.period:g} s"
         )
         if self.noise is not None:
-            head += f"; model-error budget θ − m = {budget(self.accuracy, self.noise):.3g}"
+            head += (
+                f"; advised model-error budget θ − m = {budget(self.accuracy, self.noise):.3g}"
+                " (an advice, not a guarantee)"
+            )
         level = f"{self.kind} [{unit}]" if unit else self.kind
         cols = (
             f"| {level} | runs | false alarms (runs / pairs) | detected / manifested "

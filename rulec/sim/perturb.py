@@ -10,7 +10,8 @@ agents, which agents fly a set-valued law and its input signal. Output: the true
   inputs c(q) to first order, du/dt = (c − u) / τ, across periods (at the start, u = c);
 - **speed and heading noise**: per agent and period, a speed error ε_v ~ N(0, σ_v) and a heading
   error ε_ψ ~ N(0, σ_ψ), held over the period: the velocity (ẋ, ẏ) is turned by ε_ψ (and by a
-  `bias` agent's heading bias) and its norm s becomes max(s + ε_v, 0);
+  `bias` agent's heading bias) and its norm s becomes max(s + ε_v, 0) where s > 0 (a velocity
+  of norm 0 has no direction and stays 0);
 - **drift**: the field :func:`drift` added to (ẋ, ẏ).
 
 The states the pose reads as x and y are the position; the other states keep the dynamics' own
