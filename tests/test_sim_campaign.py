@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -274,9 +275,19 @@ def test_an_edited_ruleset_is_compiled_again(tmp_path: Path) -> None:
     layout = Layout(agents=(2, 2))
     before = run_campaign(path, 2, seed=1, jobs=1, layout=layout)
     assert before.accuracy == 0.5
-    path.write_text(source.replace("accuracy 0.5", "accuracy 0.8"), "utf-8")
+    edited = source.replace("accuracy 0.5", "accuracy 0.8").replace("period 1 s", "period 2 s")
+    path.write_text(edited, "utf-8")
     after = run_campaign(path, 2, seed=1, jobs=1, layout=layout)
     assert after.accuracy == 0.8
+    other = tmp_path / "other" / "aisle.rules"  # compiled afresh: another path
+    other.parent.mkdir()
+    other.write_text(edited, "utf-8")
+    fresh = run_campaign(other, 2, seed=1, jobs=1, layout=layout)
+
+    def timeless(c: CampaignResult) -> list[Any]:
+        return [replace(r, seconds=0.0) for r in c.runs]
+
+    assert timeless(after) == timeless(fresh) != timeless(before)
 
 
 def test_a_stale_copy_of_the_ruleset_is_rewritten(tmp_path: Path) -> None:
