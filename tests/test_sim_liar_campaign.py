@@ -266,3 +266,15 @@ def test_only_an_equivocator_is_excluded_by_correct_robots() -> None:
     assert all(a is not None and a.wrong == 0 for a in arms)
     assert sum(a.excluded for a in arms if a is not None) > 0
     assert sum(a.alarms for a in arms if a is not None) > 0
+
+
+def test_an_edited_ruleset_is_compiled_again(tmp_path: Path) -> None:
+    from rulec.sim import liar_campaign
+
+    source = (ROOT / "rulesets" / "example1.rules").read_text(encoding="utf-8")
+    path = tmp_path / "e.rules"
+    path.write_text(source, encoding="utf-8")
+    first, _ = liar_campaign._load(path)
+    path.write_text(source.replace("accuracy ", "accuracy 2 * ", 1), encoding="utf-8")
+    second, _ = liar_campaign._load(path)
+    assert first is not second and first.accuracy != second.accuracy

@@ -83,6 +83,7 @@ from rulec.runtime.protocol import (
 from rulec.runtime.resilient import ResilientProtocol
 from rulec.runtime.verify import COOPERATIVE, MISBEHAVING, UNCERTAIN
 from rulec.sim.campaign import GENERATORS, accuracy_of, period_of, scenario_for
+from rulec.sim.campaign import _load as load_compiled
 from rulec.sim.comm import links
 from rulec.sim.liars import STRATEGIES, Liar, Liars, LiarState
 from rulec.sim.monitors import monitors_for
@@ -567,18 +568,10 @@ class LiarPlan:
     periods: int | None = None  # the first periods of each run only (None: the whole run)
 
 
-_WORKER: dict[str, tuple[Model, Any]] = {}
-
-
 def _load(ruleset: Path) -> tuple[Model, Any]:
-    """The ruleset's model and monitor, loaded once per process."""
-    key = str(ruleset)
-    if key not in _WORKER:
-        from rulec.api import load_monitor
-        from rulec.pipeline import load
-
-        _WORKER[key] = (load(ruleset), load_monitor(ruleset))
-    return _WORKER[key]
+    """The ruleset's model and monitor, loaded once per process and version of its text (the
+    plain campaign's cache, keyed by path and sha256: an edited file is compiled again)."""
+    return load_compiled(ruleset)
 
 
 def run_one(plan: LiarPlan, index: int) -> LiarRunSummary:
