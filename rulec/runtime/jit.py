@@ -1,0 +1,74 @@
+"""The optional compiled path: numba kernels, with the pure-numpy code as the reference.
+
+rulec's hot loops (integration, verification, the uncertainty-box search) have two
+implementations: the numpy one, which is the reference and always present, and a compiled one
+through numba (``pip install 'rulec[fast]'``). Both give the same verdicts; the tests compare them.
+
+Which path runs is chosen once per process by ``$RULEC_KERNELS``:
+
+- ``auto`` (default): compiled where numba imports, numpy otherwise;
+- ``numpy``: the reference path, even where numba is installed;
+- ``compiled``: numba, and an error (:class:`KernelsUnavailable`) where it does not import.
+
+:func:`compiled` says whether the compiled path is on; :func:`njit` compiles a kernel (cached on
+disk by numba, next to the module that defines it) or returns it unchanged when the path is off,
+so a kernel written for numba also runs, slowly, as plain Python.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from functools import cache
+from typing import Any, TypeVar, cast
+
+__all__ = ["CHOICES", "KernelsUnavailable", "choice", "compiled", "njit"]
+
+F = TypeVar("F", bound=Callable[..., Any])
+CHOICES = ("auto", "numpy", "compiled")
+"""The values of ``$RULEC_KERNELS``."""
+
+
+class KernelsUnavailable(RuntimeError):
+    """``RULEC_KERNELS=compiled`` where numba does not import (or a bad value of the variable)."""
+
+
+def choice() -> str:
+    """The value of ``$RULEC_KERNELS`` (``auto`` if unset); KernelsUnavailable if it is not one of
+    :data:`CHOICES`."""
+    value = os.environ.get("RULEC_KERNELS", "auto").strip().lower() or "auto"
+    if value not in CHOICES:
+        raise KernelsUnavailable(f"RULEC_KERNELS={value!r}: expected one of {', '.join(CHOICES)}")
+    return value
+
+
+@cache
+def compiled() -> bool:
+    """Whether the compiled kernels run in this process (decided once)."""
+    wanted = choice()
+    if wanted == "numpy":
+        return False
+    try:
+        import numba  # noqa: F401
+    except ImportError as e:
+        if wanted == "compiled":
+            raise KernelsUnavailable(
+                "RULEC_KERNELS=compiled but numba does not import "
+                f"({e}); install it with: pip install 'rulec[fast]'"
+            ) from e
+        return False
+    return True
+
+
+def njit(fn: F) -> F:
+    """``fn`` compiled by numba in nopython mode (no Python objects inside) where the compiled
+    path is on, else ``fn`` itself. The machine code is cached on disk by numba where the
+    function comes from a file it can write beside (else it is compiled in each process)."""
+    if not compiled():
+        return fn
+    import numba
+
+    try:
+        return cast(F, numba.njit(cache=True, nogil=True)(fn))
+    except RuntimeError:  # numba finds no place to cache it (code not from a file)
+        return cast(F, numba.njit(cache=False, nogil=True)(fn))
