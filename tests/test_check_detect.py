@@ -113,6 +113,44 @@ def test_every_witness_is_real_by_the_reference_interpreter() -> None:
         assert cx["params"] == dict(model.values(agent))
 
 
+@pytest.mark.parametrize(
+    "settings_", ["", "\nwindow 5\ndistance aligned"], ids=["window1", "window5"]
+)
+def test_the_details_say_which_window_follows_a_kept_up_deviation(
+    tmp_path: Path, settings_: str
+) -> None:
+    model = variant(tmp_path, PLANET, "accuracy 6.0", "accuracy 6.0" + settings_)
+    found = detect.check_detectability(model)
+    d = next(d for d in found if d.counterexample and d.counterexample["modes"] == ["Goal", "Fast"])
+    (line,) = [x for x in d.details if x.startswith("kept up, a deviation")]
+    assert "by period 2 for `Fast` flown for `Goal`" in line
+    if settings_:
+        assert line.endswith(
+            "; with `window 5` the monitors verify 5 periods together from the state measured at "
+            "the window's start, so they flag it by period 2 wherever what they know of the "
+            "sub-events leaves the rules no other sequence of modes"
+        )
+    else:
+        assert line.endswith(
+            "`window 2` with `distance aligned` (LANGUAGE.md §4.9) would follow it over 2 "
+            "periods from one measured state and flag it by period 2"
+        )
+    assert "verify several periods together (`window N`)" in (d.hint or "")
+    # The claim, by the reference interpreter: from the witness, both laws kept up for 2
+    # periods part by more than the accuracy at some sample (the time-aligned distance).
+    cx: dict[str, Any] = dict(d.counterexample or {})
+    agent, state = cx["agent"], cx["state"]
+    paths = []
+    for mode in ("Goal", "Fast"):
+        q, xys = dict(state), []
+        for _ in range(2):
+            samples = path(model, mode, q, agent)
+            xys += xy(model, mode, samples, agent)[len(xys) > 0 :]
+            q = samples[-1]
+        paths.append(xys)
+    assert max(math.dist(u, v) for u, v in zip(*paths, strict=True)) > cx["accuracy"]
+
+
 def test_example1_is_quiet() -> None:
     assert detect.check_detectability(load(EXAMPLE1)) == []
 

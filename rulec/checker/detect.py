@@ -622,7 +622,8 @@ def _kept_up(modes: Sequence[str], pair: tuple[int, int], results: Sequence[Pair
 
 def _hint(acc: float) -> str:
     return (
-        "lengthen the period, or make the two laws differ more; measurement noise narrows the "
+        "lengthen the period, verify several periods together (`window N`), or make the two "
+        "laws differ more; measurement noise narrows the "
         "margin further: with position errors up to 3σ on each axis, the measured start and every "
         f"sample may stray by 3σ√2, so a deviation is flagged for sure only where it exceeds the "
         f"accuracy {number(acc)} by more than that"
@@ -667,12 +668,35 @@ def _details(model: Model, pair: tuple[int, int], results: Sequence[PairResult])
         got = [r.apart[rules, flown] for r in results if (rules, flown) in r.apart]
         if got and all(g is not None for g in got):
             latest = max(g for g in got if g is not None)
-            apart.append(f"period {latest} for `{modes[flown]}` flown for `{modes[rules]}`")
+            apart.append(
+                (f"period {latest} for `{modes[flown]}` flown for `{modes[rules]}`", latest)
+            )
     if apart:
         out.append(
             "kept up, a deviation takes the robot more than the accuracy from the rules' path by "
-            + " and ".join(apart)
-            + "; but the monitors predict from the measured state every period, so they flag it "
-            "only once it reaches a state from which the two laws part by more than the accuracy"
+            + " and ".join(p for p, _ in apart)
+            + "; "
+            + _window_advice(model.window, model.distance, max(n for _, n in apart))
         )
     return out
+
+
+def _window_advice(window: int, distance: str, latest: int) -> str:
+    """What the ruleset's ``window`` makes of a deviation that leaves the accuracy of the rules'
+    path by period ``latest`` (counted from 1), and the window that would follow it that far.
+    The end of a period is one of the samples the time-aligned distance compares; the Hausdorff
+    distance may stay smaller, so only ``aligned`` is sure to see the gap."""
+    aligned = "" if distance == "aligned" else " with `distance aligned`"
+    if window > 1 and window >= latest:
+        return (
+            f"with `window {window}` the monitors verify {window} periods together from the "
+            f"state measured at the window's start, so{aligned} they flag it by period {latest} "
+            "wherever what they know of the sub-events leaves the rules no other sequence of modes"
+        )
+    how = "each period alone" if window == 1 else f"only {window} periods together"
+    return (
+        f"but the monitors verify {how}, from the state measured at its start, so they flag it "
+        "only once it reaches a state from which the two laws part by more than the accuracy; "
+        f"`window {max(latest, 2)}`{aligned} (LANGUAGE.md §4.9) would follow it over "
+        f"{max(latest, 2)} periods from one measured state and flag it by period {latest}"
+    )
