@@ -1,7 +1,8 @@
 """The runtime library that generated monitors import.
 
 Only numpy and the standard library may be imported here (never the compiler, lark, z3, networkx or
-jinja2), so that a generated package runs with `numpy` and `rulec.runtime` alone.
+jinja2), so that a generated package runs with `numpy` and `rulec.runtime` alone. Each submodule
+is imported on first use.
 
 Modules: ``consensus`` (logical consensus, eq. 8), ``geometry`` (regions in the body frame),
 ``kleene`` (three-valued knowledge, case splits), ``integrate`` (RK4), ``verify`` (Hausdorff
@@ -12,23 +13,10 @@ measurements → verdicts), with ``sensing`` (pairs, lower approximation), ``lin
 whom), ``motion`` (paths by mode) and ``spatial`` (neighbours on a grid).
 """
 
-from rulec.runtime import (
-    consensus,
-    enclose,
-    geometry,
-    integrate,
-    interval,
-    kleene,
-    links,
-    monitor,
-    motion,
-    names,
-    numeric,
-    scalar,
-    sensing,
-    spatial,
-    verify,
-)
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
 
 __all__ = [
     "consensus",
@@ -47,3 +35,11 @@ __all__ = [
     "spatial",
     "verify",
 ]
+
+
+def __getattr__(name: str) -> ModuleType:
+    """A submodule's name → the submodule, imported on first use (``rulec.runtime.monitor``
+    after ``import rulec.runtime``), so that importing one module does not import them all."""
+    if name not in __all__:
+        raise AttributeError(f"module 'rulec.runtime' has no attribute {name!r}")
+    return importlib.import_module(f"rulec.runtime.{name}")

@@ -21,6 +21,7 @@ from lark import Lark, Token, Transformer, Tree, v_args
 from rulec import expr as ex
 from rulec.diagnostics import Diagnostic, Span
 from rulec.syntax import ast
+from rulec.syntax.tables import lalr_parser
 from rulec.units import UNITS, suggest
 
 MAX_BYTES = 1024 * 1024  # about 30 s to parse on a busy 2-core machine (bench/bench_parse.py)
@@ -140,18 +141,19 @@ TOKEN_NAMES = {
 }
 
 
+BUILD_OPTIONS: dict[str, Any] = {
+    "parser": "lalr",
+    "lexer": "basic",
+    "start": ["start", "decls", "header"],
+    "maybe_placeholders": True,
+}
+
+
 @cache
 def _parser() -> Lark:
+    """The parser of grammars/rulec.lark, its tables from the cache (:mod:`rulec.syntax.tables`)."""
     text = resources.files("rulec").joinpath("grammars/rulec.lark").read_text(encoding="utf-8")
-    return Lark(
-        text,
-        parser="lalr",
-        lexer="basic",
-        start=["start", "decls", "header"],
-        propagate_positions=True,
-        maybe_placeholders=True,
-        tree_class=_Tree,
-    )
+    return lalr_parser(text, BUILD_OPTIONS, {"propagate_positions": True, "tree_class": _Tree})
 
 
 class _TooDeep(Exception):
