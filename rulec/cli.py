@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -1175,6 +1176,9 @@ def _print_bad_rows(report: Any) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # One BLAS thread (unless told otherwise, and if numpy is not loaded yet): rulec's arrays are
+    # small, OpenBLAS's thread pool costs ~30 ms of start-up, and `--jobs` runs a process per core.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     args = _parser().parse_args(argv)
     try:
         status: int = args.run(args)
