@@ -34,9 +34,10 @@ def test_the_documented_example_prints_what_the_docs_say() -> None:
     assert run.stdout == printed.group(1)
 
 
-OPTIONAL = {"zenoh_transport.py": {"zenoh"}, "keys.py": {"cryptography"}}
+OPTIONAL = {"zenoh_transport.py": {"zenoh"}, "keys.py": {"cryptography"}, "jit.py": {"numba"}}
 """Runtime modules that a client imports on purpose, with the optional dependency they bring
-(the `zenoh` extra); the runtime's package and generated monitors never import them."""
+(the `zenoh` extra; numba, the `fast` extra, imported by jit.py on the first kernel's use); the
+runtime's package and generated monitors never import them at import."""
 
 
 def test_the_runtime_imports_only_numpy_the_standard_library_and_itself() -> None:
@@ -58,7 +59,8 @@ def test_the_runtime_package_and_a_monitor_do_not_bring_optional_dependencies() 
     code = (
         "import sys, rulec.runtime, rulec.runtime.monitor, rulec.runtime.protocol, "
         "rulec.runtime.faults; "
-        "print(sorted(m for m in ('zenoh', 'rulec.runtime.zenoh_transport') if m in sys.modules))"
+        "print(sorted(m for m in ('zenoh', 'rulec.runtime.zenoh_transport', 'numba') "
+        "if m in sys.modules))"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True

@@ -729,7 +729,7 @@ class Monitor:
         with stage(self.timings, "verification"):
             distances = np.full(cand.alone[0].shape, np.inf)
             resolved = np.ones(distances.shape, dtype=bool)
-            distances[rows, modes] = self._compare(paths, meas[rows])
+            distances[rows, modes] = self._compare(paths, meas, rows)
             centre = distances.copy()
         self._sets(cand, rows, modes, meas, distances, resolved)
         self._box(cand, rows, modes, paths, meas, distances, resolved)
@@ -739,7 +739,7 @@ class Monitor:
             with stage(self.timings, "prediction"):
                 more = self.predict(cand, more_rows, more_modes)
             with stage(self.timings, "verification"):
-                distances[more_rows, more_modes] = self._compare(more, meas[more_rows])
+                distances[more_rows, more_modes] = self._compare(more, meas, more_rows)
                 centre[more_rows, more_modes] = distances[more_rows, more_modes]
             self._sets(cand, more_rows, more_modes, meas, distances, resolved)
             self._box(cand, more_rows, more_modes, more, meas, distances, resolved)

@@ -9,6 +9,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rulec.runtime import jit
+
 __all__ = [
     "COOPERATIVE",
     "DISTANCES",
@@ -67,13 +69,27 @@ DISTANCES = ("aligned", "hausdorff")
 """The distances of predicted and measured paths a ruleset may choose (`distance`, §4.9)."""
 
 
-def distance_of(name: str) -> Callable[[NDArray[np.float64], NDArray[np.float64]], Any]:
-    """A distance's name (:data:`DISTANCES`) → paths (C, S, 2) twice → distances (C,)."""
-    if name == "aligned":
-        return aligned_paths
-    if name == "hausdorff":
-        return hausdorff_paths
-    raise ValueError(f"unknown distance {name!r}; expected one of {DISTANCES}")
+def distance_of(name: str) -> Callable[..., NDArray[np.float64]]:
+    """A distance's name (:data:`DISTANCES`) → paths a (C, S, 2), measured paths b, and
+    optionally ``rows`` (C,), the row of b of each path (default: b is (C, S, 2) too) →
+    distances (C,).
+
+    On the compiled path (:mod:`rulec.runtime.jit`, decided at the first call) the kernels of
+    :mod:`rulec.runtime.distances`, which give the numbers of :func:`aligned_paths` and
+    :func:`hausdorff_paths` (the reference) bit for bit without gathering b."""
+    if name not in DISTANCES:
+        raise ValueError(f"unknown distance {name!r}; expected one of {DISTANCES}")
+    reference = aligned_paths if name == "aligned" else hausdorff_paths
+
+    def distance(a: Any, b: Any, rows: Any = None) -> NDArray[np.float64]:
+        if jit.compiled():
+            from rulec.runtime.distances import compiled
+
+            return compiled(name)(a, b, rows)
+        pb = np.asarray(b, dtype=np.float64)
+        return reference(np.asarray(a, dtype=np.float64), pb if rows is None else pb[rows])
+
+    return distance
 
 
 CHUNK = 64  # candidate paths per block of hausdorff_paths (its buffers stay in cache)
@@ -222,7 +238,6 @@ def verify_sets(
 DEPTH = 6  # halvings of the uncertainty box at most (1.5 m → 2.3 cm for σ = 0.5)
 SAFETY = 1.25  # the estimated spread of a sub-box is widened by this factor
 FLOOR = 8  # the tolerance of verify_box is at least accuracy / FLOOR
-BLOCK = 1024  # paths per block of the Hausdorff distance in verify_box
 CORNERS = ((0, 0), (2, 0), (0, 2), (2, 2))  # grid points of a sub-box: (i, j) at c + (i-1, j-1) r
 EDGE = (2, 1)  # with the centre and the corners, enough for the quadratic model of _spread
 SIDES = ((0, 1), (1, 0), (1, 2))  # the other grid points, corners of the quarters
@@ -249,7 +264,7 @@ def verify_box(
     accuracy: ArrayLike,
     margin: ArrayLike,
     depth: int = DEPTH,
-    distance: Callable[[Any, Any], Any] | None = None,
+    distance: Callable[..., Any] | None = None,
 ) -> BoxVerdict:
     """Verification from the measurement's uncertainty box (LANGUAGE.md §9, *Verification under
     noise*): does some initial state in the box explain the measured path?
@@ -258,8 +273,9 @@ def verify_box(
     Q0 (C, NS): the measured states; the states ``axes`` (the position) are known to within
     ``half`` (C,) per coordinate, the others exactly. ``centre`` (C, S + 1, 2): the paths from Q0;
     ``measured`` (C, S + 1, 2); ``accuracy`` (C,); ``margin`` (C,): m, the bound of the error of
-    each measured position (its norm). ``distance``: paths (A, S + 1, 2) twice → their Hausdorff
-    distances (A,) (default: :func:`hausdorff` in blocks).
+    each measured position (its norm). ``distance``: paths (A, S + 1, 2), the measured paths
+    (C, S + 1, 2) and the candidate of each path (A,) → their distances (A,) (default: the
+    Hausdorff distance of :func:`distance_of`).
 
     The start error is the box's to cover, so a state of the box explains the path when its path is
     within θ = accuracy − m of the measured samples (for a law that only translates with its start,
@@ -279,7 +295,7 @@ def verify_box(
     ``depth`` halvings is *unresolved*: the candidate counts as within accuracy, with ``resolved``
     False, and its distance is a lower bound. A rejected candidate keeps its centre's distance.
     """
-    hd = _hausdorff_blocks if distance is None else distance
+    hd = distance_of("hausdorff") if distance is None else distance
     Q = np.array(Q0, dtype=np.float64)
     C = Q.shape[0]
     meas = np.asarray(measured, dtype=np.float64)
@@ -294,7 +310,7 @@ def verify_box(
     G = np.full((C, 3, 3, *shape), np.nan)
     H = np.full((C, 3, 3), np.inf)
     G[:, 1, 1] = np.asarray(centre, dtype=np.float64)
-    H[:, 1, 1] = hd(G[:, 1, 1], meas)
+    H[:, 1, 1] = hd(G[:, 1, 1], meas, own)
     centre_distance = H[:, 1, 1].copy()
     best = centre_distance.copy()
     accepted = best <= acc
@@ -375,7 +391,7 @@ def _fill(
         sizes.append(Qn.shape[0])
     at = np.concatenate(rows)
     p = np.asarray(paths(at, np.concatenate(states)), dtype=np.float64)
-    h = np.asarray(hd(p, meas[at]), dtype=np.float64)
+    h = np.asarray(hd(p, meas, at), dtype=np.float64)
     lo = 0
     for (G, H, own, _, _, points), n in zip(jobs, sizes, strict=True):
         ii = np.array([i for i, _ in points])
@@ -435,12 +451,4 @@ def _spread(G: NDArray[np.float64]) -> NDArray[np.float64]:
     seen = np.max([norm(G[:, i, j] - c) for i, j in (*CORNERS, EDGE)], axis=0)
     bound = np.maximum(np.maximum(norm(odd1), norm(odd2)) + quad, seen)
     out: NDArray[np.float64] = bound.max(axis=-1)
-    return out
-
-
-def _hausdorff_blocks(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """:func:`hausdorff` of paths (C, S, 2), in blocks of BLOCK rows (bounded memory)."""
-    out = np.empty(a.shape[0])
-    for lo in range(0, a.shape[0], BLOCK):
-        out[lo : lo + BLOCK] = hausdorff(a[lo : lo + BLOCK], b[lo : lo + BLOCK])
     return out

@@ -99,16 +99,18 @@ def _empty(n: int, *shape: int, dtype: Any = np.float64) -> Any:
 class Window:
     """The hypotheses of every pair over the last ``size`` periods (size ≥ 2).
 
-    ``core``: the generated core; ``distance``: paths (C, S + 1, 2) twice → (C,) (the Monitor's
-    distance of one period); ``position_states``: the states that are the pose's x and y, if they
-    are (σ > 0 is then searched over the uncertainty box); ``limit``: hypotheses per anchor.
+    ``core``: the generated core; ``distance``: paths (C, S + 1, 2), measured paths and the row of
+    each path among them (C,) → (C,) (the Monitor's distance of one period,
+    :func:`rulec.runtime.verify.distance_of`); ``position_states``: the states that are the pose's
+    x and y, if they are (σ > 0 is then searched over the uncertainty box); ``limit``: hypotheses
+    per anchor.
     """
 
     def __init__(
         self,
         core: Any,
         size: int,
-        distance: Callable[[Float, Float], Any],
+        distance: Callable[[Float, Float, Int], Any],
         position_states: tuple[int, int] | None,
         limit: int = HYPOTHESES,
     ) -> None:
@@ -219,7 +221,7 @@ class Window:
         f_samples, samples = samples[e:], samples[:e]
         pos = positions_by_mode(self.core, modes, samples, P[rr], self.xy)
         path[np.arange(e), at] = pos
-        dist = np.maximum(dist, np.asarray(self.compare(pos, measured[rr]), dtype=float))
+        dist = np.maximum(dist, np.asarray(self.compare(pos, measured, rr), dtype=float))
         within = dist <= accuracy[rr]
         sig = hist_sigma[rr].max(axis=1)
         far = ~within & ~a_open[anchor] & (sig > 0)
@@ -388,12 +390,13 @@ class Window:
                 self.paths += int(on.size)
             return out.reshape(i.size, g * s1, 2)
 
-        def window_distance(p: Float, q: Float) -> Float:
+        def window_distance(p: Float, q: Float, rows: Int) -> Float:
             n = p.shape[0]
             d = np.asarray(
                 self.compare(
                     np.ascontiguousarray(p.reshape(n * g, s1, 2)),
-                    np.ascontiguousarray(q.reshape(n * g, s1, 2)),
+                    np.ascontiguousarray(q.reshape(-1, s1, 2)),
+                    (g * rows[:, None] + np.arange(g)).reshape(-1),
                 ),
                 dtype=float,
             )
