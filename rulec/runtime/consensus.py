@@ -40,6 +40,7 @@ __all__ = [
     "ConsensusResult",
     "IntArray",
     "diameter",
+    "group_bounds",
     "logical_consensus",
     "optimal_rounds",
 ]
@@ -202,6 +203,35 @@ def diameter(adjacency: ArrayLike) -> int:
     a = _square_adjacency(adjacency)
     sources = np.eye(a.shape[0], dtype=np.bool_)
     return int(_hop_distances(a.astype(np.int32), sources).max(initial=0))
+
+
+def group_bounds(v: ArrayLike, adjacency: ArrayLike, count: ArrayLike) -> tuple[IntArray, IntArray]:
+    """Groups of observers padded to one width W: visibility (T, W, κ), adjacency (T, W, W),
+    members per group (T,) → (diameters (T,), optimal round bounds (T,)), for each group t those
+    of :func:`diameter` and :func:`optimal_rounds` on its first ``count[t]`` observers (the
+    padding is ignored). The groups are taken in buckets of similar size (widths up to a power of
+    two), so that a few large groups do not make every group as costly."""
+    vis = np.asarray(v, dtype=np.bool_)
+    if vis.ndim != 3:
+        raise ValueError(f"v has shape {vis.shape}; expected (T, W, κ)")
+    t, w = vis.shape[:2]
+    a = _adjacency(adjacency, w, t)
+    if a.shape != (t, w, w):
+        raise ValueError(f"adjacency has shape {a.shape}; expected {(t, w, w)}")
+    k = np.asarray(count, dtype=np.int64)
+    diameters, optimal = np.zeros(t, dtype=np.int64), np.zeros(t, dtype=np.int64)
+    bucket = np.ceil(np.log2(np.maximum(k, 1))).astype(np.int64)
+    for b in np.unique(bucket).tolist():
+        rows = np.flatnonzero(bucket == b)
+        width = min(w, 1 << b)
+        inside = np.arange(width) < k[rows, None]  # (R, width): the group's own observers
+        sub = a[rows, :width, :width] & inside[:, :, None] & inside[:, None, :]
+        sub_v = vis[rows, :width] & inside[:, :, None]
+        eye = np.broadcast_to(np.eye(width, dtype=np.bool_), sub.shape)
+        diameters[rows] = _hop_distances(sub.astype(np.int32), eye).max(axis=(1, 2), initial=0)
+        per_subevent = _hop_distances(sub.astype(np.int32), sub_v).max(axis=1, initial=-1)
+        optimal[rows] = per_subevent.max(axis=1, initial=0)
+    return diameters, optimal
 
 
 def _square_adjacency(adjacency: ArrayLike) -> BoolArray:

@@ -867,12 +867,11 @@ class Monitor:
         (else -1)."""
         if not self.record_bounds:
             return {h: (r, -1, -1) for h, r in zip(targets.tolist(), rounds.tolist(), strict=True)}
-        out = {}
-        for t, h in enumerate(targets.tolist()):
-            k = int(count[t])
-            a = A[t, :k, :k]
-            out[h] = (int(rounds[t]), cons.diameter(a), cons.optimal_rounds(V[t, :k], a)[0])
-        return out
+        diameters, optimal = cons.group_bounds(V, A, count)
+        got = zip(
+            targets.tolist(), rounds.tolist(), diameters.tolist(), optimal.tolist(), strict=True
+        )
+        return {h: (int(r), d, o) for h, r, d, o in got}
 
     # --- own-state conditions ------------------------------------------------------------------
 
