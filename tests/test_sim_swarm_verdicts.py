@@ -1,0 +1,96 @@
+"""The swarm of bench/bench_scale.py keeps its verdicts through every speed-up of the monitors.
+
+A small swarm (rulec.sim.campaign.swarm, as the benchmark builds it) runs a few periods through
+:func:`rulec.sim.monitors.step_together`; the digest of the discrete results of each period —
+the pairs, the verdicts (after consensus and alone), the candidates, the own and the agreed
+knowledge, the forced modes, the resolved flags and the consensus rounds — must be the one the
+pipeline gave before the sensing, lower approximation and consensus were optimised (recorded
+from the numpy path at commit 9a03195). The distance and the window are pinned (hausdorff, 1), so
+that the figure does not depend on the ruleset's defaults; the distances themselves are left out
+(a float that another integration may round differently without changing a verdict).
+
+A change of the monitors' semantics that alters these digests is deliberate; then the figures are
+recorded again with ``python tests/test_sim_swarm_verdicts.py``. Mutants killed: the consensus
+without its ¬V gate (x ∨ OR of the neighbours everywhere), a lower approximation that forgets
+the observer itself among the measured agents, and pairs not sorted by target.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from rulec.api import load_monitor
+from rulec.pipeline import load
+from rulec.sim.campaign import swarm
+from rulec.sim.comm import RangeLinks
+from rulec.sim.monitors import PeriodVerdicts, monitors_for, step_together
+from rulec.sim.world import World
+
+ROOT = Path(__file__).resolve().parent.parent
+PLANET = ROOT / "rulesets" / "planet.rules"
+FIELDS = (
+    "observer",
+    "target",
+    "verdict",
+    "alone",
+    "candidates",
+    "agreed",
+    "known",
+    "own",
+    "own_exact",
+    "forced",
+    "resolved",
+)
+# (swarm size, seed) → the digest of each period 0, 1, 2 (sha256, first 16 hex digits)
+REFERENCE: dict[tuple[int, int], tuple[str, ...]] = {
+    (150, 0): ("4aecbfbf5a522d97", "03de33b444a85a20", "0509989c2993439d"),
+    (400, 7): ("3b9e3826603da498", "3a4332c4292600e2", "f19aee605d033831"),
+}
+
+
+def digest(v: PeriodVerdicts) -> str:
+    """The discrete results of a period → the first 16 hex digits of their sha256."""
+    h = hashlib.sha256()
+    for name in FIELDS:
+        a = np.ascontiguousarray(getattr(v, name))
+        h.update(name.encode() + str(a.dtype).encode() + str(a.shape).encode() + a.tobytes())
+    rounds = np.array([(t, *r) for t, r in sorted(v.rounds.items())], dtype=np.int64)
+    h.update(b"rounds" + rounds.tobytes())
+    return h.hexdigest()[:16]
+
+
+def run(n: int, seed: int, periods: int = 3) -> tuple[list[str], list[PeriodVerdicts]]:
+    """A swarm of n → the digests and the verdicts of its first periods."""
+    model, monitor = load(PLANET), load_monitor(PLANET)
+    sc = swarm(PLANET, model, n, seed)
+    world = World(sc, model, monitor)
+    mons = monitors_for(world, monitor, False, False, window=1, distance="hausdorff")
+    rng = np.random.default_rng(sc.seed)
+    out: list[PeriodVerdicts] = []
+    for k in range(periods):
+        _, v = step_together(world, mons, k, lambda xy: RangeLinks(xy, 1500.0), rng)
+        out.append(v)
+    return [digest(v) for v in out], out
+
+
+@pytest.mark.parametrize(("n", "seed"), [(150, 0), (400, 7)])
+def test_the_swarm_gives_the_verdicts_of_before(n: int, seed: int) -> None:
+    got, verdicts = run(n, seed)
+    # the figures are about a swarm that consults and judges: pairs, consensus, some alarms
+    assert all(v.observer.size > 3 * n for v in verdicts)
+    assert any(np.any(v.agreed != v.own) for v in verdicts)
+    assert tuple(got) == REFERENCE[(n, seed)]
+
+
+def _record() -> Any:
+    for key in ((150, 0), (400, 7)):
+        print(key, tuple(run(*key)[0]))
+
+
+if __name__ == "__main__":
+    _record()
