@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from rulec.runtime.consensus import (
     ConsensusResult,
+    consensus_on_links,
     diameter,
     logical_consensus,
     optimal_rounds,
@@ -419,3 +420,45 @@ def test_optimal_rounds_agrees_with_breadth_first_search(case: Case) -> None:
     want = spread_rounds(case.a, case.v)
     assert per_subevent.tolist() == want
     assert bound == max([0, *want])
+
+
+# --- the consensus on a list of links ------------------------------------------------------------
+
+
+@PROPERTY
+@given(st.data(), st.integers(0, 12), st.integers(0, 5), st.booleans())
+def test_consensus_on_links_equals_logical_consensus_group_by_group(
+    data: st.DataObject, kappa: int, groups: int, sound: bool
+) -> None:
+    """Groups of rows, each with its own graph and κ up to 12 (two words of bits): the links
+    among each group's rows (both directions of every edge) give logical_consensus's x, known and,
+    per group, its rounds as the largest of its rows'; with sound inputs or any bits (where a
+    seer may hold a 0 that a neighbour holds as 1). Mutants killed: the ¬V gate dropped (a seer
+    overwritten), the coverage w not spread, every row's rounds set in each round."""
+    drawn = [data.draw(cases(any_graphs(), non_null=False, k=kappa)) for _ in range(groups)]
+    if not sound:
+        drawn = [dataclasses.replace(c, x0=data.draw(arrays(np.bool_, c.x0.shape))) for c in drawn]
+    offsets = np.cumsum([0] + [c.a.shape[0] for c in drawn])
+    receiver, sender = [], []
+    for c, off in zip(drawn, offsets, strict=False):
+        i, j = np.nonzero(c.a)
+        receiver.append(i + off)
+        sender.append(j + off)
+    rcv = np.concatenate([np.zeros(0, np.int64), *receiver]).astype(np.int64)
+    snd = np.concatenate([np.zeros(0, np.int64), *sender]).astype(np.int64)
+    order = np.argsort(rcv, kind="stable")
+    x0 = np.concatenate([np.zeros((0, kappa), bool), *(c.x0 for c in drawn)])
+    v = np.concatenate([np.zeros((0, kappa), bool), *(c.v for c in drawn)])
+    x, known, rounds = consensus_on_links(x0, v, rcv[order], snd[order])
+    assert x.shape == known.shape == (int(offsets[-1]), kappa)
+    for c, lo, hi in zip(drawn, offsets[:-1], offsets[1:], strict=True):
+        want = consensus(c)
+        np.testing.assert_array_equal(x[lo:hi], want.x)
+        np.testing.assert_array_equal(known[lo:hi], want.known)
+        assert int(rounds[lo:hi].max(initial=0)) == int(want.rounds)
+
+
+def test_consensus_on_links_refuses_unsorted_links() -> None:
+    x = np.zeros((3, 2), dtype=bool)
+    with pytest.raises(ValueError, match="sorted by receiver"):
+        consensus_on_links(x, x, np.array([1, 0]), np.array([0, 1]))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -585,7 +586,6 @@ def test_a_bundle_is_small() -> None:
 
 
 def test_monitor_agrees_the_same_with_the_protocol_as_at_once_on_a_swarm() -> None:
-    from pathlib import Path
 
     from rulec.api import load_monitor
     from rulec.pipeline import load
@@ -615,3 +615,45 @@ def test_monitor_agrees_the_same_with_the_protocol_as_at_once_on_a_swarm() -> No
                 assert at_once.rounds == by_rounds.rounds
         compared += kn.x.shape[0]
     assert compared > 100  # pairs judged: the swarm is dense enough to mean something
+
+
+@PROPERTY
+@given(teams(), st.data(), st.booleans())
+def test_the_monitor_over_the_in_process_transport_agrees_as_the_protocol_run_round_by_round(
+    team: Team, data: st.DataObject, bounds: bool
+) -> None:
+    """Monitor.agree over an InProcessTransport on its links, with the defaults, computes the
+    protocol's fixed point at once (no protocol is started): the same agreed and known knowledge
+    and rounds as every robot's Protocol run round by round over that transport — some robots
+    stations (in no consensus, their own knowledge kept), the rounds' bounds recorded or not.
+    Mutants killed: station rows run, a row hearing rows of another target or of observers not
+    linked (the link test dropped), the rounds of a target taken from its first row only."""
+    from rulec.api import load_monitor
+    from rulec.runtime.monitor import Knowledge, Monitor, Observations
+
+    package = load_monitor(Path(__file__).resolve().parent.parent / "rulesets" / "planet.rules")
+    stations = data.draw(st.lists(st.booleans(), min_size=team.n, max_size=team.n))
+    mon = Monitor(package, record_bounds=bounds)
+    for i, name in enumerate(team.ids):
+        if i < team.n and stations[i]:
+            mon.add_station(name)
+        else:
+            mon.add(name)
+    obs, tgt, x, v = team.rows()
+    order = np.lexsort((obs, tgt))
+    obs, tgt, x, v = obs[order], tgt[order], x[order], v[order]
+    b = obs.size
+    observations = Observations(
+        0, 0.0, team.ids, obs, tgt, np.zeros((b, 3)), np.zeros((b, 4)), np.zeros(b),
+        np.zeros((b, 3)), np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0),
+    )  # fmt: skip
+    codes = mon._codes(team.ids)
+    kn = Knowledge(observations, codes, mon._arrays()[0][codes], x, v, v, x, v)
+    links = team.links()
+    started = Protocol._starts
+    fast = mon.agree(kn, links, transport=InProcessTransport(links))
+    assert Protocol._starts == started  # computed at once
+    slow = mon.agree(kn, links, transport=InProcessTransport(links), protocol=Protocol(team.kappa))
+    assert np.array_equal(fast.agreed, slow.agreed)
+    assert np.array_equal(fast.known, slow.known)
+    assert fast.rounds == slow.rounds

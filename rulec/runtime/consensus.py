@@ -39,6 +39,7 @@ __all__ = [
     "BoolArray",
     "ConsensusResult",
     "IntArray",
+    "consensus_on_links",
     "diameter",
     "group_bounds",
     "logical_consensus",
@@ -98,6 +99,64 @@ def logical_consensus(
     if batched:
         return ConsensusResult(x_end, known, rounds, rounds_w)
     return ConsensusResult(x_end[0], known[0], rounds[0], rounds_w[0])
+
+
+def consensus_on_links(
+    x0: ArrayLike, v: ArrayLike, receiver: ArrayLike, sender: ArrayLike
+) -> tuple[BoolArray, BoolArray, IntArray]:
+    """Rows x0, v (R, κ) — one per (observer, target) — and the links (L,) along which row
+    ``receiver[l]`` hears row ``sender[l]`` (the same target, the observers linked), sorted by
+    receiver → (x, known (R, κ), rounds (R,)): the fixed point of the update above and, per row,
+    the last round in which its x changed (0: never).
+
+    This is :func:`logical_consensus` with the groups and their adjacency given as a list of
+    links rather than as padded (B, n, n) matrices: a round is one pass over the links, on the
+    bits packed eight to a word, so its cost grows with the links, not with the groups' widths
+    squared. The rounds of a target are the largest of its rows' (logical_consensus's rounds).
+    """
+    x_bits, v_bits = _states(x0, v, batch_ok=False)
+    rcv, snd = np.asarray(receiver, dtype=np.int64), np.asarray(sender, dtype=np.int64)
+    if rcv.shape != snd.shape or rcv.ndim != 1 or np.any(rcv[1:] < rcv[:-1]):
+        raise ValueError("receiver and sender are two index arrays (L,), sorted by receiver")
+    kappa, r = x_bits.shape[1], x_bits.shape[0]
+    x, w = _packed(x_bits), _packed(v_bits)
+    words = x.shape[1]
+    flat = words == 1  # up to 8 sub-events: one word per row, 1-D arrays
+    if flat:
+        x, w = x.reshape(r), w.reshape(r)
+    rounds = np.zeros(r, dtype=np.int64)
+    if rcv.size:
+        starts = np.flatnonzero(np.concatenate([[True], rcv[1:] != rcv[:-1]]))
+        rows = rcv[starts]  # the rows that hear someone, each once
+        blind = ~w[rows]  # ¬V (its padding set, where the words heard are 0)
+        t = 0
+        while True:
+            heard_x = np.bitwise_or.reduceat(x[snd], starts, axis=0)
+            heard_w = np.bitwise_or.reduceat(w[snd], starts, axis=0)
+            old_x, old_w = x[rows], w[rows]
+            new_x, new_w = old_x | (heard_x & blind), old_w | heard_w
+            moved = new_x != old_x if flat else np.any(new_x != old_x, axis=1)
+            if not moved.any() and np.array_equal(new_w, old_w):
+                break
+            t += 1
+            rounds[rows[moved]] = t
+            x[rows], w[rows] = new_x, new_w
+    x_end = _unpacked(x.reshape(r, words), kappa)
+    return x_end, x_end | _unpacked(w.reshape(r, words), kappa), rounds
+
+
+def _packed(bits: BoolArray) -> NDArray[np.uint64]:
+    """Bits (R, κ) → words (R, ⌈κ/8⌉ or 1): the bits as bytes 0 or 1, padded with zeros, eight
+    to a word (``|`` and ``&`` of the words are those of the bits)."""
+    out = np.zeros((bits.shape[0], 8 * max(1, -(-bits.shape[1] // 8))), dtype=np.bool_)
+    out[:, : bits.shape[1]] = bits
+    return out.view(np.uint64)
+
+
+def _unpacked(words: NDArray[np.uint64], kappa: int) -> BoolArray:
+    """Words of :func:`_packed` → the bits (R, κ); ~ of a word sets its padding, dropped here."""
+    out: BoolArray = words.view(np.uint8)[:, :kappa] != 0
+    return out
 
 
 def _check_max_rounds(max_rounds: int | None) -> None:

@@ -4,7 +4,8 @@ The consensus about a target runs among the observers that measure it (LANGUAGE.
 it needs is the adjacency *within groups* of agents, (T, W) → (T, W, W). :class:`Links` is that
 interface; :class:`MatrixLinks` reads a dense (N, N) matrix, :class:`RangeLinks` computes range
 links from positions in O(T·W²) memory (a swarm of 10,000 never builds an N×N matrix), and
-:func:`pair_links` builds a matrix from pairs of ids.
+:func:`pair_links` builds a matrix from pairs of ids. :func:`linked` asks whether given agents
+hear each other, as ``pairs`` says (directly where the links can tell, else from the pairs).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from numpy.typing import NDArray
 
 from rulec.runtime.spatial import candidate_slots
 
-__all__ = ["CachedLinks", "Links", "MatrixLinks", "RangeLinks", "pair_links"]
+__all__ = ["CachedLinks", "Links", "MatrixLinks", "RangeLinks", "linked", "pair_links"]
 
 Bool = NDArray[np.bool_]
 Float = NDArray[np.float64]
@@ -59,6 +60,12 @@ class MatrixLinks:
         a, b = np.nonzero(m | m.T)
         return a.astype(np.int64), b.astype(np.int64)
 
+    def linked(self, a: Int, b: Int) -> Bool:
+        """Agents a, b (L,) → whether (a, b) is one of :meth:`pairs` (L,)."""
+        m = np.asarray(self.matrix, dtype=bool)
+        out: Bool = (m[a, b] | m[b, a]) & (a != b)
+        return out
+
 
 @dataclass(frozen=True)
 class RangeLinks:
@@ -90,6 +97,16 @@ class RangeLinks:
         key = np.sort(a[near] * n + b[near])  # each pair is a candidate once
         return (key // n).astype(np.int64), (key % n).astype(np.int64)
 
+    def linked(self, a: Int, b: Int) -> Bool:
+        """Agents a, b (L,) → whether (a, b) is one of :meth:`pairs` (L,): the same test on the
+        same differences, without the grid (every pair within range is a grid candidate)."""
+        p = np.asarray(self.positions, dtype=float)
+        if p.shape[0] < 2 or not self.comm_range > 0:
+            return np.zeros(np.shape(a), dtype=bool)
+        px, py = p[:, 0].copy(), p[:, 1].copy()
+        out: Bool = _closer(px[a] - px[b], py[a] - py[b], self.comm_range) & (a != b)
+        return out
+
 
 class CachedLinks:
     """Links whose pairs are computed once (a period's links asked by several stages)."""
@@ -107,6 +124,35 @@ class CachedLinks:
         if self._pairs is None:
             self._pairs = self.links.pairs()
         return self._pairs
+
+    def linked(self, a: Int, b: Int) -> Bool:
+        """As :func:`linked` of the wrapped links (from the cached pairs if it cannot tell)."""
+        if hasattr(self.links, "linked"):
+            return linked(self.links, a, b)
+        return _in_pairs(self.pairs(), a, b)
+
+
+def linked(links: Links, a: Int, b: Int) -> Bool:
+    """Agents a, b (L,) → whether a hears b (L,), i.e. (a, b) is one of ``links.pairs()``: asked
+    of the links if they have a ``linked`` method, else looked up among their pairs."""
+    direct = getattr(links, "linked", None)
+    if direct is not None:
+        out: Bool = np.asarray(direct(a, b), dtype=bool)
+        return out
+    return _in_pairs(links.pairs(), a, b)
+
+
+def _in_pairs(pairs: tuple[Int, Int], a: Int, b: Int) -> Bool:
+    """Directed pairs (P,) sorted by a then b, queries a, b (L,) → each query among them (L,)."""
+    pa, pb = (np.asarray(x, dtype=np.int64) for x in pairs)
+    qa, qb = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
+    if pa.size == 0 or qa.size == 0:
+        return np.zeros(qa.shape, dtype=bool)
+    n = int(max(pa.max(), pb.max(), qa.max(), qb.max())) + 1
+    keys, want = np.sort(pa * n + pb), qa * n + qb
+    at = np.minimum(np.searchsorted(keys, want), keys.size - 1)
+    out: Bool = keys[at] == want
+    return out
 
 
 def pair_links(ids: Sequence[str], pairs: Iterable[tuple[str, str]]) -> MatrixLinks:

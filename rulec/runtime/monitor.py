@@ -48,9 +48,15 @@ from rulec.runtime import consensus as cons
 from rulec.runtime import sensing
 from rulec.runtime import verify as ver
 from rulec.runtime import window as win
-from rulec.runtime.links import Links, MatrixLinks, pair_links
+from rulec.runtime.links import Links, MatrixLinks, linked, pair_links
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
-from rulec.runtime.protocol import ConsensusRounds, Protocol, Transport, run_period
+from rulec.runtime.protocol import (
+    ConsensusRounds,
+    InProcessTransport,
+    Protocol,
+    Transport,
+    run_period,
+)
 from rulec.runtime.spatial import neighbour_slots
 
 __all__ = [
@@ -670,11 +676,19 @@ class Monitor:
         per-robot protocol (:class:`rulec.runtime.protocol.Protocol`, or the one given, whose
         ``counts`` then tell what was dropped) over it: ``robots``, the ids run in this process
         (default: every registered agent of the period), ``team_size`` bounds the rounds
-        (default: the number of registered agents)."""
+        (default: the number of registered agents). Over the in-process transport (every bundle
+        delivered in the round it is sent) on the same links, with the defaults, the protocol's
+        outcome is computed directly, as the fixed point it reaches
+        (:func:`rulec.runtime.consensus.consensus_on_links`): the same knowledge and rounds
+        (tests/test_runtime_protocol.py); give ``protocol=Protocol(κ)`` to run it round by
+        round."""
         with stage(self.timings, "consensus"):
             resolved = self._links(kn.observations.ids, links)
             if transport is None:
                 return self._agree(kn, resolved)
+            plain = protocol is None and robots is None and team_size is None
+            if plain and type(transport) is InProcessTransport and transport.links is resolved:
+                return self._agree_in_process(kn, resolved)
             return self._agree_by(kn, resolved, transport, protocol, robots, team_size)
 
     def candidates(self, kn: Knowledge) -> Candidates:
@@ -852,11 +866,39 @@ class Monitor:
         out = p.knowledge(kn)
         if _int(obs.observer).size == 0:
             return out
-        got = p.rounds()
+        return self._with_rounds(out, p.rounds(), links)
+
+    def _agree_in_process(self, kn: Knowledge, links: Links | None) -> Knowledge:
+        """What every registered agent's :class:`~rulec.runtime.protocol.Protocol` agrees on over
+        the in-process transport, computed as its fixed point: the rows of the agents (a station
+        takes part in none and keeps its own knowledge), each hearing the rows of its target
+        whose observers it hears, agreed as :func:`rulec.runtime.consensus.consensus_on_links`
+        says; a target's rounds are the last in which one of its rows changed."""
+        obs = kn.observations
+        own, tgt = _int(obs.observer), _int(obs.target)
+        agreed, known = kn.agreed.copy(), kn.known.copy()
+        if own.size == 0:
+            return replace(kn, agreed=agreed, known=known, rounds={})
+        run = np.flatnonzero(~self._arrays()[2][kn.codes[own]])
+        receiver, sender = _row_links(own[run], tgt[run], links)
+        x, sure, changed = cons.consensus_on_links(kn.x[run], kn.exact[run], receiver, sender)
+        agreed[run], known[run] = x, sure
+        got: dict[int, int] = {}
+        if run.size:  # rows sorted by target: the largest of each run of a target's rows
+            t = tgt[run]
+            first = np.flatnonzero(np.concatenate([[True], t[1:] != t[:-1]]))
+            most = np.maximum.reduceat(changed, first)
+            got = dict(zip(t[first].tolist(), most.tolist(), strict=True))
+        return self._with_rounds(replace(kn, agreed=agreed, known=known), got, links)
+
+    def _with_rounds(self, out: Knowledge, got: dict[int, int], links: Links | None) -> Knowledge:
+        """The agreed knowledge and the rounds of each target whose rows were run (others: 0)
+        → with ``rounds`` (and the bounds if ``record_bounds``)."""
+        obs = out.observations
         if not self.record_bounds:  # only the targets are needed, not their groups' links
             targets = np.unique(_int(obs.target)).tolist()
             return replace(out, rounds={h: (got.get(h, 0), -1, -1) for h in targets})
-        targets, count, _, _, _, V, A = self._groups(kn, links)
+        targets, count, _, _, _, V, A = self._groups(out, links)
         rounds = np.array([got.get(int(t), 0) for t in targets], dtype=np.int64)
         return replace(out, rounds=self._rounds(targets, count, rounds, V, A))
 
@@ -1239,6 +1281,26 @@ class Monitor:
                 raise ValueError(f"Measurements.state[{s!r}] has shape {c.shape}; expected ({n},)")
         state = np.stack(cols, axis=1).reshape(n, len(names))
         return _array(state, state.shape, "Measurements.state", meas.ids)
+
+
+def _row_links(own: Int, tgt: Int, links: Links | None) -> tuple[Int, Int]:
+    """Rows (R,) (observer, target), sorted by target → the links (L,) (receiver, sender) of the
+    consensus, sorted by receiver: the ordered pairs of rows of one target whose observers are
+    linked (row r hears row s)."""
+    z = np.zeros(0, dtype=np.int64)
+    if links is None or own.size == 0:
+        return z, z
+    first = np.flatnonzero(np.concatenate([[True], tgt[1:] != tgt[:-1]]))
+    size = np.diff(np.append(first, tgt.size))
+    group = np.repeat(np.arange(first.size), size)
+    count = size[group]  # each row is paired with every row of its target
+    r = np.repeat(np.arange(own.size), count)
+    offset = np.arange(r.size) - np.repeat(np.cumsum(count) - count, count)
+    s = np.repeat(first[group], count) + offset
+    keep = np.flatnonzero(r != s)
+    r, s = r[keep], s[keep]
+    hear = linked(links, own[r], own[s])
+    return r[hear], s[hear]
 
 
 def _with_window(verdict: Int, unexplained: Bool, unsure: Bool) -> Int:
