@@ -138,7 +138,7 @@ class Window:
         self.h_anchor: Int = _empty(0, dtype=np.int64)
         self.h_seq: Int = _empty(0, w, dtype=np.int64)
         self.h_state: Float = _empty(0, ns)
-        self.h_path: Float = _empty(0, w, steps + 1, 2)  # predicted, per period of the window
+        self.h_node: Int = _empty(0, dtype=np.int64)  # its node of the last period
         self.h_dist: Float = _empty(0)
         self.h_boxed: Bool = _empty(0, dtype=bool)  # its centre left the accuracy
         self.h_resolved: Bool = _empty(0, dtype=bool)
@@ -146,6 +146,11 @@ class Window:
         self.p_key: Int = _empty(0, dtype=np.int64)
         self.p_path: Float = _empty(0, w, steps + 1, 2)
         self.p_sigma: Float = _empty(0, w)
+        # the predicted paths, as a tree: per period (oldest first, the last W − 1), the paths
+        # (N, S + 1, 2) of that period's nodes and the node of the period before (N,) (-1 for
+        # an anchor's first period)
+        self.n_path: list[Float] = []
+        self.n_parent: list[Int] = []
 
     @property
     def hypotheses(self) -> int:
@@ -193,7 +198,7 @@ class Window:
             h_anchor,
             self.h_seq[h_keep],
             self.h_state[h_keep],
-            self.h_path[h_keep],
+            self.h_node[h_keep],
             self.h_dist[h_keep],
             self.h_boxed[h_keep],
             self.h_resolved[h_keep],
@@ -203,7 +208,7 @@ class Window:
             a_team,
             moves,
         )
-        anchor, seq, q, path, dist, boxed, resolved = kids
+        anchor, seq, q, node, dist, boxed, resolved = kids
         rr = a_row[anchor]
         at = a_age[anchor] - 1
         modes = seq[np.arange(anchor.size), at]
@@ -220,7 +225,6 @@ class Window:
         e = anchor.size
         f_samples, samples = samples[e:], samples[:e]
         pos = positions_by_mode(self.core, modes, samples, P[rr], self.xy)
-        path[np.arange(e), at] = pos
         dist = np.maximum(dist, np.asarray(self.compare(pos, measured, rr), dtype=float))
         within = dist <= accuracy[rr]
         sig = hist_sigma[rr].max(axis=1)
@@ -231,8 +235,8 @@ class Window:
         if self.xy is None:
             a_open[np.unique(anchor[far])] = True
         elif np.any(far):
-            box = (anchor, seq, path, a_row, a_age, a_state, a_sigma, P, accuracy, hist, hist_sigma)
-            found, decided = self._box(np.flatnonzero(far), *box, depth=0)
+            box = (anchor, seq, pos, node, a_row, a_age, a_state, a_sigma, P, accuracy, hist)
+            found, decided = self._box(np.flatnonzero(far), *box, hist_sigma, depth=0)
             within[found] = True
             boxed[found] = True
             resolved[found] &= decided
@@ -240,7 +244,7 @@ class Window:
             sure[anchor[within & resolved]] = True
             again = found[~decided & ~sure[anchor[found]]]
             if again.size:
-                found, decided = self._box(again, *box, depth=ver.DEPTH)
+                found, decided = self._box(again, *box, hist_sigma, depth=ver.DEPTH)
                 within[again] = False
                 within[found] = True
                 resolved[found] = decided
@@ -249,14 +253,17 @@ class Window:
         a = old.concat(new)
         f_seq = np.full((f_row.size, self.size), -1, dtype=np.int64)
         f_seq[:, 0] = f_mode
-        f_path = np.zeros((f_row.size, self.size, steps + 1, 2))
-        f_path[:, 0] = positions_by_mode(self.core, f_mode, f_samples, P[f_row], self.xy)
+        f_path = positions_by_mode(self.core, f_mode, f_samples, P[f_row], self.xy)
         f_dist = start.centre[f_row, f_mode]
         h_anchor = np.concatenate([anchor[alive], f_row + old.row.size])
         self.h_anchor = h_anchor
         self.h_seq = np.concatenate([seq[alive], f_seq])
         self.h_state = np.concatenate([samples[alive, -1], f_samples[:, -1]])
-        self.h_path = np.concatenate([path[alive], f_path])
+        self._grow(
+            np.concatenate([pos[alive], f_path]),
+            np.concatenate([node[alive], np.full(f_row.size, -1, dtype=np.int64)]),
+        )
+        self.h_node = np.arange(self.h_anchor.size, dtype=np.int64)
         self.h_dist = np.concatenate([dist[alive], f_dist])
         # within only through the box search of the period
         self.h_boxed = np.concatenate([boxed[alive], ~(f_dist <= accuracy[f_row])])
@@ -302,12 +309,34 @@ class Window:
         hs[:, 0] = sigma
         return hist, hs
 
+    def _grow(self, path: Float, parent: Int) -> None:
+        """The nodes of this period: their paths (N, S + 1, 2) and parents (N,); the periods
+        that no anchor reaches back to any more are forgotten."""
+        self.n_path = [*self.n_path, path][-(self.size - 1) :]
+        self.n_parent = [*self.n_parent, parent][-(self.size - 1) :]
+
+    def _centre(self, pos: Float, node: Int, ages: Int, g: int) -> Float:
+        """Children's paths of this period (F, S + 1, 2), their parents' nodes (F,) and ages
+        (F,) → their paths over the window (F, g, S + 1, 2), oldest first, zeros past each
+        age."""
+        out = np.zeros((pos.shape[0], g, *pos.shape[1:]))
+        at = ages - 1
+        out[np.arange(pos.shape[0]), at] = pos
+        for back in range(1, g):
+            j = at - back
+            on = np.flatnonzero(j >= 0)
+            cur = node[on]
+            out[on, j[on]] = self.n_path[-back][cur]
+            node = node.copy()
+            node[on] = self.n_parent[-back][cur]
+        return out
+
     def _extend(
         self,
         anchor: Int,
         seq: Int,
         q: Float,
-        path: Float,
+        node: Int,
         dist: Float,
         boxed: Bool,
         resolved: Bool,
@@ -316,14 +345,14 @@ class Window:
         a_open: Bool,
         a_team: Bool,
         moves: Moves,
-    ) -> tuple[Int, Int, Float, Float, Float, Bool, Bool]:
+    ) -> tuple[Int, Int, Float, Int, Float, Bool, Bool]:
         """The hypotheses of the live anchors (H,) → their children (E,): every successor δ
         allows their last mode in this period. Anchors past the bound, or entering a set-valued
         mode, are marked open (in ``a_open``) and lose their children; those whose successors
         differ from the own knowledge's are marked in ``a_team``."""
         if anchor.size == 0:
             e = np.zeros(0, dtype=np.int64)
-            return e, seq[:0], q[:0], path[:0], dist[:0], boxed[:0], resolved[:0]
+            return e, seq[:0], q[:0], node[:0], dist[:0], boxed[:0], resolved[:0]
         r = a_row[anchor]
         need, idx = np.unique(r, return_inverse=True)
         team, own = moves(need)
@@ -343,7 +372,7 @@ class Window:
             kid_anchor,
             kid_seq,
             q[parent],
-            path[parent],
+            node[parent],
             dist[parent],
             boxed[parent],
             resolved[parent],
@@ -354,7 +383,8 @@ class Window:
         far: Int,
         anchor: Int,
         seq: Int,
-        path: Float,
+        pos: Float,
+        node: Int,
         a_row: Int,
         a_age: Int,
         a_state: Float,
@@ -404,8 +434,7 @@ class Window:
             return out
 
         Q0 = a_state[a]
-        centre = path[far, :g].copy()
-        centre[pad] = 0.0
+        centre = self._centre(pos[far], node[far], ages, g)
         # The measured paths of each window, oldest first, then the padding.
         back = np.clip(ages[:, None] - 1 - np.arange(g)[None, :], 0, None)
         meas = hist[r[:, None], back]
