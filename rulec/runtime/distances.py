@@ -43,16 +43,18 @@ def _finite(p: Float, c: int) -> bool:
 @jit.njit
 def _directed(a: Float, c: int, b: Float, r: int) -> float:
     """Finite paths a[c] (S, 2), b[r] (S', 2) → max over a's samples of the squared distance to
-    the nearest of b's, the search of each sample starting at its own time and stopping as soon
-    as a sample of b closer than the largest so far shows it cannot raise it (an exact early
-    break: the value is one of the squared distances, the one the full search selects)."""
+    the nearest of b's. The samples of a are taken from the last, the search of each starts at
+    its own time and stops as soon as a sample of b closer than the largest so far shows it
+    cannot raise it (an exact early break: the value is one of the squared distances, the one
+    the full search selects)."""
     n, m = a.shape[1], b.shape[1]
     worst = 0.0
-    for i in range(n):
+    for i in range(n - 1, -1, -1):  # the last samples first: paths part most at the end
         ax, ay = a[c, i, 0], a[c, i, 1]
         near = np.inf
-        for k in range(m):
-            j = (i + k) % m
+        j = min(i, m - 1) - 1
+        for _ in range(m):
+            j = j + 1 if j + 1 < m else 0
             dx = ax - b[r, j, 0]
             dy = ay - b[r, j, 1]
             d = dx * dx + dy * dy
