@@ -124,6 +124,7 @@ def _parser() -> argparse.ArgumentParser:
         "whatever the scenario's [resilience] says (its f and liars stay): e.g. off shows what "
         "its liars do without resilience",
     )
+    _verification_options(m)
     _networked_options(sub, m)
     m.set_defaults(run=cmd_simulate)
 
@@ -173,6 +174,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="ADDRESS",
         help="run on the workers of a Dask scheduler (tcp://HOST:PORT); needs rulec[dask]",
     )
+    _verification_options(r)
     _out_option(r, "write campaign.json and plots into this folder")
     _liar_options(r)
     r.set_defaults(run=cmd_campaign)
@@ -658,6 +660,43 @@ def _output_problem(out: str, folders: Sequence[Path]) -> bool:
     return False
 
 
+def _verification_options(parser: argparse.ArgumentParser) -> None:
+    """``--window`` and ``--distance`` of ``rulec simulate`` and ``rulec campaign``."""
+    parser.add_argument(
+        "--window",
+        default=None,
+        metavar="N",
+        help="verify the last N periods together, 1 to 20, whatever the ruleset's `window` says "
+        "(LANGUAGE.md §4.9)",
+    )
+    parser.add_argument(
+        "--distance",
+        default=None,
+        metavar="D",
+        help="compare predicted and measured paths by the aligned or the hausdorff distance, "
+        "whatever the ruleset's `distance` says",
+    )
+
+
+def _verification_problem(args: argparse.Namespace) -> str | None:
+    """What is wrong with ``--window`` and ``--distance``; ``args.window`` becomes a number."""
+    from rulec.model.ir import MAX_WINDOW
+    from rulec.runtime.verify import DISTANCES
+
+    if args.window is not None:
+        try:
+            args.window = int(args.window)
+        except ValueError:
+            return (
+                f"--window takes a whole number of periods, 1 to {MAX_WINDOW}, not {args.window!r}"
+            )
+        if not 1 <= args.window <= MAX_WINDOW:
+            return f"--window must be from 1 to {MAX_WINDOW} periods, not {args.window}"
+    if args.distance is not None and args.distance not in DISTANCES:
+        return f"--distance must be one of {', '.join(DISTANCES)}, not {args.distance!r}"
+    return None
+
+
 def _networked_options(sub: Any, simulate: argparse.ArgumentParser) -> None:
     """``rulec node`` and ``rulec simulate --transport`` (rulec/cli_node.py)."""
     from rulec.cli_node import add_node_parser, add_transport_option
@@ -674,6 +713,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from rulec.sim.run import run_scenario as in_process
     from rulec.style import verdicts
 
+    problem = _verification_problem(args)
+    networked = getattr(args, "transport", "in-process") != "in-process"
+    if problem is None and networked and (args.window, args.distance) != (None, None):
+        problem = "--window and --distance need the in-process transport, not --transport zenoh"
+    if problem is not None:
+        _say(f"rulec: error: {problem}", sys.stderr)
+        return EXIT_USAGE
     try:
         run_scenario, network_errors = simulate_runner(args)
     except ImportError as err:
@@ -698,7 +744,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         try:
             run: ScenarioRun | None = None
             if run_scenario is in_process:
-                run = execute_scenario(file, out, _print_warnings, bar, args.resilience)
+                run = execute_scenario(
+                    file,
+                    out,
+                    _print_warnings,
+                    bar,
+                    args.resilience,
+                    window=args.window,
+                    distance=args.distance,
+                )
                 summary, problems = run.summary, run.problems
             else:
                 chosen = {} if args.resilience is None else {"claims": args.resilience}
@@ -828,6 +882,9 @@ def _campaign_problem(args: argparse.Namespace) -> str | None:
         return "--scheduler must be the address of a Dask scheduler, such as tcp://HOST:8786"
     if args.scheduler is not None and args.jobs is not None:
         return "--jobs and --scheduler do not go together: the scheduler's workers run the runs"
+    problem = _verification_problem(args)
+    if problem is not None:
+        return problem
     try:
         layout = _layout(args)
     except ValueError as err:
@@ -943,6 +1000,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             args.noise_max,
             layout=_layout(args),
             scheduler=args.scheduler,
+            window=args.window,
+            distance=args.distance,
         )
     except RulecError as err:
         _print_diagnostics(err.diagnostics, err.sources)
@@ -972,7 +1031,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
 def _not_with_liars(args: argparse.Namespace) -> str | None:
     """The options of a plain campaign that a campaign with liars does not take, if any given."""
-    given = [f"--{k}" for k in ("agents", "area", "geometry", "scheduler") if getattr(args, k)]
+    names = ("agents", "area", "geometry", "scheduler", "window", "distance")
+    given = [f"--{k}" for k in names if getattr(args, k) is not None]
     if not given:
         return None
     return f"{', '.join(given)} cannot be combined with the liar options (--liars, --f, ...)"

@@ -26,6 +26,9 @@ Definitions used in the table:
 - *detected*: some observer judged the culprit `misbehaving` in a period ≥ the deviation;
   *latency* = that period − the deviation (0: caught in the period it deviated); a `misbehaving`
   verdict on the culprit before its deviation is *premature* (it still behaved);
+- *detectable*: the culprit's explainable deviation over the monitors' window (every mode sequence
+  the rules allow given what an observer knew, :mod:`rulec.sim.detectable`) exceeds the accuracy
+  plus twice the noise margin: the denominator of the detection rate that a sound monitor can meet;
 - *consensus-decided*: a verdict that differs from the one the observer reaches on its own
   knowledge alone (``MonitorTrace.consensus_decided``).
 
@@ -54,11 +57,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rulec.model import Model
+from rulec.model.ir import MAX_WINDOW
 from rulec.progress import Progress
 from rulec.runtime.faults import FaultPlan
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
-from rulec.runtime.verify import MISBEHAVING, UNCERTAIN, VERDICTS
+from rulec.runtime.verify import DISTANCES, MISBEHAVING, UNCERTAIN, VERDICTS
 from rulec.sim.comm import Links, links
+from rulec.sim.detectable import culprit_run, explained, threshold
 from rulec.sim.generate import DEFAULT_LAYOUT, Draft, Layout, Profile, draft
 from rulec.sim.monitors import PeriodVerdicts, monitors_for, step_together
 from rulec.sim.result import FaultRecord
@@ -356,7 +361,14 @@ def simulate_loaded(
     ``faults`` (a list) receives the record of each period.
     """
     world = World(scenario, model, monitor)
-    monitors = monitors_for(world, monitor, options.keep_predictions, options.record_bounds)
+    monitors = monitors_for(
+        world,
+        monitor,
+        options.keep_predictions,
+        options.record_bounds,
+        window=options.window,
+        distance=options.distance,
+    )
     if faults is not None:
         monitors.fault_log = faults
     rng = np.random.default_rng(scenario.seed)
@@ -402,6 +414,15 @@ class RunSummary:
     # rules' choices from its state at the window's start (m; None: nothing manifested).
     accumulated: float | None = None
     window: int = 1  # the monitors' window (periods)
+    distance: str = "hausdorff"  # the monitors' distance of paths
+    # The culprit's explainable deviation (rulec.sim.detectable): the largest, over the windows
+    # ending at or after its deviation and the observers that judged it over them, distance
+    # between its true path and the closest path of a mode sequence the rules allow given what
+    # the observer knew (m; None: nothing manifested); `detectable`: it exceeds the accuracy
+    # plus twice the noise margin; `open_windows`: windows past the oracle's bound.
+    explainable: float | None = None
+    detectable: bool | None = None
+    open_windows: int = 0
 
     @property
     def latency(self) -> int | None:
@@ -428,11 +449,16 @@ def summarise_run(
     snaps: Sequence[Snapshot],
     steps: Sequence[PeriodVerdicts],
     faults: Sequence[FaultRecord] = (),
+    window: int | None = None,
+    distance: str | None = None,
 ) -> RunSummary:
-    """One simulated run (and its fault records, if any) → its RunSummary."""
+    """One simulated run (and its fault records, if any) → its RunSummary; ``window`` and
+    ``distance``: the monitors' (None: the ruleset's)."""
     names = scenario.names
-    window = int(getattr(world.monitor.core, "WINDOW", 1))
-    accumulated = None
+    core = world.monitor.core
+    window = int(getattr(core, "WINDOW", 1)) if window is None else window
+    distance = str(getattr(core, "DISTANCE", "hausdorff")) if distance is None else distance
+    accumulated, found, detectable = None, None, None
     team, alone = verdict_cube(steps, len(names))
     flagged = team == MISBEHAVING
     culprits = [i for i, a in enumerate(scenario.agents) if a.behaviour.misbehaving]
@@ -449,6 +475,10 @@ def summarise_run(
         deviation, how = _deviation(world, snaps, c)
         if deviation is not None:
             accumulated = _accumulated(world, snaps, c, deviation, window)
+            run = culprit_run(snaps, steps, c, core.REGIONS, world.P[c], scenario.agents[c].type)
+            found = explained(world.model, core, run, deviation, window, distance, world.xy)
+            accuracy = float(np.asarray(core.accuracy(world.P[c : c + 1]))[0])
+            detectable = found.deviation > threshold(accuracy, scenario.noise)
         hits = np.nonzero(flagged[:, :, c].any(axis=1))[0]
         early = hits[hits < deviation] if deviation is not None else hits
         late = hits[hits >= deviation] if deviation is not None else hits[:0]
@@ -482,6 +512,10 @@ def summarise_run(
         copies=(_total(faults, "sent"), _total(faults, "lost"), _total(faults, "late")),
         accumulated=accumulated,
         window=window,
+        distance=distance,
+        explainable=None if found is None else found.deviation,
+        detectable=detectable,
+        open_windows=0 if found is None else found.open,
     )
 
 
@@ -617,7 +651,7 @@ def profile_of(ruleset: Path, digest: str = "") -> Profile:
 class Plan:
     """What every run of a campaign shares: the ruleset (its path, the sha256 of its text, and
     the text for workers on other machines), the seed, the largest noise σ, the consensus's
-    loss and the teams' layout."""
+    loss, the teams' layout and the monitors' window and distance."""
 
     ruleset: Path
     seed: int
@@ -626,6 +660,8 @@ class Plan:
     layout: Layout = DEFAULT_LAYOUT
     source: str = ""  # the ruleset's text; empty: read it from ``ruleset``
     digest: str = ""  # the sha256 of the text (digest_of); empty: hash the file when loaded
+    window: int | None = None  # the monitors' window; None: the ruleset's
+    distance: str | None = None  # the monitors' distance; None: the ruleset's
 
 
 def run_one(plan: Plan, index: int) -> RunSummary:
@@ -637,8 +673,11 @@ def run_one(plan: Plan, index: int) -> RunSummary:
         model, ruleset, plan.seed, index, plan.noise_max, plan.loss, plan.layout, plan.digest
     )
     faults: list[FaultRecord] = []
-    world, snaps, steps = simulate_loaded(scenario, model, monitor, faults=faults)
-    summary = summarise_run(index, scenario, world, snaps, steps, faults)
+    options = replace(FAST, window=plan.window, distance=plan.distance)
+    world, snaps, steps = simulate_loaded(scenario, model, monitor, options, faults)
+    summary = summarise_run(
+        index, scenario, world, snaps, steps, faults, plan.window, plan.distance
+    )
     return RunSummary(**{**asdict(summary), "seconds": time.perf_counter() - t0})
 
 
@@ -694,6 +733,25 @@ class CampaignResult:
         out.append(_detection_row("all", f"≤ {self.accuracy:g} m", under))
         return out
 
+    def detectable_rows(self) -> list[dict[str, Any]]:
+        """The manifested runs whose explainable deviation over the window exceeds the accuracy
+        plus twice the noise margin (RunSummary.detectable), per behaviour and per first
+        deviation (then all of them), and the manifested runs that are not detectable: runs,
+        detected ones, the rate and the latency (mean, median, max)."""
+        manifested = [r for r in self.runs if r.manifested and r.detectable is not None]
+        over = [r for r in manifested if r.detectable]
+        out = []
+        for kind in KINDS[1:]:
+            rs = [r for r in over if r.behaviour == kind]
+            if rs:
+                out.append(_detection_row("behaviour", kind, rs))
+        for how in sorted({r.deviated for r in over}):
+            out.append(_detection_row("deviated", how, [r for r in over if r.deviated == how]))
+        out.append(_detection_row("all", "detectable", over))
+        under = [r for r in manifested if not r.detectable]
+        out.append(_detection_row("all", "not detectable", under))
+        return out
+
     @property
     def false_alarm_runs(self) -> list[RunSummary]:
         """Runs in which some cooperative robot was ended up flagged."""
@@ -714,6 +772,7 @@ class CampaignResult:
             "rows": self.rows(),
             "deviation_rows": self.deviation_rows(),
             "window_rows": self.window_rows(),
+            "detectable_rows": self.detectable_rows(),
             "runs": [{**asdict(r), "latency": r.latency} for r in self.runs],
         }
 
@@ -793,23 +852,34 @@ def format_table(c: CampaignResult) -> str:
         rate = f"{100 * r['detection_rate']:.1f} %"
         lines.append(f"| {r['deviated']} | {r['manifested']} | {r['detected']} | {rate} |")
     window = max((r.window for r in c.runs), default=1)
-    acc = (
-        f"| accumulated deviation over the window (W = {window}) | behaviour or first deviation "
+    distance = c.runs[0].distance if c.runs else "hausdorff"
+    over = (
+        f"| detectable over the window (W = {window}, {distance}) | behaviour or first deviation "
         "| manifested runs | detected | rate | latency mean / median / max |"
     )
-    lines += ["", acc, _rule(acc)]
-    for r in c.window_rows():
-        rate = "-" if r["detection_rate"] is None else f"{100 * r['detection_rate']:.1f} %"
-        lat = (
-            "-"
-            if r["latency_mean"] is None
-            else f"{r['latency_mean']:.2f} / {r['latency_median']:g} / {r['latency_max']}"
-        )
-        over, name = (
-            (r["name"], "all") if r["group"] == "all" else (f"> {c.accuracy:g} m", r["name"])
-        )
-        lines.append(f"| {over} | {name} | {r['runs']} | {r['detected']} | {rate} | {lat} |")
+    lines += ["", over, _rule(over)]
+    for r in c.detectable_rows():
+        first, second = (r["name"], "all") if r["group"] == "all" else ("detectable", r["name"])
+        lines.append(_latency_line(first, second, r))
+    opened = sum(r.open_windows for r in c.runs)
+    lines += [
+        "",
+        f"detectable: the culprit's explainable deviation (the path of every mode sequence the "
+        f"rules allow given what an observer knew, over a window) exceeds the accuracy "
+        f"{c.accuracy:g} m + 2 × 3σ√2; {opened} windows past the bound counted as explainable",
+    ]
     return "\n".join(lines)
+
+
+def _latency_line(first: str, second: str, r: dict[str, Any]) -> str:
+    """A detection row → its Markdown line after two label cells."""
+    rate = "-" if r["detection_rate"] is None else f"{100 * r['detection_rate']:.1f} %"
+    lat = (
+        "-"
+        if r["latency_mean"] is None
+        else f"{r['latency_mean']:.2f} / {r['latency_median']:g} / {r['latency_max']}"
+    )
+    return f"| {first} | {second} | {r['runs']} | {r['detected']} | {rate} | {lat} |"
 
 
 def _rule(cols: str) -> str:
@@ -905,6 +975,8 @@ def run_campaign(
     loss: float = 0.0,
     layout: Layout = DEFAULT_LAYOUT,
     scheduler: str | None = None,
+    window: int | None = None,
+    distance: str | None = None,
 ) -> CampaignResult:
     """A ruleset file and a number of runs → the CampaignResult (runs in order; the same for any
     ``jobs``, default os.cpu_count(); jobs = 1 runs in this process). ``noise_max``: the
@@ -912,11 +984,15 @@ def run_campaign(
     the consensus is lost (0: the fault-free consensus); ``layout``: the teams (the ruleset's
     preset by default, :mod:`rulec.sim.generate` otherwise); ``scheduler``: the address of a
     Dask scheduler whose workers run the campaign instead (:mod:`rulec.sim.cluster`; ``jobs``
-    is then ignored); ``progress``: a progress bar on stderr."""
+    is then ignored); ``window`` and ``distance``: the monitors' (None: the ruleset's, LANGUAGE.md
+    §4.9); ``progress``: a progress bar on stderr."""
     path = Path(ruleset).resolve()
     text = path.read_bytes()
     digest = hashlib.sha256(text).hexdigest()
-    plan = Plan(path, seed, noise_max, loss, layout, digest=digest)
+    check_window(window, distance)
+    plan = Plan(
+        path, seed, noise_max, loss, layout, digest=digest, window=window, distance=distance
+    )
     model, _ = _load(plan.ruleset, digest)
     if not (layout.default and model.name in GENERATORS):
         profile_of(plan.ruleset, digest)  # DraftError now, if the robots cannot be placed
@@ -933,6 +1009,20 @@ def run_campaign(
     summaries = sorted(done, key=lambda r: r.index)
     wall = time.perf_counter() - t0
     return CampaignResult(model.name, seed, jobs, accuracy_of(model), tuple(summaries), wall)
+
+
+def check_window(window: int | None, distance: str | None) -> None:
+    """The monitors' window and distance of a campaign → nothing, or ValueError saying what is
+    wrong: a window is a whole number of periods 1 … MAX_WINDOW (as the language's `window`), a
+    distance one of DISTANCES."""
+    if window is not None and (
+        isinstance(window, bool) or not isinstance(window, int) or not 1 <= window <= MAX_WINDOW
+    ):
+        raise ValueError(
+            f"the window is {window!r}; it is a whole number of periods, 1 … {MAX_WINDOW}"
+        )
+    if distance is not None and distance not in DISTANCES:
+        raise ValueError(f"the distance is {distance!r}; expected one of {', '.join(DISTANCES)}")
 
 
 def _blocks(runs: int) -> list[list[int]]:

@@ -36,11 +36,14 @@ from rulec.sim.world import Snapshot, World
 
 @dataclass
 class Options:
-    """How much a run records: everything for a report, little for a benchmark or a campaign."""
+    """How much a run records: everything for a report, little for a benchmark or a campaign;
+    ``window`` and ``distance``: the monitors' (None: the ruleset's, LANGUAGE.md §4.9)."""
 
     keep_predictions: bool = True
     record_bounds: bool = True
     log: bool = True
+    window: int | None = None
+    distance: str | None = None
 
 
 @dataclass(frozen=True)
@@ -78,10 +81,13 @@ def execute_scenario(
     warn: Callable[[Any, dict[str, str]], None] | None = None,
     progress: Callable[[int, int], None] | None = None,
     claims: str | None = None,
+    window: int | None = None,
+    distance: str | None = None,
 ) -> ScenarioRun:
     """A scenario file → its report in ``out`` and the :class:`ScenarioRun`; ``progress(k, n)``
     is called after each of the n periods; ``claims`` replaces the scenario's kind of consensus
-    (``rulec simulate --resilience``)."""
+    (``rulec simulate --resilience``); ``window`` and ``distance`` the monitors' (``rulec
+    simulate --window``, ``--distance``; None: the ruleset's)."""
     from dataclasses import replace
 
     from rulec.report import write_report
@@ -93,7 +99,8 @@ def execute_scenario(
         scenario = replace(scenario, resilience=with_claims(scenario.resilience, claims))
     if warn is not None and scenario.warnings:
         warn(scenario.warnings, {scenario.file: Path(scenario.file).read_text(encoding="utf-8")})
-    result = simulate(scenario, model, progress=progress)
+    options = Options(window=window, distance=distance)
+    result = simulate(scenario, model, options, progress=progress)
     write_report(result, out, _accuracy(model))
     problems = check_expectations(scenario.expect, result)
     return ScenarioRun(result, problems, bool(scenario.expect), out)
@@ -214,7 +221,14 @@ def simulate(
     opts = options or Options()
     monitor = load_monitor(scenario.ruleset)
     world = World(scenario, model, monitor)
-    monitors = monitors_for(world, monitor, opts.keep_predictions, opts.record_bounds)
+    monitors = monitors_for(
+        world,
+        monitor,
+        opts.keep_predictions,
+        opts.record_bounds,
+        window=opts.window,
+        distance=opts.distance,
+    )
     rng = np.random.default_rng(scenario.seed)
     periods = max(1, math.floor(scenario.duration / world.period + 1e-9))
     snaps: list[Snapshot] = []
