@@ -432,15 +432,122 @@ def deriv(mode: Array, Q: Array, P: Array) -> Array:
     return dynamics(Q, decode(mode, Q, P), P)
 
 
+# --- the integration kernel: one array per state, each row's own law -----------------------------
+
+
+def _field_Free(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode Free (rulesets/adsb.rules:64):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    U = (
+        # turn rulesets/adsb.rules:65
+        (-P[3] + P[3]) / 2.0,
+        # acc rulesets/adsb.rules:66
+        (-P[5] + P[5]) / 2.0,
+        # climb rulesets/adsb.rules:67
+        (-P[6] + P[6]) / 2.0,
+    )
+    return (
+        # der x rulesets/adsb.rules:48
+        Q[4] * _num.cos(Q[3]),
+        # der y rulesets/adsb.rules:49
+        Q[4] * _num.sin(Q[3]),
+        # der z rulesets/adsb.rules:50
+        U[2],
+        # der psi rulesets/adsb.rules:51
+        U[0],
+        # der v rulesets/adsb.rules:52
+        U[1],
+    )
+
+
+def _field_AwayRight(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode AwayRight (rulesets/adsb.rules:69):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    U = (
+        # turn rulesets/adsb.rules:70
+        (-P[3] + P[4]) / 2.0,
+        # acc rulesets/adsb.rules:71
+        (-P[5] + P[5]) / 2.0,
+        # climb rulesets/adsb.rules:72
+        (-P[6] + P[6]) / 2.0,
+    )
+    return (
+        # der x rulesets/adsb.rules:48
+        Q[4] * _num.cos(Q[3]),
+        # der y rulesets/adsb.rules:49
+        Q[4] * _num.sin(Q[3]),
+        # der z rulesets/adsb.rules:50
+        U[2],
+        # der psi rulesets/adsb.rules:51
+        U[0],
+        # der v rulesets/adsb.rules:52
+        U[1],
+    )
+
+
+def _field_AwayLeft(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode AwayLeft (rulesets/adsb.rules:74):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    U = (
+        # turn rulesets/adsb.rules:75
+        (-P[4] + P[3]) / 2.0,
+        # acc rulesets/adsb.rules:76
+        (-P[5] + P[5]) / 2.0,
+        # climb rulesets/adsb.rules:77
+        (-P[6] + P[6]) / 2.0,
+    )
+    return (
+        # der x rulesets/adsb.rules:48
+        Q[4] * _num.cos(Q[3]),
+        # der y rulesets/adsb.rules:49
+        Q[4] * _num.sin(Q[3]),
+        # der z rulesets/adsb.rules:50
+        U[2],
+        # der psi rulesets/adsb.rules:51
+        U[0],
+        # der v rulesets/adsb.rules:52
+        U[1],
+    )
+
+
+def _field_Hold(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode Hold (rulesets/adsb.rules:79):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    U = (
+        # turn rulesets/adsb.rules:80
+        (-P[4] + P[4]) / 2.0,
+        # acc rulesets/adsb.rules:81
+        (-P[5] + P[5]) / 2.0,
+        # climb rulesets/adsb.rules:82
+        (-P[6] + P[6]) / 2.0,
+    )
+    return (
+        # der x rulesets/adsb.rules:48
+        Q[4] * _num.cos(Q[3]),
+        # der y rulesets/adsb.rules:49
+        Q[4] * _num.sin(Q[3]),
+        # der z rulesets/adsb.rules:50
+        U[2],
+        # der psi rulesets/adsb.rules:51
+        U[0],
+        # der v rulesets/adsb.rules:52
+        U[1],
+    )
+
+
+_FIELDS = (_field_Free, _field_AwayRight, _field_AwayLeft, _field_Hold)
+
+
 def simulate(mode: Array, Q0: Array, P: Array, substeps: int = SUBSTEPS) -> Array:
     """One period under ``mode`` (...) from Q0 (..., N_STATES) -> samples (..., substeps + 1, NS).
 
-    Fixed-step RK4 with step T / substeps; the decoder is re-evaluated at every stage.
+    Fixed-step RK4 with step T / substeps; the law is re-evaluated at every stage. The numpy
+    kernel integrates each mode's rows together, one array per state
+    (rulec.runtime.integrate.rk4_modes).
     """
-    mode = np.asarray(mode)
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
-    return _int.rk4(lambda q: deriv(mode, q, P), Q0, h, substeps)
+    return _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
 
 
 def pose(Q: Array, U: Array, P: Array) -> Array:

@@ -475,15 +475,106 @@ def deriv(mode: Array, Q: Array, P: Array) -> Array:
     return dynamics(Q, decode(mode, Q, P), P)
 
 
+# --- the integration kernel: one array per state, each row's own law -----------------------------
+
+
+def _field_Free(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode Free (rulesets/colregs.rules:103):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    U = (
+        # turn rulesets/colregs.rules:104
+        (-P[2] + P[2]) / 2.0,
+        # acc rulesets/colregs.rules:105
+        (-P[5] + P[5]) / 2.0,
+    )
+    return (
+        # der x rulesets/colregs.rules:84
+        Q[3] * _num.cos(Q[2]),
+        # der y rulesets/colregs.rules:85
+        Q[3] * _num.sin(Q[2]),
+        # der psi rulesets/colregs.rules:86
+        U[0],
+        # der v rulesets/colregs.rules:87
+        U[1],
+    )
+
+
+def _field_Starboard(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode Starboard (rulesets/colregs.rules:107):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    U = (
+        # turn rulesets/colregs.rules:108
+        (-P[3] + 0.0) / 2.0,
+        # acc rulesets/colregs.rules:109
+        (-P[6] + P[7]) / 2.0,
+    )
+    return (
+        # der x rulesets/colregs.rules:84
+        Q[3] * _num.cos(Q[2]),
+        # der y rulesets/colregs.rules:85
+        Q[3] * _num.sin(Q[2]),
+        # der psi rulesets/colregs.rules:86
+        U[0],
+        # der v rulesets/colregs.rules:87
+        U[1],
+    )
+
+
+def _field_KeepClear(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode KeepClear (rulesets/colregs.rules:111):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    U = (
+        # turn rulesets/colregs.rules:112
+        (-P[2] + P[2]) / 2.0,
+        # acc rulesets/colregs.rules:113
+        (-P[6] + P[7]) / 2.0,
+    )
+    return (
+        # der x rulesets/colregs.rules:84
+        Q[3] * _num.cos(Q[2]),
+        # der y rulesets/colregs.rules:85
+        Q[3] * _num.sin(Q[2]),
+        # der psi rulesets/colregs.rules:86
+        U[0],
+        # der v rulesets/colregs.rules:87
+        U[1],
+    )
+
+
+def _field_StandOn(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode StandOn (rulesets/colregs.rules:115):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    U = (
+        # turn rulesets/colregs.rules:116
+        (-P[4] + P[4]) / 2.0,
+        # acc rulesets/colregs.rules:117
+        (-P[7] + P[7]) / 2.0,
+    )
+    return (
+        # der x rulesets/colregs.rules:84
+        Q[3] * _num.cos(Q[2]),
+        # der y rulesets/colregs.rules:85
+        Q[3] * _num.sin(Q[2]),
+        # der psi rulesets/colregs.rules:86
+        U[0],
+        # der v rulesets/colregs.rules:87
+        U[1],
+    )
+
+
+_FIELDS = (_field_Free, _field_Starboard, _field_KeepClear, _field_StandOn)
+
+
 def simulate(mode: Array, Q0: Array, P: Array, substeps: int = SUBSTEPS) -> Array:
     """One period under ``mode`` (...) from Q0 (..., N_STATES) -> samples (..., substeps + 1, NS).
 
-    Fixed-step RK4 with step T / substeps; the decoder is re-evaluated at every stage.
+    Fixed-step RK4 with step T / substeps; the law is re-evaluated at every stage. The numpy
+    kernel integrates each mode's rows together, one array per state
+    (rulec.runtime.integrate.rk4_modes).
     """
-    mode = np.asarray(mode)
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
-    return _int.rk4(lambda q: deriv(mode, q, P), Q0, h, substeps)
+    return _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
 
 
 def pose(Q: Array, U: Array, P: Array) -> Array:

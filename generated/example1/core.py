@@ -441,15 +441,71 @@ def deriv(mode: Array, Q: Array, P: Array) -> Array:
     return dynamics(Q, decode(mode, Q, P), P)
 
 
+# --- the integration kernel: one array per state, each row's own law -----------------------------
+
+
+def _field_Cruise(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode Cruise (rulesets/example1.rules:32):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    U = (
+        # theta rulesets/example1.rules:33
+        np.float64(0.0),
+    )
+    return (
+        # der x rulesets/example1.rules:14
+        P[0] * _num.cos(P[7] + U[0]),
+        # der y rulesets/example1.rules:15
+        P[0] * _num.sin(P[7] + U[0]),
+    )
+
+
+def _field_Left(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode Left (rulesets/example1.rules:35):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    # let offset rulesets/example1.rules:17
+    let_offset = (Q[1] - P[6]) * _num.cos(P[7]) - (Q[0] - P[5]) * _num.sin(P[7])
+    U = (
+        # theta rulesets/example1.rules:36
+        np.where(let_offset < P[4], P[3], 0.0),
+    )
+    return (
+        # der x rulesets/example1.rules:14
+        P[0] * _num.cos(P[7] + U[0]),
+        # der y rulesets/example1.rules:15
+        P[0] * _num.sin(P[7] + U[0]),
+    )
+
+
+def _field_Right(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode Right (rulesets/example1.rules:38):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    # let offset rulesets/example1.rules:17
+    let_offset = (Q[1] - P[6]) * _num.cos(P[7]) - (Q[0] - P[5]) * _num.sin(P[7])
+    U = (
+        # theta rulesets/example1.rules:39
+        np.where(let_offset > 0.0, -P[3], 0.0),
+    )
+    return (
+        # der x rulesets/example1.rules:14
+        P[0] * _num.cos(P[7] + U[0]),
+        # der y rulesets/example1.rules:15
+        P[0] * _num.sin(P[7] + U[0]),
+    )
+
+
+_FIELDS = (_field_Cruise, _field_Left, _field_Right)
+
+
 def simulate(mode: Array, Q0: Array, P: Array, substeps: int = SUBSTEPS) -> Array:
     """One period under ``mode`` (...) from Q0 (..., N_STATES) -> samples (..., substeps + 1, NS).
 
-    Fixed-step RK4 with step T / substeps; the decoder is re-evaluated at every stage.
+    Fixed-step RK4 with step T / substeps; the law is re-evaluated at every stage. The numpy
+    kernel integrates each mode's rows together, one array per state
+    (rulec.runtime.integrate.rk4_modes).
     """
-    mode = np.asarray(mode)
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
-    return _int.rk4(lambda q: deriv(mode, q, P), Q0, h, substeps)
+    return _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
 
 
 def pose(Q: Array, U: Array, P: Array) -> Array:

@@ -512,15 +512,97 @@ def deriv(mode: Array, Q: Array, P: Array) -> Array:
     return dynamics(Q, decode(mode, Q, P), P)
 
 
+# --- the integration kernel: one array per state, each row's own law -----------------------------
+
+
+def _field_Goal(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode Goal (rulesets/planet.rules:118):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    # let brg_goal rulesets/planet.rules:102
+    let_brg_goal = _num.atan2(P[11] - Q[1], P[10] - Q[0])
+    # let err_goal rulesets/planet.rules:103
+    let_err_goal = _num.wrap(let_brg_goal - Q[2])
+    U = (
+        # omega rulesets/planet.rules:119
+        _num.fmin(_num.fmax(P[5] * let_err_goal, -P[3]), P[3]),
+        # a rulesets/planet.rules:120
+        _num.fmin(_num.fmax(P[6] * (P[0] - Q[3]), -P[2]), P[2]),
+    )
+    return (
+        # der x rulesets/planet.rules:96
+        Q[3] * _num.cos(Q[2]),
+        # der y rulesets/planet.rules:97
+        Q[3] * _num.sin(Q[2]),
+        # der psi rulesets/planet.rules:98
+        U[0],
+        # der v rulesets/planet.rules:99
+        U[1],
+    )
+
+
+def _field_Right(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode Right (rulesets/planet.rules:122):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    # let brg_goal rulesets/planet.rules:102
+    let_brg_goal = _num.atan2(P[11] - Q[1], P[10] - Q[0])
+    # let err_right rulesets/planet.rules:104
+    let_err_right = _num.wrap(let_brg_goal - P[7] - Q[2])
+    U = (
+        # omega rulesets/planet.rules:123
+        _num.fmin(_num.fmax(P[5] * let_err_right, -P[3]), P[3]),
+        # a rulesets/planet.rules:124
+        _num.fmin(_num.fmax(P[6] * (P[0] - Q[3]), -P[2]), P[2]),
+    )
+    return (
+        # der x rulesets/planet.rules:96
+        Q[3] * _num.cos(Q[2]),
+        # der y rulesets/planet.rules:97
+        Q[3] * _num.sin(Q[2]),
+        # der psi rulesets/planet.rules:98
+        U[0],
+        # der v rulesets/planet.rules:99
+        U[1],
+    )
+
+
+def _field_Fast(Q: list[Any], P: Array) -> tuple[Any, ...]:
+    """Closed loop f(q, G(q, mode)) of mode Fast (rulesets/planet.rules:126):
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    # let brg_goal rulesets/planet.rules:102
+    let_brg_goal = _num.atan2(P[11] - Q[1], P[10] - Q[0])
+    # let err_goal rulesets/planet.rules:103
+    let_err_goal = _num.wrap(let_brg_goal - Q[2])
+    U = (
+        # omega rulesets/planet.rules:127
+        _num.fmin(_num.fmax(P[5] * let_err_goal, -P[3]), P[3]),
+        # a rulesets/planet.rules:128
+        _num.fmin(_num.fmax(P[6] * (P[1] - Q[3]), -P[2]), P[2]),
+    )
+    return (
+        # der x rulesets/planet.rules:96
+        Q[3] * _num.cos(Q[2]),
+        # der y rulesets/planet.rules:97
+        Q[3] * _num.sin(Q[2]),
+        # der psi rulesets/planet.rules:98
+        U[0],
+        # der v rulesets/planet.rules:99
+        U[1],
+    )
+
+
+_FIELDS = (_field_Goal, _field_Right, _field_Fast)
+
+
 def simulate(mode: Array, Q0: Array, P: Array, substeps: int = SUBSTEPS) -> Array:
     """One period under ``mode`` (...) from Q0 (..., N_STATES) -> samples (..., substeps + 1, NS).
 
-    Fixed-step RK4 with step T / substeps; the decoder is re-evaluated at every stage.
+    Fixed-step RK4 with step T / substeps; the law is re-evaluated at every stage. The numpy
+    kernel integrates each mode's rows together, one array per state
+    (rulec.runtime.integrate.rk4_modes).
     """
-    mode = np.asarray(mode)
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
-    return _int.rk4(lambda q: deriv(mode, q, P), Q0, h, substeps)
+    return _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
 
 
 def pose(Q: Array, U: Array, P: Array) -> Array:

@@ -15,7 +15,7 @@ from typing import Any
 
 from rulec import __version__
 from rulec import expr as ex
-from rulec.codegen import formulas, intervals
+from rulec.codegen import formulas, intervals, kernels
 from rulec.codegen.layout import Doc, Group, comment_line, statement
 from rulec.codegen.logic import EvRef, Formula, Lit, Logic, Plan, build_logic, units_of
 from rulec.codegen.names import comment, local, text
@@ -700,6 +700,8 @@ def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
         "decoders": decoders(g),
         "decoder_table": decoder_table(g),
         "dynamics": dynamics(g),
+        "fields": kernels.fields(g),
+        "field_table": kernels.field_table(g),
         "pose": pose(g),
         "visibility": visibility(g),
         "set_valued": intervals.set_valued(model),

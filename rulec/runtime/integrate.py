@@ -1,26 +1,34 @@
-"""The reference integrator: fixed-step classical Runge–Kutta (RK4), vectorised over a batch."""
+"""The integrators of generated monitors: fixed-step classical Runge–Kutta (RK4).
+
+:func:`rk4` is the reference over any ``deriv``; :func:`rk4_modes` is the kernel the generated
+``simulate`` runs: the closed loop of each row's mode on one contiguous array per state, the rows
+of one mode together, nothing evaluated for a mode that has no row. Both do the operations of
+:func:`rulec.model.evaluate.simulate`, in the same order.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["rk4"]
+__all__ = ["BLOCK", "Field", "rk4", "rk4_modes"]
 
-Deriv = Callable[[NDArray[np.float64]], NDArray[np.float64]]
+Float = NDArray[np.float64]
+Deriv = Callable[[Float], Float]
+Field = Callable[[list[Any], Float], Sequence[Any]]
+"""A mode's closed loop: states (one array (B,) each), parameters (N_PARAMS, B) → derivatives."""
+BLOCK = 4096  # rows integrated together: the stages' arrays stay in cache (measured)
 
 
 def rk4(deriv: Deriv, q0: ArrayLike, h: ArrayLike, substeps: int) -> Any:
     """``q0`` (..., n) and step ``h`` (...) → samples (..., substeps + 1, n) of q̇ = deriv(q).
 
-    ``deriv`` is evaluated at every stage (feedback laws are re-evaluated continuously). The
-    operations are those of :func:`rulec.model.evaluate.simulate`, in the same order.
+    ``deriv`` is evaluated at every stage (feedback laws are re-evaluated continuously).
     """
-    if substeps < 1:
-        raise ValueError(f"substeps must be at least 1, not {substeps}")
+    _check(substeps)
     q = np.array(q0, dtype=np.float64)
     step = np.asarray(h, dtype=np.float64)[..., None]
     out = np.empty((*q.shape[:-1], substeps + 1, q.shape[-1]))
@@ -34,3 +42,82 @@ def rk4(deriv: Deriv, q0: ArrayLike, h: ArrayLike, substeps: int) -> Any:
             q = q + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
             out[..., k + 1, :] = q
     return out
+
+
+def rk4_modes(
+    fields: Sequence[Field], mode: ArrayLike, q0: ArrayLike, p: ArrayLike, h: ArrayLike, n: int
+) -> Any:
+    """Modes (...), states (..., NS), parameters (..., NP), steps (...) → RK4 samples
+    (..., n + 1, NS), row r under ``fields[mode[r]]``.
+
+    Each mode's rows are gathered once, then integrated in blocks of at most BLOCK rows with one
+    array (B,) per state; the samples are a view (..., n + 1, NS) of an array (n + 1, NS, B).
+    """
+    m, Q, P, H, shape = _rows(mode, q0, p, h, n, len(fields))
+    Qt, Pt = np.ascontiguousarray(Q.T), np.ascontiguousarray(P.T)
+    out = np.empty((n + 1, Qt.shape[0], m.size))
+    present = np.unique(m).tolist() if m.size else []
+    with np.errstate(all="ignore"):
+        for k in present:
+            rows = np.flatnonzero(m == k) if len(present) > 1 else None
+            _integrate(fields[k], Qt, Pt, H, n, out, rows)
+    return out.transpose(2, 0, 1).reshape(*shape, n + 1, Qt.shape[0])
+
+
+def _check(substeps: int) -> None:
+    if substeps < 1:
+        raise ValueError(f"substeps must be at least 1, not {substeps}")
+
+
+def _rows(
+    mode: ArrayLike, q0: ArrayLike, p: ArrayLike, h: ArrayLike, n: int, n_modes: int
+) -> tuple[NDArray[np.int64], Float, Float, Float, tuple[int, ...]]:
+    """The batch flattened, C-contiguous: modes (B,), states (B, NS), parameters (B, NP), steps
+    (B,), and the batch shape; ValueError for a mode that is not one of the ruleset's."""
+    _check(n)
+    mode_a, Q, P = np.asarray(mode), np.asarray(q0, np.float64), np.asarray(p, np.float64)
+    H = np.asarray(h, np.float64)
+    shape = np.broadcast_shapes(mode_a.shape, Q.shape[:-1], P.shape[:-1], H.shape)
+    size = int(np.prod(shape))
+    m = np.ascontiguousarray(np.broadcast_to(mode_a, shape).reshape(size), dtype=np.int64)
+    if m.size and (m.min() < 0 or m.max() >= n_modes):
+        bad = sorted(set(m[(m < 0) | (m >= n_modes)].tolist()))
+        raise ValueError(f"mode {bad[0]} is not a mode index (0 .. {n_modes - 1})")
+    ns, n_params = Q.shape[-1], P.shape[-1]
+    Q = np.ascontiguousarray(np.broadcast_to(Q, (*shape, ns)).reshape(size, ns))
+    P = np.ascontiguousarray(np.broadcast_to(P, (*shape, n_params)).reshape(size, n_params))
+    return m, Q, P, np.ascontiguousarray(np.broadcast_to(H, shape).reshape(size)), shape
+
+
+def _integrate(
+    field: Field, Q: Float, P: Float, H: Float, n: int, out: Float, rows: NDArray[np.intp] | None
+) -> None:
+    """The rows (all if None) of Q (NS, B) under one field → out[:, :, rows] (n + 1, NS, B)."""
+    total = Q.shape[1] if rows is None else rows.size
+    for start in range(0, total, BLOCK):
+        part = slice(start, min(start + BLOCK, total))
+        if rows is None:  # the rows in place: write the samples straight into ``out``
+            _rk4_block(field, Q[:, part], P[:, part], H[part], n, out[:, :, part])
+            continue
+        idx = rows[part]
+        block = np.empty((n + 1, Q.shape[0], idx.size))
+        _rk4_block(field, Q[:, idx], P[:, idx], H[idx], n, block)
+        out[:, :, idx] = block
+
+
+def _rk4_block(field: Field, Q: Float, P: Float, h: Float, n: int, out: Float) -> None:
+    """RK4 of one field: states (NS, B), parameters (NP, B), steps (B,) → out (n + 1, NS, B)."""
+    q = list(Q)
+    out[0] = Q
+    half, sixth = h / 2, h / 6
+    for k in range(n):
+        k1 = field(q, P)
+        k2 = field([a + half * b for a, b in zip(q, k1, strict=True)], P)
+        k3 = field([a + half * b for a, b in zip(q, k2, strict=True)], P)
+        k4 = field([a + h * b for a, b in zip(q, k3, strict=True)], P)
+        q = [
+            a + sixth * (b1 + 2 * b2 + 2 * b3 + b4)
+            for a, b1, b2, b3, b4 in zip(q, k1, k2, k3, k4, strict=True)
+        ]
+        for s, value in enumerate(q):
+            out[k + 1, s] = value

@@ -1,10 +1,11 @@
 """Motion of a batch of agents in given modes: the generated RK4 samples and their positions.
 
 Both the simulated world (its true motion) and the monitors (their predictions) integrate through
-these two functions, so that one batch can serve both. The generated decoder evaluates the law of
-every mode present in a batch on the whole batch; a large batch is therefore integrated one mode at
-a time, in cache-sized blocks. The numbers are the same either way, every operation being
-elementwise.
+these two functions, so that one batch can serve both. The generated ``simulate`` integrates each
+mode's rows together, one array per state (rulec.runtime.integrate.rk4_modes), so a batch of any
+mix of modes is one call. The generated ``positions`` evaluates the law of every mode present in a
+batch on the whole batch; a large batch is therefore put through it one mode at a time, in
+cache-sized blocks. The numbers are the same either way, every operation being elementwise.
 """
 
 from __future__ import annotations
@@ -22,12 +23,9 @@ BLOCK = 8192  # and blocks of at most this many rows keep the RK4's arrays in ca
 
 
 def integrate_by_mode(core: Any, mode: NDArray[np.int64], Q0: Array, P: Array, n: int) -> Array:
-    """Modes (B,), states (B, NS), params (B, NP) → the generated RK4 samples (B, n + 1, NS).
-
-    A large batch is integrated one mode at a time, in cache-sized blocks, a small one in one
-    call (fewer Python-level steps).
-    """
-    return _by_mode(mode, lambda m, i: core.simulate(m, Q0[i], P[i], n))
+    """Modes (B,), states (B, NS), params (B, NP) → the generated RK4 samples (B, n + 1, NS),
+    each row under its mode's law (one call of the generated kernel)."""
+    return np.asarray(core.simulate(mode, Q0, P, n), dtype=float)
 
 
 def positions_by_mode(
@@ -37,11 +35,11 @@ def positions_by_mode(
 
     ``xy``: the states that are the pose's x and y, if they are: then the positions are those
     states, the values the generated ``positions`` copies, without evaluating the decoder at
-    every sample. Otherwise ``core.positions`` under each mode's decoder, grouped by mode as in
-    :func:`integrate_by_mode`.
+    every sample. Otherwise ``core.positions`` under each mode's decoder, grouped by mode (a large
+    batch one mode at a time, in blocks).
     """
     if xy is not None:
-        return np.array(samples[..., list(xy)], dtype=float)
+        return np.ascontiguousarray(samples[..., list(xy)], dtype=float)
     return _by_mode(mode, lambda m, i: core.positions(m[:, None], samples[i], P[i][:, None, :]))
 
 

@@ -35,6 +35,7 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+_TWO_PI = 2 * np.pi
 
 
 def fmin(first: ArrayLike, *rest: ArrayLike) -> Any:
@@ -56,13 +57,23 @@ def fmax(first: ArrayLike, *rest: ArrayLike) -> Any:
 
 
 def wrap(angle: ArrayLike) -> Any:
-    """Angle (radians) → (-pi, pi]; NaN for a non-finite angle."""
+    """Angle (radians) → (-pi, pi]; NaN for a non-finite angle.
+
+    The value is ``r = pi - fmod(pi - a, 2 pi)``, then ``r - 2 pi`` where ``r > pi``. When every
+    ``pi - a`` lies in (-2 pi, 4 pi) (angles within two turns, the common case), the ``fmod`` is
+    replaced by one exact subtraction of 2 pi (Sterbenz: ``z - 2 pi`` is exact for ``z`` in
+    [2 pi, 4 pi)), so the bits are those of ``fmod``; and ``r`` is never at or below -pi (``pi - z``
+    is exact for ``z`` in [pi/2, 2 pi)), so no test for it is needed.
+    """
     a = np.asarray(angle, dtype=np.float64)
-    two_pi = 2 * np.pi
-    with np.errstate(invalid="ignore"):
-        r = np.pi - np.fmod(np.pi - a, two_pi)
-    r = np.where(r <= -np.pi, r + two_pi, np.where(r > np.pi, r - two_pi, r))
-    return np.where(np.isfinite(a), r, np.nan)
+    z = np.pi - a
+    if z.min(initial=0.0) > -_TWO_PI and z.max(initial=0.0) < 2 * _TWO_PI:
+        z = z - _TWO_PI * (z >= _TWO_PI)
+    else:  # an angle beyond two turns, infinite or NaN
+        with np.errstate(invalid="ignore"):
+            z = np.where(np.isfinite(a), np.fmod(z, _TWO_PI), np.nan)
+    r = np.pi - z
+    return r - _TWO_PI * (r > np.pi)
 
 
 def power(base: ArrayLike, exponent: ArrayLike) -> Any:

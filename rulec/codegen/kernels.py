@@ -1,0 +1,100 @@
+"""Kernels: Model → the integration kernels of a monitor (template inputs of ``core.py``).
+
+The closed loop ``f(q, G(q, mode))`` of every mode, printed as
+
+- ``fields``: numpy functions over one contiguous array per state (``Q[j]``, shape (B,)) and the
+  parameters transposed (``P[j]``, (B,)), run by :func:`rulec.runtime.integrate.rk4_modes` for the
+  rows of that mode only; the operations and their order are those of the batch ``decode`` and
+  ``dynamics``, so the samples are the same bits.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from rulec import expr as ex
+from rulec.codegen.layout import Doc, comment_line, statement
+from rulec.codegen.names import local
+from rulec.codegen.printer import Scope, is_literal, let_doc, literal, needed, print_expr
+from rulec.model.evaluate import Env, evaluate
+
+if TYPE_CHECKING:
+    from rulec.codegen.generate import Gen
+
+I1, I2 = "    ", "        "
+
+
+def field_scope(g: Gen) -> Scope:
+    """Names as rows of per-state and per-parameter arrays: ``Q[j]``, ``P[j]``, ``U[j]``."""
+    s = g.scope
+    return Scope(s.params, s.states, s.inputs, s.regions, batch=False)
+
+
+def _value(e: ex.Expr, scope: Scope) -> Doc:
+    """A law's value: a literal one as a numpy float (its arithmetic then IEEE, as an array's)."""
+    if is_literal(e):
+        return f"np.float64({literal(float(evaluate(e, Env({}))))})"
+    return print_expr(e, scope)
+
+
+def _prologue(g: Gen, exprs: list[ex.Expr], scope: Scope, indent: str) -> list[str]:
+    lets, events = needed(g.model, exprs)
+    out: list[str] = []
+    for n in lets:
+        out.append(f"{indent}# let {n} {g.src.marker(g.model.lets[n].span)}")
+        out += statement(f"{local('let', n)} = ", let_doc(g.model.lets[n].expr, scope), indent)
+    for n in events:
+        out.append(f"{indent}# event {n} {g.src.marker(g.model.events[n].span)}")
+        out += statement(
+            f"{local('event', n)} = ", print_expr(g.model.events[n].expr, scope), indent
+        )
+    return out
+
+
+def fields(g: Gen) -> list[dict[str, str]]:
+    """Per mode: the name, mode, marker and body of its numpy closed loop ``_field_MODE``."""
+    scope, m = field_scope(g), g.model
+    out = []
+    for mode in m.modes.values():
+        law = [mode.decoder[n] for n in m.input_names]
+        lines = _prologue(g, law, scope, I1)
+        lines += _tuple(
+            "U",
+            [
+                (f"{n} {g.src.marker(mode.assign_spans.get(n, mode.span))}", _value(e, scope))
+                for n, e in zip(m.input_names, law, strict=True)
+            ],
+        )
+        rates = list(m.dynamics.values())
+        lines += _prologue(g, rates, scope, I1)
+        lines += _tuple(
+            "return ",
+            [(f"der {s} {g.src.marker(e.span)}", _value(e, scope)) for s, e in m.dynamics.items()],
+        )
+        name = f"_field_{mode.name}"
+        out.append(
+            {
+                "name": name,
+                "mode": mode.name,
+                "marker": g.src.marker(mode.span),
+                "body": "\n".join(lines),
+            }
+        )
+    return out
+
+
+def _tuple(head: str, items: list[tuple[str, Doc]]) -> list[str]:
+    """``head (item, ...)`` one item a line, each after its comment (``head`` ``U =`` or
+    ``return``)."""
+    target = head if head.endswith(" ") else f"{head} = "
+    out = [f"{I1}{target}("]
+    for note, doc in items:
+        out.append(comment_line(I2, note))
+        out += statement("", doc, I2, ",")
+    return [*out, f"{I1})"]
+
+
+def field_table(g: Gen) -> str:
+    from rulec.codegen.generate import block, tuple_lines
+
+    return block(tuple_lines("_FIELDS", [f"_field_{m}" for m in g.model.modes]))
