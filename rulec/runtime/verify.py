@@ -326,7 +326,7 @@ def verify_box(
             break
         np.minimum.at(best, own, H.reshape(own.size, 9).min(axis=1))
         accepted[own[(theta[own][:, None, None] >= H).any(axis=(1, 2))]] = True
-        spread = np.maximum(SAFETY * _spread(G), inherited)
+        spread = np.maximum(SAFETY * _spread_of(G), inherited)
         hc = H[:, 1, 1]
         # NaN (a law undefined somewhere in the sub-box) keeps a sub-box alive
         alive = ~accepted[own] & ~(hc - spread > theta[own]) & ~(spread <= tol[own])
@@ -424,6 +424,15 @@ def _corners(
         for i, j in CORNERS:
             G4[q::4, i, j] = G[:, a + i // 2, b + j // 2]
             H4[q::4, i, j] = H[:, a + i // 2, b + j // 2]
+
+
+def _spread_of(G: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`_spread`, by the kernel of :mod:`rulec.runtime.spread` on the compiled path."""
+    if jit.compiled():
+        from rulec.runtime.spread import spread
+
+        return spread(G)
+    return _spread(G)
 
 
 @np.errstate(all="ignore")  # IEEE arithmetic: an overflowing law gives inf or NaN, silently
