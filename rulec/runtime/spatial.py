@@ -10,19 +10,39 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from rulec.runtime import jit
+
 SMALL = 64
+Grid = tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], int]
 
 
 def neighbour_slots(
     positions: NDArray[np.float64], radius: float
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
-    """(N, 2) positions and a radius → (slots (N, K), mask (N, K)), self excluded."""
+    """(N, 2) positions and a radius → (slots (N, K), mask (N, K)), self excluded: row i's
+    neighbours in the grid's order (the 3×3 cells around it in turn, each cell's agents by
+    index; every agent by index in a small team). On the compiled path (:mod:`rulec.runtime.jit`)
+    the kernel of :mod:`rulec.runtime.cells` gives the same slots and mask (padding aside)."""
+    n = positions.shape[0]
+    if n > SMALL and np.isfinite(radius) and jit.compiled():
+        from rulec.runtime import cells
+
+        return cells.neighbour_slots(positions, radius, grid(positions, max(radius, 1e-9)))
+    return reference_slots(positions, radius)
+
+
+def reference_slots(
+    positions: NDArray[np.float64], radius: float
+) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """:func:`neighbour_slots` in numpy: the candidates of the grid, their squared distances
+    ``dx * dx + dy * dy`` against radius², compacted."""
     n = positions.shape[0]
     cand = candidate_slots(positions, radius)
     valid = cand >= 0
     safe = np.where(valid, cand, 0)
     d = positions[safe] - positions[:, None, :]
-    valid &= (safe != np.arange(n)[:, None]) & (np.einsum("nkd,nkd->nk", d, d) <= radius * radius)
+    near = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] <= radius * radius
+    valid &= (safe != np.arange(n)[:, None]) & near
     return _compact(safe, valid)
 
 
@@ -36,13 +56,20 @@ def candidate_slots(positions: NDArray[np.float64], radius: float) -> NDArray[np
     return _grid_candidates(positions, max(radius, 1e-9))
 
 
-def _grid_candidates(p: NDArray[np.float64], r: float) -> NDArray[np.int64]:
+def grid(p: NDArray[np.float64], r: float) -> Grid:
+    """Positions (N, 2) and the cell size → (each agent's cell key (N,), the agents sorted by key
+    (stably: by index within a cell), their keys, the width of a row of cells): cell (cx, cy)
+    has key (cx + 1)·width + cy + 1, so that the 3×3 cells around it are the keys ± width, ± 1."""
     cells = np.floor(p / r).astype(np.int64)
     cells -= cells.min(axis=0)
     width = int(cells[:, 1].max()) + 3
     key = (cells[:, 0] + 1) * width + (cells[:, 1] + 1)
-    order = np.argsort(key, kind="stable")
-    sorted_keys = key[order]
+    order = np.argsort(key, kind="stable").astype(np.int64)
+    return key, order, key[order], width
+
+
+def _grid_candidates(p: NDArray[np.float64], r: float) -> NDArray[np.int64]:
+    key, order, sorted_keys, width = grid(p, r)
     blocks = []
     for dx in (-1, 0, 1):
         for dy in (-1, 0, 1):
