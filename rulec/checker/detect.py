@@ -105,9 +105,9 @@ def not_searched(reason: str, partly: bool = False) -> Diagnostic:
 
 
 def _monitor(model: Model) -> ModuleType:
-    from rulec.codegen.loader import load_model_monitor
+    from rulec.checker.package import monitor_package
 
-    return load_model_monitor(model)
+    return monitor_package(model)
 
 
 # --- the search ---------------------------------------------------------------------------------

@@ -63,7 +63,6 @@ import os
 from pathlib import Path, PurePath
 
 from rulec.codegen.generate import Source, contexts
-from rulec.codegen.render import render
 from rulec.model.ir import Model
 
 FILES = {
@@ -92,6 +91,8 @@ def display_path(path: str | Path, root: str | Path | None = None) -> str:
 
 def generate(model: Model, source_path: str | None = None) -> dict[str, str]:
     """Model → {file name: Python source} of its monitor package."""
+    from rulec.codegen.render import render  # here: check imports the logic, not jinja2
+
     src = Source(source_path or display_path(model.file), model.source_sha256)
     ctx = contexts(model, src)
     return {name: render(template, ctx[template]) for name, template in FILES.items()}
