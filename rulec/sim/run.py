@@ -21,8 +21,8 @@ import numpy as np
 from rulec.diagnostics import Diagnostic, Span
 from rulec.model import Model
 from rulec.runtime.verify import VERDICTS
-from rulec.sim.comm import adjacency, comm_graph
-from rulec.sim.monitors import PeriodVerdicts, monitors_for
+from rulec.sim.comm import links
+from rulec.sim.monitors import Monitors, PeriodVerdicts, monitors_for
 from rulec.sim.result import (
     ConsensusRecord,
     FaultRecord,
@@ -229,24 +229,39 @@ def simulate(
         window=opts.window,
         distance=opts.distance,
     )
-    rng = np.random.default_rng(scenario.seed)
     periods = max(1, math.floor(scenario.duration / world.period + 1e-9))
-    snaps: list[Snapshot] = []
-    steps: list[PeriodVerdicts] = []
-    start = monitor.core.pose_in_mode(world.mode, world.state, world.P)[:, None, :2]
-    check_bounded(scenario, start, -1)
-    for k in range(periods):
-        snap = world.step(k)
-        check_bounded(scenario, snap.positions, k)
-        g = comm_graph(scenario.names, snap.pose[:, :2], scenario.comm_range, scenario.links)
-        steps.append(monitors.step(snap, adjacency(g, scenario.names), rng))
-        snaps.append(snap)
-        if progress is not None:
-            progress(k + 1, periods)
+    snaps, steps = run_periods(scenario, world, monitors, periods, progress)
     faults = tuple(monitors.fault_log) if scenario.faults is not None else None
     lying = scenario.resilience is not None or scenario.liars is not None
     resilience = tuple(monitors.resilience_log) if lying else None
     return _result(scenario, model, monitor, world, snaps, steps, opts, faults, resilience)
+
+
+def run_periods(
+    scenario: Scenario,
+    world: World,
+    monitors: Monitors,
+    periods: int,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[list[Snapshot], list[PeriodVerdicts]]:
+    """The world and its monitors → each period's snapshot and verdicts, periods 0 .. periods − 1,
+    the noise drawn from the scenario's seed. The links of a period are those of the positions at
+    its start (:func:`rulec.sim.comm.links`: by range on the spatial grid, no N × N matrix, or the
+    scenario's pairs)."""
+    rng = np.random.default_rng(scenario.seed)
+    start = world.monitor.core.pose_in_mode(world.mode, world.state, world.P)[:, None, :2]
+    check_bounded(scenario, start, -1)
+    snaps: list[Snapshot] = []
+    steps: list[PeriodVerdicts] = []
+    for k in range(periods):
+        snap = world.step(k)
+        check_bounded(scenario, snap.positions, k)
+        now = links(scenario.names, snap.pose[:, :2], scenario.comm_range, scenario.links)
+        steps.append(monitors.step(snap, now, rng))
+        snaps.append(snap)
+        if progress is not None:
+            progress(k + 1, periods)
+    return snaps, steps
 
 
 def check_bounded(scenario: Scenario, positions: Any, k: int) -> None:
