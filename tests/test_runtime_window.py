@@ -331,3 +331,38 @@ def test_the_aligned_distance_sees_timing_the_hausdorff_one_does_not() -> None:
     assert float(ver.hausdorff_paths(predicted, measured)[0]) <= 1.0 + 1e-9
     assert float(ver.aligned_paths(predicted, measured)[0]) == pytest.approx(10.0)
     assert float(ver.aligned(predicted, measured)[0]) == pytest.approx(10.0)
+
+
+def test_the_window_reusing_the_periods_predictions_concludes_as_integrating_them() -> None:
+    """The window reuses the predictions of the period's candidates (their paths and end states,
+    ``judge(..., ends=...)``) rather than integrating them again: the same verdicts, distances
+    and hypotheses as a window given no end states (which integrates them), on a noisy swarm
+    (kills a reuse that takes another candidate's row, or the path's first sample as its end)."""
+    from rulec.sim.campaign import swarm
+    from rulec.sim.comm import RangeLinks
+    from rulec.sim.monitors import Monitors
+
+    def run(reuse: bool) -> list[Any]:
+        scenario = swarm(PLANET, MODEL, 40, 5)
+        world = World(scenario, MODEL, PACKAGE)
+        monitors = monitors_for(world, PACKAGE, False, False, window=3)
+        if not reuse:
+            plain = Monitors.verify
+
+            def verify(cand: Any, noise: Any, positions: Any, paths: Any, ends: Any = None) -> Any:
+                return plain(monitors, cand, noise, positions, paths)
+
+            monitors.verify = verify  # type: ignore[method-assign]
+        rng = np.random.default_rng(5)
+        return [
+            step_together(world, monitors, k, lambda xy: RangeLinks(xy, 1500.0), rng)[1]
+            for k in range(5)
+        ]
+
+    got, want = run(True), run(False)
+    hypotheses = 0
+    for v, w in zip(got, want, strict=True):
+        for name in ("verdict", "alone", "distances", "window", "window_distance", "hypotheses"):
+            assert np.array_equal(getattr(v, name), getattr(w, name)), name
+        hypotheses += int(np.sum(w.hypotheses))
+    assert hypotheses > 0

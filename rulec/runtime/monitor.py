@@ -715,17 +715,29 @@ class Monitor:
         predicted paths (C, S + 1, 2) from the targets' measured states."""
         rows = cand.rows if rows is None else rows
         modes = cand.modes if modes is None else modes
+        return self._predict(cand, rows, modes)[0]
+
+    def _predict(self, cand: Candidates, rows: Int, modes: Int) -> tuple[Float, Float]:
+        """Candidates (rows, modes) (C,) → their predicted paths (C, S + 1, 2) and the states at
+        the period's end (C, NS)."""
         obs = cand.observations
         Pc = cand.target_params[rows]
         samples = integrate_by_mode(self.core, modes, _float(obs.state)[rows], Pc, self._steps(obs))
-        return positions_by_mode(self.core, modes, samples, Pc, self.position_states)
+        paths = positions_by_mode(self.core, modes, samples, Pc, self.position_states)
+        return paths, samples[:, -1]
 
     def judge(
-        self, cand: Candidates, paths: Float | None = None, measured: ArrayLike | None = None
+        self,
+        cand: Candidates,
+        paths: Float | None = None,
+        measured: ArrayLike | None = None,
+        ends: ArrayLike | None = None,
     ) -> PeriodVerdicts:
         """Candidates, the paths (C, S + 1, 2) of ``cand.rows``/``cand.modes`` (default: predicted
         here) and the measured paths (B, S + 1, 2) (default: the observations') → the verdicts
-        (§4.9–10); the candidates within accuracy are remembered for the next period.
+        (§4.9–10); the candidates within accuracy are remembered for the next period. ``ends``
+        (C, NS): the states at the period's end of the predictions ``paths``, if known (with
+        ``paths`` None, predicted here); a window reuses them rather than integrating again.
 
         The verdict alone needs the paths of the modes possible alone but not after consensus
         only where they can change it (:meth:`_needed`); those are predicted here."""
@@ -733,7 +745,7 @@ class Monitor:
         meas = self._measured(obs, measured)
         if paths is None:
             with stage(self.timings, "prediction"):
-                paths = self.predict(cand)
+                paths, ends = self._predict(cand, cand.rows, cand.modes)
         if paths.shape != (cand.rows.size, *meas.shape[1:]):
             raise ValueError(
                 f"judge: paths have shape {paths.shape}; "
@@ -760,7 +772,7 @@ class Monitor:
         found = None
         if self.window is not None:
             with stage(self.timings, "window"):
-                found = self._window(cand, distances, centre, resolved, meas)
+                found = self._window(cand, distances, centre, resolved, meas, paths, ends)
         with stage(self.timings, "verification"):
             return self._verdicts(cand, distances, resolved, meas, paths, found)
 
@@ -1062,19 +1074,33 @@ class Monitor:
         return needed
 
     def _window(
-        self, cand: Candidates, distances: Float, centre: Float, resolved: Bool, measured: Float
+        self,
+        cand: Candidates,
+        distances: Float,
+        centre: Float,
+        resolved: Bool,
+        measured: Float,
+        paths: Float,
+        ends: ArrayLike | None,
     ) -> win.WindowVerdict:
         """The period's verification (distances (B, NM), those of the paths from the measured
-        states, and where they were resolved) → the window's conclusions
-        (:class:`rulec.runtime.window.Window`)."""
+        states, and where they were resolved; the candidates' paths and, if known, their states
+        at the period's end) → the window's conclusions (:class:`rulec.runtime.window.Window`)."""
         assert self.window is not None
         obs = cand.observations
         poss, alone_p = cand.team[0], cand.alone[0]
+        index = None
+        if ends is not None:
+            index = np.full(poss.shape, -1, dtype=np.int64)
+            index[cand.rows, cand.modes] = np.arange(cand.rows.size)
         start = win.Start(
             self._close(cand, distances) & poss,
             centre,
             resolved,
             np.any(alone_p != poss, axis=1),
+            index,
+            paths,
+            None if ends is None else _float(ends),
         )
         Pt = cand.target_params
         acc = np.asarray(self.core.accuracy(Pt), dtype=float)

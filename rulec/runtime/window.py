@@ -73,12 +73,18 @@ class Start:
     candidates (possible after consensus) within accuracy; ``centre`` their distance from the
     measured state; ``resolved`` False where within only through an unresolved box search;
     ``consensus`` (B,): the candidates possible after consensus differ from those possible from
-    the own knowledge."""
+    the own knowledge. Where the paths of the candidates from the measured states were predicted
+    already: ``index`` (B, NM) the row of each in ``paths`` (C, S + 1, 2) and ``ends`` (C, NS),
+    the states at the period's end (-1 where not predicted); the window then reuses them instead
+    of integrating those candidates again."""
 
     modes: Bool
     centre: Float
     resolved: Bool
     consensus: Bool
+    index: Int | None = None
+    paths: Float | None = None
+    ends: Float | None = None
 
 
 @dataclass(frozen=True)
@@ -214,16 +220,19 @@ class Window:
         modes = seq[np.arange(anchor.size), at]
         new = self._anchors(b, state, sigma, start)
         f_row, f_mode = np.nonzero(start.modes & ~new.open[:, None])
+        known = np.full(f_row.size, -1) if start.index is None else start.index[f_row, f_mode]
+        redo = np.flatnonzero(known < 0)
         # One batch: the children over this period, and this period's candidates within
-        # accuracy from the measured states (the states they predict at t_k+1).
-        every = np.concatenate([modes, f_mode])
-        rows_all = np.concatenate([rr, f_row])
+        # accuracy from the measured states (the states they predict at t_k+1) not predicted yet.
+        every = np.concatenate([modes, f_mode[redo]])
+        rows_all = np.concatenate([rr, f_row[redo]])
         samples = integrate_by_mode(
-            self.core, every, np.concatenate([q, state[f_row]]), P[rows_all], steps
+            self.core, every, np.concatenate([q, state[f_row[redo]]]), P[rows_all], steps
         )
         self.paths += int(every.size)
         e = anchor.size
-        f_samples, samples = samples[e:], samples[:e]
+        f_path, f_end = self._firsts(start, known, redo, samples[e:], f_mode, P[f_row])
+        samples = samples[:e]
         pos = positions_by_mode(self.core, modes, samples, P[rr], self.xy)
         dist = np.maximum(dist, np.asarray(self.compare(pos, measured, rr), dtype=float))
         within = dist <= accuracy[rr]
@@ -253,12 +262,11 @@ class Window:
         a = old.concat(new)
         f_seq = np.full((f_row.size, self.size), -1, dtype=np.int64)
         f_seq[:, 0] = f_mode
-        f_path = positions_by_mode(self.core, f_mode, f_samples, P[f_row], self.xy)
         f_dist = start.centre[f_row, f_mode]
         h_anchor = np.concatenate([anchor[alive], f_row + old.row.size])
         self.h_anchor = h_anchor
         self.h_seq = np.concatenate([seq[alive], f_seq])
-        self.h_state = np.concatenate([samples[alive, -1], f_samples[:, -1]])
+        self.h_state = np.concatenate([samples[alive, -1], f_end])
         self._grow(
             np.concatenate([pos[alive], f_path]),
             np.concatenate([node[alive], np.full(f_row.size, -1, dtype=np.int64)]),
@@ -308,6 +316,24 @@ class Window:
         hist[:, 0] = measured
         hs[:, 0] = sigma
         return hist, hs
+
+    def _firsts(
+        self, start: Start, known: Int, redo: Int, samples: Float, f_mode: Int, P: Float
+    ) -> tuple[Float, Float]:
+        """The anchors' first hypotheses (F,): their rows among the paths predicted already
+        (-1 where not), those integrated here (``redo``) and their samples → their paths
+        (F, S + 1, 2) over the period and the states at its end (F, NS)."""
+        n = known.size
+        path = np.empty((n, samples.shape[1], 2))
+        end = np.empty((n, samples.shape[2]))
+        got = np.flatnonzero(known >= 0)
+        if got.size:
+            assert start.paths is not None and start.ends is not None
+            path[got] = start.paths[known[got]]
+            end[got] = start.ends[known[got]]
+        path[redo] = positions_by_mode(self.core, f_mode[redo], samples, P[redo], self.xy)
+        end[redo] = samples[:, -1]
+        return path, end
 
     def _grow(self, path: Float, parent: Int) -> None:
         """The nodes of this period: their paths (N, S + 1, 2) and parents (N,); the periods

@@ -267,13 +267,19 @@ class Monitors:
         )
 
     def verify(
-        self, cand: Candidates, noise: Float, positions: Float, paths: Float
+        self,
+        cand: Candidates,
+        noise: Float,
+        positions: Float,
+        paths: Float,
+        ends: Float | None = None,
     ) -> PeriodVerdicts:
         """The true positions (N, S + 1, 2) of the period, and the paths (C, S + 1, 2) of the
-        candidates' rows and modes → the verdicts."""
+        candidates' rows and modes (and their states at the period's end (C, NS), if known) →
+        the verdicts."""
         with stage(self.timings, "verification"):
             measured = positions[np.asarray(cand.observations.target)] + noise
-        return self.monitor.judge(cand, paths, measured)
+        return self.monitor.judge(cand, paths, measured, ends)
 
     def observe(
         self, d: Decision, start: Float, rng: Rng, substeps: int
@@ -404,7 +410,7 @@ def step_together(
         positions = positions_by_mode(core, mode, samples, P, world.xy)
     with stage(t, "world"):
         snap = world.move(d, samples[:n].copy(), positions[:n].copy())
-    return snap, monitors.verify(cand, noise, snap.positions, positions[n:])
+    return snap, monitors.verify(cand, noise, snap.positions, positions[n:], samples[n:, -1])
 
 
 def monitors_for(
