@@ -40,7 +40,7 @@ from rulec.diagnostics import Diagnostic, Related
 from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Box, Disc, Model
 from rulec.runtime.integrate import rk4
-from rulec.runtime.verify import box_distance, hausdorff
+from rulec.runtime.verify import box_distance, hausdorff, hausdorff_paths
 
 if TYPE_CHECKING:
     from rulec.checker.context import CheckOptions
@@ -509,9 +509,13 @@ def _follow(
 
 def _distance(a: Array, b: Array) -> Array:
     """Sampled paths (..., S + 1, 2) → the monitors' Hausdorff distance (...), NaN where a path
-    overflowed."""
+    overflowed; paths (K, S + 1, 2) of one shape by the monitors' own kernel
+    (:func:`rulec.runtime.verify.hausdorff_paths`, the numbers of :func:`hausdorff`)."""
+    pa, pb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     with np.errstate(all="ignore"):
-        return np.asarray(hausdorff(a, b), dtype=float)
+        if pa.ndim == 3 and pa.shape == pb.shape and pa.shape[-1] == 2:
+            return hausdorff_paths(pa, pb)
+        return np.asarray(hausdorff(pa, pb), dtype=float)
 
 
 def _latest(periods: NDArray[np.int64]) -> int | None:
