@@ -107,6 +107,7 @@ def test_generated_code_imports_only_numpy_and_the_runtime() -> None:
                     "collections",
                     "typing",
                     "numpy",
+                    "math",
                     "rulec",
                 ), ln
                 assert "rulec.runtime" in ln or not ln.startswith("from rulec"), ln

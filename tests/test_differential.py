@@ -53,6 +53,7 @@ from rulec.model import evaluate as ev
 from rulec.model import reference as ref
 from rulec.model.ir import Model
 from rulec.pipeline import front_end_text
+from rulec.runtime import jit
 
 EXAMPLES = int(os.environ.get("RULEC_DIFFERENTIAL_EXAMPLES", "60"))
 SITUATIONS = 6  # random situations per ruleset
@@ -161,10 +162,15 @@ atexit.register(shutil.rmtree, _DIR, True)
 
 @pytest.fixture(scope="module", autouse=True)
 def _cache() -> Iterator[None]:
-    """``rulec.load_monitor`` compiles into a scratch cache, not the user's."""
+    """``rulec.load_monitor`` compiles into a scratch cache, not the user's; the monitors run
+    their numpy kernels (the reference: tests/test_integration_compiled.py compares the compiled
+    ones with it)."""
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("RULEC_CACHE", str(_DIR / "cache"))
+        mp.setenv("RULEC_KERNELS", "numpy")
+        jit.compiled.cache_clear()
         yield
+    jit.compiled.cache_clear()
 
 
 def load_monitor(text: str) -> ModuleType:

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -21,11 +22,20 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rulec
-from rulec.runtime import integrate
+from rulec.runtime import integrate, jit
 from rulec.runtime import numeric as num
 
 ROOT = Path(__file__).resolve().parent.parent
 RULESETS = sorted((ROOT / "rulesets").glob("*.rules"))
+
+
+@pytest.fixture(autouse=True)
+def _numpy_kernels(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    """The numpy kernel (the compiled one: tests/test_integration_compiled.py)."""
+    monkeypatch.setenv("RULEC_KERNELS", "numpy")
+    jit.compiled.cache_clear()
+    yield
+    jit.compiled.cache_clear()
 
 
 def wrap_oracle(a: float) -> float:

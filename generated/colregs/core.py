@@ -11,6 +11,7 @@ docstring lists the API with shapes.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -20,6 +21,7 @@ from rulec.runtime import enclose as _enc
 from rulec.runtime import geometry as _geo
 from rulec.runtime import integrate as _int
 from rulec.runtime import interval as _iv
+from rulec.runtime import jit as _jit
 from rulec.runtime import names as _names
 from rulec.runtime import numeric as _num
 from rulec.runtime import verify as _ver
@@ -475,7 +477,7 @@ def deriv(mode: Array, Q: Array, P: Array) -> Array:
     return dynamics(Q, decode(mode, Q, P), P)
 
 
-# --- the integration kernel: one array per state, each row's own law -----------------------------
+# --- the integration kernels: one array per state, each row's own law ----------------------------
 
 
 def _field_Free(Q: list[Any], P: Array) -> tuple[Any, ...]:
@@ -565,15 +567,86 @@ def _field_StandOn(Q: list[Any], P: Array) -> tuple[Any, ...]:
 _FIELDS = (_field_Free, _field_Starboard, _field_KeepClear, _field_StandOn)
 
 
+def _rows(mode: Array, Q0: Array, P: Array, H: Array, substeps: int, out: Array) -> None:
+    """The compiled kernel (numba, nopython): modes (B,), states (B, N_STATES), parameters
+    (B, N_PARAMS), steps (B,) -> out (B, substeps + 1, N_STATES), the RK4 of ``simulate`` one row
+    at a time, each stage under the law of the row's mode."""
+    q = np.empty(N_STATES)
+    a = np.empty(N_STATES)
+    d = np.empty(N_STATES)
+    acc = np.empty(N_STATES)
+    u = np.empty(max(N_INPUTS, 1))
+    for i in range(Q0.shape[0]):
+        p = P[i]
+        m = mode[i]
+        h = H[i]
+        half = h / 2
+        sixth = h / 6
+        for s in range(N_STATES):
+            q[s] = Q0[i, s]
+            out[i, 0, s] = q[s]
+        for k in range(substeps):
+            for s in range(N_STATES):
+                a[s] = q[s]
+            for stage in range(4):
+                if m == 0:
+                    # Free rulesets/colregs.rules:103
+                    # turn rulesets/colregs.rules:104
+                    u[0] = ((-p[2]) + p[2]) / 2.0
+                    # acc rulesets/colregs.rules:105
+                    u[1] = ((-p[5]) + p[5]) / 2.0
+                elif m == 1:
+                    # Starboard rulesets/colregs.rules:107
+                    # turn rulesets/colregs.rules:108
+                    u[0] = ((-p[3]) + 0.0) / 2.0
+                    # acc rulesets/colregs.rules:109
+                    u[1] = ((-p[6]) + p[7]) / 2.0
+                elif m == 2:
+                    # KeepClear rulesets/colregs.rules:111
+                    # turn rulesets/colregs.rules:112
+                    u[0] = ((-p[2]) + p[2]) / 2.0
+                    # acc rulesets/colregs.rules:113
+                    u[1] = ((-p[6]) + p[7]) / 2.0
+                elif m == 3:
+                    # StandOn rulesets/colregs.rules:115
+                    # turn rulesets/colregs.rules:116
+                    u[0] = ((-p[4]) + p[4]) / 2.0
+                    # acc rulesets/colregs.rules:117
+                    u[1] = ((-p[7]) + p[7]) / 2.0
+                # der x rulesets/colregs.rules:84
+                d[0] = a[3] * math.cos(a[2])
+                # der y rulesets/colregs.rules:85
+                d[1] = a[3] * math.sin(a[2])
+                # der psi rulesets/colregs.rules:86
+                d[2] = u[0]
+                # der v rulesets/colregs.rules:87
+                d[3] = u[1]
+                for s in range(N_STATES):
+                    if stage == 0:
+                        acc[s] = d[s]
+                    elif stage == 3:
+                        acc[s] = acc[s] + d[s]
+                    else:
+                        acc[s] = acc[s] + 2 * d[s]
+                    a[s] = q[s] + (h if stage == 2 else half) * d[s]
+            for s in range(N_STATES):
+                q[s] = q[s] + sixth * acc[s]
+                out[i, k + 1, s] = q[s]
+
+
 def simulate(mode: Array, Q0: Array, P: Array, substeps: int = SUBSTEPS) -> Array:
     """One period under ``mode`` (...) from Q0 (..., N_STATES) -> samples (..., substeps + 1, NS).
 
     Fixed-step RK4 with step T / substeps; the law is re-evaluated at every stage. The numpy
-    kernel integrates each mode's rows together, one array per state
-    (rulec.runtime.integrate.rk4_modes).
+    kernel (the reference) integrates each mode's rows together, one array per state
+    (rulec.runtime.integrate.rk4_modes); with the compiled kernels on (rulec.runtime.jit), the
+    compiled ``_rows`` runs instead (the same samples up to the last bits of the C library's
+    functions; LANGUAGE.md, "Integration").
     """
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
+    if _jit.compiled():
+        return _int.rk4_rows(_int.compiled(_rows), N_MODES, mode, Q0, P, h, substeps)
     return _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
 
 

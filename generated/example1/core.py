@@ -11,6 +11,7 @@ docstring lists the API with shapes.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -20,6 +21,7 @@ from rulec.runtime import enclose as _enc
 from rulec.runtime import geometry as _geo
 from rulec.runtime import integrate as _int
 from rulec.runtime import interval as _iv
+from rulec.runtime import jit as _jit
 from rulec.runtime import names as _names
 from rulec.runtime import numeric as _num
 from rulec.runtime import verify as _ver
@@ -441,7 +443,7 @@ def deriv(mode: Array, Q: Array, P: Array) -> Array:
     return dynamics(Q, decode(mode, Q, P), P)
 
 
-# --- the integration kernel: one array per state, each row's own law -----------------------------
+# --- the integration kernels: one array per state, each row's own law ----------------------------
 
 
 def _field_Cruise(Q: list[Any], P: Array) -> tuple[Any, ...]:
@@ -496,15 +498,80 @@ def _field_Right(Q: list[Any], P: Array) -> tuple[Any, ...]:
 _FIELDS = (_field_Cruise, _field_Left, _field_Right)
 
 
+def _rows(mode: Array, Q0: Array, P: Array, H: Array, substeps: int, out: Array) -> None:
+    """The compiled kernel (numba, nopython): modes (B,), states (B, N_STATES), parameters
+    (B, N_PARAMS), steps (B,) -> out (B, substeps + 1, N_STATES), the RK4 of ``simulate`` one row
+    at a time, each stage under the law of the row's mode."""
+    q = np.empty(N_STATES)
+    a = np.empty(N_STATES)
+    d = np.empty(N_STATES)
+    acc = np.empty(N_STATES)
+    u = np.empty(max(N_INPUTS, 1))
+    for i in range(Q0.shape[0]):
+        p = P[i]
+        m = mode[i]
+        h = H[i]
+        half = h / 2
+        sixth = h / 6
+        for s in range(N_STATES):
+            q[s] = Q0[i, s]
+            out[i, 0, s] = q[s]
+        for k in range(substeps):
+            for s in range(N_STATES):
+                a[s] = q[s]
+            for stage in range(4):
+                if m == 0:
+                    # Cruise rulesets/example1.rules:32
+                    # theta rulesets/example1.rules:33
+                    u[0] = 0.0
+                elif m == 1:
+                    # Left rulesets/example1.rules:35
+                    # let offset rulesets/example1.rules:17
+                    t_1 = ((a[1] - p[6]) * math.cos(p[7])) - ((a[0] - p[5]) * math.sin(p[7]))
+                    let_offset = t_1
+                    # theta rulesets/example1.rules:36
+                    t_2 = let_offset < p[4]
+                    t_3 = p[3]
+                    u[0] = t_3 if t_2 else 0.0
+                elif m == 2:
+                    # Right rulesets/example1.rules:38
+                    # let offset rulesets/example1.rules:17
+                    t_4 = ((a[1] - p[6]) * math.cos(p[7])) - ((a[0] - p[5]) * math.sin(p[7]))
+                    let_offset = t_4
+                    # theta rulesets/example1.rules:39
+                    t_5 = let_offset > 0.0
+                    t_6 = -p[3]
+                    u[0] = t_6 if t_5 else 0.0
+                # der x rulesets/example1.rules:14
+                d[0] = p[0] * math.cos(p[7] + u[0])
+                # der y rulesets/example1.rules:15
+                d[1] = p[0] * math.sin(p[7] + u[0])
+                for s in range(N_STATES):
+                    if stage == 0:
+                        acc[s] = d[s]
+                    elif stage == 3:
+                        acc[s] = acc[s] + d[s]
+                    else:
+                        acc[s] = acc[s] + 2 * d[s]
+                    a[s] = q[s] + (h if stage == 2 else half) * d[s]
+            for s in range(N_STATES):
+                q[s] = q[s] + sixth * acc[s]
+                out[i, k + 1, s] = q[s]
+
+
 def simulate(mode: Array, Q0: Array, P: Array, substeps: int = SUBSTEPS) -> Array:
     """One period under ``mode`` (...) from Q0 (..., N_STATES) -> samples (..., substeps + 1, NS).
 
     Fixed-step RK4 with step T / substeps; the law is re-evaluated at every stage. The numpy
-    kernel integrates each mode's rows together, one array per state
-    (rulec.runtime.integrate.rk4_modes).
+    kernel (the reference) integrates each mode's rows together, one array per state
+    (rulec.runtime.integrate.rk4_modes); with the compiled kernels on (rulec.runtime.jit), the
+    compiled ``_rows`` runs instead (the same samples up to the last bits of the C library's
+    functions; LANGUAGE.md, "Integration").
     """
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
+    if _jit.compiled():
+        return _int.rk4_rows(_int.compiled(_rows), N_MODES, mode, Q0, P, h, substeps)
     return _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
 
 

@@ -680,6 +680,7 @@ def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
     """Model → the context of every template, by template name."""
     g = Gen(model, build_logic(model), source)
     plans = mode_plans(g)
+    row_laws = kernels.row_laws(g)
     head = header(g)
     core = {
         "header": head,
@@ -702,6 +703,8 @@ def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
         "dynamics": dynamics(g),
         "fields": kernels.fields(g),
         "field_table": kernels.field_table(g),
+        "row_laws": row_laws,
+        "row_imports": "import math\n" if "math." in row_laws else "",
         "pose": pose(g),
         "visibility": visibility(g),
         "set_valued": intervals.set_valued(model),

@@ -1,11 +1,13 @@
 """Kernels: Model → the integration kernels of a monitor (template inputs of ``core.py``).
 
-The closed loop ``f(q, G(q, mode))`` of every mode, printed as
+Two printings of one closed loop ``f(q, G(q, mode))`` per mode:
 
 - ``fields``: numpy functions over one contiguous array per state (``Q[j]``, shape (B,)) and the
   parameters transposed (``P[j]``, (B,)), run by :func:`rulec.runtime.integrate.rk4_modes` for the
   rows of that mode only; the operations and their order are those of the batch ``decode`` and
   ``dynamics``, so the samples are the same bits.
+- ``row_laws``: the body of the scalar row kernel ``_rows`` (compiled by numba, see
+  :mod:`~rulec.codegen.rows`): the row's mode picks its law, then the dynamics.
 """
 
 from __future__ import annotations
@@ -16,18 +18,26 @@ from rulec import expr as ex
 from rulec.codegen.layout import Doc, comment_line, statement
 from rulec.codegen.names import local
 from rulec.codegen.printer import Scope, is_literal, let_doc, literal, needed, print_expr
+from rulec.codegen.rows import Emitter
 from rulec.model.evaluate import Env, evaluate
 
 if TYPE_CHECKING:
     from rulec.codegen.generate import Gen
 
 I1, I2 = "    ", "        "
+ROW_INDENT = " " * 16  # inside ``for stage in range(4):`` of the row kernel
 
 
 def field_scope(g: Gen) -> Scope:
     """Names as rows of per-state and per-parameter arrays: ``Q[j]``, ``P[j]``, ``U[j]``."""
     s = g.scope
     return Scope(s.params, s.states, s.inputs, s.regions, batch=False)
+
+
+def row_scope(g: Gen) -> Scope:
+    """Names as scalars of the row kernel: ``p[j]``, ``a[j]`` (the stage's state), ``u[j]``."""
+    s = g.scope
+    return Scope(s.params, s.states, s.inputs, s.regions, "p", "a", "u", batch=False)
 
 
 def _value(e: ex.Expr, scope: Scope) -> Doc:
@@ -98,3 +108,39 @@ def field_table(g: Gen) -> str:
     from rulec.codegen.generate import block, tuple_lines
 
     return block(tuple_lines("_FIELDS", [f"_field_{m}" for m in g.model.modes]))
+
+
+def row_laws(g: Gen) -> str:
+    """The stage of the row kernel: ``u`` from the law of mode ``m``, then ``d`` = f(a, u)."""
+    m, scope = g.model, row_scope(g)
+    counter = [0]
+    lines: list[str] = []
+    for k, mode in enumerate(m.modes.values()):
+        lines.append(f"{ROW_INDENT}{'if' if k == 0 else 'elif'} m == {k}:")
+        lines.append(comment_line(ROW_INDENT + I1, f"{mode.name} {g.src.marker(mode.span)}"))
+        em = Emitter(scope, ROW_INDENT + I1, lines, counter)
+        law = [mode.decoder[n] for n in m.input_names]
+        _row_prologue(g, em, law)
+        for j, (n, e) in enumerate(zip(m.input_names, law, strict=True)):
+            lines.append(
+                comment_line(em.indent, f"{n} {g.src.marker(mode.assign_spans.get(n, mode.span))}")
+            )
+            em.assign(f"u[{j}]", e)
+        if not law:
+            lines.append(f"{em.indent}pass")
+    em = Emitter(scope, ROW_INDENT, lines, counter)
+    _row_prologue(g, em, list(m.dynamics.values()))
+    for j, (s, e) in enumerate(m.dynamics.items()):
+        lines.append(comment_line(ROW_INDENT, f"der {s} {g.src.marker(e.span)}"))
+        em.assign(f"d[{j}]", e)
+    return "\n".join(lines)
+
+
+def _row_prologue(g: Gen, em: Emitter, exprs: list[ex.Expr]) -> None:
+    lets, events = needed(g.model, exprs)
+    for n in lets:
+        em.lines.append(f"{em.indent}# let {n} {g.src.marker(g.model.lets[n].span)}")
+        em.assign(local("let", n), g.model.lets[n].expr)
+    for n in events:
+        em.lines.append(f"{em.indent}# event {n} {g.src.marker(g.model.events[n].span)}")
+        em.assign(local("event", n), g.model.events[n].expr)

@@ -2,19 +2,23 @@
 
 :func:`rk4` is the reference over any ``deriv``; :func:`rk4_modes` is the kernel the generated
 ``simulate`` runs: the closed loop of each row's mode on one contiguous array per state, the rows
-of one mode together, nothing evaluated for a mode that has no row. Both do the operations of
+of one mode together, nothing evaluated for a mode that has no row. :func:`rk4_rows` runs the
+generated scalar row kernel (compiled by numba) on the same inputs. All three do the operations of
 :func:`rulec.model.evaluate.simulate`, in the same order.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from functools import cache
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["BLOCK", "Field", "rk4", "rk4_modes"]
+from rulec.runtime import jit
+
+__all__ = ["BLOCK", "Field", "compiled", "rk4", "rk4_modes", "rk4_rows"]
 
 Float = NDArray[np.float64]
 Deriv = Callable[[Float], Float]
@@ -62,6 +66,31 @@ def rk4_modes(
             rows = np.flatnonzero(m == k) if len(present) > 1 else None
             _integrate(fields[k], Qt, Pt, H, n, out, rows)
     return out.transpose(2, 0, 1).reshape(*shape, n + 1, Qt.shape[0])
+
+
+def rk4_rows(
+    kernel: Callable[..., None],
+    n_modes: int,
+    mode: ArrayLike,
+    q0: ArrayLike,
+    p: ArrayLike,
+    h: ArrayLike,
+    n: int,
+) -> Any:
+    """Like :func:`rk4_modes`, through a generated row kernel ``kernel(mode (B,), Q0 (B, NS),
+    P (B, NP), H (B,), n, out (B, n + 1, NS))`` (compiled: one row at a time, every stage's law
+    chosen by the row's mode)."""
+    m, Q, P, H, shape = _rows(mode, q0, p, h, n, n_modes)
+    out = np.empty((m.size, n + 1, Q.shape[1]))
+    kernel(m, Q, P, H, n, out)
+    return out.reshape(*shape, n + 1, Q.shape[1])
+
+
+@cache
+def compiled(kernel: Callable[..., None]) -> Callable[..., None]:
+    """A generated row kernel compiled by numba (IEEE division), once per process; numba compiles
+    it on its first call and caches the machine code beside the generated module."""
+    return jit.njit(kernel, ieee=True)
 
 
 def _check(substeps: int) -> None:

@@ -60,15 +60,18 @@ def compiled() -> bool:
     return True
 
 
-def njit(fn: F) -> F:
+def njit(fn: F, *, ieee: bool = False) -> F:
     """``fn`` compiled by numba in nopython mode (no Python objects inside) where the compiled
     path is on, else ``fn`` itself. The machine code is cached on disk by numba where the
-    function comes from a file it can write beside (else it is compiled in each process)."""
+    function comes from a file it can write beside (else it is compiled in each process).
+    ``ieee``: float division by zero gives inf or NaN as in numpy (numba's
+    ``error_model="numpy"``) instead of raising ZeroDivisionError."""
     if not compiled():
         return fn
     import numba
 
+    options: dict[str, Any] = {"nogil": True, "error_model": "numpy" if ieee else "python"}
     try:
-        return cast(F, numba.njit(cache=True, nogil=True)(fn))
+        return cast(F, numba.njit(cache=True, **options)(fn))
     except RuntimeError:  # numba finds no place to cache it (code not from a file)
-        return cast(F, numba.njit(cache=False, nogil=True)(fn))
+        return cast(F, numba.njit(cache=False, **options)(fn))

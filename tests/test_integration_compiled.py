@@ -1,0 +1,278 @@
+"""The compiled integration kernel (numba) against an oracle of the same C library, and against
+the numpy kernel.
+
+The compiled ``_rows`` kernel of a generated monitor computes what the numpy kernel computes, in
+the same order, except that ``tan atan2 hypot`` and ``^`` are the C library's (numpy's vector
+loops round some results differently in the last bit; sin, cos, sqrt and fmod agree). So:
+
+- on every operation of the language at every pair of edge values, and on random rulesets (the
+  strategy of tests/test_differential.py) with states at the float edges, its samples equal those
+  of the reference interpreter whose ``tan atan2 hypot ^`` are the C library's (through ctypes),
+  bit for bit (mutants killed: a stage step h/2 where it is h, by the random rulesets; wrap's fold
+  above pi at another bound, min keeping the later of equal values (-0 and 0), by the edges);
+- on the shipped rulesets its samples are the numpy kernel's within TOLERANCE (relative, per
+  sample, one period), and the verdicts of core.verify and of a swarm are identical.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import importlib.util
+import math
+import os
+import shutil
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from test_differential import EDGES, OPERATIONS, load_monitor, rulesets, same_bits, state_value
+
+import rulec
+from rulec.model import evaluate as ev
+from rulec.pipeline import front_end_text
+from rulec.runtime import jit
+
+pytestmark = pytest.mark.skipif(
+    importlib.util.find_spec("numba") is None, reason="numba is not installed"
+)
+ROOT = Path(__file__).resolve().parent.parent
+RULESETS = sorted((ROOT / "rulesets").glob("*.rules"))
+EXAMPLES = int(os.environ.get("RULEC_COMPILED_EXAMPLES", "8"))  # ~3 s of numba compile each
+TOLERANCE = 1e-9
+"""|compiled - numpy| <= TOLERANCE * (1 + |numpy|) for every sample of one period."""
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Monitors (and numba's machine code beside them) go to a scratch cache, not the user's."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("RULEC_CACHE", str(tmp_path_factory.mktemp("cache")))
+        yield
+
+
+@pytest.fixture
+def kernels(monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[[str], None]]:
+    """kernels("numpy" | "compiled") switches the path for what follows."""
+
+    def use(value: str) -> None:
+        monkeypatch.setenv("RULEC_KERNELS", value)
+        jit.compiled.cache_clear()
+
+    yield use
+    jit.compiled.cache_clear()
+
+
+# --- the oracle: the reference interpreter with the C library's functions ---------------------
+
+_LIBM = ctypes.CDLL(ctypes.util.find_library("m"))
+for _name in ("tan", "atan2", "hypot", "pow"):
+    getattr(_LIBM, _name).restype = ctypes.c_double
+    getattr(_LIBM, _name).argtypes = [ctypes.c_double] * (1 if _name == "tan" else 2)
+
+
+def _c_power(a: float, b: float) -> float:
+    """numeric.power's special exponents, else the C library's pow."""
+    if b == 2.0:
+        return a * a
+    if b == -1.0:
+        return math.copysign(math.inf, a) if a == 0 else 1.0 / a
+    if b == 0.5:
+        return math.inf if a == -math.inf else (math.sqrt(a) if a >= 0 else math.nan) + 0.0
+    return float(_LIBM.pow(a, b))
+
+
+@pytest.fixture
+def c_library(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The interpreter's tan, atan2, hypot and ^ computed by the C library."""
+    monkeypatch.setitem(ev.FUNCTIONS, "tan", lambda x: float(_LIBM.tan(x)))
+    monkeypatch.setitem(ev.FUNCTIONS, "atan2", lambda y, x: float(_LIBM.atan2(y, x)))
+    monkeypatch.setitem(ev.FUNCTIONS, "hypot", lambda x, y: float(_LIBM.hypot(x, y)))
+    monkeypatch.setattr(ev, "_pow", _c_power)
+
+
+@settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    suppress_health_check=[
+        HealthCheck.too_slow,
+        HealthCheck.data_too_large,
+        HealthCheck.function_scoped_fixture,
+    ],
+)
+@given(text=rulesets(), data=st.data())
+def test_compiled_equals_the_interpreter_of_the_c_library(
+    text: str, data: st.DataObject, kernels: Callable[[str], None], c_library: None
+) -> None:
+    fe = front_end_text(text, "diff.rules")
+    if not fe.ok or fe.model is None:
+        return  # refused rulesets: tests/test_differential.py
+    model = fe.model
+    kernels("compiled")
+    core = load_monitor(text).core
+    agents = [data.draw(st.sampled_from(list(model.agents))) for _ in range(4)]
+    states = [{q: data.draw(state_value) for q in model.state_names} for _ in agents]
+    modes = [data.draw(st.sampled_from(model.mode_names)) for _ in agents]
+    Q = np.array([[q[x] for x in model.state_names] for q in states])
+    k = np.array([model.mode_names.index(m) for m in modes])
+    got = core.simulate(k, Q, core.param_rows(agents), 3)
+    for i, (agent, q, mode) in enumerate(zip(agents, states, modes, strict=True)):
+        want = ev.simulate(model, mode, q, agent, 3)
+        assert same_bits(got[i], [[row[x] for x in model.state_names] for row in want]), (i, mode)
+
+
+def test_every_operation_at_the_float_edges_compiled(
+    kernels: Callable[[str], None], c_library: None
+) -> None:
+    """One RK4 step of der o_k = u_k from o_k = -0 (x and y fixed: their der is -0): o_k(T) is a
+    function of u_k's bits alone, the sign of a zero among them."""
+    outs = [f"o{k}" for k in range(len(OPERATIONS))]
+    laws = "  ".join(f"u{k} = {op}" for k, op in enumerate(OPERATIONS))
+    text = "\n".join(
+        [
+            "ruleset edges",
+            "period 1.0",
+            "accuracy 1.0",
+            f"state x, y, {', '.join(outs)}",
+            *(f"input u{k}" for k in range(len(OPERATIONS))),
+            "pose x, y heading 0",
+            "dynamics { der x = -0  der y = -0  "
+            + "  ".join(f"der {o} = u{k}" for k, o in enumerate(outs))
+            + " }",
+            f"mode M initial {{ {laws} }}",
+        ]
+    )
+    fe = front_end_text(text + "\n", "edges.rules")
+    assert fe.ok and fe.model is not None, [d.message for d in fe.diagnostics]
+    kernels("compiled")
+    core = load_monitor(text + "\n").core
+    pairs = [(a, b) for a in EDGES for b in EDGES]
+    Q = np.full((len(pairs), 2 + len(outs)), -0.0)
+    Q[:, :2] = pairs
+    got = core.simulate(0, Q, core.param_row(), 1)[:, -1]
+    for row, (a, b) in enumerate(pairs):
+        start = {"x": a, "y": b, **dict.fromkeys(outs, -0.0)}
+        want = ev.simulate(fe.model, "M", start, substeps=1)[-1]
+        for k, op in enumerate(OPERATIONS):
+            assert same_bits(got[row, 2 + k], want[f"o{k}"]), (op, a, b, got[row, 2 + k])
+
+
+# --- against the numpy kernel ---------------------------------------------------------------
+
+
+def _situation(core: Any, rng: np.random.Generator, b: int) -> tuple[Any, Any, Any]:
+    scale = np.resize(np.array([2e3, 2e3, 3.0, 15.0]), core.N_STATES)
+    Q0 = rng.standard_normal((b, core.N_STATES)) * scale
+    Q0[:, 3 % core.N_STATES] = np.abs(Q0[:, 3 % core.N_STATES])
+    return (
+        rng.integers(0, core.N_MODES, b),
+        Q0,
+        core.PARAMS[rng.integers(0, len(core.AGENT_TYPES), b)],
+    )
+
+
+@pytest.mark.parametrize("path", RULESETS, ids=lambda p: p.stem)
+def test_compiled_samples_and_verdicts_are_the_numpy_kernels(
+    path: Path, kernels: Callable[[str], None]
+) -> None:
+    core = rulec.load_monitor(path).core
+    mode, Q0, P = _situation(core, np.random.default_rng(3), 300)
+    kernels("numpy")
+    want = core.simulate(mode, Q0, P)
+    M = np.ones((300, core.N_MODES), dtype=bool)
+    pos = core.predict(M, Q0, P)
+    measured = pos[np.arange(300), mode] + np.random.default_rng(4).normal(
+        0, core.accuracy(P)[:, None, None] / 2, pos[:, 0].shape
+    )
+    within_n, dist_n = core.verify(M, Q0, P, measured)
+    kernels("compiled")
+    got = core.simulate(mode, Q0, P)
+    assert np.all(np.abs(got - want) <= TOLERANCE * (1 + np.abs(want)))
+    within_c, dist_c = core.verify(M, Q0, P, measured)
+    assert np.array_equal(within_c, within_n)
+    assert np.allclose(dist_c, dist_n, rtol=TOLERANCE, atol=TOLERANCE)
+
+
+def test_a_swarm_has_the_same_verdicts_on_both_paths(kernels: Callable[[str], None]) -> None:
+    from rulec.pipeline import load
+    from rulec.sim.campaign import swarm
+    from rulec.sim.comm import RangeLinks
+    from rulec.sim.monitors import monitors_for, step_together
+    from rulec.sim.world import World
+
+    ruleset = ROOT / "rulesets" / "planet.rules"
+    model, monitor = load(ruleset), rulec.load_monitor(ruleset)
+
+    def run(value: str) -> list[Any]:
+        kernels(value)
+        scenario = swarm(ruleset, model, 60, 5)
+        world = World(scenario, model, monitor)
+        monitors = monitors_for(world, monitor, False, False)
+        rng = np.random.default_rng(11)
+        out = []
+        for k in range(4):
+            snap, v = step_together(world, monitors, k, lambda xy: RangeLinks(xy, 1500.0), rng)
+            out.append((snap.positions, v.verdict, v.candidates, v.distances))
+        return out
+
+    numpy_run, compiled_run = run("numpy"), run("compiled")
+    for (pn, vn, cn, dn), (pc, vc, cc, dc) in zip(numpy_run, compiled_run, strict=True):
+        assert np.array_equal(vn, vc) and np.array_equal(cn, cc)
+        assert np.allclose(pn, pc, rtol=TOLERANCE, atol=TOLERANCE)
+        assert np.allclose(dn, dc, rtol=TOLERANCE, atol=TOLERANCE)
+
+
+# --- numba's cache beside the generated module ---------------------------------------------
+
+_PROBE = """
+import sys
+import numpy as np
+import rulec
+m = rulec.load_monitor(sys.argv[1])
+assert "numba" not in sys.modules, "numba imported before the first integration"
+q = {s: 1.0 for s in m.core.STATES}
+print(repr(m.simulate(m.MODES[0], q)[-1].tolist()))
+from rulec.runtime import integrate
+stats = integrate.compiled(m.core._rows).stats
+print(sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))
+print(m.core.__file__)
+"""
+
+
+def _probe(path: Path, cache: Path) -> tuple[str, int, int, Path]:
+    env = {**os.environ, "RULEC_CACHE": str(cache), "RULEC_KERNELS": "compiled"}
+    run = subprocess.run(
+        [sys.executable, "-W", "error", "-c", _PROBE, str(path)],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+    )
+    last, counts, where = run.stdout.strip().splitlines()
+    hits, misses = (int(c) for c in counts.split())
+    return last, hits, misses, Path(where)
+
+
+def test_numba_caches_the_kernel_beside_the_cached_monitor_and_an_edit_recompiles(
+    tmp_path: Path,
+) -> None:
+    rules = tmp_path / "rs" / "mine.rules"
+    rules.parent.mkdir()
+    shutil.copy(ROOT / "rulesets" / "example1.rules", rules)
+    cache = tmp_path / "cache"
+    first, hits, misses, where = _probe(rules, cache)
+    assert (hits, misses) == (0, 1) and where.parent.parent == cache
+    assert list((where.parent / "__pycache__").glob("core._rows-*.nbc"))
+    again, hits, misses, _ = _probe(rules, cache)
+    assert (again, hits, misses) == (first, 1, 0)  # from numba's cache, not compiled again
+    text = rules.read_text(encoding="utf-8")
+    assert "period 1.0" in text
+    rules.write_text(text.replace("period 1.0", "period 2.0", 1), encoding="utf-8")
+    edited, hits, misses, moved = _probe(rules, cache)
+    assert (hits, misses) == (0, 1) and moved != where and edited != first
