@@ -634,18 +634,21 @@ def _rows(mode: Array, Q0: Array, P: Array, H: Array, substeps: int, out: Array)
                 out[i, k + 1, s] = q[s]
 
 
-def simulate(mode: Array, Q0: Array, P: Array, substeps: int = SUBSTEPS) -> Array:
+def simulate(
+    mode: Array, Q0: Array, P: Array, substeps: int = SUBSTEPS, compiled: bool | None = None
+) -> Array:
     """One period under ``mode`` (...) from Q0 (..., N_STATES) -> samples (..., substeps + 1, NS).
 
     Fixed-step RK4 with step T / substeps; the law is re-evaluated at every stage. The numpy
     kernel (the reference) integrates each mode's rows together, one array per state
     (rulec.runtime.integrate.rk4_modes); with the compiled kernels on (rulec.runtime.jit), the
     compiled ``_rows`` runs instead (the same samples up to the last bits of the C library's
-    functions; LANGUAGE.md, "Integration").
+    functions; LANGUAGE.md, "Integration"). ``compiled=False``: the numpy kernel whatever the
+    switch (numba is then not imported).
     """
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
-    if _jit.compiled():
+    if compiled is not False and _jit.compiled():
         return _int.rk4_rows(_int.compiled(_rows), N_MODES, mode, Q0, P, h, substeps)
     return _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
 

@@ -51,6 +51,7 @@ PATHS = 1024  # paths of one period per agent type, when that allows fewer state
 PERSIST = 20  # periods a kept-up deviation is followed
 FOLLOW = 8  # witnessing states followed per pair
 SEED = 20240521
+NUMBA = False  # a few thousand rows: the numpy kernels, without numba's start-up (~1.5 s)
 
 
 @dataclass
@@ -223,7 +224,9 @@ def paths(core: Any, Q: Array, P: Array) -> Paths:
     modes = np.broadcast_to(np.arange(nm), (n, nm))
     rows = P[:, None, :]
     with np.errstate(all="ignore"):
-        samples = core.simulate(modes, np.repeat(Q[:, None, :], nm, axis=1), rows)
+        samples = core.simulate(
+            modes, np.repeat(Q[:, None, :], nm, axis=1), rows, core.SUBSTEPS, compiled=NUMBA
+        )
         positions = core.positions(modes[..., None], samples, rows[:, :, None, :])
     return Paths(core, Q, P, samples, positions)
 
@@ -416,7 +419,7 @@ class SetSearch:
         mode = np.full(P.shape[0], m)
         if r is None:
             with np.errstate(all="ignore"):
-                samples = np.asarray(core.simulate(mode, Q, P, steps), dtype=float)
+                samples = np.asarray(core.simulate(mode, Q, P, steps, compiled=NUMBA), dtype=float)
                 u = np.asarray(
                     core.decode(mode[:, None], samples[:, :-1], P[:, None, :]), dtype=float
                 )
@@ -449,7 +452,7 @@ class SetSearch:
             if self.set_valued[m]:
                 lo, hi = self.core.position_boxes(mode, Q, Q, P, steps)
                 return np.asarray(box_distance(lo, hi, xy), dtype=float)
-            samples = self.core.simulate(mode, Q, P, steps)
+            samples = self.core.simulate(mode, Q, P, steps, compiled=NUMBA)
             own = self.core.positions(mode[:, None], samples, P[:, None, :])
         return _distance(np.asarray(own, dtype=float), xy)
 
@@ -545,7 +548,8 @@ def persist(
             break
         with np.errstate(all="ignore"):
             rows = np.concatenate([P, P, P])
-            samples = core.simulate(both, np.concatenate([q_fly, q_fly, q_rule]), rows)
+            start = np.concatenate([q_fly, q_fly, q_rule])
+            samples = core.simulate(both, start, rows, core.SUBSTEPS, compiled=NUMBA)
             xy = core.positions(both[:, None], samples, rows[:, None, :])
         sep = _distance(xy[n : 2 * n], xy[:n])
         flagged[(flagged == 0) & (sep > acc)] = k
