@@ -99,6 +99,7 @@ def test_the_compiler_stamp_follows_every_file_of_the_compiler(tmp_path: Path) -
     template = tmp_path / "codegen" / "templates" / "core.py.j2"
     template.write_text("a", encoding="utf-8")
     (tmp_path / "grammar.lark").write_text("b", encoding="utf-8")
+    (tmp_path / "generate.py").write_text("c", encoding="utf-8")
     stamps = {package.compiler_stamp(tmp_path)}
     os.utime(template, ns=(1, 1))  # same size, another time
     stamps.add(package.compiler_stamp(tmp_path))
@@ -122,3 +123,9 @@ def test_check_finds_the_same_with_the_package_from_the_cache(name: str, cache: 
     generated = check_file(path).to_json()  # generates the package, writes the key's file
     assert list(cache.glob("check-*.json"))
     assert check_file(path).to_json() == generated
+
+
+def test_a_compiler_without_files_to_stamp_is_never_found_again(tmp_path: Path) -> None:
+    assert package.compiler_stamp(tmp_path) is None  # nothing under it: no key, always generated
+    (tmp_path / "x.py").write_text("", encoding="utf-8")
+    assert package.compiler_stamp(tmp_path) is not None

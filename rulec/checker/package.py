@@ -34,24 +34,32 @@ PACKAGE = Path(__file__).resolve().parent.parent
 SUFFIXES = (".py", ".j2", ".lark")
 
 
-def compiler_stamp(root: Path = PACKAGE) -> str:
+def compiler_stamp(root: Path = PACKAGE) -> str | None:
     """The path, size and modification time of the compiler's files under ``root`` (and of
-    jinja2's) → a hash."""
+    jinja2's) → a hash; None if ``root`` holds no Python file (a package read from a zip file:
+    nothing to stamp, so nothing is found again)."""
     h = hashlib.sha256()
-    spec = importlib.util.find_spec("jinja2")
-    files = [spec.origin] if spec is not None and spec.origin is not None else []
+    files = []
     for folder, subfolders, names in os.walk(root):
         subfolders[:] = sorted(d for d in subfolders if d != "__pycache__")
         files += [os.path.join(folder, n) for n in sorted(names) if n.endswith(SUFFIXES)]
+    if not any(f.endswith(".py") for f in files):
+        return None
+    spec = importlib.util.find_spec("jinja2")
+    files += [spec.origin] if spec is not None and spec.origin is not None else []
     for f in files:
         st = os.stat(f)
         h.update(f"{f}\0{st.st_size}\0{st.st_mtime_ns}\n".encode())
     return h.hexdigest()
 
 
-def key(model: Model) -> str:
-    """A Model → the key of its generated package: ruleset text, paths, compiler."""
-    parts = [model.source_sha256, model.file, os.getcwd(), compiler_stamp(), sys.version]
+def key(model: Model) -> str | None:
+    """A Model → the key of its generated package: ruleset text, paths, compiler (None if the
+    compiler cannot be stamped)."""
+    stamp = compiler_stamp()
+    if stamp is None:
+        return None
+    parts = [model.source_sha256, model.file, os.getcwd(), stamp, sys.version]
     return hashlib.sha256(json.dumps(parts).encode()).hexdigest()[:32]
 
 
@@ -66,12 +74,15 @@ def digest(directory: Path) -> str:
 def monitor_package(model: Model) -> ModuleType:
     """A Model → its monitor package, imported from the cache when the key finds it whole, else
     generated (:func:`rulec.codegen.loader.load_model_monitor`) and the key's file written."""
-    index = cache_dir() / f"check-{key(model)}.json"
+    from rulec.codegen.loader import load_model_monitor
+
+    found_by = key(model)
+    if found_by is None:
+        return load_model_monitor(model)
+    index = cache_dir() / f"check-{found_by}.json"
     found = _cached(index)
     if found is not None:
         return found
-    from rulec.codegen.loader import load_model_monitor
-
     module = load_model_monitor(model)
     _remember(index, module)
     return module
