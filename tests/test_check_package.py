@@ -117,6 +117,21 @@ def test_a_key_file_that_cannot_be_written_is_no_error(tmp_path: Path) -> None:
     assert sorted(tmp_path.iterdir()) == [blocker]
 
 
+def test_a_cache_that_cannot_be_written_still_checks(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = ROOT / "rulesets" / "example1.rules"
+    monkeypatch.setenv("RULEC_CACHE", str(tmp_path / "cache"))
+    expected = check_file(path).to_json()
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder", encoding="utf-8")
+    monkeypatch.setenv("RULEC_CACHE", str(blocker / "cache"))
+    model = load(_ruleset(tmp_path))
+    made = package.monitor_package(model)  # written to a temporary folder
+    assert _files(made) == generate(model, display_path(model.file))
+    assert check_file(path).to_json() == expected
+
+
 @pytest.mark.parametrize("name", ["example1", "planet"])
 def test_check_finds_the_same_with_the_package_from_the_cache(name: str, cache: Path) -> None:
     path = ROOT / "rulesets" / f"{name}.rules"

@@ -12,15 +12,18 @@ templates, grammar) and of jinja2's.
 The key names a small file, ``check-<key>.json`` in the cache, that holds the package's directory
 and the sha256 of its files. The package is imported from there only if its files still have that
 digest; otherwise (no file, another digest, an unreadable cache) it is generated as before and the
-file written again. A cache that cannot be written is not an error.
+file written again. A cache that cannot be written is not an error: the package is written to a
+temporary folder for the run.
 """
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import importlib.util
 import json
 import os
+import shutil
 import sys
 import tempfile
 from importlib.machinery import ModuleSpec
@@ -77,15 +80,30 @@ def monitor_package(model: Model) -> ModuleType:
     from rulec.codegen.loader import load_model_monitor
 
     found_by = key(model)
-    if found_by is None:
-        return load_model_monitor(model)
-    index = cache_dir() / f"check-{found_by}.json"
-    found = _cached(index)
+    index = None if found_by is None else cache_dir() / f"check-{found_by}.json"
+    found = None if index is None else _cached(index)
     if found is not None:
         return found
-    module = load_model_monitor(model)
-    _remember(index, module)
+    try:
+        module = load_model_monitor(model)
+    except OSError:  # a cache that cannot be written: the package in a folder of this run's
+        return _temporary(model)
+    if index is not None:
+        _remember(index, module)
     return module
+
+
+def _temporary(model: Model) -> ModuleType:
+    """A Model → its monitor package written to a temporary folder (removed at exit) and
+    imported."""
+    from rulec.codegen import display_path, generate, write
+    from rulec.codegen.loader import _import, fingerprint
+
+    files = generate(model, display_path(model.file))
+    folder = Path(tempfile.mkdtemp(prefix="rulec-check-"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    write(files, folder)
+    return _import(folder, f"rulec_monitor_{fingerprint(files)}")
 
 
 def _cached(index: Path) -> ModuleType | None:
