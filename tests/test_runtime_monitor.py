@@ -515,3 +515,48 @@ def test_the_order_of_ids_changes_nothing() -> None:
         links = [(a, b) for a in ids for b in ids if a < b]
         out.append({(r["observer"], r["target"]): r for r in mon.records(mon.period(meas, links))})
     assert out[0] == out[1] and len(out[0]) > 6
+
+
+def test_observations_given_in_order_or_shuffled_are_the_same() -> None:
+    """Observations sort their rows by target then observer and the seen entries by pair
+    (stably); rows and entries given in that order already are copied, not gathered: the same
+    columns as from the rows shuffled, read-only, the caller's arrays left writable; rows in
+    order with their entries not are sorted still. Mutants killed: the shortcut taken without
+    looking at the entries' order, or on rows sorted by observer then target."""
+    rng = np.random.default_rng(5)
+    n, e = 7, 30
+    pairs = [(o, t) for t in range(n) for o in range(n) if o != t and rng.random() < 0.6]
+    obs, tgt = np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
+    b = obs.size
+    ids = tuple(f"a{i}" for i in range(n))
+    pose, state, own = rng.normal(size=(b, 3)), rng.normal(size=(b, 4)), rng.normal(size=(b, 3))
+    sigma, pair = rng.uniform(0, 1, b), np.sort(rng.integers(0, b, e))
+    seen_pose, seen_sigma, outside = (
+        rng.normal(size=(e, 2)),
+        rng.uniform(0, 1, e),
+        rng.random(e) < 0.3,
+    )
+
+    def make(order: Any, entries: Any = None) -> Observations:
+        """The rows in ``order``, the entries in ``entries`` (default: by their rows, stably)."""
+        rank = np.empty(b, dtype=np.int64)
+        rank[order] = np.arange(b)
+        if entries is None:
+            entries = np.argsort(rank[pair], kind="stable")
+        return Observations(0, 0.0, ids, obs[order], tgt[order], pose[order], state[order],
+                            sigma[order], own[order], rank[pair][entries], seen_pose[entries],
+                            seen_sigma[entries], seen_outside=outside[entries])  # fmt: skip
+
+    given = make(np.arange(b))
+    names = ("observer", "target", "pose", "state", "sigma", "observer_pose", "seen_pair")
+    names += ("seen_pose", "seen_sigma", "seen_outside")
+    for other in (make(rng.permutation(b)), make(np.lexsort((tgt, obs)))):
+        for name in names:
+            assert np.array_equal(getattr(given, name), getattr(other, name)), name
+            assert not getattr(given, name).flags.writeable
+    assert own.flags.writeable and outside.flags.writeable
+    shuffled = rng.permutation(e)
+    mixed = make(np.arange(b), shuffled)
+    by = np.argsort(pair[shuffled], kind="stable")
+    assert np.array_equal(mixed.seen_pair, pair[shuffled][by])
+    assert np.array_equal(mixed.seen_pose, seen_pose[shuffled][by])

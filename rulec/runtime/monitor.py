@@ -1472,7 +1472,15 @@ def _sort_pairs(
     obs: Int, tgt: Int, ids: tuple[str, ...], columns: dict[str, Any], seen: dict[str, Any]
 ) -> dict[str, Any]:
     """Pair columns (B, …) and the seen entries (E, …) → sorted by target then observer (pairs)
-    and by pair (entries, stably); ValueError for a pair given twice."""
+    and by pair (entries, stably); ValueError for a pair given twice. Columns given in that
+    order already (as the simulator gives them) are copied rather than gathered."""
+    key = tgt * max(len(ids), 1) + obs
+    if np.all(key[1:] > key[:-1]) and np.all(seen["seen_pair"][1:] >= seen["seen_pair"][:-1]):
+        out = {k: (v if v is None else np.array(v)) for k, v in (columns | seen).items()}
+        for v in out.values():
+            if isinstance(v, np.ndarray):
+                v.setflags(write=False)
+        return out
     order = np.lexsort((obs, tgt))
     o, t = obs[order], tgt[order]
     same = (o[1:] == o[:-1]) & (t[1:] == t[:-1])
