@@ -94,3 +94,15 @@ def _record() -> Any:
 
 if __name__ == "__main__":
     _record()
+
+
+def test_small_blocks_give_the_same_verdicts(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The lower approximation, the visibility and the consensus evaluated in blocks of a few
+    entries, pairs and rows (many blocks, a target's rows never split) give the digests of the
+    whole batch. Mutant killed: a block boundary inside a target's rows (its consensus cut)."""
+    from rulec.runtime import monitor, sensing
+
+    monkeypatch.setattr(sensing, "BLOCK", 97)
+    monkeypatch.setattr(monitor, "BLOCK", 13)
+    got, _ = run(150, 0)
+    assert tuple(got) == REFERENCE[(150, 0)]

@@ -38,6 +38,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
+from itertools import pairwise
 from time import perf_counter
 from typing import Any, cast
 
@@ -88,6 +89,8 @@ STAGES = (
 )
 """The stages a :class:`Monitor` times (into its ``timings``), in order."""
 KEY = 1 << 31  # memory key of a pair: observer code · KEY + target code
+BLOCK = 4096
+"""Rows of pairs per block of the consensus computed at once (its arrays stay in cache)."""
 
 
 @contextmanager
@@ -647,11 +650,11 @@ class Monitor:
         if np.any(own_sigma > 0):
             m = m + sensing.margin(own_sigma)
         wholly = np.asarray(obs.wholly, dtype=bool) | station
-        if not np.any(wholly):
-            return np.asarray(self.core.visibility(pose, Pt, own_pose, P[own], m), dtype=bool)
         V = np.ones((tgt.size, len(self.core.REGIONS)), dtype=bool)
-        s = ~wholly
-        V[s] = self.core.visibility(pose[s], Pt[s], own_pose[s], P[own[s]], m[s])
+        some = np.flatnonzero(~wholly)
+        for lo in range(0, some.size, sensing.BLOCK):  # in blocks that stay in cache
+            s = some[lo : lo + sensing.BLOCK]
+            V[s] = self.core.visibility(pose[s], Pt[s], own_pose[s], P[own[s]], m[s])
         return V
 
     def agree(
@@ -892,9 +895,14 @@ class Monitor:
         if own.size == 0:
             return replace(kn, agreed=agreed, known=known, rounds={})
         run = np.flatnonzero(~self._arrays()[2][kn.codes[own]])
-        receiver, sender = _row_links(own[run], tgt[run], links)
-        x, sure, changed = cons.consensus_on_links(kn.x[run], kn.exact[run], receiver, sender)
-        agreed[run], known[run] = x, sure
+        changed = np.zeros(run.size, dtype=np.int64)
+        for lo, hi in _blocks(tgt[run], BLOCK):  # whole targets: their consensus is their own
+            rows = run[lo:hi]
+            receiver, sender = _row_links(own[rows], tgt[rows], links)
+            x, sure, changed[lo:hi] = cons.consensus_on_links(
+                kn.x[rows], kn.exact[rows], receiver, sender
+            )
+            agreed[rows], known[rows] = x, sure
         got: dict[int, int] = {}
         if run.size:  # rows sorted by target: the largest of each run of a target's rows
             t = tgt[run]
@@ -1307,6 +1315,18 @@ class Monitor:
                 raise ValueError(f"Measurements.state[{s!r}] has shape {c.shape}; expected ({n},)")
         state = np.stack(cols, axis=1).reshape(n, len(names))
         return _array(state, state.shape, "Measurements.state", meas.ids)
+
+
+def _blocks(tgt: Int, size: int) -> list[tuple[int, int]]:
+    """Rows sorted by target (R,) → spans [lo, hi) of about ``size`` rows (at least one target
+    each) that split no target's rows."""
+    if tgt.size == 0:
+        return []
+    first = np.flatnonzero(np.concatenate([[True], tgt[1:] != tgt[:-1]]))
+    at = np.searchsorted(first, np.arange(size, tgt.size, size))  # the next target's start
+    cuts = np.unique(first[at[at < first.size]])
+    edges = [0, *(int(c) for c in cuts if c > 0), int(tgt.size)]
+    return list(pairwise(edges))
 
 
 def _row_links(own: Int, tgt: Int, links: Links | None) -> tuple[Int, Int]:

@@ -25,6 +25,9 @@ Bool = NDArray[np.bool_]
 Float = NDArray[np.float64]
 Int = NDArray[np.int64]
 SQRT2 = float(np.sqrt(2.0))
+BLOCK = 8192
+"""Entries (or pairs) evaluated together: the generated geometry's temporaries of a block stay
+in cache, so that the cost grows with the entries and not faster."""
 
 
 def margin(sigma: ArrayLike) -> Float:
@@ -97,9 +100,13 @@ def lower(
     margins ``m`` (E,) of the positions (their error plus the target's). x is OR-ed per pair;
     a region is exact where V holds and no measured agent straddles its boundary."""
     n = row.size
-    ones = np.ones((n, 1), dtype=bool)
-    everywhere = np.ones((n, V.shape[1]), dtype=bool)
-    x_e, exact_e = core.lower(tpose[row], Pt[row], everywhere, xy[:, None, :], ones, m[:, None])
+    x_e, exact_e = np.empty((n, V.shape[1]), dtype=bool), np.empty((n, V.shape[1]), dtype=bool)
+    for lo in range(0, n, BLOCK):  # blocks whose temporaries stay in cache
+        at = slice(lo, min(lo + BLOCK, n))
+        r, k = row[at], min(BLOCK, n - lo)
+        x_e[at], exact_e[at] = core.lower(tpose[r], Pt[r], np.ones((k, V.shape[1]), dtype=bool),
+                                          xy[at, None, :], np.ones((k, 1), dtype=bool),
+                                          m[at, None])  # fmt: skip
     x, near = np.zeros_like(V), np.zeros_like(V)
     if n:
         first = np.flatnonzero(np.r_[True, row[1:] != row[:-1]])
