@@ -119,3 +119,24 @@ def test_an_empty_batch_has_no_samples() -> None:
     core = rulec.load_monitor(ROOT / "rulesets" / "planet.rules").core
     out = core.simulate(np.zeros(0, dtype=int), np.zeros((0, 4)), core.PARAMS[:0], 3)
     assert out.shape == (0, 4, 4)
+
+
+def test_without_numba_simulate_runs_the_numpy_kernel(monkeypatch: pytest.MonkeyPatch) -> None:
+    """numba absent (its import fails) under RULEC_KERNELS=auto: the numpy kernel, no warning."""
+    import builtins
+
+    real = builtins.__import__
+
+    def no_numba(name: str, *args: object, **kwargs: object) -> object:
+        if name == "numba" or name.startswith("numba."):
+            raise ImportError("No module named 'numba'")
+        return real(name, *args, **kwargs)  # type: ignore[arg-type]
+
+    core = rulec.load_monitor(ROOT / "rulesets" / "planet.rules").core
+    mode, Q0, P = _situation(core, np.random.default_rng(1), 50)
+    want = core.simulate(mode, Q0, P, 4)  # the numpy kernel (this module's fixture)
+    monkeypatch.setattr(builtins, "__import__", no_numba)
+    monkeypatch.setenv("RULEC_KERNELS", "auto")
+    jit.compiled.cache_clear()
+    assert np.array_equal(core.simulate(mode, Q0, P, 4), want, equal_nan=True)
+    assert not jit.compiled()
