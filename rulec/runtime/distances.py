@@ -44,9 +44,10 @@ def _finite(p: Float, c: int) -> bool:
 def _directed(a: Float, c: int, b: Float, r: int) -> float:
     """Finite paths a[c] (S, 2), b[r] (S', 2) → max over a's samples of the squared distance to
     the nearest of b's. The samples of a are taken from the last, the search of each starts at
-    its own time and stops as soon as a sample of b closer than the largest so far shows it
+    its own time and stops as soon as a sample of b no farther than the largest so far shows it
     cannot raise it (an exact early break: the value is one of the squared distances, the one
-    the full search selects)."""
+    the full search selects; two equal paths, such as a window's padding, take one distance per
+    sample)."""
     n, m = a.shape[1], b.shape[1]
     worst = 0.0
     for i in range(n - 1, -1, -1):  # the last samples first: paths part most at the end
@@ -60,7 +61,7 @@ def _directed(a: Float, c: int, b: Float, r: int) -> float:
             d = dx * dx + dy * dy
             if d < near:
                 near = d
-                if near < worst:
+                if near <= worst:
                     break
         if near > worst:
             worst = near
