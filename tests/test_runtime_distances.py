@@ -1,7 +1,8 @@
 """The compiled verification (rulec.runtime.distances, the kernels of verify.distance_of) against
 the numpy reference: the distances bit for bit (NaN equal to NaN) on random paths with the float
-range's edges, and the verdicts, distances and box searches of whole swarms identical with
-``RULEC_KERNELS=numpy`` and ``compiled``.
+range's edges, and the verdicts and box searches of whole swarms identical with
+``RULEC_KERNELS=numpy`` and ``compiled`` (their distances to 1e-9 m: the compiled integration's
+paths differ from numpy's in the last bits).
 
 Mutants these tests kill (each tried by hand on the kernels): the Hausdorff distance of one
 direction only (``_directed(a, c, b, r)`` alone); the early break taken on ``d < worst`` before
@@ -136,6 +137,17 @@ def test_distance_of_takes_the_rows_of_the_measured_paths(
 # --- whole swarms under both paths ----------------------------------------------------------------
 
 
+def close(got: Any, want: Any) -> bool:
+    """The same infinities and NaN, the numbers within 1e-9 m: the compiled integration kernel
+    (the generated ``_rows``) is not bound to the numpy RK4's last bits (its paths differ by
+    ~1e-13 m), so whole swarms agree on verdicts exactly and on distances to that tolerance;
+    the distance kernels' own bit-identity is tested above, on the same paths."""
+    g, w = np.asarray(got, dtype=np.float64), np.asarray(want, dtype=np.float64)
+    if g.shape != w.shape:
+        return False
+    return bool(np.all(np.isclose(g, w, rtol=1e-12, atol=1e-9, equal_nan=True)))
+
+
 def run_swarm(
     mp: pytest.MonkeyPatch, kernels: str, n: int, seed: int, periods: int, **kw: Any
 ) -> tuple[list[PeriodVerdicts], int]:
@@ -183,10 +195,10 @@ def test_a_swarm_has_the_same_verdicts_on_both_paths(
     assert searched == again and searched > 0
     for v, w in zip(got, want, strict=True):
         assert np.array_equal(v.verdict, w.verdict) and np.array_equal(v.alone, w.alone)
-        assert same(v.distances, w.distances)
+        assert close(v.distances, w.distances)
         assert np.array_equal(v.resolved, w.resolved)
         for name in ("window", "single", "hypotheses"):
             assert np.array_equal(getattr(v, name), getattr(w, name)), name
         assert (v.window_distance is None) == (w.window_distance is None)
         if w.window_distance is not None:
-            assert same(v.window_distance, w.window_distance)
+            assert close(v.window_distance, w.window_distance)
