@@ -1,8 +1,9 @@
 """Tests of the detectability and cost findings: ``indistinguishable`` and ``costly-prediction``.
 
-Witnesses of ``indistinguishable`` are replayed by the reference interpreter with a Hausdorff
-distance written here; on constant-velocity rulesets the finding must fire exactly for the pairs
-whose sampled paths (computed here in closed form) stay within the accuracy. The case count of
+Witnesses of ``indistinguishable`` are replayed by the reference interpreter with the ruleset's
+distance (time-aligned by default, or Hausdorff) written here; on constant-velocity rulesets the
+finding must fire exactly for the pairs whose sampled paths (computed here in closed form) stay
+within the accuracy, with either distance. The case count of
 ``costly-prediction`` is compared with the case splits the generated predictor actually runs.
 """
 
@@ -55,7 +56,7 @@ def variant(tmp_path: Path, source: Path, old: str, new: str) -> Model:
     return load(path)
 
 
-# --- the reference: paths by the interpreter, Hausdorff by hand ---------------------------------
+# --- the reference: paths by the interpreter, distances by hand ---------------------------------
 
 
 def path(model: Model, mode: str, state: dict[str, float], agent: str) -> list[dict[str, float]]:
@@ -73,6 +74,13 @@ def hausdorff(a: Sequence[tuple[float, float]], b: Sequence[tuple[float, float]]
         return max(min(math.dist(u, v) for v in q) for u in p)
 
     return max(one_way(a, b), one_way(b, a))
+
+
+def aligned(a: Sequence[tuple[float, float]], b: Sequence[tuple[float, float]]) -> float:
+    return max(math.dist(u, v) for u, v in zip(a, b, strict=True))
+
+
+REFERENCE = {"aligned": aligned, "hausdorff": hausdorff}  # by the name a ruleset declares
 
 
 def laws_differ(model: Model, a: str, b: str, samples: list[dict[str, float]], agent: str) -> bool:
@@ -106,7 +114,8 @@ def test_every_witness_is_real_by_the_reference_interpreter() -> None:
         cx: dict[str, Any] = dict(d.counterexample or {})
         (a, b), agent, state = cx["modes"], cx["agent"], cx["state"]
         pa, pb = path(model, a, state, agent), path(model, b, state, agent)
-        sep = hausdorff(xy(model, a, pa, agent), xy(model, b, pb, agent))
+        assert model.distance == "aligned"  # the default
+        sep = aligned(xy(model, a, pa, agent), xy(model, b, pb, agent))
         assert sep == pytest.approx(cx["separation"], abs=1e-6)
         assert sep <= cx["accuracy"] == ev.evaluate(model.accuracy, ev.Env(model.values(agent)))
         assert laws_differ(model, a, b, pa, agent) and laws_differ(model, a, b, pb, agent)
@@ -155,17 +164,26 @@ def test_example1_is_quiet() -> None:
     assert detect.check_detectability(load(EXAMPLE1)) == []
 
 
+SIN15 = math.sin(math.radians(15))
+
+
 @pytest.mark.parametrize(
     ("old", "new", "closest"),
-    [("period 1.0", "period 0.4", 4.0), ("accuracy 5.0", "accuracy 11", 10.0)],
-    ids=["short-period", "loose-accuracy"],
+    [
+        ("period 1.0", "period 0.4", 16 * SIN15),
+        ("accuracy 5.0", "accuracy 11", 40 * SIN15),
+        ("period 1.0", "period 0.4\ndistance hausdorff", 4.0),
+        ("accuracy 5.0", "accuracy 11\ndistance hausdorff", 10.0),
+    ],
+    ids=["short-period", "loose-accuracy", "short-period-hausdorff", "loose-accuracy-hausdorff"],
 )
 def test_example1_with_a_short_period_or_a_loose_accuracy(
     tmp_path: Path, old: str, new: str, closest: float
 ) -> None:
     found = detect.check_detectability(variant(tmp_path, EXAMPLE1, old, new))
     assert pairs(found) == {("Cruise", "Left"), ("Cruise", "Right"), ("Left", "Right")}
-    # a 30-degree turn at 20 m/s: the paths part by v T sin 30 deg (the sampled end points)
+    # a 30-degree turn at 20 m/s: the sampled end points part by 2 v T sin 15 deg at the same
+    # time, and by v T sin 30 deg from the other path as a set (Hausdorff)
     for d in found:
         assert d.counterexample is not None
         assert d.counterexample["separation"] == pytest.approx(closest, abs=0.01)
@@ -199,15 +217,18 @@ behavior = { kind = "swap", mode = "Goal", instead = "Fast" }
 """
 
 
+@pytest.mark.parametrize("distance", ["aligned", "hausdorff"])
 @pytest.mark.parametrize(("accuracy", "caught"), [("6.0", False), ("3.0", True)])
-def test_simulate_does_what_the_finding_says(tmp_path: Path, accuracy: str, caught: bool) -> None:
+def test_simulate_does_what_the_finding_says(
+    tmp_path: Path, accuracy: str, caught: bool, distance: str
+) -> None:
     """A2 flies Fast wherever the rules choose Goal, A1 beside it sees all its regions (A2 is in
     A1's ring, so the rules hold Goal): at accuracy 6 the checker says Fast kept up for Goal is not
-    flagged, and verifying each period alone (`window 1`, the Hausdorff distance the search uses)
-    it is not in 20 periods; at 3 the default type has no such finding, and A2 is flagged in the
-    first period. The finding is about one period: over a window of 5 periods the deviation
-    accumulates, and A2 is flagged (LANGUAGE.md §4.9)."""
-    per_period = f"accuracy {accuracy}\nwindow 1\ndistance hausdorff"
+    flagged, and verifying each period alone (`window 1`, with the distance the search uses, the
+    ruleset's) it is not in 20 periods; at 3 the default type has no such finding, and A2 is
+    flagged in the first period. The finding is about one period: over a window of 5 periods the
+    deviation accumulates, and A2 is flagged (LANGUAGE.md §4.9)."""
+    per_period = f"accuracy {accuracy}\nwindow 1\ndistance {distance}"
     model = variant(tmp_path, PLANET, "accuracy 6.0", per_period)
     (tmp_path / "pair.toml").write_text(PAIR)
     found = [
@@ -223,7 +244,8 @@ def test_simulate_does_what_the_finding_says(tmp_path: Path, accuracy: str, caug
         (d,) = found
         assert "`Fast` flown for `Goal` is not flagged within 20 periods" in d.message
         assert result.reputation("A1", "A2") == ("cooperative", None)
-        variant(tmp_path, PLANET, "accuracy 6.0", f"accuracy {accuracy}\nwindow 5")
+        windowed = f"accuracy {accuracy}\nwindow 5\ndistance {distance}"
+        variant(tmp_path, PLANET, "accuracy 6.0", windowed)
         status, first = simulate_file(tmp_path / "pair.toml").reputation("A1", "A2")
         assert status == "misbehaving" and first is not None and first <= 4
 
@@ -283,25 +305,30 @@ def sampled(v: tuple[int, int], period: float, n: int = 20) -> list[tuple[float,
     velocities=st.lists(st.tuples(st.integers(-4, 4), st.integers(-4, 4)), min_size=3, max_size=3),
     period=st.sampled_from([0.5, 1.0, 2.0]),
     accuracy=st.floats(0.5, 8.0),
+    distance=st.sampled_from(["aligned", "hausdorff"]),
 )
 def test_constant_velocities_fire_exactly_when_the_paths_stay_within_the_accuracy(
     tmp_path_factory: pytest.TempPathFactory,
     velocities: list[tuple[int, int]],
     period: float,
     accuracy: float,
+    distance: str,
 ) -> None:
     modes = "".join(
         f"mode M{i}{' initial' if i == 0 else ''} {{ vx = {vx}  vy = {vy} }}\n"
         for i, (vx, vy) in enumerate(velocities)
     )
     path_ = tmp_path_factory.mktemp("cv") / "cv.rules"
-    path_.write_text(CV_HEAD.format(period=period, accuracy=accuracy) + modes)
+    head = CV_HEAD.format(period=period, accuracy=accuracy)
+    path_.write_text(head + f"distance {distance}\n" + modes)
     expected, apart = set(), {}
     for i in range(3):
         for j in range(i + 1, 3):
             if velocities[i] == velocities[j]:
                 continue  # the same law: no deviation
-            sep = hausdorff(sampled(velocities[i], period), sampled(velocities[j], period))
+            sep = REFERENCE[distance](
+                sampled(velocities[i], period), sampled(velocities[j], period)
+            )
             assume(abs(sep - accuracy) > 1e-6)
             if sep <= accuracy:
                 expected.add((f"M{i}", f"M{j}"))

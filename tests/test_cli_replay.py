@@ -1,6 +1,6 @@
 """`rulec replay` end to end: two vessels in an AIS file, one of which turns without the ruleset
 allowing it; the verdicts against an independent check of each period (a straight-line
-prediction from the file's course and speed, the Hausdorff distance by brute force)."""
+prediction from the file's course and speed, the distances by brute force)."""
 
 from __future__ import annotations
 
@@ -76,8 +76,9 @@ def ais_file(path: Path) -> Path:
 
 def expected(vessel: str, substeps: int) -> list[str]:
     """Per period: misbehaving if the straight-line prediction from the fix's course and speed is
-    further than the accuracy from the measured path (brute-force Hausdorff distance between the
-    samples), cooperative if it is within a tenth of it; no period lies in between."""
+    further than the accuracy from the measured path (the largest distance between the samples of
+    one time, the ruleset's default; the brute-force Hausdorff distance between the samples says
+    the same), cooperative if it is within a tenth of it; no period lies in between."""
     fixes = np.asarray(legs()[vessel])
     out = []
     for k in range(30):
@@ -89,8 +90,10 @@ def expected(vessel: str, substeps: int) -> list[str]:
         predicted = measured[0] + SPEED * (s - s[0])[:, None] * np.array([math.cos(h), math.sin(h)])
         d = np.linalg.norm(measured[:, None] - predicted[None], axis=-1)
         hausdorff = max(d.min(axis=0).max(), d.min(axis=1).max())
-        assert hausdorff > ACCURACY or hausdorff < ACCURACY / 10
-        out.append("misbehaving" if hausdorff > ACCURACY else "cooperative")
+        aligned = np.diagonal(d).max()
+        assert (aligned > ACCURACY) == (hausdorff > ACCURACY)
+        assert aligned > ACCURACY or aligned < ACCURACY / 10
+        out.append("misbehaving" if aligned > ACCURACY else "cooperative")
     return out
 
 

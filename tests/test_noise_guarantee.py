@@ -5,9 +5,19 @@ the waypoints where the bearing of the goal is ill-conditioned, at the switching
 laws, and with neighbours at region boundaries.
 
 The oracle is the simulation itself: every robot follows the rules, so any `misbehaving` verdict
-is false. The search of the uncertainty box (rulec.runtime.verify.verify_box) and its spread
-estimate are checked against dense sampling, on planet's laws, on a law far more sensitive than
-any shipped one, and on laws whose answer is known in closed form.
+is false. The teams are verified with the shipped rulesets' default distance, the time-aligned one
+(at least the Hausdorff one, so the stricter for a cooperative robot), and with `hausdorff`. The
+search of the uncertainty box (rulec.runtime.verify.verify_box) and its spread estimate are
+checked against dense sampling, with both distances (the oracle computes each apart from
+rulec.runtime.verify), on planet's laws, on a law far more sensitive than any shipped one, and on
+laws whose answer is known in closed form.
+
+Mutants, each put in by hand with the default distance aligned, these tests run, and taken out
+again: the Monitor without the box search (``Monitor._box`` returning at once) is killed by
+test_planet_passing_over_its_waypoint_is_no_false_alarm (A2 flags A1 at seed 0) and by
+test_no_false_misbehaving_while_the_noise_fits_the_margin; verify_box dropping a piece once its
+spread is within θ instead of θ − m (``tol = theta``) is killed by
+test_a_resolved_box_holds_no_state_that_explains_better with ``aligned``.
 """
 
 from __future__ import annotations
@@ -52,15 +62,38 @@ def warned(name: str) -> float:
     return acc / (6 * math.sqrt(2))
 
 
-def run(name: str, agents: list[AgentSpec], noise: float, seed: int, periods: int) -> Any:
-    """Periods of a team of cooperative robots under bounded noise → the verdicts of each."""
+def aligned(a: Any, b: Any) -> Any:
+    """Paths (..., S, 2) twice → the largest distance between their samples of one time."""
+    return np.sqrt(((np.asarray(a) - np.asarray(b)) ** 2).sum(axis=-1)).max(axis=-1)
+
+
+def hausdorff(a: Any, b: Any) -> Any:
+    """Paths (..., S, 2) twice → the Hausdorff distance of their sets of samples."""
+    d = np.sqrt(((np.asarray(a)[..., :, None, :] - np.asarray(b)[..., None, :, :]) ** 2).sum(-1))
+    return np.maximum(d.min(axis=-1).max(axis=-1), d.min(axis=-2).max(axis=-1))
+
+
+ORACLES = {"aligned": aligned, "hausdorff": hausdorff}  # the oracle of each of ver.DISTANCES
+
+
+def run(
+    name: str,
+    agents: list[AgentSpec],
+    noise: float,
+    seed: int,
+    periods: int,
+    distance: str | None = None,
+) -> Any:
+    """Periods of a team of cooperative robots under bounded noise, verified with ``distance``
+    (default the ruleset's, `aligned` for the shipped ones) → the verdicts of each."""
     model, monitor = MODELS[name], MONITORS[name]
     assert model is not None
     period = float(monitor.core.period(monitor.core.param_row()[None])[0])
     sc = Scenario("t.toml", RULESETS[name], periods * period, seed, 20, noise, 3000.0, None,
                   tuple(agents))  # fmt: skip
     world = World(sc, model, monitor)
-    monitors = monitors_for(world, monitor, keep_predictions=False)
+    monitors = monitors_for(world, monitor, keep_predictions=False, distance=distance)
+    assert monitors.monitor.distance == (distance or "aligned")
     rng = BoundedNoise(seed)
 
     def comm(xy: Any) -> Any:
@@ -101,7 +134,8 @@ def test_planet_passing_over_its_waypoint_is_no_false_alarm() -> None:
               {"gx": 9000.0, "gy": 600.0}),
     ]  # fmt: skip
     for seed in range(8):
-        assert false_alarms(run("planet", team, 0.5, seed, 4)) == [], seed
+        for distance in ver.DISTANCES:
+            assert false_alarms(run("planet", team, 0.5, seed, 4, distance)) == [], (seed, distance)
 
 
 def test_the_guarantee_does_not_blunt_detection() -> None:
@@ -182,9 +216,18 @@ TEAMS = {"planet": planet_teams(), "example1": example1_teams()}
 @given(st.sampled_from(NAMES).flatmap(lambda n: st.tuples(st.just(n), TEAMS[n])),
        st.integers(0, 2**31 - 1))  # fmt: skip
 def test_no_false_misbehaving_while_the_noise_fits_the_margin(case: Any, seed: int) -> None:
+    """With the rulesets' default distance, the time-aligned one."""
     name, (team, noise) = case
     periods = 3
     assert false_alarms(run(name, team, noise, seed, periods)) == []
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.sampled_from(NAMES).flatmap(lambda n: st.tuples(st.just(n), TEAMS[n])),
+       st.integers(0, 2**31 - 1))  # fmt: skip
+def test_no_false_misbehaving_with_the_hausdorff_distance(case: Any, seed: int) -> None:
+    name, (team, noise) = case
+    assert false_alarms(run(name, team, noise, seed, 3, "hausdorff")) == []
 
 
 # --- the spread estimate ------------------------------------------------------------------------
@@ -193,9 +236,10 @@ def test_no_false_misbehaving_while_the_noise_fits_the_margin(case: Any, seed: i
 @settings(max_examples=40, deadline=None)
 @given(rho=st.floats(0.0, 80.0), at=st.floats(-math.pi, math.pi),
        turn=st.sampled_from([0.0, math.pi]) | st.floats(-math.pi, math.pi),
-       mode=st.integers(0, 2), seed=st.integers(0, 2**31 - 1))  # fmt: skip
+       mode=st.integers(0, 2), seed=st.integers(0, 2**31 - 1),
+       distance=st.sampled_from(ver.DISTANCES))  # fmt: skip
 def test_a_resolved_box_holds_no_state_that_explains_better(
-    rho: float, at: float, turn: float, mode: int, seed: int
+    rho: float, at: float, turn: float, mode: int, seed: int, distance: str
 ) -> None:
     """Dense sampling of the box is the oracle: where verify_box rejects a candidate, no sampled
     state of the box has a path within the noise margin of the measured one (so the box cannot
@@ -221,12 +265,13 @@ def test_a_resolved_box_holds_no_state_that_explains_better(
     acc = float(core.accuracy(P)[0])
     centre = paths(np.zeros(1, dtype=np.int64), q0)
     box = ver.verify_box(paths, q0, (0, 1), np.array([3 * sigma]), centre, measured,
-                         np.array([acc]), np.array([margin]))  # fmt: skip
+                         np.array([acc]), np.array([margin]),
+                         distance=ver.distance_of(distance))  # fmt: skip
     g = np.linspace(-3 * sigma, 3 * sigma, 41)
     Q = np.repeat(q0, g.size**2, 0)
     Q[:, 0] += np.repeat(g, g.size)
     Q[:, 1] += np.tile(g, g.size)
-    dense = ver.hausdorff(paths(np.zeros(Q.shape[0], dtype=np.int64), Q), measured)
+    dense = ORACLES[distance](paths(np.zeros(Q.shape[0], dtype=np.int64), Q), measured)
     assert box.within[0] == (box.distance[0] <= acc)
     if not box.within[0]:
         assert dense.min() > margin, "a state explaining within the noise margin was missed"
@@ -235,8 +280,11 @@ def test_a_resolved_box_holds_no_state_that_explains_better(
 
 
 @settings(max_examples=40, deadline=None)
-@given(k=st.floats(0.05, 1.0), bend=st.floats(0.0, 0.05), seed=st.integers(0, 2**31 - 1))
-def test_the_box_finds_the_true_state_of_a_sensitive_law(k: float, bend: float, seed: int) -> None:
+@given(k=st.floats(0.05, 1.0), bend=st.floats(0.0, 0.05), seed=st.integers(0, 2**31 - 1),
+       distance=st.sampled_from(ver.DISTANCES))  # fmt: skip
+def test_the_box_finds_the_true_state_of_a_sensitive_law(
+    k: float, bend: float, seed: int, distance: str
+) -> None:
     """A law far more sensitive to the position than any shipped one (the heading turns by k
     radians per metre of x and bend per square metre of y, so a box of ±1.5 m holds many headings):
     only states within centimetres of the true one explain the measured path, and the quadtree
@@ -255,8 +303,9 @@ def test_the_box_finds_the_true_state_of_a_sensitive_law(k: float, bend: float, 
     measured = paths(None, q) + e
     q0 = q + e[:, 0]
     margin = 3 * sigma * math.sqrt(2)
+    compare = ver.distance_of(distance)
     box = ver.verify_box(paths, q0, (0, 1), np.array([3 * sigma]), paths(None, q0), measured,
-                         np.array([acc]), np.array([margin]))  # fmt: skip
+                         np.array([acc]), np.array([margin]), distance=compare)  # fmt: skip
     assert box.within[0], "the true state explains the measured path within the noise margin"
     assert box.resolved[0]
     assert box.distance[0] <= acc
@@ -264,25 +313,26 @@ def test_the_box_finds_the_true_state_of_a_sensitive_law(k: float, bend: float, 
     other = measured.copy()
     other[0, :, 1] = 2 * other[0, 0, 1] - other[0, :, 1]  # mirrored about the start
     box = ver.verify_box(paths, q0, (0, 1), np.array([3 * sigma]), paths(None, q0), other,
-                         np.array([acc]), np.array([margin]))  # fmt: skip
+                         np.array([acc]), np.array([margin]), distance=compare)  # fmt: skip
     if not box.within[0]:
         g = np.linspace(-3 * sigma, 3 * sigma, 81)
         Q = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2) + q0
-        assert min(ver.hausdorff(paths(None, Q[i : i + 2000]), other).min()
+        assert min(ORACLES[distance](paths(None, Q[i : i + 2000]), other).min()
                    for i in range(0, Q.shape[0], 2000)) > margin  # fmt: skip
 
 
 @settings(max_examples=80, deadline=None)
 @given(half=st.floats(0.5, 4.0), acc=st.floats(1.0, 6.0), share=st.floats(0.0, 0.5),
        at=st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)),
-       seed=st.integers(0, 2**31 - 1))  # fmt: skip
+       seed=st.integers(0, 2**31 - 1), distance=st.sampled_from(ver.DISTANCES))  # fmt: skip
 def test_the_true_state_is_found_wherever_it_lies_in_the_box(
-    half: float, acc: float, share: float, at: tuple[float, float], seed: int
+    half: float, acc: float, share: float, at: tuple[float, float], seed: int, distance: str
 ) -> None:
     """A robot standing still: the path from q is q at every sample, so the distance to the
-    measured samples is exactly the largest |q - m_s|. The true state anywhere in the box, each
-    measured sample within the margin of it, and 2 · margin ≤ accuracy: the box accepts it and
-    settles it. Where it rejects a measured path, no state of the box is within the margin of it."""
+    measured samples (either distance) is exactly the largest |q - m_s|. The true state anywhere
+    in the box, each measured sample within the margin of it, and 2 · margin ≤ accuracy: the box
+    accepts it and settles it. Where it rejects a measured path, no state of the box is within the
+    margin of it."""
     rng = np.random.default_rng(seed)
     margin = share * acc
 
@@ -295,11 +345,13 @@ def test_the_true_state_is_found_wherever_it_lies_in_the_box(
     e *= rng.uniform(0, margin, (1, 11, 1)) / np.linalg.norm(e, axis=-1, keepdims=True)
     measured = paths(None, truth) + e
     args = (np.array([half]), paths(None, q0), measured, np.array([acc]), np.array([margin]))
-    box = ver.verify_box(paths, q0, (0, 1), *args)
+    compare = ver.distance_of(distance)
+    box = ver.verify_box(paths, q0, (0, 1), *args, distance=compare)
     assert box.within[0] and box.resolved[0]
     # A measured path that no state of the box explains within the margin is rejected.
     far = measured + rng.uniform(-3, 3, (1, 1, 2)) * (half + acc)
-    box = ver.verify_box(paths, q0, (0, 1), args[0], args[1], far, args[3], args[4])
+    box = ver.verify_box(paths, q0, (0, 1), args[0], args[1], far, args[3], args[4],
+                         distance=compare)  # fmt: skip
     g = np.linspace(-half, half, 161)
     Q = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
     best = np.linalg.norm(Q[:, None, :] - far[0][None], axis=-1).max(axis=1).min()

@@ -280,17 +280,54 @@ def test_window_and_distance_are_read_formatted_and_generated(tmp_path: Path) ->
 
     plain = front_end_text(SMALL)
     assert plain.model is not None
-    assert (plain.model.window, plain.model.distance) == (1, "hausdorff")
-    text = SMALL + "window 3\ndistance aligned\n"
+    assert (plain.model.window, plain.model.distance) == (1, "aligned")
+    (tmp_path / "plain.rules").write_text(SMALL, encoding="utf-8")
+    default = rulec.load_monitor(tmp_path / "plain.rules")
+    assert (default.core.WINDOW, default.core.DISTANCE) == (1, "aligned")
+    assert Monitor(default).distance == "aligned"
+    text = SMALL + "window 3\ndistance hausdorff\n"
     fe = front_end_text(text)
-    assert fe.model is not None and (fe.model.window, fe.model.distance) == (3, "aligned")
+    assert fe.model is not None and (fe.model.window, fe.model.distance) == (3, "hausdorff")
     assert format_text(text).text == text
     (tmp_path / "w.rules").write_text(text, encoding="utf-8")
     m = rulec.load_monitor(tmp_path / "w.rules")
-    assert (m.core.WINDOW, m.core.DISTANCE) == (3, "aligned")
+    assert (m.core.WINDOW, m.core.DISTANCE) == (3, "hausdorff")
     mon = Monitor(m, {"A": "default"})
-    assert mon.window is not None and mon.window.size == 3 and mon.distance == "aligned"
-    assert Monitor(m, window=1, distance="hausdorff").window is None
+    assert mon.window is not None and mon.window.size == 3 and mon.distance == "hausdorff"
+    assert Monitor(m, window=1, distance="aligned").window is None
+
+
+def test_a_package_generated_before_the_settings_keeps_its_verdicts(tmp_path: Path) -> None:
+    """A core without WINDOW and DISTANCE (as generated before they existed, when every monitor
+    compared paths by the Hausdorff distance) is read as window 1 and `hausdorff`, by the Monitor
+    and by the scalar layer alike: a path three samples late along the predicted line is as far
+    as the Hausdorff distance says, nearer than the same package generated now says."""
+    from rulec.codegen import generate
+    from rulec.codegen.loader import _import
+
+    files = generate(front_end(PLANET).model, "rulesets/planet.rules")
+    core = files["core.py"]
+    for line in ("WINDOW = 1  #", 'DISTANCE = "aligned"  #'):
+        (found,) = [x for x in core.splitlines() if x.startswith(line)]
+        core = core.replace(found + "\n", "")
+    assert core.count("substeps, DISTANCE\n") == 1
+    files["core.py"] = core.replace("substeps, DISTANCE\n", "substeps\n")
+    for name, body in files.items():
+        (tmp_path / "legacy" / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / "legacy" / name).write_text(body, encoding="utf-8")
+    old = _import(tmp_path / "legacy", "rulec_monitor_legacy")
+    assert not hasattr(old.core, "DISTANCE") and not hasattr(old.core, "WINDOW")
+    mon = Monitor(old)
+    assert (mon.window, mon.distance) == (None, "hausdorff")
+    state = {"x": 0.0, "y": 0.0, "psi": 0.0, "v": 18.0}
+    path = CORE.simulate(np.array([0]), np.array([[0.0, 0.0, 0.0, 18.0]]), CORE.param_row()[None],
+                         20)[0, :, :2]  # fmt: skip
+    late = path[np.clip(np.arange(21) - 3, 0, 20)]  # the same line, 3 samples late
+    d_old = old.verify(["Goal"], state, late)["Goal"]
+    d_new = PACKAGE.verify(["Goal"], state, late)["Goal"]
+    assert d_old == pytest.approx(float(ver.hausdorff(path, late)))
+    assert d_new == pytest.approx(float(ver.aligned(path, late)))
+    assert d_old < d_new
 
 
 @pytest.mark.parametrize(

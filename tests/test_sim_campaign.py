@@ -41,12 +41,31 @@ EXAMPLE1 = ROOT / "rulesets" / "example1.rules"
 # sha256 (first 16 hex digits) of verdicts.json without its "scenario" key, and of log.jsonl, as
 # written by `rulec simulate scenarios/*.toml`. Optimisations must leave them as they are; a change
 # of the monitors' semantics that alters them is deliberate, and then these figures are updated
-# from a fresh `rulec simulate scenarios/*.toml --out DIR`.
+# from a fresh `rulec simulate scenarios/*.toml --out DIR`. With the default distance, `aligned`
+# (the log's distances are time-aligned; the verdicts are those of `hausdorff`):
 REFERENCE = {
+    "example1_cooperative": ("30dc91446ddfbd9b", "7e96bd87378de1dc"),
+    "example1_stuck": ("d1f74303e2dde9ec", "282b67bdad1ce7d6"),
+    "planet_a2_fast": ("d569a3e1e4034b3e", "5c88b87e97a8211d"),
+}
+# With the rulesets declaring `distance hausdorff`: the outputs of before the distance could be
+# chosen, byte for byte.
+REFERENCE_HAUSDORFF = {
     "example1_cooperative": ("30dc91446ddfbd9b", "ba857b34db024a37"),
     "example1_stuck": ("d1f74303e2dde9ec", "b09a6bb77e5394ab"),
     "planet_a2_fast": ("d569a3e1e4034b3e", "242f3d79ce00812c"),
 }
+
+
+def hausdorff_copy(ruleset: Path, folder: Path) -> Path:
+    """A copy of a shipped ruleset in ``folder``/rulesets that declares `distance hausdorff`."""
+    text = ruleset.read_text(encoding="utf-8")
+    assert "\ndistance " not in text
+    (folder / "rulesets").mkdir(parents=True, exist_ok=True)
+    copy = folder / "rulesets" / ruleset.name
+    copy.write_text(text.replace("\naccuracy ", "\ndistance hausdorff\naccuracy ", 1), "utf-8")
+    assert load(copy).distance == "hausdorff"
+    return copy
 
 
 def _digest(data: bytes) -> str:
@@ -151,6 +170,17 @@ def test_preset_campaigns_are_as_before_the_generic_generator(
     keys = ("index", "seed", "agents", "noise", "behaviour", "description", "periods")
     keys += ("deviation", "deviated", "detection", "false_alarms", "verdicts", "decided")
     rows = [[getattr(r, k) for k in keys] for r in planet_campaign[0].runs]
+    assert _digest(json.dumps(rows).encode()) == "44a8c4cd880254c0"  # the aligned distance
+
+
+def test_preset_campaigns_with_the_hausdorff_distance_are_as_before(tmp_path: Path) -> None:
+    """The digest of the test above with planet declaring `distance hausdorff`: the runs of before
+    the distance could be chosen (the teams, noise and behaviours are the same; only the
+    distance changes the detections and verdicts of the aligned default)."""
+    result = run_campaign(hausdorff_copy(PLANET, tmp_path), 12, seed=3, jobs=1)
+    keys = ("index", "seed", "agents", "noise", "behaviour", "description", "periods")
+    keys += ("deviation", "deviated", "detection", "false_alarms", "verdicts", "decided")
+    rows = [[getattr(r, k) for k in keys] for r in result.runs]
     assert _digest(json.dumps(rows).encode()) == "a49a24e0bc0bacb9"
 
 
@@ -183,6 +213,26 @@ def test_shipped_scenarios_give_the_reference_outputs(tmp_path: Path) -> None:
         data.pop("scenario")
         assert _digest(json.dumps(data, sort_keys=True).encode()) == verdicts, name
         assert _digest((tmp_path / name / "log.jsonl").read_bytes()) == log, name
+
+
+def test_with_the_hausdorff_distance_the_outputs_are_as_before(tmp_path: Path) -> None:
+    """The shipped scenarios, their rulesets declaring `distance hausdorff`: the outputs of before
+    the distance could be chosen, byte for byte."""
+    for ruleset in (PLANET, EXAMPLE1):
+        hausdorff_copy(ruleset, tmp_path)
+    (tmp_path / "scenarios").mkdir()
+    files = []
+    for name in REFERENCE_HAUSDORFF:
+        text = (ROOT / "scenarios" / f"{name}.toml").read_text(encoding="utf-8")
+        (tmp_path / "scenarios" / f"{name}.toml").write_text(text, encoding="utf-8")
+        files.append(str(tmp_path / "scenarios" / f"{name}.toml"))
+    out = tmp_path / "out"
+    assert main(["simulate", *files, "--out", str(out)]) == 0
+    for name, (verdicts, log) in REFERENCE_HAUSDORFF.items():
+        data = json.loads((out / name / "verdicts.json").read_text())
+        data.pop("scenario")
+        assert _digest(json.dumps(data, sort_keys=True).encode()) == verdicts, name
+        assert _digest((out / name / "log.jsonl").read_bytes()) == log, name
 
 
 @pytest.mark.parametrize(

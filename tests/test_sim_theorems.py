@@ -103,7 +103,9 @@ def test_theorems_1_and_2(sit: dict[str, Any], misbehave: bool) -> None:
         return
     # The deviation is detected exactly when its path leaves the accuracy of the rules' choice.
     paths = core.predict(np.ones((1, len(core.MODES)), dtype=bool), Q1, P1)[0]
-    apart = ver.hausdorff(paths[actual], paths[chosen]) > float(core.accuracy(P1)[0])
+    assert core.DISTANCE == "aligned"  # the default: the largest gap at one sample time
+    gap = np.linalg.norm(paths[actual] - paths[chosen], axis=-1).max()
+    apart = gap > float(core.accuracy(P1)[0])
     assert (np.asarray(team[2]) == ver.MISBEHAVING).all() == bool(apart)
 
 

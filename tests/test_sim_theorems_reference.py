@@ -12,9 +12,10 @@ region membership and the farthest point of a sector from a sensor in closed for
 sub-events (every agent's position, the union of what the whole team could see), each observer's
 visibility and own lower approximation, the consensus's fixed point per connected component of
 the observers, δ over every completion of the unknown sub-events, its own RK4 over the period
-(the measured path is flown with a step four times finer), its own Hausdorff distance and the
-verdict. Draws whose outcome a rounding error could decide (a point within 1e-6 of a region's
-boundary, a distance within 1e-6 of the accuracy) are discarded.
+(the measured path is flown with a step four times finer), its own distance (the ruleset's:
+time-aligned by default, as the shipped rulesets are, or Hausdorff) and the verdict. Draws whose
+outcome a rounding error could decide (a point within 1e-6 of a region's boundary, a distance
+within 1e-6 of the accuracy) are discarded.
 
 Mutants, each put in the library by hand, these tests run, and the mutant taken out again (the
 consensus at once is rulec/runtime/consensus.py, round by round rulec/runtime/protocol.py):
@@ -234,6 +235,14 @@ def hausdorff(a: np.ndarray, b: np.ndarray) -> float:
     return max(max(min(row) for row in d), max(min(col) for col in zip(*d, strict=True)))
 
 
+def aligned(a: np.ndarray, b: np.ndarray) -> float:
+    """Point samples (N, 2) taken at the same N times, twice → the largest distance of a time."""
+    return max(math.dist(p, q) for p, q in zip(a, b, strict=True))
+
+
+DISTANCES = {"aligned": aligned, "hausdorff": hausdorff}  # by the ruleset's `distance`
+
+
 # --- geometry ---------------------------------------------------------------------------------
 
 
@@ -428,8 +437,9 @@ def reference(team: Team) -> Reference:
         ref.measured.append(path)
         acc = rules.accuracy(ref.P[h])
         ref.distance.append({})
+        compare = DISTANCES[rules.model.distance]
         for m in rules.modes:
-            d = hausdorff(rules.flight(m, team.states[h], ref.P[h], SAMPLES), path)
+            d = compare(rules.flight(m, team.states[h], ref.P[h], SAMPLES), path)
             closer(d, acc)  # Ambiguous if rounding could decide the verdict
             ref.distance[h][m] = d
         ref.prior.append(frozenset([team.previous[h]] if team.known_start[h] else rules.modes))

@@ -56,7 +56,7 @@ RULE_TARGETS = (1, 2, 3, 0)
 VISIBILITY = "sensor"
 SUBSTEPS = 20
 WINDOW = 1  # periods verified together (LANGUAGE.md §4.9)
-DISTANCE = "hausdorff"  # predicted against measured paths: aligned | hausdorff
+DISTANCE = "aligned"  # predicted against measured paths: aligned | hausdorff
 POSE_COLUMNS = 4  # x, y, heading, altitude
 REL_COLUMNS = 4  # in_regions reads ahead, left, course, up
 

@@ -54,7 +54,7 @@ RULE_TARGETS = (1, 2, 2, 3, 0)
 VISIBILITY = "sensor"
 SUBSTEPS = 20
 WINDOW = 1  # periods verified together (LANGUAGE.md §4.9)
-DISTANCE = "hausdorff"  # predicted against measured paths: aligned | hausdorff
+DISTANCE = "aligned"  # predicted against measured paths: aligned | hausdorff
 POSE_COLUMNS = 3  # x, y, heading
 REL_COLUMNS = 3  # in_regions reads ahead, left, course
 

@@ -69,7 +69,7 @@ RULE_TARGETS = (1, 2, 0, 0)
 VISIBILITY = "sensor"
 SUBSTEPS = 20
 WINDOW = 1  # periods verified together (LANGUAGE.md §4.9)
-DISTANCE = "hausdorff"  # predicted against measured paths: aligned | hausdorff
+DISTANCE = "aligned"  # predicted against measured paths: aligned | hausdorff
 POSE_COLUMNS = 3  # x, y, heading
 REL_COLUMNS = 2  # in_regions reads ahead, left
 

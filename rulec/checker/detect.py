@@ -4,8 +4,8 @@ A monitor flags a target when no candidate mode's path, integrated from the meas
 period, comes within ``accuracy`` of the measured path (LANGUAGE.md §4.9). A robot that flies mode b
 where the rules choose mode a is therefore missed whenever the two paths from the same state stay
 within the accuracy. This stage searches for such states with the generated monitor itself (its
-RK4, its decoders and :func:`rulec.runtime.verify.hausdorff`), so a finding predicts what ``rulec
-simulate`` does.
+RK4, its decoders and its ``DISTANCE``, :func:`rulec.runtime.verify.aligned` or
+:func:`~rulec.runtime.verify.hausdorff`), so a finding predicts what ``rulec simulate`` does.
 
 What is searched, for every agent type at its parameter values (:func:`search_box`): ``SAMPLES``
 states drawn uniformly (fixed seed) from a box, positions (states the pose's x and y read) within
@@ -39,8 +39,9 @@ from rulec.checker.report import names, number, table
 from rulec.diagnostics import Diagnostic, Related
 from rulec.model.evaluate import Env, evaluate
 from rulec.model.ir import Box, Disc, Model
+from rulec.runtime import verify as ver
 from rulec.runtime.integrate import rk4
-from rulec.runtime.verify import box_distance, hausdorff, hausdorff_paths
+from rulec.runtime.verify import box_distance
 
 if TYPE_CHECKING:
     from rulec.checker.context import CheckOptions
@@ -273,7 +274,7 @@ def search(
         if sets.involves(a, b):
             sep, counted = sets.separation(a, b)
         else:
-            sep = _distance(p.positions[:, a], p.positions[:, b])
+            sep = _distance(core, p.positions[:, a], p.positions[:, b])
             counted = differ(p, a, b) & np.isfinite(sep)
         within = counted & (sep <= acc)
         for k, agent in enumerate(agents):
@@ -454,12 +455,12 @@ class SetSearch:
                 return np.asarray(box_distance(lo, hi, xy), dtype=float)
             samples = self.core.simulate(mode, Q, P, steps, compiled=NUMBA)
             own = self.core.positions(mode[:, None], samples, P[:, None, :])
-        return _distance(np.asarray(own, dtype=float), xy)
+        return _distance(self.core, np.asarray(own, dtype=float), xy)
 
     def _explained(self, m: int, xy: Array) -> Array:
         """(N,): how far paths xy (N, S + 1, 2) are from m's explanation from the same states."""
         if not self.set_valued[m]:
-            return _distance(self.p.positions[:, m], xy)
+            return _distance(self.core, self.p.positions[:, m], xy)
         if m not in self._boxes:
             Q, P = self.p.states, self.p.params
             steps = self.p.samples.shape[-2] - 1
@@ -510,15 +511,19 @@ def _follow(
         res.apart[m, f] = _latest(apart[part])
 
 
-def _distance(a: Array, b: Array) -> Array:
-    """Sampled paths (..., S + 1, 2) → the monitors' Hausdorff distance (...), NaN where a path
-    overflowed; paths (K, S + 1, 2) of one shape by the monitors' own kernel
-    (:func:`rulec.runtime.verify.hausdorff_paths`, the numbers of :func:`hausdorff`)."""
+def _distance(core: Any, a: Array, b: Array) -> Array:
+    """A generated core, sampled paths (..., S + 1, 2) → the monitors' distance (...), the
+    core's ``DISTANCE`` (time-aligned or Hausdorff), NaN where a path overflowed; paths
+    (K, S + 1, 2) of one shape by the monitors' own kernels
+    (:func:`~rulec.runtime.verify.distance_of`, the numbers of
+    :func:`~rulec.runtime.verify.aligned` and :func:`~rulec.runtime.verify.hausdorff`)."""
+    name = ver.distance_in(core)
     pa, pb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     with np.errstate(all="ignore"):
         if pa.ndim == 3 and pa.shape == pb.shape and pa.shape[-1] == 2:
-            return hausdorff_paths(pa, pb)
-        return np.asarray(hausdorff(pa, pb), dtype=float)
+            return np.asarray(ver.distance_of(name)(pa, pb), dtype=float)
+        compare = ver.aligned if name == "aligned" else ver.hausdorff
+        return np.asarray(compare(pa, pb), dtype=float)
 
 
 def _latest(periods: NDArray[np.int64]) -> int | None:
@@ -551,7 +556,7 @@ def persist(
             start = np.concatenate([q_fly, q_fly, q_rule])
             samples = core.simulate(both, start, rows, core.SUBSTEPS, compiled=NUMBA)
             xy = core.positions(both[:, None], samples, rows[:, None, :])
-        sep = _distance(xy[n : 2 * n], xy[:n])
+        sep = _distance(core, xy[n : 2 * n], xy[:n])
         flagged[(flagged == 0) & (sep > acc)] = k
         q_fly, q_rule = samples[:n, -1], samples[2 * n :, -1]
         apart[(apart == 0) & (_gap(core, q_fly, q_rule, P, flown, rules) > acc)] = k

@@ -21,7 +21,7 @@ DEFAULT_AGENT = "default"
 DEFAULT_WINDOW = 1  # periods verified together when a ruleset declares no `window`
 MAX_WINDOW = 20  # the largest `window` (the hypotheses' memory grows with it)
 DISTANCES = ("aligned", "hausdorff")  # what `distance` may say
-DEFAULT_DISTANCE = "hausdorff"  # when a ruleset declares no `distance`
+DEFAULT_DISTANCE = "aligned"  # when a ruleset declares no `distance`
 Type = Literal["real", "boolean", "region", "mode"]
 
 

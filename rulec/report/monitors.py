@@ -3,8 +3,8 @@
 Top panel: the target's measured path against the predicted path of every candidate mode, zoomed
 on the periods that matter (:func:`focus`: the first flagged ones, else the worst fitting one, one
 period either side), so that a deviation of a few metres shows. Bottom panel, over time: the
-Hausdorff distance of every candidate and of the best one, the accuracy line if known, the verdict
-of every period as a coloured band, and the zoomed periods framed.
+distance (the ruleset's, LANGUAGE.md §4.9) of every candidate and of the best one, the accuracy
+line if known, the verdict of every period as a coloured band, and the zoomed periods framed.
 """
 
 from __future__ import annotations
@@ -192,7 +192,7 @@ def _draw_distances(ax: Axes, trace: MonitorTrace, period: float, accuracy: floa
     ax.set_xlim(0.0, len(trace.verdicts) * period)
     ax.set_ylim(bottom=0.0)
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("Hausdorff distance [m]")
+    ax.set_ylabel("distance [m]")
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.25), ncols=2, fontsize="x-small")
 
 

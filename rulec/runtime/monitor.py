@@ -401,8 +401,9 @@ class Monitor:
     (``core.CONDITIONS``), whether the corner test decides it (an affine reading of the
     position); ``rulec.monitor`` computes both from the ruleset. ``window``: the periods verified
     together (LANGUAGE.md §4.9; default the ruleset's ``window``, 1 for a package without one);
-    ``distance``: ``"aligned"`` or ``"hausdorff"`` (default the ruleset's ``distance``,
-    ``"hausdorff"`` for a package without one). ``keep_predictions``: predict
+    ``distance``: ``"aligned"`` or ``"hausdorff"`` (default the ruleset's ``distance``, itself
+    ``"aligned"`` unless declared; ``"hausdorff"`` for a package generated before the setting
+    existed, :data:`~rulec.runtime.verify.UNDECLARED`). ``keep_predictions``: predict
     every mode possible alone and keep the paths in the verdicts; ``record_bounds``: compute
     each consensus's diameter and optimal rounds; ``timings``: a dict that accumulates the
     seconds of each of :data:`STAGES`.
@@ -435,9 +436,7 @@ class Monitor:
         size = int(getattr(self.core, "WINDOW", 1)) if window is None else window
         if isinstance(size, bool) or not isinstance(size, int) or size < 1:
             raise ValueError(f"window must be a whole number ≥ 1, not {window!r}")
-        self.distance = (
-            str(getattr(self.core, "DISTANCE", "hausdorff")) if distance is None else distance
-        )
+        self.distance = ver.distance_in(self.core) if distance is None else distance
         self._compare = ver.distance_of(self.distance)
         self.window = (
             None if size == 1 else win.Window(self.core, size, self._compare, position_states)

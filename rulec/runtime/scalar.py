@@ -179,7 +179,7 @@ class ScalarLayer:
         Pn = np.broadcast_to(P, (idx.size, np.size(P)))
         samples = core.simulate(idx, Q, Pn, measured.shape[0] - 1)
         paths = np.asarray(core.positions(idx[:, None], samples, Pn[:, None, :]), dtype=float)
-        compare = _ver.distance_of(str(getattr(core, "DISTANCE", "hausdorff")))
+        compare = _ver.distance_of(_ver.distance_in(core))
         d = compare(paths, np.ascontiguousarray(np.broadcast_to(measured, paths.shape)))
         resolved = np.ones(idx.size, dtype=bool)
         sets = np.asarray(getattr(core, "SET_VALUED", np.zeros(core.N_MODES, bool)), bool)[idx]

@@ -16,12 +16,14 @@ __all__ = [
     "DISTANCES",
     "MISBEHAVING",
     "UNCERTAIN",
+    "UNDECLARED",
     "VERDICTS",
     "BoxVerdict",
     "SetVerdict",
     "aligned",
     "aligned_paths",
     "box_distance",
+    "distance_in",
     "distance_of",
     "hausdorff",
     "hausdorff_paths",
@@ -66,7 +68,16 @@ def aligned_paths(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.
 
 
 DISTANCES = ("aligned", "hausdorff")
-"""The distances of predicted and measured paths a ruleset may choose (`distance`, §4.9)."""
+"""The distances of predicted and measured paths a ruleset may choose (`distance`, §4.9); a
+ruleset that declares none is compiled with ``aligned`` (``DISTANCE`` of its generated core)."""
+UNDECLARED = "hausdorff"
+"""The distance of a package generated before `distance` existed (its core has no ``DISTANCE``):
+the Hausdorff distance it was compiled with, so that its verdicts stay those it gave."""
+
+
+def distance_in(core: Any) -> str:
+    """A generated core → the name of its distance (:data:`DISTANCES`)."""
+    return str(getattr(core, "DISTANCE", UNDECLARED))
 
 
 def distance_of(name: str) -> Callable[..., NDArray[np.float64]]:
@@ -168,12 +179,12 @@ def verify(
     P: ArrayLike,
     measured_xy: ArrayLike,
     substeps: int | None = None,
-    distance: str = "hausdorff",
+    distance: str = UNDECLARED,
 ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
     """A monitor's ``predict`` and ``accuracy``, candidates M (B, NM), measured positions
-    (B, S + 1, 2) → (within, distance) (B, NM): the ``distance`` (:data:`DISTANCES`) between
-    predicted and measured samples over the period (inf for non-candidates), within = distance
-    ≤ accuracy."""
+    (B, S + 1, 2) → (within, distance) (B, NM): the ``distance`` (:data:`DISTANCES`; generated
+    cores pass their ``DISTANCE``, older ones none) between predicted and measured samples over
+    the period (inf for non-candidates), within = distance ≤ accuracy."""
     measured = np.asarray(measured_xy, dtype=float)
     steps = measured.shape[-2] - 1 if substeps is None else substeps
     cand = np.asarray(M, dtype=bool)

@@ -9,8 +9,8 @@ of one kind of model mismatch (a `[world]` table, LANGUAGE.md §6), and where fa
 
 Every level runs the same teams, culprits and measurement noise draws (the runs of the campaign
 ``seed``); only the world's departure from the model grows. The *model error* of an agent in a
-period is the Hausdorff distance of its true path from the model's path in its mode from its true
-state (``World.errors``): what a monitor with exact measurements would see.
+period is the distance (the ruleset's, LANGUAGE.md §4.9) of its true path from the model's path in
+its mode from its true state (``World.errors``): what a monitor with exact measurements would see.
 
 The accuracy advice compared with: `rulec simulate` warns when the measurement noise alone can
 exceed the accuracy (2m > accuracy with m = 3σ√2, the margin of LANGUAGE.md §4.6), and the noise
@@ -96,18 +96,24 @@ def step_of(model: Model) -> float:
     return period_of(model) / SUBSTEPS
 
 
-def predicted_error(kind: str, level: float, period: float, speed: float) -> float | None:
+def predicted_error(
+    kind: str, level: float, period: float, speed: float, distance: str = "aligned"
+) -> float | None:
     """The one-period model error of a robot on a straight track at ``speed`` (3σ for the noise
-    kinds), where it has a closed form: wind w·T; speed noise 3σ·T; heading noise v·T·sin(3σ)
-    (the end of a path turned by 3σ from the other path); None for the kinds that move a robot
-    only while it turns or accelerates (lag), that depend on where it is (shear) or that change
-    no path (dropout)."""
+    kinds), by ``distance`` (the ruleset's), where it has a closed form: wind w·T; speed noise
+    3σ·T; heading noise 2·v·T·sin(3σ/2) time-aligned (the ends of the two paths), v·T·sin(3σ)
+    Hausdorff (the end of a path turned by 3σ from the other path); None for the kinds that move a
+    robot only while it turns or accelerates (lag), that depend on where it is (shear) or that
+    change no path (dropout)."""
     if kind == "wind":
         return level * period
     if kind == "speed_noise":
         return 3 * level * period
     if kind == "heading_noise":
-        return speed * period * math.sin(min(3 * math.radians(level), math.pi / 2))
+        turn = 3 * math.radians(level)
+        if distance == "hausdorff":
+            return speed * period * math.sin(min(turn, math.pi / 2))
+        return 2 * speed * period * math.sin(min(turn, math.pi) / 2)
     return None
 
 
@@ -188,6 +194,7 @@ class MismatchResult:
     speed: float  # the largest cruise speed of the ruleset's agent types (for predicted_error)
     levels: tuple[float, ...]
     runs: tuple[MismatchRun, ...]
+    distance: str = "aligned"  # the ruleset's (for predicted_error)
 
     def rows(self) -> list[dict[str, Any]]:
         """One row per level: runs, false alarms, detection, uncertain share, model errors."""
@@ -213,10 +220,13 @@ class MismatchResult:
                     "error_max": _nanmax(errors),
                     "error_p99": _nanmax(p99),
                     "over_budget": sum(r.over for r in rs),
-                    "predicted": predicted_error(self.kind, level, self.period, self.speed),
+                    "predicted": self._predicted(level),
                 }
             )
         return out
+
+    def _predicted(self, level: float) -> float | None:
+        return predicted_error(self.kind, level, self.period, self.speed, self.distance)
 
     def onset(self) -> float | None:
         """The smallest level with a false alarm (None: none at any level)."""
@@ -232,8 +242,7 @@ class MismatchResult:
         hit = [
             level
             for level in self.levels
-            if (e := predicted_error(self.kind, level, self.period, self.speed)) is not None
-            and e > limit
+            if (e := self._predicted(level)) is not None and e > limit
         ]
         return min(hit) if hit else None
 
@@ -360,4 +369,5 @@ def run_mismatch(
         cruise_speed(model),
         tuple(float(x) for x in levels),
         tuple(done),
+        model.distance,
     )

@@ -79,7 +79,7 @@ STAGES = (
     "window",
 )
 """The stages timed by ``Monitors``; :func:`step_together` adds world, comm, motion+prediction."""
-_hausdorff = ver.hausdorff_paths  # the monitors' distance of paths (C, S, 2) → (C,)
+_hausdorff = ver.hausdorff_paths  # `distance hausdorff` of paths (C, S, 2) → (C,)
 KEPT = ("bundles sent", "rows sent", "bundles received")
 """The protocol's counts that are not drops."""
 

@@ -21,8 +21,9 @@ class MonitorTrace:
     """What observer ``observer`` concluded about ``target`` in every period.
 
     ``verdicts[k]`` is one of "cooperative", "uncertain", "misbehaving" or "unobserved";
-    ``candidates[k, m]`` whether mode m was predicted; ``distances[k, m]`` the Hausdorff distance
-    between the prediction for mode m and the measured path (NaN where m was not a candidate);
+    ``candidates[k, m]`` whether mode m was predicted; ``distances[k, m]`` the distance (the
+    ruleset's, time-aligned or Hausdorff) between the prediction for mode m and the measured path
+    (NaN where m was not a candidate);
     ``consensus_decided[k]`` whether the verdict differs from the one the observer would have
     reached on its own measurements alone; ``predicted[k, m]`` the predicted positions of the
     target for mode m over period k, (substeps+1, 2), NaN where not a candidate; ``measured[k]``

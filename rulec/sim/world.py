@@ -23,10 +23,10 @@ from numpy.typing import NDArray
 
 from rulec.model import Model
 from rulec.monitoring import position_states as _position_states
+from rulec.runtime import verify as ver
 from rulec.runtime.integrate import rk4
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
 from rulec.runtime.spatial import neighbour_slots
-from rulec.runtime.verify import hausdorff_paths
 from rulec.sim.perturb import Truth
 from rulec.sim.scenario import Scenario, ScenarioError
 
@@ -190,8 +190,8 @@ class World:
 
         With a `[world]` table that moves, every agent is integrated again under it
         (:class:`rulec.sim.perturb.Truth`), and ``errors`` receives the period's model errors
-        (N,): the Hausdorff distance of each agent's true path from the path of the model in its
-        mode from its true state (NaN for a set-valued law or an active `bias`)."""
+        (N,): the distance (the ruleset's, §4.9) of each agent's true path from the path of the
+        model in its mode from its true state (NaN for a set-valued law or an active `bias`)."""
         b = self.behaviours
         biased = np.nonzero((b.kind == "bias") & (d.k * self.period >= b.start - 1e-9))[0]
         if self.truth is not None:
@@ -234,7 +234,8 @@ class World:
         signal = _signal(self.signals, n, chosen, int(core.N_INPUTS)) if chosen else None
         true = self.truth.motion(d.mode, d.state, n, turn, free, signal)
         xy = list(self.xy)
-        error = hausdorff_paths(true[..., xy], samples[..., xy])
+        compare = ver.distance_of(ver.distance_in(core))
+        error = np.asarray(compare(true[..., xy], samples[..., xy]), dtype=float)
         error[free] = np.nan
         error[biased] = np.nan
         self.errors.append(error)
