@@ -61,7 +61,7 @@ from rulec.model.ir import MAX_WINDOW
 from rulec.progress import Progress
 from rulec.runtime.faults import FaultPlan
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
-from rulec.runtime.verify import DISTANCES, MISBEHAVING, UNCERTAIN, VERDICTS
+from rulec.runtime.verify import DISTANCES, MISBEHAVING, UNCERTAIN, VERDICTS, distance_in
 from rulec.sim.comm import Links, links
 from rulec.sim.detectable import culprit_run, explained, threshold
 from rulec.sim.generate import DEFAULT_LAYOUT, Draft, Layout, Profile, draft
@@ -414,7 +414,7 @@ class RunSummary:
     # rules' choices from its state at the window's start (m; None: nothing manifested).
     accumulated: float | None = None
     window: int = 1  # the monitors' window (periods)
-    distance: str = "hausdorff"  # the monitors' distance of paths
+    distance: str = "aligned"  # the monitors' distance of paths
     # The culprit's explainable deviation (rulec.sim.detectable): the largest, over the windows
     # ending at or after its deviation and the observers that judged it over them, distance
     # between its true path and the closest path of a mode sequence the rules allow given what
@@ -457,7 +457,7 @@ def summarise_run(
     names = scenario.names
     core = world.monitor.core
     window = int(getattr(core, "WINDOW", 1)) if window is None else window
-    distance = str(getattr(core, "DISTANCE", "hausdorff")) if distance is None else distance
+    distance = distance_in(core) if distance is None else distance
     accumulated, found, detectable = None, None, None
     team, alone = verdict_cube(steps, len(names))
     flagged = team == MISBEHAVING
@@ -852,7 +852,7 @@ def format_table(c: CampaignResult) -> str:
         rate = f"{100 * r['detection_rate']:.1f} %"
         lines.append(f"| {r['deviated']} | {r['manifested']} | {r['detected']} | {rate} |")
     window = max((r.window for r in c.runs), default=1)
-    distance = c.runs[0].distance if c.runs else "hausdorff"
+    distance = c.runs[0].distance if c.runs else "aligned"
     over = (
         f"| detectable over the window (W = {window}, {distance}) | behaviour or first deviation "
         "| manifested runs | detected | rate | latency mean / median / max |"
