@@ -123,7 +123,9 @@ def test_every_witness_is_real_by_the_reference_interpreter() -> None:
 
 
 @pytest.mark.parametrize(
-    "settings_", ["", "\nwindow 5\ndistance aligned"], ids=["window1", "window5"]
+    "settings_",
+    ["", "\ndistance hausdorff", "\nwindow 5\ndistance aligned"],
+    ids=["window1", "window1-hausdorff", "window5"],
 )
 def test_the_details_say_which_window_follows_a_kept_up_deviation(
     tmp_path: Path, settings_: str
@@ -133,16 +135,21 @@ def test_the_details_say_which_window_follows_a_kept_up_deviation(
     d = next(d for d in found if d.counterexample and d.counterexample["modes"] == ["Goal", "Fast"])
     (line,) = [x for x in d.details if x.startswith("kept up, a deviation")]
     assert "by period 2 for `Fast` flown for `Goal`" in line
-    if settings_:
+    if "window 5" in settings_:
         assert line.endswith(
             "; with `window 5` the monitors verify 5 periods together from the state measured at "
             "the window's start, so they flag it by period 2 wherever what they know of the "
             "sub-events leaves the rules no other sequence of modes"
         )
-    else:
+    elif "hausdorff" in settings_:
         assert line.endswith(
             "`window 2` with `distance aligned` (LANGUAGE.md §4.9) would follow it over 2 "
             "periods from one measured state and flag it by period 2"
+        )
+    else:  # the default distance is already the aligned one
+        assert line.endswith(
+            "accuracy; `window 2` (LANGUAGE.md §4.9) would follow it over 2 periods from one "
+            "measured state and flag it by period 2"
         )
     assert "verify several periods together (`window N`)" in (d.hint or "")
     # The claim, by the reference interpreter: from the witness, both laws kept up for 2

@@ -14,10 +14,11 @@ laws whose answer is known in closed form.
 
 Mutants, each put in by hand with the default distance aligned, these tests run, and taken out
 again: the Monitor without the box search (``Monitor._box`` returning at once) is killed by
-test_planet_passing_over_its_waypoint_is_no_false_alarm (A2 flags A1 at seed 0) and by
-test_no_false_misbehaving_while_the_noise_fits_the_margin; verify_box dropping a piece once its
-spread is within θ instead of θ − m (``tol = theta``) is killed by
-test_a_resolved_box_holds_no_state_that_explains_better with ``aligned``.
+test_planet_passing_over_its_waypoint_is_no_false_alarm (A2 flags A1) and by
+test_no_false_misbehaving_while_the_noise_fits_the_margin (a false `misbehaving`); verify_box
+dropping a piece whose centre's path is beyond θ whatever its spread (``hc > theta`` for
+``hc - spread > theta``) is killed by test_the_box_finds_the_true_state_of_a_sensitive_law and
+test_the_true_state_is_found_wherever_it_lies_in_the_box, with either distance.
 """
 
 from __future__ import annotations
