@@ -11,6 +11,7 @@ digest checked (``test_a_package_edited_in_the_cache_...``), a key without the r
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 import uuid
 from pathlib import Path
@@ -144,3 +145,29 @@ def test_a_compiler_without_files_to_stamp_is_never_found_again(tmp_path: Path) 
     assert package.compiler_stamp(tmp_path) is None  # nothing under it: no key, always generated
     (tmp_path / "x.py").write_text("", encoding="utf-8")
     assert package.compiler_stamp(tmp_path) is not None
+
+
+UNNEEDED = ("jinja2", "numba", "networkx", "rulec.runtime.monitor", "rulec.sim")
+UNNEEDED += ("rulec.codegen.render",)
+"""What `rulec check` has no use for once the cache holds the ruleset's package."""
+
+
+def test_check_loads_only_what_it_needs(tmp_path: Path) -> None:
+    """Two `rulec check` processes on one cache folder: the first generates the package (and
+    imports jinja2), the second imports none of UNNEEDED. Kills an eager import of the runtime
+    in ``rulec/__init__.py`` or ``rulec/runtime/__init__.py``, of the templates in
+    ``rulec/codegen/__init__.py``, and a package never found again."""
+    code = (
+        "import sys\n"
+        "from rulec.cli import main\n"
+        f"status = main(['check', {str(ROOT / 'rulesets' / 'example1.rules')!r}])\n"
+        f"print(sorted(m for m in {UNNEEDED!r} if m in sys.modules), status)\n"
+    )
+    env = {**os.environ, "RULEC_CACHE": str(tmp_path / "cache"), "PYTHONPATH": str(ROOT)}
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+        ).stdout.splitlines()[-1]
+        for _ in range(2)
+    ]
+    assert runs == ["['jinja2', 'rulec.codegen.render'] 0", "[] 0"]
