@@ -308,6 +308,9 @@ def sampled(v: tuple[int, int], period: float, n: int = 20) -> list[tuple[float,
 
 
 @SETTINGS
+@example(
+    velocities=[(0, 0), (0, 0), (0, 1)], period=0.5, accuracy=1.9999999999999991, distance="aligned"
+)
 @given(
     velocities=st.lists(st.tuples(st.integers(-4, 4), st.integers(-4, 4)), min_size=3, max_size=3),
     period=st.sampled_from([0.5, 1.0, 2.0]),
@@ -340,6 +343,9 @@ def test_constant_velocities_fire_exactly_when_the_paths_stay_within_the_accurac
             if sep <= accuracy:
                 expected.add((f"M{i}", f"M{j}"))
                 dv = math.dist(velocities[i], velocities[j]) * period
+                # kept up k periods the paths are k·dv apart, summed in floating point by RK4:
+                # an accuracy within rounding of a multiple of dv is left out
+                assume(abs(accuracy / dv - round(accuracy / dv)) > 1e-9)
                 apart[f"M{i}", f"M{j}"] = math.floor(accuracy / dv) + 1
     found = detect.check_detectability(load(path_))
     assert pairs(found) == expected
