@@ -73,3 +73,32 @@ def test_inside_fov_never_claims_a_point_outside(kind, args, a, b, heading, fov)
     v = cand - o
     off = np.abs(wrap(np.arctan2(v[:, 1], v[:, 0]) - heading))
     assert np.all(np.hypot(v[:, 0], v[:, 1]) <= 700.0) and np.all(off <= fov / 2 + 1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True) | st.floats(-720, 720), max_size=40))
+def test_mod360_is_the_floored_remainder_bit_for_bit(values: list[float]) -> None:
+    """The select that bearings and spans take for ``% 360.0`` gives numpy's remainder bit for
+    bit, −0 to +0 and NaN included (oracle: ``d % 360.0``). Mutant killed: ``d`` for ``d + 0.0``
+    (−0 kept)."""
+    d = np.array([*values, 0.0, -0.0, -1e-300, 359.99999999999994, -360.0, 720.0], dtype=float)
+    with np.errstate(invalid="ignore"):
+        want = d % 360.0
+    got = g._mod360(d)
+    nan = np.isnan(want)
+    assert np.array_equal(np.isnan(got), nan)
+    assert np.array_equal(got[~nan].view(np.int64), want[~nan].view(np.int64))
+
+
+@settings(max_examples=200, deadline=None)
+@given(a=coord, b=coord, r1=st.floats(1, 600), b0=st.floats(-400, 400), sweep=st.floats(0, 400))
+def test_a_sector_from_the_centre_has_the_max_distances_of_its_four_corners(
+    a: float, b: float, r1: float, b0: float, sweep: float
+) -> None:
+    """A sector whose inner radius is the number 0 (its inner corners the centre, taken once) and
+    the same sector with an inner radius array of zeros (the four corners) give the same max
+    distance bit for bit."""
+    o = np.array([[a, b], [-a, b], [0.0, 0.0]])
+    once = g.sector_max_distance(o, 0.0, r1, b0, b0 + sweep)
+    four = g.sector_max_distance(o, np.zeros(3), r1, b0, b0 + sweep)
+    assert np.array_equal(once.view(np.int64), four.view(np.int64))

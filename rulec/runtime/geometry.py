@@ -156,10 +156,22 @@ def height_contains(rel: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> Any:
         return (_f(lo) <= up) & (up < _f(hi))
 
 
+def _mod360(d: Any) -> Any:
+    """``d % 360.0`` (numpy's floored remainder, −0 giving +0), for arrays d mostly within
+    (−360, 360), where it is d or d + 360 exactly: one select instead of a floored division (a
+    quarter of its cost); the others (and NaN) by the remainder itself."""
+    with np.errstate(invalid="ignore"):
+        out = np.where(d < 0, d + 360.0, d + 0.0)  # + 0.0: −0 → +0, as the remainder gives
+        wide = ~(np.abs(d) < 360.0)
+        if np.any(wide):
+            out = np.where(wide, d % 360.0, out)
+    return out
+
+
 def bearing(rel: ArrayLike) -> Any:
     """(ahead, left) (..., 2) → bearing in degrees, in [0, 360)."""
     r = _f(rel)
-    b = np.arctan2(r[..., 1], r[..., 0]) * DEG % 360.0
+    b = _mod360(np.arctan2(r[..., 1], r[..., 0]) * DEG)
     return np.where(b >= 360.0, b - 360.0, b)
 
 
@@ -168,7 +180,7 @@ def in_span(brg: ArrayLike, b0: ArrayLike, b1: ArrayLike, closed: bool = False) 
     b0, b1 = _f(b0), _f(b1)
     full = (b1 - b0) >= 360.0
     width = (b1 - b0) % 360.0
-    off = (_f(brg) - b0 % 360.0) % 360.0
+    off = _mod360(_f(brg) - b0 % 360.0)
     off = np.where(off >= 360.0, off - 360.0, off)
     inside = (off <= width) if closed else (off < width)
     return full | inside
@@ -255,11 +267,15 @@ def sector_max_distance(
     """
     p, b0, b1 = _f(o), _f(b0), _f(b1)
     lo, hi = np.maximum(_f(r0), 0.0), _f(r1)
-    corners = [
-        _distance(p, rad * c, rad * s) for rad in (lo, hi) for c, s in (_unit(b0), _unit(b1))
-    ]
+    h = np.hypot(p[..., 0], p[..., 1])
+    if lo.ndim == 0 and lo == 0:  # both inner corners are the centre, at h (|0 − p| = |p|)
+        corners = [h] + [_distance(p, hi * c, hi * s) for c, s in (_unit(b0), _unit(b1))]
+    else:
+        corners = [
+            _distance(p, rad * c, rad * s) for rad in (lo, hi) for c, s in (_unit(b0), _unit(b1))
+        ]
     away = in_span(bearing(-p), b0, b1, closed=True) | ((b1 - b0) >= 360.0)
-    far = np.where(away, np.hypot(p[..., 0], p[..., 1]) + hi, -np.inf)
+    far = np.where(away, h + hi, -np.inf)
     return np.maximum(np.maximum.reduce(np.broadcast_arrays(*corners)), far)
 
 
