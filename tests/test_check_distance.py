@@ -1,18 +1,22 @@
-"""The detectability search's distance of paths (rulec.checker.detect._distance) against
-rulec.runtime.verify.hausdorff, the definition: bit for bit on random paths of every shape the
-search gives, with NaN, infinite and huge coordinates (an overflowed path). Mutants killed: the
-aligned distance in its place (``aligned_paths``), the squared distance returned."""
+"""The detectability search's distance of paths (rulec.checker.detect._distance) against the
+definitions, rulec.runtime.verify.aligned and hausdorff: bit for bit on random paths of every shape
+the search gives, with NaN, infinite and huge coordinates (an overflowed path), for a core of each
+distance (its ``DISTANCE``, the one constant of a generated core that it reads). Mutants killed:
+the other distance in the place of the core's, the squared distance returned."""
 
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rulec.checker.detect import _distance
-from rulec.runtime.verify import hausdorff
+from rulec.runtime.verify import aligned, hausdorff
 
 SPECIAL = [np.nan, np.inf, -np.inf, 1e200, -1e200, 0.0]
+DEFINITIONS = {"aligned": aligned, "hausdorff": hausdorff}
 
 
 @settings(max_examples=150, deadline=None)
@@ -22,9 +26,10 @@ SPECIAL = [np.nan, np.inf, -np.inf, 1e200, -1e200, 0.0]
     seed=st.integers(0, 2**32 - 1),
     special=st.floats(0, 0.2),
     scale=st.sampled_from([1e-3, 1.0, 1e3, 1e150]),
+    name=st.sampled_from(sorted(DEFINITIONS)),
 )
-def test_the_search_distance_is_the_hausdorff_distance(
-    k: int, s: int, seed: int, special: float, scale: float
+def test_the_search_distance_is_the_cores_distance(
+    k: int, s: int, seed: int, special: float, scale: float, name: str
 ) -> None:
     rng = np.random.default_rng(seed)
     a, b = (rng.normal(size=(k, s, 2)) * scale for _ in range(2))
@@ -32,7 +37,7 @@ def test_the_search_distance_is_the_hausdorff_distance(
         odd = rng.random(p.shape) < special
         p[odd] = rng.choice(SPECIAL, size=int(odd.sum()))
     with np.errstate(all="ignore"):
-        expected = np.asarray(hausdorff(a, b), dtype=float)
-    got = _distance(a, b)
+        expected = np.asarray(DEFINITIONS[name](a, b), dtype=float)
+    got = _distance(SimpleNamespace(DISTANCE=name), a, b)
     assert got.shape == expected.shape == (k,)
     assert np.array_equal(got, expected, equal_nan=True)

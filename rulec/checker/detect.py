@@ -514,14 +514,15 @@ def _follow(
 def _distance(core: Any, a: Array, b: Array) -> Array:
     """A generated core, sampled paths (..., S + 1, 2) → the monitors' distance (...), the
     core's ``DISTANCE`` (time-aligned or Hausdorff), NaN where a path overflowed; paths
-    (K, S + 1, 2) of one shape by the monitors' own kernels
-    (:func:`~rulec.runtime.verify.distance_of`, the numbers of
-    :func:`~rulec.runtime.verify.aligned` and :func:`~rulec.runtime.verify.hausdorff`)."""
+    (K, S + 1, 2) of one shape by the monitors' numpy kernels (``verify.aligned_paths``,
+    ``verify.hausdorff_paths``: the numbers of ``verify.aligned`` and ``verify.hausdorff``), never
+    the compiled ones, whose start-up (numba's, ~1 s) would be most of ``rulec check``."""
     name = ver.distance_in(core)
     pa, pb = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     with np.errstate(all="ignore"):
         if pa.ndim == 3 and pa.shape == pb.shape and pa.shape[-1] == 2:
-            return np.asarray(ver.distance_of(name)(pa, pb), dtype=float)
+            paths = ver.aligned_paths if name == "aligned" else ver.hausdorff_paths
+            return np.asarray(paths(pa, pb), dtype=float)
         compare = ver.aligned if name == "aligned" else ver.hausdorff
         return np.asarray(compare(pa, pb), dtype=float)
 
