@@ -6,9 +6,11 @@ Mutants these tests kill (each was tried by hand on rulec/sim/detectable.py):
 - unknown sub-events read as their agreed value (``_Delta.knowledge`` returning
   ``bool(agreed[j])`` everywhere): ``test_an_unknown_sub_event_makes_a_turn_explainable`` finds
   the turn explainable only because RING_B is unknown; the same run read as known is detectable;
-- the first mode of a window taken from the rules' initial mode only (``delta(a, o, [0])``
-  instead of every mode): the same test (Right is reachable from Right, not from Goal, when only
-  RING_B may be occupied);
+- the first mode of a window a successor of the rules' initial mode only (``before`` always
+  ``(0,)``): the same test (Right follows Right, not Goal, when only RING_B may be occupied);
+- every mode remembered before a window but the first (``prev = start if j == 0 else
+  every`` in ``_remembered``): ``test_the_modes_remembered_before_a_window_bound_its_first_mode``;
+  every mode before the first too: ``test_the_start_mode_is_remembered``;
 - each period re-anchored at the true state (``q`` reset to ``run.state[period]``):
   ``test_a_small_deviation_accumulates_over_the_window`` (Fast for Goal stays under the accuracy
   period by period);
@@ -67,9 +69,15 @@ def flown(modes: list[int], q0: Any | None = None) -> tuple[Any, Any, Any]:
     return np.stack(states), np.stack(paths), P
 
 
-def hand_run(modes: list[int], unknown: tuple[str, ...] = (), read_known: bool = False) -> Run:
+def hand_run(
+    modes: list[int],
+    unknown: tuple[str, ...] = (),
+    read_known: bool = False,
+    start: int | None = None,
+) -> Run:
     """One observer (1) judging the robot every period, knowing every sub-event is 0 except those
-    in ``unknown`` (or, with ``read_known``, reading those as known 0 too)."""
+    in ``unknown`` (or, with ``read_known``, reading those as known 0 too), and that the robot
+    was in ``start`` before the first period (None: any mode)."""
     states, paths, P = flown(modes)
     known = np.array([[read_known or r not in unknown for r in REGIONS]])
     agreed = np.zeros((1, len(REGIONS)), dtype=bool)
@@ -83,11 +91,12 @@ def hand_run(modes: list[int], unknown: tuple[str, ...] = (), read_known: bool =
         REGIONS,
         P,
         "default",
+        start,
     )
 
 
 def deviation_of(run: Run, window: int, deviation: int = 0) -> float:
-    return explained(MODEL, CORE, run, deviation, window, "aligned", (0, 1)).deviation
+    return explained(MODEL, CORE, run, deviation, window, "aligned", (0, 1), ACCURACY).deviation
 
 
 def test_an_unknown_sub_event_makes_a_turn_explainable() -> None:
@@ -108,6 +117,25 @@ def test_an_unknown_front_explains_a_turn_from_any_mode() -> None:
     assert deviation_of(hand_run([RIGHT, GOAL, RIGHT]), 3) > ACCURACY
 
 
+def test_the_start_mode_is_remembered() -> None:
+    """A robot known to start in Goal that flies Right from t_0 with RING_B unknown: Right
+    follows Right there, not Goal (run 82 of the planet campaign of seed 1: a swap caught in its
+    first period)."""
+    assert deviation_of(hand_run([RIGHT] * 5, ("RING_B",)), 5) == 0.0
+    assert deviation_of(hand_run([RIGHT] * 5, ("RING_B",), start=GOAL), 5) > ACCURACY
+
+
+def test_the_modes_remembered_before_a_window_bound_its_first_mode() -> None:
+    """Goal for 5 periods, then Right, RING_B unknown throughout: the observer remembers Goal
+    (the only mode within accuracy before), so the turn is detectable, although an intruder in
+    the ring would keep a Right turn going. Mutant killed: every mode before a window."""
+    run = hand_run([GOAL] * 5 + [RIGHT] * 5, ("RING_B",))
+    several = hand_run([GOAL] * 5 + [RIGHT] * 5, ("RING_B", "FRONT"))
+    for w in (1, 5):  # one period: the memory alone tells
+        assert deviation_of(run, w, deviation=5) > threshold(ACCURACY, 0.0)
+        assert deviation_of(several, w, deviation=5) == 0.0  # FRONT unknown: Right from Goal
+
+
 def test_a_small_deviation_accumulates_over_the_window() -> None:
     """Fast instead of Goal, everything known clear: under the accuracy period by period (the
     ruleset's header: 4-5.5 m), over it across a window of 5 periods from one state."""
@@ -123,10 +151,13 @@ def test_windows_ending_before_the_deviation_do_not_count() -> None:
 
 
 def test_past_the_bound_a_window_is_explainable() -> None:
-    run = hand_run([RIGHT] * 4, ("RING_F",))  # Goal, Right and Fast possible first
-    found = explained(MODEL, CORE, run, 0, 4, "aligned", (0, 1), bound=2)
-    assert (found.deviation, found.open) == (0.0, found.windows) and found.windows > 0
-    assert explained(MODEL, CORE, run, 0, 4, "aligned", (0, 1)).open == 0
+    """A turn detectable with every sub-event known (one sequence per window: Goal throughout)
+    counts as explainable once the bound is below that, and the windows are counted open."""
+    run = hand_run([RIGHT] * 4)
+    full = explained(MODEL, CORE, run, 0, 4, "aligned", (0, 1), ACCURACY)
+    assert full.deviation > ACCURACY and full.open == 0
+    found = explained(MODEL, CORE, run, 0, 4, "aligned", (0, 1), ACCURACY, bound=0)
+    assert (found.deviation, found.open) == (0.0, found.windows) and found.windows == 4
 
 
 def test_the_oracle_distances_are_the_monitors() -> None:
@@ -137,11 +168,15 @@ def test_the_oracle_distances_are_the_monitors() -> None:
         from rulec.sim.detectable import _distance
 
         assert np.allclose(_distance(name, a, b), reference(a, b), rtol=0, atol=1e-9)
-        assert explained(MODEL, CORE, run, 0, 3, name, (0, 1)).deviation > 0
+        assert explained(MODEL, CORE, run, 0, 3, name, (0, 1), ACCURACY).deviation > 0
     assert math.isclose(threshold(6.0, 0.5), 6.0 + 6.0 * 0.5 * math.sqrt(2.0))
 
 
 # --- simulated runs -------------------------------------------------------------------------------
+
+
+def limit(sigma: float) -> float:
+    return threshold(ACCURACY, sigma)
 
 
 def short_run(sc: Any, periods: int, window: int) -> tuple[Any, list[Any], list[Any]]:
@@ -173,8 +208,8 @@ def test_a_cooperative_robot_is_always_explained(index: int) -> None:
     world, snaps, steps = short_run(sc, 20, 5)
     judged = 0
     for c in range(len(sc.agents)):
-        run = culprit_run(snaps, steps, c, REGIONS, world.P[c], sc.agents[c].type)
-        found = explained(MODEL, CORE, run, 0, 5, "aligned", world.xy)
+        run = culprit_run(snaps, steps, c, REGIONS, world.P[c], sc.agents[c].type, GOAL)
+        found = explained(MODEL, CORE, run, 0, 5, "aligned", world.xy, limit(sc.noise))
         assert found.deviation <= 1e-9, (c, found)
         judged += found.windows
     assert judged > 0

@@ -475,10 +475,13 @@ def summarise_run(
         deviation, how = _deviation(world, snaps, c)
         if deviation is not None:
             accumulated = _accumulated(world, snaps, c, deviation, window)
-            run = culprit_run(snaps, steps, c, core.REGIONS, world.P[c], scenario.agents[c].type)
-            found = explained(world.model, core, run, deviation, window, distance, world.xy)
+            agent = scenario.agents[c]
+            start = int(core.INITIAL_MODE) if agent.mode is None else None
+            run = culprit_run(snaps, steps, c, core.REGIONS, world.P[c], agent.type, start)
             accuracy = float(np.asarray(core.accuracy(world.P[c : c + 1]))[0])
-            detectable = found.deviation > threshold(accuracy, scenario.noise)
+            limit = threshold(accuracy, scenario.noise)
+            found = explained(world.model, core, run, deviation, window, distance, world.xy, limit)
+            detectable = found.deviation > limit
         hits = np.nonzero(flagged[:, :, c].any(axis=1))[0]
         early = hits[hits < deviation] if deviation is not None else hits
         late = hits[hits >= deviation] if deviation is not None else hits[:0]

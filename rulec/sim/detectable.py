@@ -1,7 +1,7 @@
 """Detectable deviation: a run's true world and what its observers knew → how far the culprit's
 true path is from every path the rules allow it over windows of W periods, given that knowledge.
 
-    explained(model, core, run, c, deviation, window, distance) → Explained
+    explained(model, core, run, deviation, window, distance, xy, within) → Explained
 
 A robot that departs from the rules is only detectable by a sound monitor where no mode sequence
 the rules allow *given what the observer knew* explains its path: an intruder outside every
@@ -11,12 +11,19 @@ from the monitors' own window (``rulec.runtime.window``) and the generated predi
 - for every observer o that judged the culprit c and every window [a, a + L − 1] of the periods in
   which o judged c one after the other (L = W, or fewer at the end of the run or where o stopped
   judging c: the monitors' anchors live as long), ending at or after c's deviation;
-- every mode sequence m_a … m_a+L−1 with m_a ∈ δ(m, completion) for *any* mode m and each later
-  m_j ∈ δ(m_j−1, completion), for some completion of what o knew of c's sub-events after the
-  consensus of period j (``PeriodVerdicts.agreed`` where ``known``, the rest free) and c's own-state
-  conditions at its true state at t_j — δ by :func:`rulec.model.reference.successors` (brute force
-  over the completions). Any mode before a: the monitors take m_a among the successors of the modes
-  they remember, a subset of these, so every sequence a monitor may keep is enumerated here;
+- every mode sequence m_a … m_a+L−1 with m_a ∈ δ(m, completion) for a mode m that o may
+  remember c in before a, and each later m_j ∈ δ(m_j−1, completion), for some completion of what
+  o knew of c's sub-events after the consensus of period j (``PeriodVerdicts.agreed`` where
+  ``known``, the rest free) and c's own-state conditions at its true state at t_j — δ by
+  :func:`rulec.model.reference.successors` (brute force over the completions). The modes
+  remembered are those of §4.10 evaluated on the true world: before period 0 c's start (the
+  initial mode, or any where the scenario starts it in another); where o judged c in a − 1, the
+  successors δ allowed then of what it remembered before, whose path from c's true state at
+  t_a−1 is within ``within`` of c's true path (every mode where none is); every mode where o did
+  not judge c in a − 1. With σ = 0 these are the modes the monitors remember; under noise a mode
+  a monitor finds within accuracy is within accuracy + 2m of the true path (below), so its
+  memory is a subset, except where it holds no mode within accuracy, and then it judged c
+  `misbehaving` in that period. Every sequence a monitor may keep is therefore enumerated here;
 - each sequence integrated from c's true state at t_a without re-anchoring (period j from the state
   the sequence predicts at t_j; the generated dynamics are the model's definition), and compared
   with c's true sampled positions by the monitors' distance (``aligned``: time-aligned; or
@@ -34,8 +41,8 @@ noise the monitors start each window from the measured state and compare with me
 each position off by at most the noise margin m = 3σ√2 (``Monitors.margin``, §4.6; the box search
 of ``rulec.runtime.verify.verify_box`` moves the start by at most that much, 3σ per axis): a path
 may then be explained while its deviation from the true path is up to accuracy + 2m (m for the
-start, m for the samples). :func:`threshold` is that bound, and a run is *detectable* when its
-explainable deviation exceeds it.
+start, m for the samples). :func:`threshold` is that bound (``within``, for the modes
+remembered), and a run is *detectable* when its explainable deviation exceeds it.
 """
 
 from __future__ import annotations
@@ -77,6 +84,7 @@ class Run:
     regions: tuple[str, ...]
     params: Float  # (NP,) the culprit's parameter row
     agent: str  # its agent type
+    start: int | None = None  # the mode it is known to be in before t_0 (None: any)
 
 
 @dataclass(frozen=True)
@@ -91,11 +99,18 @@ class Explained:
 
 
 def culprit_run(
-    snaps: Sequence[Any], steps: Sequence[Any], c: int, regions: Sequence[str], P: Float, agent: str
+    snaps: Sequence[Any],
+    steps: Sequence[Any],
+    c: int,
+    regions: Sequence[str],
+    P: Float,
+    agent: str,
+    start: int | None = None,
 ) -> Run:
     """A simulated run — snapshots (``state``, ``positions``) and PeriodVerdicts (``observer``,
     ``target``, ``agreed``, ``known``) per period — and the culprit's index, the regions' names in
-    the order of the knowledge's columns, its parameter row and type → its :class:`Run`."""
+    the order of the knowledge's columns, its parameter row and type, and the mode it is known to
+    be in before t_0 (None: any) → its :class:`Run`."""
     rows = [np.flatnonzero(np.asarray(st.target) == c) for st in steps]
     return Run(
         state=np.stack([np.asarray(s.state[c], dtype=float) for s in snaps]),
@@ -110,6 +125,7 @@ def culprit_run(
         regions=tuple(str(r) for r in regions),
         params=np.asarray(P, dtype=float),
         agent=agent,
+        start=start,
     )
 
 
@@ -127,17 +143,20 @@ def explained(
     window: int,
     distance: str,
     xy: tuple[int, int] | None,
+    within: float,
     bound: int = BOUND,
 ) -> Explained:
     """A run of the culprit (:class:`Run`), its deviation (first period), the monitors' window
-    and distance, and the states that are the pose's x and y (if they are) → its explainable
-    deviation over the windows that end at or after the deviation (``bound``: the sequences of
-    a window at most)."""
+    and distance, the states that are the pose's x and y (if they are), and the distance from
+    the true path up to which a monitor may find a mode within accuracy (:func:`threshold`) →
+    its explainable deviation over the windows that end at or after the deviation (``bound``:
+    the sequences of a window at most)."""
     windows = _windows(run, deviation, window)
     if not windows:
         return Explained(0.0, None, 0, 0)
     delta = _Delta(model, core, run)
-    values, open_ = _search(core, run, windows, delta, distance, xy, bound)
+    before = _remembered(core, run, delta, distance, xy, within)
+    values, open_ = _search(core, run, windows, delta, before, distance, xy, bound)
     shut = [i for i in range(len(windows)) if not open_[i]]
     if not shut:
         return Explained(0.0, None, len(windows), len(windows))
@@ -194,6 +213,37 @@ class _Delta:
         return self.cache[key]
 
 
+def _remembered(
+    core: Any, run: Run, delta: _Delta, distance: str, xy: tuple[int, int] | None, within: float
+) -> dict[tuple[int, int], tuple[int, ...]]:
+    """(period k, observer o) → the modes o may remember c in before t_k (§4.10, from the true
+    world): in the first period c's start, where o judged c in k − 1 the successors of what it
+    remembered before that period whose path from c's true state is within ``within`` of c's
+    true path (every mode where none is), else every mode."""
+    nm, k = len(delta.modes), len(run.observers)
+    every = tuple(range(nm))
+    mode = np.tile(np.arange(nm, dtype=np.int64), k)
+    q = np.repeat(run.state, nm, axis=0)
+    P = np.ascontiguousarray(np.broadcast_to(run.params, (mode.size, run.params.size)))
+    samples = integrate_by_mode(core, mode, q, P, run.positions.shape[1] - 1)
+    path = positions_by_mode(core, mode, samples, P, xy)
+    close = (_distance(distance, path, np.repeat(run.positions, nm, axis=0)) <= within).reshape(
+        k, nm
+    )
+    out: dict[tuple[int, int], tuple[int, ...]] = {}
+    after: dict[int, tuple[int, ...]] = {}  # what each observer remembers after period k − 1
+    start = every if run.start is None else (run.start,)
+    for j in range(k):
+        now: dict[int, tuple[int, ...]] = {}
+        for o in run.observers[j].tolist():
+            prev = start if j == 0 else after.get(o, every)
+            out[(j, o)] = prev
+            kept = tuple(np.flatnonzero(delta(j, o, prev) & close[j]).tolist())
+            now[o] = kept or every
+        after = now
+    return out
+
+
 def _guards_read_states(model: Model) -> bool:
     """Whether some rule's guard reads a state, through lets and events."""
     todo: list[ex.Expr] = [r.guard for r in model.rules]
@@ -214,21 +264,22 @@ def _search(
     run: Run,
     windows: list[tuple[int, int, int]],
     delta: _Delta,
+    before: dict[tuple[int, int], tuple[int, ...]],
     distance: str,
     xy: tuple[int, int] | None,
     bound: int,
 ) -> tuple[Float, NDArray[np.bool_]]:
-    """Every window's sequences, period by period in one batch over all windows → each window's
-    explainable deviation (inf where open) and whether it is open."""
+    """Every window's sequences, period by period in one batch over all windows (the first
+    mode a successor of the modes remembered before it, ``before``) → each window's explainable
+    deviation (inf where open) and whether it is open."""
     nm, n = len(delta.modes), len(windows)
     sets = np.asarray(getattr(core, "SET_VALUED", (False,) * nm), dtype=bool)
-    every = list(range(nm))
     value = np.full(n, np.inf)
     open_ = np.zeros(n, dtype=bool)
     steps = run.positions.shape[1] - 1
     for j in range(max(length for _, _, length in windows)):
         if j == 0:
-            first = [np.flatnonzero(delta(a, o, every)) for o, a, _ in windows]
+            first = [np.flatnonzero(delta(a, o, before[(a, o)])) for o, a, _ in windows]
             win = np.repeat(np.arange(n), [f.size for f in first])
             mode = np.concatenate(first).astype(np.int64)
             q = run.state[[windows[i][1] for i in win.tolist()]]
