@@ -216,8 +216,10 @@ def test_a_cooperative_robot_is_always_explained(index: int) -> None:
 
 
 # Runs of the planet campaign of seed 1 (σ set to 0), first 30 periods: culprits of every
-# behaviour, some detectable, some not (13: stuck Right with RING_B unseen).
-LINKED = (0, 1, 13, 34)
+# behaviour, some detectable (0, 1, 82: a swap from t_0), some not (13: stuck Right with RING_B
+# unseen).
+LINKED = (0, 1, 13, 34, 82)
+DETECTABLE = {0: True, 1: True, 13: False, 82: True}
 
 
 @settings(max_examples=3, deadline=None)
@@ -242,8 +244,10 @@ def check_detectable_is_detected(index: int) -> None:
     if summary.detectable:
         assert summary.detection is not None, summary
         assert summary.explainable is not None and summary.explainable > ACCURACY
+    if index in DETECTABLE:
+        assert summary.manifested and summary.detectable is DETECTABLE[index], summary
     if index == 13:
-        assert summary.manifested and summary.detectable is False and summary.detection is None
+        assert summary.detection is None
 
 
 # --- the campaign's options -----------------------------------------------------------------------
