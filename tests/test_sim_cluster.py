@@ -145,3 +145,15 @@ def test_jobs_and_a_scheduler_do_not_go_together(capsys: pytest.CaptureFixture[s
     args = ["campaign", str(AISLE), "--runs", "2", "--jobs", "2", "--scheduler", "tcp://h:1"]
     assert main(args) == 2
     assert "--jobs and --scheduler do not go together" in capsys.readouterr().err
+
+
+def test_the_window_and_distance_reach_the_workers(scheduler: str) -> None:
+    """The monitors' window and distance travel with the plan: the workers' runs are verified
+    over 3 periods by the Hausdorff distance, as the local ones."""
+    layout = Layout(agents=(2, 2))
+    here = run_campaign(AISLE, 3, 5, 1, layout=layout, window=3, distance="hausdorff")
+    there = run_campaign(
+        AISLE, 3, 5, layout=layout, scheduler=scheduler, window=3, distance="hausdorff"
+    )
+    assert {(r.window, r.distance) for r in there.runs} == {(3, "hausdorff")}
+    _same_runs(here, there)
