@@ -181,9 +181,9 @@ def run_swarm(
 @pytest.mark.parametrize(
     ("n", "seed", "kw"),
     [
-        (80, 1, {}),
-        (60, 2, {"distance": "aligned"}),
-        (40, 3, {"window": 3}),
+        (80, 1, {"distance": "hausdorff"}),
+        (60, 2, {}),  # the ruleset's distance
+        (40, 3, {"window": 3, "distance": "hausdorff"}),
         (40, 4, {"window": 2, "distance": "aligned"}),
     ],
 )
