@@ -896,7 +896,7 @@ class Monitor:
         run = np.flatnonzero(~self._arrays()[2][kn.codes[own]])
         changed = np.zeros(run.size, dtype=np.int64)
         for lo, hi in _blocks(tgt[run], BLOCK):  # whole targets: their consensus is their own
-            rows = run[lo:hi]
+            rows: Int | slice = run[lo:hi] if run.size < own.size else slice(lo, hi)
             receiver, sender = _row_links(own[rows], tgt[rows], links)
             x, sure, changed[lo:hi] = cons.consensus_on_links(
                 kn.x[rows], kn.exact[rows], receiver, sender
@@ -913,9 +913,9 @@ class Monitor:
     def _with_rounds(self, out: Knowledge, got: dict[int, int], links: Links | None) -> Knowledge:
         """The agreed knowledge and the rounds of each target whose rows were run (others: 0)
         → with ``rounds`` (and the bounds if ``record_bounds``)."""
-        obs = out.observations
+        tgt = _int(out.observations.target)  # sorted (Observations sort their rows)
         if not self.record_bounds:  # only the targets are needed, not their groups' links
-            targets = np.unique(_int(obs.target)).tolist()
+            targets = tgt[np.flatnonzero(np.concatenate([[True], tgt[1:] != tgt[:-1]]))].tolist()
             return replace(out, rounds={h: (got.get(h, 0), -1, -1) for h in targets})
         targets, count, _, _, _, V, A = self._groups(out, links)
         rounds = np.array([got.get(int(t), 0) for t in targets], dtype=np.int64)
