@@ -67,3 +67,15 @@ def test_compiled_without_numba_says_how_to_install(monkeypatch: pytest.MonkeyPa
     jit.compiled.cache_clear()
     monkeypatch.setenv("RULEC_KERNELS", "auto")
     assert not jit.compiled()  # falls back to the reference path
+
+
+@pytest.mark.skipif(not HAS_NUMBA, reason="numba is not installed")
+def test_auto_compiles_only_large_batches(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("RULEC_KERNELS", "auto")
+    assert not jit.use(jit.AUTO_ROWS - 1) and jit.use(jit.AUTO_ROWS)
+    jit.compiled.cache_clear()
+    monkeypatch.setenv("RULEC_KERNELS", "compiled")
+    assert jit.use(1) and jit.use(0)
+    jit.compiled.cache_clear()
+    monkeypatch.setenv("RULEC_KERNELS", "numpy")
+    assert not jit.use(10**9)

@@ -768,14 +768,15 @@ def simulate(
 
     Fixed-step RK4 with step T / substeps; the law is re-evaluated at every stage. The numpy
     kernel (the reference) integrates each mode's rows together, one array per state
-    (rulec.runtime.integrate.rk4_modes); with the compiled kernels on (rulec.runtime.jit), the
-    compiled ``_rows`` runs instead (the same samples up to the last bits of the C library's
-    functions; LANGUAGE.md, "Integration"). ``compiled=False``: the numpy kernel whatever the
-    switch (numba is then not imported).
+    (rulec.runtime.integrate.rk4_modes); where the batch takes the compiled kernels
+    (rulec.runtime.jit.use), the compiled ``_rows`` runs instead (the same samples up to the
+    last bits of the C library's functions; LANGUAGE.md, "Integration"). ``compiled=False``: the
+    numpy kernel whatever the switch (numba is then not imported).
     """
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
-    if compiled is not False and _jit.compiled():
+    rows = max(np.size(mode), np.size(Q0) // N_STATES)
+    if compiled is not False and _jit.use(rows):
         return _int.rk4_rows(_int.compiled(_rows), N_MODES, mode, Q0, P, h, substeps)
     return _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
 

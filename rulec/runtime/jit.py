@@ -6,11 +6,15 @@ through numba (``pip install 'rulec[fast]'``). Both give the same verdicts; the 
 
 Which path runs is chosen once per process by ``$RULEC_KERNELS``:
 
-- ``auto`` (default): compiled where numba imports, numpy otherwise;
+- ``auto`` (default): compiled where numba imports, for batches of :data:`AUTO_ROWS` rows or
+  more (below, numba's start-up, a second or more per process, costs more than the kernels
+  save), numpy otherwise;
 - ``numpy``: the reference path, even where numba is installed;
-- ``compiled``: numba, and an error (:class:`KernelsUnavailable`) where it does not import.
+- ``compiled``: numba for every batch, and an error (:class:`KernelsUnavailable`) where it
+  does not import.
 
-:func:`compiled` says whether the compiled path is on; :func:`njit` compiles a kernel (cached on
+:func:`compiled` says whether the compiled path is on, :func:`use` whether a batch takes it;
+:func:`njit` compiles a kernel (cached on
 disk by numba, next to the module that defines it) or returns it unchanged when the path is off,
 so a kernel written for numba also runs, slowly, as plain Python.
 """
@@ -22,11 +26,13 @@ from collections.abc import Callable
 from functools import cache
 from typing import Any, TypeVar, cast
 
-__all__ = ["CHOICES", "KernelsUnavailable", "choice", "compiled", "njit"]
+__all__ = ["AUTO_ROWS", "CHOICES", "KernelsUnavailable", "choice", "compiled", "njit", "use"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 CHOICES = ("auto", "numpy", "compiled")
 """The values of ``$RULEC_KERNELS``."""
+AUTO_ROWS = 2048
+"""Under ``auto``, the smallest batch (paths, pairs or agents) that takes the compiled path."""
 
 
 class KernelsUnavailable(RuntimeError):
@@ -58,6 +64,13 @@ def compiled() -> bool:
             ) from e
         return False
     return True
+
+
+def use(rows: int) -> bool:
+    """Whether a batch of ``rows`` rows runs compiled: always with ``RULEC_KERNELS=compiled``,
+    from :data:`AUTO_ROWS` rows on with ``auto`` (where numba imports), never with ``numpy``.
+    Both paths give the same verdicts, so a process may mix them."""
+    return compiled() and (rows >= AUTO_ROWS or choice() == "compiled")
 
 
 def njit(fn: F, *, ieee: bool = False) -> F:
