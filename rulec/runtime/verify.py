@@ -85,7 +85,7 @@ def distance_of(name: str) -> Callable[..., NDArray[np.float64]]:
     optionally ``rows`` (C,), the row of b of each path (default: b is (C, S, 2) too) →
     distances (C,).
 
-    On the compiled path (:mod:`rulec.runtime.jit`, decided at the first call) the kernels of
+    Where a call's paths take the compiled path (:func:`rulec.runtime.jit.use`) the kernels of
     :mod:`rulec.runtime.distances`, which give the numbers of :func:`aligned_paths` and
     :func:`hausdorff_paths` (the reference) bit for bit without gathering b."""
     if name not in DISTANCES:
@@ -93,7 +93,7 @@ def distance_of(name: str) -> Callable[..., NDArray[np.float64]]:
     reference = aligned_paths if name == "aligned" else hausdorff_paths
 
     def distance(a: Any, b: Any, rows: Any = None) -> NDArray[np.float64]:
-        if jit.compiled():
+        if jit.use(len(a)):
             from rulec.runtime.distances import compiled
 
             return compiled(name)(a, b, rows)
@@ -438,8 +438,9 @@ def _corners(
 
 
 def _spread_of(G: NDArray[np.float64]) -> NDArray[np.float64]:
-    """:func:`_spread`, by the kernel of :mod:`rulec.runtime.spread` on the compiled path."""
-    if jit.compiled():
+    """:func:`_spread`, by the kernel of :mod:`rulec.runtime.spread` where the batch, the six
+    paths of each piece that it reads, takes the compiled path (:func:`rulec.runtime.jit.use`)."""
+    if jit.use(6 * G.shape[0]):
         from rulec.runtime.spread import spread
 
         return spread(G)
