@@ -560,3 +560,24 @@ def test_observations_given_in_order_or_shuffled_are_the_same() -> None:
     by = np.argsort(pair[shuffled], kind="stable")
     assert np.array_equal(mixed.seen_pair, pair[shuffled][by])
     assert np.array_equal(mixed.seen_pose, seen_pose[shuffled][by])
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_the_rounds_leave_the_garbage_collector_as_they_found_it(enabled: bool) -> None:
+    """The collector is paused while the rounds are made, and left on or off as it was (also when
+    making them fails). Mutant killed: ``gc.enable()`` whatever the state before."""
+    import gc
+
+    from rulec.runtime.monitor import _collector_paused
+
+    was = gc.isenabled()
+    try:
+        (gc.enable if enabled else gc.disable)()
+        with _collector_paused():
+            assert not gc.isenabled()
+        assert gc.isenabled() == enabled
+        with pytest.raises(KeyError), _collector_paused():
+            raise KeyError
+        assert gc.isenabled() == enabled
+    finally:
+        (gc.enable if was else gc.disable)()

@@ -35,6 +35,7 @@ agents or pairs in Python on the way of a period.
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
@@ -102,6 +103,20 @@ def stage(timings: dict[str, float] | None, name: str) -> Iterator[None]:
     t0 = perf_counter()
     yield
     timings[name] = timings.get(name, 0.0) + perf_counter() - t0
+
+
+@contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Pause Python's cyclic garbage collector while many small tuples are made that form no
+    cycle (a target's rounds): their allocations would trigger collections that traverse the
+    whole heap (40 of the 45 ms of the consensus's rounds at N = 10,000)."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 # --- inputs ------------------------------------------------------------------------------------
@@ -916,7 +931,9 @@ class Monitor:
         tgt = _int(out.observations.target)  # sorted (Observations sort their rows)
         if not self.record_bounds:  # only the targets are needed, not their groups' links
             targets = tgt[np.flatnonzero(np.concatenate([[True], tgt[1:] != tgt[:-1]]))].tolist()
-            return replace(out, rounds={h: (got.get(h, 0), -1, -1) for h in targets})
+            with _collector_paused():
+                each = {h: (got.get(h, 0), -1, -1) for h in targets}
+            return replace(out, rounds=each)
         targets, count, _, _, _, V, A = self._groups(out, links)
         rounds = np.array([got.get(int(t), 0) for t in targets], dtype=np.int64)
         return replace(out, rounds=self._rounds(targets, count, rounds, V, A))
