@@ -12,7 +12,7 @@ import math
 
 import pytest
 import z3
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from rulec.checker import geometry as geo
@@ -157,6 +157,7 @@ bounds = st.tuples(st.integers(0, 10), st.integers(1, 25), bearings, bearings)
 
 @settings(max_examples=80, deadline=None)
 @given(bounds, bounds)
+@example((0, 1, 285.0, 300.0), (0, 1, 120.0, 300.0))  # a shared edge: one ray, one line
 def test_closed_form_containment_agrees_with_z3(
     model: Model, first: tuple[int, int, float, float], second: tuple[int, int, float, float]
 ) -> None:

@@ -284,13 +284,19 @@ def boundary(s: NumShape, step_deg: float = 5.0) -> list[Point]:
 
 
 def unit(deg: float) -> tuple[Term, Term]:
-    """The unit vector at a bearing in degrees, exact at multiples of 90."""
+    """The unit vector at a bearing in degrees, exact at multiples of 90, and exactly opposite
+    the one at deg + 180 (so the two edges of a half-turn wedge, or a ray shared by two sectors,
+    are one line: a wedge of 180 degrees is then exactly a half-plane)."""
     d = deg % 360.0
-    exact = {0.0: (1, 0), 90.0: (0, 1), 180.0: (-1, 0), 270.0: (0, -1)}
-    if d in exact:
-        c, s = exact[d]
-        return z3.RealVal(c), z3.RealVal(s)
-    return num(math.cos(math.radians(d))), num(math.sin(math.radians(d)))
+    sign = -1 if d >= 180.0 else 1
+    d = d - 180.0 if d >= 180.0 else d
+    if d == 0.0:
+        return z3.RealVal(sign), z3.RealVal(0)
+    if d == 90.0:
+        return z3.RealVal(0), z3.RealVal(sign)
+    return z3.simplify(sign * num(math.cos(math.radians(d)))), z3.simplify(
+        sign * num(math.sin(math.radians(d)))
+    )
 
 
 def _cross(u: tuple[Term, Term], a: Term, left: Term) -> Term:
