@@ -13,8 +13,9 @@ HAS_NUMBA = importlib.util.find_spec("numba") is not None
 
 
 @pytest.fixture(autouse=True)
-def _fresh() -> Iterator[None]:
+def _fresh(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
     jit.compiled.cache_clear()
+    monkeypatch.setattr(jit, "_warm", False)
     yield
     jit.compiled.cache_clear()
 
@@ -72,7 +73,9 @@ def test_compiled_without_numba_says_how_to_install(monkeypatch: pytest.MonkeyPa
 @pytest.mark.skipif(not HAS_NUMBA, reason="numba is not installed")
 def test_auto_compiles_only_large_batches(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("RULEC_KERNELS", "auto")
-    assert not jit.use(jit.AUTO_ROWS - 1) and jit.use(jit.AUTO_ROWS)
+    assert not jit.use(jit.AUTO_ROWS - 1) and not jit.use(1)
+    assert jit.use(jit.AUTO_ROWS)
+    assert jit.use(1)  # numba's start-up is paid: small batches follow
     jit.compiled.cache_clear()
     monkeypatch.setenv("RULEC_KERNELS", "compiled")
     assert jit.use(1) and jit.use(0)

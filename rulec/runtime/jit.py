@@ -68,9 +68,19 @@ def compiled() -> bool:
 
 def use(rows: int) -> bool:
     """Whether a batch of ``rows`` rows runs compiled: always with ``RULEC_KERNELS=compiled``,
-    from :data:`AUTO_ROWS` rows on with ``auto`` (where numba imports), never with ``numpy``.
-    Both paths give the same verdicts, so a process may mix them."""
-    return compiled() and (rows >= AUTO_ROWS or choice() == "compiled")
+    never with ``numpy``; with ``auto`` (where numba imports) from :data:`AUTO_ROWS` rows on, and
+    every batch after the first that did (numba's start-up is then paid). Both paths give the
+    same verdicts, so a process may mix them."""
+    global _warm
+    if not compiled():
+        return False
+    if _warm or rows >= AUTO_ROWS or choice() == "compiled":
+        _warm = True
+        return True
+    return False
+
+
+_warm = False  # a batch of this process has taken the compiled path
 
 
 def njit(fn: F, *, ieee: bool = False) -> F:
