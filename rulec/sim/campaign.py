@@ -928,9 +928,29 @@ def _draw_detection(fig: Any, c: CampaignResult) -> None:
     names = [r["behaviour"] for r in rows]
     ax1, ax2 = fig.subplots(1, 2)
     rates = [100 * (r["detection_rate"] or 0.0) for r in rows]
-    _bars(ax1, names, rates, [f"{r['detected']}/{r['manifested']}" for r in rows], "#1f77b4")
+    labels = [f"{r['detected']}/{r['manifested']}" for r in rows]
+    detectable = {
+        d["name"]: d for d in c.detectable_rows() if d["group"] == "behaviour" and d["runs"]
+    }
+    if detectable:  # beside each bar, the rate over the runs the rules' knowledge cannot excuse
+        x = np.arange(len(names))
+        ax1.bar(x - 0.2, rates, 0.4, color="#1f77b4", label="of manifested runs")
+        d_rows = [detectable.get(k) for k in names]
+        d_rates = [100 * (d["detection_rate"] or 0.0) if d else 0.0 for d in d_rows]
+        ax1.bar(x + 0.2, d_rates, 0.4, color="#2ca02c", label="of detectable runs")
+        inside = {"ha": "center", "va": "top", "fontsize": 8, "rotation": 90, "color": "white"}
+        for i, (label, d) in enumerate(zip(labels, d_rows, strict=True)):
+            ax1.annotate(label, (x[i] - 0.2, rates[i] - 2), **inside)
+            if d:
+                text = f"{d['detected']}/{d['runs']}"
+                ax1.annotate(text, (x[i] + 0.2, d_rates[i] - 2), **inside)
+        ax1.set_xticks(x, names)
+        ax1.legend(loc="lower right", fontsize=8)
+        ax1.set_ylabel("detected runs [%]")
+    else:
+        _bars(ax1, names, rates, labels, "#1f77b4")
+        ax1.set_ylabel("detected / manifested runs [%]")
     ax1.set_ylim(0, 110)
-    ax1.set_ylabel("detected / manifested runs [%]")
     ax1.set_title(f"{c.ruleset}: detection rate ({len(c.runs)} runs)")
     lat = [[r.latency for r in c.runs if r.behaviour == k and r.latency is not None] for k in names]
     ax2.boxplot([x or [0] for x in lat], tick_labels=names)
