@@ -39,8 +39,21 @@ def positions_by_mode(
     batch one mode at a time, in blocks).
     """
     if xy is not None:
-        return np.ascontiguousarray(samples[..., list(xy)], dtype=float)
+        return _columns(samples, xy)
     return _by_mode(mode, lambda m, i: core.positions(m[:, None], samples[i], P[i][:, None, :]))
+
+
+def _columns(samples: Array, xy: tuple[int, int]) -> Array:
+    """Samples (..., NS) → a new C-contiguous array (..., 2) of the states ``xy``: two adjacent
+    states as one slice (a strided copy, three times faster than the gather of an index list)."""
+    ix, iy = xy
+    out = np.empty((*samples.shape[:-1], 2))
+    if iy == ix + 1:
+        np.copyto(out, samples[..., ix : ix + 2], casting="unsafe")
+    else:
+        np.copyto(out[..., 0], samples[..., ix], casting="unsafe")
+        np.copyto(out[..., 1], samples[..., iy], casting="unsafe")
+    return out
 
 
 def _by_mode(mode: NDArray[np.int64], f: Any) -> Array:
