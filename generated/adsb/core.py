@@ -540,81 +540,106 @@ def _field_Hold(Q: list[Any], P: Array) -> tuple[Any, ...]:
 _FIELDS = (_field_Free, _field_AwayRight, _field_AwayLeft, _field_Hold)
 
 
+_ROW_BLOCK = 16  # rows of ``_rows`` integrated together (measured: 16 to 64 alike)
+
+
 def _rows(mode: Array, Q0: Array, P: Array, H: Array, substeps: int, out: Array) -> None:
     """The compiled kernel (numba, nopython): modes (B,), states (B, N_STATES), parameters
-    (B, N_PARAMS), steps (B,) -> out (B, substeps + 1, N_STATES), the RK4 of ``simulate`` one row
-    at a time, each stage under the law of the row's mode."""
-    q = np.empty(N_STATES)
-    a = np.empty(N_STATES)
-    d = np.empty(N_STATES)
-    acc = np.empty(N_STATES)
-    u = np.empty(max(N_INPUTS, 1))
-    for i in range(Q0.shape[0]):
-        p = P[i]
-        m = mode[i]
-        h = H[i]
-        half = h / 2
-        sixth = h / 6
-        for s in range(N_STATES):
-            q[s] = Q0[i, s]
-            out[i, 0, s] = q[s]
+    (B, N_PARAMS), steps (B,) -> out (B, substeps + 1, N_STATES), the RK4 of ``simulate``, each
+    stage under the law of the row's mode. The rows go by blocks of _ROW_BLOCK, each stage over
+    the rows of a block in turn: the rows' chains of operations are independent, so the processor
+    overlaps them (one row at a time, every operation would wait for the one before)."""
+    q = np.empty((N_STATES, _ROW_BLOCK))
+    a = np.empty((N_STATES, _ROW_BLOCK))
+    acc = np.empty((N_STATES, _ROW_BLOCK))
+    for b in range(0, Q0.shape[0], _ROW_BLOCK):
+        rows = min(_ROW_BLOCK, Q0.shape[0] - b)
+        for j in range(rows):
+            for s in range(N_STATES):
+                q[s, j] = Q0[b + j, s]
+                out[b + j, 0, s] = q[s, j]
         for k in range(substeps):
-            for s in range(N_STATES):
-                a[s] = q[s]
-            for stage in range(4):
-                if m == 0:
-                    # Free rulesets/adsb.rules:64
-                    # turn rulesets/adsb.rules:65
-                    u[0] = ((-p[3]) + p[3]) / 2.0
-                    # acc rulesets/adsb.rules:66
-                    u[1] = ((-p[5]) + p[5]) / 2.0
-                    # climb rulesets/adsb.rules:67
-                    u[2] = ((-p[6]) + p[6]) / 2.0
-                elif m == 1:
-                    # AwayRight rulesets/adsb.rules:69
-                    # turn rulesets/adsb.rules:70
-                    u[0] = ((-p[3]) + p[4]) / 2.0
-                    # acc rulesets/adsb.rules:71
-                    u[1] = ((-p[5]) + p[5]) / 2.0
-                    # climb rulesets/adsb.rules:72
-                    u[2] = ((-p[6]) + p[6]) / 2.0
-                elif m == 2:
-                    # AwayLeft rulesets/adsb.rules:74
-                    # turn rulesets/adsb.rules:75
-                    u[0] = ((-p[4]) + p[3]) / 2.0
-                    # acc rulesets/adsb.rules:76
-                    u[1] = ((-p[5]) + p[5]) / 2.0
-                    # climb rulesets/adsb.rules:77
-                    u[2] = ((-p[6]) + p[6]) / 2.0
-                elif m == 3:
-                    # Hold rulesets/adsb.rules:79
-                    # turn rulesets/adsb.rules:80
-                    u[0] = ((-p[4]) + p[4]) / 2.0
-                    # acc rulesets/adsb.rules:81
-                    u[1] = ((-p[5]) + p[5]) / 2.0
-                    # climb rulesets/adsb.rules:82
-                    u[2] = ((-p[6]) + p[6]) / 2.0
-                # der x rulesets/adsb.rules:48
-                d[0] = a[4] * math.cos(a[3])
-                # der y rulesets/adsb.rules:49
-                d[1] = a[4] * math.sin(a[3])
-                # der z rulesets/adsb.rules:50
-                d[2] = u[2]
-                # der psi rulesets/adsb.rules:51
-                d[3] = u[0]
-                # der v rulesets/adsb.rules:52
-                d[4] = u[1]
+            for j in range(rows):
                 for s in range(N_STATES):
-                    if stage == 0:
-                        acc[s] = d[s]
-                    elif stage == 3:
-                        acc[s] = acc[s] + d[s]
+                    a[s, j] = q[s, j]
+            for stage in range(4):
+                for j in range(rows):
+                    p = P[b + j]
+                    m = mode[b + j]
+                    h = H[b + j]
+                    step = h if stage == 2 else h / 2
+                    a_3 = a[3, j]
+                    a_4 = a[4, j]
+                    if m == 0:
+                        # Free rulesets/adsb.rules:64
+                        # turn rulesets/adsb.rules:65
+                        u_0 = ((-p[3]) + p[3]) / 2.0
+                        # acc rulesets/adsb.rules:66
+                        u_1 = ((-p[5]) + p[5]) / 2.0
+                        # climb rulesets/adsb.rules:67
+                        u_2 = ((-p[6]) + p[6]) / 2.0
+                    elif m == 1:
+                        # AwayRight rulesets/adsb.rules:69
+                        # turn rulesets/adsb.rules:70
+                        u_0 = ((-p[3]) + p[4]) / 2.0
+                        # acc rulesets/adsb.rules:71
+                        u_1 = ((-p[5]) + p[5]) / 2.0
+                        # climb rulesets/adsb.rules:72
+                        u_2 = ((-p[6]) + p[6]) / 2.0
+                    elif m == 2:
+                        # AwayLeft rulesets/adsb.rules:74
+                        # turn rulesets/adsb.rules:75
+                        u_0 = ((-p[4]) + p[3]) / 2.0
+                        # acc rulesets/adsb.rules:76
+                        u_1 = ((-p[5]) + p[5]) / 2.0
+                        # climb rulesets/adsb.rules:77
+                        u_2 = ((-p[6]) + p[6]) / 2.0
                     else:
-                        acc[s] = acc[s] + 2 * d[s]
-                    a[s] = q[s] + (h if stage == 2 else half) * d[s]
-            for s in range(N_STATES):
-                q[s] = q[s] + sixth * acc[s]
-                out[i, k + 1, s] = q[s]
+                        # Hold rulesets/adsb.rules:79
+                        # turn rulesets/adsb.rules:80
+                        u_0 = ((-p[4]) + p[4]) / 2.0
+                        # acc rulesets/adsb.rules:81
+                        u_1 = ((-p[5]) + p[5]) / 2.0
+                        # climb rulesets/adsb.rules:82
+                        u_2 = ((-p[6]) + p[6]) / 2.0
+                    # der x rulesets/adsb.rules:48
+                    d_0 = a_4 * math.cos(a_3)
+                    # der y rulesets/adsb.rules:49
+                    d_1 = a_4 * math.sin(a_3)
+                    # der z rulesets/adsb.rules:50
+                    d_2 = u_2
+                    # der psi rulesets/adsb.rules:51
+                    d_3 = u_0
+                    # der v rulesets/adsb.rules:52
+                    d_4 = u_1
+                    if stage == 0:
+                        acc[0, j] = d_0
+                        acc[1, j] = d_1
+                        acc[2, j] = d_2
+                        acc[3, j] = d_3
+                        acc[4, j] = d_4
+                    elif stage == 3:
+                        acc[0, j] = acc[0, j] + d_0
+                        acc[1, j] = acc[1, j] + d_1
+                        acc[2, j] = acc[2, j] + d_2
+                        acc[3, j] = acc[3, j] + d_3
+                        acc[4, j] = acc[4, j] + d_4
+                    else:
+                        acc[0, j] = acc[0, j] + 2 * d_0
+                        acc[1, j] = acc[1, j] + 2 * d_1
+                        acc[2, j] = acc[2, j] + 2 * d_2
+                        acc[3, j] = acc[3, j] + 2 * d_3
+                        acc[4, j] = acc[4, j] + 2 * d_4
+                    a[0, j] = q[0, j] + step * d_0
+                    a[1, j] = q[1, j] + step * d_1
+                    a[2, j] = q[2, j] + step * d_2
+                    a[3, j] = q[3, j] + step * d_3
+                    a[4, j] = q[4, j] + step * d_4
+            for j in range(rows):
+                sixth = H[b + j] / 6
+                for s in range(N_STATES):
+                    q[s, j] = q[s, j] + sixth * acc[s, j]
+                    out[b + j, k + 1, s] = q[s, j]
 
 
 def simulate(

@@ -567,71 +567,92 @@ def _field_StandOn(Q: list[Any], P: Array) -> tuple[Any, ...]:
 _FIELDS = (_field_Free, _field_Starboard, _field_KeepClear, _field_StandOn)
 
 
+_ROW_BLOCK = 16  # rows of ``_rows`` integrated together (measured: 16 to 64 alike)
+
+
 def _rows(mode: Array, Q0: Array, P: Array, H: Array, substeps: int, out: Array) -> None:
     """The compiled kernel (numba, nopython): modes (B,), states (B, N_STATES), parameters
-    (B, N_PARAMS), steps (B,) -> out (B, substeps + 1, N_STATES), the RK4 of ``simulate`` one row
-    at a time, each stage under the law of the row's mode."""
-    q = np.empty(N_STATES)
-    a = np.empty(N_STATES)
-    d = np.empty(N_STATES)
-    acc = np.empty(N_STATES)
-    u = np.empty(max(N_INPUTS, 1))
-    for i in range(Q0.shape[0]):
-        p = P[i]
-        m = mode[i]
-        h = H[i]
-        half = h / 2
-        sixth = h / 6
-        for s in range(N_STATES):
-            q[s] = Q0[i, s]
-            out[i, 0, s] = q[s]
+    (B, N_PARAMS), steps (B,) -> out (B, substeps + 1, N_STATES), the RK4 of ``simulate``, each
+    stage under the law of the row's mode. The rows go by blocks of _ROW_BLOCK, each stage over
+    the rows of a block in turn: the rows' chains of operations are independent, so the processor
+    overlaps them (one row at a time, every operation would wait for the one before)."""
+    q = np.empty((N_STATES, _ROW_BLOCK))
+    a = np.empty((N_STATES, _ROW_BLOCK))
+    acc = np.empty((N_STATES, _ROW_BLOCK))
+    for b in range(0, Q0.shape[0], _ROW_BLOCK):
+        rows = min(_ROW_BLOCK, Q0.shape[0] - b)
+        for j in range(rows):
+            for s in range(N_STATES):
+                q[s, j] = Q0[b + j, s]
+                out[b + j, 0, s] = q[s, j]
         for k in range(substeps):
-            for s in range(N_STATES):
-                a[s] = q[s]
-            for stage in range(4):
-                if m == 0:
-                    # Free rulesets/colregs.rules:103
-                    # turn rulesets/colregs.rules:104
-                    u[0] = ((-p[2]) + p[2]) / 2.0
-                    # acc rulesets/colregs.rules:105
-                    u[1] = ((-p[5]) + p[5]) / 2.0
-                elif m == 1:
-                    # Starboard rulesets/colregs.rules:107
-                    # turn rulesets/colregs.rules:108
-                    u[0] = ((-p[3]) + 0.0) / 2.0
-                    # acc rulesets/colregs.rules:109
-                    u[1] = ((-p[6]) + p[7]) / 2.0
-                elif m == 2:
-                    # KeepClear rulesets/colregs.rules:111
-                    # turn rulesets/colregs.rules:112
-                    u[0] = ((-p[2]) + p[2]) / 2.0
-                    # acc rulesets/colregs.rules:113
-                    u[1] = ((-p[6]) + p[7]) / 2.0
-                elif m == 3:
-                    # StandOn rulesets/colregs.rules:115
-                    # turn rulesets/colregs.rules:116
-                    u[0] = ((-p[4]) + p[4]) / 2.0
-                    # acc rulesets/colregs.rules:117
-                    u[1] = ((-p[7]) + p[7]) / 2.0
-                # der x rulesets/colregs.rules:84
-                d[0] = a[3] * math.cos(a[2])
-                # der y rulesets/colregs.rules:85
-                d[1] = a[3] * math.sin(a[2])
-                # der psi rulesets/colregs.rules:86
-                d[2] = u[0]
-                # der v rulesets/colregs.rules:87
-                d[3] = u[1]
+            for j in range(rows):
                 for s in range(N_STATES):
-                    if stage == 0:
-                        acc[s] = d[s]
-                    elif stage == 3:
-                        acc[s] = acc[s] + d[s]
+                    a[s, j] = q[s, j]
+            for stage in range(4):
+                for j in range(rows):
+                    p = P[b + j]
+                    m = mode[b + j]
+                    h = H[b + j]
+                    step = h if stage == 2 else h / 2
+                    a_2 = a[2, j]
+                    a_3 = a[3, j]
+                    if m == 0:
+                        # Free rulesets/colregs.rules:103
+                        # turn rulesets/colregs.rules:104
+                        u_0 = ((-p[2]) + p[2]) / 2.0
+                        # acc rulesets/colregs.rules:105
+                        u_1 = ((-p[5]) + p[5]) / 2.0
+                    elif m == 1:
+                        # Starboard rulesets/colregs.rules:107
+                        # turn rulesets/colregs.rules:108
+                        u_0 = ((-p[3]) + 0.0) / 2.0
+                        # acc rulesets/colregs.rules:109
+                        u_1 = ((-p[6]) + p[7]) / 2.0
+                    elif m == 2:
+                        # KeepClear rulesets/colregs.rules:111
+                        # turn rulesets/colregs.rules:112
+                        u_0 = ((-p[2]) + p[2]) / 2.0
+                        # acc rulesets/colregs.rules:113
+                        u_1 = ((-p[6]) + p[7]) / 2.0
                     else:
-                        acc[s] = acc[s] + 2 * d[s]
-                    a[s] = q[s] + (h if stage == 2 else half) * d[s]
-            for s in range(N_STATES):
-                q[s] = q[s] + sixth * acc[s]
-                out[i, k + 1, s] = q[s]
+                        # StandOn rulesets/colregs.rules:115
+                        # turn rulesets/colregs.rules:116
+                        u_0 = ((-p[4]) + p[4]) / 2.0
+                        # acc rulesets/colregs.rules:117
+                        u_1 = ((-p[7]) + p[7]) / 2.0
+                    # der x rulesets/colregs.rules:84
+                    d_0 = a_3 * math.cos(a_2)
+                    # der y rulesets/colregs.rules:85
+                    d_1 = a_3 * math.sin(a_2)
+                    # der psi rulesets/colregs.rules:86
+                    d_2 = u_0
+                    # der v rulesets/colregs.rules:87
+                    d_3 = u_1
+                    if stage == 0:
+                        acc[0, j] = d_0
+                        acc[1, j] = d_1
+                        acc[2, j] = d_2
+                        acc[3, j] = d_3
+                    elif stage == 3:
+                        acc[0, j] = acc[0, j] + d_0
+                        acc[1, j] = acc[1, j] + d_1
+                        acc[2, j] = acc[2, j] + d_2
+                        acc[3, j] = acc[3, j] + d_3
+                    else:
+                        acc[0, j] = acc[0, j] + 2 * d_0
+                        acc[1, j] = acc[1, j] + 2 * d_1
+                        acc[2, j] = acc[2, j] + 2 * d_2
+                        acc[3, j] = acc[3, j] + 2 * d_3
+                    a[0, j] = q[0, j] + step * d_0
+                    a[1, j] = q[1, j] + step * d_1
+                    a[2, j] = q[2, j] + step * d_2
+                    a[3, j] = q[3, j] + step * d_3
+            for j in range(rows):
+                sixth = H[b + j] / 6
+                for s in range(N_STATES):
+                    q[s, j] = q[s, j] + sixth * acc[s, j]
+                    out[b + j, k + 1, s] = q[s, j]
 
 
 def simulate(

@@ -498,65 +498,78 @@ def _field_Right(Q: list[Any], P: Array) -> tuple[Any, ...]:
 _FIELDS = (_field_Cruise, _field_Left, _field_Right)
 
 
+_ROW_BLOCK = 16  # rows of ``_rows`` integrated together (measured: 16 to 64 alike)
+
+
 def _rows(mode: Array, Q0: Array, P: Array, H: Array, substeps: int, out: Array) -> None:
     """The compiled kernel (numba, nopython): modes (B,), states (B, N_STATES), parameters
-    (B, N_PARAMS), steps (B,) -> out (B, substeps + 1, N_STATES), the RK4 of ``simulate`` one row
-    at a time, each stage under the law of the row's mode."""
-    q = np.empty(N_STATES)
-    a = np.empty(N_STATES)
-    d = np.empty(N_STATES)
-    acc = np.empty(N_STATES)
-    u = np.empty(max(N_INPUTS, 1))
-    for i in range(Q0.shape[0]):
-        p = P[i]
-        m = mode[i]
-        h = H[i]
-        half = h / 2
-        sixth = h / 6
-        for s in range(N_STATES):
-            q[s] = Q0[i, s]
-            out[i, 0, s] = q[s]
+    (B, N_PARAMS), steps (B,) -> out (B, substeps + 1, N_STATES), the RK4 of ``simulate``, each
+    stage under the law of the row's mode. The rows go by blocks of _ROW_BLOCK, each stage over
+    the rows of a block in turn: the rows' chains of operations are independent, so the processor
+    overlaps them (one row at a time, every operation would wait for the one before)."""
+    q = np.empty((N_STATES, _ROW_BLOCK))
+    a = np.empty((N_STATES, _ROW_BLOCK))
+    acc = np.empty((N_STATES, _ROW_BLOCK))
+    for b in range(0, Q0.shape[0], _ROW_BLOCK):
+        rows = min(_ROW_BLOCK, Q0.shape[0] - b)
+        for j in range(rows):
+            for s in range(N_STATES):
+                q[s, j] = Q0[b + j, s]
+                out[b + j, 0, s] = q[s, j]
         for k in range(substeps):
-            for s in range(N_STATES):
-                a[s] = q[s]
-            for stage in range(4):
-                if m == 0:
-                    # Cruise rulesets/example1.rules:32
-                    # theta rulesets/example1.rules:33
-                    u[0] = 0.0
-                elif m == 1:
-                    # Left rulesets/example1.rules:35
-                    # let offset rulesets/example1.rules:17
-                    t_1 = ((a[1] - p[6]) * math.cos(p[7])) - ((a[0] - p[5]) * math.sin(p[7]))
-                    let_offset = t_1
-                    # theta rulesets/example1.rules:36
-                    t_2 = let_offset < p[4]
-                    t_3 = p[3]
-                    u[0] = t_3 if t_2 else 0.0
-                elif m == 2:
-                    # Right rulesets/example1.rules:38
-                    # let offset rulesets/example1.rules:17
-                    t_4 = ((a[1] - p[6]) * math.cos(p[7])) - ((a[0] - p[5]) * math.sin(p[7]))
-                    let_offset = t_4
-                    # theta rulesets/example1.rules:39
-                    t_5 = let_offset > 0.0
-                    t_6 = -p[3]
-                    u[0] = t_6 if t_5 else 0.0
-                # der x rulesets/example1.rules:14
-                d[0] = p[0] * math.cos(p[7] + u[0])
-                # der y rulesets/example1.rules:15
-                d[1] = p[0] * math.sin(p[7] + u[0])
+            for j in range(rows):
                 for s in range(N_STATES):
-                    if stage == 0:
-                        acc[s] = d[s]
-                    elif stage == 3:
-                        acc[s] = acc[s] + d[s]
+                    a[s, j] = q[s, j]
+            for stage in range(4):
+                for j in range(rows):
+                    p = P[b + j]
+                    m = mode[b + j]
+                    h = H[b + j]
+                    step = h if stage == 2 else h / 2
+                    a_0 = a[0, j]
+                    a_1 = a[1, j]
+                    if m == 0:
+                        # Cruise rulesets/example1.rules:32
+                        # theta rulesets/example1.rules:33
+                        u_0 = 0.0
+                    elif m == 1:
+                        # Left rulesets/example1.rules:35
+                        # let offset rulesets/example1.rules:17
+                        t_1 = ((a_1 - p[6]) * math.cos(p[7])) - ((a_0 - p[5]) * math.sin(p[7]))
+                        let_offset = t_1
+                        # theta rulesets/example1.rules:36
+                        t_2 = let_offset < p[4]
+                        t_3 = p[3]
+                        u_0 = t_3 if t_2 else 0.0
                     else:
-                        acc[s] = acc[s] + 2 * d[s]
-                    a[s] = q[s] + (h if stage == 2 else half) * d[s]
-            for s in range(N_STATES):
-                q[s] = q[s] + sixth * acc[s]
-                out[i, k + 1, s] = q[s]
+                        # Right rulesets/example1.rules:38
+                        # let offset rulesets/example1.rules:17
+                        t_4 = ((a_1 - p[6]) * math.cos(p[7])) - ((a_0 - p[5]) * math.sin(p[7]))
+                        let_offset = t_4
+                        # theta rulesets/example1.rules:39
+                        t_5 = let_offset > 0.0
+                        t_6 = -p[3]
+                        u_0 = t_6 if t_5 else 0.0
+                    # der x rulesets/example1.rules:14
+                    d_0 = p[0] * math.cos(p[7] + u_0)
+                    # der y rulesets/example1.rules:15
+                    d_1 = p[0] * math.sin(p[7] + u_0)
+                    if stage == 0:
+                        acc[0, j] = d_0
+                        acc[1, j] = d_1
+                    elif stage == 3:
+                        acc[0, j] = acc[0, j] + d_0
+                        acc[1, j] = acc[1, j] + d_1
+                    else:
+                        acc[0, j] = acc[0, j] + 2 * d_0
+                        acc[1, j] = acc[1, j] + 2 * d_1
+                    a[0, j] = q[0, j] + step * d_0
+                    a[1, j] = q[1, j] + step * d_1
+            for j in range(rows):
+                sixth = H[b + j] / 6
+                for s in range(N_STATES):
+                    q[s, j] = q[s, j] + sixth * acc[s, j]
+                    out[b + j, k + 1, s] = q[s, j]
 
 
 def simulate(

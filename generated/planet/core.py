@@ -595,170 +595,193 @@ def _field_Fast(Q: list[Any], P: Array) -> tuple[Any, ...]:
 _FIELDS = (_field_Goal, _field_Right, _field_Fast)
 
 
+_ROW_BLOCK = 16  # rows of ``_rows`` integrated together (measured: 16 to 64 alike)
+
+
 def _rows(mode: Array, Q0: Array, P: Array, H: Array, substeps: int, out: Array) -> None:
     """The compiled kernel (numba, nopython): modes (B,), states (B, N_STATES), parameters
-    (B, N_PARAMS), steps (B,) -> out (B, substeps + 1, N_STATES), the RK4 of ``simulate`` one row
-    at a time, each stage under the law of the row's mode."""
-    q = np.empty(N_STATES)
-    a = np.empty(N_STATES)
-    d = np.empty(N_STATES)
-    acc = np.empty(N_STATES)
-    u = np.empty(max(N_INPUTS, 1))
-    for i in range(Q0.shape[0]):
-        p = P[i]
-        m = mode[i]
-        h = H[i]
-        half = h / 2
-        sixth = h / 6
-        for s in range(N_STATES):
-            q[s] = Q0[i, s]
-            out[i, 0, s] = q[s]
+    (B, N_PARAMS), steps (B,) -> out (B, substeps + 1, N_STATES), the RK4 of ``simulate``, each
+    stage under the law of the row's mode. The rows go by blocks of _ROW_BLOCK, each stage over
+    the rows of a block in turn: the rows' chains of operations are independent, so the processor
+    overlaps them (one row at a time, every operation would wait for the one before)."""
+    q = np.empty((N_STATES, _ROW_BLOCK))
+    a = np.empty((N_STATES, _ROW_BLOCK))
+    acc = np.empty((N_STATES, _ROW_BLOCK))
+    for b in range(0, Q0.shape[0], _ROW_BLOCK):
+        rows = min(_ROW_BLOCK, Q0.shape[0] - b)
+        for j in range(rows):
+            for s in range(N_STATES):
+                q[s, j] = Q0[b + j, s]
+                out[b + j, 0, s] = q[s, j]
         for k in range(substeps):
-            for s in range(N_STATES):
-                a[s] = q[s]
-            for stage in range(4):
-                if m == 0:
-                    # Goal rulesets/planet.rules:118
-                    # let brg_goal rulesets/planet.rules:102
-                    let_brg_goal = math.atan2(p[11] - a[1], p[10] - a[0])
-                    # let err_goal rulesets/planet.rules:103
-                    t_1 = let_brg_goal - a[2]
-                    t_2 = np.pi - t_1
-                    if -2 * np.pi < t_2 < 2 * np.pi:
-                        pass
-                    elif 2 * np.pi <= t_2 < 4 * np.pi:
-                        t_2 = t_2 - 2 * np.pi
-                    elif math.isfinite(t_1):
-                        t_2 = np.fmod(t_2, 2 * np.pi)
-                    else:
-                        t_2 = np.nan
-                    t_3 = np.pi - t_2
-                    if t_3 > np.pi:
-                        t_3 = t_3 - 2 * np.pi
-                    let_err_goal = t_3
-                    # omega rulesets/planet.rules:119
-                    t_4 = p[5] * let_err_goal
-                    t_5 = -p[3]
-                    t_6 = t_4
-                    if t_5 > t_6:
-                        t_6 = t_5
-                    t_7 = p[3]
-                    t_8 = t_6
-                    if t_7 < t_8:
-                        t_8 = t_7
-                    u[0] = t_8
-                    # a rulesets/planet.rules:120
-                    t_9 = p[6] * (p[0] - a[3])
-                    t_10 = -p[2]
-                    t_11 = t_9
-                    if t_10 > t_11:
-                        t_11 = t_10
-                    t_12 = p[2]
-                    t_13 = t_11
-                    if t_12 < t_13:
-                        t_13 = t_12
-                    u[1] = t_13
-                elif m == 1:
-                    # Right rulesets/planet.rules:122
-                    # let brg_goal rulesets/planet.rules:102
-                    let_brg_goal = math.atan2(p[11] - a[1], p[10] - a[0])
-                    # let err_right rulesets/planet.rules:104
-                    t_14 = (let_brg_goal - p[7]) - a[2]
-                    t_15 = np.pi - t_14
-                    if -2 * np.pi < t_15 < 2 * np.pi:
-                        pass
-                    elif 2 * np.pi <= t_15 < 4 * np.pi:
-                        t_15 = t_15 - 2 * np.pi
-                    elif math.isfinite(t_14):
-                        t_15 = np.fmod(t_15, 2 * np.pi)
-                    else:
-                        t_15 = np.nan
-                    t_16 = np.pi - t_15
-                    if t_16 > np.pi:
-                        t_16 = t_16 - 2 * np.pi
-                    let_err_right = t_16
-                    # omega rulesets/planet.rules:123
-                    t_17 = p[5] * let_err_right
-                    t_18 = -p[3]
-                    t_19 = t_17
-                    if t_18 > t_19:
-                        t_19 = t_18
-                    t_20 = p[3]
-                    t_21 = t_19
-                    if t_20 < t_21:
-                        t_21 = t_20
-                    u[0] = t_21
-                    # a rulesets/planet.rules:124
-                    t_22 = p[6] * (p[0] - a[3])
-                    t_23 = -p[2]
-                    t_24 = t_22
-                    if t_23 > t_24:
-                        t_24 = t_23
-                    t_25 = p[2]
-                    t_26 = t_24
-                    if t_25 < t_26:
-                        t_26 = t_25
-                    u[1] = t_26
-                elif m == 2:
-                    # Fast rulesets/planet.rules:126
-                    # let brg_goal rulesets/planet.rules:102
-                    let_brg_goal = math.atan2(p[11] - a[1], p[10] - a[0])
-                    # let err_goal rulesets/planet.rules:103
-                    t_27 = let_brg_goal - a[2]
-                    t_28 = np.pi - t_27
-                    if -2 * np.pi < t_28 < 2 * np.pi:
-                        pass
-                    elif 2 * np.pi <= t_28 < 4 * np.pi:
-                        t_28 = t_28 - 2 * np.pi
-                    elif math.isfinite(t_27):
-                        t_28 = np.fmod(t_28, 2 * np.pi)
-                    else:
-                        t_28 = np.nan
-                    t_29 = np.pi - t_28
-                    if t_29 > np.pi:
-                        t_29 = t_29 - 2 * np.pi
-                    let_err_goal = t_29
-                    # omega rulesets/planet.rules:127
-                    t_30 = p[5] * let_err_goal
-                    t_31 = -p[3]
-                    t_32 = t_30
-                    if t_31 > t_32:
-                        t_32 = t_31
-                    t_33 = p[3]
-                    t_34 = t_32
-                    if t_33 < t_34:
-                        t_34 = t_33
-                    u[0] = t_34
-                    # a rulesets/planet.rules:128
-                    t_35 = p[6] * (p[1] - a[3])
-                    t_36 = -p[2]
-                    t_37 = t_35
-                    if t_36 > t_37:
-                        t_37 = t_36
-                    t_38 = p[2]
-                    t_39 = t_37
-                    if t_38 < t_39:
-                        t_39 = t_38
-                    u[1] = t_39
-                # der x rulesets/planet.rules:96
-                d[0] = a[3] * math.cos(a[2])
-                # der y rulesets/planet.rules:97
-                d[1] = a[3] * math.sin(a[2])
-                # der psi rulesets/planet.rules:98
-                d[2] = u[0]
-                # der v rulesets/planet.rules:99
-                d[3] = u[1]
+            for j in range(rows):
                 for s in range(N_STATES):
-                    if stage == 0:
-                        acc[s] = d[s]
-                    elif stage == 3:
-                        acc[s] = acc[s] + d[s]
+                    a[s, j] = q[s, j]
+            for stage in range(4):
+                for j in range(rows):
+                    p = P[b + j]
+                    m = mode[b + j]
+                    h = H[b + j]
+                    step = h if stage == 2 else h / 2
+                    a_0 = a[0, j]
+                    a_1 = a[1, j]
+                    a_2 = a[2, j]
+                    a_3 = a[3, j]
+                    if m == 0:
+                        # Goal rulesets/planet.rules:118
+                        # let brg_goal rulesets/planet.rules:102
+                        let_brg_goal = math.atan2(p[11] - a_1, p[10] - a_0)
+                        # let err_goal rulesets/planet.rules:103
+                        t_1 = let_brg_goal - a_2
+                        t_2 = np.pi - t_1
+                        if -2 * np.pi < t_2 < 2 * np.pi:
+                            pass
+                        elif 2 * np.pi <= t_2 < 4 * np.pi:
+                            t_2 = t_2 - 2 * np.pi
+                        elif math.isfinite(t_1):
+                            t_2 = np.fmod(t_2, 2 * np.pi)
+                        else:
+                            t_2 = np.nan
+                        t_3 = np.pi - t_2
+                        if t_3 > np.pi:
+                            t_3 = t_3 - 2 * np.pi
+                        let_err_goal = t_3
+                        # omega rulesets/planet.rules:119
+                        t_4 = p[5] * let_err_goal
+                        t_5 = -p[3]
+                        t_6 = t_4
+                        if t_5 > t_6:
+                            t_6 = t_5
+                        t_7 = p[3]
+                        t_8 = t_6
+                        if t_7 < t_8:
+                            t_8 = t_7
+                        u_0 = t_8
+                        # a rulesets/planet.rules:120
+                        t_9 = p[6] * (p[0] - a_3)
+                        t_10 = -p[2]
+                        t_11 = t_9
+                        if t_10 > t_11:
+                            t_11 = t_10
+                        t_12 = p[2]
+                        t_13 = t_11
+                        if t_12 < t_13:
+                            t_13 = t_12
+                        u_1 = t_13
+                    elif m == 1:
+                        # Right rulesets/planet.rules:122
+                        # let brg_goal rulesets/planet.rules:102
+                        let_brg_goal = math.atan2(p[11] - a_1, p[10] - a_0)
+                        # let err_right rulesets/planet.rules:104
+                        t_14 = (let_brg_goal - p[7]) - a_2
+                        t_15 = np.pi - t_14
+                        if -2 * np.pi < t_15 < 2 * np.pi:
+                            pass
+                        elif 2 * np.pi <= t_15 < 4 * np.pi:
+                            t_15 = t_15 - 2 * np.pi
+                        elif math.isfinite(t_14):
+                            t_15 = np.fmod(t_15, 2 * np.pi)
+                        else:
+                            t_15 = np.nan
+                        t_16 = np.pi - t_15
+                        if t_16 > np.pi:
+                            t_16 = t_16 - 2 * np.pi
+                        let_err_right = t_16
+                        # omega rulesets/planet.rules:123
+                        t_17 = p[5] * let_err_right
+                        t_18 = -p[3]
+                        t_19 = t_17
+                        if t_18 > t_19:
+                            t_19 = t_18
+                        t_20 = p[3]
+                        t_21 = t_19
+                        if t_20 < t_21:
+                            t_21 = t_20
+                        u_0 = t_21
+                        # a rulesets/planet.rules:124
+                        t_22 = p[6] * (p[0] - a_3)
+                        t_23 = -p[2]
+                        t_24 = t_22
+                        if t_23 > t_24:
+                            t_24 = t_23
+                        t_25 = p[2]
+                        t_26 = t_24
+                        if t_25 < t_26:
+                            t_26 = t_25
+                        u_1 = t_26
                     else:
-                        acc[s] = acc[s] + 2 * d[s]
-                    a[s] = q[s] + (h if stage == 2 else half) * d[s]
-            for s in range(N_STATES):
-                q[s] = q[s] + sixth * acc[s]
-                out[i, k + 1, s] = q[s]
+                        # Fast rulesets/planet.rules:126
+                        # let brg_goal rulesets/planet.rules:102
+                        let_brg_goal = math.atan2(p[11] - a_1, p[10] - a_0)
+                        # let err_goal rulesets/planet.rules:103
+                        t_27 = let_brg_goal - a_2
+                        t_28 = np.pi - t_27
+                        if -2 * np.pi < t_28 < 2 * np.pi:
+                            pass
+                        elif 2 * np.pi <= t_28 < 4 * np.pi:
+                            t_28 = t_28 - 2 * np.pi
+                        elif math.isfinite(t_27):
+                            t_28 = np.fmod(t_28, 2 * np.pi)
+                        else:
+                            t_28 = np.nan
+                        t_29 = np.pi - t_28
+                        if t_29 > np.pi:
+                            t_29 = t_29 - 2 * np.pi
+                        let_err_goal = t_29
+                        # omega rulesets/planet.rules:127
+                        t_30 = p[5] * let_err_goal
+                        t_31 = -p[3]
+                        t_32 = t_30
+                        if t_31 > t_32:
+                            t_32 = t_31
+                        t_33 = p[3]
+                        t_34 = t_32
+                        if t_33 < t_34:
+                            t_34 = t_33
+                        u_0 = t_34
+                        # a rulesets/planet.rules:128
+                        t_35 = p[6] * (p[1] - a_3)
+                        t_36 = -p[2]
+                        t_37 = t_35
+                        if t_36 > t_37:
+                            t_37 = t_36
+                        t_38 = p[2]
+                        t_39 = t_37
+                        if t_38 < t_39:
+                            t_39 = t_38
+                        u_1 = t_39
+                    # der x rulesets/planet.rules:96
+                    d_0 = a_3 * math.cos(a_2)
+                    # der y rulesets/planet.rules:97
+                    d_1 = a_3 * math.sin(a_2)
+                    # der psi rulesets/planet.rules:98
+                    d_2 = u_0
+                    # der v rulesets/planet.rules:99
+                    d_3 = u_1
+                    if stage == 0:
+                        acc[0, j] = d_0
+                        acc[1, j] = d_1
+                        acc[2, j] = d_2
+                        acc[3, j] = d_3
+                    elif stage == 3:
+                        acc[0, j] = acc[0, j] + d_0
+                        acc[1, j] = acc[1, j] + d_1
+                        acc[2, j] = acc[2, j] + d_2
+                        acc[3, j] = acc[3, j] + d_3
+                    else:
+                        acc[0, j] = acc[0, j] + 2 * d_0
+                        acc[1, j] = acc[1, j] + 2 * d_1
+                        acc[2, j] = acc[2, j] + 2 * d_2
+                        acc[3, j] = acc[3, j] + 2 * d_3
+                    a[0, j] = q[0, j] + step * d_0
+                    a[1, j] = q[1, j] + step * d_1
+                    a[2, j] = q[2, j] + step * d_2
+                    a[3, j] = q[3, j] + step * d_3
+            for j in range(rows):
+                sixth = H[b + j] / 6
+                for s in range(N_STATES):
+                    q[s, j] = q[s, j] + sixth * acc[s, j]
+                    out[b + j, k + 1, s] = q[s, j]
 
 
 def simulate(

@@ -12,6 +12,7 @@ Two printings of one closed loop ``f(q, G(q, mode))`` per mode:
 
 from __future__ import annotations
 
+import re
 from typing import TYPE_CHECKING
 
 from rulec import expr as ex
@@ -25,7 +26,7 @@ if TYPE_CHECKING:
     from rulec.codegen.generate import Gen
 
 I1, I2 = "    ", "        "
-ROW_INDENT = " " * 16  # inside ``for stage in range(4):`` of the row kernel
+ROW_INDENT = " " * 20  # inside ``for j in range(rows):`` of a stage of the row kernel
 
 
 def field_scope(g: Gen) -> Scope:
@@ -35,7 +36,7 @@ def field_scope(g: Gen) -> Scope:
 
 
 def row_scope(g: Gen) -> Scope:
-    """Names as scalars of the row kernel: ``p[j]``, ``a[j]`` (the stage's state), ``u[j]``."""
+    """Names as scalars of the row kernel: ``p[j]``, ``a_j`` (the stage's state), ``u_j``."""
     s = g.scope
     return Scope(s.params, s.states, s.inputs, s.regions, "p", "a", "u", batch=False)
 
@@ -111,12 +112,18 @@ def field_table(g: Gen) -> str:
 
 
 def row_laws(g: Gen) -> str:
-    """The stage of the row kernel: ``u`` from the law of mode ``m``, then ``d`` = f(a, u)."""
+    """The stage of the row kernel for row ``j`` of the block: the states ``a_j`` read from the
+    block, ``u_j`` from the law of mode ``m``, ``d_j`` = f(a, u), then the RK4 sums ``acc`` and
+    the next stage's states ``a`` written back (the operations of ``rk4_modes``, in its order)."""
     m, scope = g.model, row_scope(g)
     counter = [0]
     lines: list[str] = []
-    for k, mode in enumerate(m.modes.values()):
-        lines.append(f"{ROW_INDENT}{'if' if k == 0 else 'elif'} m == {k}:")
+    modes = list(m.modes.values())
+    for k, mode in enumerate(modes):
+        last = k == len(modes) - 1 and k > 0  # a mode index was checked by rk4_rows
+        lines.append(
+            f"{ROW_INDENT}else:" if last else f"{ROW_INDENT}{'elif' if k else 'if'} m == {k}:"
+        )
         lines.append(comment_line(ROW_INDENT + I1, f"{mode.name} {g.src.marker(mode.span)}"))
         em = Emitter(scope, ROW_INDENT + I1, lines, counter)
         law = [mode.decoder[n] for n in m.input_names]
@@ -125,15 +132,33 @@ def row_laws(g: Gen) -> str:
             lines.append(
                 comment_line(em.indent, f"{n} {g.src.marker(mode.assign_spans.get(n, mode.span))}")
             )
-            em.assign(f"u[{j}]", e)
+            em.assign(f"u_{j}", e)
         if not law:
             lines.append(f"{em.indent}pass")
     em = Emitter(scope, ROW_INDENT, lines, counter)
     _row_prologue(g, em, list(m.dynamics.values()))
     for j, (s, e) in enumerate(m.dynamics.items()):
         lines.append(comment_line(ROW_INDENT, f"der {s} {g.src.marker(e.span)}"))
-        em.assign(f"d[{j}]", e)
-    return "\n".join(lines)
+        em.assign(f"d_{j}", e)
+    read = re.compile(r"\ba_(\d+)\b")
+    used = sorted({int(x) for line in lines for x in read.findall(line.split("#")[0])})
+    loads = [f"{ROW_INDENT}a_{s} = a[{s}, j]" for s in used]  # the states the laws read
+    return "\n".join(loads + lines + _row_sums(len(m.dynamics)))
+
+
+def _row_sums(n_states: int) -> list[str]:
+    """k1 + 2 k2 + 2 k3 + k4 summed into ``acc`` and the next stage's states into ``a``."""
+    i, j = ROW_INDENT, ROW_INDENT + I1
+    states = range(n_states)
+    return [
+        f"{i}if stage == 0:",
+        *[f"{j}acc[{s}, j] = d_{s}" for s in states],
+        f"{i}elif stage == 3:",
+        *[f"{j}acc[{s}, j] = acc[{s}, j] + d_{s}" for s in states],
+        f"{i}else:",
+        *[f"{j}acc[{s}, j] = acc[{s}, j] + 2 * d_{s}" for s in states],
+        *[f"{i}a[{s}, j] = q[{s}, j] + step * d_{s}" for s in states],
+    ]
 
 
 def _row_prologue(g: Gen, em: Emitter, exprs: list[ex.Expr]) -> None:

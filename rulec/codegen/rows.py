@@ -1,8 +1,9 @@
 """Rows: Model expressions → scalar statements for the compiled row kernel (numba, nopython).
 
-The generated ``_rows`` kernel of a monitor integrates one row at a time; its laws are printed
-here as statements over floats and bools (no arrays): a parameter is ``p[j]``, a state ``a[j]``,
-an input ``u[j]``. The semantics are those of :mod:`rulec.runtime.numeric`, written out:
+The generated ``_rows`` kernel of a monitor integrates blocks of rows, a stage of one row at a
+time; its laws are printed here as statements over floats and bools: a parameter is ``p[j]`` (the
+row's), a state ``a_j``, an input ``u_j`` (local scalars). The semantics are those of
+:mod:`rulec.runtime.numeric`, written out:
 ``min``/``max`` keep the first argument unless a later one is strictly smaller/greater, ``wrap``
 is ``pi - fmod(pi - x, 2 pi)`` folded into (-pi, pi] (NaN for a non-finite angle), ``^`` has the
 special exponents 2, -1 and 0.5 of :func:`rulec.runtime.numeric.power`. Functions are those of
@@ -109,9 +110,9 @@ class Emitter:
         if kind == "param":
             return f"{s.param_array}[{s.params[name]}]"
         if kind == "state":
-            return f"{s.state_array}[{s.states[name]}]"
+            return f"{s.state_array}_{s.states[name]}"
         if kind == "input":
-            return f"{s.input_array}[{s.inputs[name]}]"
+            return f"{s.input_array}_{s.inputs[name]}"
         if kind == "constant":
             return "np.pi" if name == "pi" else _literal(ex.CONSTANTS[name])
         return local(kind, name)
