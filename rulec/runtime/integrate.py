@@ -78,8 +78,8 @@ def rk4_rows(
     n: int,
 ) -> Any:
     """Like :func:`rk4_modes`, through a generated row kernel ``kernel(mode (B,), Q0 (B, NS),
-    P (B, NP), H (B,), n, out (B, n + 1, NS))`` (compiled: one row at a time, every stage's law
-    chosen by the row's mode)."""
+    P (B, NP), H (B,), n, out (B, n + 1, NS))`` (compiled: a stage of one row at a time, every
+    stage's law chosen by the row's mode)."""
     m, Q, P, H, shape = _rows(mode, q0, p, h, n, n_modes)
     out = np.empty((m.size, n + 1, Q.shape[1]))
     kernel(m, Q, P, H, n, out)
