@@ -59,6 +59,7 @@ WINDOW = 1  # periods verified together (LANGUAGE.md §4.9)
 DISTANCE = "aligned"  # predicted against measured paths: aligned | hausdorff
 POSE_COLUMNS = 4  # x, y, heading, altitude
 REL_COLUMNS = 4  # in_regions reads ahead, left, course, up
+SECTORS = True  # the regions read the bearings of points
 
 N_PARAMS, N_STATES, N_INPUTS = 7, 5, 3
 N_REGIONS, N_EVENTS, N_MODES = 3, 4, 4
@@ -131,20 +132,23 @@ def accuracy(P: Array) -> Array:
 # --- regions and sub-events ---------------------------------------------------------------------
 
 
-def in_shapes(rel: Array, P: Array) -> Array:
+def in_shapes(rel: Array, P: Array, brg: Array | None = None) -> Array:
     """Points (..., 2) in the body frame (ahead, left) -> in each region's shape (..., N_REGIONS).
 
-    The shapes alone: a region's occupant filters (``occupant_filters``) are not read.
+    The shapes alone: a region's occupant filters (``occupant_filters``) are not read. ``brg``:
+    the points' bearings (``_geo.bearing(rel)``) where the caller has them already.
     """
     shape = _num.batch_shape(rel, P)
     with np.errstate(all="ignore"):
+        d2 = _geo.squared_norm(rel)
+        brg = _geo.bearing(rel) if brg is None else brg
         out = np.empty((*shape, 3), dtype=bool)
         # LEFT rulesets/adsb.rules:55: sector(range 0 .. d_sep, bearing 0 .. 180)
-        out[..., 0] = _geo.sector_contains(rel, 0.0, P[..., 0], 0.0, 180.0)
+        out[..., 0] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 0], 0.0, 180.0)
         # RIGHT rulesets/adsb.rules:56: sector(range 0 .. d_sep, bearing 180 .. 360)
-        out[..., 1] = _geo.sector_contains(rel, 0.0, P[..., 0], 180.0, 360.0)
+        out[..., 1] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 0], 180.0, 360.0)
         # RING rulesets/adsb.rules:57: sector(range d_sep .. d_clear, bearing 0 .. 360)
-        out[..., 2] = _geo.sector_contains(rel, P[..., 0], P[..., 1], 0.0, 360.0)
+        out[..., 2] = _geo.sector_contains_polar(d2, brg, P[..., 0], P[..., 1], 0.0, 360.0)
     return out
 
 
@@ -186,17 +190,54 @@ def in_regions(rel: Array, P: Array) -> Array:
     return in_shapes(rel, P) & occupant_filters(rel, P)[0]
 
 
-def region_distances(rel: Array, P: Array) -> Array:
-    """Points (..., 2) in the body frame -> distance to each region's boundary (..., N_REGIONS)."""
+def region_distances(rel: Array, P: Array, brg: Array | None = None) -> Array:
+    """Points (..., 2) in the body frame -> distance to each region's boundary (..., N_REGIONS).
+
+    ``brg``: the points' bearings (``_geo.bearing(rel)``) where the caller has them already.
+    """
     shape = _num.batch_shape(rel, P)
     with np.errstate(all="ignore"):
+        dist = _geo.norm(rel)
+        brg = _geo.bearing(rel) if brg is None else brg
+        side_0 = _geo.ray_distance(rel, 0.0, 0.0, P[..., 0])
+        side_1 = _geo.ray_distance(rel, 180.0, 0.0, P[..., 0])
+        side_2 = _geo.ray_distance(rel, 360.0, 0.0, P[..., 0])
+        side_3 = _geo.ray_distance(rel, 0.0, P[..., 0], P[..., 1])
+        side_4 = _geo.ray_distance(rel, 360.0, P[..., 0], P[..., 1])
         out = np.empty((*shape, 3), dtype=float)
         # LEFT rulesets/adsb.rules:55: sector(range 0 .. d_sep, bearing 0 .. 180)
-        out[..., 0] = _geo.sector_boundary_distance(rel, 0.0, P[..., 0], 0.0, 180.0)
+        out[..., 0] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 0],
+            0.0,
+            180.0,
+            side_0,
+            side_1,
+        )
         # RIGHT rulesets/adsb.rules:56: sector(range 0 .. d_sep, bearing 180 .. 360)
-        out[..., 1] = _geo.sector_boundary_distance(rel, 0.0, P[..., 0], 180.0, 360.0)
+        out[..., 1] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 0],
+            180.0,
+            360.0,
+            side_1,
+            side_2,
+        )
         # RING rulesets/adsb.rules:57: sector(range d_sep .. d_clear, bearing 0 .. 360)
-        out[..., 2] = _geo.sector_boundary_distance(rel, P[..., 0], P[..., 1], 0.0, 360.0)
+        out[..., 2] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            P[..., 0],
+            P[..., 1],
+            0.0,
+            360.0,
+            side_3,
+            side_4,
+        )
     return out
 
 
@@ -204,13 +245,55 @@ def region_max_distances(o: Array, P: Array) -> Array:
     """A point (..., 2) in the body frame -> largest distance to each region (..., N_REGIONS)."""
     shape = _num.batch_shape(o, P)
     with np.errstate(all="ignore"):
+        h = _geo.norm(o)
+        away = _geo.bearing(-np.asarray(o, dtype=float))
+        corner_0 = _geo.corner_distance(o, h, 0.0, 0.0, True)
+        corner_1 = _geo.corner_distance(o, h, 0.0, 180.0, True)
+        corner_2 = _geo.corner_distance(o, h, P[..., 0], 0.0, False)
+        corner_3 = _geo.corner_distance(o, h, P[..., 0], 180.0, False)
+        corner_4 = _geo.corner_distance(o, h, 0.0, 360.0, True)
+        corner_5 = _geo.corner_distance(o, h, P[..., 0], 360.0, False)
+        corner_6 = _geo.corner_distance(o, h, P[..., 0], 0.0, True)
+        corner_7 = _geo.corner_distance(o, h, P[..., 0], 360.0, True)
+        corner_8 = _geo.corner_distance(o, h, P[..., 1], 0.0, False)
+        corner_9 = _geo.corner_distance(o, h, P[..., 1], 360.0, False)
         out = np.empty((*shape, 3), dtype=float)
         # LEFT rulesets/adsb.rules:55: sector(range 0 .. d_sep, bearing 0 .. 180)
-        out[..., 0] = _geo.sector_max_distance(o, 0.0, P[..., 0], 0.0, 180.0)
+        out[..., 0] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 0],
+            0.0,
+            180.0,
+            corner_0,
+            corner_1,
+            corner_2,
+            corner_3,
+        )
         # RIGHT rulesets/adsb.rules:56: sector(range 0 .. d_sep, bearing 180 .. 360)
-        out[..., 1] = _geo.sector_max_distance(o, 0.0, P[..., 0], 180.0, 360.0)
+        out[..., 1] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 0],
+            180.0,
+            360.0,
+            corner_1,
+            corner_4,
+            corner_3,
+            corner_5,
+        )
         # RING rulesets/adsb.rules:57: sector(range d_sep .. d_clear, bearing 0 .. 360)
-        out[..., 2] = _geo.sector_max_distance(o, P[..., 0], P[..., 1], 0.0, 360.0)
+        out[..., 2] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 1],
+            0.0,
+            360.0,
+            corner_6,
+            corner_7,
+            corner_8,
+            corner_9,
+        )
     return out
 
 
@@ -923,14 +1006,15 @@ def lower(
     rel = _geo.relative(tp[..., None, :], xy)
     used = np.asarray(mask, dtype=bool)
     m = np.broadcast_to(np.asarray(margin, dtype=float), used.shape)[..., None]
+    brg = _geo.bearing(rel) if SECTORS else None  # one bearing per point for all the regions
     if REL_COLUMNS == 2:  # no region filters its occupants
-        near = (region_distances(rel, Pt) < m) & used[..., None]
-        inside = in_shapes(rel, Pt) & used[..., None] & ~near
+        near = (region_distances(rel, Pt, brg) < m) & used[..., None]
+        inside = in_shapes(rel, Pt, brg) & used[..., None] & ~near
         return np.any(inside, axis=-2), np.asarray(V, dtype=bool) & ~np.any(near, axis=-2)
     passes, known = occupant_filters(rel, Pt)
     may = used[..., None] & (passes | ~known)
-    near = (region_distances(rel, Pt) < m) & may
-    in_shape = in_shapes(rel, Pt) & may & ~near
+    near = (region_distances(rel, Pt, brg) < m) & may
+    in_shape = in_shapes(rel, Pt, brg) & may & ~near
     inside = in_shape & passes
     unsure = near | (in_shape & ~known)
     return np.any(inside, axis=-2), np.asarray(V, dtype=bool) & ~np.any(unsure, axis=-2)

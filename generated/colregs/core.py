@@ -57,6 +57,7 @@ WINDOW = 1  # periods verified together (LANGUAGE.md §4.9)
 DISTANCE = "aligned"  # predicted against measured paths: aligned | hausdorff
 POSE_COLUMNS = 3  # x, y, heading
 REL_COLUMNS = 3  # in_regions reads ahead, left, course
+SECTORS = True  # the regions read the bearings of points
 
 N_PARAMS, N_STATES, N_INPUTS = 8, 4, 2
 N_REGIONS, N_EVENTS, N_MODES = 7, 4, 4
@@ -132,28 +133,31 @@ def accuracy(P: Array) -> Array:
 # --- regions and sub-events ---------------------------------------------------------------------
 
 
-def in_shapes(rel: Array, P: Array) -> Array:
+def in_shapes(rel: Array, P: Array, brg: Array | None = None) -> Array:
     """Points (..., 2) in the body frame (ahead, left) -> in each region's shape (..., N_REGIONS).
 
-    The shapes alone: a region's occupant filters (``occupant_filters``) are not read.
+    The shapes alone: a region's occupant filters (``occupant_filters``) are not read. ``brg``:
+    the points' bearings (``_geo.bearing(rel)``) where the caller has them already.
     """
     shape = _num.batch_shape(rel, P)
     with np.errstate(all="ignore"):
+        d2 = _geo.squared_norm(rel)
+        brg = _geo.bearing(rel) if brg is None else brg
         out = np.empty((*shape, 7), dtype=bool)
         # HEAD_ON rulesets/colregs.rules:90: sector(range 0 NM .. d_risk, bearing 348.75 .. 11.25)
-        out[..., 0] = _geo.sector_contains(rel, 0.0, P[..., 0], 348.75, 11.25)
+        out[..., 0] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 0], 348.75, 11.25)
         # CROSS_STBD rulesets/colregs.rules:91: sector(range 0 NM .. d_risk, bearing 247.5 .. 348...
-        out[..., 1] = _geo.sector_contains(rel, 0.0, P[..., 0], 247.5, 348.75)
+        out[..., 1] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 0], 247.5, 348.75)
         # OVERTAKING rulesets/colregs.rules:92: sector(range 0 NM .. d_risk, bearing 292.5 .. 67.5)
-        out[..., 2] = _geo.sector_contains(rel, 0.0, P[..., 0], 292.5, 67.5)
+        out[..., 2] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 0], 292.5, 67.5)
         # CROSS_PORT rulesets/colregs.rules:93: sector(range 0 NM .. d_risk, bearing 11.25 .. 112.5)
-        out[..., 3] = _geo.sector_contains(rel, 0.0, P[..., 0], 11.25, 112.5)
+        out[..., 3] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 0], 11.25, 112.5)
         # OVERTAKEN rulesets/colregs.rules:94: sector(range 0 NM .. d_risk, bearing 112.5 .. 247.5)
-        out[..., 4] = _geo.sector_contains(rel, 0.0, P[..., 0], 112.5, 247.5)
+        out[..., 4] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 0], 112.5, 247.5)
         # NEAR rulesets/colregs.rules:95: disc(radius d_risk)
-        out[..., 5] = _geo.disc_contains(rel, P[..., 0])
+        out[..., 5] = _geo.disc_contains_polar(d2, P[..., 0])
         # RING rulesets/colregs.rules:96: sector(range d_risk .. d_clear, bearing 0 .. 360)
-        out[..., 6] = _geo.sector_contains(rel, P[..., 0], P[..., 1], 0.0, 360.0)
+        out[..., 6] = _geo.sector_contains_polar(d2, brg, P[..., 0], P[..., 1], 0.0, 360.0)
     return out
 
 
@@ -201,25 +205,92 @@ def in_regions(rel: Array, P: Array) -> Array:
     return in_shapes(rel, P) & occupant_filters(rel, P)[0]
 
 
-def region_distances(rel: Array, P: Array) -> Array:
-    """Points (..., 2) in the body frame -> distance to each region's boundary (..., N_REGIONS)."""
+def region_distances(rel: Array, P: Array, brg: Array | None = None) -> Array:
+    """Points (..., 2) in the body frame -> distance to each region's boundary (..., N_REGIONS).
+
+    ``brg``: the points' bearings (``_geo.bearing(rel)``) where the caller has them already.
+    """
     shape = _num.batch_shape(rel, P)
     with np.errstate(all="ignore"):
+        dist = _geo.norm(rel)
+        brg = _geo.bearing(rel) if brg is None else brg
+        side_0 = _geo.ray_distance(rel, 348.75, 0.0, P[..., 0])
+        side_1 = _geo.ray_distance(rel, 11.25, 0.0, P[..., 0])
+        side_2 = _geo.ray_distance(rel, 247.5, 0.0, P[..., 0])
+        side_3 = _geo.ray_distance(rel, 292.5, 0.0, P[..., 0])
+        side_4 = _geo.ray_distance(rel, 67.5, 0.0, P[..., 0])
+        side_5 = _geo.ray_distance(rel, 112.5, 0.0, P[..., 0])
+        side_6 = _geo.ray_distance(rel, 0.0, P[..., 0], P[..., 1])
+        side_7 = _geo.ray_distance(rel, 360.0, P[..., 0], P[..., 1])
         out = np.empty((*shape, 7), dtype=float)
         # HEAD_ON rulesets/colregs.rules:90: sector(range 0 NM .. d_risk, bearing 348.75 .. 11.25)
-        out[..., 0] = _geo.sector_boundary_distance(rel, 0.0, P[..., 0], 348.75, 11.25)
+        out[..., 0] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 0],
+            348.75,
+            11.25,
+            side_0,
+            side_1,
+        )
         # CROSS_STBD rulesets/colregs.rules:91: sector(range 0 NM .. d_risk, bearing 247.5 .. 348...
-        out[..., 1] = _geo.sector_boundary_distance(rel, 0.0, P[..., 0], 247.5, 348.75)
+        out[..., 1] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 0],
+            247.5,
+            348.75,
+            side_2,
+            side_0,
+        )
         # OVERTAKING rulesets/colregs.rules:92: sector(range 0 NM .. d_risk, bearing 292.5 .. 67.5)
-        out[..., 2] = _geo.sector_boundary_distance(rel, 0.0, P[..., 0], 292.5, 67.5)
+        out[..., 2] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 0],
+            292.5,
+            67.5,
+            side_3,
+            side_4,
+        )
         # CROSS_PORT rulesets/colregs.rules:93: sector(range 0 NM .. d_risk, bearing 11.25 .. 112.5)
-        out[..., 3] = _geo.sector_boundary_distance(rel, 0.0, P[..., 0], 11.25, 112.5)
+        out[..., 3] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 0],
+            11.25,
+            112.5,
+            side_1,
+            side_5,
+        )
         # OVERTAKEN rulesets/colregs.rules:94: sector(range 0 NM .. d_risk, bearing 112.5 .. 247.5)
-        out[..., 4] = _geo.sector_boundary_distance(rel, 0.0, P[..., 0], 112.5, 247.5)
+        out[..., 4] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 0],
+            112.5,
+            247.5,
+            side_5,
+            side_2,
+        )
         # NEAR rulesets/colregs.rules:95: disc(radius d_risk)
-        out[..., 5] = _geo.disc_boundary_distance(rel, P[..., 0])
+        out[..., 5] = _geo.disc_boundary_distance_polar(dist, P[..., 0])
         # RING rulesets/colregs.rules:96: sector(range d_risk .. d_clear, bearing 0 .. 360)
-        out[..., 6] = _geo.sector_boundary_distance(rel, P[..., 0], P[..., 1], 0.0, 360.0)
+        out[..., 6] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            P[..., 0],
+            P[..., 1],
+            0.0,
+            360.0,
+            side_6,
+            side_7,
+        )
     return out
 
 
@@ -227,21 +298,99 @@ def region_max_distances(o: Array, P: Array) -> Array:
     """A point (..., 2) in the body frame -> largest distance to each region (..., N_REGIONS)."""
     shape = _num.batch_shape(o, P)
     with np.errstate(all="ignore"):
+        h = _geo.norm(o)
+        away = _geo.bearing(-np.asarray(o, dtype=float))
+        corner_0 = _geo.corner_distance(o, h, 0.0, 348.75, True)
+        corner_1 = _geo.corner_distance(o, h, 0.0, 11.25, True)
+        corner_2 = _geo.corner_distance(o, h, P[..., 0], 348.75, False)
+        corner_3 = _geo.corner_distance(o, h, P[..., 0], 11.25, False)
+        corner_4 = _geo.corner_distance(o, h, 0.0, 247.5, True)
+        corner_5 = _geo.corner_distance(o, h, P[..., 0], 247.5, False)
+        corner_6 = _geo.corner_distance(o, h, 0.0, 292.5, True)
+        corner_7 = _geo.corner_distance(o, h, 0.0, 67.5, True)
+        corner_8 = _geo.corner_distance(o, h, P[..., 0], 292.5, False)
+        corner_9 = _geo.corner_distance(o, h, P[..., 0], 67.5, False)
+        corner_10 = _geo.corner_distance(o, h, 0.0, 112.5, True)
+        corner_11 = _geo.corner_distance(o, h, P[..., 0], 112.5, False)
+        corner_12 = _geo.corner_distance(o, h, P[..., 0], 0.0, True)
+        corner_13 = _geo.corner_distance(o, h, P[..., 0], 360.0, True)
+        corner_14 = _geo.corner_distance(o, h, P[..., 1], 0.0, False)
+        corner_15 = _geo.corner_distance(o, h, P[..., 1], 360.0, False)
         out = np.empty((*shape, 7), dtype=float)
         # HEAD_ON rulesets/colregs.rules:90: sector(range 0 NM .. d_risk, bearing 348.75 .. 11.25)
-        out[..., 0] = _geo.sector_max_distance(o, 0.0, P[..., 0], 348.75, 11.25)
+        out[..., 0] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 0],
+            348.75,
+            11.25,
+            corner_0,
+            corner_1,
+            corner_2,
+            corner_3,
+        )
         # CROSS_STBD rulesets/colregs.rules:91: sector(range 0 NM .. d_risk, bearing 247.5 .. 348...
-        out[..., 1] = _geo.sector_max_distance(o, 0.0, P[..., 0], 247.5, 348.75)
+        out[..., 1] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 0],
+            247.5,
+            348.75,
+            corner_4,
+            corner_0,
+            corner_5,
+            corner_2,
+        )
         # OVERTAKING rulesets/colregs.rules:92: sector(range 0 NM .. d_risk, bearing 292.5 .. 67.5)
-        out[..., 2] = _geo.sector_max_distance(o, 0.0, P[..., 0], 292.5, 67.5)
+        out[..., 2] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 0],
+            292.5,
+            67.5,
+            corner_6,
+            corner_7,
+            corner_8,
+            corner_9,
+        )
         # CROSS_PORT rulesets/colregs.rules:93: sector(range 0 NM .. d_risk, bearing 11.25 .. 112.5)
-        out[..., 3] = _geo.sector_max_distance(o, 0.0, P[..., 0], 11.25, 112.5)
+        out[..., 3] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 0],
+            11.25,
+            112.5,
+            corner_1,
+            corner_10,
+            corner_3,
+            corner_11,
+        )
         # OVERTAKEN rulesets/colregs.rules:94: sector(range 0 NM .. d_risk, bearing 112.5 .. 247.5)
-        out[..., 4] = _geo.sector_max_distance(o, 0.0, P[..., 0], 112.5, 247.5)
+        out[..., 4] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 0],
+            112.5,
+            247.5,
+            corner_10,
+            corner_4,
+            corner_11,
+            corner_5,
+        )
         # NEAR rulesets/colregs.rules:95: disc(radius d_risk)
-        out[..., 5] = _geo.disc_max_distance(o, P[..., 0])
+        out[..., 5] = _geo.disc_max_distance_polar(h, P[..., 0])
         # RING rulesets/colregs.rules:96: sector(range d_risk .. d_clear, bearing 0 .. 360)
-        out[..., 6] = _geo.sector_max_distance(o, P[..., 0], P[..., 1], 0.0, 360.0)
+        out[..., 6] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 1],
+            0.0,
+            360.0,
+            corner_12,
+            corner_13,
+            corner_14,
+            corner_15,
+        )
     return out
 
 
@@ -915,14 +1064,15 @@ def lower(
     rel = _geo.relative(tp[..., None, :], xy)
     used = np.asarray(mask, dtype=bool)
     m = np.broadcast_to(np.asarray(margin, dtype=float), used.shape)[..., None]
+    brg = _geo.bearing(rel) if SECTORS else None  # one bearing per point for all the regions
     if REL_COLUMNS == 2:  # no region filters its occupants
-        near = (region_distances(rel, Pt) < m) & used[..., None]
-        inside = in_shapes(rel, Pt) & used[..., None] & ~near
+        near = (region_distances(rel, Pt, brg) < m) & used[..., None]
+        inside = in_shapes(rel, Pt, brg) & used[..., None] & ~near
         return np.any(inside, axis=-2), np.asarray(V, dtype=bool) & ~np.any(near, axis=-2)
     passes, known = occupant_filters(rel, Pt)
     may = used[..., None] & (passes | ~known)
-    near = (region_distances(rel, Pt) < m) & may
-    in_shape = in_shapes(rel, Pt) & may & ~near
+    near = (region_distances(rel, Pt, brg) < m) & may
+    in_shape = in_shapes(rel, Pt, brg) & may & ~near
     inside = in_shape & passes
     unsure = near | (in_shape & ~known)
     return np.any(inside, axis=-2), np.asarray(V, dtype=bool) & ~np.any(unsure, axis=-2)

@@ -56,6 +56,7 @@ WINDOW = 1  # periods verified together (LANGUAGE.md §4.9)
 DISTANCE = "aligned"  # predicted against measured paths: aligned | hausdorff
 POSE_COLUMNS = 3  # x, y, heading
 REL_COLUMNS = 2  # in_regions reads ahead, left
+SECTORS = True  # the regions read the bearings of points
 
 N_PARAMS, N_STATES, N_INPUTS = 8, 2, 1
 N_REGIONS, N_EVENTS, N_MODES = 8, 3, 3
@@ -132,30 +133,33 @@ def accuracy(P: Array) -> Array:
 # --- regions and sub-events ---------------------------------------------------------------------
 
 
-def in_shapes(rel: Array, P: Array) -> Array:
+def in_shapes(rel: Array, P: Array, brg: Array | None = None) -> Array:
     """Points (..., 2) in the body frame (ahead, left) -> in each region's shape (..., N_REGIONS).
 
-    The shapes alone: a region's occupant filters (``occupant_filters``) are not read.
+    The shapes alone: a region's occupant filters (``occupant_filters``) are not read. ``brg``:
+    the points' bearings (``_geo.bearing(rel)``) where the caller has them already.
     """
     shape = _num.batch_shape(rel, P)
     with np.errstate(all="ignore"):
+        d2 = _geo.squared_norm(rel)
+        brg = _geo.bearing(rel) if brg is None else brg
         out = np.empty((*shape, 8), dtype=bool)
         # S1FL rulesets/example1.rules:19: sector(range 0 .. d1, bearing 0 .. 90)
-        out[..., 0] = _geo.sector_contains(rel, 0.0, P[..., 1], 0.0, 90.0)
+        out[..., 0] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 1], 0.0, 90.0)
         # S1BL rulesets/example1.rules:20: sector(range 0 .. d1, bearing 90 .. 180)
-        out[..., 1] = _geo.sector_contains(rel, 0.0, P[..., 1], 90.0, 180.0)
+        out[..., 1] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 1], 90.0, 180.0)
         # S1BR rulesets/example1.rules:21: sector(range 0 .. d1, bearing 180 .. 270)
-        out[..., 2] = _geo.sector_contains(rel, 0.0, P[..., 1], 180.0, 270.0)
+        out[..., 2] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 1], 180.0, 270.0)
         # S1FR rulesets/example1.rules:22: sector(range 0 .. d1, bearing 270 .. 360)
-        out[..., 3] = _geo.sector_contains(rel, 0.0, P[..., 1], 270.0, 360.0)
+        out[..., 3] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 1], 270.0, 360.0)
         # S2FL rulesets/example1.rules:23: sector(range d1 .. d2, bearing 0 .. 90)
-        out[..., 4] = _geo.sector_contains(rel, P[..., 1], P[..., 2], 0.0, 90.0)
+        out[..., 4] = _geo.sector_contains_polar(d2, brg, P[..., 1], P[..., 2], 0.0, 90.0)
         # S2BL rulesets/example1.rules:24: sector(range d1 .. d2, bearing 90 .. 180)
-        out[..., 5] = _geo.sector_contains(rel, P[..., 1], P[..., 2], 90.0, 180.0)
+        out[..., 5] = _geo.sector_contains_polar(d2, brg, P[..., 1], P[..., 2], 90.0, 180.0)
         # S2BR rulesets/example1.rules:25: sector(range d1 .. d2, bearing 180 .. 270)
-        out[..., 6] = _geo.sector_contains(rel, P[..., 1], P[..., 2], 180.0, 270.0)
+        out[..., 6] = _geo.sector_contains_polar(d2, brg, P[..., 1], P[..., 2], 180.0, 270.0)
         # S2FR rulesets/example1.rules:26: sector(range d1 .. d2, bearing 270 .. 360)
-        out[..., 7] = _geo.sector_contains(rel, P[..., 1], P[..., 2], 270.0, 360.0)
+        out[..., 7] = _geo.sector_contains_polar(d2, brg, P[..., 1], P[..., 2], 270.0, 360.0)
     return out
 
 
@@ -186,27 +190,114 @@ def in_regions(rel: Array, P: Array) -> Array:
     return in_shapes(rel, P) & occupant_filters(rel, P)[0]
 
 
-def region_distances(rel: Array, P: Array) -> Array:
-    """Points (..., 2) in the body frame -> distance to each region's boundary (..., N_REGIONS)."""
+def region_distances(rel: Array, P: Array, brg: Array | None = None) -> Array:
+    """Points (..., 2) in the body frame -> distance to each region's boundary (..., N_REGIONS).
+
+    ``brg``: the points' bearings (``_geo.bearing(rel)``) where the caller has them already.
+    """
     shape = _num.batch_shape(rel, P)
     with np.errstate(all="ignore"):
+        dist = _geo.norm(rel)
+        brg = _geo.bearing(rel) if brg is None else brg
+        side_0 = _geo.ray_distance(rel, 0.0, 0.0, P[..., 1])
+        side_1 = _geo.ray_distance(rel, 90.0, 0.0, P[..., 1])
+        side_2 = _geo.ray_distance(rel, 180.0, 0.0, P[..., 1])
+        side_3 = _geo.ray_distance(rel, 270.0, 0.0, P[..., 1])
+        side_4 = _geo.ray_distance(rel, 360.0, 0.0, P[..., 1])
+        side_5 = _geo.ray_distance(rel, 0.0, P[..., 1], P[..., 2])
+        side_6 = _geo.ray_distance(rel, 90.0, P[..., 1], P[..., 2])
+        side_7 = _geo.ray_distance(rel, 180.0, P[..., 1], P[..., 2])
+        side_8 = _geo.ray_distance(rel, 270.0, P[..., 1], P[..., 2])
+        side_9 = _geo.ray_distance(rel, 360.0, P[..., 1], P[..., 2])
         out = np.empty((*shape, 8), dtype=float)
         # S1FL rulesets/example1.rules:19: sector(range 0 .. d1, bearing 0 .. 90)
-        out[..., 0] = _geo.sector_boundary_distance(rel, 0.0, P[..., 1], 0.0, 90.0)
+        out[..., 0] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 1],
+            0.0,
+            90.0,
+            side_0,
+            side_1,
+        )
         # S1BL rulesets/example1.rules:20: sector(range 0 .. d1, bearing 90 .. 180)
-        out[..., 1] = _geo.sector_boundary_distance(rel, 0.0, P[..., 1], 90.0, 180.0)
+        out[..., 1] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 1],
+            90.0,
+            180.0,
+            side_1,
+            side_2,
+        )
         # S1BR rulesets/example1.rules:21: sector(range 0 .. d1, bearing 180 .. 270)
-        out[..., 2] = _geo.sector_boundary_distance(rel, 0.0, P[..., 1], 180.0, 270.0)
+        out[..., 2] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 1],
+            180.0,
+            270.0,
+            side_2,
+            side_3,
+        )
         # S1FR rulesets/example1.rules:22: sector(range 0 .. d1, bearing 270 .. 360)
-        out[..., 3] = _geo.sector_boundary_distance(rel, 0.0, P[..., 1], 270.0, 360.0)
+        out[..., 3] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 1],
+            270.0,
+            360.0,
+            side_3,
+            side_4,
+        )
         # S2FL rulesets/example1.rules:23: sector(range d1 .. d2, bearing 0 .. 90)
-        out[..., 4] = _geo.sector_boundary_distance(rel, P[..., 1], P[..., 2], 0.0, 90.0)
+        out[..., 4] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            P[..., 1],
+            P[..., 2],
+            0.0,
+            90.0,
+            side_5,
+            side_6,
+        )
         # S2BL rulesets/example1.rules:24: sector(range d1 .. d2, bearing 90 .. 180)
-        out[..., 5] = _geo.sector_boundary_distance(rel, P[..., 1], P[..., 2], 90.0, 180.0)
+        out[..., 5] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            P[..., 1],
+            P[..., 2],
+            90.0,
+            180.0,
+            side_6,
+            side_7,
+        )
         # S2BR rulesets/example1.rules:25: sector(range d1 .. d2, bearing 180 .. 270)
-        out[..., 6] = _geo.sector_boundary_distance(rel, P[..., 1], P[..., 2], 180.0, 270.0)
+        out[..., 6] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            P[..., 1],
+            P[..., 2],
+            180.0,
+            270.0,
+            side_7,
+            side_8,
+        )
         # S2FR rulesets/example1.rules:26: sector(range d1 .. d2, bearing 270 .. 360)
-        out[..., 7] = _geo.sector_boundary_distance(rel, P[..., 1], P[..., 2], 270.0, 360.0)
+        out[..., 7] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            P[..., 1],
+            P[..., 2],
+            270.0,
+            360.0,
+            side_8,
+            side_9,
+        )
     return out
 
 
@@ -214,23 +305,125 @@ def region_max_distances(o: Array, P: Array) -> Array:
     """A point (..., 2) in the body frame -> largest distance to each region (..., N_REGIONS)."""
     shape = _num.batch_shape(o, P)
     with np.errstate(all="ignore"):
+        h = _geo.norm(o)
+        away = _geo.bearing(-np.asarray(o, dtype=float))
+        corner_0 = _geo.corner_distance(o, h, 0.0, 0.0, True)
+        corner_1 = _geo.corner_distance(o, h, 0.0, 90.0, True)
+        corner_2 = _geo.corner_distance(o, h, P[..., 1], 0.0, False)
+        corner_3 = _geo.corner_distance(o, h, P[..., 1], 90.0, False)
+        corner_4 = _geo.corner_distance(o, h, 0.0, 180.0, True)
+        corner_5 = _geo.corner_distance(o, h, P[..., 1], 180.0, False)
+        corner_6 = _geo.corner_distance(o, h, 0.0, 270.0, True)
+        corner_7 = _geo.corner_distance(o, h, P[..., 1], 270.0, False)
+        corner_8 = _geo.corner_distance(o, h, 0.0, 360.0, True)
+        corner_9 = _geo.corner_distance(o, h, P[..., 1], 360.0, False)
+        corner_10 = _geo.corner_distance(o, h, P[..., 1], 0.0, True)
+        corner_11 = _geo.corner_distance(o, h, P[..., 1], 90.0, True)
+        corner_12 = _geo.corner_distance(o, h, P[..., 2], 0.0, False)
+        corner_13 = _geo.corner_distance(o, h, P[..., 2], 90.0, False)
+        corner_14 = _geo.corner_distance(o, h, P[..., 1], 180.0, True)
+        corner_15 = _geo.corner_distance(o, h, P[..., 2], 180.0, False)
+        corner_16 = _geo.corner_distance(o, h, P[..., 1], 270.0, True)
+        corner_17 = _geo.corner_distance(o, h, P[..., 2], 270.0, False)
+        corner_18 = _geo.corner_distance(o, h, P[..., 1], 360.0, True)
+        corner_19 = _geo.corner_distance(o, h, P[..., 2], 360.0, False)
         out = np.empty((*shape, 8), dtype=float)
         # S1FL rulesets/example1.rules:19: sector(range 0 .. d1, bearing 0 .. 90)
-        out[..., 0] = _geo.sector_max_distance(o, 0.0, P[..., 1], 0.0, 90.0)
+        out[..., 0] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 1],
+            0.0,
+            90.0,
+            corner_0,
+            corner_1,
+            corner_2,
+            corner_3,
+        )
         # S1BL rulesets/example1.rules:20: sector(range 0 .. d1, bearing 90 .. 180)
-        out[..., 1] = _geo.sector_max_distance(o, 0.0, P[..., 1], 90.0, 180.0)
+        out[..., 1] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 1],
+            90.0,
+            180.0,
+            corner_1,
+            corner_4,
+            corner_3,
+            corner_5,
+        )
         # S1BR rulesets/example1.rules:21: sector(range 0 .. d1, bearing 180 .. 270)
-        out[..., 2] = _geo.sector_max_distance(o, 0.0, P[..., 1], 180.0, 270.0)
+        out[..., 2] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 1],
+            180.0,
+            270.0,
+            corner_4,
+            corner_6,
+            corner_5,
+            corner_7,
+        )
         # S1FR rulesets/example1.rules:22: sector(range 0 .. d1, bearing 270 .. 360)
-        out[..., 3] = _geo.sector_max_distance(o, 0.0, P[..., 1], 270.0, 360.0)
+        out[..., 3] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 1],
+            270.0,
+            360.0,
+            corner_6,
+            corner_8,
+            corner_7,
+            corner_9,
+        )
         # S2FL rulesets/example1.rules:23: sector(range d1 .. d2, bearing 0 .. 90)
-        out[..., 4] = _geo.sector_max_distance(o, P[..., 1], P[..., 2], 0.0, 90.0)
+        out[..., 4] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 2],
+            0.0,
+            90.0,
+            corner_10,
+            corner_11,
+            corner_12,
+            corner_13,
+        )
         # S2BL rulesets/example1.rules:24: sector(range d1 .. d2, bearing 90 .. 180)
-        out[..., 5] = _geo.sector_max_distance(o, P[..., 1], P[..., 2], 90.0, 180.0)
+        out[..., 5] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 2],
+            90.0,
+            180.0,
+            corner_11,
+            corner_14,
+            corner_13,
+            corner_15,
+        )
         # S2BR rulesets/example1.rules:25: sector(range d1 .. d2, bearing 180 .. 270)
-        out[..., 6] = _geo.sector_max_distance(o, P[..., 1], P[..., 2], 180.0, 270.0)
+        out[..., 6] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 2],
+            180.0,
+            270.0,
+            corner_14,
+            corner_16,
+            corner_15,
+            corner_17,
+        )
         # S2FR rulesets/example1.rules:26: sector(range d1 .. d2, bearing 270 .. 360)
-        out[..., 7] = _geo.sector_max_distance(o, P[..., 1], P[..., 2], 270.0, 360.0)
+        out[..., 7] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 2],
+            270.0,
+            360.0,
+            corner_16,
+            corner_18,
+            corner_17,
+            corner_19,
+        )
     return out
 
 
@@ -814,14 +1007,15 @@ def lower(
     rel = _geo.relative(tp[..., None, :], xy)
     used = np.asarray(mask, dtype=bool)
     m = np.broadcast_to(np.asarray(margin, dtype=float), used.shape)[..., None]
+    brg = _geo.bearing(rel) if SECTORS else None  # one bearing per point for all the regions
     if REL_COLUMNS == 2:  # no region filters its occupants
-        near = (region_distances(rel, Pt) < m) & used[..., None]
-        inside = in_shapes(rel, Pt) & used[..., None] & ~near
+        near = (region_distances(rel, Pt, brg) < m) & used[..., None]
+        inside = in_shapes(rel, Pt, brg) & used[..., None] & ~near
         return np.any(inside, axis=-2), np.asarray(V, dtype=bool) & ~np.any(near, axis=-2)
     passes, known = occupant_filters(rel, Pt)
     may = used[..., None] & (passes | ~known)
-    near = (region_distances(rel, Pt) < m) & may
-    in_shape = in_shapes(rel, Pt) & may & ~near
+    near = (region_distances(rel, Pt, brg) < m) & may
+    in_shape = in_shapes(rel, Pt, brg) & may & ~near
     inside = in_shape & passes
     unsure = near | (in_shape & ~known)
     return np.any(inside, axis=-2), np.asarray(V, dtype=bool) & ~np.any(unsure, axis=-2)

@@ -72,6 +72,7 @@ WINDOW = 1  # periods verified together (LANGUAGE.md §4.9)
 DISTANCE = "aligned"  # predicted against measured paths: aligned | hausdorff
 POSE_COLUMNS = 3  # x, y, heading
 REL_COLUMNS = 2  # in_regions reads ahead, left
+SECTORS = True  # the regions read the bearings of points
 
 N_PARAMS, N_STATES, N_INPUTS = 12, 4, 2
 N_REGIONS, N_EVENTS, N_MODES = 6, 3, 3
@@ -203,26 +204,29 @@ def accuracy(P: Array) -> Array:
 # --- regions and sub-events ---------------------------------------------------------------------
 
 
-def in_shapes(rel: Array, P: Array) -> Array:
+def in_shapes(rel: Array, P: Array, brg: Array | None = None) -> Array:
     """Points (..., 2) in the body frame (ahead, left) -> in each region's shape (..., N_REGIONS).
 
-    The shapes alone: a region's occupant filters (``occupant_filters``) are not read.
+    The shapes alone: a region's occupant filters (``occupant_filters``) are not read. ``brg``:
+    the points' bearings (``_geo.bearing(rel)``) where the caller has them already.
     """
     shape = _num.batch_shape(rel, P)
     with np.errstate(all="ignore"):
+        d2 = _geo.squared_norm(rel)
+        brg = _geo.bearing(rel) if brg is None else brg
         out = np.empty((*shape, 6), dtype=bool)
         # FRONT rulesets/planet.rules:107: sector(range 0 .. d_alert, bearing 330 .. 30)
-        out[..., 0] = _geo.sector_contains(rel, 0.0, P[..., 8], 330.0, 30.0)
+        out[..., 0] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 8], 330.0, 30.0)
         # LFLANK rulesets/planet.rules:108: sector(range 0 .. d_alert, bearing 30 .. 110)
-        out[..., 1] = _geo.sector_contains(rel, 0.0, P[..., 8], 30.0, 110.0)
+        out[..., 1] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 8], 30.0, 110.0)
         # TAIL rulesets/planet.rules:109: sector(range 0 .. d_alert, bearing 110 .. 250)
-        out[..., 2] = _geo.sector_contains(rel, 0.0, P[..., 8], 110.0, 250.0)
+        out[..., 2] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 8], 110.0, 250.0)
         # RFLANK rulesets/planet.rules:110: sector(range 0 .. d_alert, bearing 250 .. 330)
-        out[..., 3] = _geo.sector_contains(rel, 0.0, P[..., 8], 250.0, 330.0)
+        out[..., 3] = _geo.sector_contains_polar(d2, brg, 0.0, P[..., 8], 250.0, 330.0)
         # RING_F rulesets/planet.rules:111: sector(range d_alert .. d_detect, bearing 270 .. 90)
-        out[..., 4] = _geo.sector_contains(rel, P[..., 8], P[..., 9], 270.0, 90.0)
+        out[..., 4] = _geo.sector_contains_polar(d2, brg, P[..., 8], P[..., 9], 270.0, 90.0)
         # RING_B rulesets/planet.rules:112: sector(range d_alert .. d_detect, bearing 90 .. 270)
-        out[..., 5] = _geo.sector_contains(rel, P[..., 8], P[..., 9], 90.0, 270.0)
+        out[..., 5] = _geo.sector_contains_polar(d2, brg, P[..., 8], P[..., 9], 90.0, 270.0)
     return out
 
 
@@ -253,23 +257,88 @@ def in_regions(rel: Array, P: Array) -> Array:
     return in_shapes(rel, P) & occupant_filters(rel, P)[0]
 
 
-def region_distances(rel: Array, P: Array) -> Array:
-    """Points (..., 2) in the body frame -> distance to each region's boundary (..., N_REGIONS)."""
+def region_distances(rel: Array, P: Array, brg: Array | None = None) -> Array:
+    """Points (..., 2) in the body frame -> distance to each region's boundary (..., N_REGIONS).
+
+    ``brg``: the points' bearings (``_geo.bearing(rel)``) where the caller has them already.
+    """
     shape = _num.batch_shape(rel, P)
     with np.errstate(all="ignore"):
+        dist = _geo.norm(rel)
+        brg = _geo.bearing(rel) if brg is None else brg
+        side_0 = _geo.ray_distance(rel, 330.0, 0.0, P[..., 8])
+        side_1 = _geo.ray_distance(rel, 30.0, 0.0, P[..., 8])
+        side_2 = _geo.ray_distance(rel, 110.0, 0.0, P[..., 8])
+        side_3 = _geo.ray_distance(rel, 250.0, 0.0, P[..., 8])
+        side_4 = _geo.ray_distance(rel, 270.0, P[..., 8], P[..., 9])
+        side_5 = _geo.ray_distance(rel, 90.0, P[..., 8], P[..., 9])
         out = np.empty((*shape, 6), dtype=float)
         # FRONT rulesets/planet.rules:107: sector(range 0 .. d_alert, bearing 330 .. 30)
-        out[..., 0] = _geo.sector_boundary_distance(rel, 0.0, P[..., 8], 330.0, 30.0)
+        out[..., 0] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 8],
+            330.0,
+            30.0,
+            side_0,
+            side_1,
+        )
         # LFLANK rulesets/planet.rules:108: sector(range 0 .. d_alert, bearing 30 .. 110)
-        out[..., 1] = _geo.sector_boundary_distance(rel, 0.0, P[..., 8], 30.0, 110.0)
+        out[..., 1] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 8],
+            30.0,
+            110.0,
+            side_1,
+            side_2,
+        )
         # TAIL rulesets/planet.rules:109: sector(range 0 .. d_alert, bearing 110 .. 250)
-        out[..., 2] = _geo.sector_boundary_distance(rel, 0.0, P[..., 8], 110.0, 250.0)
+        out[..., 2] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 8],
+            110.0,
+            250.0,
+            side_2,
+            side_3,
+        )
         # RFLANK rulesets/planet.rules:110: sector(range 0 .. d_alert, bearing 250 .. 330)
-        out[..., 3] = _geo.sector_boundary_distance(rel, 0.0, P[..., 8], 250.0, 330.0)
+        out[..., 3] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            0.0,
+            P[..., 8],
+            250.0,
+            330.0,
+            side_3,
+            side_0,
+        )
         # RING_F rulesets/planet.rules:111: sector(range d_alert .. d_detect, bearing 270 .. 90)
-        out[..., 4] = _geo.sector_boundary_distance(rel, P[..., 8], P[..., 9], 270.0, 90.0)
+        out[..., 4] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            P[..., 8],
+            P[..., 9],
+            270.0,
+            90.0,
+            side_4,
+            side_5,
+        )
         # RING_B rulesets/planet.rules:112: sector(range d_alert .. d_detect, bearing 90 .. 270)
-        out[..., 5] = _geo.sector_boundary_distance(rel, P[..., 8], P[..., 9], 90.0, 270.0)
+        out[..., 5] = _geo.sector_boundary_distance_polar(
+            dist,
+            brg,
+            P[..., 8],
+            P[..., 9],
+            90.0,
+            270.0,
+            side_5,
+            side_4,
+        )
     return out
 
 
@@ -277,19 +346,93 @@ def region_max_distances(o: Array, P: Array) -> Array:
     """A point (..., 2) in the body frame -> largest distance to each region (..., N_REGIONS)."""
     shape = _num.batch_shape(o, P)
     with np.errstate(all="ignore"):
+        h = _geo.norm(o)
+        away = _geo.bearing(-np.asarray(o, dtype=float))
+        corner_0 = _geo.corner_distance(o, h, 0.0, 330.0, True)
+        corner_1 = _geo.corner_distance(o, h, 0.0, 30.0, True)
+        corner_2 = _geo.corner_distance(o, h, P[..., 8], 330.0, False)
+        corner_3 = _geo.corner_distance(o, h, P[..., 8], 30.0, False)
+        corner_4 = _geo.corner_distance(o, h, 0.0, 110.0, True)
+        corner_5 = _geo.corner_distance(o, h, P[..., 8], 110.0, False)
+        corner_6 = _geo.corner_distance(o, h, 0.0, 250.0, True)
+        corner_7 = _geo.corner_distance(o, h, P[..., 8], 250.0, False)
+        corner_8 = _geo.corner_distance(o, h, P[..., 8], 270.0, True)
+        corner_9 = _geo.corner_distance(o, h, P[..., 8], 90.0, True)
+        corner_10 = _geo.corner_distance(o, h, P[..., 9], 270.0, False)
+        corner_11 = _geo.corner_distance(o, h, P[..., 9], 90.0, False)
         out = np.empty((*shape, 6), dtype=float)
         # FRONT rulesets/planet.rules:107: sector(range 0 .. d_alert, bearing 330 .. 30)
-        out[..., 0] = _geo.sector_max_distance(o, 0.0, P[..., 8], 330.0, 30.0)
+        out[..., 0] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 8],
+            330.0,
+            30.0,
+            corner_0,
+            corner_1,
+            corner_2,
+            corner_3,
+        )
         # LFLANK rulesets/planet.rules:108: sector(range 0 .. d_alert, bearing 30 .. 110)
-        out[..., 1] = _geo.sector_max_distance(o, 0.0, P[..., 8], 30.0, 110.0)
+        out[..., 1] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 8],
+            30.0,
+            110.0,
+            corner_1,
+            corner_4,
+            corner_3,
+            corner_5,
+        )
         # TAIL rulesets/planet.rules:109: sector(range 0 .. d_alert, bearing 110 .. 250)
-        out[..., 2] = _geo.sector_max_distance(o, 0.0, P[..., 8], 110.0, 250.0)
+        out[..., 2] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 8],
+            110.0,
+            250.0,
+            corner_4,
+            corner_6,
+            corner_5,
+            corner_7,
+        )
         # RFLANK rulesets/planet.rules:110: sector(range 0 .. d_alert, bearing 250 .. 330)
-        out[..., 3] = _geo.sector_max_distance(o, 0.0, P[..., 8], 250.0, 330.0)
+        out[..., 3] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 8],
+            250.0,
+            330.0,
+            corner_6,
+            corner_0,
+            corner_7,
+            corner_2,
+        )
         # RING_F rulesets/planet.rules:111: sector(range d_alert .. d_detect, bearing 270 .. 90)
-        out[..., 4] = _geo.sector_max_distance(o, P[..., 8], P[..., 9], 270.0, 90.0)
+        out[..., 4] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 9],
+            270.0,
+            90.0,
+            corner_8,
+            corner_9,
+            corner_10,
+            corner_11,
+        )
         # RING_B rulesets/planet.rules:112: sector(range d_alert .. d_detect, bearing 90 .. 270)
-        out[..., 5] = _geo.sector_max_distance(o, P[..., 8], P[..., 9], 90.0, 270.0)
+        out[..., 5] = _geo.sector_max_distance_polar(
+            h,
+            away,
+            P[..., 9],
+            90.0,
+            270.0,
+            corner_9,
+            corner_8,
+            corner_11,
+            corner_10,
+        )
     return out
 
 
@@ -1069,14 +1212,15 @@ def lower(
     rel = _geo.relative(tp[..., None, :], xy)
     used = np.asarray(mask, dtype=bool)
     m = np.broadcast_to(np.asarray(margin, dtype=float), used.shape)[..., None]
+    brg = _geo.bearing(rel) if SECTORS else None  # one bearing per point for all the regions
     if REL_COLUMNS == 2:  # no region filters its occupants
-        near = (region_distances(rel, Pt) < m) & used[..., None]
-        inside = in_shapes(rel, Pt) & used[..., None] & ~near
+        near = (region_distances(rel, Pt, brg) < m) & used[..., None]
+        inside = in_shapes(rel, Pt, brg) & used[..., None] & ~near
         return np.any(inside, axis=-2), np.asarray(V, dtype=bool) & ~np.any(near, axis=-2)
     passes, known = occupant_filters(rel, Pt)
     may = used[..., None] & (passes | ~known)
-    near = (region_distances(rel, Pt) < m) & may
-    in_shape = in_shapes(rel, Pt) & may & ~near
+    near = (region_distances(rel, Pt, brg) < m) & may
+    in_shape = in_shapes(rel, Pt, brg) & may & ~near
     inside = in_shape & passes
     unsure = near | (in_shape & ~known)
     return np.any(inside, axis=-2), np.asarray(V, dtype=bool) & ~np.any(unsure, axis=-2)

@@ -22,9 +22,10 @@ guards (one per rule), NM modes, K agents around, N samples per period::
     core.period(P), core.accuracy(P) -> (...)
     core.in_regions(rel (..., REL_COLUMNS), P (..., NP)) -> (..., NR) bool
         rel = (ahead, left[, course[, up]]), rulec.runtime.geometry.relative(pose, others)
-    core.in_shapes(rel, P) -> (..., NR)      the shapes alone
+    core.in_shapes(rel, P, brg=None) -> (..., NR)      the shapes alone
     core.occupant_filters(rel, P) -> (passes (..., NR), known (..., NR))   height, course
-    core.region_distances(rel, P) -> (..., NR)       distance to each region's shape's boundary
+    core.region_distances(rel, P, brg=None) -> (..., NR)   distance to each shape's boundary
+        brg: the points' geometry.bearing(rel), if the caller has it (core.SECTORS: read at all)
     core.region_max_distances(o (..., 2), P) -> (..., NR)
     core.subevents(pose (B, PC), others (B, K, c), others_mask (B, K), P (B, NP)) -> (B, NR)
         others: positions (c = 2) or poses (x, y, heading[, altitude]), as the filters need

@@ -15,7 +15,7 @@ from typing import Any
 
 from rulec import __version__
 from rulec import expr as ex
-from rulec.codegen import formulas, intervals, kernels
+from rulec.codegen import formulas, intervals, kernels, regions
 from rulec.codegen.layout import Doc, Group, comment_line, statement
 from rulec.codegen.logic import EvRef, Formula, Lit, Logic, Plan, build_logic, units_of
 from rulec.codegen.names import comment, local, text
@@ -84,25 +84,6 @@ def guarded(lines: list[str], result: str = "out") -> str:
     return block([f'{I1}with np.errstate(all="ignore"):', *lines, f"{I1}return {result}"])
 
 
-def shape_text(s: ir.Shape) -> str:
-    """A region shape in the rule language."""
-    u = ex.unparse
-    if isinstance(s, ir.Sector):
-        return f"sector(range {u(s.r0)} .. {u(s.r1)}, bearing {u(s.b0)} .. {u(s.b1)})"
-    if isinstance(s, ir.Disc):
-        return f"disc(radius {u(s.radius)})"
-    return f"box(ahead {u(s.a0)} .. {u(s.a1)}, left {u(s.l0)} .. {u(s.l1)})"
-
-
-def shape_args(s: ir.Shape) -> tuple[str, list[ex.Expr]]:
-    """The runtime geometry family of a shape and its bound expressions."""
-    if isinstance(s, ir.Sector):
-        return "sector", [s.r0, s.r1, s.b0, s.b1]
-    if isinstance(s, ir.Disc):
-        return "disc", [s.radius]
-    return "box", [s.a0, s.a1, s.l0, s.l1]
-
-
 # --- header and constants -----------------------------------------------------------------------
 
 
@@ -168,6 +149,8 @@ def constants(g: Gen) -> str:
         f"POSE_COLUMNS = {pose_columns(m)}  # x, y, heading"
         + (", altitude" * (m.pose.altitude is not None)),
         f"REL_COLUMNS = {rel_columns(m)}  # in_regions reads {_geo.REL_NAMES[rel_columns(m)]}",
+        f"SECTORS = {any(isinstance(r.shape, ir.Sector) for r in m.regions.values())}"
+        "  # the regions read the bearings of points",
         "",
         f"N_PARAMS, N_STATES, N_INPUTS = {len(m.params)}, {len(m.states)}, {len(m.inputs)}",
         f"N_REGIONS, N_EVENTS, N_MODES = {len(m.regions)}, {len(m.event_order)}, {len(m.modes)}",
@@ -263,18 +246,6 @@ def constant_column(g: Gen, e: ex.Expr, param_array: str = "P") -> str:
 # --- regions ------------------------------------------------------------------------------------
 
 
-def region_function(g: Gen, family: str, point: str | None) -> str:
-    """A body computing one geometry function (contains, distances, ...) for every region."""
-    items: list[tuple[str, Doc]] = []
-    for r in g.model.regions.values():
-        kind, bounds = shape_args(r.shape)
-        args = [print_expr(b, g.scope) for b in bounds]
-        doc = Group(f"_geo.{kind}_{family}(", tuple([point] if point else []) + tuple(args), ")")
-        items.append((f"{r.name} {g.src.marker(r.span)}: {shape_text(r.shape)}", doc))
-    dtype = "bool" if family == "contains" else "float"
-    return guarded(columns(len(items), dtype, items, I2))
-
-
 FILTER_COLUMN = {"course": 2, "height": 3}
 
 
@@ -343,7 +314,7 @@ def _all_of(items: list[Doc]) -> Doc:
 def region_boundaries(g: Gen) -> str:
     lines = [f"{I2}out = []"]
     for r in g.model.regions.values():
-        kind, bounds = shape_args(r.shape)
+        kind, bounds = regions.shape_args(r.shape)
         args = tuple(print_expr(b, g.scope) for b in bounds)
         lines.append(f"{I2}# {r.name} {g.src.marker(r.span)}")
         lines += statement("out.append(", Group(f"_geo.{kind}_boundary(", args, ")"), I2, ")")
@@ -688,10 +659,10 @@ def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
         "param_row": param_row(g),
         "period": constant_column(g, model.period),
         "accuracy": constant_column(g, model.accuracy),
-        "in_shapes": region_function(g, "contains", "rel"),
+        "in_shapes": guarded(regions.in_shapes(g)),
         "occupant_filters": region_filters(g),
-        "region_distances": region_function(g, "boundary_distance", "rel"),
-        "region_max_distances": region_function(g, "max_distance", "o"),
+        "region_distances": guarded(regions.region_distances(g)),
+        "region_max_distances": guarded(regions.region_max_distances(g)),
         "region_boundaries": region_boundaries(g),
         "conditions": conditions(g),
         "conditions_known": conditions_known(g),

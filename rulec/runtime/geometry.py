@@ -17,6 +17,11 @@ Three families per shape (``sector``, ``disc``, ``box``):
 - ``*_boundary(...)`` → (samples (..., N, 2), spacing (...)): dense samples of the boundary and
   the largest gap between neighbours (for visibility with a field of view; see :func:`inside_fov`).
 
+The first three also come as ``*_polar``, taking the point's :func:`squared_norm`, :func:`norm`
+and :func:`bearing` (and a sector's :func:`ray_distance` to its sides, :func:`corner_distance` to
+its corners) computed once for all the regions that read them: the same operations on the same
+values, so the same results as the functions of ``rel`` (which call them).
+
 Occupant filters read two more columns of a relative point (:func:`relative`): ``rel`` (..., 4)
 is (ahead, left, course, up), ``course`` the occupant's heading minus the target's (radians, any
 real: :func:`course_degrees` takes it modulo 360 degrees) and ``up`` its altitude minus the
@@ -40,24 +45,34 @@ __all__ = [
     "box_boundary_distance",
     "box_contains",
     "box_max_distance",
+    "corner_distance",
     "course_contains",
     "course_degrees",
     "disc_boundary",
     "disc_boundary_distance",
+    "disc_boundary_distance_polar",
     "disc_contains",
+    "disc_contains_polar",
     "disc_max_distance",
+    "disc_max_distance_polar",
     "filter_column",
     "height_contains",
     "in_band",
     "in_span",
     "inside_fov",
+    "norm",
+    "ray_distance",
     "relative",
     "require_columns",
     "safe_max_distance",
     "sector_boundary",
     "sector_boundary_distance",
+    "sector_boundary_distance_polar",
     "sector_contains",
+    "sector_contains_polar",
     "sector_max_distance",
+    "sector_max_distance_polar",
+    "squared_norm",
     "to_body",
 ]
 
@@ -186,20 +201,44 @@ def in_span(brg: ArrayLike, b0: ArrayLike, b1: ArrayLike, closed: bool = False) 
     return full | inside
 
 
+def squared_norm(rel: ArrayLike) -> Any:
+    """(ahead, left) (..., 2) → ``a*a + l*l`` (...), what membership in a range compares."""
+    r = _f(rel)
+    return r[..., 0] * r[..., 0] + r[..., 1] * r[..., 1]
+
+
+def norm(rel: ArrayLike) -> Any:
+    """(ahead, left) (..., 2) → the distance ``hypot(a, l)`` (...) from the origin."""
+    r = _f(rel)
+    return np.hypot(r[..., 0], r[..., 1])
+
+
 def sector_contains(
     rel: ArrayLike, r0: ArrayLike, r1: ArrayLike, b0: ArrayLike, b1: ArrayLike
 ) -> Any:
     """Point in the annular sector ``r0 <= |p| < r1``, bearing in ``[b0, b1)``."""
-    r, r0, r1 = _f(rel), _f(r0), _f(r1)
-    d2 = r[..., 0] * r[..., 0] + r[..., 1] * r[..., 1]
+    r = _f(rel)
+    return sector_contains_polar(squared_norm(r), bearing(r), r0, r1, b0, b1)
+
+
+def sector_contains_polar(
+    d2: ArrayLike, brg: ArrayLike, r0: ArrayLike, r1: ArrayLike, b0: ArrayLike, b1: ArrayLike
+) -> Any:
+    """:func:`sector_contains` of points given by :func:`squared_norm` and :func:`bearing`."""
+    d2, r0, r1 = _f(d2), _f(r0), _f(r1)
     in_range = ((r0 <= 0) | (d2 >= r0 * r0)) & (r1 > 0) & (d2 < r1 * r1)
-    return in_range & in_span(bearing(r), b0, b1)
+    return in_range & in_span(brg, b0, b1)
 
 
 def disc_contains(rel: ArrayLike, radius: ArrayLike) -> Any:
     """Point in the disc ``|p| < radius``."""
-    r, rad = _f(rel), _f(radius)
-    return (rad > 0) & (r[..., 0] * r[..., 0] + r[..., 1] * r[..., 1] < rad * rad)
+    return disc_contains_polar(squared_norm(rel), radius)
+
+
+def disc_contains_polar(d2: ArrayLike, radius: ArrayLike) -> Any:
+    """:func:`disc_contains` of points given by :func:`squared_norm`."""
+    rad = _f(radius)
+    return (rad > 0) & (_f(d2) < rad * rad)
 
 
 def box_contains(rel: ArrayLike, a0: ArrayLike, a1: ArrayLike, l0: ArrayLike, l1: ArrayLike) -> Any:
@@ -220,25 +259,51 @@ def _segment_distance(rel: Any, angle: Any, lo: Any, hi: Any) -> Any:
     return np.hypot(rel[..., 0] - t * ux, rel[..., 1] - t * uy)
 
 
+def ray_distance(rel: ArrayLike, angle: ArrayLike, r0: ArrayLike, r1: ArrayLike) -> Any:
+    """Distance from the point to the segment of bearing ``angle`` between the radii
+    ``max(r0, 0)`` and ``r1``: a straight side of a sector (which a neighbour may share)."""
+    return _segment_distance(_f(rel), _f(angle), np.maximum(_f(r0), 0.0), _f(r1))
+
+
 def sector_boundary_distance(
     rel: ArrayLike, r0: ArrayLike, r1: ArrayLike, b0: ArrayLike, b1: ArrayLike
 ) -> Any:
     """Distance from the point to the boundary of the annular sector (inside or outside)."""
-    r, b0, b1 = _f(rel), _f(b0), _f(b1)
+    r = _f(rel)
+    sides = (ray_distance(r, b0, r0, r1), ray_distance(r, b1, r0, r1))
+    return sector_boundary_distance_polar(norm(r), bearing(r), r0, r1, b0, b1, *sides)
+
+
+def sector_boundary_distance_polar(
+    dist: ArrayLike,
+    brg: ArrayLike,
+    r0: ArrayLike,
+    r1: ArrayLike,
+    b0: ArrayLike,
+    b1: ArrayLike,
+    side0: ArrayLike,
+    side1: ArrayLike,
+) -> Any:
+    """:func:`sector_boundary_distance` of points given by :func:`norm`, :func:`bearing` and
+    their :func:`ray_distance` to the sides at ``b0`` and ``b1``."""
+    dist, b0, b1 = _f(dist), _f(b0), _f(b1)
     lo, hi = np.maximum(_f(r0), 0.0), _f(r1)
-    dist = np.hypot(r[..., 0], r[..., 1])
-    on_span = in_span(bearing(r), b0, b1, closed=True)
+    on_span = in_span(brg, b0, b1, closed=True)
     full = (b1 - b0) >= 360.0
     outer = np.where(on_span, np.abs(dist - hi), np.inf)
     inner = np.where(on_span & (lo > 0), np.abs(dist - lo), np.inf)
-    radial = np.minimum(_segment_distance(r, b0, lo, hi), _segment_distance(r, b1, lo, hi))
+    radial = np.minimum(side0, side1)
     return np.minimum(np.minimum(outer, inner), np.where(full, np.inf, radial))
 
 
 def disc_boundary_distance(rel: ArrayLike, radius: ArrayLike) -> Any:
     """Distance from the point to the circle of the disc."""
-    r = _f(rel)
-    return np.abs(np.hypot(r[..., 0], r[..., 1]) - _f(radius))
+    return disc_boundary_distance_polar(norm(rel), radius)
+
+
+def disc_boundary_distance_polar(dist: ArrayLike, radius: ArrayLike) -> Any:
+    """:func:`disc_boundary_distance` of points given by :func:`norm`."""
+    return np.abs(_f(dist) - _f(radius))
 
 
 def box_boundary_distance(
@@ -265,24 +330,45 @@ def sector_max_distance(
     region's convex hull: on the outer arc (at the point opposite to o, if the arc covers it) or
     at one of the four corners.
     """
-    p, b0, b1 = _f(o), _f(b0), _f(b1)
-    lo, hi = np.maximum(_f(r0), 0.0), _f(r1)
-    h = np.hypot(p[..., 0], p[..., 1])
-    if lo.ndim == 0 and lo == 0:  # both inner corners are the centre, at h (|0 − p| = |p|)
-        corners = [h] + [_distance(p, hi * c, hi * s) for c, s in (_unit(b0), _unit(b1))]
-    else:
-        corners = [
-            _distance(p, rad * c, rad * s) for rad in (lo, hi) for c, s in (_unit(b0), _unit(b1))
-        ]
-    away = in_span(bearing(-p), b0, b1, closed=True) | ((b1 - b0) >= 360.0)
-    far = np.where(away, h + hi, -np.inf)
+    p = _f(o)
+    h = norm(p)
+    sides = ((r0, True), (r1, False))
+    corners = [corner_distance(p, h, r, b, inner) for r, inner in sides for b in (b0, b1)]
+    return sector_max_distance_polar(h, bearing(-p), r1, b0, b1, *corners)
+
+
+def corner_distance(
+    o: ArrayLike, h: ArrayLike, radius: ArrayLike, angle: ArrayLike, inner: bool = False
+) -> Any:
+    """Distance from o (..., 2) to the point at ``radius`` (``max(radius, 0)`` if ``inner``)
+    and bearing ``angle``: a corner of a sector (which a neighbour may share). ``h`` is
+    :func:`norm` of o, the distance to a corner at the centre (|0 − o| = |o|)."""
+    rad = np.maximum(_f(radius), 0.0) if inner else _f(radius)
+    if rad.ndim == 0 and rad == 0:
+        return _f(h)
+    c, s = _unit(_f(angle))
+    return _distance(_f(o), rad * c, rad * s)
+
+
+def sector_max_distance_polar(
+    h: ArrayLike, away: ArrayLike, r1: ArrayLike, b0: ArrayLike, b1: ArrayLike, *corners: Any
+) -> Any:
+    """:func:`sector_max_distance` from points o given by :func:`norm`, the :func:`bearing` of
+    −o and their :func:`corner_distance` to the sector's four corners."""
+    h, b0, b1 = _f(h), _f(b0), _f(b1)
+    behind = in_span(away, b0, b1, closed=True) | ((b1 - b0) >= 360.0)
+    far = np.where(behind, h + _f(r1), -np.inf)
     return np.maximum(np.maximum.reduce(np.broadcast_arrays(*corners)), far)
 
 
 def disc_max_distance(o: ArrayLike, radius: ArrayLike) -> Any:
     """Largest distance from o (..., 2) to the closed disc."""
-    p = _f(o)
-    return np.hypot(p[..., 0], p[..., 1]) + _f(radius)
+    return disc_max_distance_polar(norm(o), radius)
+
+
+def disc_max_distance_polar(h: ArrayLike, radius: ArrayLike) -> Any:
+    """:func:`disc_max_distance` from points given by :func:`norm`."""
+    return _f(h) + _f(radius)
 
 
 def box_max_distance(
