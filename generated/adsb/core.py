@@ -626,12 +626,17 @@ _FIELDS = (_field_Free, _field_AwayRight, _field_AwayLeft, _field_Hold)
 _ROW_BLOCK = 16  # rows of ``_rows`` integrated together (measured: 16 to 64 alike)
 
 
-def _rows(mode: Array, Q0: Array, P: Array, H: Array, substeps: int, out: Array) -> None:
+def _rows(
+    mode: Array, Q0: Array, P: Array, H: Array, substeps: int, out: Array, xy: Array, pos: Array
+) -> None:
     """The compiled kernel (numba, nopython): modes (B,), states (B, N_STATES), parameters
     (B, N_PARAMS), steps (B,) -> out (B, substeps + 1, N_STATES), the RK4 of ``simulate``, each
     stage under the law of the row's mode. The rows go by blocks of _ROW_BLOCK, each stage over
     the rows of a block in turn: the rows' chains of operations are independent, so the processor
-    overlaps them (one row at a time, every operation would wait for the one before)."""
+    overlaps them (one row at a time, every operation would wait for the one before). If ``pos``
+    has rows, the states ``xy`` (2,) of every sample also go to pos (B, substeps + 1, 2)."""
+    with_pos = pos.shape[0] > 0
+    ix, iy = xy[0], xy[1]
     q = np.empty((N_STATES, _ROW_BLOCK))
     a = np.empty((N_STATES, _ROW_BLOCK))
     acc = np.empty((N_STATES, _ROW_BLOCK))
@@ -641,6 +646,9 @@ def _rows(mode: Array, Q0: Array, P: Array, H: Array, substeps: int, out: Array)
             for s in range(N_STATES):
                 q[s, j] = Q0[b + j, s]
                 out[b + j, 0, s] = q[s, j]
+            if with_pos:
+                pos[b + j, 0, 0] = q[ix, j]
+                pos[b + j, 0, 1] = q[iy, j]
         for k in range(substeps):
             for j in range(rows):
                 for s in range(N_STATES):
@@ -723,6 +731,9 @@ def _rows(mode: Array, Q0: Array, P: Array, H: Array, substeps: int, out: Array)
                 for s in range(N_STATES):
                     q[s, j] = q[s, j] + sixth * acc[s, j]
                     out[b + j, k + 1, s] = q[s, j]
+                if with_pos:
+                    pos[b + j, k + 1, 0] = q[ix, j]
+                    pos[b + j, k + 1, 1] = q[iy, j]
 
 
 def simulate(
@@ -741,8 +752,23 @@ def simulate(
     h = period(P) / substeps
     rows = max(np.size(mode), np.size(Q0) // N_STATES)
     if compiled is not False and _jit.use(rows):
-        return _int.rk4_rows(_int.compiled(_rows), N_MODES, mode, Q0, P, h, substeps)
+        return _int.rk4_rows(_int.compiled(_rows), N_MODES, mode, Q0, P, h, substeps)[0]
     return _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
+
+
+def simulate_xy(
+    mode: Array, Q0: Array, P: Array, xy: tuple[int, int], substeps: int = SUBSTEPS
+) -> tuple[Array, Array]:
+    """``simulate`` and the states ``xy`` of its samples -> samples (..., substeps + 1, NS) and
+    positions (..., substeps + 1, 2) (C-contiguous); the compiled ``_rows`` writes both at once."""
+    P = np.asarray(P, dtype=float)
+    h = period(P) / substeps
+    if _jit.use(max(np.size(mode), np.size(Q0) // N_STATES)):
+        samples, pos = _int.rk4_rows(_int.compiled(_rows), N_MODES, mode, Q0, P, h, substeps, xy)
+        assert pos is not None
+        return samples, pos
+    samples = _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
+    return samples, _int.columns(samples, xy)
 
 
 def pose(Q: Array, U: Array, P: Array) -> Array:

@@ -15,7 +15,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["BLOCK", "GROUP_MIN", "integrate_by_mode", "positions_by_mode"]
+from rulec.runtime.integrate import columns
+
+__all__ = ["BLOCK", "GROUP_MIN", "integrate_by_mode", "motion_by_mode", "positions_by_mode"]
 
 Array = NDArray[np.float64]
 GROUP_MIN = 1024  # from this batch size on, one mode at a time is faster (measured)
@@ -26,6 +28,19 @@ def integrate_by_mode(core: Any, mode: NDArray[np.int64], Q0: Array, P: Array, n
     """Modes (B,), states (B, NS), params (B, NP) → the generated RK4 samples (B, n + 1, NS),
     each row under its mode's law (one call of the generated kernel)."""
     return np.asarray(core.simulate(mode, Q0, P, n), dtype=float)
+
+
+def motion_by_mode(
+    core: Any, mode: NDArray[np.int64], Q0: Array, P: Array, n: int, xy: tuple[int, int] | None
+) -> tuple[Array, Array]:
+    """:func:`integrate_by_mode` and :func:`positions_by_mode` of its samples, the same numbers:
+    samples (B, n + 1, NS) and positions (B, n + 1, 2). With ``xy``, one call that writes both
+    (the compiled kernel writes the positions with the samples, no second pass over them)."""
+    if xy is None:
+        samples = integrate_by_mode(core, mode, Q0, P, n)
+        return samples, positions_by_mode(core, mode, samples, P, xy)
+    samples, positions = core.simulate_xy(mode, Q0, P, xy, n)
+    return np.asarray(samples, dtype=float), np.asarray(positions, dtype=float)
 
 
 def positions_by_mode(
@@ -39,21 +54,8 @@ def positions_by_mode(
     batch one mode at a time, in blocks).
     """
     if xy is not None:
-        return _columns(samples, xy)
+        return columns(samples, xy)
     return _by_mode(mode, lambda m, i: core.positions(m[:, None], samples[i], P[i][:, None, :]))
-
-
-def _columns(samples: Array, xy: tuple[int, int]) -> Array:
-    """Samples (..., NS) → a new C-contiguous array (..., 2) of the states ``xy``: two adjacent
-    states as one slice (a strided copy, three times faster than the gather of an index list)."""
-    ix, iy = xy
-    out = np.empty((*samples.shape[:-1], 2))
-    if iy == ix + 1:
-        np.copyto(out, samples[..., ix : ix + 2], casting="unsafe")
-    else:
-        np.copyto(out[..., 0], samples[..., ix], casting="unsafe")
-        np.copyto(out[..., 1], samples[..., iy], casting="unsafe")
-    return out
 
 
 def _by_mode(mode: NDArray[np.int64], f: Any) -> Array:

@@ -43,7 +43,7 @@ from rulec.runtime.monitor import (
     PeriodVerdicts,
     stage,
 )
-from rulec.runtime.motion import integrate_by_mode, positions_by_mode
+from rulec.runtime.motion import motion_by_mode, positions_by_mode
 from rulec.runtime.protocol import ConsensusRounds, InProcessTransport, Protocol, Transport
 from rulec.runtime.resilient import ResilientProtocol
 from rulec.sim.liar_table import Resilience
@@ -405,9 +405,12 @@ def step_together(
         mode = np.concatenate([d.mode, modes])
         Q0 = np.concatenate([d.state, np.asarray(cand.observations.state)[rows]])
         P = np.concatenate([world.P, cand.target_params[rows]])
-        samples = integrate_by_mode(core, mode, Q0, P, world.scenario.substeps)
-        samples[:n] = world.bias(d, samples[:n])
-        positions = positions_by_mode(core, mode, samples, P, world.xy)
+        samples, positions = motion_by_mode(core, mode, Q0, P, world.scenario.substeps, world.xy)
+        model = samples[:n]
+        true = world.bias(d, model)  # may change rows of ``model`` in place
+        if true is not model:
+            samples[:n] = true
+        positions[:n] = positions_by_mode(core, d.mode, true, world.P, world.xy)
     with stage(t, "world"):
         snap = world.move(d, samples[:n].copy(), positions[:n].copy())
     return snap, monitors.verify(cand, noise, snap.positions, positions[n:], samples[n:, -1])
