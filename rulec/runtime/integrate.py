@@ -60,7 +60,7 @@ def rk4_modes(
     m, Q, P, H, shape = _rows(mode, q0, p, h, n, len(fields))
     Qt, Pt = np.ascontiguousarray(Q.T), np.ascontiguousarray(P.T)
     out = np.empty((n + 1, Qt.shape[0], m.size))
-    present = np.unique(m).tolist() if m.size else []
+    present = np.flatnonzero(np.bincount(m, minlength=len(fields))).tolist()  # np.unique: numpy.ma
     with np.errstate(all="ignore"):
         for k in present:
             rows = np.flatnonzero(m == k) if len(present) > 1 else None
