@@ -8,11 +8,13 @@ the command could not do its work (usage, a missing file, an output it may not w
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
@@ -433,11 +435,46 @@ def _findings(err: Any) -> list[dict[str, Any]]:
     return [d.to_json() for d in sorted(err.diagnostics, key=sort_key)]
 
 
-def cmd_check(args: argparse.Namespace) -> int:
-    from rulec.api import check_file
-    from rulec.checker.context import CheckOptions
-    from rulec.style import diagnostics
+@contextmanager
+def _long_lived() -> Iterator[None]:
+    """The modules imported in the block load with the cyclic garbage collector paused, then are
+    moved out of its reach (:func:`gc.freeze`): their objects live as long as the process, and the
+    full collections that their allocation triggered traversed them all, finding nothing (~25 ms
+    of a ``rulec check``)."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        if enabled:
+            gc.enable()
 
+
+def _import_lark() -> None:
+    """Import lark with the third-party ``regex`` module hidden, if neither is loaded yet: lark
+    imports it (~10 ms) only in case a grammar asks for it, and rulec's grammar does not (its
+    lexer is lark's ``re`` one); ``regex`` stays importable afterwards."""
+    if "lark" in sys.modules or "regex" in sys.modules:
+        return
+    sys.modules["regex"] = None  # type: ignore[assignment]  # `import regex` raises ImportError
+    try:
+        import lark  # noqa: F401
+    finally:
+        del sys.modules["regex"]
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    with _long_lived():
+        _import_lark()
+        from rulec.api import check_file
+        from rulec.checker.context import CheckOptions
+        from rulec.style import diagnostics
+
+        if not args.static_only:
+            from rulec.checker import load_stages
+
+            load_stages()
     status = EXIT_OK
     for file in args.files:
         if _unreadable(file):

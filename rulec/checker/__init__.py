@@ -21,6 +21,7 @@ Z3 is imported only when ``check_model`` runs.
 
 from __future__ import annotations
 
+import importlib
 from typing import TYPE_CHECKING
 
 from rulec.diagnostics import Diagnostic, sort_key
@@ -28,6 +29,18 @@ from rulec.model import Model
 
 if TYPE_CHECKING:
     from rulec.checker.context import CheckOptions
+
+
+STAGES = (
+    "context", "cost", "decoders", "detect", "encode", "properties", "reach", "regions", "report",
+    "rules", "visibility",
+)  # fmt: skip
+
+
+def load_stages() -> None:
+    """Import the modules of the stages (Z3 among them) ahead of :func:`check_model`."""
+    for name in STAGES:
+        importlib.import_module(f"rulec.checker.{name}")
 
 
 def check_model(model: Model, options: CheckOptions | None = None) -> list[Diagnostic]:
