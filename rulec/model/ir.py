@@ -36,6 +36,8 @@ def frozen_map(items: Mapping[K, V] | None = None) -> Mapping[K, V]:
 
 @dataclass(frozen=True)
 class Param:
+    """A parameter: its default value, an expression over the parameters before it."""
+
     name: str
     expr: Expr
     span: Span
@@ -53,18 +55,24 @@ class AgentType:
 
 @dataclass(frozen=True)
 class Require:
+    """A condition every agent type's parameter values must meet."""
+
     expr: Expr  # over params only
     span: Span
 
 
 @dataclass(frozen=True)
 class State:
+    """A state variable of the dynamics."""
+
     name: str
     span: Span
 
 
 @dataclass(frozen=True)
 class Input:
+    """An input of the dynamics: the value a mode's law gives it."""
+
     name: str
     domain: tuple[Expr, ...] | None  # constant expressions, if the domain is finite
     span: Span
@@ -84,6 +92,8 @@ class Pose:
 
 @dataclass(frozen=True)
 class Let:
+    """A named expression over the parameters, states and earlier lets."""
+
     name: str
     expr: Expr  # over params, states and earlier lets
     span: Span
@@ -101,6 +111,8 @@ class Sector:
 
 @dataclass(frozen=True)
 class Disc:
+    """``|p| < radius`` in the body frame."""
+
     radius: Expr
 
 
@@ -158,6 +170,8 @@ class Event:
 
 @dataclass(frozen=True)
 class Mode:
+    """A mode: whether it is initial, and the law it gives each input."""
+
     name: str
     initial: bool
     decoder: Mapping[str, Expr]  # input name → feedback law over params, states, lets
@@ -188,6 +202,8 @@ class Rule:
 
 @dataclass(frozen=True)
 class SensorVisibility:
+    """The observer sees what lies within its sensor's range and field of view."""
+
     range: Expr  # constant
     fov: Expr | None  # constant, radians; None for all around
     span: Span
@@ -195,6 +211,8 @@ class SensorVisibility:
 
 @dataclass(frozen=True)
 class TableVisibility:
+    """The observer sees the regions a table lists for where it is."""
+
     rows: Mapping[str, frozenset[str]]  # region of the target in which the observer is → visible
     span: Span
 
@@ -204,6 +222,8 @@ Visibility = SensorVisibility | TableVisibility
 
 @dataclass(frozen=True)
 class Test:
+    """A test of the ruleset: the mode expected after ``mode`` with these sub-events and states."""
+
     description: str
     agent: str
     mode: str
@@ -215,6 +235,8 @@ class Test:
 
 @dataclass(frozen=True)
 class Property:
+    """A property ``always EXPR`` to prove of the automaton."""
+
     name: str
     expr: Expr  # events, regions, `in MODE`, next(...)
     span: Span
@@ -222,6 +244,8 @@ class Property:
 
 @dataclass(frozen=True)
 class Model:
+    """A ruleset analysed, its names resolved: what the checker and the generator read."""
+
     name: str
     description: str
     file: str

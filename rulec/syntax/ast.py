@@ -23,27 +23,37 @@ class Ident:
 
 @dataclass(frozen=True, slots=True)
 class Node:
+    """A node of the syntax tree: where it was written (not compared)."""
+
     span: Span = field(compare=False, repr=False)
 
 
 @dataclass(frozen=True, slots=True)
 class ParamItem(Node):
+    """``NAME = EXPR`` in a ``param`` declaration."""
+
     name: Ident
     value: Expr
 
 
 @dataclass(frozen=True, slots=True)
 class Require(Node):
+    """``require EXPR``: a condition on the parameters."""
+
     expr: Expr
 
 
 @dataclass(frozen=True, slots=True)
 class Period(Node):
+    """``period EXPR``: the monitoring period."""
+
     expr: Expr
 
 
 @dataclass(frozen=True, slots=True)
 class Accuracy(Node):
+    """``accuracy EXPR``: the tolerance of the verification."""
+
     expr: Expr
 
 
@@ -63,11 +73,15 @@ class Distance(Node):
 
 @dataclass(frozen=True, slots=True)
 class StateDecl(Node):
+    """``state NAME, ...``."""
+
     names: tuple[Ident, ...]
 
 
 @dataclass(frozen=True, slots=True)
 class InputDecl(Node):
+    """``input NAME [in {EXPR, ...}]`` or ``input NAME in LO .. HI``."""
+
     name: Ident
     domain: tuple[Expr, ...] | None
     range: tuple[Expr, Expr] | None = None  # `input NAME in LO .. HI`: a continuous domain
@@ -75,6 +89,8 @@ class InputDecl(Node):
 
 @dataclass(frozen=True, slots=True)
 class Pose(Node):
+    """``pose X, Y heading H [altitude A]``: the pose as a function of the state."""
+
     x: Expr
     y: Expr
     heading: Expr
@@ -83,23 +99,31 @@ class Pose(Node):
 
 @dataclass(frozen=True, slots=True)
 class Der(Node):
+    """``der NAME = EXPR`` in ``dynamics``."""
+
     state: Ident
     expr: Expr
 
 
 @dataclass(frozen=True, slots=True)
 class Dynamics(Node):
+    """``dynamics { der ... }``."""
+
     equations: tuple[Der, ...]
 
 
 @dataclass(frozen=True, slots=True)
 class Let(Node):
+    """``let NAME = EXPR``."""
+
     name: Ident
     expr: Expr
 
 
 @dataclass(frozen=True, slots=True)
 class Sector(Node):
+    """``sector(range R0 .. R1, bearing B0 .. B1)``."""
+
     r0: Expr
     r1: Expr
     b0: Expr
@@ -108,11 +132,15 @@ class Sector(Node):
 
 @dataclass(frozen=True, slots=True)
 class Disc(Node):
+    """``disc(radius R)``."""
+
     radius: Expr
 
 
 @dataclass(frozen=True, slots=True)
 class Box(Node):
+    """``box(ahead A0 .. A1, left L0 .. L1)``."""
+
     a0: Expr
     a1: Expr
     l0: Expr
@@ -133,6 +161,8 @@ class OccupantFilter(Node):
 
 @dataclass(frozen=True, slots=True)
 class RegionDecl(Node):
+    """``region NAME = SHAPE FILTER*``."""
+
     name: Ident
     shape: Shape
     filters: tuple[OccupantFilter, ...] = ()
@@ -140,12 +170,16 @@ class RegionDecl(Node):
 
 @dataclass(frozen=True, slots=True)
 class EventDecl(Node):
+    """``event NAME = EXPR``."""
+
     name: Ident
     expr: Expr
 
 
 @dataclass(frozen=True, slots=True)
 class Assign(Node):
+    """``NAME = EXPR`` in a mode, an agent or a test's state."""
+
     name: Ident
     expr: Expr
 
@@ -161,6 +195,8 @@ class Bound(Node):
 
 @dataclass(frozen=True, slots=True)
 class ModeDecl(Node):
+    """``mode NAME [initial] { ASSIGN | BOUND ... }``."""
+
     name: Ident
     initial: bool
     assigns: tuple[Assign | Bound, ...]
@@ -168,6 +204,8 @@ class ModeDecl(Node):
 
 @dataclass(frozen=True, slots=True)
 class RuleDecl(Node):
+    """``rule SOURCE -> TARGET when GUARD`` (SOURCE ``*``: None)."""
+
     source: Ident | None  # None for `*`
     source_span: Span = field(compare=False, repr=False)
     target: Ident = field(kw_only=True)
@@ -176,29 +214,39 @@ class RuleDecl(Node):
 
 @dataclass(frozen=True, slots=True)
 class SensorVisibility(Node):
+    """``visibility { sensor range R [fov F] }``."""
+
     range: Expr
     fov: Expr | None
 
 
 @dataclass(frozen=True, slots=True)
 class TableRow(Node):
+    """``from REGION sees NAME, ...`` in a visibility table."""
+
     region: Ident
     sees: tuple[Ident, ...]
 
 
 @dataclass(frozen=True, slots=True)
 class TableVisibility(Node):
+    """A visibility table: its ``from ... sees ...`` rows."""
+
     rows: tuple[TableRow, ...]
 
 
 @dataclass(frozen=True, slots=True)
 class AgentDecl(Node):
+    """``agent NAME { ASSIGN ... }``: an agent type's parameter values."""
+
     name: Ident
     assigns: tuple[Assign, ...]
 
 
 @dataclass(frozen=True, slots=True)
 class TestDecl(Node):
+    """``test "DESCRIPTION" { [agent A] mode M [see ...] [state ...] expect N }``."""
+
     description: str
     agent: Ident | None
     mode: Ident
@@ -209,6 +257,8 @@ class TestDecl(Node):
 
 @dataclass(frozen=True, slots=True)
 class PropertyDecl(Node):
+    """``property NAME: always EXPR``."""
+
     name: Ident
     expr: Expr
 
@@ -239,6 +289,8 @@ Decl = (
 
 @dataclass(frozen=True, slots=True)
 class Ruleset(Node):
+    """A whole file: ``ruleset NAME ["DESCRIPTION"]`` and its declarations."""
+
     name: Ident
     description: str
     decls: tuple[Decl, ...]
