@@ -8,7 +8,6 @@ it, none: a bare number is *unitless* and fits any dimension. LANGUAGE.md §2 is
 
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import dataclass
 from fractions import Fraction
@@ -125,6 +124,8 @@ def suggest(word: str) -> str | None:
     lower = {u.lower(): u for u in UNITS}
     if word.lower() in lower:
         return lower[word.lower()]
+    import difflib  # here: only a misspelt unit needs it (~1.5 ms of start-up)
+
     close = difflib.get_close_matches(word, list(UNITS), n=1, cutoff=0.6)
     return close[0] if close else None
 
