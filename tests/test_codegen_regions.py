@@ -9,6 +9,7 @@ outer sectors S2* read the sides of the inner S1*, and one corner for all corner
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -101,3 +102,38 @@ def test_non_finite_points_give_the_bits_of_each_region_alone(model, core) -> No
         (core.region_max_distances, "max_distance"),
     ):
         assert same_bits(fn(rel, P), per_region(model, agent, family, rel)), family
+
+
+PLANET = ROOT / "rulesets" / "planet.rules"
+ALL_ROUND = "visibility { sensor range sensor_range }"
+
+
+@pytest.fixture(scope="module")
+def sensors(tmp_path_factory: pytest.TempPathFactory) -> list[Any]:
+    """planet's monitor with its all-round sensor and with a 120-degree field of view."""
+    text = PLANET.read_text()
+    assert ALL_ROUND in text
+    path = tmp_path_factory.mktemp("fov") / "planet.rules"
+    path.write_text(text.replace(ALL_ROUND, "visibility { sensor range sensor_range fov 120 deg }"))
+    return [rulec.load_monitor(PLANET).core, rulec.load_monitor(path).core]
+
+
+@settings(max_examples=40, deadline=None)
+@given(data=st.data())
+def test_measurable_points_are_in_range_and_in_view(sensors, data) -> None:  # type: ignore[no-untyped-def]
+    """Against math.hypot and math.atan2 point by point (an all-round sensor computes no bearing).
+    Mutant killed: the all-round shortcut taken for a sensor with a field of view."""
+    xy = st.floats(-1500, 1500, allow_nan=False)
+    own = (data.draw(xy), data.draw(xy), data.draw(st.floats(-7, 7)))
+    pts = data.draw(st.lists(st.tuples(xy, xy), min_size=1, max_size=20))
+    for core, fov in zip(sensors, (2 * math.pi, math.radians(120)), strict=True):
+        agent = data.draw(st.sampled_from(list(core.AGENT_TYPES)))
+        P = core.param_row(agent)
+        R = float(core.footprint(P)[0])
+        got = core.measurable(np.array(own), P, np.array(own), P, np.array(pts))
+        want = []
+        for x, y in pts:
+            dx, dy = x - own[0], y - own[1]
+            off = abs(math.remainder(math.atan2(dy, dx) - own[2], 2 * math.pi))
+            want.append(math.hypot(dx, dy) <= R and (fov >= 2 * math.pi or off <= fov / 2))
+        assert got.tolist() == want

@@ -1065,9 +1065,12 @@ def measurable(
     p = np.asarray(xy, dtype=float)
     R, fov = footprint(np.asarray(P_observer, dtype=float))
     dx, dy = p[..., 0] - op[..., None, 0], p[..., 1] - op[..., None, 1]
+    in_range = np.hypot(dx, dy) <= R[..., None]
+    if not np.any(fov < 2 * np.pi):  # all-round sensors: every bearing is in view
+        return in_range
     off = np.abs(_num.wrap(np.arctan2(dy, dx) - op[..., None, 2]))
     in_fov = (off <= fov[..., None] / 2) | (fov[..., None] >= 2 * np.pi)
-    return (np.hypot(dx, dy) <= R[..., None]) & in_fov
+    return in_range & in_fov
 
 
 def lower(

@@ -290,10 +290,11 @@ def sector_boundary_distance_polar(
     lo, hi = np.maximum(_f(r0), 0.0), _f(r1)
     on_span = in_span(brg, b0, b1, closed=True)
     full = (b1 - b0) >= 360.0
-    outer = np.where(on_span, np.abs(dist - hi), np.inf)
-    inner = np.where(on_span & (lo > 0), np.abs(dist - lo), np.inf)
+    arcs = np.where(on_span, np.abs(dist - hi), np.inf)  # the outer arc
+    if lo.ndim or lo > 0:  # the inner arc (none for a sector from the centre: min(x, inf) = x)
+        arcs = np.minimum(arcs, np.where(on_span & (lo > 0), np.abs(dist - lo), np.inf))
     radial = np.minimum(side0, side1)
-    return np.minimum(np.minimum(outer, inner), np.where(full, np.inf, radial))
+    return np.minimum(arcs, np.where(full, np.inf, radial))
 
 
 def disc_boundary_distance(rel: ArrayLike, radius: ArrayLike) -> Any:

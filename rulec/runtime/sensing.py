@@ -81,8 +81,8 @@ def around(
     places its regions)."""
     slots, mask = neighbour_slots(pose[:, :2], radius)
     row, slot = np.nonzero(mask[tgt])
-    other = slots[tgt][row, slot]
     o, h = obs[row], tgt[row]
+    other = slots[h, slot]  # = slots[tgt][row, slot], without the (B, K) copy
     seen = core.measurable(pose[o], P[o], pose[h], P[h], pose[other, None, :2])[:, 0]
     seen = np.asarray(seen | (other == o), dtype=bool)
     if unseen:
