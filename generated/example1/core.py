@@ -695,14 +695,24 @@ _ROW_BLOCK = 16  # rows of ``_rows`` integrated together (measured: 16 to 64 ali
 
 
 def _rows(
-    mode: Array, Q0: Array, P: Array, H: Array, substeps: int, out: Array, xy: Array, pos: Array
+    mode: Array,
+    Q0: Array,
+    P: Array,
+    H: Array,
+    substeps: int,
+    out: Array,
+    xy: Array,
+    pos: Array,
+    ends: Array,
 ) -> None:
     """The compiled kernel (numba, nopython): modes (B,), states (B, N_STATES), parameters
-    (B, N_PARAMS), steps (B,) -> out (B, substeps + 1, N_STATES), the RK4 of ``simulate``, each
+    (B, N_PARAMS), steps (B,) -> the RK4 of ``simulate``: the samples of the first rows in out
+    (F, substeps + 1, N_STATES), F <= B, and every row's last state in ends (B, N_STATES); each
     stage under the law of the row's mode. The rows go by blocks of _ROW_BLOCK, each stage over
     the rows of a block in turn: the rows' chains of operations are independent, so the processor
     overlaps them (one row at a time, every operation would wait for the one before). If ``pos``
     has rows, the states ``xy`` (2,) of every sample also go to pos (B, substeps + 1, 2)."""
+    full = out.shape[0]
     with_pos = pos.shape[0] > 0
     ix, iy = xy[0], xy[1]
     q = np.empty((N_STATES, _ROW_BLOCK))
@@ -713,7 +723,8 @@ def _rows(
         for j in range(rows):
             for s in range(N_STATES):
                 q[s, j] = Q0[b + j, s]
-                out[b + j, 0, s] = q[s, j]
+                if b + j < full:
+                    out[b + j, 0, s] = q[s, j]
             if with_pos:
                 pos[b + j, 0, 0] = q[ix, j]
                 pos[b + j, 0, 1] = q[iy, j]
@@ -770,10 +781,14 @@ def _rows(
                 sixth = H[b + j] / 6
                 for s in range(N_STATES):
                     q[s, j] = q[s, j] + sixth * acc[s, j]
-                    out[b + j, k + 1, s] = q[s, j]
+                    if b + j < full:
+                        out[b + j, k + 1, s] = q[s, j]
                 if with_pos:
                     pos[b + j, k + 1, 0] = q[ix, j]
                     pos[b + j, k + 1, 1] = q[iy, j]
+        for j in range(rows):
+            for s in range(N_STATES):
+                ends[b + j, s] = q[s, j]
 
 
 def simulate(
@@ -797,18 +812,20 @@ def simulate(
 
 
 def simulate_xy(
-    mode: Array, Q0: Array, P: Array, xy: tuple[int, int], substeps: int = SUBSTEPS
-) -> tuple[Array, Array]:
-    """``simulate`` and the states ``xy`` of its samples -> samples (..., substeps + 1, NS) and
-    positions (..., substeps + 1, 2) (C-contiguous); the compiled ``_rows`` writes both at once."""
+    mode: Array, Q0: Array, P: Array, xy: tuple[int, int], substeps: int, full: int
+) -> tuple[Array, Array, Array]:
+    """``simulate`` of modes (B,) from Q0 (B, NS) -> the samples of the first ``full`` rows
+    (full, substeps + 1, NS), the states ``xy`` of every row's samples (B, substeps + 1, 2) and
+    every row's last state (B, NS), each C-contiguous; the compiled ``_rows`` writes them at once
+    (and no samples beyond the first ``full`` rows)."""
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
     if _jit.use(max(np.size(mode), np.size(Q0) // N_STATES)):
-        samples, pos = _int.rk4_rows(_int.compiled(_rows), N_MODES, mode, Q0, P, h, substeps, xy)
-        assert pos is not None
-        return samples, pos
+        kernel = _int.compiled(_rows)
+        return _int.rk4_rows(kernel, N_MODES, mode, Q0, P, h, substeps, xy, full)
     samples = _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
-    return samples, _int.columns(samples, xy)
+    first = np.ascontiguousarray(samples[:full])
+    return first, _int.columns(samples, xy), np.ascontiguousarray(samples[:, -1])
 
 
 def pose(Q: Array, U: Array, P: Array) -> Array:

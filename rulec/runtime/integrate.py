@@ -77,18 +77,24 @@ def rk4_rows(
     h: ArrayLike,
     n: int,
     xy: tuple[int, int] | None = None,
-) -> tuple[Any, Any]:
+    full: int | None = None,
+) -> tuple[Any, Any, Any]:
     """Like :func:`rk4_modes`, through a generated row kernel ``kernel(mode (B,), Q0 (B, NS),
-    P (B, NP), H (B,), n, out (B, n + 1, NS), xy (2,), pos (B or 0, n + 1, 2))`` (compiled: a
-    stage of one row at a time, every stage's law chosen by the row's mode) → the samples and,
-    with ``xy``, the states ``xy`` of every sample (..., n + 1, 2) (else None), written by the
-    kernel as it goes."""
+    P (B, NP), H (B,), n, out (F, n + 1, NS), xy (2,), pos (B or 0, n + 1, 2), ends (B, NS))``
+    (compiled: a stage of one row at a time, every stage's law chosen by the row's mode) → the
+    samples, the states ``xy`` of every sample (..., n + 1, 2) (None without ``xy``) and the last
+    states (..., NS), written by the kernel as it goes. With ``full`` (a batch of one axis), the
+    samples of the first ``full`` rows only (full, n + 1, NS)."""
     m, Q, P, H, shape = _rows(mode, q0, p, h, n, n_modes)
-    out = np.empty((m.size, n + 1, Q.shape[1]))
+    if full is not None and len(shape) != 1:
+        raise ValueError(f"rk4_rows: full needs a batch of one axis, not {shape}")
+    out = np.empty((m.size if full is None else min(full, m.size), n + 1, Q.shape[1]))
     pos = np.empty((m.size if xy is not None else 0, n + 1, 2))
-    kernel(m, Q, P, H, n, out, np.array(xy or (0, 0), dtype=np.int64), pos)
-    samples = out.reshape(*shape, n + 1, Q.shape[1])
-    return samples, None if xy is None else pos.reshape(*shape, n + 1, 2)
+    ends = np.empty((m.size, Q.shape[1]))
+    kernel(m, Q, P, H, n, out, np.array(xy or (0, 0), dtype=np.int64), pos, ends)
+    samples = out if full is not None else out.reshape(*shape, n + 1, Q.shape[1])
+    positions = None if xy is None else pos.reshape(*shape, n + 1, 2)
+    return samples, positions, ends.reshape(*shape, Q.shape[1])
 
 
 def columns(samples: Float, xy: tuple[int, int]) -> Float:

@@ -31,16 +31,28 @@ def integrate_by_mode(core: Any, mode: NDArray[np.int64], Q0: Array, P: Array, n
 
 
 def motion_by_mode(
-    core: Any, mode: NDArray[np.int64], Q0: Array, P: Array, n: int, xy: tuple[int, int] | None
-) -> tuple[Array, Array]:
-    """:func:`integrate_by_mode` and :func:`positions_by_mode` of its samples, the same numbers:
-    samples (B, n + 1, NS) and positions (B, n + 1, 2). With ``xy``, one call that writes both
-    (the compiled kernel writes the positions with the samples, no second pass over them)."""
+    core: Any,
+    mode: NDArray[np.int64],
+    Q0: Array,
+    P: Array,
+    n: int,
+    xy: tuple[int, int] | None,
+    full: int,
+) -> tuple[Array, Array, Array]:
+    """:func:`integrate_by_mode` and :func:`positions_by_mode` of its samples, the same numbers,
+    the samples of the first ``full`` rows only: samples (full, n + 1, NS), positions
+    (B, n + 1, 2) and the last states (B, NS). With ``xy``, one call that writes them all (the
+    compiled kernel writes the positions with the samples, and keeps no other row's samples)."""
     if xy is None:
         samples = integrate_by_mode(core, mode, Q0, P, n)
-        return samples, positions_by_mode(core, mode, samples, P, xy)
-    samples, positions = core.simulate_xy(mode, Q0, P, xy, n)
-    return np.asarray(samples, dtype=float), np.asarray(positions, dtype=float)
+        positions = positions_by_mode(core, mode, samples, P, xy)
+        return samples[:full].copy(), positions, samples[:, -1].copy()
+    first, positions, ends = core.simulate_xy(mode, Q0, P, xy, n, full)
+    return _float(first), _float(positions), _float(ends)
+
+
+def _float(a: Any) -> Array:
+    return np.asarray(a, dtype=float)
 
 
 def positions_by_mode(

@@ -405,15 +405,13 @@ def step_together(
         mode = np.concatenate([d.mode, modes])
         Q0 = np.concatenate([d.state, np.asarray(cand.observations.state)[rows]])
         P = np.concatenate([world.P, cand.target_params[rows]])
-        samples, positions = motion_by_mode(core, mode, Q0, P, world.scenario.substeps, world.xy)
-        model = samples[:n]
-        true = world.bias(d, model)  # may change rows of ``model`` in place
-        if true is not model:
-            samples[:n] = true
-        positions[:n] = positions_by_mode(core, d.mode, true, world.P, world.xy)
+        steps = world.scenario.substeps
+        samples, positions, ends = motion_by_mode(core, mode, Q0, P, steps, world.xy, n)
+        samples = world.bias(d, samples)  # the world's rows only
+        positions[:n] = positions_by_mode(core, d.mode, samples, world.P, world.xy)
     with stage(t, "world"):
-        snap = world.move(d, samples[:n].copy(), positions[:n].copy())
-    return snap, monitors.verify(cand, noise, snap.positions, positions[n:], samples[n:, -1])
+        snap = world.move(d, samples, positions[:n].copy())
+    return snap, monitors.verify(cand, noise, snap.positions, positions[n:], ends[n:])
 
 
 def monitors_for(
