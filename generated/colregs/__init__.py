@@ -35,6 +35,8 @@ conditions, NG guards = rules, NM modes; K agents around, N samples)::
     core.step(mode, S, Q, P) -> (...)                         delta(mode, guards(S, Q, P))
     core.decode(mode, Q, P) -> (..., NU); core.dynamics(Q, U, P) -> (..., NS)
     core.simulate(mode (...), Q0 (..., NS), P, substeps=20) -> (..., substeps + 1, NS)  RK4
+    core.simulate_xy(mode (B,), Q0, P, xy, substeps, full) -> samples (full, S + 1, NS),
+        positions (B, S + 1, 2) of the states xy, last states (B, NS)
     core.pose(Q, U, P) -> (..., PC); core.pose_in_mode(mode, Q, P) -> (..., PC)
         PC = POSE_COLUMNS: x, y, heading[, altitude]
     core.visibility(target_pose, P_target, observer_pose, P_observer, margin) -> (..., NR) bool
