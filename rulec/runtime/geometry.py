@@ -177,9 +177,8 @@ def _mod360(d: Any) -> Any:
     quarter of its cost); the others (and NaN) by the remainder itself."""
     with np.errstate(invalid="ignore"):
         out = np.where(d < 0, d + 360.0, d + 0.0)  # + 0.0: −0 → +0, as the remainder gives
-        wide = ~(np.abs(d) < 360.0)
-        if np.any(wide):
-            out = np.where(wide, d % 360.0, out)
+        if not np.max(np.abs(d), initial=0.0) < 360.0:  # some |d| >= 360, or NaN
+            out = np.where(~(np.abs(d) < 360.0), d % 360.0, out)
     return out
 
 
@@ -194,11 +193,13 @@ def in_span(brg: ArrayLike, b0: ArrayLike, b1: ArrayLike, closed: bool = False) 
     """Bearing (degrees, [0, 360)) in ``[b0, b1)`` (``[b0, b1]`` if closed), wrapping."""
     b0, b1 = _f(b0), _f(b1)
     full = (b1 - b0) >= 360.0
+    if full.ndim == 0 and full:  # one full circle for all points: every bearing (NaN too)
+        return np.ones(_f(brg).shape, dtype=bool)
     width = (b1 - b0) % 360.0
     off = _mod360(_f(brg) - b0 % 360.0)
     off = np.where(off >= 360.0, off - 360.0, off)
     inside = (off <= width) if closed else (off < width)
-    return full | inside
+    return inside if full.ndim == 0 else full | inside
 
 
 def squared_norm(rel: ArrayLike) -> Any:
@@ -294,6 +295,8 @@ def sector_boundary_distance_polar(
     if lo.ndim or lo > 0:  # the inner arc (none for a sector from the centre: min(x, inf) = x)
         arcs = np.minimum(arcs, np.where(on_span & (lo > 0), np.abs(dist - lo), np.inf))
     radial = np.minimum(side0, side1)
+    if full.ndim == 0:  # the sides bound no full circle: min(x, inf) = x
+        return arcs if full else np.minimum(arcs, radial)
     return np.minimum(arcs, np.where(full, np.inf, radial))
 
 
