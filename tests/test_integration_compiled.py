@@ -276,3 +276,26 @@ def test_numba_caches_the_kernel_beside_the_cached_monitor_and_an_edit_recompile
     rules.write_text(text.replace("period 1.0", "period 2.0", 1), encoding="utf-8")
     edited, hits, misses, moved = _probe(rules, cache)
     assert (hits, misses) == (0, 1) and moved != where and edited != first
+
+
+@pytest.mark.parametrize("path", RULESETS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path_kind", ["numpy", "compiled"])
+def test_simulate_xy_is_simulate_with_its_positions_and_last_states(
+    path: Path, path_kind: str, kernels: Callable[[str], None]
+) -> None:
+    """core.simulate_xy against core.simulate on the same path (the oracle: its samples, their
+    states xy and their last sample), bit for bit, over 300 rows (blocks of 16 and a partial
+    one) with the samples of the first 37 kept (across a block's end), for an adjacent pair of
+    states and a reversed one. Mutants of the template killed: the y position written from x,
+    the last states taken from the last stage's state instead of the step's result; of
+    rk4_rows: the samples of every row kept (``full`` ignored)."""
+    core = rulec.load_monitor(path).core
+    mode, Q0, P = _situation(core, np.random.default_rng(5), 300)
+    kernels(path_kind)
+    want = core.simulate(mode, Q0, P, 4)
+    for xy in [(0, 1), (1, 0)]:
+        samples, positions, ends = core.simulate_xy(mode, Q0, P, xy, 4, 37)
+        assert samples.shape == (37, 5, core.N_STATES) and samples.flags.c_contiguous
+        assert same_bits(samples, want[:37])
+        assert positions.flags.c_contiguous and same_bits(positions, want[..., list(xy)])
+        assert ends.flags.c_contiguous and same_bits(ends, want[:, -1])
