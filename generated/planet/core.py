@@ -967,7 +967,7 @@ def simulate(
     """
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
-    rows = max(np.size(mode), np.size(Q0) // N_STATES)
+    rows = max(np.size(mode), np.size(Q0) // max(N_STATES, 1))
     if compiled is not False and _jit.use(rows):
         return _int.rk4_rows(_int.compiled(_rows), N_MODES, mode, Q0, P, h, substeps)[0]
     return _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
@@ -982,7 +982,7 @@ def simulate_xy(
     (and no samples beyond the first ``full`` rows)."""
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
-    if _jit.use(max(np.size(mode), np.size(Q0) // N_STATES)):
+    if _jit.use(max(np.size(mode), np.size(Q0) // max(N_STATES, 1))):
         kernel = _int.compiled(_rows)
         return _int.rk4_rows(kernel, N_MODES, mode, Q0, P, h, substeps, xy, full)
     samples = _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)

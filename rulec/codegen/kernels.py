@@ -150,6 +150,8 @@ def _row_sums(n_states: int) -> list[str]:
     """k1 + 2 k2 + 2 k3 + k4 summed into ``acc`` and the next stage's states into ``a``."""
     i, j = ROW_INDENT, ROW_INDENT + I1
     states = range(n_states)
+    if not n_states:  # a ruleset without states: nothing to sum
+        return []
     return [
         f"{i}if stage == 0:",
         *[f"{j}acc[{s}, j] = d_{s}" for s in states],
