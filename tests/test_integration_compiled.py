@@ -299,3 +299,41 @@ def test_simulate_xy_is_simulate_with_its_positions_and_last_states(
         assert same_bits(samples, want[:37])
         assert positions.flags.c_contiguous and same_bits(positions, want[..., list(xy)])
         assert ends.flags.c_contiguous and same_bits(ends, want[:, -1])
+
+
+_RENAMED = """
+import sys
+import numpy as np
+from pathlib import Path
+from rulec.codegen.loader import _import
+core = _import(Path(sys.argv[1]), sys.argv[2]).core
+Q, P = np.zeros((5, core.N_STATES)), core.param_rows(["default"] * 5)
+print(repr(core.simulate(np.zeros(5, dtype=np.int64), Q, P).tolist()))
+"""
+
+
+def test_a_kernel_cached_under_another_module_name_is_compiled_again(tmp_path: Path) -> None:
+    """The same core.py imported under a new name (its package regenerated in place where only
+    other files changed): numba's cache beside it holds the kernel of the old name, whose load
+    fails with ModuleNotFoundError; the kernel is compiled again, with the same samples (the
+    mutant that keeps the stale entry fails the second run)."""
+    package = tmp_path / "pkg"
+    shutil.copytree(
+        ROOT / "generated" / "example1", package, ignore=shutil.ignore_patterns("__pycache__")
+    )
+    env = {**os.environ, "RULEC_KERNELS": "compiled"}
+
+    def run(name: str) -> str:
+        done = subprocess.run(
+            [sys.executable, "-W", "error", "-c", _RENAMED, str(package), name],
+            capture_output=True,
+            text=True,
+            env=env,
+        )
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stdout
+
+    first = run("rulec_monitor_first")
+    assert list((package / "__pycache__").glob("core._rows-*.nbi"))
+    assert run("rulec_monitor_second") == first
+    assert run("rulec_monitor_second") == first  # now cached under the new name

@@ -9,8 +9,10 @@ generated scalar row kernel (compiled by numba) on the same inputs. All three do
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Sequence
 from functools import cache
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -113,8 +115,50 @@ def columns(samples: Float, xy: tuple[int, int]) -> Float:
 @cache
 def compiled(kernel: Callable[..., None]) -> Callable[..., None]:
     """A generated row kernel compiled by numba (IEEE division), once per process; numba compiles
-    it on its first call and caches the machine code beside the generated module."""
-    return jit.njit(kernel, ieee=True)
+    it on its first call and caches the machine code beside the generated module.
+
+    A generated module's name carries the fingerprint of its package, so the same ``core.py`` may
+    come back under another name (a package regenerated in place where only its other files
+    changed, or a checkout of another version). numba's cache then holds the kernel of the old
+    name, and loading it fails with an ImportError: the stale entries are removed and the kernel
+    compiled again (and cached under the new name)."""
+    return _Guarded(kernel)
+
+
+class _Guarded:
+    """A compiled row kernel whose first call recovers from a stale numba cache."""
+
+    def __init__(self, kernel: Callable[..., None]) -> None:
+        self.kernel, self.fn = kernel, jit.njit(kernel, ieee=True)
+        self.checked = False
+
+    def __call__(self, *args: Any) -> None:
+        if self.checked:
+            self.fn(*args)
+            return
+        try:
+            self.fn(*args)
+        except ImportError:  # the cached kernel names a module that no longer exists
+            _drop_cached(self.kernel)
+            self.fn = jit.njit(self.kernel, ieee=True)
+            self.fn(*args)
+        self.checked = True
+
+    @property
+    def stats(self) -> Any:
+        """numba's cache hits and misses of the kernel (``Dispatcher.stats``)."""
+        return getattr(self.fn, "stats", None)
+
+
+def _drop_cached(kernel: Callable[..., None]) -> None:
+    """numba's cache files of ``kernel`` (``__pycache__/MODULE.NAME-LINE.pyXY*.nb[ic]`` beside its
+    source), removed; files that cannot be removed are left (the kernel is then compiled in each
+    process)."""
+    source = Path(kernel.__code__.co_filename)
+    stem = f"{source.stem}.{kernel.__qualname__}-"
+    for f in (source.parent / "__pycache__").glob(f"{stem}*.nb[ic]"):
+        with contextlib.suppress(OSError):
+            f.unlink()
 
 
 def _check(substeps: int) -> None:
