@@ -31,7 +31,9 @@ needs_compiled = pytest.mark.skipif(
 
 
 @pytest.fixture(autouse=True)
-def _fresh() -> Iterator[None]:
+def _fresh(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    if HAS_NUMBA and jit.choice() != "numpy":  # every batch through the kernel, however small
+        monkeypatch.setenv("RULEC_KERNELS", "compiled")
     jit.compiled.cache_clear()
     yield
     jit.compiled.cache_clear()

@@ -21,10 +21,11 @@ def neighbour_slots(
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
     """(N, 2) positions and a radius → (slots (N, K), mask (N, K)), self excluded: row i's
     neighbours in the grid's order (the 3×3 cells around it in turn, each cell's agents by
-    index; every agent by index in a small team). On the compiled path (:mod:`rulec.runtime.jit`)
-    the kernel of :mod:`rulec.runtime.cells` gives the same slots and mask (padding aside)."""
+    index; every agent by index in a small team). Where the batch takes the compiled path
+    (:func:`rulec.runtime.jit.use`) the kernel of :mod:`rulec.runtime.cells` gives the same
+    slots and mask (padding aside)."""
     n = positions.shape[0]
-    if n > SMALL and np.isfinite(radius) and jit.compiled():
+    if n > SMALL and np.isfinite(radius) and jit.use(n):
         from rulec.runtime import cells
 
         return cells.neighbour_slots(positions, radius, grid(positions, max(radius, 1e-9)))
