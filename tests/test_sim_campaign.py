@@ -30,7 +30,7 @@ from rulec.sim.campaign import (
     summarise_run,
     swarm,
 )
-from rulec.sim.monitors import Monitors, _hausdorff, monitors_for, step_together
+from rulec.sim.monitors import Monitors, monitors_for, step_together
 from rulec.sim.run import Options, simulate
 from rulec.sim.world import World
 
@@ -310,8 +310,8 @@ def test_hausdorff_equals_the_runtime_one() -> None:
     rng = np.random.default_rng(1)
     a = np.cumsum(rng.normal(0, 2, (300, 21, 2)), axis=1)
     b = a + rng.normal(0, 1, a.shape)
-    assert np.array_equal(_hausdorff(a, b), ver.hausdorff(a, b))
-    assert _hausdorff(a[:0], b[:0]).shape == (0,)
+    assert np.array_equal(ver.hausdorff_paths(a, b), ver.hausdorff(a, b))
+    assert ver.hausdorff_paths(a[:0], b[:0]).shape == (0,)
 
 
 def test_an_edited_ruleset_is_compiled_again(tmp_path: Path) -> None:

@@ -31,9 +31,9 @@ from numpy.typing import NDArray
 
 from rulec.monitoring import position_states
 from rulec.runtime import sensing
-from rulec.runtime import verify as ver
 from rulec.runtime.faults import FaultPlan, FaultyTransport
 from rulec.runtime.links import CachedLinks, Links, MatrixLinks
+from rulec.runtime.monitor import STAGES as MONITOR_STAGES
 from rulec.runtime.monitor import (
     Agent,
     Candidates,
@@ -66,20 +66,9 @@ Bool = NDArray[np.bool_]
 Float = NDArray[np.float64]
 Int = NDArray[np.int64]
 Rng = np.random.Generator
-STAGES = (
-    "pairs",
-    "sensing",
-    "lower",
-    "consensus",
-    "successors",
-    "prediction",
-    "verification",
-    "box",
-    "sets",
-    "window",
-)
-"""The stages timed by ``Monitors``; :func:`step_together` adds world, comm, motion+prediction."""
-_hausdorff = ver.hausdorff_paths  # `distance hausdorff` of paths (C, S, 2) → (C,)
+STAGES = ("pairs", "sensing", *MONITOR_STAGES)
+"""The stages timed by ``Monitors`` (its sensing, then the Monitor's own); :func:`step_together`
+adds world, comm, motion+prediction."""
 KEPT = ("bundles sent", "rows sent", "bundles received")
 """The protocol's counts that are not drops."""
 
