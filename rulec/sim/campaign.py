@@ -723,18 +723,9 @@ class CampaignResult:
         per behaviour and per first deviation (then all of them), and those whose does not:
         runs, detected ones, the rate and the latency (mean, median, max)."""
         manifested = [r for r in self.runs if r.manifested and r.accumulated is not None]
-        over = [r for r in manifested if r.accumulated > self.accuracy]  # type: ignore[operator]
-        out = []
-        for kind in KINDS[1:]:
-            rs = [r for r in over if r.behaviour == kind]
-            if rs:
-                out.append(_detection_row("behaviour", kind, rs))
-        for how in sorted({r.deviated for r in over}):
-            out.append(_detection_row("deviated", how, [r for r in over if r.deviated == how]))
-        out.append(_detection_row("all", f"> {self.accuracy:g} m", over))
-        under = [r for r in manifested if r not in over]
-        out.append(_detection_row("all", f"≤ {self.accuracy:g} m", under))
-        return out
+        over = [r.accumulated > self.accuracy for r in manifested]  # type: ignore[operator]
+        acc = f"{self.accuracy:g} m"
+        return _rows_by_kind(manifested, over, f"> {acc}", f"≤ {acc}")
 
     def detectable_rows(self) -> list[dict[str, Any]]:
         """The manifested runs whose explainable deviation over the window exceeds the accuracy
@@ -742,18 +733,8 @@ class CampaignResult:
         deviation (then all of them), and the manifested runs that are not detectable: runs,
         detected ones, the rate and the latency (mean, median, max)."""
         manifested = [r for r in self.runs if r.manifested and r.detectable is not None]
-        over = [r for r in manifested if r.detectable]
-        out = []
-        for kind in KINDS[1:]:
-            rs = [r for r in over if r.behaviour == kind]
-            if rs:
-                out.append(_detection_row("behaviour", kind, rs))
-        for how in sorted({r.deviated for r in over}):
-            out.append(_detection_row("deviated", how, [r for r in over if r.deviated == how]))
-        out.append(_detection_row("all", "detectable", over))
-        under = [r for r in manifested if not r.detectable]
-        out.append(_detection_row("all", "not detectable", under))
-        return out
+        over = [bool(r.detectable) for r in manifested]
+        return _rows_by_kind(manifested, over, "detectable", "not detectable")
 
     @property
     def false_alarm_runs(self) -> list[RunSummary]:
@@ -819,6 +800,25 @@ def aggregate(kind: str, runs: Sequence[RunSummary]) -> dict[str, Any]:
         "decided": [int(d) for d in decided],
         "decided_share": float(np.sum(decided)) / verdicts if verdicts else 0.0,
     }
+
+
+def _rows_by_kind(
+    runs: Sequence[RunSummary], over: Sequence[bool], yes: str, no: str
+) -> list[dict[str, Any]]:
+    """Manifested runs and whether each passes a test → detection rows of those that pass, per
+    behaviour and per first deviation, then of all that pass (``yes``) and all that do not
+    (``no``)."""
+    passed = [r for r, o in zip(runs, over, strict=True) if o]
+    out = []
+    for kind in KINDS[1:]:
+        rs = [r for r in passed if r.behaviour == kind]
+        if rs:
+            out.append(_detection_row("behaviour", kind, rs))
+    for how in sorted({r.deviated for r in passed}):
+        out.append(_detection_row("deviated", how, [r for r in passed if r.deviated == how]))
+    out.append(_detection_row("all", yes, passed))
+    out.append(_detection_row("all", no, [r for r, o in zip(runs, over, strict=True) if not o]))
+    return out
 
 
 def _detection_row(group: str, name: str, runs: Sequence[RunSummary]) -> dict[str, Any]:
