@@ -2,13 +2,17 @@
 
     python bench/bench_scale.py [--sizes 100,1000,10000] [--periods P] [--kernels numpy,compiled]
                                 [--ruleset R] [--window W] [--bounds] [--separate] [--profile N]
+                                [--warm-up K] [--heap keep|return]
 
 A swarm (:func:`rulec.sim.campaign.swarm`) has one UAV per 500 m × 500 m cell, random types,
 headings and waypoints, noise σ = 0.5 m, communication range 1.5 km and one UAV in a hundred
-misbehaving. Each size runs one warm-up period (which also compiles the kernels of the compiled
-path), then P timed periods on one core, through :func:`rulec.sim.monitors.step_together` (the
+misbehaving. Each size runs K warm-up periods (default 2: the first also compiles the kernels of
+the compiled path, and in both the process's heap grows to a period's peak), then P timed periods
+on one core, through :func:`rulec.sim.monitors.step_together` (the
 world's motion and the monitors' predictions in one RK4 batch), or with ``--separate`` through
-``World.step`` then ``Monitors.step`` as ``rulec simulate`` does.
+``World.step`` then ``Monitors.step`` as ``rulec simulate`` does. As ``rulec simulate`` does, the
+process keeps its freed memory for the next period (:func:`rulec.runtime.heap.keep`); ``--heap
+return`` leaves malloc's defaults, to show what that saves.
 
 Each kernel path (``$RULEC_KERNELS``, :mod:`rulec.runtime.jit`: chosen once per process) and each
 size runs in a process of its own, so that the peak memory is that of one size. Printed per path
@@ -178,14 +182,17 @@ def compare(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> str:
 def one_size(args: argparse.Namespace) -> None:
     """The worker: one size on the path of this process; prints its block, writes its figures
     (JSON) and its verdict arrays (npz) next to ``args.out``."""
-    from rulec.runtime import jit
+    from rulec.runtime import heap, jit
 
     n, compiled = args.one, jit.compiled()  # a bad $RULEC_KERNELS fails here, before the run
+    if args.heap == "keep":
+        heap.keep()
     periods = args.periods or (20 if n <= 100 else 5 if n <= 1000 else 2)
     scenario, world, monitors = setup(n, args.seed, args.ruleset, args.window, args.bounds)
-    run_periods(scenario, world, monitors, 0, 1, args.separate)  # warm-up, and kernels compiled
+    warm = max(1, args.warm_up)  # the first compiles the kernels
+    run_periods(scenario, world, monitors, 0, warm, args.separate)
     kept: list[PeriodVerdicts] = []
-    totals = run_periods(scenario, world, monitors, 1, periods, args.separate, kept)
+    totals = run_periods(scenario, world, monitors, warm, periods, args.separate, kept)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(report(n, periods, totals, peak), flush=True)
     out = Path(args.out)
@@ -223,7 +230,7 @@ def run_path(path: str, sizes: list[int], args: argparse.Namespace, work: Path) 
     python_path = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
     env = {**os.environ, "RULEC_KERNELS": path, "PYTHONPATH": python_path}
     common = ["--seed", str(args.seed), "--ruleset", str(args.ruleset)]
-    common += ["--periods", str(args.periods)]
+    common += ["--periods", str(args.periods), "--warm-up", str(args.warm_up), "--heap", args.heap]
     common += ["--window", str(args.window)] if args.window is not None else []
     common += ["--bounds"] if args.bounds else []
     common += ["--separate"] if args.separate else []
@@ -259,6 +266,15 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--separate", action="store_true", help="World.step then Monitors.step")
     p.add_argument("--seed", type=int, default=0, help="the swarm's seed")
     p.add_argument("--profile", type=int, default=0, metavar="N", help="cProfile one size")
+    p.add_argument(
+        "--warm-up", type=int, default=2, metavar="K", help="untimed periods first (at least 1)"
+    )
+    p.add_argument(
+        "--heap",
+        choices=("keep", "return"),
+        default="keep",
+        help="keep freed memory for the next period (as rulec simulate does) or malloc's defaults",
+    )
     p.add_argument("--one", type=int, default=0, help=argparse.SUPPRESS)  # the worker's size
     p.add_argument("--out", default="", help=argparse.SUPPRESS)  # the worker's figures
     args = p.parse_args(argv)
@@ -271,7 +287,8 @@ def main(argv: list[str] | None = None) -> None:
     sizes = [int(s) for s in args.sizes.split(",")]
     paths = [k.strip() for k in args.kernels.split(",") if k.strip()]
     window = "the ruleset's window" if args.window is None else f"window {args.window}"
-    print(f"{args.ruleset.name}, {window}, seed {args.seed}", flush=True)
+    heap = "heap kept" if args.heap == "keep" else "malloc's defaults"
+    print(f"{args.ruleset.name}, {window}, seed {args.seed}, {heap}", flush=True)
     with tempfile.TemporaryDirectory(prefix="bench-scale-") as tmp:
         figures = {}
         for path in paths:

@@ -746,10 +746,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from rulec.cli_node import simulate_runner
     from rulec.diagnostics import RulecError
     from rulec.report.folders import OutputError, claim
+    from rulec.runtime import heap
     from rulec.sim.run import ScenarioRun, execute_scenario
     from rulec.sim.run import run_scenario as in_process
     from rulec.style import verdicts
 
+    heap.keep()  # a period's large arrays reused by the next one (rulec.runtime.heap)
     problem = _verification_problem(args)
     networked = getattr(args, "transport", "in-process") != "in-process"
     if problem is None and networked and (args.window, args.distance) != (None, None):
@@ -1194,9 +1196,12 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from rulec.replay import ReplayError, replay
     from rulec.report.folders import OutputError
     from rulec.report.replay import summary, write_replay
+    from rulec.runtime import heap
     from rulec.style import verdicts
     from rulec.tracks import FormatError, TrackError
     from rulec.tracks.measure import StateError
+
+    heap.keep()  # a period's large arrays reused by the next one (rulec.runtime.heap)
 
     as_json = args.format == "json"
     failed = {"ruleset": args.ruleset, "files": list(args.tracks), "ok": False}

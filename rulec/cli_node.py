@@ -157,6 +157,9 @@ def cmd_node(args: argparse.Namespace) -> int:
     """``rulec node``: exit 0 after a clean stop, 1 for a ruleset with errors, 2 for bad options
     or inputs."""
     from rulec.diagnostics import RulecError, render_all
+    from rulec.runtime import heap
+
+    heap.keep()  # one period's arrays reused by the next (rulec.runtime.heap)
 
     def fail(message: str) -> int:
         print(f"rulec node: error: {message}", file=sys.stderr)
