@@ -30,6 +30,7 @@ from importlib.machinery import ModuleSpec
 from pathlib import Path
 from types import ModuleType
 
+from rulec import cachefile
 from rulec.model.ir import Model
 from rulec.syntax.tables import cache_dir
 
@@ -139,14 +140,4 @@ def _remember(index: Path, module: ModuleType) -> None:
         return
     directory = Path(module.__file__).parent
     entry = {"directory": str(directory), "module": module.__name__, "digest": digest(directory)}
-    try:
-        index.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".check-", dir=index.parent)
-    except OSError:
-        return
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(entry, f)
-        os.replace(tmp, index)
-    except OSError:
-        Path(tmp).unlink(missing_ok=True)
+    cachefile.store(index, json.dumps(entry).encode("utf-8"), ".check-")

@@ -22,7 +22,6 @@ import json
 import marshal
 import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +30,8 @@ from lark import Lark
 from lark.grammar import Rule
 from lark.lark import _LOAD_ALLOWED_OPTIONS
 from lark.lexer import TerminalDef
+
+from rulec import cachefile
 
 FORMAT = "rulec-lalr-1"
 
@@ -97,14 +98,4 @@ def write_tables(path: Path, table_key: str, parser: Lark) -> None:
     except ValueError:  # a value of a type marshal does not take (another lark version)
         return
     header = f"{FORMAT} {table_key} {hashlib.sha256(payload).hexdigest()}\n".encode("ascii")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".lalr-", dir=path.parent)
-    except OSError:
-        return
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(header + payload)
-        os.replace(tmp, path)
-    except OSError:
-        Path(tmp).unlink(missing_ok=True)
+    cachefile.store(path, header + payload, ".lalr-")
