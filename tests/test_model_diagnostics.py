@@ -58,6 +58,8 @@ SOURCES = {
     "syntax-c-not": rep("event close = near", "event close = !near"),
     "syntax-unknown-unit": rep("param v = 10, r = 100", "param v = 10 knots, r = 100"),
     "dimension-sum": rep("param v = 10, r = 100", "param v = 10, r = 5 NM + 3 s"),
+    "syntax-integration-unknown": BASE + "integration  euler\n",
+    "syntax-integration-number": BASE + "integration 4\n",
     "dimension-bearing": BASE + "region s = sector(range 0 .. r, bearing 0 .. 30 s)\n",
 }
 
@@ -296,6 +298,15 @@ EXPECTED = {
         "`5 NM + 3 s` adds a length to a time",
         "both sides of `+` need one dimension",
     ),
+    "syntax-integration-unknown": (
+        "syntax",
+        18,
+        14,
+        "unknown integration `euler`; expected `controlled` or `reference`",
+        "`controlled` predicts with fewer RK4 steps and an error estimate, `reference` with the "
+        "RK4 of the simulated world (LANGUAGE.md §4, item 4)",
+    ),
+    "syntax-integration-number": ("syntax", 18, 13, "unexpected `4`; expected a name", None),
     "dimension-bearing": (
         "dimension",
         18,

@@ -280,18 +280,22 @@ def test_window_and_distance_are_read_formatted_and_generated(tmp_path: Path) ->
 
     plain = front_end_text(SMALL)
     assert plain.model is not None
-    assert (plain.model.window, plain.model.distance) == (1, "aligned")
+    settings_ = (plain.model.window, plain.model.distance, plain.model.integration)
+    assert settings_ == (1, "aligned", "controlled")
     (tmp_path / "plain.rules").write_text(SMALL, encoding="utf-8")
     default = rulec.load_monitor(tmp_path / "plain.rules")
-    assert (default.core.WINDOW, default.core.DISTANCE) == (1, "aligned")
+    core = default.core
+    assert (core.WINDOW, core.DISTANCE, core.INTEGRATION) == (1, "aligned", "controlled")
     assert Monitor(default).distance == "aligned"
-    text = SMALL + "window 3\ndistance hausdorff\n"
+    text = SMALL + "window 3\ndistance hausdorff\nintegration reference\n"
     fe = front_end_text(text)
-    assert fe.model is not None and (fe.model.window, fe.model.distance) == (3, "hausdorff")
+    assert fe.model is not None
+    declared = (fe.model.window, fe.model.distance, fe.model.integration)
+    assert declared == (3, "hausdorff", "reference")
     assert format_text(text).text == text
     (tmp_path / "w.rules").write_text(text, encoding="utf-8")
     m = rulec.load_monitor(tmp_path / "w.rules")
-    assert (m.core.WINDOW, m.core.DISTANCE) == (3, "hausdorff")
+    assert (m.core.WINDOW, m.core.DISTANCE, m.core.INTEGRATION) == (3, "hausdorff", "reference")
     mon = Monitor(m, {"A": "default"})
     assert mon.window is not None and mon.window.size == 3 and mon.distance == "hausdorff"
     assert Monitor(m, window=1, distance="aligned").window is None
@@ -340,6 +344,16 @@ def test_a_package_generated_before_the_settings_keeps_its_verdicts(tmp_path: Pa
         ("window 2\nwindow 3", "a second `window` declaration"),
         ("distance aligned\ndistance aligned", "a second `distance` declaration"),
         ("param window = 3", "`window` is a reserved word"),
+        (
+            "integration euler",
+            "unknown integration `euler`; expected `controlled` or `reference`",
+        ),
+        ("integration 4", "expected a name"),
+        (
+            "integration reference\nintegration controlled",
+            "a second `integration` declaration",
+        ),
+        ("param integration = 3", "`integration` is a reserved word"),
     ],
 )
 def test_bad_settings_are_refused_with_a_clear_message(extra: str, message: str) -> None:

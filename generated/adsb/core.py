@@ -57,6 +57,7 @@ VISIBILITY = "sensor"
 SUBSTEPS = 20
 WINDOW = 1  # periods verified together (LANGUAGE.md §4.9)
 DISTANCE = "aligned"  # predicted against measured paths: aligned | hausdorff
+INTEGRATION = "controlled"  # the predictions' scheme: controlled | reference
 POSE_COLUMNS = 4  # x, y, heading, altitude
 REL_COLUMNS = 4  # in_regions reads ahead, left, course, up
 SECTORS = True  # the regions read the bearings of points

@@ -55,6 +55,7 @@ VISIBILITY = "sensor"
 SUBSTEPS = 20
 WINDOW = 1  # periods verified together (LANGUAGE.md §4.9)
 DISTANCE = "aligned"  # predicted against measured paths: aligned | hausdorff
+INTEGRATION = "controlled"  # the predictions' scheme: controlled | reference
 POSE_COLUMNS = 3  # x, y, heading
 REL_COLUMNS = 3  # in_regions reads ahead, left, course
 SECTORS = True  # the regions read the bearings of points

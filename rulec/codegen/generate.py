@@ -146,6 +146,7 @@ def constants(g: Gen) -> str:
         "SUBSTEPS = 20",
         f"WINDOW = {m.window}  # periods verified together (LANGUAGE.md §4.9)",
         f"DISTANCE = {text(m.distance)}  # predicted against measured paths: aligned | hausdorff",
+        f"INTEGRATION = {text(m.integration)}  # the predictions' scheme: controlled | reference",
         f"POSE_COLUMNS = {pose_columns(m)}  # x, y, heading"
         + (", altitude" * (m.pose.altitude is not None)),
         f"REL_COLUMNS = {rel_columns(m)}  # in_regions reads {_geo.REL_NAMES[rel_columns(m)]}",

@@ -180,6 +180,7 @@ SINGLE = {
     ast.Accuracy: "accuracy",
     ast.Window: "window",
     ast.Distance: "distance",
+    ast.Integration: "integration",
     ast.Pose: "pose",
     ast.Dynamics: "dynamics",
     ast.SensorVisibility: "visibility",
@@ -502,6 +503,7 @@ def build_model(a: Analysis, sha256: str) -> ir.Model:
         accuracy=_single_const(a, "accuracy", ast.Accuracy),
         window=_window(a),
         distance=_distance(a),
+        integration=_integration(a),
         states=states,
         inputs=inputs,
         pose=_build_pose(a),
@@ -830,6 +832,24 @@ def _distance(a: Analysis) -> str:
             "samples (eq. 9 of the paper)",
         )
         return ir.DEFAULT_DISTANCE
+    return decl.name.name
+
+
+def _integration(a: Analysis) -> str:
+    """`integration NAME` → NAME, one of ir.INTEGRATIONS (default ir.DEFAULT_INTEGRATION)."""
+    decl = a.singles.get("integration")
+    if not isinstance(decl, ast.Integration):
+        return ir.DEFAULT_INTEGRATION
+    if decl.name.name not in ir.INTEGRATIONS:
+        a.error(
+            "syntax",
+            f"unknown integration `{decl.name.name}`; expected "
+            + " or ".join(f"`{d}`" for d in ir.INTEGRATIONS),
+            decl.name.span,
+            "`controlled` predicts with fewer RK4 steps and an error estimate, `reference` "
+            "with the RK4 of the simulated world (LANGUAGE.md §4, item 4)",
+        )
+        return ir.DEFAULT_INTEGRATION
     return decl.name.name
 
 

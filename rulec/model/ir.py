@@ -22,6 +22,8 @@ DEFAULT_WINDOW = 1  # periods verified together when a ruleset declares no `wind
 MAX_WINDOW = 20  # the largest `window` (the hypotheses' memory grows with it)
 DISTANCES = ("aligned", "hausdorff")  # what `distance` may say
 DEFAULT_DISTANCE = "aligned"  # when a ruleset declares no `distance`
+INTEGRATIONS = ("controlled", "reference")  # what `integration` may say
+DEFAULT_INTEGRATION = "controlled"  # when a ruleset declares no `integration`
 Type = Literal["real", "boolean", "region", "mode"]
 
 
@@ -271,6 +273,7 @@ class Model:
     properties: tuple[Property, ...]
     window: int = DEFAULT_WINDOW  # the periods verified together (LANGUAGE.md §4.9)
     distance: str = DEFAULT_DISTANCE  # how predicted and measured paths are compared
+    integration: str = DEFAULT_INTEGRATION  # how the predictions are integrated (§4 item 4)
 
     @property
     def state_names(self) -> tuple[str, ...]:

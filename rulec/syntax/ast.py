@@ -72,6 +72,13 @@ class Distance(Node):
 
 
 @dataclass(frozen=True, slots=True)
+class Integration(Node):
+    """`integration NAME`: how the monitors integrate their predictions."""
+
+    name: Ident
+
+
+@dataclass(frozen=True, slots=True)
 class StateDecl(Node):
     """``state NAME, ...``."""
 
@@ -270,6 +277,7 @@ Decl = (
     | Accuracy
     | Window
     | Distance
+    | Integration
     | StateDecl
     | InputDecl
     | Pose

@@ -33,6 +33,7 @@ DECL_KEYWORDS = [
     "accuracy",
     "window",
     "distance",
+    "integration",
     "state",
     "input",
     "pose",
@@ -107,6 +108,7 @@ KEYWORDS = frozenset(
         "accuracy",
         "window",
         "distance",
+        "integration",
     ]
 )
 
@@ -592,6 +594,9 @@ class _Build(Transformer[Token, Any]):
 
     def distance_decl(self, meta: Any, name: Token) -> ast.Distance:
         return ast.Distance(self._span(meta), self._id(name))
+
+    def integration_decl(self, meta: Any, name: Token) -> ast.Integration:
+        return ast.Integration(self._span(meta), self._id(name))
 
     def state_decl(self, meta: Any, *names: Token) -> ast.StateDecl:
         return ast.StateDecl(self._span(meta), tuple(self._id(n) for n in names))

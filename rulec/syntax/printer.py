@@ -128,6 +128,8 @@ def _print_decl(d: ast.Decl) -> str:
             return f"window {v}"
         case ast.Distance(name=n):
             return f"distance {n.name}"
+        case ast.Integration(name=n):
+            return f"integration {n.name}"
         case ast.StateDecl(names=ns):
             return "state " + ", ".join(n.name for n in ns)
         case ast.InputDecl(name=n, range=(lo, hi)):
