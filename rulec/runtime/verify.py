@@ -264,7 +264,11 @@ class BoxVerdict:
     paths: int  # how many paths were integrated
 
 
-@np.errstate(all="ignore")  # IEEE arithmetic: an overflowing law gives inf or NaN, silently
+BOX_BLOCK = 256
+"""Candidates per block of :func:`verify_box`: each candidate's search is its own, and a block's
+grids of paths (a few MB at most) stay in cache instead of taking fresh memory."""
+
+
 def verify_box(
     paths: Callable[[NDArray[np.int64], NDArray[np.float64]], Any],
     Q0: ArrayLike,
@@ -278,7 +282,9 @@ def verify_box(
     distance: Callable[..., Any] | None = None,
 ) -> BoxVerdict:
     """Verification from the measurement's uncertainty box (LANGUAGE.md §9, *Verification under
-    noise*): does some initial state in the box explain the measured path?
+    noise*): does some initial state in the box explain the measured path? The search of
+    :func:`_verify_block` (which says how), over blocks of :data:`BOX_BLOCK` candidates: no
+    candidate's search reads another's, so the verdicts are those of one batch of them all.
 
     ``paths(rows, Q)``: candidate rows (A,) from states Q (A, NS) → positions (A, S + 1, 2).
     Q0 (C, NS): the measured states; the states ``axes`` (the position) are known to within
@@ -287,6 +293,52 @@ def verify_box(
     each measured position (its norm). ``distance``: paths (A, S + 1, 2), the measured paths
     (C, S + 1, 2) and the candidate of each path (A,) → their distances (A,) (default: the
     Hausdorff distance of :func:`distance_of`).
+    """
+    hd = distance_of("hausdorff") if distance is None else distance
+    Q = np.asarray(Q0, dtype=np.float64)
+    C = Q.shape[0]
+    if C <= BOX_BLOCK:
+        return _verify_block(paths, Q, axes, half, centre, measured, accuracy, margin, depth, hd)
+    meas, cen = np.asarray(measured, dtype=np.float64), np.asarray(centre, dtype=np.float64)
+    r, acc, m = (np.broadcast_to(np.asarray(a, np.float64), (C,)) for a in (half, accuracy, margin))
+    parts = [
+        _verify_block(
+            _offset(paths, lo), Q[b], axes, r[b], cen[b], meas[b], acc[b], m[b], depth, hd
+        )
+        for lo in range(0, C, BOX_BLOCK)
+        for b in [slice(lo, lo + BOX_BLOCK)]
+    ]
+    return BoxVerdict(
+        np.concatenate([v.within for v in parts]),
+        np.concatenate([v.distance for v in parts]),
+        np.concatenate([v.resolved for v in parts]),
+        sum(v.paths for v in parts),
+    )
+
+
+def _offset(
+    paths: Callable[[NDArray[np.int64], NDArray[np.float64]], Any], lo: int
+) -> Callable[[NDArray[np.int64], NDArray[np.float64]], Any]:
+    """``paths`` of :func:`verify_box` for the block of candidates from ``lo`` on: the block's
+    rows are the candidates' rows less ``lo``."""
+    return lambda rows, Q: paths(rows + lo, Q)
+
+
+@np.errstate(all="ignore")  # IEEE arithmetic: an overflowing law gives inf or NaN, silently
+def _verify_block(
+    paths: Callable[[NDArray[np.int64], NDArray[np.float64]], Any],
+    Q0: ArrayLike,
+    axes: tuple[int, int],
+    half: ArrayLike,
+    centre: ArrayLike,
+    measured: ArrayLike,
+    accuracy: ArrayLike,
+    margin: ArrayLike,
+    depth: int = DEPTH,
+    distance: Callable[..., Any] | None = None,
+) -> BoxVerdict:
+    """One block of candidates of :func:`verify_box` (its arguments, C candidates) → their
+    :class:`BoxVerdict`.
 
     The start error is the box's to cover, so a state of the box explains the path when its path is
     within θ = accuracy − m of the measured samples (for a law that only translates with its start,
@@ -318,7 +370,7 @@ def verify_box(
     r = np.array(np.broadcast_to(np.asarray(half, dtype=np.float64), (C,)))
     own = np.arange(C)
     shape = meas.shape[1:]
-    G = np.full((C, 3, 3, *shape), np.nan)
+    G = np.empty((C, 3, 3, *shape))  # a grid point is read only once filled
     H = np.full((C, 3, 3), np.inf)
     G[:, 1, 1] = np.asarray(centre, dtype=np.float64)
     H[:, 1, 1] = hd(G[:, 1, 1], meas, own)
@@ -351,7 +403,7 @@ def verify_box(
         inherited = np.repeat(spread[keep] / 2, 4)
         G, H, own, Q, r = G[keep], H[keep], own[keep], Q[keep], r[keep]
         own4, Q4, r4 = _quarters(own, Q, axes, r)
-        G4 = np.full((4 * keep.size, *G.shape[1:]), np.nan)
+        G4 = np.empty((4 * keep.size, *G.shape[1:]))
         H4 = np.full((4 * keep.size, 3, 3), np.inf)
         # One batch: the pieces' other grid points (corners of their quarters), and the quarters'
         # centres and edges.
