@@ -17,6 +17,7 @@ the observer itself among the measured agents, and pairs not sorted by target.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from pathlib import Path
 from typing import Any
@@ -106,3 +107,29 @@ def test_small_blocks_give_the_same_verdicts(monkeypatch: pytest.MonkeyPatch) ->
     monkeypatch.setattr(monitor, "BLOCK", 13)
     got, _ = run(150, 0)
     assert tuple(got) == REFERENCE[(150, 0)]
+
+
+def test_blocks_of_the_box_search_and_of_the_measured_paths_change_no_number(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The uncertainty-box search over blocks of a few candidates and the measured paths gathered
+    a few pairs at a time give every array of every period's verdicts — distances, measured paths
+    and resolved flags included — bit for bit as one batch of each does. Mutants killed: a block
+    of measured paths offset by one pair (``noise[lo + 1 : ...]``), and ``verify_box`` handing a
+    block the first block's measured paths."""
+    from rulec.runtime import verify
+    from rulec.sim import monitors
+
+    _, whole = run(150, 0)
+    assert max(v.observer.size for v in whole) <= monitors.GATHER  # one batch by default
+    monkeypatch.setattr(verify, "BOX_BLOCK", 3)
+    monkeypatch.setattr(monitors, "GATHER", 7)
+    _, blocked = run(150, 0)
+    for a, b in zip(whole, blocked, strict=True):
+        for f in dataclasses.fields(a):
+            x, y = getattr(a, f.name), getattr(b, f.name)
+            if isinstance(x, np.ndarray):
+                assert x.dtype == y.dtype and x.shape == y.shape, f.name
+                assert x.tobytes() == y.tobytes(), f.name
+            else:
+                assert x == y, f.name

@@ -263,11 +263,12 @@ class Monitors:
         paths: Float,
         ends: Float | None = None,
     ) -> PeriodVerdicts:
-        """The true positions (N, S + 1, 2) of the period, and the paths (C, S + 1, 2) of the
-        candidates' rows and modes (and their states at the period's end (C, NS), if known) →
-        the verdicts."""
+        """The errors (B, S + 1, 2) of the measured paths (:meth:`sense`'s, overwritten by the
+        measured paths), the true positions (N, S + 1, 2) of the period, and the paths
+        (C, S + 1, 2) of the candidates' rows and modes (and their states at the period's end
+        (C, NS), if known) → the verdicts."""
         with stage(self.timings, "verification"):
-            measured = positions[np.asarray(cand.observations.target)] + noise
+            measured = _measured(positions, np.asarray(cand.observations.target), noise)
         return self.monitor.judge(cand, paths, measured, ends)
 
     def observe(
@@ -370,6 +371,19 @@ class Monitors:
             ix, iy = self.monitor.position_states
             q0[:, ix], q0[:, iy] = xy[:, 0], xy[:, 1]
         return q0
+
+
+GATHER = 2048  # pairs per block of _measured (a block's gathered positions stay in cache)
+
+
+def _measured(positions: Float, target: Int, noise: Float) -> Float:
+    """True positions (N, S + 1, 2), the pairs' targets (B,) and the errors of their measured
+    paths (B, S + 1, 2) → the measured paths positions[target] + noise, written over ``noise``
+    block by block (no gather of the whole batch, no array as large)."""
+    for lo in range(0, target.size, GATHER):
+        rows = slice(lo, lo + GATHER)
+        np.add(positions[target[rows]], noise[rows], out=noise[rows])
+    return noise
 
 
 def step_together(
