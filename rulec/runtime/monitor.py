@@ -47,10 +47,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rulec.runtime import consensus as cons
-from rulec.runtime import sensing
+from rulec.runtime import jit, sensing
 from rulec.runtime import verify as ver
 from rulec.runtime import window as win
-from rulec.runtime.links import Links, MatrixLinks, linked, pair_links
+from rulec.runtime.links import CachedLinks, Links, MatrixLinks, RangeLinks, linked, pair_links
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
 from rulec.runtime.protocol import (
     ConsensusRounds,
@@ -60,6 +60,7 @@ from rulec.runtime.protocol import (
     run_period,
 )
 from rulec.runtime.spatial import neighbour_slots
+from rulec.runtime.successors import Successors
 
 __all__ = [
     "STAGES",
@@ -89,7 +90,7 @@ STAGES = (
     "window",
 )
 """The stages a :class:`Monitor` times (into its ``timings``), in order."""
-KEY = 1 << 31  # memory key of a pair: observer code · KEY + target code
+KEY = 1 << 31  # memory key of a pair: target code · KEY + observer code (rows' order)
 BLOCK = 4096
 """Rows of pairs per block of the consensus computed at once (its arrays stay in cache)."""
 
@@ -470,6 +471,9 @@ class Monitor:
         self.keys: Int = np.zeros(0, dtype=np.int64)
         self.memory: Bool = np.zeros((0, len(self.core.MODES)), dtype=bool)
         self.judged = 0  # periods judged so far
+        self._successors = Successors(
+            self.predictor, len(self.core.MODES), len(self.core.REGIONS), nx
+        )
         for name, agent in (agents or {}).items():
             a = Agent(agent) if isinstance(agent, str) else agent
             self.add(name, a.type, a.params, a.mode)
@@ -521,7 +525,7 @@ class Monitor:
         (None: the pair was not measured in it)."""
         if observer not in self._index or target not in self._index:
             return None
-        key = self._index[observer] * KEY + self._index[target]
+        key = self._index[target] * KEY + self._index[observer]
         at = int(np.searchsorted(self.keys, key))
         if at >= self.keys.size or self.keys[at] != key:
             return None
@@ -719,10 +723,8 @@ class Monitor:
             x_val, x_known = self._conditions(q0, Pt, _float(obs.sigma))
             prev, keys = self._remember(kn.codes[own], kn.codes[tgt])
             # A measured 1 is exact too (a lower approximation is never a false 1).
-            alone = self.predictor.successors(prev, kn.x, kn.exact | kn.x, x_val, x_known)
-            team = self.predictor.successors(prev, kn.agreed, kn.known, x_val, x_known)
-            alone = (np.asarray(alone[0], dtype=bool), np.asarray(alone[1], dtype=bool))
-            team = (np.asarray(team[0], dtype=bool), np.asarray(team[1], dtype=bool))
+            alone = self._successors(prev, kn.x, kn.exact | kn.x, x_val, x_known)
+            team = self._successors(prev, kn.agreed, kn.known, x_val, x_known)
             chosen = alone[0] if self.keep_predictions else alone[0] & team[0]
             rows, modes = np.nonzero(chosen)
         return Candidates(kn, prev, alone, team, rows, modes, keys, (x_val, x_known))
@@ -912,9 +914,8 @@ class Monitor:
         changed = np.zeros(run.size, dtype=np.int64)
         for lo, hi in _blocks(tgt[run], BLOCK):  # whole targets: their consensus is their own
             rows: Int | slice = run[lo:hi] if run.size < own.size else slice(lo, hi)
-            receiver, sender = _row_links(own[rows], tgt[rows], links)
-            x, sure, changed[lo:hi] = cons.consensus_on_links(
-                kn.x[rows], kn.exact[rows], receiver, sender
+            x, sure, changed[lo:hi] = _agree_rows(
+                own[rows], tgt[rows], kn.x[rows], kn.exact[rows], links
             )
             agreed[rows], known[rows] = x, sure
         got: dict[int, int] = {}
@@ -1219,20 +1220,21 @@ class Monitor:
         """Registry codes of the pairs' observers and targets (B,) → the modes each target may
         be in before t_k (B, NM) and the pairs' keys: remembered, or the agent's start in the
         first period, or every mode."""
-        keys = own * KEY + tgt
-        if self.judged == 0:
-            prev = self._arrays()[1][tgt].copy()
-        else:
-            prev = np.ones((keys.size, len(self.core.MODES)), dtype=bool)
+        keys = tgt * KEY + own  # ascending where the codes are in the ids' order
+        prev: Bool | bool = self._arrays()[1][tgt] if self.judged == 0 else True
         if self.keys.size:
             at = np.minimum(np.searchsorted(self.keys, keys), self.keys.size - 1)
             hit = self.keys[at] == keys
-            prev[hit] = self.memory[at[hit]]
-        return prev, keys
+            return np.where(hit[:, None], self.memory[at], prev), keys
+        shape = (keys.size, len(self.core.MODES))
+        return np.array(np.broadcast_to(prev, shape), dtype=bool), keys
 
     def _store(self, keys: Int, modes: Bool) -> None:
-        order = np.argsort(keys)
-        self.keys, self.memory = keys[order], modes[order]
+        if np.all(keys[1:] > keys[:-1]):  # the rows' order already (pairs sorted by target)
+            self.keys, self.memory = keys, modes
+        else:
+            order = np.argsort(keys)
+            self.keys, self.memory = keys[order], modes[order]
         self.judged += 1
 
     # --- the registry --------------------------------------------------------------------------
@@ -1343,6 +1345,35 @@ def _blocks(tgt: Int, size: int) -> list[tuple[int, int]]:
     cuts = np.unique(first[at[at < first.size]])
     edges = [0, *(int(c) for c in cuts if c > 0), int(tgt.size)]
     return list(pairwise(edges))
+
+
+def _agree_rows(
+    own: Int, tgt: Int, x0: Bool, v: Bool, links: Links | None
+) -> tuple[Bool, Bool, Int]:
+    """Rows (R,) (observer, target) sorted by target, their own knowledge x0, v (R, κ) and the
+    links → (x, known (R, κ), rounds (R,)) of :func:`rulec.runtime.consensus.consensus_on_links`
+    on the rows' links (:func:`_row_links`); on the compiled path, by the kernel of
+    :mod:`rulec.runtime.group_consensus`, which asks the links once per pair of rows where they
+    are symmetric."""
+    if links is None or x0.shape[1] > 64 or own.size == 0 or not jit.use(own.size):
+        receiver, sender = _row_links(own, tgt, links)
+        return cons.consensus_on_links(x0, v, receiver, sender)
+    from rulec.runtime import group_consensus as grouped
+
+    first = np.flatnonzero(np.concatenate([[True], tgt[1:] != tgt[:-1]]))
+    size = np.diff(np.append(first, tgt.size))
+    i, j = grouped.upper_pairs(first, size)
+    a, b = own[i], own[j]
+    hears = linked(links, a, b)
+    heard = hears if _symmetric(links) else linked(links, b, a)
+    return grouped.consensus_in_groups(x0, v, first, size, hears, heard)
+
+
+def _symmetric(links: Links) -> bool:
+    """Whether a hears b exactly where b hears a, whatever a and b (the same arithmetic either
+    way: RangeLinks' differences change sign only, MatrixLinks reads both entries)."""
+    inner = links.links if isinstance(links, CachedLinks) else links
+    return isinstance(inner, RangeLinks | MatrixLinks)
 
 
 def _row_links(own: Int, tgt: Int, links: Links | None) -> tuple[Int, Int]:

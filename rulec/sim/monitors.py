@@ -366,7 +366,7 @@ class Monitors:
         return kn.x, kn.exact
 
     def _broadcast_state(self, d: Decision, tgt: Int, xy: Float) -> Float:
-        q0 = d.state[tgt].copy()
+        q0 = d.state[tgt]  # a copy (an index array)
         if self.monitor.position_states is not None:
             ix, iy = self.monitor.position_states
             q0[:, ix], q0[:, iy] = xy[:, 0], xy[:, 1]
