@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rulec.runtime import jit
 
-__all__ = ["BLOCK", "Field", "columns", "compiled", "rk4", "rk4_modes", "rk4_rows"]
+__all__ = ["BLOCK", "Field", "columns", "compiled", "rk4", "rk4_modes", "rk4_rows", "rk4_slopes"]
 
 Float = NDArray[np.float64]
 Deriv = Callable[[Float], Float]
@@ -68,6 +68,30 @@ def rk4_modes(
             rows = np.flatnonzero(m == k) if len(present) > 1 else None
             _integrate(fields[k], Qt, Pt, H, n, out, rows)
     return out.transpose(2, 0, 1).reshape(*shape, n + 1, Qt.shape[0])
+
+
+def rk4_slopes(
+    fields: Sequence[Field],
+    mode: NDArray[np.int64],
+    q0: Float,
+    p: Float,
+    h: Float,
+    n: int,
+    xy: tuple[int, int],
+) -> tuple[Float, Float]:
+    """:func:`rk4_modes` of a batch of one axis, with the slopes of the states ``xy`` at its
+    step points: the samples (B, n + 1, NS) and f(q_k) of ``xy`` (B, n + 1, 2) for k = 0 .. n
+    (the k1 of each step, the same numbers, and one more evaluation of the law at the end)."""
+    m, Q, P, H, _ = _rows(mode, q0, p, h, n, len(fields))
+    Qt, Pt = np.ascontiguousarray(Q.T), np.ascontiguousarray(P.T)
+    out = np.empty((n + 1, Qt.shape[0], m.size))
+    slopes = np.empty((n + 1, 2, m.size))
+    present = np.flatnonzero(np.bincount(m, minlength=len(fields))).tolist()
+    with np.errstate(all="ignore"):
+        for k in present:
+            rows = np.flatnonzero(m == k) if len(present) > 1 else None
+            _integrate(fields[k], Qt, Pt, H, n, out, rows, (slopes, xy))
+    return out.transpose(2, 0, 1), slopes.transpose(2, 0, 1)
 
 
 def rk4_rows(
@@ -186,29 +210,51 @@ def _rows(
     return m, Q, P, np.ascontiguousarray(np.broadcast_to(H, shape).reshape(size)), shape
 
 
+Slopes = tuple[Float, tuple[int, int]]
+"""An array (n + 1, 2, B) for the slopes of two states at the step points, and those states."""
+
+
 def _integrate(
-    field: Field, Q: Float, P: Float, H: Float, n: int, out: Float, rows: NDArray[np.intp] | None
+    field: Field,
+    Q: Float,
+    P: Float,
+    H: Float,
+    n: int,
+    out: Float,
+    rows: NDArray[np.intp] | None,
+    slopes: Slopes | None = None,
 ) -> None:
-    """The rows (all if None) of Q (NS, B) under one field → out[:, :, rows] (n + 1, NS, B)."""
+    """The rows (all if None) of Q (NS, B) under one field → out[:, :, rows] (n + 1, NS, B),
+    and with ``slopes`` the slopes of two states at the step points to slopes[0][:, :, rows]."""
     total = Q.shape[1] if rows is None else rows.size
     for start in range(0, total, BLOCK):
         part = slice(start, min(start + BLOCK, total))
         if rows is None:  # the rows in place: write the samples straight into ``out``
-            _rk4_block(field, Q[:, part], P[:, part], H[part], n, out[:, :, part])
+            into = None if slopes is None else (slopes[0][:, :, part], slopes[1])
+            _rk4_block(field, Q[:, part], P[:, part], H[part], n, out[:, :, part], into)
             continue
         idx = rows[part]
         block = np.empty((n + 1, Q.shape[0], idx.size))
-        _rk4_block(field, Q[:, idx], P[:, idx], H[idx], n, block)
+        local = None if slopes is None else (np.empty((n + 1, 2, idx.size)), slopes[1])
+        _rk4_block(field, Q[:, idx], P[:, idx], H[idx], n, block, local)
         out[:, :, idx] = block
+        if slopes is not None and local is not None:
+            slopes[0][:, :, idx] = local[0]
 
 
-def _rk4_block(field: Field, Q: Float, P: Float, h: Float, n: int, out: Float) -> None:
-    """RK4 of one field: states (NS, B), parameters (NP, B), steps (B,) → out (n + 1, NS, B)."""
+def _rk4_block(
+    field: Field, Q: Float, P: Float, h: Float, n: int, out: Float, slopes: Slopes | None = None
+) -> None:
+    """RK4 of one field: states (NS, B), parameters (NP, B), steps (B,) → out (n + 1, NS, B);
+    with ``slopes`` (an array (n + 1, 2, B), two states), the k1 of those states at each step
+    and their slopes at the last sample (one more evaluation of the field)."""
     q = list(Q)
     out[0] = Q
     half, sixth = h / 2, h / 6
     for k in range(n):
         k1 = field(q, P)
+        if slopes is not None:
+            slopes[0][k, 0], slopes[0][k, 1] = k1[slopes[1][0]], k1[slopes[1][1]]
         k2 = field([a + half * b for a, b in zip(q, k1, strict=True)], P)
         k3 = field([a + half * b for a, b in zip(q, k2, strict=True)], P)
         k4 = field([a + h * b for a, b in zip(q, k3, strict=True)], P)
@@ -218,3 +264,6 @@ def _rk4_block(field: Field, Q: Float, P: Float, h: Float, n: int, out: Float) -
         ]
         for s, value in enumerate(q):
             out[k + 1, s] = value
+    if slopes is not None:
+        last = field(q, P)
+        slopes[0][n, 0], slopes[0][n, 1] = last[slopes[1][0]], last[slopes[1][1]]

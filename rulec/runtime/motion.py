@@ -6,6 +6,8 @@ mode's rows together, one array per state (rulec.runtime.integrate.rk4_modes), s
 mix of modes is one call. The generated ``positions`` evaluates the law of every mode present in a
 batch on the whole batch; a large batch is therefore put through it one mode at a time, in
 cache-sized blocks. The numbers are the same either way, every operation being elementwise.
+The predictions' controlled integration (fewer steps, an error estimate per row) is
+:func:`rulec.runtime.controlled.controlled_by_mode`, re-exported here.
 """
 
 from __future__ import annotations
@@ -15,9 +17,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rulec.runtime.controlled import controlled_by_mode
 from rulec.runtime.integrate import columns
 
-__all__ = ["BLOCK", "GROUP_MIN", "integrate_by_mode", "motion_by_mode", "positions_by_mode"]
+__all__ = [
+    "BLOCK",
+    "GROUP_MIN",
+    "controlled_by_mode",
+    "integrate_by_mode",
+    "motion_by_mode",
+    "positions_by_mode",
+]
 
 Array = NDArray[np.float64]
 GROUP_MIN = 1024  # from this batch size on, one mode at a time is faster (measured)

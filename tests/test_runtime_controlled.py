@@ -1,0 +1,272 @@
+"""The controlled integration of predictions (rulec.runtime.controlled) against the reference
+scheme: RK4 with S steps, as the reference interpreter (rulec.model.evaluate.simulate) defines it
+and as the generated ``core.simulate_xy`` runs it.
+
+The guarantee: every row either fell back (ε = 0, positions and last states bit for bit the
+reference kernel's) or every sample of its positions is within its ε of the reference path.
+Mutants, each checked by hand against these tests (the test that kills it in brackets):
+
+- ε := 0, or no rounding allowance (ROUNDING := 0) [the interpreter and kernel tests];
+- SAFETY := 1 or 0.5 [the kernel test: planet rows need a ratio of error to ‖A − B‖ up to ~1.5];
+- B integrated with the step of A (n steps of H) [the interpreter and kernel tests: ε = 0];
+- no fallback (every row kept) [the budget test];
+- the fallback from the controlled samples, not the reference [the budget test];
+- a Hermite weight off (h10 = u³ − 2u² − u, or h01 with +2u³) [the cubic test];
+- the interpolation step k off by one, or u from the next step [the cubic test];
+- the slope at the last step point left out (f_n := f_{n-1}) [the kernel tests];
+- steps() = ceil(S / 5) (odd n) or None only for S = 1 [the steps test].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+from test_differential import load_monitor, rulesets, same_bits
+
+import rulec
+from rulec import expr as ex
+from rulec.codegen.printer import needed
+from rulec.model import evaluate as ev
+from rulec.model.ir import AgentType, Model
+from rulec.monitoring import position_states
+from rulec.pipeline import front_end_text, load
+from rulec.runtime import controlled, jit
+
+ROOT = Path(__file__).resolve().parent.parent
+RULESETS = sorted((ROOT / "rulesets").glob("*.rules"))
+SPEED = {"adsb": 300.0, "colregs": 15.0, "planet": 30.0}  # the largest speed drawn (m/s)
+EXAMPLES = int(os.environ.get("RULEC_CONTROLLED_EXAMPLES", "10"))  # ~2 s each
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Monitors go to a scratch cache; the numpy kernels (the compiled path: its own test)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("RULEC_CACHE", str(tmp_path_factory.mktemp("cache")))
+        mp.setenv("RULEC_KERNELS", "numpy")
+        jit.compiled.cache_clear()
+        yield
+    jit.compiled.cache_clear()
+
+
+def _situation(
+    model: Model, core: Any, rng: np.random.Generator, b: int
+) -> tuple[Any, Any, Any, list[dict[str, float]]]:
+    """b rows: modes, states (positions within 2 km, any heading, speeds up to SPEED), and
+    parameter rows of an agent type with every parameter scaled by a factor in [0.5, 2] (the
+    parameters defined from others recomputed); with each row's parameter values by name."""
+    names = model.state_names
+    Q = np.empty((b, len(names)))
+    for j, s in enumerate(names):
+        if s in ("psi", "theta"):
+            Q[:, j] = rng.uniform(-np.pi, np.pi, b)
+        elif s == "v":
+            Q[:, j] = rng.uniform(0.0, SPEED.get(model.name, 30.0), b)
+        else:
+            Q[:, j] = rng.uniform(-2e3, 2e3, b)
+    agents = list(model.agents)
+    rows, values = [], []
+    for _ in range(b):
+        agent = agents[int(rng.integers(len(agents)))]
+        scaled = {k: v * rng.uniform(0.5, 2.0) for k, v in model.agents[agent].overrides.items()}
+        base = dict(model.values(agent))
+        scaled |= {k: base[k] * rng.uniform(0.5, 2.0) for k in _free_params(model)}
+        p = core.param_row(agent, scaled)
+        rows.append(p)
+        values.append(dict(zip(core.PARAM_NAMES, p.tolist(), strict=True)))
+    return rng.integers(0, core.N_MODES, b), Q, np.array(rows), values
+
+
+def _free_params(model: Model) -> list[str]:
+    """The parameters given as literals (not defined from others)."""
+    return [
+        n for n, p in model.params.items() if not any(r.kind == "param" for r in ex.refs(p.expr))
+    ]
+
+
+def _interpreted(model: Model, mode: str, q: dict[str, float], values: dict[str, float]) -> Any:
+    """The reference interpreter's samples (S + 1, NS) of one row under parameter ``values``."""
+    agent = AgentType("row", {}, values, None)
+    row_model = dataclasses.replace(model, agents={**model.agents, "row": agent})
+    samples = ev.simulate(row_model, mode, q, "row", 20)
+    return np.array([[s[x] for x in model.state_names] for s in samples])
+
+
+def _check_rows(core: Any, mode: Any, Q: Any, P: Any, xy: tuple[int, int], want: Any) -> Any:
+    """controlled_by_mode on the rows against the reference positions ``want`` (B, S + 1, 2):
+    every row fell back (ε = 0, the reference kernel's bits) or is within its ε; → ε (B,)."""
+    pos, err, ends = controlled.controlled_by_mode(core, mode, Q, P, 20, xy)
+    _, ref_pos, ref_ends = core.simulate_xy(mode, Q, P, xy, 20, 0)
+    assert pos.shape == ref_pos.shape and err.shape == (len(mode),) and ends.shape == Q.shape
+    back = err == 0
+    assert same_bits(pos[back], ref_pos[back]) and same_bits(ends[back], ref_ends[back])
+    assert np.all(np.isfinite(err)) and np.all(err >= 0)
+    with np.errstate(all="ignore"):  # the rows that fell back may hold inf and NaN
+        miss = np.sqrt(((pos - want) ** 2).sum(axis=-1)).max(axis=-1)
+    bad = np.flatnonzero(~back & ~(miss <= err))
+    assert bad.size == 0, (bad[:5], miss[bad[:5]], err[bad[:5]])
+    return err
+
+
+@pytest.mark.parametrize("path", RULESETS, ids=lambda p: p.stem)
+def test_within_its_error_of_the_reference_interpreter(path: Path) -> None:
+    """60 random rows per shipped ruleset against the reference interpreter's RK4 of S = 20."""
+    model, core = load(path), rulec.load_monitor(path).core
+    xy = position_states(model)
+    assert xy is not None
+    mode, Q, P, values = _situation(model, core, np.random.default_rng(17), 60)
+    want = np.array(
+        [
+            _interpreted(
+                model, model.mode_names[m], dict(zip(model.state_names, q, strict=True)), v
+            )
+            for m, q, v in zip(mode.tolist(), Q.tolist(), values, strict=True)
+        ]
+    )
+    err = _check_rows(core, mode, Q, P, xy, want[..., list(xy)])
+    assert np.count_nonzero(err) > len(err) // 2  # most rows are controlled
+
+
+@pytest.mark.parametrize("path", RULESETS, ids=lambda p: p.stem)
+def test_within_its_error_of_the_reference_kernel(path: Path) -> None:
+    """4,000 random rows per shipped ruleset against ``core.simulate_xy`` (the reference RK4,
+    bit for bit the interpreter's: tests/test_differential.py)."""
+    model, core = load(path), rulec.load_monitor(path).core
+    xy = position_states(model)
+    assert xy is not None
+    mode, Q, P, _ = _situation(model, core, np.random.default_rng(23), 4000)
+    _, want, _ = core.simulate_xy(mode, Q, P, xy, 20, 0)
+    err = _check_rows(core, mode, Q, P, xy, want)
+    assert np.count_nonzero(err) > len(err) // 2
+
+
+JUMPS = {"floor", "round", "wrap", "atan2", "tan"}
+"""Calls whose value jumps (or has poles): a law with one breaks the premise of the estimate."""
+
+
+def _smooth(model: Model) -> bool:
+    """Whether every law (decoders, dynamics and the lets they read) is free of jumps and poles:
+    no JUMPS, no conditional, no division and no power (a kink, of abs min max clip, is kept)."""
+    laws = [e for m in model.modes.values() for e in m.decoder.values()]
+    laws += list(model.dynamics.values())
+    lets, events = needed(model, laws)
+    laws += [model.lets[n].expr for n in lets] + [model.events[n].expr for n in events]
+    return not any(
+        (isinstance(node, ex.Call) and node.fn in JUMPS)
+        or isinstance(node, ex.Cond)
+        or (isinstance(node, ex.Arith) and node.op in ("/", "^"))
+        for e in laws
+        for node in e.walk()
+    )
+
+
+@settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    suppress_health_check=[
+        HealthCheck.too_slow,
+        HealthCheck.data_too_large,
+        HealthCheck.filter_too_much,
+    ],
+)
+@given(text=rulesets(), data=st.data())
+def test_random_rulesets_within_their_error(text: str, data: st.DataObject) -> None:
+    """Random rulesets (tests/test_differential.py: literals at the float edges) whose laws are
+    free of jumps and poles (the premise of the estimate: a law with ``round`` breaks it, e.g.
+    u = round(y) from y = -6.47 under der y = u: error 0.44, ε 0.083), 8 rows of states from
+    [-10, 10] and every float, against the reference interpreter."""
+    fe = front_end_text(text, "diff.rules")
+    assume(fe.ok and fe.model is not None)  # refused rulesets: tests/test_differential.py
+    assert fe.model is not None
+    assume(_smooth(fe.model))  # outside the premise (the docstring)
+    model, core = fe.model, load_monitor(text).core
+    xy = position_states(model)
+    assert xy == (0, 1)
+    value = st.one_of(st.floats(-10, 10), st.floats(), st.floats(-10, 10))
+    agents = [data.draw(st.sampled_from(list(model.agents))) for _ in range(8)]
+    states = [{q: data.draw(value) for q in model.state_names} for _ in agents]
+    modes = [data.draw(st.integers(0, core.N_MODES - 1)) for _ in agents]
+    Q = np.array([[q[x] for x in model.state_names] for q in states])
+    P = core.param_rows(agents)
+    want = [
+        ev.simulate(model, model.mode_names[m], q, a, 20)
+        for m, q, a in zip(modes, states, agents, strict=True)
+    ]
+    ref = np.array([[[s["x"], s["y"]] for s in w] for w in want])
+    _check_rows(core, np.array(modes), Q, P, xy, ref)
+
+
+STIFF = """ruleset stiff
+param k = 40
+period 1.0
+accuracy 1.0
+state x, y
+input u
+pose x, y heading 0
+dynamics { der x = u  der y = -k * y }
+mode M initial { u = -k * x }
+agent slow { k = 0.5 }
+"""
+
+
+def test_rows_past_the_budget_are_the_reference_rows() -> None:
+    """der = -k q with k = 40: RK4 with H = T / 4 (k H = 10) is unstable, ε is far past
+    BUDGET · accuracy, and those rows are the reference kernel's bit for bit with ε = 0; the rows
+    of k = 0.5 in the same batch are controlled (ε > 0) and within ε of the reference."""
+    core = load_monitor(STIFF).core
+    rng = np.random.default_rng(5)
+    P = core.param_rows(["default", "slow"] * 50)
+    Q = rng.uniform(-10.0, 10.0, (100, 2))
+    mode = np.zeros(100, dtype=np.int64)
+    pos, err, ends = controlled.controlled_by_mode(core, mode, Q, P, 20, (0, 1))
+    _, ref_pos, ref_ends = core.simulate_xy(mode, Q, P, (0, 1), 20, 0)
+    stiff = np.arange(100) % 2 == 0
+    assert np.all(err[stiff] == 0) and np.all(err[~stiff] > 0)
+    assert same_bits(pos[stiff], ref_pos[stiff]) and same_bits(ends[stiff], ref_ends[stiff])
+    miss = np.sqrt(((pos - ref_pos) ** 2).sum(axis=-1)).max(axis=-1)
+    assert np.all(miss[~stiff] <= err[~stiff])
+    assert np.all(err[~stiff] <= controlled.BUDGET * 1.0)
+
+
+def test_steps() -> None:
+    """n: the smallest even number ≥ S / 5; None where n ≥ S (S = 1, 2), for S = 1 .. 200."""
+    assert controlled.steps(20) == 4 and controlled.steps(10) == 2 and controlled.steps(21) == 6
+    assert controlled.steps(1) is None and controlled.steps(2) is None
+    assert controlled.steps(3) == 2 and controlled.steps(100) == 20
+    for s in range(1, 201):
+        n = min(m for m in range(2, 2 * s + 2, 2) if 5 * m >= s)
+        assert controlled.steps(s) == (None if n >= s else n), s
+    with pytest.raises(ValueError, match="substeps must be at least 1, not 0"):
+        controlled.steps(0)
+
+
+@pytest.mark.parametrize(("substeps", "m"), [(20, 4), (20, 2), (21, 6), (7, 2), (5, 5)])
+def test_the_interpolant_of_a_cubic_is_the_cubic(substeps: int, m: int) -> None:
+    """Step points and slopes of cubics c(t) → hermite(...) at t_i = i T / S is c(t_i) (the
+    interpolant reproduces cubics), at step points bit for bit."""
+    rng = np.random.default_rng(substeps * 10 + m)
+    coef = rng.normal(size=(3, 2, 4))  # 3 rows, x and y, a + b t + c t² + d t³
+    T = np.array([1.0, 2.0, 0.5])
+    tk = T[:, None] * np.arange(m + 1) / m
+
+    def c(t: Any) -> Any:
+        return sum(coef[:, None, :, j] * t[..., None] ** j for j in range(4))
+
+    def dc(t: Any) -> Any:
+        return sum(j * coef[:, None, :, j] * t[..., None] ** (j - 1) for j in range(1, 4))
+
+    wt = controlled.weights(substeps, m)
+    got = controlled.hermite(c(tk), dc(tk), T / m, wt)
+    ti = T[:, None] * np.arange(substeps + 1) / substeps
+    assert np.allclose(got, c(ti), rtol=0, atol=1e-12)
+    points = np.flatnonzero(wt.exact)
+    assert same_bits(got[:, points], c(tk)[:, wt.step[points]])
+    assert np.array_equal(wt.exact, np.arange(substeps + 1) * m % substeps == 0)
