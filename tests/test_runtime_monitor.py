@@ -562,6 +562,35 @@ def test_observations_given_in_order_or_shuffled_are_the_same() -> None:
     assert np.array_equal(mixed.seen_pose, seen_pose[shuffled][by])
 
 
+def test_observations_in_order_share_no_memory_with_the_callers_arrays() -> None:
+    """Rows and entries given in order are kept as the checks made them where those are new
+    arrays, and copied otherwise: no column shares memory with an array the caller holds (the
+    caller may change its arrays afterwards). Mutant killed: ``observer_pose`` or
+    ``seen_outside`` (taken as given by the checks) among the columns kept."""
+    rng = np.random.default_rng(8)
+    b, e = 5, 9
+    ids = tuple(f"a{i}" for i in range(b + 1))
+    given: dict[str, Any] = {
+        "observer": np.zeros(b, dtype=np.int64),
+        "target": np.arange(1, b + 1),
+        "pose": rng.normal(size=(b, 3)),
+        "state": rng.normal(size=(b, 4)),
+        "sigma": rng.uniform(0, 1, b),
+        "observer_pose": rng.normal(size=(b, 3)),
+        "seen_pair": np.sort(rng.integers(0, b, e)),
+        "seen_pose": rng.normal(size=(e, 2)),
+        "seen_sigma": rng.uniform(0, 1, e),
+        "path": rng.normal(size=(b, 3, 2)),
+        "wholly": np.zeros(b, dtype=bool),
+        "observer_sigma": rng.uniform(0, 1, b),
+        "seen_outside": rng.random(e) < 0.5,
+    }
+    made = Observations(0, 0.0, ids, **given)
+    for name, value in given.items():
+        assert not np.shares_memory(getattr(made, name), value), name
+        assert np.array_equal(getattr(made, name), value), name
+
+
 @pytest.mark.parametrize("enabled", [True, False])
 def test_the_rounds_leave_the_garbage_collector_as_they_found_it(enabled: bool) -> None:
     """The collector is paused while the rounds are made, and left on or off as it was (also when

@@ -60,13 +60,15 @@ def neighbour_slots(
     mask (N, K)) as the reference gives them."""
     p = np.asarray(positions, dtype=np.float64)
     px, py = np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1])
-    key, order, sorted_keys, width = grid
-    # the cells cy − 1 … cy + 1 of a row of the grid are consecutive keys: one span each
-    rows = [key + dx * width for dx in (-1, 0, 1)]
-    spans = np.stack(
+    _, order, sorted_keys, width = grid
+    # the cells cy − 1 … cy + 1 of a row of the grid are consecutive keys: one span each,
+    # searched for the agents in the order of their keys (ascending queries: a fast search)
+    rows = [sorted_keys + dx * width for dx in (-1, 0, 1)]
+    spans = np.empty((p.shape[0], 3, 2), dtype=np.int64)
+    spans[order] = np.stack(
         [np.stack([np.searchsorted(sorted_keys, k - 1), np.searchsorted(sorted_keys, k + 2)], 1)
          for k in rows], 1
-    ).astype(np.int64)  # fmt: skip
+    )  # fmt: skip
     r2 = float(radius) * float(radius)
     none = np.zeros((0, 0), dtype=np.int64)
     counts = _scan(px, py, spans, order, r2, none, False)

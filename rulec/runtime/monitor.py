@@ -1535,15 +1535,25 @@ def _indices(a: ArrayLike, n: int, what: str) -> Int:
     return out
 
 
+_OWNED = frozenset(
+    {"observer", "target", "pose", "state", "sigma", "observer_sigma", "path", "seen_pair"}
+    | {"seen_pose", "seen_sigma"}
+)
+"""The columns of Observations that its checks return as new arrays (no caller holds them)."""
+
+
 def _sort_pairs(
     obs: Int, tgt: Int, ids: tuple[str, ...], columns: dict[str, Any], seen: dict[str, Any]
 ) -> dict[str, Any]:
     """Pair columns (B, …) and the seen entries (E, …) → sorted by target then observer (pairs)
     and by pair (entries, stably); ValueError for a pair given twice. Columns given in that
-    order already (as the simulator gives them) are copied rather than gathered."""
+    order already (as the simulator gives them) are kept if made here (:data:`_OWNED`), else
+    copied, rather than gathered."""
     key = tgt * max(len(ids), 1) + obs
     if np.all(key[1:] > key[:-1]) and np.all(seen["seen_pair"][1:] >= seen["seen_pair"][:-1]):
-        out = {k: (v if v is None else np.array(v)) for k, v in (columns | seen).items()}
+        out = {
+            k: (v if v is None or k in _OWNED else np.array(v)) for k, v in (columns | seen).items()
+        }
         for v in out.values():
             if isinstance(v, np.ndarray):
                 v.setflags(write=False)

@@ -44,6 +44,13 @@ class Behaviours:
     start: Array  # seconds
     periods: NDArray[np.int64]  # delay
     heading: Array  # bias, radians
+    _masks: dict[str, NDArray[np.bool_]] = field(default_factory=dict, repr=False, compare=False)
+
+    def of_kind(self, kind: str) -> NDArray[np.bool_]:
+        """The agents (N,) whose behaviour is ``kind`` (computed once per kind)."""
+        if kind not in self._masks:
+            self._masks[kind] = self.kind == kind
+        return self._masks[kind]
 
     @classmethod
     def of(cls, scenario: Scenario, modes: tuple[str, ...]) -> Behaviours:
@@ -167,13 +174,13 @@ class World:
         b, t = self.behaviours, k * self.period
         mode = rules_mode.copy()
         active = t >= b.start - 1e-9
-        stuck = (b.kind == "stuck") & active
+        stuck = b.of_kind("stuck") & active
         mode[stuck] = b.mode[stuck]
-        first = (b.kind == "force") & active & (t - b.start < self.period - 1e-9)
+        first = b.of_kind("force") & active & (t - b.start < self.period - 1e-9)
         mode[first] = b.mode[first]
-        swap = (b.kind == "swap") & (rules_mode == b.mode)
+        swap = b.of_kind("swap") & (rules_mode == b.mode)
         mode[swap] = b.instead[swap]
-        for i in np.nonzero(b.kind == "delay")[0]:
+        for i in np.nonzero(b.of_kind("delay"))[0]:
             late = k - int(b.periods[i])
             if late < 0:
                 mode[i] = self.mode[i]
