@@ -61,6 +61,7 @@ INTEGRATION = "controlled"  # the predictions' scheme: controlled | reference
 POSE_COLUMNS = 4  # x, y, heading, altitude
 REL_COLUMNS = 4  # in_regions reads ahead, left, course, up
 SECTORS = True  # the regions read the bearings of points
+REGION_SHAPES = ("sector", "sector", "sector")
 
 N_PARAMS, N_STATES, N_INPUTS = 7, 5, 3
 N_REGIONS, N_EVENTS, N_MODES = 3, 4, 4
@@ -308,6 +309,29 @@ def region_boundaries(P: Array) -> list[tuple[Array, Array]]:
         out.append(_geo.sector_boundary(0.0, P[..., 0], 180.0, 360.0))
         # RING rulesets/adsb.rules:57
         out.append(_geo.sector_boundary(P[..., 0], P[..., 1], 0.0, 360.0))
+    return out
+
+
+def region_bounds(P: Array) -> Array:
+    """Parameters (..., N_PARAMS) -> each region's bounds (..., N_REGIONS, 4), by REGION_SHAPES:
+    a sector's (r0, r1, b0, b1), a disc's (radius, 0, 0, 0), a box's (a0, a1, l0, l1)."""
+    with np.errstate(all="ignore"):
+        out = np.zeros((*np.shape(P)[:-1], 3, 4))
+        # LEFT rulesets/adsb.rules:55: sector(range 0 .. d_sep, bearing 0 .. 180)
+        out[..., 0, 0] = 0.0
+        out[..., 0, 1] = P[..., 0]
+        out[..., 0, 2] = 0.0
+        out[..., 0, 3] = 180.0
+        # RIGHT rulesets/adsb.rules:56: sector(range 0 .. d_sep, bearing 180 .. 360)
+        out[..., 1, 0] = 0.0
+        out[..., 1, 1] = P[..., 0]
+        out[..., 1, 2] = 180.0
+        out[..., 1, 3] = 360.0
+        # RING rulesets/adsb.rules:57: sector(range d_sep .. d_clear, bearing 0 .. 360)
+        out[..., 2, 0] = P[..., 0]
+        out[..., 2, 1] = P[..., 1]
+        out[..., 2, 2] = 0.0
+        out[..., 2, 3] = 360.0
     return out
 
 

@@ -59,6 +59,7 @@ INTEGRATION = "controlled"  # the predictions' scheme: controlled | reference
 POSE_COLUMNS = 3  # x, y, heading
 REL_COLUMNS = 3  # in_regions reads ahead, left, course
 SECTORS = True  # the regions read the bearings of points
+REGION_SHAPES = ("sector", "sector", "sector", "sector", "sector", "disc", "sector")
 
 N_PARAMS, N_STATES, N_INPUTS = 8, 4, 2
 N_REGIONS, N_EVENTS, N_MODES = 7, 4, 4
@@ -413,6 +414,46 @@ def region_boundaries(P: Array) -> list[tuple[Array, Array]]:
         out.append(_geo.disc_boundary(P[..., 0]))
         # RING rulesets/colregs.rules:96
         out.append(_geo.sector_boundary(P[..., 0], P[..., 1], 0.0, 360.0))
+    return out
+
+
+def region_bounds(P: Array) -> Array:
+    """Parameters (..., N_PARAMS) -> each region's bounds (..., N_REGIONS, 4), by REGION_SHAPES:
+    a sector's (r0, r1, b0, b1), a disc's (radius, 0, 0, 0), a box's (a0, a1, l0, l1)."""
+    with np.errstate(all="ignore"):
+        out = np.zeros((*np.shape(P)[:-1], 7, 4))
+        # HEAD_ON rulesets/colregs.rules:90: sector(range 0 NM .. d_risk, bearing 348.75 .. 11.25)
+        out[..., 0, 0] = 0.0
+        out[..., 0, 1] = P[..., 0]
+        out[..., 0, 2] = 348.75
+        out[..., 0, 3] = 11.25
+        # CROSS_STBD rulesets/colregs.rules:91: sector(range 0 NM .. d_risk, bearing 247.5 .. 348...
+        out[..., 1, 0] = 0.0
+        out[..., 1, 1] = P[..., 0]
+        out[..., 1, 2] = 247.5
+        out[..., 1, 3] = 348.75
+        # OVERTAKING rulesets/colregs.rules:92: sector(range 0 NM .. d_risk, bearing 292.5 .. 67.5)
+        out[..., 2, 0] = 0.0
+        out[..., 2, 1] = P[..., 0]
+        out[..., 2, 2] = 292.5
+        out[..., 2, 3] = 67.5
+        # CROSS_PORT rulesets/colregs.rules:93: sector(range 0 NM .. d_risk, bearing 11.25 .. 112.5)
+        out[..., 3, 0] = 0.0
+        out[..., 3, 1] = P[..., 0]
+        out[..., 3, 2] = 11.25
+        out[..., 3, 3] = 112.5
+        # OVERTAKEN rulesets/colregs.rules:94: sector(range 0 NM .. d_risk, bearing 112.5 .. 247.5)
+        out[..., 4, 0] = 0.0
+        out[..., 4, 1] = P[..., 0]
+        out[..., 4, 2] = 112.5
+        out[..., 4, 3] = 247.5
+        # NEAR rulesets/colregs.rules:95: disc(radius d_risk)
+        out[..., 5, 0] = P[..., 0]
+        # RING rulesets/colregs.rules:96: sector(range d_risk .. d_clear, bearing 0 .. 360)
+        out[..., 6, 0] = P[..., 0]
+        out[..., 6, 1] = P[..., 1]
+        out[..., 6, 2] = 0.0
+        out[..., 6, 3] = 360.0
     return out
 
 

@@ -58,6 +58,7 @@ INTEGRATION = "controlled"  # the predictions' scheme: controlled | reference
 POSE_COLUMNS = 3  # x, y, heading
 REL_COLUMNS = 2  # in_regions reads ahead, left
 SECTORS = True  # the regions read the bearings of points
+REGION_SHAPES = ("sector", "sector", "sector", "sector", "sector", "sector", "sector", "sector")
 
 N_PARAMS, N_STATES, N_INPUTS = 8, 2, 1
 N_REGIONS, N_EVENTS, N_MODES = 8, 3, 3
@@ -448,6 +449,54 @@ def region_boundaries(P: Array) -> list[tuple[Array, Array]]:
         out.append(_geo.sector_boundary(P[..., 1], P[..., 2], 180.0, 270.0))
         # S2FR rulesets/example1.rules:26
         out.append(_geo.sector_boundary(P[..., 1], P[..., 2], 270.0, 360.0))
+    return out
+
+
+def region_bounds(P: Array) -> Array:
+    """Parameters (..., N_PARAMS) -> each region's bounds (..., N_REGIONS, 4), by REGION_SHAPES:
+    a sector's (r0, r1, b0, b1), a disc's (radius, 0, 0, 0), a box's (a0, a1, l0, l1)."""
+    with np.errstate(all="ignore"):
+        out = np.zeros((*np.shape(P)[:-1], 8, 4))
+        # S1FL rulesets/example1.rules:19: sector(range 0 .. d1, bearing 0 .. 90)
+        out[..., 0, 0] = 0.0
+        out[..., 0, 1] = P[..., 1]
+        out[..., 0, 2] = 0.0
+        out[..., 0, 3] = 90.0
+        # S1BL rulesets/example1.rules:20: sector(range 0 .. d1, bearing 90 .. 180)
+        out[..., 1, 0] = 0.0
+        out[..., 1, 1] = P[..., 1]
+        out[..., 1, 2] = 90.0
+        out[..., 1, 3] = 180.0
+        # S1BR rulesets/example1.rules:21: sector(range 0 .. d1, bearing 180 .. 270)
+        out[..., 2, 0] = 0.0
+        out[..., 2, 1] = P[..., 1]
+        out[..., 2, 2] = 180.0
+        out[..., 2, 3] = 270.0
+        # S1FR rulesets/example1.rules:22: sector(range 0 .. d1, bearing 270 .. 360)
+        out[..., 3, 0] = 0.0
+        out[..., 3, 1] = P[..., 1]
+        out[..., 3, 2] = 270.0
+        out[..., 3, 3] = 360.0
+        # S2FL rulesets/example1.rules:23: sector(range d1 .. d2, bearing 0 .. 90)
+        out[..., 4, 0] = P[..., 1]
+        out[..., 4, 1] = P[..., 2]
+        out[..., 4, 2] = 0.0
+        out[..., 4, 3] = 90.0
+        # S2BL rulesets/example1.rules:24: sector(range d1 .. d2, bearing 90 .. 180)
+        out[..., 5, 0] = P[..., 1]
+        out[..., 5, 1] = P[..., 2]
+        out[..., 5, 2] = 90.0
+        out[..., 5, 3] = 180.0
+        # S2BR rulesets/example1.rules:25: sector(range d1 .. d2, bearing 180 .. 270)
+        out[..., 6, 0] = P[..., 1]
+        out[..., 6, 1] = P[..., 2]
+        out[..., 6, 2] = 180.0
+        out[..., 6, 3] = 270.0
+        # S2FR rulesets/example1.rules:26: sector(range d1 .. d2, bearing 270 .. 360)
+        out[..., 7, 0] = P[..., 1]
+        out[..., 7, 1] = P[..., 2]
+        out[..., 7, 2] = 270.0
+        out[..., 7, 3] = 360.0
     return out
 
 

@@ -74,6 +74,7 @@ INTEGRATION = "controlled"  # the predictions' scheme: controlled | reference
 POSE_COLUMNS = 3  # x, y, heading
 REL_COLUMNS = 2  # in_regions reads ahead, left
 SECTORS = True  # the regions read the bearings of points
+REGION_SHAPES = ("sector", "sector", "sector", "sector", "sector", "sector")
 
 N_PARAMS, N_STATES, N_INPUTS = 12, 4, 2
 N_REGIONS, N_EVENTS, N_MODES = 6, 3, 3
@@ -453,6 +454,44 @@ def region_boundaries(P: Array) -> list[tuple[Array, Array]]:
         out.append(_geo.sector_boundary(P[..., 8], P[..., 9], 270.0, 90.0))
         # RING_B rulesets/planet.rules:112
         out.append(_geo.sector_boundary(P[..., 8], P[..., 9], 90.0, 270.0))
+    return out
+
+
+def region_bounds(P: Array) -> Array:
+    """Parameters (..., N_PARAMS) -> each region's bounds (..., N_REGIONS, 4), by REGION_SHAPES:
+    a sector's (r0, r1, b0, b1), a disc's (radius, 0, 0, 0), a box's (a0, a1, l0, l1)."""
+    with np.errstate(all="ignore"):
+        out = np.zeros((*np.shape(P)[:-1], 6, 4))
+        # FRONT rulesets/planet.rules:107: sector(range 0 .. d_alert, bearing 330 .. 30)
+        out[..., 0, 0] = 0.0
+        out[..., 0, 1] = P[..., 8]
+        out[..., 0, 2] = 330.0
+        out[..., 0, 3] = 30.0
+        # LFLANK rulesets/planet.rules:108: sector(range 0 .. d_alert, bearing 30 .. 110)
+        out[..., 1, 0] = 0.0
+        out[..., 1, 1] = P[..., 8]
+        out[..., 1, 2] = 30.0
+        out[..., 1, 3] = 110.0
+        # TAIL rulesets/planet.rules:109: sector(range 0 .. d_alert, bearing 110 .. 250)
+        out[..., 2, 0] = 0.0
+        out[..., 2, 1] = P[..., 8]
+        out[..., 2, 2] = 110.0
+        out[..., 2, 3] = 250.0
+        # RFLANK rulesets/planet.rules:110: sector(range 0 .. d_alert, bearing 250 .. 330)
+        out[..., 3, 0] = 0.0
+        out[..., 3, 1] = P[..., 8]
+        out[..., 3, 2] = 250.0
+        out[..., 3, 3] = 330.0
+        # RING_F rulesets/planet.rules:111: sector(range d_alert .. d_detect, bearing 270 .. 90)
+        out[..., 4, 0] = P[..., 8]
+        out[..., 4, 1] = P[..., 9]
+        out[..., 4, 2] = 270.0
+        out[..., 4, 3] = 90.0
+        # RING_B rulesets/planet.rules:112: sector(range d_alert .. d_detect, bearing 90 .. 270)
+        out[..., 5, 0] = P[..., 8]
+        out[..., 5, 1] = P[..., 9]
+        out[..., 5, 2] = 90.0
+        out[..., 5, 3] = 270.0
     return out
 
 

@@ -152,6 +152,10 @@ def constants(g: Gen) -> str:
         f"REL_COLUMNS = {rel_columns(m)}  # in_regions reads {_geo.REL_NAMES[rel_columns(m)]}",
         f"SECTORS = {any(isinstance(r.shape, ir.Sector) for r in m.regions.values())}"
         "  # the regions read the bearings of points",
+        *tuple_lines(
+            "REGION_SHAPES",
+            [text(regions.shape_args(r.shape)[0]) for r in m.regions.values()],
+        ),
         "",
         f"N_PARAMS, N_STATES, N_INPUTS = {len(m.params)}, {len(m.states)}, {len(m.inputs)}",
         f"N_REGIONS, N_EVENTS, N_MODES = {len(m.regions)}, {len(m.event_order)}, {len(m.modes)}",
@@ -665,6 +669,7 @@ def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
         "region_distances": guarded(regions.region_distances(g)),
         "region_max_distances": guarded(regions.region_max_distances(g)),
         "region_boundaries": region_boundaries(g),
+        "region_bounds": guarded(regions.region_bounds(g)),
         "conditions": conditions(g),
         "conditions_known": conditions_known(g),
         "encode": encode(g),

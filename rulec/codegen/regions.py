@@ -1,4 +1,5 @@
-"""Regions: Model → the lines of ``in_shapes``, ``region_distances`` and ``region_max_distances``.
+"""Regions: Model → the lines of ``in_shapes``, ``region_distances``, ``region_max_distances`` and
+``region_bounds``.
 
 Each body first computes, once per point, what several regions read: the squared distance and
 the bearing for membership; the distance, the bearing and the distance to each distinct straight
@@ -138,3 +139,15 @@ def region_max_distances(g: Gen) -> list[str]:
 
     away = f"{I2}away = _geo.bearing(-np.asarray(o, dtype=float))"
     return _columns(g, "float", _head(g, "h = _geo.norm(o)", away), column, corners)
+
+
+def region_bounds(g: Gen) -> list[str]:
+    """``region_bounds``: each region's bound expressions (as the functions above print them) in
+    its row of the table, a disc's radius then zeros (:mod:`rulec.runtime.shapes` reads it)."""
+    regions = list(g.model.regions.values())
+    lines = [f"{I2}out = np.zeros((*np.shape(P)[:-1], {len(regions)}, 4))"]
+    for r in regions:
+        lines.append(comment_line(I2, f"{r.name} {g.src.marker(r.span)}: {shape_text(r.shape)}"))
+        for k, b in enumerate(shape_args(r.shape)[1]):
+            lines += statement(f"out[..., {r.index}, {k}] = ", print_expr(b, g.scope), I2)
+    return lines

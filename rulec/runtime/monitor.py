@@ -642,13 +642,13 @@ class Monitor:
             if np.any(outside):
                 inside = ~outside
                 x, exact = sensing.lower(
-                    self.core, pose, Pt, V, pair[inside], xy[inside], seen_m[inside]
+                    self.core, pose, Pt, V, pair[inside], xy[inside], seen_m[inside], (P, tgt)
                 )
                 exact &= ~sensing.possibly_in(
                     self.core, pose, Pt, V.shape, pair[outside], xy[outside], seen_m[outside]
                 )
             else:
-                x, exact = sensing.lower(self.core, pose, Pt, V, pair, xy, seen_m)
+                x, exact = sensing.lower(self.core, pose, Pt, V, pair, xy, seen_m, (P, tgt))
         return Knowledge(obs, codes, P, x, exact, V, x, exact)
 
     def _check_pose(self, pose: Float, what: str) -> None:
@@ -663,16 +663,14 @@ class Monitor:
         """V (B, NR): with the margin of the target's and the observer's position errors; all
         regions for a pair seen wholly."""
         tgt, own, pose = _int(obs.target), _int(obs.observer), _float(obs.pose)
-        own_pose, Pt = _float(obs.observer_pose), P[tgt]
+        own_pose = _float(obs.observer_pose)
         own_sigma = np.asarray(obs.observer_sigma, dtype=float)
         if np.any(own_sigma > 0):
             m = m + sensing.margin(own_sigma)
         wholly = np.asarray(obs.wholly, dtype=bool) | station
         V = np.ones((tgt.size, len(self.core.REGIONS)), dtype=bool)
         some = np.flatnonzero(~wholly)
-        for lo in range(0, some.size, sensing.BLOCK):  # in blocks that stay in cache
-            s = some[lo : lo + sensing.BLOCK]
-            V[s] = self.core.visibility(pose[s], Pt[s], own_pose[s], P[own[s]], m[s])
+        V[some] = sensing.visibility(self.core, pose, own_pose, P, tgt, own, m, some)
         return V
 
     def agree(

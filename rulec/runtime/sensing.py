@@ -17,9 +17,20 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rulec.runtime import geometry as _geo
+from rulec.runtime import jit
 from rulec.runtime.spatial import neighbour_slots
 
-__all__ = ["around", "lower", "margin", "pairs", "possibly_in", "reaches"]
+__all__ = [
+    "around",
+    "lower",
+    "lower_reference",
+    "margin",
+    "pairs",
+    "possibly_in",
+    "reaches",
+    "visibility",
+    "visibility_reference",
+]
 
 Bool = NDArray[np.bool_]
 Float = NDArray[np.float64]
@@ -91,14 +102,34 @@ def around(
 
 
 def lower(
-    core: Any, tpose: Float, Pt: Float, V: Bool, row: Int, xy: Float, m: Float
+    core: Any,
+    tpose: Float,
+    Pt: Float,
+    V: Bool,
+    row: Int,
+    xy: Float,
+    m: Float,
+    rows: tuple[Float, Int] | None = None,
 ) -> tuple[Bool, Bool]:
     """``core.lower`` with one measured agent per entry → (x, exact) (B, NR).
 
     Target poses (B, D) and rows (B, NP) as measured, visibility V (B, NR); the measured agents'
     pairs ``row`` (E,) sorted, positions or poses ``xy`` (E, c) (what region filters read) and
     margins ``m`` (E,) of the positions (their error plus the target's). x is OR-ed per pair;
-    a region is exact where V holds and no measured agent straddles its boundary."""
+    a region is exact where V holds and no measured agent straddles its boundary. On the compiled
+    path the kernel of :mod:`rulec.runtime.shapes` decides the entries it can, this code the
+    others: the same (x, exact). ``rows``: (P (N, NP), tgt (B,)) where Pt = P[tgt], so that
+    the regions' bounds are evaluated once per agent."""
+    codes = _shape_codes(core, row.size)
+    if codes is not None:
+        return _lower_compiled(core, codes, tpose, Pt, V, row, xy, m, rows)
+    return lower_reference(core, tpose, Pt, V, row, xy, m)
+
+
+def lower_reference(
+    core: Any, tpose: Float, Pt: Float, V: Bool, row: Int, xy: Float, m: Float
+) -> tuple[Bool, Bool]:
+    """:func:`lower` in numpy, by ``core.lower`` in blocks."""
     n = row.size
     x_e, exact_e = np.empty((n, V.shape[1]), dtype=bool), np.empty((n, V.shape[1]), dtype=bool)
     for lo in range(0, n, BLOCK):  # blocks whose temporaries stay in cache
@@ -113,6 +144,84 @@ def lower(
         x[row[first]] = np.logical_or.reduceat(x_e, first, axis=0)
         near[row[first]] = np.logical_or.reduceat(~exact_e, first, axis=0)
     return x, V & ~near
+
+
+def _shape_codes(core: Any, rows: int) -> Int | None:
+    """The shape codes of the core's regions where a batch of ``rows`` takes the compiled
+    kernels of :mod:`rulec.runtime.shapes`, else None."""
+    if rows == 0 or not len(core.REGIONS) or not jit.use(rows):
+        return None
+    from rulec.runtime import shapes
+
+    return shapes.kinds(core)
+
+
+def _lower_compiled(
+    core: Any,
+    codes: Int,
+    tpose: Float,
+    Pt: Float,
+    V: Bool,
+    row: Int,
+    xy: Float,
+    m: Float,
+    rows: tuple[Float, Int] | None,
+) -> tuple[Bool, Bool]:
+    """:func:`lower` by the kernel, the undecided entries by ``core.lower``."""
+    from rulec.runtime import shapes
+
+    x, near = np.zeros(V.shape, dtype=bool), np.zeros(V.shape, dtype=bool)
+    P, who = rows if rows is not None else (Pt, np.arange(Pt.shape[0]))
+    bounds = core.region_bounds(P)
+    u = np.flatnonzero(shapes.lower_entries(tpose, xy, row, who, codes, bounds, m, x, near))
+    if u.size:
+        ones = np.ones((u.size, V.shape[1]), dtype=bool)
+        x_u, exact_u = core.lower(tpose[row[u]], Pt[row[u]], ones, xy[u, None, :],
+                                  ones[:, :1], m[u, None])  # fmt: skip
+        np.logical_or.at(x, row[u], x_u)
+        np.logical_or.at(near, row[u], ~exact_u)
+    return x, V & ~near
+
+
+def visibility(
+    core: Any,
+    tpose: Float,
+    opose: Float,
+    P: Float,
+    tgt: Int,
+    own: Int,
+    m: Float,
+    which: Int,
+) -> Bool:
+    """V (K, NR) of the pairs ``which`` (K,) of: target poses (B, D) as measured, observer poses
+    (B, D), the agents' rows P (N, NP), each pair's target and observer (B,), the margins (B,):
+    ``core.visibility`` in blocks that stay in cache. On the compiled path, for all-round
+    sensors, the kernel of :mod:`rulec.runtime.shapes` decides the pairs it can,
+    ``core.visibility`` the others: the same V."""
+    codes = _shape_codes(core, which.size) if core.VISIBILITY == "sensor" else None
+    if codes is not None:
+        from rulec.runtime import shapes
+
+        R, fov = (np.broadcast_to(a, P.shape[:1]) for a in core.footprint(P))
+        if not np.any(fov[own[which]] < 2 * np.pi):
+            bounds = core.region_bounds(P)
+            V, undecided = shapes.visible_pairs(tpose, opose, which, tgt, codes, bounds, R[own], m)
+            u = np.flatnonzero(undecided)
+            if u.size:
+                V[u] = visibility_reference(core, tpose, opose, P, tgt, own, m, which[u])
+            return V
+    return visibility_reference(core, tpose, opose, P, tgt, own, m, which)
+
+
+def visibility_reference(
+    core: Any, tpose: Float, opose: Float, P: Float, tgt: Int, own: Int, m: Float, which: Int
+) -> Bool:
+    """:func:`visibility` in numpy, by ``core.visibility`` in blocks."""
+    V = np.empty((which.size, len(core.REGIONS)), dtype=bool)
+    for lo in range(0, which.size, BLOCK):  # in blocks that stay in cache
+        s = which[lo : lo + BLOCK]
+        V[lo : lo + s.size] = core.visibility(tpose[s], P[tgt[s]], opose[s], P[own[s]], m[s])
+    return V
 
 
 def possibly_in(
