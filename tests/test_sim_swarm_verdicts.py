@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import types
 from pathlib import Path
 from typing import Any
 
@@ -65,12 +66,17 @@ def digest(v: PeriodVerdicts) -> str:
     return h.hexdigest()[:16]
 
 
-def run(n: int, seed: int, periods: int = 3) -> tuple[list[str], list[PeriodVerdicts]]:
-    """A swarm of n → the digests and the verdicts of its first periods."""
+def run(
+    n: int, seed: int, periods: int = 3, core: Any = None
+) -> tuple[list[str], list[PeriodVerdicts]]:
+    """A swarm of n → the digests and the verdicts of its first periods; ``core``: the monitors'
+    generated core, if not the package's (the world's stays the package's)."""
     model, monitor = load(PLANET), load_monitor(PLANET)
     sc = swarm(PLANET, model, n, seed)
     world = World(sc, model, monitor)
     mons = monitors_for(world, monitor, False, False, window=1, distance="hausdorff")
+    if core is not None:
+        mons.monitor.core = core(monitor.core)
     rng = np.random.default_rng(sc.seed)
     out: list[PeriodVerdicts] = []
     for k in range(periods):
@@ -125,9 +131,28 @@ def test_blocks_of_the_box_search_and_of_the_measured_paths_change_no_number(
     monkeypatch.setattr(verify, "BOX_BLOCK", 3)
     monkeypatch.setattr(monitors, "GATHER", 7)
     _, blocked = run(150, 0)
-    for a, b in zip(whole, blocked, strict=True):
-        for f in dataclasses.fields(a):
-            x, y = getattr(a, f.name), getattr(b, f.name)
+    assert_identical(whole, blocked)
+
+
+def test_a_core_without_simulate_xy_gives_the_same_numbers() -> None:
+    """A package generated before the row kernel wrote the positions with the samples (a core
+    without ``simulate_xy``): the box search integrates every state, then takes the positions,
+    and every array of every period's verdicts is the one the positions written by the kernel
+    give, bit for bit. Mutant killed: the box search calling ``simulate_xy`` whatever the core."""
+    _, written = run(150, 0)
+
+    def older(core: Any) -> Any:
+        return types.SimpleNamespace(**{k: v for k, v in vars(core).items() if k != "simulate_xy"})
+
+    _, taken = run(150, 0, core=older)
+    assert_identical(written, taken)
+
+
+def assert_identical(a: list[PeriodVerdicts], b: list[PeriodVerdicts]) -> None:
+    """Every field of every period's verdicts equal, the arrays bit for bit."""
+    for u, v in zip(a, b, strict=True):
+        for f in dataclasses.fields(u):
+            x, y = getattr(u, f.name), getattr(v, f.name)
             if isinstance(x, np.ndarray):
                 assert x.dtype == y.dtype and x.shape == y.shape, f.name
                 assert x.tobytes() == y.tobytes(), f.name

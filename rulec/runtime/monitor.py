@@ -51,7 +51,7 @@ from rulec.runtime import jit, sensing
 from rulec.runtime import verify as ver
 from rulec.runtime import window as win
 from rulec.runtime.links import CachedLinks, Links, MatrixLinks, RangeLinks, linked, pair_links
-from rulec.runtime.motion import integrate_by_mode, positions_by_mode
+from rulec.runtime.motion import integrate_by_mode, motion_by_mode, positions_by_mode
 from rulec.runtime.protocol import (
     ConsensusRounds,
     InProcessTransport,
@@ -1022,6 +1022,8 @@ class Monitor:
             Pc, steps, xy = Pt[r], self._steps(obs), self.position_states
 
             def from_states(idx: Int, Q: Float) -> Float:
+                if hasattr(self.core, "simulate_xy"):  # the positions alone, not every state
+                    return motion_by_mode(self.core, m[idx], Q, Pc[idx], steps, xy, 0)[1]
                 samples = integrate_by_mode(self.core, m[idx], Q, Pc[idx], steps)
                 return positions_by_mode(self.core, m[idx], samples, Pc[idx], xy)
 

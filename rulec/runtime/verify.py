@@ -264,9 +264,10 @@ class BoxVerdict:
     paths: int  # how many paths were integrated
 
 
-BOX_BLOCK = 256
+BOX_BLOCK = 1024
 """Candidates per block of :func:`verify_box`: each candidate's search is its own, and a block's
-grids of paths (a few MB at most) stay in cache instead of taking fresh memory."""
+arrays (its grids of paths 3 MB, its batches of paths a few more) are reused by the next block
+instead of taking fresh memory (256 candidates a block cost 8 % more in blocks' overheads)."""
 
 
 def verify_box(
