@@ -65,6 +65,17 @@ def pairs(
     its footprint, or, with a `table`, the observer inside one of the target's regions. Sorted by
     target, then observer."""
     slots, mask = neighbour_slots(pose[:, :2], reach)
+    R = _all_round(core, P)
+    if R is not None:
+        from rulec.runtime import measured
+
+        obs, tgt, u_obs, u_tgt = measured.pairs(pose, slots, mask, R, observers)
+        if u_obs.size:  # decided by the reference, then in order again
+            ok = _measurable(core, pose, P, u_obs, u_tgt, u_tgt)
+            obs, tgt = np.concatenate([obs, u_obs[ok]]), np.concatenate([tgt, u_tgt[ok]])
+            order = np.lexsort((obs, tgt))
+            obs, tgt = obs[order], tgt[order]
+        return obs, tgt
     obs = np.repeat(np.arange(pose.shape[0]), slots.shape[1])[mask.ravel()]
     tgt = slots.ravel()[mask.ravel()]
     if observers is not None:
@@ -73,7 +84,7 @@ def pairs(
     if core.VISIBILITY == "table":
         ok = core.in_regions(_geo.relative(pose[tgt], pose[obs]), P[tgt]).any(axis=-1)
     else:
-        ok = core.measurable(pose[obs], P[obs], pose[tgt], P[tgt], pose[tgt, None, :2])[:, 0]
+        ok = _measurable(core, pose, P, obs, tgt, tgt)
     order = np.lexsort((obs[ok], tgt[ok]))
     return obs[ok][order], tgt[ok][order]
 
@@ -91,14 +102,43 @@ def around(
     sensors pick up depends on where things are in ``pose`` (for a `table`, the target's pose
     places its regions)."""
     slots, mask = neighbour_slots(pose[:, :2], radius)
-    row, slot = np.nonzero(mask[tgt])
-    o, h = obs[row], tgt[row]
-    other = slots[h, slot]  # = slots[tgt][row, slot], without the (B, K) copy
-    seen = core.measurable(pose[o], P[o], pose[h], P[h], pose[other, None, :2])[:, 0]
-    seen = np.asarray(seen | (other == o), dtype=bool)
+    R = _all_round(core, P)
+    if R is not None:
+        from rulec.runtime import measured
+
+        row, slot, other, sees = measured.around(pose, slots, mask, R, obs, tgt)
+        seen = sees == measured.IN
+        u = np.flatnonzero(sees == measured.UNDECIDED)
+        if u.size:
+            seen[u] = _measurable(core, pose, P, obs[row[u]], tgt[row[u]], other[u])
+    else:
+        row, slot = np.nonzero(mask[tgt])
+        o = obs[row]
+        other = slots[tgt[row], slot]  # = slots[tgt][row, slot], without the (B, K) copy
+        seen = _measurable(core, pose, P, o, tgt[row], other)
+        seen = np.asarray(seen | (other == o), dtype=bool)
     if unseen:
         return row, slot, other, int(slots.shape[1]), seen
     return row[seen], slot[seen], other[seen], int(slots.shape[1]), seen[seen]
+
+
+def _measurable(core: Any, pose: Float, P: Float, o: Int, h: Int, other: Int) -> Bool:
+    """``core.measurable``: whether observers o measure the agents ``other`` (targets h) (E,)."""
+    out: Bool = core.measurable(pose[o], P[o], pose[h], P[h], pose[other, None, :2])[:, 0]
+    return out
+
+
+def _all_round(core: Any, P: Float) -> Float | None:
+    """The sensor ranges R (N,) where the agents' sensors see all round and the batch takes the
+    compiled path (:func:`rulec.runtime.jit.use`), else None."""
+    if core.VISIBILITY != "sensor" or not jit.use(P.shape[0]):
+        return None
+    R, fov = (
+        np.broadcast_to(np.asarray(a, dtype=np.float64), P.shape[:1]) for a in core.footprint(P)
+    )
+    if np.any(fov < 2 * np.pi):
+        return None
+    return R
 
 
 def lower(

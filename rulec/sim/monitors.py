@@ -281,7 +281,7 @@ class Monitors:
             obs, tgt = self._pairs(d)
         with stage(self.timings, "sensing"):
             noise = self._noise(rng, (obs.size, substeps + 1, 2))
-            tpose = d.pose[tgt].copy()
+            tpose = d.pose[tgt]  # a new array (the gather)
             tpose[:, :2] = start[tgt] + noise[:, 0]
         with stage(self.timings, "lower"):
             row, xy = self._seen(d, obs, tgt, rng)
@@ -351,10 +351,11 @@ class Monitors:
             self.core, d.pose, self.P, obs, tgt, self.region_reach + self.margin
         )
         noise = self._noise(rng, (obs.size, width, 2))
-        itself = other == obs[row]
+        error = noise.reshape(-1, 2)[row * width + slot]  # = noise[row, slot]
+        error[other == obs[row]] = 0.0
         # Positions with noise; headings and altitudes as broadcast (what occupant filters read).
-        xy = d.pose[other].copy()
-        xy[:, :2] += np.where(itself[:, None], 0.0, noise[row, slot])
+        xy = d.pose[other]
+        xy[:, :2] += error
         return row, xy
 
     def _lower(self, d: Decision, obs: Int, tgt: Int, tpose: Float, rng: Rng) -> tuple[Bool, Bool]:
