@@ -717,8 +717,7 @@ class Monitor:
         with stage(self.timings, "successors"):
             obs = kn.observations
             tgt, own = _int(obs.target), _int(obs.observer)
-            q0, Pt = _float(obs.state), kn.P[tgt]
-            x_val, x_known = self._conditions(q0, Pt, _float(obs.sigma))
+            x_val, x_known = self._conditions(_float(obs.state), kn.P, tgt, _float(obs.sigma))
             prev, keys = self._remember(kn.codes[own], kn.codes[tgt])
             # A measured 1 is exact too (a lower approximation is never a false 1).
             alone = self._successors(prev, kn.x, kn.exact | kn.x, x_val, x_known)
@@ -895,7 +894,9 @@ class Monitor:
         out = p.knowledge(kn)
         if _int(obs.observer).size == 0:
             return out
-        return self._with_rounds(out, p.rounds(), links)
+        got = p.rounds()
+        counted = np.fromiter(got, np.int64, len(got)), np.fromiter(got.values(), np.int64)
+        return self._with_rounds(out, counted, links)
 
     def _agree_in_process(self, kn: Knowledge, links: Links | None) -> Knowledge:
         """What every registered agent's :class:`~rulec.runtime.protocol.Protocol` agrees on over
@@ -916,26 +917,26 @@ class Monitor:
                 own[rows], tgt[rows], kn.x[rows], kn.exact[rows], links
             )
             agreed[rows], known[rows] = x, sure
-        got: dict[int, int] = {}
+        got = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
         if run.size:  # rows sorted by target: the largest of each run of a target's rows
             t = tgt[run]
             first = np.flatnonzero(np.concatenate([[True], t[1:] != t[:-1]]))
-            most = np.maximum.reduceat(changed, first)
-            got = dict(zip(t[first].tolist(), most.tolist(), strict=True))
+            got = (t[first], np.maximum.reduceat(changed, first))
         return self._with_rounds(replace(kn, agreed=agreed, known=known), got, links)
 
-    def _with_rounds(self, out: Knowledge, got: dict[int, int], links: Links | None) -> Knowledge:
-        """The agreed knowledge and the rounds of each target whose rows were run (others: 0)
-        → with ``rounds`` (and the bounds if ``record_bounds``)."""
+    def _with_rounds(self, out: Knowledge, got: tuple[Int, Int], links: Links | None) -> Knowledge:
+        """The agreed knowledge and the rounds (targets, rounds) of each target whose rows were
+        run (others: 0) → with ``rounds`` (and the bounds if ``record_bounds``)."""
         tgt = _int(out.observations.target)  # sorted (Observations sort their rows)
         if not self.record_bounds:  # only the targets are needed, not their groups' links
-            targets = tgt[np.flatnonzero(np.concatenate([[True], tgt[1:] != tgt[:-1]]))].tolist()
+            targets = tgt[np.flatnonzero(np.concatenate([[True], tgt[1:] != tgt[:-1]]))]
+            rounds = _rounds_of(targets, got).tolist()
+            shared = {r: (r, -1, -1) for r in set(rounds)}  # a tuple per count, not per target
             with _collector_paused():
-                each = {h: (got.get(h, 0), -1, -1) for h in targets}
+                each = dict(zip(targets.tolist(), map(shared.__getitem__, rounds), strict=True))
             return replace(out, rounds=each)
         targets, count, _, _, _, V, A = self._groups(out, links)
-        rounds = np.array([got.get(int(t), 0) for t in targets], dtype=np.int64)
-        return replace(out, rounds=self._rounds(targets, count, rounds, V, A))
+        return replace(out, rounds=self._rounds(targets, count, _rounds_of(targets, got), V, A))
 
     def _rounds(
         self, targets: Int, count: Int, rounds: Int, V: Bool, A: Bool
@@ -948,13 +949,19 @@ class Monitor:
         got = zip(
             targets.tolist(), rounds.tolist(), diameters.tolist(), optimal.tolist(), strict=True
         )
-        return {h: (int(r), d, o) for h, r, d, o in got}
+        once: dict[tuple[int, int, int], tuple[int, int, int]] = {}  # one tuple per value
+        return {h: once.setdefault((r, d, o), (r, d, o)) for h, r, d, o in got}
 
     # --- own-state conditions ------------------------------------------------------------------
 
-    def _conditions(self, q0: Float, Pt: Float, sigma: Float) -> tuple[Bool, Bool]:
-        """Own-state conditions at the measured states, unknown where the noise can flip them:
-        decided at the corners of the uncertainty box where the reading is affine."""
+    def _conditions(self, q0: Float, P: Float, tgt: Int, sigma: Float) -> tuple[Bool, Bool]:
+        """Own-state conditions at the measured states (B, NS) of the targets ``tgt`` (B,)
+        (their parameter rows ``P[tgt]``), unknown where the noise can flip them: decided at the
+        corners of the uncertainty box where the reading is affine."""
+        if not self.core.CONDITIONS:  # none to decide (nor parameter rows to gather)
+            none = np.zeros((q0.shape[0], 0), dtype=bool)
+            return none, none
+        Pt = P[tgt]
         x_val = np.asarray(self.core.conditions(q0, Pt), dtype=bool)
         noisy = sigma > 0
         if self.position_states is None or not np.any(noisy) or x_val.shape[-1] == 0:
@@ -1146,8 +1153,9 @@ class Monitor:
         kn, nm = cand.knowledge, len(self.core.MODES)
         if cand.conditions is None:
             obs = cand.observations
-            Pt = kn.P[_int(obs.target)]
-            x_val, x_known = self._conditions(_float(obs.state), Pt, _float(obs.sigma))
+            x_val, x_known = self._conditions(
+                _float(obs.state), kn.P, _int(obs.target), _float(obs.sigma)
+            )
         else:
             x_val, x_known = cand.conditions
         one = np.tile(np.eye(nm, dtype=bool), (rows.size, 1))
@@ -1333,6 +1341,17 @@ class Monitor:
                 raise ValueError(f"Measurements.state[{s!r}] has shape {c.shape}; expected ({n},)")
         state = np.stack(cols, axis=1).reshape(n, len(names))
         return _array(state, state.shape, "Measurements.state", meas.ids)
+
+
+def _rounds_of(targets: Int, got: tuple[Int, Int]) -> Int:
+    """Targets (T,) sorted, and (targets, rounds) (G,) of those whose rows were run → the rounds
+    of each of ``targets`` (T,), 0 where not given."""
+    out = np.zeros(targets.size, dtype=np.int64)
+    if targets.size:
+        at = np.minimum(np.searchsorted(targets, got[0]), targets.size - 1)
+        hit = targets[at] == got[0]
+        out[at[hit]] = got[1][hit]
+    return out
 
 
 def _blocks(tgt: Int, size: int) -> list[tuple[int, int]]:
