@@ -62,6 +62,17 @@ COMPARED = (
 )
 """The fields of the verdicts that the paths must give identically."""
 
+Kept = dict[str, Any]
+"""What a run keeps of a period's verdicts (:func:`compared`)."""
+
+
+def compared(v: PeriodVerdicts) -> Kept:
+    """A period's verdicts → the fields the paths are compared on, and the distances: what a
+    timed run keeps of the period. Not the rest (the measured paths, 30 MB a period at
+    N = 10,000): memory held from one period to the next is fresh memory every period, and its
+    first touch, timed with the period, is no cost of the monitors'."""
+    return {name: getattr(v, name) for name in (*COMPARED, "distances")}
+
 
 def setup(
     n: int,
@@ -89,11 +100,11 @@ def run_periods(
     first: int,
     count: int,
     separate: bool,
-    kept: list[PeriodVerdicts] | None = None,
+    kept: list[Kept] | None = None,
 ) -> dict[str, float]:
     """Periods first .. first + count − 1 → totals: seconds per stage and in all, and the
-    numbers of pairs and of candidate modes (keys #pairs, #paths); each period's verdicts are
-    appended to ``kept`` if given."""
+    numbers of pairs and of candidate modes (keys #pairs, #paths); each period's compared
+    fields (:func:`compared`) are appended to ``kept`` if given."""
     rng = np.random.default_rng(scenario.seed + first)
     comm_range = float(scenario.comm_range or np.inf)
     timings = monitors.timings if monitors.timings is not None else {}
@@ -114,7 +125,7 @@ def run_periods(
         pairs += verdicts.observer.size
         paths += int(verdicts.candidates.sum())
         if kept is not None:
-            kept.append(verdicts)
+            kept.append(compared(verdicts))
     cpu = time.process_time() - c0
     return {
         **timings,
@@ -142,12 +153,12 @@ def report(n: int, periods: int, totals: dict[str, float], peak_mb: float | None
     return "\n".join(lines)
 
 
-def verdict_arrays(kept: list[PeriodVerdicts]) -> dict[str, np.ndarray]:
-    """The verdicts of every period → one array per compared field (periods concatenated), and
-    the distances (compared for information only)."""
+def verdict_arrays(kept: list[Kept]) -> dict[str, np.ndarray]:
+    """The compared fields of every period → one array per compared field (periods
+    concatenated), and the distances (compared for information only)."""
     out: dict[str, np.ndarray] = {}
     for name in (*COMPARED, "distances"):
-        parts = [getattr(v, name) for v in kept]
+        parts = [v[name] for v in kept]
         if all(p is not None for p in parts):
             out[name] = np.concatenate([np.asarray(p) for p in parts])
     return out
@@ -191,7 +202,7 @@ def one_size(args: argparse.Namespace) -> None:
     scenario, world, monitors = setup(n, args.seed, args.ruleset, args.window, args.bounds)
     warm = max(1, args.warm_up)  # the first compiles the kernels
     run_periods(scenario, world, monitors, 0, warm, args.separate)
-    kept: list[PeriodVerdicts] = []
+    kept: list[Kept] = []
     totals = run_periods(scenario, world, monitors, warm, periods, args.separate, kept)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(report(n, periods, totals, peak), flush=True)
