@@ -20,6 +20,7 @@ Mutants, each checked by hand against these tests (the test that kills it in bra
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import os
 from collections.abc import Iterator
 from pathlib import Path
@@ -44,6 +45,8 @@ ROOT = Path(__file__).resolve().parent.parent
 RULESETS = sorted((ROOT / "rulesets").glob("*.rules"))
 SPEED = {"adsb": 300.0, "colregs": 15.0, "planet": 30.0}  # the largest speed drawn (m/s)
 EXAMPLES = int(os.environ.get("RULEC_CONTROLLED_EXAMPLES", "10"))  # ~2 s each
+TOLERANCE = 1e-9
+"""|compiled - numpy| <= TOLERANCE * (1 + |numpy|) (tests/test_integration_compiled.py)."""
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -270,3 +273,73 @@ def test_the_interpolant_of_a_cubic_is_the_cubic(substeps: int, m: int) -> None:
     points = np.flatnonzero(wt.exact)
     assert same_bits(got[:, points], c(tk)[:, wt.step[points]])
     assert np.array_equal(wt.exact, np.arange(substeps + 1) * m % substeps == 0)
+
+
+# --- the compiled path ------------------------------------------------------------------------
+
+needs_numba = pytest.mark.skipif(
+    importlib.util.find_spec("numba") is None, reason="numba is not installed"
+)
+
+
+def _kernels(monkeypatch: pytest.MonkeyPatch, value: str) -> None:
+    monkeypatch.setenv("RULEC_KERNELS", value)
+    jit.compiled.cache_clear()
+
+
+@needs_numba
+@pytest.mark.parametrize("path", RULESETS, ids=lambda p: p.stem)
+def test_both_paths_agree(path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """2,000 random rows per shipped ruleset: the numpy and the compiled path fall back on the
+    same rows, and their positions, ε and last states agree within TOLERANCE (the compiled RK4's
+    atan2 hypot tan ^ are the C library's: a last bit may differ, tests/test_integration_compiled
+    .py; here they rarely do, in a last state's heading; the interpolation and ε are the same
+    operations: the next test). Mutants killed: the compiled slopes written at stage 1 instead of
+    0, or without the extra evaluation (the last slope of the step before); B's step H in the
+    compiled path."""
+    model, core = load(path), rulec.load_monitor(path).core
+    xy = position_states(model)
+    assert xy is not None
+    mode, Q, P, _ = _situation(model, core, np.random.default_rng(29), 2000)
+    _kernels(monkeypatch, "numpy")
+    want = controlled.controlled_by_mode(core, mode, Q, P, 20, xy)
+    _kernels(monkeypatch, "compiled")
+    got = controlled.controlled_by_mode(core, mode, Q, P, 20, xy)
+    assert np.array_equal(got[1] == 0, want[1] == 0)
+    for g, w in zip(got, want, strict=True):
+        assert np.all(np.abs(g - w) <= TOLERANCE * (1 + np.abs(w)))
+    assert np.count_nonzero(got[1]) > 1000
+
+
+@needs_numba
+def test_the_compiled_interpolation_is_the_numpy_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Random step points and slopes (NaN, infinities and signed zeros among them) → the compiled
+    interpolate_and_estimate gives hermite's positions and estimate's ε bit for bit. Mutants
+    killed: a maximum that drops a NaN (``e > d`` alone), a sum in another order
+    (w3 · (H · f) as (w3 · H) · f), the exact samples interpolated."""
+    _kernels(monkeypatch, "compiled")
+    from rulec.runtime.interpolate import interpolate_and_estimate
+
+    rng = np.random.default_rng(31)
+    B = 400
+    special = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 1e308, 5e-324])
+
+    def solution(m: int) -> Any:
+        y = rng.normal(0, 1e3, (B, m + 1, 2))
+        f = rng.normal(0, 30, (B, m + 1, 2))
+        for a in (y, f):
+            hit = rng.random(a.shape) < 0.01
+            a[hit] = rng.choice(special, hit.sum())
+        return y, f
+
+    (ya, fa), (yb, fb) = solution(4), solution(2)
+    H = rng.uniform(0.1, 10, B)
+    wa, wb = controlled.weights(20, 4), controlled.weights(20, 2)
+    pos, err = np.empty((B, 21, 2)), np.empty(B)
+    interpolate_and_estimate(
+        ya, fa, H, wa.step, wa.exact, wa.w, yb, fb, 2 * H, wb.step, wb.exact, wb.w, pos, err
+    )
+    a = controlled.hermite(ya, fa, H, wa)
+    b = controlled.hermite(yb, fb, 2 * H, wb)
+    assert same_bits(pos, a) and same_bits(err, controlled.estimate(a, b))
+    assert np.isnan(err).sum() > 10 and np.isfinite(err).sum() > 100

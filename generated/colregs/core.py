@@ -771,6 +771,7 @@ def _rows(
     xy: Array,
     pos: Array,
     ends: Array,
+    slopes: Array,
 ) -> None:
     """The compiled kernel (numba, nopython): modes (B,), states (B, N_STATES), parameters
     (B, N_PARAMS), steps (B,) -> the RK4 of ``simulate``: the samples of the first rows in out
@@ -778,9 +779,12 @@ def _rows(
     stage under the law of the row's mode. The rows go by blocks of _ROW_BLOCK, each stage over
     the rows of a block in turn: the rows' chains of operations are independent, so the processor
     overlaps them (one row at a time, every operation would wait for the one before). If ``pos``
-    has rows, the states ``xy`` (2,) of every sample also go to pos (B, substeps + 1, 2)."""
+    has rows, the states ``xy`` (2,) of every sample also go to pos (B, substeps + 1, 2); if
+    ``slopes`` has rows, the derivatives of the states ``xy`` at every sample (each step's first
+    stage, and one more evaluation after the last step) go to slopes (B, substeps + 1, 2)."""
     full = out.shape[0]
     with_pos = pos.shape[0] > 0
+    with_slopes = slopes.shape[0] > 0
     ix, iy = xy[0], xy[1]
     q = np.empty((N_STATES, _ROW_BLOCK))
     a = np.empty((N_STATES, _ROW_BLOCK))
@@ -795,11 +799,11 @@ def _rows(
             if with_pos:
                 pos[b + j, 0, 0] = q[ix, j]
                 pos[b + j, 0, 1] = q[iy, j]
-        for k in range(substeps):
+        for k in range(substeps + 1 if with_slopes else substeps):
             for j in range(rows):
                 for s in range(N_STATES):
                     a[s, j] = q[s, j]
-            for stage in range(4):
+            for stage in range(4 if k < substeps else 1):
                 for j in range(rows):
                     p = P[b + j]
                     m = mode[b + j]
@@ -858,6 +862,12 @@ def _rows(
                     a[1, j] = q[1, j] + step * d_1
                     a[2, j] = q[2, j] + step * d_2
                     a[3, j] = q[3, j] + step * d_3
+                if stage == 0 and with_slopes:
+                    for j in range(rows):
+                        slopes[b + j, k, 0] = acc[ix, j]
+                        slopes[b + j, k, 1] = acc[iy, j]
+            if k == substeps:  # the slopes at the last sample: no step
+                break
             for j in range(rows):
                 sixth = H[b + j] / 6
                 for s in range(N_STATES):

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rulec.runtime import integrate as _int
+from rulec.runtime import jit
 
 __all__ = ["BUDGET", "SAFETY", "Weights", "controlled_by_mode", "hermite", "steps", "weights"]
 
@@ -122,7 +123,8 @@ def controlled_by_mode(
         _, positions, ends = core.simulate_xy(mode, Q0, P, xy, substeps, 0)
         return _f(positions), np.zeros(mode.size), _f(ends)
     H = np.asarray(core.period(P), dtype=np.float64) / n
-    positions, errors, ends = _solutions(core, mode, Q0, P, H, n, substeps, xy)
+    solve = _compiled_solutions if jit.use(mode.size) else _solutions
+    positions, errors, ends = solve(core, mode, Q0, P, H, n, substeps, xy)
     with np.errstate(all="ignore"):
         limit = BUDGET * np.asarray(core.accuracy(P), dtype=np.float64)
         bad = np.flatnonzero(~(np.isfinite(errors) & (errors <= limit)))
@@ -142,6 +144,26 @@ def _solutions(
     a = hermite(_int.columns(samples_a, xy), slopes_a, H, weights(substeps, n))
     b = hermite(_int.columns(samples_b, xy), slopes_b, 2 * H, weights(substeps, n // 2))
     return a, estimate(a, b), np.ascontiguousarray(samples_a[:, -1])
+
+
+def _compiled_solutions(
+    core: Any, mode: Int, Q0: Float, P: Float, H: Float, n: int, substeps: int, xy: tuple[int, int]
+) -> tuple[Float, Float, Float]:
+    """:func:`_solutions` by the compiled kernels: both solutions from the generated row kernel
+    (its slopes output), the interpolation and ε from the compiled kernel of
+    :mod:`rulec.runtime.interpolate`."""
+    kernel, nm = _int.compiled(core._rows), core.N_MODES
+    ya, fa, ends = _int.rk4_rows_slopes(kernel, nm, mode, Q0, P, H, n, xy)
+    H2 = 2 * H
+    yb, fb, _ = _int.rk4_rows_slopes(kernel, nm, mode, Q0, P, H2, n // 2, xy)
+    wa, wb = weights(substeps, n), weights(substeps, n // 2)
+    positions, errors = np.empty((mode.size, substeps + 1, 2)), np.empty(mode.size)
+    from rulec.runtime.interpolate import interpolate_and_estimate
+
+    interpolate_and_estimate(
+        ya, fa, H, wa.step, wa.exact, wa.w, yb, fb, H2, wb.step, wb.exact, wb.w, positions, errors
+    )
+    return positions, errors, ends
 
 
 def _f(a: Any) -> Float:

@@ -20,7 +20,17 @@ from numpy.typing import ArrayLike, NDArray
 
 from rulec.runtime import jit
 
-__all__ = ["BLOCK", "Field", "columns", "compiled", "rk4", "rk4_modes", "rk4_rows", "rk4_slopes"]
+__all__ = [
+    "BLOCK",
+    "Field",
+    "columns",
+    "compiled",
+    "rk4",
+    "rk4_modes",
+    "rk4_rows",
+    "rk4_rows_slopes",
+    "rk4_slopes",
+]
 
 Float = NDArray[np.float64]
 Deriv = Callable[[Float], Float]
@@ -106,21 +116,45 @@ def rk4_rows(
     full: int | None = None,
 ) -> tuple[Any, Any, Any]:
     """Like :func:`rk4_modes`, through a generated row kernel ``kernel(mode (B,), Q0 (B, NS),
-    P (B, NP), H (B,), n, out (F, n + 1, NS), xy (2,), pos (B or 0, n + 1, 2), ends (B, NS))``
-    (compiled: a stage of one row at a time, every stage's law chosen by the row's mode) → the
-    samples, the states ``xy`` of every sample (..., n + 1, 2) (None without ``xy``) and the last
-    states (..., NS), written by the kernel as it goes. With ``full`` (a batch of one axis), the
-    samples of the first ``full`` rows only (full, n + 1, NS)."""
+    P (B, NP), H (B,), n, out (F, n + 1, NS), xy (2,), pos (B or 0, n + 1, 2), ends (B, NS),
+    slopes (B or 0, n + 1, 2))`` (compiled: a stage of one row at a time, every stage's law
+    chosen by the row's mode) → the samples, the states ``xy`` of every sample (..., n + 1, 2)
+    (None without ``xy``) and the last states (..., NS), written by the kernel as it goes. With
+    ``full`` (a batch of one axis), the samples of the first ``full`` rows only (full, n + 1,
+    NS)."""
     m, Q, P, H, shape = _rows(mode, q0, p, h, n, n_modes)
     if full is not None and len(shape) != 1:
         raise ValueError(f"rk4_rows: full needs a batch of one axis, not {shape}")
     out = np.empty((m.size if full is None else min(full, m.size), n + 1, Q.shape[1]))
     pos = np.empty((m.size if xy is not None else 0, n + 1, 2))
     ends = np.empty((m.size, Q.shape[1]))
-    kernel(m, Q, P, H, n, out, np.array(xy or (0, 0), dtype=np.int64), pos, ends)
+    xy_a = np.array(xy or (0, 0), dtype=np.int64)
+    kernel(m, Q, P, H, n, out, xy_a, pos, ends, np.empty((0, n + 1, 2)))
     samples = out if full is not None else out.reshape(*shape, n + 1, Q.shape[1])
     positions = None if xy is None else pos.reshape(*shape, n + 1, 2)
     return samples, positions, ends.reshape(*shape, Q.shape[1])
+
+
+def rk4_rows_slopes(
+    kernel: Callable[..., None],
+    n_modes: int,
+    mode: NDArray[np.int64],
+    q0: Float,
+    p: Float,
+    h: Float,
+    n: int,
+    xy: tuple[int, int],
+) -> tuple[Float, Float, Float]:
+    """:func:`rk4_rows` of a batch of one axis with the slopes of the states ``xy``: their values
+    (B, n + 1, 2), their derivatives f(q_k) (B, n + 1, 2) at the step points (each step's k1 and
+    one more evaluation at the end; the numbers of :func:`rk4_slopes` up to the last bits of the
+    C library's functions) and the last states (B, NS)."""
+    m, Q, P, H, _ = _rows(mode, q0, p, h, n, n_modes)
+    pos, slopes = np.empty((m.size, n + 1, 2)), np.empty((m.size, n + 1, 2))
+    ends = np.empty((m.size, Q.shape[1]))
+    out = np.empty((0, n + 1, Q.shape[1]))
+    kernel(m, Q, P, H, n, out, np.array(xy, dtype=np.int64), pos, ends, slopes)
+    return pos, slopes, ends
 
 
 def columns(samples: Float, xy: tuple[int, int]) -> Float:
