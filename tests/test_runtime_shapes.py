@@ -239,11 +239,12 @@ def test_points_on_an_edge_are_left_to_the_reference() -> None:
 
     kinds = np.array([shapes.SECTOR], dtype=np.int64)
     bounds = np.array([[[0.0, 300.0, 330.0, 30.0]]])
+    regions = shapes.Tables(kinds, bounds, shapes.directions(bounds), np.ones(1, dtype=bool))
     xy = np.array([[300.0, 0.0], [100.0, 100.0 * math.tan(math.radians(30.0))], [296.0, 0.0],
                    [150.0, 0.0]])  # fmt: skip
     x, near = np.zeros((1, 1), dtype=bool), np.zeros((1, 1), dtype=bool)
     undecided = shapes.lower_entries(np.zeros((1, 3)), xy, np.zeros(4, dtype=np.int64),
-                                     np.zeros(1, dtype=np.int64), kinds, bounds,
+                                     np.zeros(1, dtype=np.int64), regions,
                                      np.array([0.0, 0.0, 4.0, 4.0]), x, near)  # fmt: skip
     assert undecided.tolist() == [True, True, True, False]
     assert x.tolist() == [[True]] and near.tolist() == [[False]]
@@ -279,3 +280,23 @@ def test_a_planet_swarm_senses_the_same_on_both_paths(monkeypatch: pytest.Monkey
     for got, want in zip(*knowledge, strict=True):
         assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
         assert got[0].any() and not got[1].all() and got[2].any()
+
+
+def test_the_tables_are_kept_for_rows_of_the_same_bits_only() -> None:
+    """The same rows give the kept tables; rows whose bounds differ (one agent's alert radius,
+    or the sign of a zero) give new ones, those of the new rows. Mutant killed: tables kept for
+    rows of the same shape whatever their values."""
+    from rulec.runtime import shapes
+
+    core = rulec.load_monitor(ROOT / "rulesets" / "planet.rules").core
+    P = np.asarray(core.param_rows(["default"] * 5), dtype=float)
+    first = shapes.tables(core, P)
+    assert first is not None and shapes.tables(core, P.copy()) is first
+    column = core.PARAM_NAMES.index("d_alert")
+    Q = P.copy()
+    for value in (P[0, column] + 1.0, 0.0, -0.0):
+        Q[2, column] = value
+        again = shapes.tables(core, Q.copy())
+        assert again is not None and again is not first
+        assert np.array_equal(again.bounds, core.region_bounds(Q))
+        first = again

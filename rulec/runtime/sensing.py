@@ -160,10 +160,8 @@ def lower(
     path the kernel of :mod:`rulec.runtime.shapes` decides the entries it can, this code the
     others: the same (x, exact). ``rows``: (P (N, NP), tgt (B,)) where Pt = P[tgt], so that
     the regions' bounds are evaluated once per agent."""
-    codes = _shape_codes(core, row.size)
-    if codes is not None:
-        return _lower_compiled(core, codes, tpose, Pt, V, row, xy, m, rows)
-    return lower_reference(core, tpose, Pt, V, row, xy, m)
+    done = _lower_compiled(core, tpose, Pt, V, row, xy, m, rows)
+    return lower_reference(core, tpose, Pt, V, row, xy, m) if done is None else done
 
 
 def lower_reference(
@@ -186,19 +184,18 @@ def lower_reference(
     return x, V & ~near
 
 
-def _shape_codes(core: Any, rows: int) -> Int | None:
-    """The shape codes of the core's regions where a batch of ``rows`` takes the compiled
-    kernels of :mod:`rulec.runtime.shapes`, else None."""
+def _tables(core: Any, P: Float, rows: int) -> Any:
+    """The regions' tables (:class:`rulec.runtime.shapes.Tables`) for the agents' rows P where a
+    batch of ``rows`` takes the compiled kernels of :mod:`rulec.runtime.shapes`, else None."""
     if rows == 0 or not len(core.REGIONS) or not jit.use(rows):
         return None
     from rulec.runtime import shapes
 
-    return shapes.kinds(core)
+    return shapes.tables(core, P)
 
 
 def _lower_compiled(
     core: Any,
-    codes: Int,
     tpose: Float,
     Pt: Float,
     V: Bool,
@@ -206,14 +203,17 @@ def _lower_compiled(
     xy: Float,
     m: Float,
     rows: tuple[Float, Int] | None,
-) -> tuple[Bool, Bool]:
-    """:func:`lower` by the kernel, the undecided entries by ``core.lower``."""
+) -> tuple[Bool, Bool] | None:
+    """:func:`lower` by the kernel, the undecided entries by ``core.lower``; None where the
+    kernel does not run."""
+    P, who = rows if rows is not None else (Pt, np.arange(Pt.shape[0]))
+    regions = _tables(core, P, row.size)
+    if regions is None:
+        return None
     from rulec.runtime import shapes
 
     x, near = np.zeros(V.shape, dtype=bool), np.zeros(V.shape, dtype=bool)
-    P, who = rows if rows is not None else (Pt, np.arange(Pt.shape[0]))
-    bounds = core.region_bounds(P)
-    u = np.flatnonzero(shapes.lower_entries(tpose, xy, row, who, codes, bounds, m, x, near))
+    u = np.flatnonzero(shapes.lower_entries(tpose, xy, row, who, regions, m, x, near))
     if u.size:
         ones = np.ones((u.size, V.shape[1]), dtype=bool)
         x_u, exact_u = core.lower(tpose[row[u]], Pt[row[u]], ones, xy[u, None, :],
@@ -238,14 +238,13 @@ def visibility(
     ``core.visibility`` in blocks that stay in cache. On the compiled path, for all-round
     sensors, the kernel of :mod:`rulec.runtime.shapes` decides the pairs it can,
     ``core.visibility`` the others: the same V."""
-    codes = _shape_codes(core, which.size) if core.VISIBILITY == "sensor" else None
-    if codes is not None:
+    regions = _tables(core, P, which.size) if core.VISIBILITY == "sensor" else None
+    if regions is not None:
         from rulec.runtime import shapes
 
         R, fov = (np.broadcast_to(a, P.shape[:1]) for a in core.footprint(P))
         if not np.any(fov[own[which]] < 2 * np.pi):
-            bounds = core.region_bounds(P)
-            V, undecided = shapes.visible_pairs(tpose, opose, which, tgt, codes, bounds, R[own], m)
+            V, undecided = shapes.visible_pairs(tpose, opose, which, tgt, regions, R[own], m)
             u = np.flatnonzero(undecided)
             if u.size:
                 V[u] = visibility_reference(core, tpose, opose, P, tgt, own, m, which[u])

@@ -26,6 +26,7 @@ round are decided here; the others take the reference. This module imports numba
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -33,7 +34,17 @@ from numpy.typing import NDArray
 
 from rulec.runtime import jit
 
-__all__ = ["TOL", "TOL_DEG", "directions", "heading", "kinds", "lower_entries", "visible_pairs"]
+__all__ = [
+    "TOL",
+    "TOL_DEG",
+    "Tables",
+    "directions",
+    "heading",
+    "kinds",
+    "lower_entries",
+    "tables",
+    "visible_pairs",
+]
 
 Bool = NDArray[np.bool_]
 Float = NDArray[np.float64]
@@ -354,26 +365,58 @@ def heading(pose: Float) -> Float:
         return _f64(np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=-1))
 
 
+@dataclass(frozen=True)
+class Tables:
+    """What the kernels read of a core's regions for the agents' rows P (M, NP): the shape codes
+    (NR,), the bounds (M, NR, 4), their :func:`directions` (M, NR, 3, 2) and which rows are
+    finite (M,)."""
+
+    kinds: Int
+    bounds: Float
+    units: Float
+    finite: Bool
+
+
+_TABLES: dict[int, tuple[Any, Float, Tables]] = {}  # id(core) → (core, P, its tables)
+
+
+def tables(core: Any, P: Float) -> Tables | None:
+    """The :class:`Tables` of a core's regions for parameter rows P (M, NP), or None where this
+    module does not decide them (:func:`kinds`). The last ones of each core are kept, and given
+    again for rows of the same bits (a team's rows change little from one period to the next)."""
+    codes = kinds(core)
+    if codes is None:
+        return None
+    p = _f64(P)
+    hit = _TABLES.get(id(core))
+    same = hit is not None and hit[0] is core and hit[1].shape == p.shape
+    if hit is not None and same and np.array_equal(hit[1].view(np.int64), p.view(np.int64)):
+        return hit[2]
+    bounds = _f64(core.region_bounds(p))
+    out = Tables(codes, bounds, directions(bounds), _finite(bounds))
+    _TABLES[id(core)] = (core, p.copy(), out)
+    return out
+
+
 def lower_entries(
     tpose: Float,
     xy: Float,
     row: Int,
     who: Int,
-    kinds: Int,
-    bounds: Float,
+    regions: Tables,
     m: Float,
     x: Bool,
     near: Bool,
 ) -> Bool:
     """Measured positions xy (E, ≥2), their pairs row (E,), margins m (E,); each pair's target
-    pose (B, ≥3) as measured and its row who (B,) of the region bounds (M, NR, 4); the shape
-    codes (NR,) → x and near (B, NR) OR-ed in place over the decided entries (x: inside a
-    region and not within m of its boundary; near: within m of it); returns which entries are
-    undecided (E,), for the reference."""
-    units = directions(bounds)
+    pose (B, ≥3) as measured and its row who (B,) of the regions' :class:`Tables` → x and near
+    (B, NR) OR-ed in place over the decided entries (x: inside a region and not within m of its
+    boundary; near: within m of it); returns which entries are undecided (E,), for the
+    reference."""
+    t = regions
     return _lower_kernel(
-        _f64(tpose), heading(tpose), _f64(xy), _i64(row), _i64(who), kinds, _f64(bounds), units,
-        _finite(bounds), _f64(m), x, near,
+        _f64(tpose), heading(tpose), _f64(xy), _i64(row), _i64(who), t.kinds, t.bounds, t.units,
+        t.finite, _f64(m), x, near,
     )  # fmt: skip
 
 
@@ -382,19 +425,19 @@ def visible_pairs(
     opose: Float,
     which: Int,
     who: Int,
-    kinds: Int,
-    bounds: Float,
+    regions: Tables,
     R: Float,
     m: Float,
 ) -> tuple[Bool, Bool]:
     """Pairs ``which`` (K,) of: target poses (B, ≥3) as measured, observer poses (B, ≥2), the
-    targets' rows who (B,) of the region bounds (M, NR, 4), the observers' all-round sensor
-    ranges R (B,) and the margins m (B,); the shape codes (NR,) → (V (K, NR), where decided:
-    each region's farthest point plus the margin within R, as the reference's safe test;
-    which pairs are undecided (K,), for the reference)."""
-    V = np.zeros((which.size, kinds.size), dtype=bool)
+    targets' rows who (B,) of the regions' :class:`Tables`, the observers' all-round sensor
+    ranges R (B,) and the margins m (B,) → (V (K, NR), where decided: each region's farthest
+    point plus the margin within R, as the reference's safe test; which pairs are undecided
+    (K,), for the reference)."""
+    t = regions
+    V = np.zeros((which.size, t.kinds.size), dtype=bool)
     undecided = _visible_kernel(
-        _f64(tpose), heading(tpose), _f64(opose), _i64(which), _i64(who), kinds, _f64(bounds),
-        directions(bounds), _finite(bounds), _f64(R), _f64(m), V,
+        _f64(tpose), heading(tpose), _f64(opose), _i64(which), _i64(who), t.kinds, t.bounds,
+        t.units, t.finite, _f64(R), _f64(m), V,
     )  # fmt: skip
     return V, undecided
