@@ -26,3 +26,38 @@ def test_a_heading_bias_rotates_the_path_of_a_straight_flight(bias_deg: float) -
     np.testing.assert_allclose(turned[0], plain[0] @ rot.T, atol=1e-9)
     if bias_deg == 0.0:
         assert (turned == plain).all()
+
+
+PACKAGES = {p.stem: rulec.load_monitor(p) for p in sorted((ROOT / "rulesets").glob("*.rules"))}
+
+
+@pytest.mark.parametrize("name", sorted(PACKAGES))
+@pytest.mark.parametrize("seed", range(4))
+def test_the_sub_events_pair_by_pair_are_those_of_the_padded_slots(name: str, seed: int) -> None:
+    """The world's sub-events, each (agent, neighbour) pair tested alone and OR-ed per agent,
+    against ``core.subevents`` on the padded neighbour slots (the oracle), for every shipped
+    ruleset: agents on a lattice of whole metres in a few clusters (many at a region's edge,
+    some at one position), headings in whole degrees, random types, agents with
+    no neighbour. Mutants killed: the padding tested too (``mask`` ignored: slot 0 counts), the
+    OR taken over the first neighbour only, the rows of ``reduceat`` shifted by one agent."""
+    from rulec.runtime.spatial import neighbour_slots
+    from rulec.sim.world import _subevents
+
+    core = PACKAGES[name].core
+    rng = np.random.default_rng(seed)
+    n = 150
+    types = list(core.AGENT_TYPES)
+    P = core.param_rows([types[i] for i in rng.integers(0, len(types), n)])
+    reach = float(np.max(core.region_max_distances(np.zeros((n, 2)), P), initial=0.0))
+    spread = max(1, int(reach * rng.choice([0.5, 2.0, 8.0])))
+    xy = rng.integers(-spread, spread + 1, (n, 2)).astype(float)
+    xy[rng.random(n) < 0.1] = xy[0]  # a few at one position
+    heading = np.radians(rng.integers(0, 360, n).astype(float))
+    extra = [rng.integers(0, 50, n).astype(float)] if int(core.POSE_COLUMNS) == 4 else []
+    pose = np.stack([xy[:, 0], xy[:, 1], heading, *extra], axis=1)
+    slots, mask = neighbour_slots(pose[:, :2], reach)
+    want = np.asarray(core.subevents(pose, pose[slots], mask, P), dtype=bool)
+    got = _subevents(core, pose, slots, mask, P)
+    assert got.dtype == np.bool_ and got.shape == want.shape
+    assert np.array_equal(got, want)
+    assert want.any() and not want.all()  # the case means something

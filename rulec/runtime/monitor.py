@@ -1439,8 +1439,16 @@ def _float(a: ArrayLike) -> Float:
     return out
 
 
+_checked_ids: tuple[str, ...] | None = None
+
+
 def _ids(ids: Sequence[str], what: str) -> tuple[str, ...]:
+    """Ids → a tuple of them, each a non-empty string, none twice; ValueError otherwise. The
+    tuple checked last is remembered: a run gives every period the same tuple of ids."""
+    global _checked_ids
     out = tuple(ids)
+    if out is _checked_ids:
+        return out
     bad = [i for i in out if not isinstance(i, str) or not i]
     if bad:
         raise ValueError(f"{what}: an id is a non-empty string, not {bad[0]!r}")
@@ -1448,6 +1456,7 @@ def _ids(ids: Sequence[str], what: str) -> tuple[str, ...]:
         seen: set[str] = set()
         dup = next(i for i in out if i in seen or seen.add(i))  # type: ignore[func-returns-value]
         raise ValueError(f"{what}: id {dup!r} appears twice")
+    _checked_ids = out
     return out
 
 

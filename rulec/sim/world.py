@@ -152,7 +152,7 @@ class World:
         else:
             pose = core.pose_in_mode(self.mode, self.state, self.P)
         slots, mask = neighbour_slots(pose[:, :2], self.reach)
-        S = core.subevents(pose, pose[slots], mask, self.P)  # whole poses: filters read them
+        S = _subevents(core, pose, slots, mask, self.P)
         self.history.append((S, self.state.copy()))
         rules_mode = core.step(self.mode, S, self.state, self.P)
         return Decision(k, self.state, pose, S, rules_mode, self._behave(k, rules_mode))
@@ -247,6 +247,24 @@ class World:
         error[biased] = np.nan
         self.errors.append(error)
         return true
+
+
+def _subevents(
+    core: Any, pose: Array, slots: NDArray[np.int64], mask: NDArray[np.bool_], P: Array
+) -> NDArray[np.bool_]:
+    """Every agent's sub-events (N, NR) from its pose (N, D) and its neighbours' (slots, mask
+    (N, K)): ``core.subevents`` of each (agent, neighbour) pair alone — whole poses: filters read
+    them — OR-ed over the agent's neighbours. The same sub-events as ``core.subevents`` on the
+    padded slots (each point is tested on its own, then OR-ed), without testing the padding."""
+    row, at = np.nonzero(mask)  # by agent
+    out = np.zeros((pose.shape[0], len(core.REGIONS)), dtype=bool)
+    if row.size == 0:
+        return out
+    one = np.ones((row.size, 1), dtype=bool)
+    each = core.subevents(pose[row], pose[slots[row, at]][:, None, :], one, P[row])
+    first = np.flatnonzero(np.concatenate([[True], row[1:] != row[:-1]]))
+    out[row[first]] = np.logical_or.reduceat(np.asarray(each, dtype=bool), first, axis=0)
+    return out
 
 
 def _rk4_biased(
