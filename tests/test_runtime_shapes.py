@@ -14,9 +14,9 @@ leaves the kernel undecided (the reference decides it): the tests check that it 
 the reference's part is exercised.
 
 Mutants these tests kill (each tried by hand on the kernel): the inner arc of a ring left out of
-the boundary distance; a sector's sides left out; the quick rejection beyond the outer arc by
-more than 0 instead of more than m; the far side of the arc (``h + r1``) left out of the
-largest distance.
+the boundary distance; a sector's sides left out; the quick rejections (beyond the outer arc,
+within the inner one) by more than 0 instead of more than m; the far side of the arc
+(``h + r1``) left out of the largest distance.
 """
 
 from __future__ import annotations

@@ -128,8 +128,13 @@ def _sector(
     directions) → (in it, within m of its boundary, undecided). (Indices, not views: a view
     costs the kernel more than the geometry.)"""
     r0, r1, b0, b1 = q[t, j, 0], q[t, j, 1], q[t, j, 2], q[t, j, 3]
-    if 0.0 <= max(r0, 0.0) <= r1 and m >= 0 and dist - r1 > m + 2 * TOL * (1.0 + dist + r1 + m):
-        return False, False, False  # beyond the outer arc by more than m: every boundary point
+    lo = max(r0, 0.0)
+    if lo <= r1 and m >= 0:
+        gap = m + 2 * TOL * (1.0 + dist + r1 + m)
+        if dist - r1 > gap or lo - dist > gap:
+            # beyond the outer arc, or within the inner one, by more than m: so is every point
+            # of the sector and of its boundary (both within radii lo .. r1)
+            return False, False, False
     inside, on_span, unsure = _span(brg, b0, b1, u[t, j, 2, 0], u[t, j, 2, 1])
     scale = d2 + r0 * r0 + r1 * r1
     if r0 > 0 and not _apart(d2, r0 * r0, scale):
@@ -137,7 +142,6 @@ def _sector(
     if not _apart(d2, r1 * r1, scale):
         unsure = True
     inside = inside and (r0 <= 0 or d2 >= r0 * r0) and r1 > 0 and d2 < r1 * r1
-    lo = max(r0, 0.0)
     d = abs(dist - r1) if on_span else np.inf
     if lo > 0 and on_span:
         d = min(d, abs(dist - lo))
