@@ -1019,14 +1019,14 @@ class Monitor:
             return
         with stage(self.timings, "box"):
             obs = cand.observations
-            sigma, Pt = _float(obs.sigma), cand.target_params
-            acc = np.asarray(self.core.accuracy(Pt), dtype=float)
+            sigma, acc = _float(obs.sigma), self._accuracy(cand)
             sets = self._set_valued()[modes]  # verified by _sets
             far = np.flatnonzero((distances[rows, modes] > acc[rows]) & (sigma[rows] > 0) & ~sets)
             if far.size == 0:
                 return
             r, m = rows[far], modes[far]
-            Pc, steps, xy = Pt[r], self._steps(obs), self.position_states
+            Pc = cand.knowledge.P[_int(obs.target)[r]]  # the targets' rows, not every pair's
+            steps, xy = self._steps(obs), self.position_states
 
             def from_states(idx: Int, Q: Float) -> Float:
                 if hasattr(self.core, "simulate_xy"):  # the positions alone, not every state
@@ -1085,9 +1085,16 @@ class Monitor:
 
     def _close(self, cand: Candidates, distances: Float) -> Bool:
         """Distances (B, NM) → within the accuracy of the target."""
-        acc = np.asarray(self.core.accuracy(cand.target_params))
-        close: Bool = distances <= acc[:, None]
+        close: Bool = distances <= self._accuracy(cand)[:, None]
         return close
+
+    def _accuracy(self, cand: Candidates) -> Float:
+        """(B,) the accuracy of each pair's target: the generated ``accuracy`` of the agents'
+        parameter rows (N, NP), taken at the targets. A function of a row's parameters, so the
+        numbers of the pairs' rows, without gathering a parameter row per pair (B, NP)."""
+        kn = cand.knowledge
+        acc: Float = np.asarray(self.core.accuracy(kn.P), dtype=float)[_int(kn.observations.target)]
+        return acc
 
     def _needed(self, cand: Candidates, distances: Float, resolved: Bool) -> Bool:
         """(B, NM): the modes possible alone, not yet predicted, whose distance can change the
@@ -1098,10 +1105,8 @@ class Monitor:
         (possible, forced), team = cand.alone, cand.team[0]
         rest = possible & ~team if not self.keep_predictions else np.zeros_like(possible)
         close = self._close(cand, distances) & possible
-        cooperative = np.any(close & forced & resolved, axis=1, keepdims=True)
-        uncertain = np.any(close, axis=1, keepdims=True) & ~np.any(
-            rest & forced, axis=1, keepdims=True
-        )
+        cooperative = ver.any_last(close & forced & resolved)[:, None]
+        uncertain = (ver.any_last(close) & ~ver.any_last(rest & forced))[:, None]
         needed: Bool = rest & ~(cooperative | uncertain)
         return needed
 
@@ -1186,7 +1191,7 @@ class Monitor:
         (alone_p, alone_f), (poss, forced) = cand.alone, cand.team
         close = self._close(cand, distances)
         within: Bool = close & poss
-        some = np.any(within, axis=1, keepdims=True)
+        some = ver.any_last(within)[:, None]
         self._store(cand.keys, np.where(some, within, True))
         predicted = None
         if self.keep_predictions:

@@ -22,6 +22,7 @@ __all__ = [
     "SetVerdict",
     "aligned",
     "aligned_paths",
+    "any_last",
     "box_distance",
     "distance_in",
     "distance_of",
@@ -131,6 +132,16 @@ def hausdorff_paths(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[n
     return result
 
 
+def any_last(x: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Booleans (..., K) → whether any is true along the last axis (...): ``x.any(axis=-1)``,
+    one column at a time (numpy reduces a short last axis row by row: 5 ms for (90000, 3) where
+    the columns take 0.3 ms)."""
+    out = np.zeros(x.shape[:-1], dtype=bool)
+    for j in range(x.shape[-1]):
+        out |= x[..., j]
+    return out
+
+
 def verdict(
     within: ArrayLike, forced: ArrayLike, resolved: ArrayLike | None = None
 ) -> NDArray[np.int64]:
@@ -146,8 +157,8 @@ def verdict(
     f = np.asarray(forced, dtype=bool)
     sure = w & f if resolved is None else w & f & np.asarray(resolved, dtype=bool)
     out = np.full(w.shape[:-1], UNCERTAIN, dtype=np.int64)
-    out[sure.any(axis=-1)] = COOPERATIVE
-    out[~w.any(axis=-1)] = MISBEHAVING
+    out[any_last(sure)] = COOPERATIVE
+    out[~any_last(w)] = MISBEHAVING
     return out
 
 
