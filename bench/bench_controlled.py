@@ -9,7 +9,8 @@ Printed: per kernel path (numpy, compiled where numba imports) and batch size, t
 ``--repeat`` runs in µs of CPU time per row of both schemes and their ratio; the law evaluations
 per row (the reference 4 S, the controlled 6 n + 2 and 4 S more for a row that falls back); and on
 all the swarm rows, the fraction that falls back, the percentiles of ε, and the largest ratio of
-the controlled path's true error (against the reference) to its ε. No figure is asserted.
+the controlled path's true error (against the reference) to its ε; and the same for ``--near``
+random rows within 150 m of their waypoint. No figure is asserted.
 """
 
 from __future__ import annotations
@@ -106,12 +107,37 @@ def accuracy(core: Any, rows: tuple[Any, Any, Any]) -> list[str]:
     ]
 
 
+def near_waypoint(core: Any, rows: int, radius: float = 150.0) -> str:
+    """Random rows within ``radius`` of their waypoint (there ``wrap(brg - psi)`` may jump at ±π
+    within a period, outside the premise of the estimate): how many controlled rows miss their
+    reference path by more than their ε, and by how much."""
+    rng = np.random.default_rng(2)
+    P = core.PARAMS[rng.integers(0, len(core.AGENT_TYPES), rows)].copy()
+    r, a = rng.uniform(0, radius, rows), rng.uniform(-np.pi, np.pi, rows)
+    psi, v = rng.uniform(-np.pi, np.pi, rows), rng.uniform(0, 30, rows)
+    Q = np.column_stack([P[:, 10] + r * np.cos(a), P[:, 11] + r * np.sin(a), psi, v])
+    mode = rng.integers(0, core.N_MODES, rows)
+    kernels("numpy")
+    pos, err, _ = controlled.controlled_by_mode(core, mode, Q, P, S, XY)
+    _, ref, _ = core.simulate_xy(mode, Q, P, XY, S, 0)
+    kept = err > 0
+    miss = np.sqrt(((pos - ref) ** 2).sum(axis=-1)).max(axis=-1)[kept]
+    over = miss > err[kept]
+    ratio = (miss / err[kept]).max()
+    worst = miss[over].max() if over.any() else 0.0
+    return (
+        f"{rows} rows within {radius:.0f} m of their waypoint: {kept.sum()} controlled, "
+        f"{over.sum()} beyond their eps (largest error / eps {ratio:.2f}, error {worst:.3f} m)"
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", default="1000,10000")
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--agents", type=int, default=1000)
     ap.add_argument("--periods", type=int, default=5)
+    ap.add_argument("--near", type=int, default=100_000, help="rows near the waypoint (0: none)")
     args = ap.parse_args(argv)
     core = load_monitor(RULESET).core
     rows = swarm_rows(core, args.agents, args.periods)
@@ -120,6 +146,8 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"--rows up to {len(rows[0])} (agents x modes x periods)")
     for line in accuracy(core, rows):
         print(line)
+    if args.near:
+        print(near_waypoint(core, args.near))
     paths = ["numpy"] + (["compiled"] if _numba() else [])
     print(f"planet, S = {S}, best of {args.repeat} (CPU)")
     for path in paths:
