@@ -251,6 +251,20 @@ def test_steps() -> None:
         controlled.steps(0)
 
 
+@pytest.mark.parametrize("substeps", [1, 2])
+def test_where_steps_is_none_every_row_is_the_reference(substeps: int) -> None:
+    """S = 1, 2 (steps None): the reference kernel's rows bit for bit, ε = 0; an empty batch has
+    empty results of the right shapes (mutant killed: the controlled scheme with n = S)."""
+    core = rulec.load_monitor(ROOT / "rulesets" / "planet.rules").core
+    model = load(ROOT / "rulesets" / "planet.rules")
+    mode, Q, P, _ = _situation(model, core, np.random.default_rng(3), 50)
+    pos, err, ends = controlled.controlled_by_mode(core, mode, Q, P, substeps, (0, 1))
+    _, ref_pos, ref_ends = core.simulate_xy(mode, Q, P, (0, 1), substeps, 0)
+    assert same_bits(pos, ref_pos) and same_bits(ends, ref_ends) and np.all(err == 0)
+    empty = controlled.controlled_by_mode(core, mode[:0], Q[:0], P[:0], 20, (0, 1))
+    assert [a.shape for a in empty] == [(0, 21, 2), (0,), (0, 4)]
+
+
 @pytest.mark.parametrize(("substeps", "m"), [(20, 4), (20, 2), (21, 6), (7, 2), (5, 5)])
 def test_the_interpolant_of_a_cubic_is_the_cubic(substeps: int, m: int) -> None:
     """Step points and slopes of cubics c(t) → hermite(...) at t_i = i T / S is c(t_i) (the
