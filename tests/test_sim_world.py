@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import rulec
-from rulec.sim.world import _rk4_biased
+from rulec.sim.world import Decision, World, _rk4_biased
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -61,3 +61,46 @@ def test_the_sub_events_pair_by_pair_are_those_of_the_padded_slots(name: str, se
     assert got.dtype == np.bool_ and got.shape == want.shape
     assert np.array_equal(got, want)
     assert want.any() and not want.all()  # the case means something
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_delayed_agent_enters_what_the_rules_chose_its_periods_before(seed: int) -> None:
+    """A `delay` agent's mode at t_k is the rules' step from its mode before, on its sub-events
+    and state of period k − periods (its own mode before that many periods exist), read here
+    from the decisions of those periods (the oracle), not from the world's history; the other
+    agents keep no history. Mutants killed: the history's rows taken by agent index (every
+    agent's rows kept no more), a delay one period short (``late = k − periods + 1``)."""
+    from rulec.api import load_monitor
+    from rulec.pipeline import load
+    from rulec.sim.campaign import swarm
+
+    ruleset = ROOT / "rulesets" / "planet.rules"
+    model, package = load(ruleset), load_monitor(ruleset)
+    world = World(swarm(ruleset, model, 300, seed), model, package)
+    late = np.flatnonzero(world.behaviours.kind == "delay")
+    assert late.size == 1
+    i, p = int(late[0]), int(world.behaviours.periods[late[0]])
+    decisions, before = [], []
+    for k in range(p + 6):
+        before.append(int(world.mode[i]))
+        d = world.decide(k)
+        decisions.append(d)
+        world.move(d, *_motion(world, d))
+        if k < p:
+            assert d.mode[i] == before[k]
+        else:
+            old = decisions[k - p]
+            want = package.core.step(np.array([before[k]]), old.subevents[i : i + 1],
+                                     old.state[i : i + 1], world.P[i : i + 1])[0]  # fmt: skip
+            assert d.mode[i] == want
+    assert all(S.shape[0] == 1 for S, _ in world.history)
+
+
+def _motion(world: World, d: Decision) -> tuple[np.ndarray, np.ndarray]:
+    """The world's samples and positions of a decision (as ``World.step`` computes them)."""
+    from rulec.runtime.motion import integrate_by_mode, positions_by_mode
+
+    core = world.monitor.core
+    raw = integrate_by_mode(core, d.mode, d.state, world.P, world.scenario.substeps)
+    samples = world.bias(d, raw)
+    return samples, positions_by_mode(core, d.mode, samples, world.P, world.xy)

@@ -98,6 +98,8 @@ class World:
     behaviours: Behaviours = field(init=False)
     reach: float = field(init=False)
     xy: tuple[int, int] | None = field(init=False)  # the states that are the pose's x and y
+    # per period (with `delay` behaviours in the team): the sub-events and states at t_k of the
+    # `delay` agents, in the order of their indices
     history: list[tuple[NDArray[np.bool_], Array]] = field(default_factory=list)
     signals: np.random.Generator = field(init=False)  # the inputs of set-valued laws
     truth: Truth | None = field(init=False, default=None)  # a `[world]` table that moves
@@ -153,7 +155,9 @@ class World:
             pose = core.pose_in_mode(self.mode, self.state, self.P)
         slots, mask = neighbour_slots(pose[:, :2], self.reach)
         S = _subevents(core, pose, slots, mask, self.P)
-        self.history.append((S, self.state.copy()))
+        late = self._delayed()
+        if late.size:  # what the `delay` agents read periods later: their rows
+            self.history.append((S[late], self.state[late]))
         rules_mode = core.step(self.mode, S, self.state, self.P)
         return Decision(k, self.state, pose, S, rules_mode, self._behave(k, rules_mode))
 
@@ -180,16 +184,20 @@ class World:
         mode[first] = b.mode[first]
         swap = b.of_kind("swap") & (rules_mode == b.mode)
         mode[swap] = b.instead[swap]
-        for i in np.nonzero(b.of_kind("delay"))[0]:
+        for j, i in enumerate(self._delayed().tolist()):
             late = k - int(b.periods[i])
             if late < 0:
                 mode[i] = self.mode[i]
             else:
                 S_late, Q_late = self.history[late]
                 mode[i] = self.monitor.core.step(
-                    self.mode[i : i + 1], S_late[i : i + 1], Q_late[i : i + 1], self.P[i : i + 1]
+                    self.mode[i : i + 1], S_late[j : j + 1], Q_late[j : j + 1], self.P[i : i + 1]
                 )[0]
         return mode
+
+    def _delayed(self) -> NDArray[np.int64]:
+        """The indices of the `delay` agents, ascending."""
+        return np.flatnonzero(self.behaviours.of_kind("delay"))
 
     def bias(self, d: Decision, samples: Array) -> Array:
         """The generated RK4 samples of every agent in its mode → the true ones: a `bias` agent
