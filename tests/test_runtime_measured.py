@@ -113,3 +113,30 @@ def test_agents_exactly_at_range_are_left_to_the_reference() -> None:
     got = on_path("compiled", sensing.pairs, CORE, pose, P, 6.0)
     want = on_path("numpy", sensing.pairs, CORE, pose, P, 6.0)
     assert all(np.array_equal(a, b) for a, b in zip(got, want, strict=True))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([3, 4]))
+def test_the_measured_poses_are_the_reference_sums(seed: int, columns: int) -> None:
+    """measured.positions against pose[other] plus noise[row, slot] (0 for the observer), bit
+    for bit, the sign of zero compared (poses and errors of ±0 among them). Mutant killed: the
+    observer's own position copied rather than added its zero error (−0 stays −0)."""
+    from rulec.runtime import measured
+
+    rng = np.random.default_rng(seed)
+    n, b, w = 30, 12, 5
+    pose = rng.choice([0.0, -0.0, 1.5, -2.25, 1e300], (n, columns))
+    noise = rng.choice([0.0, -0.0, 0.5, -1e-300], (b, w, 2))
+    row = np.sort(rng.integers(0, b, 40))
+    slot = rng.integers(0, w, 40)
+    obs = rng.integers(0, n, b)
+    other = np.where(rng.random(40) < 0.4, obs[row], rng.integers(0, n, 40))
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("RULEC_KERNELS", "compiled")
+        jit.compiled.cache_clear()
+        got = measured.positions(pose, other, row, slot, obs, noise)
+    error = noise.reshape(-1, 2)[row * w + slot]
+    error[other == obs[row]] = 0.0
+    want = pose[other]
+    want[:, :2] += error
+    assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))

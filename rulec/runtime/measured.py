@@ -1,6 +1,7 @@
 """Who measures whom, compiled: positions, the neighbour slots of the spatial grid and the
 observers' sensor ranges → the (observer, target) pairs (:func:`pairs`) and the agents each
-pair's observer measures around its target (:func:`around`).
+pair's observer measures around its target (:func:`around`), and their measured poses
+(:func:`positions`).
 
 The kernels of :func:`rulec.runtime.sensing.pairs` and :func:`~rulec.runtime.sensing.around` on
 the compiled path (:mod:`rulec.runtime.jit`), for sensors that see all round: one loop over the
@@ -27,7 +28,7 @@ from numpy.typing import NDArray
 from rulec.runtime import jit
 from rulec.runtime.shapes import TOL
 
-__all__ = ["around", "pairs"]
+__all__ = ["around", "pairs", "positions"]
 
 Bool = NDArray[np.bool_]
 Float = NDArray[np.float64]
@@ -105,8 +106,26 @@ def _around(
     return row, slot, other, seen
 
 
+def _positions(
+    pose: Float, other: Int, row: Int, slot: Int, obs: Int, noise: Float, out: Float
+) -> None:
+    """out (E, D) = the poses of the agents ``other`` (E,), their x and y plus the error
+    noise[row, slot] (B, W, 2), 0 for the pair's observer itself (obs[row])."""
+    for e in range(other.shape[0]):
+        j, r = other[e], row[e]
+        for c in range(pose.shape[1]):
+            out[e, c] = pose[j, c]
+        if j == obs[r]:
+            out[e, 0] += 0.0  # as the reference adds its zero error: −0 becomes +0
+            out[e, 1] += 0.0
+        else:
+            out[e, 0] += noise[r, slot[e], 0]
+            out[e, 1] += noise[r, slot[e], 1]
+
+
 _pairs_kernel = jit.njit(_pairs)
 _around_kernel = jit.njit(_around)
+_positions_kernel = jit.njit(_positions)
 
 
 def _columns(pose: Float) -> tuple[Float, Float]:
@@ -147,3 +166,18 @@ def around(
         np.ascontiguousarray(R, dtype=np.float64), np.ascontiguousarray(obs, dtype=np.int64),
         np.ascontiguousarray(tgt, dtype=np.int64),
     )  # fmt: skip
+
+
+def positions(pose: Float, other: Int, row: Int, slot: Int, obs: Int, noise: Float) -> Float:
+    """The measured poses (E, D) of the agents around the pairs' targets (:func:`around`'s
+    (pair, slot, agent)): their poses (N, D), x and y with the error noise[row, slot] (B, W, 2)
+    added, none for each pair's observer (obs (B,)) itself; the numbers of the numpy
+    ``pose[other]`` plus ``noise[row, slot]`` (0 for the observer), addition for addition."""
+    out = np.empty((other.size, pose.shape[1]))
+    _positions_kernel(
+        np.ascontiguousarray(pose, dtype=np.float64), np.ascontiguousarray(other, dtype=np.int64),
+        np.ascontiguousarray(row, dtype=np.int64), np.ascontiguousarray(slot, dtype=np.int64),
+        np.ascontiguousarray(obs, dtype=np.int64), np.ascontiguousarray(noise, dtype=np.float64),
+        out,
+    )  # fmt: skip
+    return out

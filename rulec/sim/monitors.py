@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rulec.monitoring import position_states
-from rulec.runtime import sensing
+from rulec.runtime import jit, sensing
 from rulec.runtime.faults import FaultPlan, FaultyTransport
 from rulec.runtime.links import CachedLinks, Links, MatrixLinks
 from rulec.runtime.monitor import STAGES as MONITOR_STAGES
@@ -351,9 +351,13 @@ class Monitors:
             self.core, d.pose, self.P, obs, tgt, self.region_reach + self.margin
         )
         noise = self._noise(rng, (obs.size, width, 2))
+        # Positions with noise; headings and altitudes as broadcast (what occupant filters read).
+        if jit.use(row.size):
+            from rulec.runtime import measured
+
+            return row, measured.positions(d.pose, other, row, slot, obs, noise)
         error = noise.reshape(-1, 2)[row * width + slot]  # = noise[row, slot]
         error[other == obs[row]] = 0.0
-        # Positions with noise; headings and altitudes as broadcast (what occupant filters read).
         xy = d.pose[other]
         xy[:, :2] += error
         return row, xy
