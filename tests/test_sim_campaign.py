@@ -20,6 +20,7 @@ import pytest
 from rulec.api import load_monitor
 from rulec.cli import main
 from rulec.pipeline import load
+from rulec.runtime import jit
 from rulec.runtime import verify as ver
 from rulec.sim import comm
 from rulec.sim.campaign import (
@@ -41,15 +42,16 @@ EXAMPLE1 = ROOT / "rulesets" / "example1.rules"
 # sha256 (first 16 hex digits) of verdicts.json without its "scenario" key, and of log.jsonl, as
 # written by `rulec simulate scenarios/*.toml`. Optimisations must leave them as they are; a change
 # of the monitors' semantics that alters them is deliberate, and then these figures are updated
-# from a fresh `rulec simulate scenarios/*.toml --out DIR`. With the default distance, `aligned`
-# (the log's distances are time-aligned; the verdicts are those of `hausdorff`):
+# from a fresh `rulec simulate scenarios/*.toml --out DIR`. With the defaults, the `aligned`
+# distance and the `controlled` integration (the log's distances are time-aligned lower bounds;
+# the verdicts are those of `hausdorff` and of `reference`):
 REFERENCE = {
-    "example1_cooperative": ("30dc91446ddfbd9b", "7e96bd87378de1dc"),
-    "example1_stuck": ("d1f74303e2dde9ec", "282b67bdad1ce7d6"),
-    "planet_a2_fast": ("d569a3e1e4034b3e", "5c88b87e97a8211d"),
+    "example1_cooperative": ("30dc91446ddfbd9b", "30cbeba438595b19"),
+    "example1_stuck": ("d1f74303e2dde9ec", "cab792fb74560294"),
+    "planet_a2_fast": ("d569a3e1e4034b3e", "b1060616651a7bc6"),
 }
-# With the rulesets declaring `distance hausdorff`: the outputs of before the distance could be
-# chosen, byte for byte.
+# With the rulesets declaring `distance hausdorff` and `integration reference`: the outputs of
+# before the distance could be chosen, byte for byte.
 REFERENCE_HAUSDORFF = {
     "example1_cooperative": ("30dc91446ddfbd9b", "ba857b34db024a37"),
     "example1_stuck": ("d1f74303e2dde9ec", "b09a6bb77e5394ab"),
@@ -58,13 +60,16 @@ REFERENCE_HAUSDORFF = {
 
 
 def hausdorff_copy(ruleset: Path, folder: Path) -> Path:
-    """A copy of a shipped ruleset in ``folder``/rulesets that declares `distance hausdorff`."""
+    """A copy of a shipped ruleset in ``folder``/rulesets that declares `distance hausdorff` and
+    `integration reference` (the monitors of before either could be chosen)."""
     text = ruleset.read_text(encoding="utf-8")
-    assert "\ndistance " not in text
+    assert "\ndistance " not in text and "\nintegration " not in text
     (folder / "rulesets").mkdir(parents=True, exist_ok=True)
     copy = folder / "rulesets" / ruleset.name
-    copy.write_text(text.replace("\naccuracy ", "\ndistance hausdorff\naccuracy ", 1), "utf-8")
-    assert load(copy).distance == "hausdorff"
+    settings = "\ndistance hausdorff\nintegration reference\naccuracy "
+    copy.write_text(text.replace("\naccuracy ", settings, 1), "utf-8")
+    model = load(copy)
+    assert (model.distance, model.integration) == ("hausdorff", "reference")
     return copy
 
 
@@ -205,9 +210,20 @@ def test_swarm_density_and_share_of_misbehaving(n: int) -> None:
 # --- the optimised pipeline gives the same numbers ------------------------------------------------
 
 
-def test_shipped_scenarios_give_the_reference_outputs(tmp_path: Path) -> None:
-    files = [str(ROOT / "scenarios" / f"{name}.toml") for name in REFERENCE]
-    assert main(["simulate", *files, "--out", str(tmp_path)]) == 0
+def test_shipped_scenarios_give_the_reference_outputs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """On the numpy kernels: the compiled path's controlled predictions differ from them in the
+    last bits (by up to 2e-14 m on planet_a2_fast; its verdicts do not), and a process that ran
+    a large batch before takes the compiled path under RULEC_KERNELS=auto."""
+    monkeypatch.setenv("RULEC_KERNELS", "numpy")
+    jit.compiled.cache_clear()
+    try:
+        files = [str(ROOT / "scenarios" / f"{name}.toml") for name in REFERENCE]
+        assert main(["simulate", *files, "--out", str(tmp_path)]) == 0
+    finally:
+        monkeypatch.undo()
+        jit.compiled.cache_clear()
     for name, (verdicts, log) in REFERENCE.items():
         data = json.loads((tmp_path / name / "verdicts.json").read_text())
         data.pop("scenario")
@@ -216,8 +232,8 @@ def test_shipped_scenarios_give_the_reference_outputs(tmp_path: Path) -> None:
 
 
 def test_with_the_hausdorff_distance_the_outputs_are_as_before(tmp_path: Path) -> None:
-    """The shipped scenarios, their rulesets declaring `distance hausdorff`: the outputs of before
-    the distance could be chosen, byte for byte."""
+    """The shipped scenarios, their rulesets declaring `distance hausdorff` and `integration
+    reference`: the outputs of before the distance could be chosen, byte for byte."""
     for ruleset in (PLANET, EXAMPLE1):
         hausdorff_copy(ruleset, tmp_path)
     (tmp_path / "scenarios").mkdir()

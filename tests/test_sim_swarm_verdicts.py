@@ -5,8 +5,9 @@ A small swarm (rulec.sim.campaign.swarm, as the benchmark builds it) runs a few 
 the pairs, the verdicts (after consensus and alone), the candidates, the own and the agreed
 knowledge, the forced modes, the resolved flags and the consensus rounds — must be the one the
 pipeline gave before the sensing, lower approximation and consensus were optimised (recorded
-from the numpy path at commit 9a03195). The distance and the window are pinned (hausdorff, 1), so
-that the figure does not depend on the ruleset's defaults; the distances themselves are left out
+from the numpy path at commit 9a03195). The distance, the window and the integration are pinned
+(hausdorff, 1, reference), so that the figure does not depend on the ruleset's defaults (the
+controlled integration's verdicts: tests/test_controlled_monitors.py); the distances are left out
 (a float that another integration may round differently without changing a verdict).
 
 A change of the monitors' semantics that alters these digests is deliberate; then the figures are
@@ -74,7 +75,9 @@ def run(
     model, monitor = load(PLANET), load_monitor(PLANET)
     sc = swarm(PLANET, model, n, seed)
     world = World(sc, model, monitor)
-    mons = monitors_for(world, monitor, False, False, window=1, distance="hausdorff")
+    mons = monitors_for(
+        world, monitor, False, False, window=1, distance="hausdorff", integration="reference"
+    )
     if core is not None:
         mons.monitor.core = core(monitor.core)
     rng = np.random.default_rng(sc.seed)

@@ -574,7 +574,10 @@ def monitors(team: Team, ref: Reference, by_rounds: bool) -> Any:
                                   team.previous[a] if team.known_start[a] else None)
               for a in range(team.n)}  # fmt: skip
     generated, options = package(team.name)
-    mon = rulec.Monitor(generated, agents, **options)
+    # The reference's own RK4 is the language's reference scheme, and its distances are compared
+    # to 1e-6: the Monitor predicts by it too (the controlled scheme's distances are lower bounds
+    # within its error estimates: tests/test_controlled_monitors.py).
+    mon = rulec.Monitor(generated, agents, **options, integration="reference")
     meas = rulec.Measurements(
         k=0,
         t=0.0,

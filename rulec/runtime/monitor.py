@@ -47,6 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rulec.runtime import consensus as cons
+from rulec.runtime import controlled as ctl
 from rulec.runtime import jit, sensing
 from rulec.runtime import verify as ver
 from rulec.runtime import window as win
@@ -63,7 +64,9 @@ from rulec.runtime.spatial import neighbour_slots
 from rulec.runtime.successors import Successors
 
 __all__ = [
+    "INTEGRATIONS",
     "STAGES",
+    "UNDECLARED_INTEGRATION",
     "Agent",
     "Candidates",
     "Knowledge",
@@ -71,6 +74,8 @@ __all__ = [
     "Monitor",
     "Observations",
     "PeriodVerdicts",
+    "controlled_scheme",
+    "integration_in",
     "stage",
 ]
 
@@ -90,6 +95,12 @@ STAGES = (
     "window",
 )
 """The stages a :class:`Monitor` times (into its ``timings``), in order."""
+INTEGRATIONS = ("controlled", "reference")
+"""How a monitor integrates its predictions (`integration`, LANGUAGE.md §4 item 4); a ruleset that
+declares none is compiled with ``controlled`` (``INTEGRATION`` of its generated core)."""
+UNDECLARED_INTEGRATION = "reference"
+"""The integration of a package generated before `integration` existed (its core has no
+``INTEGRATION``): the reference RK4 it was compiled with, so that its verdicts stay as they were."""
 KEY = 1 << 31  # memory key of a pair: target code · KEY + observer code (rows' order)
 BLOCK = 4096
 """Rows of pairs per block of the consensus computed at once (its arrays stay in cache)."""
@@ -419,10 +430,14 @@ class Monitor:
     together (LANGUAGE.md §4.9; default the ruleset's ``window``, 1 for a package without one);
     ``distance``: ``"aligned"`` or ``"hausdorff"`` (default the ruleset's ``distance``, itself
     ``"aligned"`` unless declared; ``"hausdorff"`` for a package generated before the setting
-    existed, :data:`~rulec.runtime.verify.UNDECLARED`). ``keep_predictions``: predict
-    every mode possible alone and keep the paths in the verdicts; ``record_bounds``: compute
-    each consensus's diameter and optimal rounds; ``timings``: a dict that accumulates the
-    seconds of each of :data:`STAGES`.
+    existed, :data:`~rulec.runtime.verify.UNDECLARED`); ``integration``: ``"controlled"`` or
+    ``"reference"`` (default the ruleset's ``integration``, itself ``"controlled"`` unless
+    declared; ``"reference"`` for a package generated before the setting existed,
+    :data:`UNDECLARED_INTEGRATION`); the controlled scheme applies where the pose's x and y are
+    states (``position_states``) and the window is 1, the reference RK4 elsewhere.
+    ``keep_predictions``: predict every mode possible alone and keep the paths in the verdicts;
+    ``record_bounds``: compute each consensus's diameter and optimal rounds; ``timings``: a dict
+    that accumulates the seconds of each of :data:`STAGES`.
     """
 
     def __init__(
@@ -434,6 +449,7 @@ class Monitor:
         decidable: Sequence[bool] | None = None,
         window: int | None = None,
         distance: str | None = None,
+        integration: str | None = None,
         keep_predictions: bool = True,
         record_bounds: bool = True,
         timings: dict[str, float] | None = None,
@@ -454,6 +470,11 @@ class Monitor:
             raise ValueError(f"window must be a whole number ≥ 1, not {window!r}")
         self.distance = ver.distance_in(self.core) if distance is None else distance
         self._compare = ver.distance_of(self.distance)
+        self.integration = integration_in(self.core) if integration is None else integration
+        if self.integration not in INTEGRATIONS:
+            raise ValueError(
+                f"unknown integration {self.integration!r}; expected one of {INTEGRATIONS}"
+            )
         self.window = (
             None if size == 1 else win.Window(self.core, size, self._compare, position_states)
         )
@@ -728,19 +749,46 @@ class Monitor:
 
     def predict(self, cand: Candidates, rows: Int | None = None, modes: Int | None = None) -> Float:
         """Candidates (rows, modes) (C,) (default: ``cand.rows``, ``cand.modes``) → their
-        predicted paths (C, S + 1, 2) from the targets' measured states."""
+        predicted paths (C, S + 1, 2) from the targets' measured states, as the monitor judges
+        them (:meth:`predict_with_errors` gives their errors too)."""
+        return self.predict_with_errors(cand, rows, modes)[0]
+
+    def predict_with_errors(
+        self, cand: Candidates, rows: Int | None = None, modes: Int | None = None
+    ) -> tuple[Float, Float]:
+        """:meth:`predict` → the paths (C, S + 1, 2) and their errors ε (C,): each path is within
+        ε of the reference RK4's (sample by sample; LANGUAGE.md §4 item 4), 0 where the
+        reference scheme integrated it. ``judge(cand, paths, errors=errors)`` judges them so."""
         rows = cand.rows if rows is None else rows
         modes = cand.modes if modes is None else modes
-        return self._predict(cand, rows, modes)[0]
+        paths, _, errors = self._predict(cand, rows, modes)
+        return paths, errors
 
-    def _predict(self, cand: Candidates, rows: Int, modes: Int) -> tuple[Float, Float]:
-        """Candidates (rows, modes) (C,) → their predicted paths (C, S + 1, 2) and the states at
-        the period's end (C, NS)."""
+    def _predict(self, cand: Candidates, rows: Int, modes: Int) -> tuple[Float, Float, Float]:
+        """Candidates (rows, modes) (C,) → their predicted paths (C, S + 1, 2), the states at
+        the period's end (C, NS) and the paths' errors (C,)."""
         obs = cand.observations
         Pc = cand.target_params[rows]
-        samples = integrate_by_mode(self.core, modes, _float(obs.state)[rows], Pc, self._steps(obs))
-        paths = positions_by_mode(self.core, modes, samples, Pc, self.position_states)
-        return paths, samples[:, -1]
+        return self._motion(modes, _float(obs.state)[rows], Pc, self._steps(obs))
+
+    def controlled(self, steps: int) -> bool:
+        """Whether predictions over ``steps`` substeps take the controlled scheme
+        (:func:`controlled_scheme`)."""
+        size = 1 if self.window is None else self.window.size
+        return controlled_scheme(self.integration, size, self.position_states, steps)
+
+    def _motion(self, modes: Int, Q: Float, P: Float, steps: int) -> tuple[Float, Float, Float]:
+        """Modes (C,), states (C, NS), params (C, NP) → the paths (C, S + 1, 2), the states at
+        the period's end (C, NS) and the paths' errors (C,) (zeros under the reference)."""
+        if self.controlled(steps) and modes.size:
+            assert self.position_states is not None
+            paths, errors, ends = ctl.controlled_by_mode(
+                self.core, modes, Q, P, steps, self.position_states
+            )
+            return _float(paths), _float(ends), _float(errors)
+        samples = integrate_by_mode(self.core, modes, Q, P, steps)
+        paths = positions_by_mode(self.core, modes, samples, P, self.position_states)
+        return paths, samples[:, -1], np.zeros(modes.size)
 
     def judge(
         self,
@@ -748,12 +796,16 @@ class Monitor:
         paths: Float | None = None,
         measured: ArrayLike | None = None,
         ends: ArrayLike | None = None,
+        errors: ArrayLike | None = None,
     ) -> PeriodVerdicts:
         """Candidates, the paths (C, S + 1, 2) of ``cand.rows``/``cand.modes`` (default: predicted
         here) and the measured paths (B, S + 1, 2) (default: the observations') → the verdicts
         (§4.9–10); the candidates within accuracy are remembered for the next period. ``ends``
         (C, NS): the states at the period's end of the predictions ``paths``, if known (with
         ``paths`` None, predicted here); a window reuses them rather than integrating again.
+        ``errors`` (C,): the errors ε of the given ``paths`` (:meth:`predict_with_errors`;
+        default 0): a path's judged distance is max(d − ε, 0), a lower bound of the distance of
+        the reference path (LANGUAGE.md §9, *The judged distance of a controlled prediction*).
 
         The verdict alone needs the paths of the modes possible alone but not after consensus
         only where they can change it (:meth:`_needed`); those are predicted here."""
@@ -761,30 +813,32 @@ class Monitor:
         meas = self._measured(obs, measured)
         if paths is None:
             with stage(self.timings, "prediction"):
-                paths, ends = self._predict(cand, cand.rows, cand.modes)
+                paths, ends, errors = self._predict(cand, cand.rows, cand.modes)
         if paths.shape != (cand.rows.size, *meas.shape[1:]):
             raise ValueError(
                 f"judge: paths have shape {paths.shape}; "
                 f"expected {(cand.rows.size, *meas.shape[1:])}"
             )
+        err = None if errors is None else _errors(errors, cand.rows.size)
         rows, modes = cand.rows, cand.modes
         with stage(self.timings, "verification"):
             distances = np.full(cand.alone[0].shape, np.inf)
             resolved = np.ones(distances.shape, dtype=bool)
-            distances[rows, modes] = self._compare(paths, meas, rows)
+            distances[rows, modes] = _judged(self._compare(paths, meas, rows), err)
             centre = distances.copy()
         self._sets(cand, rows, modes, meas, distances, resolved)
-        self._box(cand, rows, modes, paths, meas, distances, resolved)
+        self._box(cand, rows, modes, paths, err, meas, distances, resolved)
         with stage(self.timings, "verification"):
             more_rows, more_modes = np.nonzero(self._needed(cand, distances, resolved))
         if more_rows.size:
             with stage(self.timings, "prediction"):
-                more = self.predict(cand, more_rows, more_modes)
+                more, _, more_err = self._predict(cand, more_rows, more_modes)
             with stage(self.timings, "verification"):
-                distances[more_rows, more_modes] = self._compare(more, meas, more_rows)
-                centre[more_rows, more_modes] = distances[more_rows, more_modes]
+                more_d = _judged(self._compare(more, meas, more_rows), more_err)
+                distances[more_rows, more_modes] = more_d
+                centre[more_rows, more_modes] = more_d
             self._sets(cand, more_rows, more_modes, meas, distances, resolved)
-            self._box(cand, more_rows, more_modes, more, meas, distances, resolved)
+            self._box(cand, more_rows, more_modes, more, more_err, meas, distances, resolved)
         found = None
         if self.window is not None:
             with stage(self.timings, "window"):
@@ -1006,14 +1060,16 @@ class Monitor:
         rows: Int,
         modes: Int,
         paths: Float,
+        errors: Float | None,
         measured: Float,
         distances: Float,
         resolved: Bool,
     ) -> None:
-        """Candidates (rows, modes) (C,) whose path from the measured state is not within
-        accuracy, of a target measured with σ > 0: verify them again from the measurement's
-        uncertainty box (:func:`rulec.runtime.verify.verify_box`: the target's position within
-        3σ per coordinate), updating ``distances`` and ``resolved`` (B, NM) in place. Nothing to
+        """Candidates (rows, modes) (C,) whose path from the measured state (with its error, None:
+        0) is not within accuracy, of a target measured with σ > 0: verify them again from the
+        measurement's uncertainty box (:func:`rulec.runtime.verify.verify_box`: the target's
+        position within 3σ per coordinate; its grid points integrated as the predictions are,
+        with their errors), updating ``distances`` and ``resolved`` (B, NM) in place. Nothing to
         do where the pose's x and y are not states."""
         if self.position_states is None or rows.size == 0:
             return
@@ -1027,8 +1083,12 @@ class Monitor:
             r, m = rows[far], modes[far]
             Pc = cand.knowledge.P[_int(obs.target)[r]]  # the targets' rows, not every pair's
             steps, xy = self._steps(obs), self.position_states
+            controlled = self.controlled(steps)
 
-            def from_states(idx: Int, Q: Float) -> Float:
+            def from_states(idx: Int, Q: Float) -> Float | tuple[Float, Float]:
+                if controlled:
+                    paths, _, err = self._motion(m[idx], Q, Pc[idx], steps)
+                    return paths, err
                 if hasattr(self.core, "simulate_xy"):  # the positions alone, not every state
                     return motion_by_mode(self.core, m[idx], Q, Pc[idx], steps, xy, 0)[1]
                 samples = integrate_by_mode(self.core, m[idx], Q, Pc[idx], steps)
@@ -1044,6 +1104,7 @@ class Monitor:
                 acc[r],
                 sensing.margin(sigma[r]),
                 distance=self._compare,
+                errors=None if errors is None or not controlled else errors[far],
             )
             distances[r, m] = box.distance
             resolved[r, m] = box.resolved
@@ -1428,6 +1489,42 @@ def _with_window(verdict: Int, unexplained: Bool, unsure: Bool) -> Int:
 
 
 # --- validation helpers --------------------------------------------------------------------------
+
+
+def controlled_scheme(
+    integration: str, window: int, position_states: tuple[int, int] | None, steps: int
+) -> bool:
+    """Whether monitors of that integration and window, over a pose whose x and y are the states
+    ``position_states`` (None: they are not states), integrate predictions of ``steps``
+    substeps by the controlled scheme: chosen, the window 1 (a window chains the predicted end
+    states: the reference scheme), x and y states, and fewer steps than the reference's."""
+    chosen = integration == "controlled" and window == 1 and position_states is not None
+    return chosen and ctl.steps(steps) is not None
+
+
+def integration_in(core: Any) -> str:
+    """A generated core → the name of its integration (:data:`INTEGRATIONS`)."""
+    return str(getattr(core, "INTEGRATION", UNDECLARED_INTEGRATION))
+
+
+def _errors(errors: ArrayLike, n: int) -> Float:
+    """The errors of n given paths → (n,) floats, checked: finite and ≥ 0."""
+    out = np.asarray(errors, dtype=float)
+    if out.shape != (n,):
+        raise ValueError(f"judge: errors have shape {out.shape}; expected {(n,)}")
+    if not np.all(np.isfinite(out) & (out >= 0)):
+        raise ValueError("judge: an error of a path is negative or not finite")
+    return out
+
+
+def _judged(distance: Float, errors: Float | None) -> Float:
+    """Distances (C,) of paths and their errors (C,) (None: 0) → the judged distances
+    max(d − ε, 0), lower bounds of the distances of the reference paths (the triangle
+    inequality); the distances themselves where there are no errors."""
+    if errors is None or not errors.any():
+        return distance
+    out: Float = np.maximum(distance - errors, 0.0)
+    return out
 
 
 def _set(obj: object, name: str, value: object) -> None:

@@ -292,13 +292,19 @@ def verify_box(
     margin: ArrayLike,
     depth: int = DEPTH,
     distance: Callable[..., Any] | None = None,
+    errors: ArrayLike | None = None,
 ) -> BoxVerdict:
     """Verification from the measurement's uncertainty box (LANGUAGE.md §9, *Verification under
     noise*): does some initial state in the box explain the measured path? The search of
     :func:`_verify_block` (which says how), over blocks of :data:`BOX_BLOCK` candidates: no
     candidate's search reads another's, so the verdicts are those of one batch of them all.
 
-    ``paths(rows, Q)``: candidate rows (A,) from states Q (A, NS) → positions (A, S + 1, 2).
+    ``paths(rows, Q)``: candidate rows (A,) from states Q (A, NS) → positions (A, S + 1, 2), or
+    (positions, errors (A,)) for paths of the controlled integration (LANGUAGE.md §9), each
+    within its error of the reference path from its state; ``errors`` (C,): those of ``centre``
+    (default 0). A grid point's distance is then max(d − ε, 0), a lower bound of its reference
+    path's, and a piece's spread is widened by twice the largest ε of its grid points: the
+    reference paths of two of its states are at most the controlled spread and both errors apart.
     Q0 (C, NS): the measured states; the states ``axes`` (the position) are known to within
     ``half`` (C,) per coordinate, the others exactly. ``centre`` (C, S + 1, 2): the paths from Q0;
     ``measured`` (C, S + 1, 2); ``accuracy`` (C,); ``margin`` (C,): m, the bound of the error of
@@ -309,13 +315,24 @@ def verify_box(
     hd = distance_of("hausdorff") if distance is None else distance
     Q = np.asarray(Q0, dtype=np.float64)
     C = Q.shape[0]
+    e = None if errors is None else np.broadcast_to(np.asarray(errors, np.float64), (C,))
     if C <= BOX_BLOCK:
-        return _verify_block(paths, Q, axes, half, centre, measured, accuracy, margin, depth, hd)
+        return _verify_block(paths, Q, axes, half, centre, measured, accuracy, margin, depth, hd, e)
     meas, cen = np.asarray(measured, dtype=np.float64), np.asarray(centre, dtype=np.float64)
     r, acc, m = (np.broadcast_to(np.asarray(a, np.float64), (C,)) for a in (half, accuracy, margin))
     parts = [
         _verify_block(
-            _offset(paths, lo), Q[b], axes, r[b], cen[b], meas[b], acc[b], m[b], depth, hd
+            _offset(paths, lo),
+            Q[b],
+            axes,
+            r[b],
+            cen[b],
+            meas[b],
+            acc[b],
+            m[b],
+            depth,
+            hd,
+            None if e is None else e[b],
         )
         for lo in range(0, C, BOX_BLOCK)
         for b in [slice(lo, lo + BOX_BLOCK)]
@@ -348,6 +365,7 @@ def _verify_block(
     margin: ArrayLike,
     depth: int = DEPTH,
     distance: Callable[..., Any] | None = None,
+    errors: NDArray[np.float64] | None = None,
 ) -> BoxVerdict:
     """One block of candidates of :func:`verify_box` (its arguments, C candidates) → their
     :class:`BoxVerdict`.
@@ -384,8 +402,12 @@ def _verify_block(
     shape = meas.shape[1:]
     G = np.empty((C, 3, 3, *shape))  # a grid point is read only once filled
     H = np.full((C, 3, 3), np.inf)
+    E = np.zeros((C, 3, 3))  # the errors of the grid points' paths
     G[:, 1, 1] = np.asarray(centre, dtype=np.float64)
     H[:, 1, 1] = hd(G[:, 1, 1], meas, own)
+    if errors is not None:
+        E[:, 1, 1] = errors
+        H[:, 1, 1] = np.maximum(H[:, 1, 1] - E[:, 1, 1], 0.0)
     centre_distance = H[:, 1, 1].copy()
     best = centre_distance.copy()
     accepted = best <= acc
@@ -394,14 +416,15 @@ def _verify_block(
     if C == 0:
         return BoxVerdict(accepted, best, ~unresolved, 0)
     count = 5 * C
-    _fill(paths, hd, axes, meas, [(G, H, own, Q, r, (*CORNERS, EDGE))])
+    _fill(paths, hd, axes, meas, [(G, H, E, own, Q, r, (*CORNERS, EDGE))])
     inherited = np.zeros(C)  # half the parent's spread: a quarter box spreads at least that much
     for level in range(depth + 1):
         if own.size == 0:
             break
         np.minimum.at(best, own, H.reshape(own.size, 9).min(axis=1))
         accepted[own[(theta[own][:, None, None] >= H).any(axis=(1, 2))]] = True
-        spread = np.maximum(SAFETY * _spread_of(G), inherited)
+        estimate = np.maximum(SAFETY * _spread_of(G), inherited)
+        spread = estimate + 2.0 * E.max(axis=(1, 2))
         hc = H[:, 1, 1]
         # NaN (a law undefined somewhere in the sub-box) keeps a sub-box alive
         alive = ~accepted[own] & ~(hc - spread > theta[own]) & ~(spread <= tol[own])
@@ -412,11 +435,12 @@ def _verify_block(
         keep = np.flatnonzero(alive)
         if keep.size == 0:
             break
-        inherited = np.repeat(spread[keep] / 2, 4)
-        G, H, own, Q, r = G[keep], H[keep], own[keep], Q[keep], r[keep]
+        inherited = np.repeat(estimate[keep] / 2, 4)
+        G, H, E, own, Q, r = G[keep], H[keep], E[keep], own[keep], Q[keep], r[keep]
         own4, Q4, r4 = _quarters(own, Q, axes, r)
         G4 = np.empty((4 * keep.size, *G.shape[1:]))
         H4 = np.full((4 * keep.size, 3, 3), np.inf)
+        E4 = np.zeros((4 * keep.size, 3, 3))
         # One batch: the pieces' other grid points (corners of their quarters), and the quarters'
         # centres and edges.
         count += 11 * keep.size
@@ -425,10 +449,11 @@ def _verify_block(
             hd,
             axes,
             meas,
-            [(G, H, own, Q, r, SIDES), (G4, H4, own4, Q4, r4, ((1, 1), EDGE))],
+            [(G, H, E, own, Q, r, SIDES), (G4, H4, E4, own4, Q4, r4, ((1, 1), EDGE))],
         )
         _corners(G, H, G4, H4)
-        own, Q, r, G, H = own4, Q4, r4, G4, H4
+        _corners(E, E, E4, E4)  # and the errors of those corners
+        own, Q, r, G, H, E = own4, Q4, r4, G4, H4, E4
     unresolved &= ~accepted
     found = np.where(accepted, best, np.where(unresolved, lower, centre_distance))
     return BoxVerdict(accepted | unresolved, found, ~unresolved, count)
@@ -437,6 +462,7 @@ def _verify_block(
 Job = tuple[
     NDArray[np.float64],  # G (A, 3, 3, S + 1, 2)
     NDArray[np.float64],  # H (A, 3, 3)
+    NDArray[np.float64],  # E (A, 3, 3): the errors of the paths of G
     NDArray[np.int64],  # the candidate of each piece (A,)
     NDArray[np.float64],  # centres (A, NS)
     NDArray[np.float64],  # half-widths (A,)
@@ -451,10 +477,10 @@ def _fill(
     meas: NDArray[np.float64],
     jobs: list[Job],
 ) -> None:
-    """Integrate, in one batch, the grid points of the pieces of every job, and put their paths
-    and distances into the jobs' G and H."""
+    """Integrate, in one batch, the grid points of the pieces of every job, and put their paths,
+    distances (less their errors, if ``paths`` gives errors) and errors into the jobs' G, H, E."""
     states, rows, sizes = [], [], []
-    for _, _, own, Q, r, points in jobs:
+    for _, _, _, own, Q, r, points in jobs:
         k = len(points)
         step = np.array([(i - 1, j - 1) for i, j in points], dtype=np.float64)  # (k, 2)
         Qn = np.repeat(Q, k, axis=0)
@@ -465,14 +491,21 @@ def _fill(
         rows.append(np.repeat(own, k))
         sizes.append(Qn.shape[0])
     at = np.concatenate(rows)
-    p = np.asarray(paths(at, np.concatenate(states)), dtype=np.float64)
+    got = paths(at, np.concatenate(states))
+    p = np.asarray(got[0] if isinstance(got, tuple) else got, dtype=np.float64)
     h = np.asarray(hd(p, meas, at), dtype=np.float64)
+    e = None
+    if isinstance(got, tuple):
+        e = np.asarray(got[1], dtype=np.float64)
+        h = np.maximum(h - e, 0.0)
     lo = 0
-    for (G, H, own, _, _, points), n in zip(jobs, sizes, strict=True):
+    for (G, H, E, own, _, _, points), n in zip(jobs, sizes, strict=True):
         ii = np.array([i for i, _ in points])
         jj = np.array([j for _, j in points])
         G[:, ii, jj] = p[lo : lo + n].reshape(own.size, len(points), *p.shape[1:])
         H[:, ii, jj] = h[lo : lo + n].reshape(own.size, len(points))
+        if e is not None:
+            E[:, ii, jj] = e[lo : lo + n].reshape(own.size, len(points))
         lo += n
 
 

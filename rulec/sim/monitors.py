@@ -14,9 +14,10 @@ This module is the *source* of the measurements; everything the monitors conclud
    the **verdicts**, alone and after consensus: ``Monitor.sense``, ``agree``, ``candidates``,
    ``judge`` (docs/MONITOR.md).
 
-:func:`step_together` integrates the world's motion and the monitors' predictions in one RK4
-batch: the Monitor says which candidate paths to predict and judges the paths it is given. Each
-path gives the same numbers as the direct computation (tests/test_sim_campaign.py). An optional
+:func:`step_together` integrates the world's motion and the monitors' predictions of the
+reference scheme in one RK4 batch (those of the controlled scheme apart): the Monitor says which
+candidate paths to predict and judges the paths it is given. Each path gives the same numbers as
+the direct computation (tests/test_sim_campaign.py). An optional
 ``timings`` dict accumulates the wall time of each stage (:data:`STAGES`).
 """
 
@@ -43,7 +44,7 @@ from rulec.runtime.monitor import (
     PeriodVerdicts,
     stage,
 )
-from rulec.runtime.motion import motion_by_mode, positions_by_mode
+from rulec.runtime.motion import integrate_by_mode, motion_by_mode, positions_by_mode
 from rulec.runtime.protocol import ConsensusRounds, InProcessTransport, Protocol, Transport
 from rulec.runtime.resilient import ResilientProtocol
 from rulec.sim.liar_table import Resilience
@@ -119,8 +120,8 @@ class Monitors:
         substeps = snap.samples.shape[1] - 1
         cand, noise = self.sense(snap, snap.positions[:, 0], links, rng, substeps)
         with stage(self.timings, "prediction"):
-            paths = self.monitor.predict(cand)
-        return self.verify(cand, noise, snap.positions, paths)
+            paths, errors = self.monitor.predict_with_errors(cand)
+        return self.verify(cand, noise, snap.positions, paths, errors=errors)
 
     def sense(
         self, d: Decision, start: Float, links: Links, rng: Rng, substeps: int
@@ -262,14 +263,15 @@ class Monitors:
         positions: Float,
         paths: Float,
         ends: Float | None = None,
+        errors: Float | None = None,
     ) -> PeriodVerdicts:
         """The errors (B, S + 1, 2) of the measured paths (:meth:`sense`'s, overwritten by the
         measured paths), the true positions (N, S + 1, 2) of the period, and the paths
         (C, S + 1, 2) of the candidates' rows and modes (and their states at the period's end
-        (C, NS), if known) → the verdicts."""
+        (C, NS), if known, and their errors (C,), None: 0) → the verdicts."""
         with stage(self.timings, "verification"):
             measured = _measured(positions, np.asarray(cand.observations.target), noise)
-        return self.monitor.judge(cand, paths, measured, ends)
+        return self.monitor.judge(cand, paths, measured, ends, errors)
 
     def observe(
         self, d: Decision, start: Float, rng: Rng, substeps: int
@@ -395,8 +397,10 @@ def step_together(
     world: World, monitors: Monitors, k: int, comm: Callable[[Float], Links], rng: Rng
 ) -> tuple[Snapshot, PeriodVerdicts]:
     """Period k of a world and its monitors, the same numbers as ``world.step(k)`` then
-    ``monitors.step(snap, comm(snap.pose[:, :2]), rng)``, with one RK4 batch for the world's
-    motion and the monitors' predictions (half the Python-level integration steps).
+    ``monitors.step(snap, comm(snap.pose[:, :2]), rng)``. The world moves by the reference RK4;
+    predictions under the reference scheme share its batch (half the Python-level integration
+    steps), those of the controlled scheme (``Monitor.controlled``) are integrated apart, their
+    errors going to the verification.
 
     ``comm``: positions (N, 2) at t_k → the links. Stage timings (world, comm, motion and
     prediction, and the monitors' own) go to ``monitors.timings``.
@@ -408,12 +412,20 @@ def step_together(
     with stage(t, "comm"):
         links = comm(d.pose[:, :2])
     cand, noise = monitors.sense(d, start, links, rng, world.scenario.substeps)
+    steps = world.scenario.substeps
+    if monitors.monitor.controlled(steps):
+        with stage(t, "motion+prediction"):
+            samples = world.bias(d, integrate_by_mode(core, d.mode, d.state, world.P, steps))
+            moved = positions_by_mode(core, d.mode, samples, world.P, world.xy)
+            paths, errors = monitors.monitor.predict_with_errors(cand)
+        with stage(t, "world"):
+            snap = world.move(d, samples, moved)
+        return snap, monitors.verify(cand, noise, snap.positions, paths, errors=errors)
     with stage(t, "motion+prediction"):
         rows, modes = cand.rows, cand.modes
         mode = np.concatenate([d.mode, modes])
         Q0 = np.concatenate([d.state, np.asarray(cand.observations.state)[rows]])
         P = np.concatenate([world.P, cand.target_params[rows]])
-        steps = world.scenario.substeps
         samples, positions, ends = motion_by_mode(core, mode, Q0, P, steps, world.xy, n)
         samples = world.bias(d, samples)  # the world's rows only
         positions[:n] = positions_by_mode(core, d.mode, samples, world.P, world.xy)
@@ -430,10 +442,11 @@ def monitors_for(
     timings: dict[str, float] | None = None,
     window: int | None = None,
     distance: str | None = None,
+    integration: str | None = None,
 ) -> Monitors:
     """The monitors of a world's team, built from its scenario and Model; ``window``: the
-    periods verified together, ``distance``: ``"aligned"`` or ``"hausdorff"`` (default the
-    ruleset's)."""
+    periods verified together, ``distance``: ``"aligned"`` or ``"hausdorff"``, ``integration``:
+    ``"controlled"`` or ``"reference"`` (each by default the ruleset's)."""
     from rulec.sim.knowledge import corner_decidable
 
     core = monitor.core
@@ -449,6 +462,7 @@ def monitors_for(
         decidable=corner_decidable(world.model),
         window=window,
         distance=distance,
+        integration=integration,
         keep_predictions=keep_predictions,
         record_bounds=record_bounds,
         timings=timings,
