@@ -284,9 +284,17 @@ FIELDS = ("verdict", "alone", "candidates", "distances", "agreed", "known", "mea
 
 
 @pytest.mark.parametrize("keep", [True, False])
-def test_one_batch_pipeline_equals_the_reference_steps(keep: bool) -> None:
+def test_one_batch_pipeline_equals_the_reference_steps(
+    keep: bool, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """step_together (one RK4 batch, range links, lazy alone-only paths) = world.step, then
-    monitors.step on the networkx adjacency, on a swarm large enough to group by mode."""
+    monitors.step on the networkx adjacency, on a swarm large enough to group by mode.
+
+    Both on one kernel path: under ``auto`` the world's batch alone (300 rows) would take the
+    numpy kernels and the joint batch the compiled ones, whose ``atan2`` may differ from numpy's
+    in the last bit (tests/test_integration_compiled.py compares the paths)."""
+    if jit.compiled():
+        monkeypatch.setenv("RULEC_KERNELS", "compiled")
     model, monitor = load(PLANET), load_monitor(PLANET)
     sc = swarm(PLANET, model, 300, seed=4)
     (w1, m1), (w2, m2) = _pipelines(sc, model, monitor, keep)
