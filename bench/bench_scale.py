@@ -1,18 +1,18 @@
 """Scale benchmark: wall time per period of the whole pipeline for swarms of N planet UAVs.
 
     python bench/bench_scale.py [--sizes 100,1000,10000] [--periods P] [--kernels numpy,compiled]
-                                [--ruleset R] [--window W] [--bounds] [--separate] [--profile N]
-                                [--warm-up K] [--heap keep|return]
+                                [--ruleset R] [--window W] [--integration I] [--bounds]
+                                [--separate] [--profile N] [--warm-up K] [--heap keep|return]
 
 A swarm (:func:`rulec.sim.campaign.swarm`) has one UAV per 500 m × 500 m cell, random types,
 headings and waypoints, noise σ = 0.5 m, communication range 1.5 km and one UAV in a hundred
 misbehaving. Each size runs K warm-up periods (default 2: the first also compiles the kernels of
 the compiled path, and in both the process's heap grows to a period's peak), then P timed periods
-on one core, through :func:`rulec.sim.monitors.step_together` (the
-world's motion and the monitors' predictions in one RK4 batch), or with ``--separate`` through
-``World.step`` then ``Monitors.step`` as ``rulec simulate`` does. As ``rulec simulate`` does, the
-process keeps its freed memory for the next period (:func:`rulec.runtime.heap.keep`); ``--heap
-return`` leaves malloc's defaults, to show what that saves.
+on one core, through :func:`rulec.sim.monitors.step_together` (the world's motion and, under
+``--integration reference``, the monitors' predictions in one RK4 batch), or with ``--separate``
+through ``World.step`` then ``Monitors.step`` as ``rulec simulate`` does. As ``rulec simulate``
+does, the process keeps its freed memory for the next period (:func:`rulec.runtime.heap.keep`);
+``--heap return`` leaves malloc's defaults, to show what that saves.
 
 Each kernel path (``$RULEC_KERNELS``, :mod:`rulec.runtime.jit`: chosen once per process) and each
 size runs in a process of its own, so that the peak memory is that of one size. Printed per path
@@ -80,16 +80,20 @@ def setup(
     ruleset: Path = RULESET,
     window: int | None = None,
     bounds: bool = False,
+    integration: str | None = None,
 ) -> tuple[Scenario, World, Monitors]:
     """A swarm of n UAVs → its scenario, world and monitors (stage timings on); ``window``: the
-    periods verified together (default the ruleset's); ``bounds``: record each consensus's
-    diameter and optimal rounds, as ``rulec simulate`` does."""
+    periods verified together, ``integration``: ``controlled`` or ``reference`` (each by default
+    the ruleset's); ``bounds``: record each consensus's diameter and optimal rounds, as
+    ``rulec simulate`` does."""
     from rulec.sim.campaign import swarm
 
     model, monitor = load(ruleset), load_monitor(ruleset)
     scenario = swarm(ruleset, model, n, seed)
     world = World(scenario, model, monitor)
-    monitors = monitors_for(world, monitor, False, bounds, timings={}, window=window)
+    monitors = monitors_for(
+        world, monitor, False, bounds, timings={}, window=window, integration=integration
+    )
     return scenario, world, monitors
 
 
@@ -199,7 +203,9 @@ def one_size(args: argparse.Namespace) -> None:
     if args.heap == "keep":
         heap.keep()
     periods = args.periods or (20 if n <= 100 else 5 if n <= 1000 else 2)
-    scenario, world, monitors = setup(n, args.seed, args.ruleset, args.window, args.bounds)
+    scenario, world, monitors = setup(
+        n, args.seed, args.ruleset, args.window, args.bounds, args.integration
+    )
     warm = max(1, args.warm_up)  # the first compiles the kernels
     run_periods(scenario, world, monitors, 0, warm, args.separate)
     kept: list[Kept] = []
@@ -243,6 +249,7 @@ def run_path(path: str, sizes: list[int], args: argparse.Namespace, work: Path) 
     common = ["--seed", str(args.seed), "--ruleset", str(args.ruleset)]
     common += ["--periods", str(args.periods), "--warm-up", str(args.warm_up), "--heap", args.heap]
     common += ["--window", str(args.window)] if args.window is not None else []
+    common += ["--integration", args.integration] if args.integration is not None else []
     common += ["--bounds"] if args.bounds else []
     common += ["--separate"] if args.separate else []
     got: list[Any] = []
@@ -273,6 +280,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--window", type=int, default=None, metavar="W", help="periods verified together"
     )
+    p.add_argument(
+        "--integration",
+        choices=("controlled", "reference"),
+        default=None,
+        help="how the monitors integrate their predictions (default the ruleset's)",
+    )
     p.add_argument("--bounds", action="store_true", help="record consensus diameters and rounds")
     p.add_argument("--separate", action="store_true", help="World.step then Monitors.step")
     p.add_argument("--seed", type=int, default=0, help="the swarm's seed")
@@ -298,8 +311,10 @@ def main(argv: list[str] | None = None) -> None:
     sizes = [int(s) for s in args.sizes.split(",")]
     paths = [k.strip() for k in args.kernels.split(",") if k.strip()]
     window = "the ruleset's window" if args.window is None else f"window {args.window}"
+    chosen = args.integration or "the ruleset's"
+    integration = f"{chosen} integration"
     heap = "heap kept" if args.heap == "keep" else "malloc's defaults"
-    print(f"{args.ruleset.name}, {window}, seed {args.seed}, {heap}", flush=True)
+    print(f"{args.ruleset.name}, {window}, {integration}, seed {args.seed}, {heap}", flush=True)
     with tempfile.TemporaryDirectory(prefix="bench-scale-") as tmp:
         figures = {}
         for path in paths:
@@ -321,7 +336,9 @@ def profile(args: argparse.Namespace) -> None:
     """The hot spots of a few periods of one size (cProfile, internal time), on the path of
     ``$RULEC_KERNELS``."""
     n = args.profile
-    scenario, world, monitors = setup(n, args.seed, args.ruleset, args.window, args.bounds)
+    scenario, world, monitors = setup(
+        n, args.seed, args.ruleset, args.window, args.bounds, args.integration
+    )
     run_periods(scenario, world, monitors, 0, 1, args.separate)
     prof = cProfile.Profile()
     box: dict[str, Any] = {}

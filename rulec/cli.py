@@ -698,7 +698,8 @@ def _output_problem(out: str, folders: Sequence[Path]) -> bool:
 
 
 def _verification_options(parser: argparse.ArgumentParser) -> None:
-    """``--window`` and ``--distance`` of ``rulec simulate`` and ``rulec campaign``."""
+    """``--window``, ``--distance`` and ``--integration`` of ``rulec simulate`` and ``rulec
+    campaign``."""
     parser.add_argument(
         "--window",
         default=None,
@@ -713,11 +714,19 @@ def _verification_options(parser: argparse.ArgumentParser) -> None:
         help="compare predicted and measured paths by the aligned or the hausdorff distance, "
         "whatever the ruleset's `distance` says",
     )
+    parser.add_argument(
+        "--integration",
+        default=None,
+        metavar="I",
+        help="integrate the predictions by the controlled scheme or the reference RK4, whatever "
+        "the ruleset's `integration` says (LANGUAGE.md §4, item 4)",
+    )
 
 
 def _verification_problem(args: argparse.Namespace) -> str | None:
-    """What is wrong with ``--window`` and ``--distance``; ``args.window`` becomes a number."""
-    from rulec.model.ir import MAX_WINDOW
+    """What is wrong with ``--window``, ``--distance`` and ``--integration``; ``args.window``
+    becomes a number."""
+    from rulec.model.ir import INTEGRATIONS, MAX_WINDOW
     from rulec.runtime.verify import DISTANCES
 
     if args.window is not None:
@@ -731,6 +740,8 @@ def _verification_problem(args: argparse.Namespace) -> str | None:
             return f"--window must be from 1 to {MAX_WINDOW} periods, not {args.window}"
     if args.distance is not None and args.distance not in DISTANCES:
         return f"--distance must be one of {', '.join(DISTANCES)}, not {args.distance!r}"
+    if args.integration is not None and args.integration not in INTEGRATIONS:
+        return f"--integration must be one of {', '.join(INTEGRATIONS)}, not {args.integration!r}"
     return None
 
 
@@ -754,8 +765,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     heap.keep()  # a period's large arrays reused by the next one (rulec.runtime.heap)
     problem = _verification_problem(args)
     networked = getattr(args, "transport", "in-process") != "in-process"
-    if problem is None and networked and (args.window, args.distance) != (None, None):
-        problem = "--window and --distance need the in-process transport, not --transport zenoh"
+    settings = (args.window, args.distance, args.integration)
+    if problem is None and networked and settings != (None, None, None):
+        problem = (
+            "--window, --distance and --integration need the in-process transport, "
+            "not --transport zenoh"
+        )
     if problem is not None:
         _say(f"rulec: error: {problem}", sys.stderr)
         return EXIT_USAGE
@@ -791,6 +806,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                     args.resilience,
                     window=args.window,
                     distance=args.distance,
+                    integration=args.integration,
                 )
                 summary, problems = run.summary, run.problems
             else:
@@ -1041,6 +1057,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
             scheduler=args.scheduler,
             window=args.window,
             distance=args.distance,
+            integration=args.integration,
         )
     except RulecError as err:
         _print_diagnostics(err.diagnostics, err.sources)
@@ -1070,7 +1087,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
 def _not_with_liars(args: argparse.Namespace) -> str | None:
     """The options of a plain campaign that a campaign with liars does not take, if any given."""
-    names = ("agents", "area", "geometry", "scheduler", "window", "distance")
+    names = ("agents", "area", "geometry", "scheduler", "window", "distance", "integration")
     given = [f"--{k}" for k in names if getattr(args, k) is not None]
     if not given:
         return None

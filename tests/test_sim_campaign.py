@@ -50,6 +50,13 @@ REFERENCE = {
     "example1_stuck": ("d1f74303e2dde9ec", "cab792fb74560294"),
     "planet_a2_fast": ("d569a3e1e4034b3e", "b1060616651a7bc6"),
 }
+# With `--integration reference`: the outputs of before the integration could be chosen, byte for
+# byte.
+REFERENCE_RK4 = {
+    "example1_cooperative": ("30dc91446ddfbd9b", "7e96bd87378de1dc"),
+    "example1_stuck": ("d1f74303e2dde9ec", "282b67bdad1ce7d6"),
+    "planet_a2_fast": ("d569a3e1e4034b3e", "5c88b87e97a8211d"),
+}
 # With the rulesets declaring `distance hausdorff` and `integration reference`: the outputs of
 # before the distance could be chosen, byte for byte.
 REFERENCE_HAUSDORFF = {
@@ -210,8 +217,14 @@ def test_swarm_density_and_share_of_misbehaving(n: int) -> None:
 # --- the optimised pipeline gives the same numbers ------------------------------------------------
 
 
+@pytest.mark.parametrize(
+    ("options", "expected"), [([], REFERENCE), (["--integration", "reference"], REFERENCE_RK4)]
+)
 def test_shipped_scenarios_give_the_reference_outputs(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path,
+    options: list[str],
+    expected: dict[str, tuple[str, str]],
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """On the numpy kernels: the compiled path's controlled predictions differ from them in the
     last bits (by up to 2e-14 m on planet_a2_fast; its verdicts do not), and a process that ran
@@ -219,12 +232,12 @@ def test_shipped_scenarios_give_the_reference_outputs(
     monkeypatch.setenv("RULEC_KERNELS", "numpy")
     jit.compiled.cache_clear()
     try:
-        files = [str(ROOT / "scenarios" / f"{name}.toml") for name in REFERENCE]
-        assert main(["simulate", *files, "--out", str(tmp_path)]) == 0
+        files = [str(ROOT / "scenarios" / f"{name}.toml") for name in expected]
+        assert main(["simulate", *files, "--out", str(tmp_path), *options]) == 0
     finally:
         monkeypatch.undo()
         jit.compiled.cache_clear()
-    for name, (verdicts, log) in REFERENCE.items():
+    for name, (verdicts, log) in expected.items():
         data = json.loads((tmp_path / name / "verdicts.json").read_text())
         data.pop("scenario")
         assert _digest(json.dumps(data, sort_keys=True).encode()) == verdicts, name

@@ -33,6 +33,7 @@ from hypothesis import strategies as st
 import rulec
 from rulec.cli import main
 from rulec.pipeline import front_end
+from rulec.runtime import controlled
 from rulec.runtime import verify as ver
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
 from rulec.sim import campaign as cp
@@ -179,10 +180,15 @@ def limit(sigma: float) -> float:
     return threshold(ACCURACY, sigma)
 
 
-def short_run(sc: Any, periods: int, window: int) -> tuple[Any, list[Any], list[Any]]:
-    """The first ``periods`` periods of a scenario with monitors over ``window`` periods."""
+def short_run(
+    sc: Any, periods: int, window: int, integration: str | None = None
+) -> tuple[Any, list[Any], list[Any]]:
+    """The first ``periods`` periods of a scenario with monitors over ``window`` periods (and
+    that integration, default the ruleset's)."""
     world = World(sc, MODEL, PACKAGE)
-    mons = monitors_for(world, PACKAGE, False, False, window=window, distance="aligned")
+    mons = monitors_for(
+        world, PACKAGE, False, False, window=window, distance="aligned", integration=integration
+    )
     rng = np.random.default_rng(sc.seed)
     snaps, steps = [], []
     for k in range(periods):
@@ -250,6 +256,33 @@ def check_detectable_is_detected(index: int) -> None:
         assert summary.detection is None
 
 
+@pytest.mark.parametrize("index", LINKED)
+def test_detectable_runs_are_detected_by_controlled_monitors(index: int) -> None:
+    """With σ = 0 and window 1, monitors of the controlled integration judge a path by its
+    distance less its error: the oracle's threshold then counts 2 · BUDGET · accuracy more
+    (rulec.sim.detectable.threshold), and a run it calls detectable is detected. The runs'
+    integration is recorded as in effect: `controlled`, and `reference` for a window of 5."""
+    sc = dataclasses.replace(cp.scenario_for(MODEL, PLANET, 1, index), noise=0.0)
+    world, snaps, steps = short_run(sc, 30, 1)
+    summary = cp.summarise_run(index, sc, world, snaps, steps, window=1, distance="aligned")
+    assert summary.integration == "controlled"
+    if summary.detectable:
+        assert summary.detection is not None, summary
+        assert summary.explainable is not None
+        assert summary.explainable > ACCURACY * (1 + 2 * controlled.BUDGET)
+    reference = cp.summarise_run(
+        index, sc, world, snaps, steps, window=1, distance="aligned", integration="reference"
+    )
+    assert reference.integration == "reference"
+    assert threshold(ACCURACY, 0.0, True) == ACCURACY + 2 * controlled.BUDGET * ACCURACY
+    assert (
+        threshold(ACCURACY, 0.1, True)
+        == threshold(ACCURACY, 0.1) + 2 * controlled.BUDGET * ACCURACY
+    )
+    windowed = cp.summarise_run(index, sc, world, snaps, steps, window=5, distance="aligned")
+    assert windowed.integration == "reference"
+
+
 # --- the campaign's options -----------------------------------------------------------------------
 
 
@@ -263,6 +296,7 @@ def test_the_campaign_overrides_window_and_distance(
     assert "| not detectable | all |" in out
     data = json.loads((tmp_path / "campaign.json").read_text(encoding="utf-8"))
     assert {(r["window"], r["distance"]) for r in data["runs"]} == {(3, "aligned")}
+    assert {r["integration"] for r in data["runs"]} == {"reference"}  # a window: the reference
     assert [r for r in data["runs"] if r["manifested"] and r["explainable"] is None] == []
     assert data["detectable_rows"][-1]["name"] == "not detectable"
 
@@ -272,6 +306,10 @@ BAD_OPTIONS = [
     (["--window", "21"], "--window must be from 1 to 20 periods, not 21"),
     (["--window", "2.5"], "--window takes a whole number of periods, 1 to 20, not '2.5'"),
     (["--distance", "euclid"], "--distance must be one of aligned, hausdorff, not 'euclid'"),
+    (
+        ["--integration", "euler"],
+        "--integration must be one of controlled, reference, not 'euler'",
+    ),
 ]
 
 
@@ -298,8 +336,16 @@ def test_window_options_with_liars_or_zenoh_are_refused(
     args = ["simulate", str(scenario), "--transport", "zenoh", "--distance", "aligned"]
     assert main([*args, "-o", str(tmp_path / "o")]) == 2
     assert capsys.readouterr().err == (
-        "rulec: error: --window and --distance need the in-process transport, not --transport "
-        "zenoh\n"
+        "rulec: error: --window, --distance and --integration need the in-process transport, "
+        "not --transport zenoh\n"
+    )
+    args = ["simulate", str(scenario), "--transport", "zenoh", "--integration", "reference"]
+    assert main([*args, "-o", str(tmp_path / "o")]) == 2
+    assert "need the in-process transport" in capsys.readouterr().err
+    args = ["campaign", str(PLANET), "--runs", "1", "--liars", "1", "--integration", "reference"]
+    assert main(args) == 2
+    assert capsys.readouterr().err == (
+        "rulec: error: --integration cannot be combined with the liar options (--liars, --f, ...)\n"
     )
 
 

@@ -60,6 +60,7 @@ from rulec.model import Model
 from rulec.model.ir import MAX_WINDOW
 from rulec.progress import Progress
 from rulec.runtime.faults import FaultPlan
+from rulec.runtime.monitor import INTEGRATIONS, controlled_scheme, integration_in
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
 from rulec.runtime.verify import DISTANCES, MISBEHAVING, UNCERTAIN, VERDICTS, distance_in
 from rulec.sim.comm import Links, links
@@ -368,6 +369,7 @@ def simulate_loaded(
         options.record_bounds,
         window=options.window,
         distance=options.distance,
+        integration=options.integration,
     )
     if faults is not None:
         monitors.fault_log = faults
@@ -415,6 +417,7 @@ class RunSummary:
     accumulated: float | None = None
     window: int = 1  # the monitors' window (periods)
     distance: str = "aligned"  # the monitors' distance of paths
+    integration: str = "reference"  # how the monitors integrated their predictions (in effect)
     # The culprit's explainable deviation (rulec.sim.detectable): the largest, over the windows
     # ending at or after its deviation and the observers that judged it over them, distance
     # between its true path and the closest path of a mode sequence the rules allow given what
@@ -451,13 +454,16 @@ def summarise_run(
     faults: Sequence[FaultRecord] = (),
     window: int | None = None,
     distance: str | None = None,
+    integration: str | None = None,
 ) -> RunSummary:
-    """One simulated run (and its fault records, if any) → its RunSummary; ``window`` and
-    ``distance``: the monitors' (None: the ruleset's)."""
+    """One simulated run (and its fault records, if any) → its RunSummary; ``window``,
+    ``distance`` and ``integration``: the monitors' (None: the ruleset's)."""
     names = scenario.names
     core = world.monitor.core
     window = int(getattr(core, "WINDOW", 1)) if window is None else window
     distance = distance_in(core) if distance is None else distance
+    chosen = integration_in(core) if integration is None else integration
+    controlled = controlled_scheme(chosen, window, world.xy, scenario.substeps)
     accumulated, found, detectable = None, None, None
     team, alone = verdict_cube(steps, len(names))
     flagged = team == MISBEHAVING
@@ -479,7 +485,7 @@ def summarise_run(
             start = int(core.INITIAL_MODE) if agent.mode is None else None
             run = culprit_run(snaps, steps, c, core.REGIONS, world.P[c], agent.type, start)
             accuracy = float(np.asarray(core.accuracy(world.P[c : c + 1]))[0])
-            limit = threshold(accuracy, scenario.noise)
+            limit = threshold(accuracy, scenario.noise, controlled)
             found = explained(world.model, core, run, deviation, window, distance, world.xy, limit)
             detectable = found.deviation > limit
         hits = np.nonzero(flagged[:, :, c].any(axis=1))[0]
@@ -516,6 +522,7 @@ def summarise_run(
         accumulated=accumulated,
         window=window,
         distance=distance,
+        integration="controlled" if controlled else "reference",
         explainable=None if found is None else found.deviation,
         detectable=detectable,
         open_windows=0 if found is None else found.open,
@@ -654,7 +661,7 @@ def profile_of(ruleset: Path, digest: str = "") -> Profile:
 class Plan:
     """What every run of a campaign shares: the ruleset (its path, the sha256 of its text, and
     the text for workers on other machines), the seed, the largest noise σ, the consensus's
-    loss, the teams' layout and the monitors' window and distance."""
+    loss, the teams' layout and the monitors' window, distance and integration."""
 
     ruleset: Path
     seed: int
@@ -665,6 +672,7 @@ class Plan:
     digest: str = ""  # the sha256 of the text (digest_of); empty: hash the file when loaded
     window: int | None = None  # the monitors' window; None: the ruleset's
     distance: str | None = None  # the monitors' distance; None: the ruleset's
+    integration: str | None = None  # the monitors' integration; None: the ruleset's
 
 
 def run_one(plan: Plan, index: int) -> RunSummary:
@@ -676,10 +684,12 @@ def run_one(plan: Plan, index: int) -> RunSummary:
         model, ruleset, plan.seed, index, plan.noise_max, plan.loss, plan.layout, plan.digest
     )
     faults: list[FaultRecord] = []
-    options = replace(FAST, window=plan.window, distance=plan.distance)
+    options = replace(
+        FAST, window=plan.window, distance=plan.distance, integration=plan.integration
+    )
     world, snaps, steps = simulate_loaded(scenario, model, monitor, options, faults)
     summary = summarise_run(
-        index, scenario, world, snaps, steps, faults, plan.window, plan.distance
+        index, scenario, world, snaps, steps, faults, plan.window, plan.distance, plan.integration
     )
     return RunSummary(**{**asdict(summary), "seconds": time.perf_counter() - t0})
 
@@ -1000,6 +1010,7 @@ def run_campaign(
     scheduler: str | None = None,
     window: int | None = None,
     distance: str | None = None,
+    integration: str | None = None,
 ) -> CampaignResult:
     """A ruleset file and a number of runs → the CampaignResult (runs in order; the same for any
     ``jobs``, default os.cpu_count(); jobs = 1 runs in this process). ``noise_max``: the
@@ -1007,14 +1018,22 @@ def run_campaign(
     the consensus is lost (0: the fault-free consensus); ``layout``: the teams (the ruleset's
     preset by default, :mod:`rulec.sim.generate` otherwise); ``scheduler``: the address of a
     Dask scheduler whose workers run the campaign instead (:mod:`rulec.sim.cluster`; ``jobs``
-    is then ignored); ``window`` and ``distance``: the monitors' (None: the ruleset's, LANGUAGE.md
-    §4.9); ``progress``: a progress bar on stderr."""
+    is then ignored); ``window``, ``distance`` and ``integration``: the monitors' (None: the
+    ruleset's, LANGUAGE.md §4.9, §4.4); ``progress``: a progress bar on stderr."""
     path = Path(ruleset).resolve()
     text = path.read_bytes()
     digest = hashlib.sha256(text).hexdigest()
-    check_window(window, distance)
+    check_window(window, distance, integration)
     plan = Plan(
-        path, seed, noise_max, loss, layout, digest=digest, window=window, distance=distance
+        path,
+        seed,
+        noise_max,
+        loss,
+        layout,
+        digest=digest,
+        window=window,
+        distance=distance,
+        integration=integration,
     )
     model, _ = _load(plan.ruleset, digest)
     if not (layout.default and model.name in GENERATORS):
@@ -1034,10 +1053,10 @@ def run_campaign(
     return CampaignResult(model.name, seed, jobs, accuracy_of(model), tuple(summaries), wall)
 
 
-def check_window(window: int | None, distance: str | None) -> None:
-    """The monitors' window and distance of a campaign → nothing, or ValueError saying what is
-    wrong: a window is a whole number of periods 1 … MAX_WINDOW (as the language's `window`), a
-    distance one of DISTANCES."""
+def check_window(window: int | None, distance: str | None, integration: str | None = None) -> None:
+    """The monitors' window, distance and integration of a campaign → nothing, or ValueError
+    saying what is wrong: a window is a whole number of periods 1 … MAX_WINDOW (as the
+    language's `window`), a distance one of DISTANCES, an integration one of INTEGRATIONS."""
     if window is not None and (
         isinstance(window, bool) or not isinstance(window, int) or not 1 <= window <= MAX_WINDOW
     ):
@@ -1046,6 +1065,10 @@ def check_window(window: int | None, distance: str | None) -> None:
         )
     if distance is not None and distance not in DISTANCES:
         raise ValueError(f"the distance is {distance!r}; expected one of {', '.join(DISTANCES)}")
+    if integration is not None and integration not in INTEGRATIONS:
+        raise ValueError(
+            f"the integration is {integration!r}; expected one of {', '.join(INTEGRATIONS)}"
+        )
 
 
 def _blocks(runs: int) -> list[list[int]]:

@@ -41,7 +41,10 @@ noise the monitors start each window from the measured state and compare with me
 each position off by at most the noise margin m = 3σ√2 (``Monitors.margin``, §4.6; the box search
 of ``rulec.runtime.verify.verify_box`` moves the start by at most that much, 3σ per axis): a path
 may then be explained while its deviation from the true path is up to accuracy + 2m (m for the
-start, m for the samples). :func:`threshold` is that bound (``within``, for the modes
+start, m for the samples). Monitors that integrate by the controlled scheme (LANGUAGE.md §4
+item 4) judge a path by its distance less its error estimate ε ≤ BUDGET × accuracy, and their box
+search widens a piece's spread by 2ε: such a monitor may forgive up to 2 × BUDGET × accuracy
+more, which the bound adds. :func:`threshold` is that bound (``within``, for the modes
 remembered), and a run is *detectable* when its explainable deviation exceeds it.
 """
 
@@ -58,6 +61,7 @@ from numpy.typing import NDArray
 from rulec import expr as ex
 from rulec.model import Model
 from rulec.model.reference import successors
+from rulec.runtime.controlled import BUDGET
 from rulec.runtime.motion import integrate_by_mode, positions_by_mode
 
 __all__ = ["BOUND", "Explained", "Run", "culprit_run", "explained", "threshold"]
@@ -129,10 +133,13 @@ def culprit_run(
     )
 
 
-def threshold(accuracy: float, sigma: float) -> float:
-    """The accuracy and the noise σ of the run → the deviation past which a monitor under that
-    noise must flag: accuracy + 2 × 3σ√2 (the module's docstring says why)."""
-    return accuracy + 2.0 * 3.0 * sigma * math.sqrt(2.0)
+def threshold(accuracy: float, sigma: float, controlled: bool = False) -> float:
+    """The accuracy and the noise σ of the run, and whether the monitors integrate by the
+    controlled scheme → the deviation past which a monitor under that noise must flag:
+    accuracy + 2 × 3σ√2, plus 2 × BUDGET × accuracy under the controlled scheme (the module's
+    docstring says why)."""
+    forgiven = 2.0 * BUDGET * accuracy if controlled else 0.0
+    return accuracy + 2.0 * 3.0 * sigma * math.sqrt(2.0) + forgiven
 
 
 def explained(

@@ -37,13 +37,15 @@ from rulec.sim.world import Snapshot, World
 @dataclass
 class Options:
     """How much a run records: everything for a report, little for a benchmark or a campaign;
-    ``window`` and ``distance``: the monitors' (None: the ruleset's, LANGUAGE.md §4.9)."""
+    ``window``, ``distance`` and ``integration``: the monitors' (None: the ruleset's,
+    LANGUAGE.md §4.9, §4.4)."""
 
     keep_predictions: bool = True
     record_bounds: bool = True
     log: bool = True
     window: int | None = None
     distance: str | None = None
+    integration: str | None = None
 
 
 @dataclass(frozen=True)
@@ -83,11 +85,13 @@ def execute_scenario(
     claims: str | None = None,
     window: int | None = None,
     distance: str | None = None,
+    integration: str | None = None,
 ) -> ScenarioRun:
     """A scenario file → its report in ``out`` and the :class:`ScenarioRun`; ``progress(k, n)``
     is called after each of the n periods; ``claims`` replaces the scenario's kind of consensus
-    (``rulec simulate --resilience``); ``window`` and ``distance`` the monitors' (``rulec
-    simulate --window``, ``--distance``; None: the ruleset's)."""
+    (``rulec simulate --resilience``); ``window``, ``distance`` and ``integration`` the
+    monitors' (``rulec simulate --window``, ``--distance``, ``--integration``; None: the
+    ruleset's)."""
     from dataclasses import replace
 
     from rulec.report import write_report
@@ -99,7 +103,7 @@ def execute_scenario(
         scenario = replace(scenario, resilience=with_claims(scenario.resilience, claims))
     if warn is not None and scenario.warnings:
         warn(scenario.warnings, {scenario.file: Path(scenario.file).read_text(encoding="utf-8")})
-    options = Options(window=window, distance=distance)
+    options = Options(window=window, distance=distance, integration=integration)
     result = simulate(scenario, model, options, progress=progress)
     write_report(result, out, _accuracy(model))
     problems = check_expectations(scenario.expect, result)
@@ -228,6 +232,7 @@ def simulate(
         opts.record_bounds,
         window=opts.window,
         distance=opts.distance,
+        integration=opts.integration,
     )
     periods = max(1, math.floor(scenario.duration / world.period + 1e-9))
     snaps, steps = run_periods(scenario, world, monitors, periods, progress)
