@@ -34,7 +34,6 @@ from test_differential import load_monitor, rulesets, same_bits
 
 import rulec
 from rulec import expr as ex
-from rulec.codegen.printer import needed
 from rulec.model import evaluate as ev
 from rulec.model.ir import AgentType, Model
 from rulec.monitoring import position_states
@@ -103,9 +102,14 @@ def _interpreted(model: Model, mode: str, q: dict[str, float], values: dict[str,
     return np.array([[s[x] for x in model.state_names] for s in samples])
 
 
-def _check_rows(core: Any, mode: Any, Q: Any, P: Any, xy: tuple[int, int], want: Any) -> Any:
+def _check_rows(
+    core: Any, mode: Any, Q: Any, P: Any, xy: tuple[int, int], want: Any, finite: bool = False
+) -> Any:
     """controlled_by_mode on the rows against the reference positions ``want`` (B, S + 1, 2):
-    every row fell back (ε = 0, the reference kernel's bits) or is within its ε; → ε (B,)."""
+    every row fell back (ε = 0, the reference kernel's bits) or is within its ε; → ε (B,). With
+    ``finite``, only the rows whose reference path is finite are compared (a reference path may
+    leave a law's domain, e.g. x ^ 0.5 below x = 0, at a stage that A and B never visit: there
+    the controlled path is finite and the reference NaN; not covered, LANGUAGE.md)."""
     pos, err, ends = controlled.controlled_by_mode(core, mode, Q, P, 20, xy)
     _, ref_pos, ref_ends = core.simulate_xy(mode, Q, P, xy, 20, 0)
     assert pos.shape == ref_pos.shape and err.shape == (len(mode),) and ends.shape == Q.shape
@@ -114,7 +118,8 @@ def _check_rows(core: Any, mode: Any, Q: Any, P: Any, xy: tuple[int, int], want:
     assert np.all(np.isfinite(err)) and np.all(err >= 0)
     with np.errstate(all="ignore"):  # the rows that fell back may hold inf and NaN
         miss = np.sqrt(((pos - want) ** 2).sum(axis=-1)).max(axis=-1)
-    bad = np.flatnonzero(~back & ~(miss <= err))
+    kept = ~back & np.isfinite(want).all(axis=(1, 2)) if finite else ~back
+    bad = np.flatnonzero(kept & ~(miss <= err))
     assert bad.size == 0, (bad[:5], miss[bad[:5]], err[bad[:5]])
     return err
 
@@ -135,7 +140,7 @@ def test_within_its_error_of_the_reference_interpreter(path: Path) -> None:
         ]
     )
     err = _check_rows(core, mode, Q, P, xy, want[..., list(xy)])
-    assert np.count_nonzero(err) > len(err) // 2  # most rows are controlled
+    assert np.count_nonzero(err) > len(err) // 4  # a clip saturated then not: the reference
 
 
 @pytest.mark.parametrize("path", RULESETS, ids=lambda p: p.stem)
@@ -148,27 +153,7 @@ def test_within_its_error_of_the_reference_kernel(path: Path) -> None:
     mode, Q, P, _ = _situation(model, core, np.random.default_rng(23), 4000)
     _, want, _ = core.simulate_xy(mode, Q, P, xy, 20, 0)
     err = _check_rows(core, mode, Q, P, xy, want)
-    assert np.count_nonzero(err) > len(err) // 2
-
-
-JUMPS = {"floor", "round", "wrap", "atan2", "tan"}
-"""Calls whose value jumps (or has poles): a law with one breaks the premise of the estimate."""
-
-
-def _smooth(model: Model) -> bool:
-    """Whether every law (decoders, dynamics and the lets they read) is free of jumps and poles:
-    no JUMPS, no conditional, no division and no power (a kink, of abs min max clip, is kept)."""
-    laws = [e for m in model.modes.values() for e in m.decoder.values()]
-    laws += list(model.dynamics.values())
-    lets, events = needed(model, laws)
-    laws += [model.lets[n].expr for n in lets] + [model.events[n].expr for n in events]
-    return not any(
-        (isinstance(node, ex.Call) and node.fn in JUMPS)
-        or isinstance(node, ex.Cond)
-        or (isinstance(node, ex.Arith) and node.op in ("/", "^"))
-        for e in laws
-        for node in e.walk()
-    )
+    assert np.count_nonzero(err) > len(err) // 4
 
 
 @settings(
@@ -182,14 +167,17 @@ def _smooth(model: Model) -> bool:
 )
 @given(text=rulesets(), data=st.data())
 def test_random_rulesets_within_their_error(text: str, data: st.DataObject) -> None:
-    """Random rulesets (tests/test_differential.py: literals at the float edges) whose laws are
-    free of jumps and poles (the premise of the estimate: a law with ``round`` breaks it, e.g.
-    u = round(y) from y = -6.47 under der y = u: error 0.44, ε 0.083), 8 rows of states from
-    [-10, 10] and every float, against the reference interpreter."""
+    """Random rulesets (tests/test_differential.py: literals at the float edges; any law, with
+    wrap clip min max abs floor round if atan2 tan / ^), 8 rows of states from [-10, 10] and
+    every float, against the reference interpreter. A row whose law changes branch is the
+    reference's (e.g. u = round(y) from y = -6.47 under der y = u, error 0.44 against ε 0.083
+    when it was kept). Mutants killed (by hand, RULEC_CONTROLLED_EXAMPLES=200): the turns of
+    wrap, the index of clip's max, the value of round, or the test of an ``if`` not recorded
+    (in branches.py); the codes compared at the first evaluation of each step only; B's changes
+    of branch left out (``kinks_a`` alone)."""
     fe = front_end_text(text, "diff.rules")
     assume(fe.ok and fe.model is not None)  # refused rulesets: tests/test_differential.py
     assert fe.model is not None
-    assume(_smooth(fe.model))  # outside the premise (the docstring)
     model, core = fe.model, load_monitor(text).core
     xy = position_states(model)
     assert xy == (0, 1)
@@ -204,7 +192,7 @@ def test_random_rulesets_within_their_error(text: str, data: st.DataObject) -> N
         for m, q, a in zip(modes, states, agents, strict=True)
     ]
     ref = np.array([[[s["x"], s["y"]] for s in w] for w in want])
-    _check_rows(core, np.array(modes), Q, P, xy, ref)
+    _check_rows(core, np.array(modes), Q, P, xy, ref, finite=True)
 
 
 STIFF = """ruleset stiff

@@ -545,9 +545,10 @@ def deriv(mode: Array, Q: Array, P: Array) -> Array:
 # --- the integration kernels: one array per state, each row's own law ----------------------------
 
 
-def _field_Free(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_Free(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode Free (rulesets/adsb.rules:64):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     U = (
         # turn rulesets/adsb.rules:65
         (-P[3] + P[3]) / 2.0,
@@ -570,9 +571,10 @@ def _field_Free(Q: list[Any], P: Array) -> tuple[Any, ...]:
     )
 
 
-def _field_AwayRight(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_AwayRight(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode AwayRight (rulesets/adsb.rules:69):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     U = (
         # turn rulesets/adsb.rules:70
         (-P[3] + P[4]) / 2.0,
@@ -595,9 +597,10 @@ def _field_AwayRight(Q: list[Any], P: Array) -> tuple[Any, ...]:
     )
 
 
-def _field_AwayLeft(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_AwayLeft(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode AwayLeft (rulesets/adsb.rules:74):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     U = (
         # turn rulesets/adsb.rules:75
         (-P[4] + P[3]) / 2.0,
@@ -620,9 +623,10 @@ def _field_AwayLeft(Q: list[Any], P: Array) -> tuple[Any, ...]:
     )
 
 
-def _field_Hold(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_Hold(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode Hold (rulesets/adsb.rules:79):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     U = (
         # turn rulesets/adsb.rules:80
         (-P[4] + P[4]) / 2.0,
@@ -649,6 +653,7 @@ _FIELDS = (_field_Free, _field_AwayRight, _field_AwayLeft, _field_Hold)
 
 
 _ROW_BLOCK = 16  # rows of ``_rows`` integrated together (measured: 16 to 64 alike)
+_BRANCH_SLOTS = 0  # branch codes of the laws' non-smooth operations (``_rows``)
 
 
 def _rows(
@@ -662,6 +667,7 @@ def _rows(
     pos: Array,
     ends: Array,
     slopes: Array,
+    kinks: Array,
 ) -> None:
     """The compiled kernel (numba, nopython): modes (B,), states (B, N_STATES), parameters
     (B, N_PARAMS), steps (B,) -> the RK4 of ``simulate``: the samples of the first rows in out
@@ -671,8 +677,12 @@ def _rows(
     overlaps them (one row at a time, every operation would wait for the one before). If ``pos``
     has rows, the states ``xy`` (2,) of every sample also go to pos (B, substeps + 1, 2); if
     ``slopes`` has rows, the derivatives of the states ``xy`` at every sample (each step's first
-    stage, and one more evaluation after the last step) go to slopes (B, substeps + 1, 2)."""
+    stage, and one more evaluation after the last step) go to slopes (B, substeps + 1, 2); if
+    ``kinks`` has rows, kinks (B,) is set where a non-smooth operation of the row's law took
+    another branch at some evaluation than at the first (rulec.runtime.branches)."""
     full = out.shape[0]
+    first = np.empty((_BRANCH_SLOTS, _ROW_BLOCK))
+    kinks_on = kinks.shape[0] > 0 and first.shape[0] > 0
     with_pos = pos.shape[0] > 0
     with_slopes = slopes.shape[0] > 0
     ix, iy = xy[0], xy[1]
@@ -689,6 +699,8 @@ def _rows(
             if with_pos:
                 pos[b + j, 0, 0] = q[ix, j]
                 pos[b + j, 0, 1] = q[iy, j]
+            if kinks_on:
+                kinks[b + j] = False
         for k in range(substeps + 1 if with_slopes else substeps):
             for j in range(rows):
                 for s in range(N_STATES):

@@ -671,9 +671,10 @@ def deriv(mode: Array, Q: Array, P: Array) -> Array:
 # --- the integration kernels: one array per state, each row's own law ----------------------------
 
 
-def _field_Free(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_Free(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode Free (rulesets/colregs.rules:103):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     U = (
         # turn rulesets/colregs.rules:104
         (-P[2] + P[2]) / 2.0,
@@ -692,9 +693,10 @@ def _field_Free(Q: list[Any], P: Array) -> tuple[Any, ...]:
     )
 
 
-def _field_Starboard(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_Starboard(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode Starboard (rulesets/colregs.rules:107):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     U = (
         # turn rulesets/colregs.rules:108
         (-P[3] + 0.0) / 2.0,
@@ -713,9 +715,10 @@ def _field_Starboard(Q: list[Any], P: Array) -> tuple[Any, ...]:
     )
 
 
-def _field_KeepClear(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_KeepClear(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode KeepClear (rulesets/colregs.rules:111):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     U = (
         # turn rulesets/colregs.rules:112
         (-P[2] + P[2]) / 2.0,
@@ -734,9 +737,10 @@ def _field_KeepClear(Q: list[Any], P: Array) -> tuple[Any, ...]:
     )
 
 
-def _field_StandOn(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_StandOn(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode StandOn (rulesets/colregs.rules:115):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     U = (
         # turn rulesets/colregs.rules:116
         (-P[4] + P[4]) / 2.0,
@@ -759,6 +763,7 @@ _FIELDS = (_field_Free, _field_Starboard, _field_KeepClear, _field_StandOn)
 
 
 _ROW_BLOCK = 16  # rows of ``_rows`` integrated together (measured: 16 to 64 alike)
+_BRANCH_SLOTS = 0  # branch codes of the laws' non-smooth operations (``_rows``)
 
 
 def _rows(
@@ -772,6 +777,7 @@ def _rows(
     pos: Array,
     ends: Array,
     slopes: Array,
+    kinks: Array,
 ) -> None:
     """The compiled kernel (numba, nopython): modes (B,), states (B, N_STATES), parameters
     (B, N_PARAMS), steps (B,) -> the RK4 of ``simulate``: the samples of the first rows in out
@@ -781,8 +787,12 @@ def _rows(
     overlaps them (one row at a time, every operation would wait for the one before). If ``pos``
     has rows, the states ``xy`` (2,) of every sample also go to pos (B, substeps + 1, 2); if
     ``slopes`` has rows, the derivatives of the states ``xy`` at every sample (each step's first
-    stage, and one more evaluation after the last step) go to slopes (B, substeps + 1, 2)."""
+    stage, and one more evaluation after the last step) go to slopes (B, substeps + 1, 2); if
+    ``kinks`` has rows, kinks (B,) is set where a non-smooth operation of the row's law took
+    another branch at some evaluation than at the first (rulec.runtime.branches)."""
     full = out.shape[0]
+    first = np.empty((_BRANCH_SLOTS, _ROW_BLOCK))
+    kinks_on = kinks.shape[0] > 0 and first.shape[0] > 0
     with_pos = pos.shape[0] > 0
     with_slopes = slopes.shape[0] > 0
     ix, iy = xy[0], xy[1]
@@ -799,6 +809,8 @@ def _rows(
             if with_pos:
                 pos[b + j, 0, 0] = q[ix, j]
                 pos[b + j, 0, 1] = q[iy, j]
+            if kinks_on:
+                kinks[b + j] = False
         for k in range(substeps + 1 if with_slopes else substeps):
             for j in range(rows):
                 for s in range(N_STATES):

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from rulec.runtime import branches as _br
 from rulec.runtime import enclose as _enc
 from rulec.runtime import geometry as _geo
 from rulec.runtime import integrate as _int
@@ -689,9 +690,10 @@ def deriv(mode: Array, Q: Array, P: Array) -> Array:
 # --- the integration kernels: one array per state, each row's own law ----------------------------
 
 
-def _field_Cruise(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_Cruise(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode Cruise (rulesets/example1.rules:32):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     U = (
         # theta rulesets/example1.rules:33
         np.float64(0.0),
@@ -704,14 +706,15 @@ def _field_Cruise(Q: list[Any], P: Array) -> tuple[Any, ...]:
     )
 
 
-def _field_Left(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_Left(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode Left (rulesets/example1.rules:35):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     # let offset rulesets/example1.rules:17
     let_offset = (Q[1] - P[6]) * _num.cos(P[7]) - (Q[0] - P[5]) * _num.sin(P[7])
     U = (
         # theta rulesets/example1.rules:36
-        np.where(let_offset < P[4], P[3], 0.0),
+        _br.where(K, let_offset < P[4], P[3], 0.0),
     )
     return (
         # der x rulesets/example1.rules:14
@@ -721,14 +724,15 @@ def _field_Left(Q: list[Any], P: Array) -> tuple[Any, ...]:
     )
 
 
-def _field_Right(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_Right(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode Right (rulesets/example1.rules:38):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     # let offset rulesets/example1.rules:17
     let_offset = (Q[1] - P[6]) * _num.cos(P[7]) - (Q[0] - P[5]) * _num.sin(P[7])
     U = (
         # theta rulesets/example1.rules:39
-        np.where(let_offset > 0.0, -P[3], 0.0),
+        _br.where(K, let_offset > 0.0, -P[3], 0.0),
     )
     return (
         # der x rulesets/example1.rules:14
@@ -742,6 +746,7 @@ _FIELDS = (_field_Cruise, _field_Left, _field_Right)
 
 
 _ROW_BLOCK = 16  # rows of ``_rows`` integrated together (measured: 16 to 64 alike)
+_BRANCH_SLOTS = 2  # branch codes of the laws' non-smooth operations (``_rows``)
 
 
 def _rows(
@@ -755,6 +760,7 @@ def _rows(
     pos: Array,
     ends: Array,
     slopes: Array,
+    kinks: Array,
 ) -> None:
     """The compiled kernel (numba, nopython): modes (B,), states (B, N_STATES), parameters
     (B, N_PARAMS), steps (B,) -> the RK4 of ``simulate``: the samples of the first rows in out
@@ -764,8 +770,12 @@ def _rows(
     overlaps them (one row at a time, every operation would wait for the one before). If ``pos``
     has rows, the states ``xy`` (2,) of every sample also go to pos (B, substeps + 1, 2); if
     ``slopes`` has rows, the derivatives of the states ``xy`` at every sample (each step's first
-    stage, and one more evaluation after the last step) go to slopes (B, substeps + 1, 2)."""
+    stage, and one more evaluation after the last step) go to slopes (B, substeps + 1, 2); if
+    ``kinks`` has rows, kinks (B,) is set where a non-smooth operation of the row's law took
+    another branch at some evaluation than at the first (rulec.runtime.branches)."""
     full = out.shape[0]
+    first = np.empty((_BRANCH_SLOTS, _ROW_BLOCK))
+    kinks_on = kinks.shape[0] > 0 and first.shape[0] > 0
     with_pos = pos.shape[0] > 0
     with_slopes = slopes.shape[0] > 0
     ix, iy = xy[0], xy[1]
@@ -782,6 +792,8 @@ def _rows(
             if with_pos:
                 pos[b + j, 0, 0] = q[ix, j]
                 pos[b + j, 0, 1] = q[iy, j]
+            if kinks_on:
+                kinks[b + j] = False
         for k in range(substeps + 1 if with_slopes else substeps):
             for j in range(rows):
                 for s in range(N_STATES):
@@ -794,6 +806,7 @@ def _rows(
                     step = h if stage == 2 else h / 2
                     a_0 = a[0, j]
                     a_1 = a[1, j]
+                    first_eval = k == 0 and stage == 0
                     if m == 0:
                         # Cruise rulesets/example1.rules:32
                         # theta rulesets/example1.rules:33
@@ -806,6 +819,13 @@ def _rows(
                         # theta rulesets/example1.rules:36
                         t_2 = let_offset < p[4]
                         t_3 = p[3]
+                        if kinks_on:
+                            c_ = 1.0 if t_2 else 0.0
+                            f_ = first[0, j]
+                            if first_eval:
+                                first[0, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
                         u_0 = t_3 if t_2 else 0.0
                     else:
                         # Right rulesets/example1.rules:38
@@ -815,6 +835,13 @@ def _rows(
                         # theta rulesets/example1.rules:39
                         t_5 = let_offset > 0.0
                         t_6 = -p[3]
+                        if kinks_on:
+                            c_ = 1.0 if t_5 else 0.0
+                            f_ = first[1, j]
+                            if first_eval:
+                                first[1, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
                         u_0 = t_6 if t_5 else 0.0
                     # der x rulesets/example1.rules:14
                     d_0 = p[0] * math.cos(p[7] + u_0)

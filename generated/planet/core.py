@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from rulec.runtime import branches as _br
 from rulec.runtime import enclose as _enc
 from rulec.runtime import geometry as _geo
 from rulec.runtime import integrate as _int
@@ -700,18 +701,19 @@ def deriv(mode: Array, Q: Array, P: Array) -> Array:
 # --- the integration kernels: one array per state, each row's own law ----------------------------
 
 
-def _field_Goal(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_Goal(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode Goal (rulesets/planet.rules:118):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     # let brg_goal rulesets/planet.rules:102
-    let_brg_goal = _num.atan2(P[11] - Q[1], P[10] - Q[0])
+    let_brg_goal = _br.atan2(K, P[11] - Q[1], P[10] - Q[0])
     # let err_goal rulesets/planet.rules:103
-    let_err_goal = _num.wrap(let_brg_goal - Q[2])
+    let_err_goal = _br.wrap(K, let_brg_goal - Q[2])
     U = (
         # omega rulesets/planet.rules:119
-        _num.fmin(_num.fmax(P[5] * let_err_goal, -P[3]), P[3]),
+        _br.fmin(K, _br.fmax(K, P[5] * let_err_goal, -P[3]), P[3]),
         # a rulesets/planet.rules:120
-        _num.fmin(_num.fmax(P[6] * (P[0] - Q[3]), -P[2]), P[2]),
+        _br.fmin(K, _br.fmax(K, P[6] * (P[0] - Q[3]), -P[2]), P[2]),
     )
     return (
         # der x rulesets/planet.rules:96
@@ -725,18 +727,19 @@ def _field_Goal(Q: list[Any], P: Array) -> tuple[Any, ...]:
     )
 
 
-def _field_Right(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_Right(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode Right (rulesets/planet.rules:122):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     # let brg_goal rulesets/planet.rules:102
-    let_brg_goal = _num.atan2(P[11] - Q[1], P[10] - Q[0])
+    let_brg_goal = _br.atan2(K, P[11] - Q[1], P[10] - Q[0])
     # let err_right rulesets/planet.rules:104
-    let_err_right = _num.wrap(let_brg_goal - P[7] - Q[2])
+    let_err_right = _br.wrap(K, let_brg_goal - P[7] - Q[2])
     U = (
         # omega rulesets/planet.rules:123
-        _num.fmin(_num.fmax(P[5] * let_err_right, -P[3]), P[3]),
+        _br.fmin(K, _br.fmax(K, P[5] * let_err_right, -P[3]), P[3]),
         # a rulesets/planet.rules:124
-        _num.fmin(_num.fmax(P[6] * (P[0] - Q[3]), -P[2]), P[2]),
+        _br.fmin(K, _br.fmax(K, P[6] * (P[0] - Q[3]), -P[2]), P[2]),
     )
     return (
         # der x rulesets/planet.rules:96
@@ -750,18 +753,19 @@ def _field_Right(Q: list[Any], P: Array) -> tuple[Any, ...]:
     )
 
 
-def _field_Fast(Q: list[Any], P: Array) -> tuple[Any, ...]:
+def _field_Fast(Q: list[Any], P: Array, K: list[Any] | None = None) -> tuple[Any, ...]:
     """Closed loop f(q, G(q, mode)) of mode Fast (rulesets/planet.rules:126):
-    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each)."""
+    states (one array (B,) each), parameters (N_PARAMS, B) -> derivatives (one (B,) each);
+    with a list K, the branch codes of its non-smooth operations appended to K."""
     # let brg_goal rulesets/planet.rules:102
-    let_brg_goal = _num.atan2(P[11] - Q[1], P[10] - Q[0])
+    let_brg_goal = _br.atan2(K, P[11] - Q[1], P[10] - Q[0])
     # let err_goal rulesets/planet.rules:103
-    let_err_goal = _num.wrap(let_brg_goal - Q[2])
+    let_err_goal = _br.wrap(K, let_brg_goal - Q[2])
     U = (
         # omega rulesets/planet.rules:127
-        _num.fmin(_num.fmax(P[5] * let_err_goal, -P[3]), P[3]),
+        _br.fmin(K, _br.fmax(K, P[5] * let_err_goal, -P[3]), P[3]),
         # a rulesets/planet.rules:128
-        _num.fmin(_num.fmax(P[6] * (P[1] - Q[3]), -P[2]), P[2]),
+        _br.fmin(K, _br.fmax(K, P[6] * (P[1] - Q[3]), -P[2]), P[2]),
     )
     return (
         # der x rulesets/planet.rules:96
@@ -779,6 +783,7 @@ _FIELDS = (_field_Goal, _field_Right, _field_Fast)
 
 
 _ROW_BLOCK = 16  # rows of ``_rows`` integrated together (measured: 16 to 64 alike)
+_BRANCH_SLOTS = 18  # branch codes of the laws' non-smooth operations (``_rows``)
 
 
 def _rows(
@@ -792,6 +797,7 @@ def _rows(
     pos: Array,
     ends: Array,
     slopes: Array,
+    kinks: Array,
 ) -> None:
     """The compiled kernel (numba, nopython): modes (B,), states (B, N_STATES), parameters
     (B, N_PARAMS), steps (B,) -> the RK4 of ``simulate``: the samples of the first rows in out
@@ -801,8 +807,12 @@ def _rows(
     overlaps them (one row at a time, every operation would wait for the one before). If ``pos``
     has rows, the states ``xy`` (2,) of every sample also go to pos (B, substeps + 1, 2); if
     ``slopes`` has rows, the derivatives of the states ``xy`` at every sample (each step's first
-    stage, and one more evaluation after the last step) go to slopes (B, substeps + 1, 2)."""
+    stage, and one more evaluation after the last step) go to slopes (B, substeps + 1, 2); if
+    ``kinks`` has rows, kinks (B,) is set where a non-smooth operation of the row's law took
+    another branch at some evaluation than at the first (rulec.runtime.branches)."""
     full = out.shape[0]
+    first = np.empty((_BRANCH_SLOTS, _ROW_BLOCK))
+    kinks_on = kinks.shape[0] > 0 and first.shape[0] > 0
     with_pos = pos.shape[0] > 0
     with_slopes = slopes.shape[0] > 0
     ix, iy = xy[0], xy[1]
@@ -819,6 +829,8 @@ def _rows(
             if with_pos:
                 pos[b + j, 0, 0] = q[ix, j]
                 pos[b + j, 0, 1] = q[iy, j]
+            if kinks_on:
+                kinks[b + j] = False
         for k in range(substeps + 1 if with_slopes else substeps):
             for j in range(rows):
                 for s in range(N_STATES):
@@ -833,129 +845,289 @@ def _rows(
                     a_1 = a[1, j]
                     a_2 = a[2, j]
                     a_3 = a[3, j]
+                    first_eval = k == 0 and stage == 0
                     if m == 0:
                         # Goal rulesets/planet.rules:118
                         # let brg_goal rulesets/planet.rules:102
-                        let_brg_goal = math.atan2(p[11] - a_1, p[10] - a_0)
+                        t_1 = p[11] - a_1
+                        t_2 = p[10] - a_0
+                        t_3 = math.atan2(t_1, t_2)
+                        if kinks_on:
+                            c_ = 1.0 if t_2 < 0 and math.copysign(1.0, t_1) < 0 else 0.0
+                            f_ = first[0, j]
+                            if first_eval:
+                                first[0, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        let_brg_goal = t_3
                         # let err_goal rulesets/planet.rules:103
-                        t_1 = let_brg_goal - a_2
-                        t_2 = np.pi - t_1
-                        if -2 * np.pi < t_2 < 2 * np.pi:
+                        t_4 = let_brg_goal - a_2
+                        t_5 = np.pi - t_4
+                        if -2 * np.pi < t_5 < 2 * np.pi:
                             pass
-                        elif 2 * np.pi <= t_2 < 4 * np.pi:
-                            t_2 = t_2 - 2 * np.pi
-                        elif math.isfinite(t_1):
-                            t_2 = np.fmod(t_2, 2 * np.pi)
+                        elif 2 * np.pi <= t_5 < 4 * np.pi:
+                            t_5 = t_5 - 2 * np.pi
+                        elif math.isfinite(t_4):
+                            t_5 = np.fmod(t_5, 2 * np.pi)
                         else:
-                            t_2 = np.nan
-                        t_3 = np.pi - t_2
-                        if t_3 > np.pi:
-                            t_3 = t_3 - 2 * np.pi
-                        let_err_goal = t_3
+                            t_5 = np.nan
+                        t_6 = np.pi - t_5
+                        if t_6 > np.pi:
+                            t_6 = t_6 - 2 * np.pi
+                        if kinks_on:
+                            c_ = np.round((t_4 - t_6) / (2 * np.pi))
+                            f_ = first[1, j]
+                            if first_eval:
+                                first[1, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        let_err_goal = t_6
                         # omega rulesets/planet.rules:119
-                        t_4 = p[5] * let_err_goal
-                        t_5 = -p[3]
-                        t_6 = t_4
-                        if t_5 > t_6:
-                            t_6 = t_5
-                        t_7 = p[3]
-                        t_8 = t_6
-                        if t_7 < t_8:
-                            t_8 = t_7
-                        u_0 = t_8
+                        t_7 = p[5] * let_err_goal
+                        t_8 = -p[3]
+                        t_9 = t_7
+                        t_10 = 0.0
+                        if t_8 > t_9:
+                            t_9 = t_8
+                            t_10 = 1.0
+                        if kinks_on:
+                            c_ = t_10
+                            f_ = first[2, j]
+                            if first_eval:
+                                first[2, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        t_11 = p[3]
+                        t_12 = t_9
+                        t_13 = 0.0
+                        if t_11 < t_12:
+                            t_12 = t_11
+                            t_13 = 1.0
+                        if kinks_on:
+                            c_ = t_13
+                            f_ = first[3, j]
+                            if first_eval:
+                                first[3, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        u_0 = t_12
                         # a rulesets/planet.rules:120
-                        t_9 = p[6] * (p[0] - a_3)
-                        t_10 = -p[2]
-                        t_11 = t_9
-                        if t_10 > t_11:
-                            t_11 = t_10
-                        t_12 = p[2]
-                        t_13 = t_11
-                        if t_12 < t_13:
-                            t_13 = t_12
-                        u_1 = t_13
+                        t_14 = p[6] * (p[0] - a_3)
+                        t_15 = -p[2]
+                        t_16 = t_14
+                        t_17 = 0.0
+                        if t_15 > t_16:
+                            t_16 = t_15
+                            t_17 = 1.0
+                        if kinks_on:
+                            c_ = t_17
+                            f_ = first[4, j]
+                            if first_eval:
+                                first[4, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        t_18 = p[2]
+                        t_19 = t_16
+                        t_20 = 0.0
+                        if t_18 < t_19:
+                            t_19 = t_18
+                            t_20 = 1.0
+                        if kinks_on:
+                            c_ = t_20
+                            f_ = first[5, j]
+                            if first_eval:
+                                first[5, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        u_1 = t_19
                     elif m == 1:
                         # Right rulesets/planet.rules:122
                         # let brg_goal rulesets/planet.rules:102
-                        let_brg_goal = math.atan2(p[11] - a_1, p[10] - a_0)
+                        t_21 = p[11] - a_1
+                        t_22 = p[10] - a_0
+                        t_23 = math.atan2(t_21, t_22)
+                        if kinks_on:
+                            c_ = 1.0 if t_22 < 0 and math.copysign(1.0, t_21) < 0 else 0.0
+                            f_ = first[6, j]
+                            if first_eval:
+                                first[6, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        let_brg_goal = t_23
                         # let err_right rulesets/planet.rules:104
-                        t_14 = (let_brg_goal - p[7]) - a_2
-                        t_15 = np.pi - t_14
-                        if -2 * np.pi < t_15 < 2 * np.pi:
+                        t_24 = (let_brg_goal - p[7]) - a_2
+                        t_25 = np.pi - t_24
+                        if -2 * np.pi < t_25 < 2 * np.pi:
                             pass
-                        elif 2 * np.pi <= t_15 < 4 * np.pi:
-                            t_15 = t_15 - 2 * np.pi
-                        elif math.isfinite(t_14):
-                            t_15 = np.fmod(t_15, 2 * np.pi)
+                        elif 2 * np.pi <= t_25 < 4 * np.pi:
+                            t_25 = t_25 - 2 * np.pi
+                        elif math.isfinite(t_24):
+                            t_25 = np.fmod(t_25, 2 * np.pi)
                         else:
-                            t_15 = np.nan
-                        t_16 = np.pi - t_15
-                        if t_16 > np.pi:
-                            t_16 = t_16 - 2 * np.pi
-                        let_err_right = t_16
+                            t_25 = np.nan
+                        t_26 = np.pi - t_25
+                        if t_26 > np.pi:
+                            t_26 = t_26 - 2 * np.pi
+                        if kinks_on:
+                            c_ = np.round((t_24 - t_26) / (2 * np.pi))
+                            f_ = first[7, j]
+                            if first_eval:
+                                first[7, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        let_err_right = t_26
                         # omega rulesets/planet.rules:123
-                        t_17 = p[5] * let_err_right
-                        t_18 = -p[3]
-                        t_19 = t_17
-                        if t_18 > t_19:
-                            t_19 = t_18
-                        t_20 = p[3]
-                        t_21 = t_19
-                        if t_20 < t_21:
-                            t_21 = t_20
-                        u_0 = t_21
+                        t_27 = p[5] * let_err_right
+                        t_28 = -p[3]
+                        t_29 = t_27
+                        t_30 = 0.0
+                        if t_28 > t_29:
+                            t_29 = t_28
+                            t_30 = 1.0
+                        if kinks_on:
+                            c_ = t_30
+                            f_ = first[8, j]
+                            if first_eval:
+                                first[8, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        t_31 = p[3]
+                        t_32 = t_29
+                        t_33 = 0.0
+                        if t_31 < t_32:
+                            t_32 = t_31
+                            t_33 = 1.0
+                        if kinks_on:
+                            c_ = t_33
+                            f_ = first[9, j]
+                            if first_eval:
+                                first[9, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        u_0 = t_32
                         # a rulesets/planet.rules:124
-                        t_22 = p[6] * (p[0] - a_3)
-                        t_23 = -p[2]
-                        t_24 = t_22
-                        if t_23 > t_24:
-                            t_24 = t_23
-                        t_25 = p[2]
-                        t_26 = t_24
-                        if t_25 < t_26:
-                            t_26 = t_25
-                        u_1 = t_26
+                        t_34 = p[6] * (p[0] - a_3)
+                        t_35 = -p[2]
+                        t_36 = t_34
+                        t_37 = 0.0
+                        if t_35 > t_36:
+                            t_36 = t_35
+                            t_37 = 1.0
+                        if kinks_on:
+                            c_ = t_37
+                            f_ = first[10, j]
+                            if first_eval:
+                                first[10, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        t_38 = p[2]
+                        t_39 = t_36
+                        t_40 = 0.0
+                        if t_38 < t_39:
+                            t_39 = t_38
+                            t_40 = 1.0
+                        if kinks_on:
+                            c_ = t_40
+                            f_ = first[11, j]
+                            if first_eval:
+                                first[11, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        u_1 = t_39
                     else:
                         # Fast rulesets/planet.rules:126
                         # let brg_goal rulesets/planet.rules:102
-                        let_brg_goal = math.atan2(p[11] - a_1, p[10] - a_0)
+                        t_41 = p[11] - a_1
+                        t_42 = p[10] - a_0
+                        t_43 = math.atan2(t_41, t_42)
+                        if kinks_on:
+                            c_ = 1.0 if t_42 < 0 and math.copysign(1.0, t_41) < 0 else 0.0
+                            f_ = first[12, j]
+                            if first_eval:
+                                first[12, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        let_brg_goal = t_43
                         # let err_goal rulesets/planet.rules:103
-                        t_27 = let_brg_goal - a_2
-                        t_28 = np.pi - t_27
-                        if -2 * np.pi < t_28 < 2 * np.pi:
+                        t_44 = let_brg_goal - a_2
+                        t_45 = np.pi - t_44
+                        if -2 * np.pi < t_45 < 2 * np.pi:
                             pass
-                        elif 2 * np.pi <= t_28 < 4 * np.pi:
-                            t_28 = t_28 - 2 * np.pi
-                        elif math.isfinite(t_27):
-                            t_28 = np.fmod(t_28, 2 * np.pi)
+                        elif 2 * np.pi <= t_45 < 4 * np.pi:
+                            t_45 = t_45 - 2 * np.pi
+                        elif math.isfinite(t_44):
+                            t_45 = np.fmod(t_45, 2 * np.pi)
                         else:
-                            t_28 = np.nan
-                        t_29 = np.pi - t_28
-                        if t_29 > np.pi:
-                            t_29 = t_29 - 2 * np.pi
-                        let_err_goal = t_29
+                            t_45 = np.nan
+                        t_46 = np.pi - t_45
+                        if t_46 > np.pi:
+                            t_46 = t_46 - 2 * np.pi
+                        if kinks_on:
+                            c_ = np.round((t_44 - t_46) / (2 * np.pi))
+                            f_ = first[13, j]
+                            if first_eval:
+                                first[13, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        let_err_goal = t_46
                         # omega rulesets/planet.rules:127
-                        t_30 = p[5] * let_err_goal
-                        t_31 = -p[3]
-                        t_32 = t_30
-                        if t_31 > t_32:
-                            t_32 = t_31
-                        t_33 = p[3]
-                        t_34 = t_32
-                        if t_33 < t_34:
-                            t_34 = t_33
-                        u_0 = t_34
+                        t_47 = p[5] * let_err_goal
+                        t_48 = -p[3]
+                        t_49 = t_47
+                        t_50 = 0.0
+                        if t_48 > t_49:
+                            t_49 = t_48
+                            t_50 = 1.0
+                        if kinks_on:
+                            c_ = t_50
+                            f_ = first[14, j]
+                            if first_eval:
+                                first[14, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        t_51 = p[3]
+                        t_52 = t_49
+                        t_53 = 0.0
+                        if t_51 < t_52:
+                            t_52 = t_51
+                            t_53 = 1.0
+                        if kinks_on:
+                            c_ = t_53
+                            f_ = first[15, j]
+                            if first_eval:
+                                first[15, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        u_0 = t_52
                         # a rulesets/planet.rules:128
-                        t_35 = p[6] * (p[1] - a_3)
-                        t_36 = -p[2]
-                        t_37 = t_35
-                        if t_36 > t_37:
-                            t_37 = t_36
-                        t_38 = p[2]
-                        t_39 = t_37
-                        if t_38 < t_39:
-                            t_39 = t_38
-                        u_1 = t_39
+                        t_54 = p[6] * (p[1] - a_3)
+                        t_55 = -p[2]
+                        t_56 = t_54
+                        t_57 = 0.0
+                        if t_55 > t_56:
+                            t_56 = t_55
+                            t_57 = 1.0
+                        if kinks_on:
+                            c_ = t_57
+                            f_ = first[16, j]
+                            if first_eval:
+                                first[16, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        t_58 = p[2]
+                        t_59 = t_56
+                        t_60 = 0.0
+                        if t_58 < t_59:
+                            t_59 = t_58
+                            t_60 = 1.0
+                        if kinks_on:
+                            c_ = t_60
+                            f_ = first[17, j]
+                            if first_eval:
+                                first[17, j] = c_
+                            elif c_ != f_ and (c_ == c_ or f_ == f_):
+                                kinks[b + j] = True
+                        u_1 = t_59
                     # der x rulesets/planet.rules:96
                     d_0 = a_3 * math.cos(a_2)
                     # der y rulesets/planet.rules:97

@@ -656,7 +656,7 @@ def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
     """Model → the context of every template, by template name."""
     g = Gen(model, build_logic(model), source)
     plans = mode_plans(g)
-    row_laws = kernels.row_laws(g)
+    row_laws, branch_slots = kernels.row_laws(g)
     head = header(g)
     core = {
         "header": head,
@@ -681,6 +681,8 @@ def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
         "fields": kernels.fields(g),
         "field_table": kernels.field_table(g),
         "row_laws": row_laws,
+        "branch_slots": str(branch_slots),
+        "branch_import": "from rulec.runtime import branches as _br\n" if branch_slots else "",
         "row_imports": "import math\n" if "math." in row_laws else "",
         "pose": pose(g),
         "visibility": visibility(g),

@@ -30,9 +30,10 @@ ROW_INDENT = " " * 20  # inside ``for j in range(rows):`` of a stage of the row 
 
 
 def field_scope(g: Gen) -> Scope:
-    """Names as rows of per-state and per-parameter arrays: ``Q[j]``, ``P[j]``, ``U[j]``."""
+    """Names as rows of per-state and per-parameter arrays: ``Q[j]``, ``P[j]``, ``U[j]``; the
+    non-smooth operations record their branches to ``K`` (rulec.runtime.branches)."""
     s = g.scope
-    return Scope(s.params, s.states, s.inputs, s.regions, batch=False)
+    return Scope(s.params, s.states, s.inputs, s.regions, batch=False, branches=True)
 
 
 def row_scope(g: Gen) -> Scope:
@@ -111,12 +112,13 @@ def field_table(g: Gen) -> str:
     return block(tuple_lines("_FIELDS", [f"_field_{m}" for m in g.model.modes]))
 
 
-def row_laws(g: Gen) -> str:
+def row_laws(g: Gen) -> tuple[str, int]:
     """The stage of the row kernel for row ``j`` of the block: the states ``a_j`` read from the
     block, ``u_j`` from the law of mode ``m``, ``d_j`` = f(a, u), then the RK4 sums ``acc`` and
-    the next stage's states ``a`` written back (the operations of ``rk4_modes``, in its order)."""
+    the next stage's states ``a`` written back (the operations of ``rk4_modes``, in its order);
+    and the number of branch-code slots its non-smooth operations use (Emitter.note)."""
     m, scope = g.model, row_scope(g)
-    counter = [0]
+    counter, slots = [0], [0]
     lines: list[str] = []
     modes = list(m.modes.values())
     for k, mode in enumerate(modes):
@@ -125,7 +127,7 @@ def row_laws(g: Gen) -> str:
             f"{ROW_INDENT}else:" if last else f"{ROW_INDENT}{'elif' if k else 'if'} m == {k}:"
         )
         lines.append(comment_line(ROW_INDENT + I1, f"{mode.name} {g.src.marker(mode.span)}"))
-        em = Emitter(scope, ROW_INDENT + I1, lines, counter)
+        em = Emitter(scope, ROW_INDENT + I1, lines, counter, slots)
         law = [mode.decoder[n] for n in m.input_names]
         _row_prologue(g, em, law)
         for j, (n, e) in enumerate(zip(m.input_names, law, strict=True)):
@@ -135,7 +137,7 @@ def row_laws(g: Gen) -> str:
             em.assign(f"u_{j}", e)
         if not law:
             lines.append(f"{em.indent}pass")
-    em = Emitter(scope, ROW_INDENT, lines, counter)
+    em = Emitter(scope, ROW_INDENT, lines, counter, slots)
     _row_prologue(g, em, list(m.dynamics.values()))
     for j, (s, e) in enumerate(m.dynamics.items()):
         lines.append(comment_line(ROW_INDENT, f"der {s} {g.src.marker(e.span)}"))
@@ -143,7 +145,9 @@ def row_laws(g: Gen) -> str:
     read = re.compile(r"\ba_(\d+)\b")
     used = sorted({int(x) for line in lines for x in read.findall(line.split("#")[0])})
     loads = [f"{ROW_INDENT}a_{s} = a[{s}, j]" for s in used]  # the states the laws read
-    return "\n".join(loads + lines + _row_sums(len(m.dynamics)))
+    if slots[0]:  # Emitter.note compares the branch codes with the row's first evaluation's
+        loads.append(f"{ROW_INDENT}first_eval = k == 0 and stage == 0")
+    return "\n".join(loads + lines + _row_sums(len(m.dynamics))), slots[0]
 
 
 def _row_sums(n_states: int) -> list[str]:

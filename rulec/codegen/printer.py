@@ -43,6 +43,18 @@ CALLS = {
     "min": "_num.fmin",
     "max": "_num.fmax",
 }
+BRANCHES = {
+    "min": "_br.fmin",
+    "max": "_br.fmax",
+    "clip": "_br.fmin",
+    "wrap": "_br.wrap",
+    "abs": "_br.abs_",
+    "floor": "_br.floor",
+    "round": "_br.round_",
+    "atan2": "_br.atan2",
+    "tan": "_br.tan",
+}
+"""The non-smooth calls and their recording functions (rulec.runtime.branches)."""
 
 
 @dataclass(frozen=True)
@@ -58,6 +70,7 @@ class Scope:
     input_array: str = "U"
     region_array: str = "S"
     batch: bool = True  # columns as ``A[..., j]``; else ``A[j]`` (scalar rows)
+    branches: bool = False  # non-smooth operations through rulec.runtime.branches, codes to K
 
     def column(self, array: str, index: int) -> str:
         return f"{array}[..., {index}]" if self.batch else f"{array}[{index}]"
@@ -119,10 +132,17 @@ def _print(e: ex.Expr, scope: Scope) -> Printed:
             return Printed(literal(b), ATOM)
         case ex.Ref(kind=kind, name=name):
             return Printed(_ref(kind, name, scope), ATOM)
+        case ex.Call(fn=fn, args=args) if scope.branches and fn in BRANCHES:
+            return _branch_call(fn, [print_expr(a, scope) for a in args])
         case ex.Call(fn=fn, args=args):
             return _print_call(fn, [print_expr(a, scope) for a in args])
         case ex.Neg(arg=a):
             return Printed(Cat("-", _paren(_print(a, scope), UNARY)), UNARY)
+        case ex.Arith(op="^" | "/" as op, left=lhs, right=rhs) if scope.branches and has_pole(
+            op, rhs
+        ):
+            fn = "_br.power" if op == "^" else "_br.div"
+            return _call(fn, ["K", print_expr(lhs, scope), print_expr(rhs, scope)])
         case ex.Arith(op="^", left=lhs, right=rhs):
             return _call("_num.power", [print_expr(lhs, scope), print_expr(rhs, scope)])
         case ex.Arith(op=op, left=lhs, right=rhs):
@@ -139,6 +159,8 @@ def _print(e: ex.Expr, scope: Scope) -> Printed:
         case ex.Implies(left=lhs, right=rhs):
             neg = _call("np.logical_not", [print_expr(lhs, scope)])
             return _binary(neg, "|", _print(rhs, scope), BITOR)
+        case ex.Cond(then=t, test=c, orelse=o) if scope.branches:
+            return _call("_br.where", ["K", *(print_expr(x, scope) for x in (c, t, o))])
         case ex.Cond(then=t, test=c, orelse=o):
             return _call("np.where", [print_expr(x, scope) for x in (c, t, o)])
     raise TypeError(f"cannot print {type(e).__name__} as code")
@@ -148,6 +170,23 @@ def _print_call(fn: str, args: list[Doc]) -> Printed:
     if fn == "clip":
         return _call("_num.fmin", [_call("_num.fmax", args[:2]).doc, args[2]])
     return _call(CALLS[fn], args)
+
+
+def has_pole(op: str, rhs: ex.Expr) -> bool:
+    """Whether ``lhs op rhs`` (``/`` or ``^``) has a branch to record: a division by anything but
+    a literal, a power to anything but a literal integer >= 0."""
+    if not is_literal(rhs):
+        return True
+    if op == "/":
+        return False
+    value = evaluate(rhs, Env({}))
+    return not (isinstance(value, float | int) and value >= 0 and float(value).is_integer())
+
+
+def _branch_call(fn: str, args: list[Doc]) -> Printed:
+    if fn == "clip":
+        return _call("_br.fmin", ["K", _call("_br.fmax", ["K", *args[:2]]).doc, args[2]])
+    return _call(BRANCHES[fn], ["K", *args])
 
 
 def _ref(kind: str, name: str, scope: Scope) -> str:

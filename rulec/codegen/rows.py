@@ -14,6 +14,12 @@ compiled with IEEE division (``1/0`` is ``inf``) and is not meant to run as plai
 
 A call written out as statements (``min max clip wrap ^``) gets its arguments in temporaries
 ``t_N``; a long expression is cut into temporaries so that every line fits.
+
+Every non-smooth operation (``min max clip wrap abs floor round atan2 tan``, ``if``, a division
+by a non-literal, ``^`` to anything but a literal integer >= 0) also notes the code of the branch
+it took (those of :mod:`rulec.runtime.branches`) in a slot of its own (:meth:`Emitter.note`):
+where the kernel is given ``kinks``, a row whose code at some evaluation differs from its first
+evaluation's is marked there; otherwise the notes are skipped.
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ from dataclasses import dataclass, field
 
 from rulec import expr as ex
 from rulec.codegen.names import local
-from rulec.codegen.printer import Scope, is_literal, literal
+from rulec.codegen.printer import Scope, has_pole, is_literal, literal
 from rulec.model.evaluate import Env, evaluate
 
 CALLS = {
@@ -36,6 +42,15 @@ CALLS = {
     "floor": "np.floor",
     "round": "np.round",
 }
+NOTES = {
+    "abs": "1.0 if {0} < 0 else 0.0",
+    "floor": "{r}",
+    "round": "{r}",
+    "atan2": "1.0 if {1} < 0 and math.copysign(1.0, {0}) < 0 else 0.0",
+    "tan": "np.floor({0} / np.pi + 0.5)",
+}
+"""The branch codes of the other non-smooth calls (rulec.runtime.branches), of the arguments
+{0}, {1} and the value {r}."""
 LONG = 56  # an expression longer than this goes to a temporary
 ARITH = ("+", "-", "*", "/")
 
@@ -48,10 +63,27 @@ class Emitter:
     indent: str
     lines: list[str] = field(default_factory=list)
     counter: list[int] = field(default_factory=lambda: [0])  # shared by the emitters of a kernel
+    slots: list[int] = field(default_factory=lambda: [0])  # branch codes, shared likewise
 
     def at(self, indent: str) -> Emitter:
         """An emitter of the same kernel (temporaries numbered on) at another indent."""
-        return Emitter(self.scope, indent, self.lines, self.counter)
+        return Emitter(self.scope, indent, self.lines, self.counter, self.slots)
+
+    def note(self, code: str) -> None:
+        """The branch code ``code`` (a float) of a non-smooth operation, in the next slot: with
+        ``kinks_on``, kept in ``first`` at the row's first evaluation, else compared with it (NaN
+        equal to NaN), ``kinks[b + j]`` set where it differs (rulec.runtime.branches)."""
+        i, s = self.indent, self.slots[0]
+        self.slots[0] += 1
+        self.lines += [
+            f"{i}if kinks_on:",
+            f"{i}    c_ = {_bare(code)}",
+            f"{i}    f_ = first[{s}, j]",
+            f"{i}    if first_eval:",
+            f"{i}        first[{s}, j] = c_",
+            f"{i}    elif c_ != f_ and (c_ == c_ or f_ == f_):",
+            f"{i}        kinks[b + j] = True",
+        ]
 
     def assign(self, target: str, e: ex.Expr) -> None:
         """``target = e`` as statements."""
@@ -82,7 +114,14 @@ class Emitter:
             case ex.Neg(arg=a):
                 return f"(-{self.expr(a)})"
             case ex.Arith(op="^", left=lhs, right=rhs):
-                return self._power(self.atom(lhs), self.atom(rhs))
+                base, exponent = self.atom(lhs), self.atom(rhs)
+                if has_pole("^", rhs):
+                    self.note(f"1.0 if {base} < 0 else 0.0")
+                return self._power(base, exponent)
+            case ex.Arith(op="/", left=lhs, right=rhs) if has_pole("/", rhs):
+                num, den = self.expr(lhs), self.atom(rhs)
+                self.note(f"1.0 if {den} < 0 else 0.0")
+                return f"({num} / {den})"
             case ex.Arith(op=op, left=lhs, right=rhs) if op in ARITH:
                 return f"({self.expr(lhs)} {op} {self.expr(rhs)})"
             case ex.Compare(ops=(op,), operands=(lhs, rhs)):
@@ -97,6 +136,7 @@ class Emitter:
                 return f"((not {self.expr(lhs)}) or {self.expr(rhs)})"
             case ex.Cond(then=t, test=c, orelse=o):
                 test, then, orelse = self.atom(c), self.atom(t), self.atom(o)
+                self.note(f"1.0 if {test} else 0.0")
                 return f"({then} if {test} else {orelse})"
         raise TypeError(f"cannot print {type(e).__name__} as scalar code")
 
@@ -124,15 +164,25 @@ class Emitter:
             low = self._extreme(">", [self.atom(args[0]), self.atom(args[1])])
             return self._extreme("<", [low, self.atom(args[2])])
         if fn == "wrap":
-            return self._wrap(self.atom(args[0]))
+            angle = self.atom(args[0])
+            r = self._wrap(angle)
+            self.note(f"np.round(({angle} - {r}) / (2 * np.pi))")
+            return r
+        if fn in NOTES:
+            atoms = [self.atom(a) for a in args]
+            r = self.temp(f"{CALLS[fn]}({', '.join(atoms)})")
+            self.note(NOTES[fn].format(*atoms, r=r))
+            return r
         return f"{CALLS[fn]}({', '.join(_bare(self.expr(a)) for a in args)})"
 
     def _extreme(self, op: str, values: list[str]) -> str:
         """min (op ``<``) or max (``>``): a later value wins only if strictly smaller/greater."""
-        best = self.temp(values[0])
-        for v in values[1:]:
+        best, index = self.temp(values[0]), self.temp("0.0")
+        for k, v in enumerate(values[1:], start=1):
             self.lines.append(f"{self.indent}if {v} {op} {best}:")
             self.lines.append(f"{self.indent}    {best} = {v}")
+            self.lines.append(f"{self.indent}    {index} = {float(k)!r}")
+        self.note(index)
         return best
 
     def _wrap(self, angle: str) -> str:

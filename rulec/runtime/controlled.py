@@ -37,6 +37,7 @@ __all__ = ["BUDGET", "SAFETY", "Weights", "controlled_by_mode", "hermite", "step
 
 Float = NDArray[np.float64]
 Int = NDArray[np.int64]
+Bool = NDArray[np.bool_]
 SAFETY = 2.0
 """ε = SAFETY · max_i ‖A(t_i) − B(t_i)‖."""
 BUDGET = 1 / 20
@@ -114,7 +115,9 @@ def controlled_by_mode(
 ) -> tuple[Float, Float, Float]:
     """Modes (B,), states (B, NS), parameters (B, NP) → positions (B, S + 1, 2) of the states
     ``xy``, errors ε (B,) and the last states (B, NS), each row under its mode's law by the
-    controlled scheme; a row past its budget (or with ε not finite) and every row where
+    controlled scheme; a row past its budget (or with ε not finite), a row whose law changed
+    branch (a non-smooth operation, rulec.runtime.branches) at some stage of A or B, and every
+    row where
     :func:`steps` is None by the reference (``core.simulate_xy``, ε = 0)."""
     mode = np.ascontiguousarray(mode, dtype=np.int64)
     Q0, P = np.asarray(Q0, dtype=np.float64), np.asarray(P, dtype=np.float64)
@@ -124,10 +127,10 @@ def controlled_by_mode(
         return _f(positions), np.zeros(mode.size), _f(ends)
     H = np.asarray(core.period(P), dtype=np.float64) / n
     solve = _compiled_solutions if jit.use(mode.size) else _solutions
-    positions, errors, ends = solve(core, mode, Q0, P, H, n, substeps, xy)
+    positions, errors, ends, kinked = solve(core, mode, Q0, P, H, n, substeps, xy)
     with np.errstate(all="ignore"):
         limit = BUDGET * np.asarray(core.accuracy(P), dtype=np.float64)
-        bad = np.flatnonzero(~(np.isfinite(errors) & (errors <= limit)))
+        bad = np.flatnonzero(kinked | ~(np.isfinite(errors) & (errors <= limit)))
     if bad.size:
         _, positions[bad], ends[bad] = core.simulate_xy(mode[bad], Q0[bad], P[bad], xy, substeps, 0)
         errors[bad] = 0.0
@@ -136,26 +139,27 @@ def controlled_by_mode(
 
 def _solutions(
     core: Any, mode: Int, Q0: Float, P: Float, H: Float, n: int, substeps: int, xy: tuple[int, int]
-) -> tuple[Float, Float, Float]:
-    """Solutions A (n steps of H) and B (n / 2 steps of 2H) → A's positions (B, S + 1, 2), ε (B,)
-    and A's last states (B, NS), by the numpy kernels."""
-    samples_a, slopes_a = _int.rk4_slopes(core._FIELDS, mode, Q0, P, H, n, xy)
-    samples_b, slopes_b = _int.rk4_slopes(core._FIELDS, mode, Q0, P, 2 * H, n // 2, xy)
+) -> tuple[Float, Float, Float, Bool]:
+    """Solutions A (n steps of H) and B (n / 2 steps of 2H) → A's positions (B, S + 1, 2), ε (B,),
+    A's last states (B, NS) and the rows (B,) whose law changed branch in A or in B (each
+    against its first evaluation, at q0 for both: the same codes), by the numpy kernels."""
+    samples_a, slopes_a, kinks_a = _int.rk4_slopes(core._FIELDS, mode, Q0, P, H, n, xy)
+    samples_b, slopes_b, kinks_b = _int.rk4_slopes(core._FIELDS, mode, Q0, P, 2 * H, n // 2, xy)
     a = hermite(_int.columns(samples_a, xy), slopes_a, H, weights(substeps, n))
     b = hermite(_int.columns(samples_b, xy), slopes_b, 2 * H, weights(substeps, n // 2))
-    return a, estimate(a, b), np.ascontiguousarray(samples_a[:, -1])
+    return a, estimate(a, b), np.ascontiguousarray(samples_a[:, -1]), kinks_a | kinks_b
 
 
 def _compiled_solutions(
     core: Any, mode: Int, Q0: Float, P: Float, H: Float, n: int, substeps: int, xy: tuple[int, int]
-) -> tuple[Float, Float, Float]:
+) -> tuple[Float, Float, Float, Bool]:
     """:func:`_solutions` by the compiled kernels: both solutions from the generated row kernel
     (its slopes output), the interpolation and ε from the compiled kernel of
     :mod:`rulec.runtime.interpolate`."""
     kernel, nm = _int.compiled(core._rows), core.N_MODES
-    ya, fa, ends = _int.rk4_rows_slopes(kernel, nm, mode, Q0, P, H, n, xy)
+    ya, fa, ends, kinks_a = _int.rk4_rows_slopes(kernel, nm, mode, Q0, P, H, n, xy)
     H2 = 2 * H
-    yb, fb, _ = _int.rk4_rows_slopes(kernel, nm, mode, Q0, P, H2, n // 2, xy)
+    yb, fb, _, kinks_b = _int.rk4_rows_slopes(kernel, nm, mode, Q0, P, H2, n // 2, xy)
     wa, wb = weights(substeps, n), weights(substeps, n // 2)
     positions, errors = np.empty((mode.size, substeps + 1, 2)), np.empty(mode.size)
     from rulec.runtime.interpolate import interpolate_and_estimate
@@ -163,7 +167,7 @@ def _compiled_solutions(
     interpolate_and_estimate(
         ya, fa, H, wa.step, wa.exact, wa.w, yb, fb, H2, wb.step, wb.exact, wb.w, positions, errors
     )
-    return positions, errors, ends
+    return positions, errors, ends, kinks_a | kinks_b
 
 
 def _f(a: Any) -> Float:

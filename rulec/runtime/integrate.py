@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rulec.runtime import jit
+from rulec.runtime.branches import Branches
 
 __all__ = [
     "BLOCK",
@@ -33,9 +34,11 @@ __all__ = [
 ]
 
 Float = NDArray[np.float64]
+Bool = NDArray[np.bool_]
 Deriv = Callable[[Float], Float]
-Field = Callable[[list[Any], Float], Sequence[Any]]
-"""A mode's closed loop: states (one array (B,) each), parameters (N_PARAMS, B) → derivatives."""
+Field = Callable[..., Sequence[Any]]
+"""A mode's closed loop: states (one array (B,) each), parameters (N_PARAMS, B) and optionally a
+list for its branch codes (rulec.runtime.branches) → derivatives."""
 BLOCK = 4096  # rows integrated together: the stages' arrays stay in cache (measured)
 
 
@@ -88,20 +91,23 @@ def rk4_slopes(
     h: Float,
     n: int,
     xy: tuple[int, int],
-) -> tuple[Float, Float]:
+) -> tuple[Float, Float, Bool]:
     """:func:`rk4_modes` of a batch of one axis, with the slopes of the states ``xy`` at its
-    step points: the samples (B, n + 1, NS) and f(q_k) of ``xy`` (B, n + 1, 2) for k = 0 .. n
-    (the k1 of each step, the same numbers, and one more evaluation of the law at the end)."""
+    step points: the samples (B, n + 1, NS), f(q_k) of ``xy`` (B, n + 1, 2) for k = 0 .. n
+    (the k1 of each step, the same numbers, and one more evaluation of the law at the end), and
+    the rows (B,) whose law took another branch of a non-smooth operation at some evaluation
+    than at the first (rulec.runtime.branches)."""
     m, Q, P, H, _ = _rows(mode, q0, p, h, n, len(fields))
     Qt, Pt = np.ascontiguousarray(Q.T), np.ascontiguousarray(P.T)
     out = np.empty((n + 1, Qt.shape[0], m.size))
     slopes = np.empty((n + 1, 2, m.size))
+    kinks = np.zeros(m.size, dtype=np.bool_)
     present = np.flatnonzero(np.bincount(m, minlength=len(fields))).tolist()
     with np.errstate(all="ignore"):
         for k in present:
             rows = np.flatnonzero(m == k) if len(present) > 1 else None
-            _integrate(fields[k], Qt, Pt, H, n, out, rows, (slopes, xy))
-    return out.transpose(2, 0, 1), slopes.transpose(2, 0, 1)
+            _integrate(fields[k], Qt, Pt, H, n, out, rows, (slopes, xy, kinks))
+    return out.transpose(2, 0, 1), slopes.transpose(2, 0, 1), kinks
 
 
 def rk4_rows(
@@ -129,7 +135,7 @@ def rk4_rows(
     pos = np.empty((m.size if xy is not None else 0, n + 1, 2))
     ends = np.empty((m.size, Q.shape[1]))
     xy_a = np.array(xy or (0, 0), dtype=np.int64)
-    kernel(m, Q, P, H, n, out, xy_a, pos, ends, np.empty((0, n + 1, 2)))
+    kernel(m, Q, P, H, n, out, xy_a, pos, ends, np.empty((0, n + 1, 2)), np.empty(0, np.bool_))
     samples = out if full is not None else out.reshape(*shape, n + 1, Q.shape[1])
     positions = None if xy is None else pos.reshape(*shape, n + 1, 2)
     return samples, positions, ends.reshape(*shape, Q.shape[1])
@@ -144,17 +150,19 @@ def rk4_rows_slopes(
     h: Float,
     n: int,
     xy: tuple[int, int],
-) -> tuple[Float, Float, Float]:
+) -> tuple[Float, Float, Float, Bool]:
     """:func:`rk4_rows` of a batch of one axis with the slopes of the states ``xy``: their values
     (B, n + 1, 2), their derivatives f(q_k) (B, n + 1, 2) at the step points (each step's k1 and
     one more evaluation at the end; the numbers of :func:`rk4_slopes` up to the last bits of the
-    C library's functions) and the last states (B, NS)."""
+    C library's functions), the last states (B, NS) and the rows (B,) whose law took another
+    branch (the decisions of :func:`rk4_slopes`)."""
     m, Q, P, H, _ = _rows(mode, q0, p, h, n, n_modes)
     pos, slopes = np.empty((m.size, n + 1, 2)), np.empty((m.size, n + 1, 2))
     ends = np.empty((m.size, Q.shape[1]))
     out = np.empty((0, n + 1, Q.shape[1]))
-    kernel(m, Q, P, H, n, out, np.array(xy, dtype=np.int64), pos, ends, slopes)
-    return pos, slopes, ends
+    kinks = np.zeros(m.size, dtype=np.bool_)
+    kernel(m, Q, P, H, n, out, np.array(xy, dtype=np.int64), pos, ends, slopes, kinks)
+    return pos, slopes, ends, kinks
 
 
 def columns(samples: Float, xy: tuple[int, int]) -> Float:
@@ -244,8 +252,9 @@ def _rows(
     return m, Q, P, np.ascontiguousarray(np.broadcast_to(H, shape).reshape(size)), shape
 
 
-Slopes = tuple[Float, tuple[int, int]]
-"""An array (n + 1, 2, B) for the slopes of two states at the step points, and those states."""
+Slopes = tuple[Float, tuple[int, int], Bool]
+"""An array (n + 1, 2, B) for the slopes of two states at the step points, those states, and
+the rows (B,) whose law changed branch."""
 
 
 def _integrate(
@@ -259,45 +268,61 @@ def _integrate(
     slopes: Slopes | None = None,
 ) -> None:
     """The rows (all if None) of Q (NS, B) under one field → out[:, :, rows] (n + 1, NS, B),
-    and with ``slopes`` the slopes of two states at the step points to slopes[0][:, :, rows]."""
+    and with ``slopes`` the slopes of two states at the step points to slopes[0][:, :, rows] and
+    the rows that changed branch to slopes[2][rows]."""
     total = Q.shape[1] if rows is None else rows.size
     for start in range(0, total, BLOCK):
         part = slice(start, min(start + BLOCK, total))
         if rows is None:  # the rows in place: write the samples straight into ``out``
-            into = None if slopes is None else (slopes[0][:, :, part], slopes[1])
+            into = None if slopes is None else (slopes[0][:, :, part], slopes[1], slopes[2][part])
             _rk4_block(field, Q[:, part], P[:, part], H[part], n, out[:, :, part], into)
             continue
         idx = rows[part]
         block = np.empty((n + 1, Q.shape[0], idx.size))
-        local = None if slopes is None else (np.empty((n + 1, 2, idx.size)), slopes[1])
+        local = None
+        if slopes is not None:
+            local = (np.empty((n + 1, 2, idx.size)), slopes[1], np.zeros(idx.size, np.bool_))
         _rk4_block(field, Q[:, idx], P[:, idx], H[idx], n, block, local)
         out[:, :, idx] = block
         if slopes is not None and local is not None:
             slopes[0][:, :, idx] = local[0]
+            slopes[2][idx] = local[2]
 
 
 def _rk4_block(
     field: Field, Q: Float, P: Float, h: Float, n: int, out: Float, slopes: Slopes | None = None
 ) -> None:
     """RK4 of one field: states (NS, B), parameters (NP, B), steps (B,) → out (n + 1, NS, B);
-    with ``slopes`` (an array (n + 1, 2, B), two states), the k1 of those states at each step
-    and their slopes at the last sample (one more evaluation of the field)."""
+    with ``slopes`` (an array (n + 1, 2, B), two states, an array (B,)), the k1 of those states
+    at each step and their slopes at the last sample (one more evaluation of the field), and
+    the rows where a code of some evaluation differs from the first's set in the array (B,)."""
     q = list(Q)
     out[0] = Q
     half, sixth = h / 2, h / 6
+    seen = None if slopes is None else Branches(Q.shape[1])
+
+    def f(x: list[Any]) -> Sequence[Any]:
+        if seen is None:
+            return field(x, P)
+        codes: list[Any] = []
+        d = field(x, P, codes)
+        seen.note(codes)
+        return d
+
     for k in range(n):
-        k1 = field(q, P)
+        k1 = f(q)
         if slopes is not None:
             slopes[0][k, 0], slopes[0][k, 1] = k1[slopes[1][0]], k1[slopes[1][1]]
-        k2 = field([a + half * b for a, b in zip(q, k1, strict=True)], P)
-        k3 = field([a + half * b for a, b in zip(q, k2, strict=True)], P)
-        k4 = field([a + h * b for a, b in zip(q, k3, strict=True)], P)
+        k2 = f([a + half * b for a, b in zip(q, k1, strict=True)])
+        k3 = f([a + half * b for a, b in zip(q, k2, strict=True)])
+        k4 = f([a + h * b for a, b in zip(q, k3, strict=True)])
         q = [
             a + sixth * (b1 + 2 * b2 + 2 * b3 + b4)
             for a, b1, b2, b3, b4 in zip(q, k1, k2, k3, k4, strict=True)
         ]
         for s, value in enumerate(q):
             out[k + 1, s] = value
-    if slopes is not None:
-        last = field(q, P)
+    if slopes is not None and seen is not None:
+        last = f(q)
         slopes[0][n, 0], slopes[0][n, 1] = last[slopes[1][0]], last[slopes[1][1]]
+        slopes[2][:] = seen.changed
