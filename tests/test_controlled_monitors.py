@@ -154,12 +154,12 @@ def test_controlled_predictions_are_within_their_errors_of_the_interpreter(seed:
     assert np.count_nonzero(errors) > errors.size // 2
 
 
-@pytest.mark.xfail(strict=True, reason="the estimate's premise fails near a waypoint (§9)")
 def test_the_estimate_near_a_waypoint() -> None:
     """Passing 15-18 m from its waypoint at 21 m/s, the law turns fastest (the bearing of the
-    goal swings) and clips its turn rate: the paths of 4 and 2 steps miss alike, and the estimate
-    is 7.3 and 2.4 cm where the paths are 11.1 and 4.7 cm from the reference (LANGUAGE.md §9,
-    *The judged distance of a controlled prediction*, gives the rate measured near waypoints)."""
+    goal swings) and clips its turn rate: the paths of 4 and 2 steps missed alike (the estimate
+    7.3 and 2.4 cm where the paths were 11.1 and 4.7 cm from the reference). The clip changes
+    branch within the period: the rows are the reference's (ε = 0, rulec.runtime.branches);
+    with the branches not compared (``kinked`` ignored in controlled_by_mode) this fails."""
     goal = MODEL.values("default")
     Q = np.array([[-14.509, -5.0, 0.607, 21.417], [4.277, -17.57, 2.167, 21.263]])
     Q[:, 0] += goal["gx"]

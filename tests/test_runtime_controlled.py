@@ -171,10 +171,9 @@ def test_random_rulesets_within_their_error(text: str, data: st.DataObject) -> N
     wrap clip min max abs floor round if atan2 tan / ^), 8 rows of states from [-10, 10] and
     every float, against the reference interpreter. A row whose law changes branch is the
     reference's (e.g. u = round(y) from y = -6.47 under der y = u, error 0.44 against ε 0.083
-    when it was kept). Mutants killed (by hand, RULEC_CONTROLLED_EXAMPLES=200): the turns of
-    wrap, the index of clip's max, the value of round, or the test of an ``if`` not recorded
-    (in branches.py); the codes compared at the first evaluation of each step only; B's changes
-    of branch left out (``kinks_a`` alone)."""
+    when it was kept). Mutant killed (by hand, RULEC_CONTROLLED_EXAMPLES=200): the test of an
+    ``if`` not recorded; wrap's turns, clip's index or the codes compared at the first stage of
+    each step only are not found here in 200 examples (the next test kills them)."""
     fe = front_end_text(text, "diff.rules")
     assume(fe.ok and fe.model is not None)  # refused rulesets: tests/test_differential.py
     assert fe.model is not None
@@ -345,3 +344,54 @@ def test_the_compiled_interpolation_is_the_numpy_one(monkeypatch: pytest.MonkeyP
     b = controlled.hermite(yb, fb, 2 * H, wb)
     assert same_bits(pos, a) and same_bits(err, controlled.estimate(a, b))
     assert np.isnan(err).sum() > 10 and np.isfinite(err).sum() > 100
+
+
+BRANCHY = """ruleset branchy
+period 1.0
+accuracy 1000.0
+state x, y
+input u
+pose x, y heading 0
+dynamics { der x = 1  der y = u }
+mode Window initial { u = 1 if x > 0.45 and x < 0.55 else 0 }
+mode Wrap { u = wrap(4 * x) }
+mode Clip { u = clip(x, 0.3, 0.7) }
+mode Round { u = round(x / 4) }
+"""
+"""x = x0 + t exactly: each stage of A (H = 1/4) and of B (2H) reads x at x0 + k H / 2."""
+BRANCH_CODES = {
+    "Window": lambda x: [(x > 0.45) & (x < 0.55)],
+    "Wrap": lambda x: [np.ceil((4 * x - np.pi) / (2 * np.pi))],
+    "Clip": lambda x: [x > 0.3, x > 0.7],
+    "Round": lambda x: [np.round(x / 4)],
+}
+"""The branches of each mode's law as functions of x (an oracle written apart from the kernels;
+wrap(a) jumps where a = pi + 2 pi k)."""
+
+
+@pytest.mark.parametrize("kernels", ["numpy", "compiled"])
+def test_rows_whose_law_changes_branch_are_the_reference_rows(
+    kernels: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Rows from x0 in [-1, 2] under laws of x alone: a row falls back (ε = 0) exactly where the
+    oracle's branch at some x0 + k H / 2 (k = 0 .. 8, the stages of A; B's are among them)
+    differs from that at x0. Mutants killed: wrap's turns, clip's max index, round's value or
+    the test of an ``if`` not recorded (rulec.runtime.branches or Emitter.note); the codes
+    compared at the first stage of each step only (the Window rows whose x0 + (2k + 1) H / 2
+    alone falls in the window); ``kinked`` ignored in controlled_by_mode. Not killed: B's codes
+    left out (x of B's stages is among A's here)."""
+    if kernels == "compiled" and importlib.util.find_spec("numba") is None:
+        pytest.skip("numba is not installed")
+    _kernels(monkeypatch, kernels)
+    core = load_monitor(BRANCHY).core
+    x0 = np.random.default_rng(37).uniform(-1.0, 2.0, 600)
+    stages = x0[:, None] + np.arange(9) * 0.125
+    for m, name in enumerate(core.MODES):
+        codes = BRANCH_CODES[name](stages)
+        want = np.any([np.any(c != c[:, :1], axis=1) for c in codes], axis=0)
+        Q = np.c_[x0, np.zeros_like(x0)]
+        mode = np.full(x0.size, m, dtype=np.int64)
+        P = core.param_rows(["default"] * x0.size)
+        _, err, _ = controlled.controlled_by_mode(core, mode, Q, P, 20, (0, 1))
+        assert np.array_equal(err == 0, want), (name, np.flatnonzero((err == 0) != want)[:5])
+        assert 20 < np.count_nonzero(want) < x0.size - 20
