@@ -13,8 +13,17 @@ back to the reference scheme (ε = 0).
 
 If the error of a step size h behaves as C·h^p with p ≥ 1, ‖A − B‖ ≥ err(B) − err(A) =
 (2^p − 1)·err(A) ≥ err(A): ε bounds A's error against the exact path with a margin of SAFETY. It
-is an estimate resting on that premise, not a proof (a kink, a clip or a jump in a law can break
-it); tests/test_runtime_controlled.py checks it against the reference interpreter.
+is an estimate resting on that premise, which a law that changes branch within the period (a
+kink of clip, a jump of wrap or round) breaks. That part of the premise is checked per row: every
+evaluation of the law, at each RK4 stage of A and of B, records the branch each non-smooth
+operation took (:mod:`rulec.runtime.branches`: wrap's turns, the argument min/max/clip kept,
+abs's sign, floor/round's integer, an ``if``'s test, atan2's cut, tan's poles, the side of a
+division's or a power's pole), and a row whose codes differ at some evaluation from those of its
+first (q0, the same for A and B) falls back to the reference scheme. The check does not cover a
+branch entered and left between two evaluations, a smooth law that varies too fast for the step
+(it is still only estimated, by the budget), nor a law continuous with an unbounded derivative
+(sqrt near 0). tests/test_runtime_controlled.py checks the estimate against the reference
+interpreter on random rulesets with any law.
 
 Both kernel paths (rulec.runtime.jit) give the same interpolation and ε from the same solutions:
 the weights are computed once per (S, steps) in Python, and the numpy and compiled kernels do the
