@@ -5,6 +5,7 @@ plain eq. (8) and the same liars."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +17,7 @@ from hypothesis import strategies as st
 from rulec.cli import main
 from rulec.runtime.monitor import PeriodVerdicts
 from rulec.runtime.verify import COOPERATIVE, MISBEHAVING, UNCERTAIN
-from rulec.sim.campaign import period_of, scenario_for, simulate_loaded
+from rulec.sim.campaign import FAST, period_of, scenario_for, simulate_loaded
 from rulec.sim.liar_campaign import (
     ARMS,
     LiarSetup,
@@ -44,10 +45,13 @@ def _short(index: int, periods: int, seed: int = 0) -> Any:
 def test_without_liars_every_arm_gives_the_campaigns_verdicts(index: int) -> None:
     """No liar, f = 0: the resilient arm (eq. (8) exactly at f = 0), the plain arm and the honest
     arm judge as the campaign's own pipeline (simulate_loaded: one RK4 batch of the candidates
-    only, the protocol over the in-process transport), period by period; and none of them gives
+    only, the protocol over the in-process transport; both with the reference integration),
+    period by period; and none of them gives
     a verdict the truth contradicts."""
     scenario, model, package = _short(index, 14)
-    _, _, steps = simulate_loaded(scenario, model, package)
+    # The liar campaign's monitors predict by the reference integration (its shared table).
+    options = replace(FAST, integration="reference")
+    _, _, steps = simulate_loaded(scenario, model, package, options)
     setup = LiarSetup(0, "signed", (), (), "none")
     _, snaps, arms = simulate_arms(scenario, model, package, setup)
     assert len(snaps) == len(steps) == 14

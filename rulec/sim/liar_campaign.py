@@ -45,7 +45,9 @@ The three arms and the truth verify the same candidate modes from the same measu
 mode's path of every measured pair is integrated once per period, with the world's motion in one
 RK4 batch (as :func:`rulec.sim.monitors.step_together`), and each row of the uncertainty boxes'
 integrations once (:class:`SharedMotion`); the numbers are those of separate integrations, every
-operation being elementwise. A run costs about twice a run of ``rulec campaign``. ``periods``
+operation being elementwise. The monitors therefore predict by the reference RK4 whatever the
+ruleset's `integration` says (LANGUAGE.md §4 item 4), the table's paths exact and their errors 0.
+A run costs about twice a run of ``rulec campaign``. ``periods``
 limits each run to its first periods (the deviations of the planet generator start before 45 s).
 """
 
@@ -353,7 +355,8 @@ def simulate_arms(
     """A scenario and its liars → the world, its snapshots and the three arms (module
     docstring), each judged period by period, with the truth's verdicts of its own memory."""
     world = World(scenario, model, package)
-    sensing = monitors_for(world, package, False, False)
+    # The reference integration: the arms share the table of every mode's reference path.
+    sensing = monitors_for(world, package, False, False, integration="reference")
     motion = SharedMotion(sensing.monitor.core)
     kappa = len(sensing.core.REGIONS)
     ring, _ = simulation_keys(scenario.names, seed=scenario.seed, team=TEAM)
@@ -366,7 +369,7 @@ def simulate_arms(
         monitor = (
             sensing.monitor
             if name == "honest"
-            else monitors_for(world, package, False, False).monitor
+            else monitors_for(world, package, False, False, integration="reference").monitor
         )
         monitor.core = motion
         arm = _Arm(name, monitor, lying=name != "honest")
