@@ -678,11 +678,12 @@ def _rows(
     has rows, the states ``xy`` (2,) of every sample also go to pos (B, substeps + 1, 2); if
     ``slopes`` has rows, the derivatives of the states ``xy`` at every sample (each step's first
     stage, and one more evaluation after the last step) go to slopes (B, substeps + 1, 2); if
-    ``kinks`` has rows, kinks (B,) is set where a non-smooth operation of the row's law took
-    another branch at some evaluation than at the first (rulec.runtime.branches)."""
+    ``kinks`` is an array (B,), it is set where a non-smooth operation of the row's law took
+    another branch at some evaluation than at the first (rulec.runtime.branches); given as an
+    array of two axes, it is not (numba then compiles the kernel without the notes)."""
     full = out.shape[0]
     first = np.empty((_BRANCH_SLOTS, _ROW_BLOCK))
-    kinks_on = kinks.shape[0] > 0 and first.shape[0] > 0
+    kinks_on = kinks.ndim == 1 and first.shape[0] > 0
     with_pos = pos.shape[0] > 0
     with_slopes = slopes.shape[0] > 0
     ix, iy = xy[0], xy[1]

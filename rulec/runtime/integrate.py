@@ -135,7 +135,8 @@ def rk4_rows(
     pos = np.empty((m.size if xy is not None else 0, n + 1, 2))
     ends = np.empty((m.size, Q.shape[1]))
     xy_a = np.array(xy or (0, 0), dtype=np.int64)
-    kernel(m, Q, P, H, n, out, xy_a, pos, ends, np.empty((0, n + 1, 2)), np.empty(0, np.bool_))
+    no_kinks = np.empty((0, 0), np.bool_)  # two axes: the kernel compiled without branch notes
+    kernel(m, Q, P, H, n, out, xy_a, pos, ends, np.empty((0, n + 1, 2)), no_kinks)
     samples = out if full is not None else out.reshape(*shape, n + 1, Q.shape[1])
     positions = None if xy is None else pos.reshape(*shape, n + 1, 2)
     return samples, positions, ends.reshape(*shape, Q.shape[1])
