@@ -20,6 +20,7 @@ import pytest
 from conftest import ROOT
 
 from rulec.api import load_monitor
+from rulec.runtime import jit
 from rulec.runtime.monitor import PeriodVerdicts
 from rulec.sim.campaign import swarm
 from rulec.sim.comm import adjacency, comm_graph
@@ -73,7 +74,14 @@ def test_every_period_is_judged_as_with_the_dense_graph_on_a_shipped_scenario(pa
         _same(a, b)
 
 
-def test_every_period_is_judged_as_with_the_dense_graph_in_a_swarm() -> None:
+def test_every_period_is_judged_as_with_the_dense_graph_in_a_swarm(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Both loops on one kernel path: under ``auto`` the first loop's early batches take the
+    numpy kernels until a large one (the consensus of the swarm's pairs) has taken the compiled
+    ones, and the controlled predictions of the two paths differ in the last bits."""
+    if jit.compiled():
+        monkeypatch.setenv("RULEC_KERNELS", "compiled")
     ruleset = ROOT / "rulesets" / "planet.rules"
     from rulec.pipeline import load
 
