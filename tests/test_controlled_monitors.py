@@ -83,13 +83,13 @@ def reference(mode: str, q: Any, agent: str) -> Any:
 
 
 def test_the_setting_and_its_default(tmp_path: Path) -> None:
-    """The shipped rulesets declare none: controlled. A package generated before the setting
-    existed (no INTEGRATION) reads as the reference; a bad name is refused."""
+    """The shipped rulesets declare none: the reference. A package generated before the setting
+    existed (no INTEGRATION) reads as the reference too; a bad name is refused."""
     from rulec.codegen import generate
     from rulec.codegen.loader import _import
 
-    assert CORE.INTEGRATION == "controlled" and Monitor(PACKAGE).integration == "controlled"
-    assert Monitor(PACKAGE, integration="reference").integration == "reference"
+    assert CORE.INTEGRATION == "reference" and Monitor(PACKAGE).integration == "reference"
+    assert Monitor(PACKAGE, integration="controlled").integration == "controlled"
     files = generate(MODEL, "rulesets/planet.rules")
     (line,) = [x for x in files["core.py"].splitlines() if x.startswith("INTEGRATION = ")]
     files["core.py"] = files["core.py"].replace(line + "\n", "")
@@ -105,9 +105,12 @@ def test_the_setting_and_its_default(tmp_path: Path) -> None:
 
 def test_a_window_and_a_pose_not_of_states_use_the_reference() -> None:
     steps = int(CORE.SUBSTEPS)
-    assert Monitor(PACKAGE, position_states=(0, 1)).controlled(steps)
-    assert not Monitor(PACKAGE).controlled(steps)  # x and y not known to be states
-    assert not Monitor(PACKAGE, position_states=(0, 1), window=3).controlled(steps)
+    assert Monitor(PACKAGE, position_states=(0, 1), integration="controlled").controlled(steps)
+    assert not Monitor(PACKAGE, position_states=(0, 1)).controlled(steps)  # the default
+    assert not Monitor(PACKAGE, integration="controlled").controlled(steps)  # x, y not states
+    assert not Monitor(
+        PACKAGE, position_states=(0, 1), window=3, integration="controlled"
+    ).controlled(steps)
     assert not Monitor(PACKAGE, position_states=(0, 1), integration="reference").controlled(steps)
 
 
@@ -131,7 +134,7 @@ def interpreter_misses(Q: Any, types: list[str]) -> Any:
     """The Monitor's controlled predictions of every candidate of targets Q → how far each is
     from the reference interpreter's path, less its error (> 0: the estimate missed), and the
     errors; errors ≤ accuracy / 20 checked."""
-    mon = monitor(None, types)
+    mon = monitor("controlled", types)
     cand = candidates(mon, Q, types)
     paths, errors = mon.predict_with_errors(cand)
     acc = np.asarray(CORE.accuracy(params(types)))[cand.rows]
@@ -229,7 +232,7 @@ def test_a_cooperative_targets_true_mode_is_judged_at_distance_0(n: int, seed: i
     predicted from its true state and compared with its true path (the world's RK4), is judged
     at distance exactly 0: the path is within its error of the reference one."""
     found = 0
-    for snap, v in run_swarm(n, seed, 0.0, None, 3):
+    for snap, v in run_swarm(n, seed, 0.0, "controlled", 3):
         assert not np.any(v.verdict == ver.MISBEHAVING)
         true = snap.mode[v.target]
         cand = v.candidates[np.arange(true.size), true]
@@ -242,7 +245,7 @@ def test_the_simulator_judges_the_controlled_predictions() -> None:
     """step_together under `controlled` keeps the controlled paths of the candidates (not the
     reference ones of the world's batch): they are what Monitors.step predicts, and differ from
     the reference's; under `reference` the two give the same verdicts, distances and paths."""
-    (_, got), (_, ref) = run_swarm(30, 7, 0.5, None, 1)[0], run_swarm(30, 7, 0.5, "reference", 1)[0]
+    got, ref = (run_swarm(30, 7, 0.5, i, 1)[0][1] for i in ("controlled", None))
     assert got.predicted is not None and ref.predicted is not None
     both = np.isfinite(got.predicted) & np.isfinite(ref.predicted)
     apart = np.abs(got.predicted - ref.predicted)[both]
@@ -250,7 +253,7 @@ def test_the_simulator_judges_the_controlled_predictions() -> None:
     assert np.array_equal(got.verdict, ref.verdict)
 
 
-@pytest.mark.parametrize("integration", [None, "reference"])
+@pytest.mark.parametrize("integration", ["controlled", None])
 def test_the_two_pipelines_agree_under_either_integration(integration: str | None) -> None:
     """step_together = world.step then Monitors.step, verdict, distance and path alike."""
     from rulec.sim import comm

@@ -43,12 +43,12 @@ EXAMPLE1 = ROOT / "rulesets" / "example1.rules"
 # written by `rulec simulate scenarios/*.toml`. Optimisations must leave them as they are; a change
 # of the monitors' semantics that alters them is deliberate, and then these figures are updated
 # from a fresh `rulec simulate scenarios/*.toml --out DIR`. With the defaults, the `aligned`
-# distance and the `controlled` integration (the log's distances are time-aligned lower bounds;
-# the verdicts are those of `hausdorff` and of `reference`):
+# distance and the `reference` integration (the log's distances are time-aligned; the verdicts
+# are those of `hausdorff`):
 REFERENCE = {
-    "example1_cooperative": ("30dc91446ddfbd9b", "30cbeba438595b19"),
-    "example1_stuck": ("d1f74303e2dde9ec", "cab792fb74560294"),
-    "planet_a2_fast": ("d569a3e1e4034b3e", "b1060616651a7bc6"),
+    "example1_cooperative": ("30dc91446ddfbd9b", "7e96bd87378de1dc"),
+    "example1_stuck": ("d1f74303e2dde9ec", "282b67bdad1ce7d6"),
+    "planet_a2_fast": ("d569a3e1e4034b3e", "5c88b87e97a8211d"),
 }
 # With `--integration reference`: the outputs of before the integration could be chosen, byte for
 # byte.

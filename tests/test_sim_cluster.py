@@ -161,13 +161,14 @@ def test_the_window_and_distance_reach_the_workers(scheduler: str) -> None:
 
 def test_the_integration_reaches_the_workers(scheduler: str) -> None:
     """The monitors' integration travels with the plan: the workers' runs predict by the
-    reference RK4 where asked to (window 1, where the default is controlled), as the local ones."""
+    controlled integration where asked to (window 1, where the default is the reference), as the
+    local ones."""
     layout = Layout(agents=(2, 2))
     plain = run_campaign(AISLE, 2, 5, 1, layout=layout, window=1)
-    assert {r.integration for r in plain.runs} == {"controlled"}
-    here = run_campaign(AISLE, 2, 5, 1, layout=layout, window=1, integration="reference")
+    assert {r.integration for r in plain.runs} == {"reference"}
+    here = run_campaign(AISLE, 2, 5, 1, layout=layout, window=1, integration="controlled")
     there = run_campaign(
-        AISLE, 2, 5, layout=layout, scheduler=scheduler, window=1, integration="reference"
+        AISLE, 2, 5, layout=layout, scheduler=scheduler, window=1, integration="controlled"
     )
-    assert {r.integration for r in there.runs} == {"reference"}
+    assert {r.integration for r in there.runs} == {"controlled"}
     _same_runs(here, there)

@@ -261,10 +261,13 @@ def test_detectable_runs_are_detected_by_controlled_monitors(index: int) -> None
     """With σ = 0 and window 1, monitors of the controlled integration judge a path by its
     distance less its error: the oracle's threshold then counts 2 · BUDGET · accuracy more
     (rulec.sim.detectable.threshold), and a run it calls detectable is detected. The runs'
-    integration is recorded as in effect: `controlled`, and `reference` for a window of 5."""
+    integration is recorded as in effect: `controlled` as asked, `reference` for a window of 5 and
+    by default (the shipped ruleset declares none)."""
     sc = dataclasses.replace(cp.scenario_for(MODEL, PLANET, 1, index), noise=0.0)
-    world, snaps, steps = short_run(sc, 30, 1)
-    summary = cp.summarise_run(index, sc, world, snaps, steps, window=1, distance="aligned")
+    world, snaps, steps = short_run(sc, 30, 1, "controlled")
+    summary = cp.summarise_run(
+        index, sc, world, snaps, steps, window=1, distance="aligned", integration="controlled"
+    )
     assert summary.integration == "controlled"
     if summary.detectable:
         assert summary.detection is not None, summary
@@ -279,8 +282,12 @@ def test_detectable_runs_are_detected_by_controlled_monitors(index: int) -> None
         threshold(ACCURACY, 0.1, True)
         == threshold(ACCURACY, 0.1) + 2 * controlled.BUDGET * ACCURACY
     )
-    windowed = cp.summarise_run(index, sc, world, snaps, steps, window=5, distance="aligned")
+    windowed = cp.summarise_run(
+        index, sc, world, snaps, steps, window=5, distance="aligned", integration="controlled"
+    )
     assert windowed.integration == "reference"
+    default = cp.summarise_run(index, sc, world, snaps, steps, window=1, distance="aligned")
+    assert default.integration == "reference"
 
 
 # --- the campaign's options -----------------------------------------------------------------------

@@ -23,7 +23,7 @@ MAX_WINDOW = 20  # the largest `window` (the hypotheses' memory grows with it)
 DISTANCES = ("aligned", "hausdorff")  # what `distance` may say
 DEFAULT_DISTANCE = "aligned"  # when a ruleset declares no `distance`
 INTEGRATIONS = ("controlled", "reference")  # what `integration` may say
-DEFAULT_INTEGRATION = "controlled"  # when a ruleset declares no `integration`
+DEFAULT_INTEGRATION = "reference"  # when a ruleset declares no `integration`
 Type = Literal["real", "boolean", "region", "mode"]
 
 
