@@ -344,3 +344,18 @@ def test_the_box_subtracts_the_errors_of_its_grid_points(
     assert not box.within[0]
     plain = float(ver.aligned(centre[0], far[0]))
     assert box.distance[0] == pytest.approx(max(plain - error, 0.0))
+
+
+def test_a_controlled_monitor_judges_given_paths_only_with_their_errors() -> None:
+    """Paths given to a controlled monitor without their errors are refused: judged as if exact,
+    its own predictions could be judged farther than their reference paths. Mutant killed: the
+    check dropped from ``judge``."""
+    rng = np.random.default_rng(3)
+    Q, types = targets(rng, 4, 500.0, 2000.0)
+    mon = monitor("controlled", types)
+    assert mon.controlled(int(CORE.SUBSTEPS))
+    cand = candidates(mon, Q, types)
+    paths, errors = mon.predict_with_errors(cand)
+    with pytest.raises(ValueError, match="give the errors of the paths"):
+        mon.judge(cand, paths)
+    assert mon.judge(cand, paths, errors=errors).verdict.size == 4

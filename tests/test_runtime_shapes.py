@@ -300,3 +300,32 @@ def test_the_tables_are_kept_for_rows_of_the_same_bits_only() -> None:
         assert again is not None and again is not first
         assert np.array_equal(again.bounds, core.region_bounds(Q))
         first = again
+
+
+def test_more_regions_than_a_mask_holds_take_the_reference() -> None:
+    """A point's regions are bits of an int64: a core of 64 regions or more is left to the
+    reference (region 64 would land on region 0's bit, a false 1). Mutant killed: the count not
+    checked in ``kinds``."""
+    from types import SimpleNamespace
+
+    from rulec.runtime import shapes
+
+    for n, decided in ((shapes.MASK_BITS, True), (shapes.MASK_BITS + 1, False)):
+        core = SimpleNamespace(REGION_SHAPES=("disc",) * n, REL_COLUMNS=2)
+        assert (shapes.kinds(core) is not None) is decided, n
+
+
+def test_an_empty_disc_is_left_to_the_reference() -> None:
+    """A disc of negative radius (a radius expression below 0 for some agent): the largest
+    distance from o is then negative, which the square the kernel compares would hide, so the
+    kernel leaves the pair to the reference. Mutant killed: the disc's far side reported decided."""
+    from rulec.runtime import shapes
+
+    q = np.zeros((1, 1, 4))
+    u = np.zeros((1, 1, 3, 2))
+    q[0, 0, 0] = -5.0
+    far2, unsure = shapes._farthest(1.0, 0.0, 1.0, 0.0, shapes.DISC, q, u, 0, 0)
+    assert unsure and far2 == 16.0
+    q[0, 0, 0] = 5.0
+    far2, unsure = shapes._farthest(1.0, 0.0, 1.0, 0.0, shapes.DISC, q, u, 0, 0)
+    assert not unsure and far2 == 36.0

@@ -281,21 +281,21 @@ def test_window_and_distance_are_read_formatted_and_generated(tmp_path: Path) ->
     plain = front_end_text(SMALL)
     assert plain.model is not None
     settings_ = (plain.model.window, plain.model.distance, plain.model.integration)
-    assert settings_ == (1, "aligned", "controlled")
+    assert settings_ == (1, "aligned", "reference")
     (tmp_path / "plain.rules").write_text(SMALL, encoding="utf-8")
     default = rulec.load_monitor(tmp_path / "plain.rules")
     core = default.core
-    assert (core.WINDOW, core.DISTANCE, core.INTEGRATION) == (1, "aligned", "controlled")
+    assert (core.WINDOW, core.DISTANCE, core.INTEGRATION) == (1, "aligned", "reference")
     assert Monitor(default).distance == "aligned"
-    text = SMALL + "window 3\ndistance hausdorff\nintegration reference\n"
+    text = SMALL + "window 3\ndistance hausdorff\nintegration controlled\n"
     fe = front_end_text(text)
     assert fe.model is not None
     declared = (fe.model.window, fe.model.distance, fe.model.integration)
-    assert declared == (3, "hausdorff", "reference")
+    assert declared == (3, "hausdorff", "controlled")
     assert format_text(text).text == text
     (tmp_path / "w.rules").write_text(text, encoding="utf-8")
     m = rulec.load_monitor(tmp_path / "w.rules")
-    assert (m.core.WINDOW, m.core.DISTANCE, m.core.INTEGRATION) == (3, "hausdorff", "reference")
+    assert (m.core.WINDOW, m.core.DISTANCE, m.core.INTEGRATION) == (3, "hausdorff", "controlled")
     mon = Monitor(m, {"A": "default"})
     assert mon.window is not None and mon.window.size == 3 and mon.distance == "hausdorff"
     assert Monitor(m, window=1, distance="aligned").window is None

@@ -259,7 +259,7 @@ def check_detectable_is_detected(index: int) -> None:
 @pytest.mark.parametrize("index", LINKED)
 def test_detectable_runs_are_detected_by_controlled_monitors(index: int) -> None:
     """With σ = 0 and window 1, monitors of the controlled integration judge a path by its
-    distance less its error: the oracle's threshold then counts 2 · BUDGET · accuracy more
+    distance less its error: the oracle's threshold then counts 3 · BUDGET · accuracy more
     (rulec.sim.detectable.threshold), and a run it calls detectable is detected. The runs'
     integration is recorded as in effect: `controlled` as asked, `reference` for a window of 5 and
     by default (the shipped ruleset declares none)."""
@@ -272,15 +272,15 @@ def test_detectable_runs_are_detected_by_controlled_monitors(index: int) -> None
     if summary.detectable:
         assert summary.detection is not None, summary
         assert summary.explainable is not None
-        assert summary.explainable > ACCURACY * (1 + 2 * controlled.BUDGET)
+        assert summary.explainable > ACCURACY * (1 + 3 * controlled.BUDGET)
     reference = cp.summarise_run(
         index, sc, world, snaps, steps, window=1, distance="aligned", integration="reference"
     )
     assert reference.integration == "reference"
-    assert threshold(ACCURACY, 0.0, True) == ACCURACY + 2 * controlled.BUDGET * ACCURACY
+    assert threshold(ACCURACY, 0.0, True) == ACCURACY + 3 * controlled.BUDGET * ACCURACY
     assert (
         threshold(ACCURACY, 0.1, True)
-        == threshold(ACCURACY, 0.1) + 2 * controlled.BUDGET * ACCURACY
+        == threshold(ACCURACY, 0.1) + 3 * controlled.BUDGET * ACCURACY
     )
     windowed = cp.summarise_run(
         index, sc, world, snaps, steps, window=5, distance="aligned", integration="controlled"

@@ -15,10 +15,10 @@ freed memory back (free page reporting, ballooning), of the host backing it agai
 trim it (``M_TRIM_THRESHOLD`` above any heap), so the memory of one period is reused by the next
 one without page faults: after the first periods, when the heap has grown to the period's peak,
 a period page-faults a few times, if at all. The price is that the process keeps the memory of
-its peak until it exits, which a monitor running period after period would use again anyway. The
-command-line runs of periods (``rulec simulate``, ``rulec campaign``, ``rulec replay``,
-``rulec node``) call it; a program that drives a :class:`rulec.Monitor` in a loop may call it too.
-It changes how much memory is returned, never a result.
+its peak until it exits, which a monitor running period after period would use again anyway.
+The command-line runs of periods (``rulec simulate``, ``rulec replay``, ``rulec node``; a
+campaign's runs are small teams) call it; a program that drives a :class:`rulec.Monitor` in a
+loop may call it too. It changes how much memory is returned, never a result.
 """
 
 from __future__ import annotations

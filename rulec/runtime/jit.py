@@ -70,7 +70,10 @@ def use(rows: int) -> bool:
     """Whether a batch of ``rows`` rows runs compiled: always with ``RULEC_KERNELS=compiled``,
     never with ``numpy``; with ``auto`` (where numba imports) from :data:`AUTO_ROWS` rows on, and
     every batch after the first that did (numba's start-up is then paid). Both paths give the
-    same verdicts, so a process may mix them."""
+    same verdicts on the tests' swarms and rulesets, so a process may mix them; their numbers
+    may differ in the last bits (the C library's ``atan2``, ``sin``, ``cos`` against numpy's), so
+    a decision exactly at a boundary (a distance at the accuracy, a controlled row's estimate at
+    its budget) may go either way, and two runs compared bit for bit must take one path."""
     global _warm
     if not compiled():
         return False

@@ -97,7 +97,7 @@ STAGES = (
 """The stages a :class:`Monitor` times (into its ``timings``), in order."""
 INTEGRATIONS = ("controlled", "reference")
 """How a monitor integrates its predictions (`integration`, LANGUAGE.md §4 item 4); a ruleset that
-declares none is compiled with ``controlled`` (``INTEGRATION`` of its generated core)."""
+declares none is compiled with ``reference`` (``INTEGRATION`` of its generated core)."""
 UNDECLARED_INTEGRATION = "reference"
 """The integration of a package generated before `integration` existed (its core has no
 ``INTEGRATION``): the reference RK4 it was compiled with, so that its verdicts stay as they were."""
@@ -431,7 +431,7 @@ class Monitor:
     ``distance``: ``"aligned"`` or ``"hausdorff"`` (default the ruleset's ``distance``, itself
     ``"aligned"`` unless declared; ``"hausdorff"`` for a package generated before the setting
     existed, :data:`~rulec.runtime.verify.UNDECLARED`); ``integration``: ``"controlled"`` or
-    ``"reference"`` (default the ruleset's ``integration``, itself ``"controlled"`` unless
+    ``"reference"`` (default the ruleset's ``integration``, itself ``"reference"`` unless
     declared; ``"reference"`` for a package generated before the setting existed,
     :data:`UNDECLARED_INTEGRATION`); the controlled scheme applies where the pose's x and y are
     states (``position_states``) and the window is 1, the reference RK4 elsewhere.
@@ -806,6 +806,8 @@ class Monitor:
         ``errors`` (C,): the errors ε of the given ``paths`` (:meth:`predict_with_errors`;
         default 0): a path's judged distance is max(d − ε, 0), a lower bound of the distance of
         the reference path (LANGUAGE.md §9, *The judged distance of a controlled prediction*).
+        A monitor of the controlled scheme given paths needs their errors (ValueError): its own
+        predictions judged as if exact could be judged farther than their reference paths.
 
         The verdict alone needs the paths of the modes possible alone but not after consensus
         only where they can change it (:meth:`_needed`); those are predicted here."""
@@ -814,6 +816,11 @@ class Monitor:
         if paths is None:
             with stage(self.timings, "prediction"):
                 paths, ends, errors = self._predict(cand, cand.rows, cand.modes)
+        elif errors is None and self.controlled(self._steps(obs)):
+            raise ValueError(
+                "judge: this monitor predicts by the controlled integration; give the errors of "
+                "the paths (predict_with_errors), or zeros for paths of the reference RK4"
+            )
         if paths.shape != (cand.rows.size, *meas.shape[1:]):
             raise ValueError(
                 f"judge: paths have shape {paths.shape}; "

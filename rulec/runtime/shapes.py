@@ -59,11 +59,16 @@ TOL_DEG = 1e-9
 """Tolerance of a bearing comparison, in degrees."""
 
 
+MASK_BITS = 63
+"""The regions a point's masks can hold (one bit each of an int64, its sign bit unused)."""
+
+
 def kinds(core: Any) -> Int | None:
     """The shape codes (NR,) of a generated core's regions, or None where this module does not
-    decide them (a core without ``region_bounds``, regions that filter occupants)."""
+    decide them (a core without ``region_bounds``, regions that filter occupants, or more regions
+    than the 63 bits of the kernels' masks of a point's regions)."""
     shapes = getattr(core, "REGION_SHAPES", None)
-    if shapes is None or int(getattr(core, "REL_COLUMNS", 2)) != 2:
+    if shapes is None or int(getattr(core, "REL_COLUMNS", 2)) != 2 or len(shapes) > MASK_BITS:
         return None
     return np.array([KINDS[s] for s in shapes], dtype=np.int64)
 
@@ -256,7 +261,7 @@ def _farthest(
     of a sector's arc at one of its edges); a disc's and a sector's far side as (|o| + r)²."""
     if kind == DISC:
         h = math.sqrt(h2) + q[t, j, 0]
-        return h * h, False
+        return h * h, h < 0.0  # an empty disc (a negative radius): the reference decides
     if kind == BOX:
         far = -np.inf
         for a in (q[t, j, 0], q[t, j, 1]):
@@ -277,6 +282,7 @@ def _farthest(
     if behind:
         h = math.sqrt(h2) + r1
         far = max(far, h * h)
+        unsure |= h < 0.0  # a negative outer radius: the reference decides
     return far, unsure
 
 

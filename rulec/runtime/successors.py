@@ -14,6 +14,7 @@ pattern, on the pattern's bits, and gathers each row's answer: patterns of up to
 
 from __future__ import annotations
 
+import threading
 from itertools import pairwise
 from typing import Any
 
@@ -53,6 +54,8 @@ class Successors:
         self._keys: Int = np.zeros(0, dtype=np.int64)
         # (K, 2, NM): per pattern (or per key in _keys), possible and forced
         self._table: Bool = np.zeros((self._done.size, 2, n_modes), dtype=bool)
+        # The lookup and the growth of the table in one step (a Monitor may serve threads).
+        self._lock = threading.Lock()
 
     def __call__(
         self, M: Bool, S_val: Bool, S_known: Bool, X_val: Bool, X_known: Bool
@@ -64,8 +67,9 @@ class Successors:
         if not shapes_ok or self.bits > MAX_BITS:
             return self._direct(*parts)
         keys = self._keys_of(parts)
-        at = self._dense_rows(keys) if self._dense else self._sorted_rows(keys)
-        out = self._table[at]  # after the lookup, which may replace the table
+        with self._lock:
+            at = self._dense_rows(keys) if self._dense else self._sorted_rows(keys)
+            out = self._table[at]  # after the lookup, which may replace the table
         return out[:, 0], out[:, 1]
 
     def _keys_of(self, parts: list[Bool]) -> Int:

@@ -43,8 +43,9 @@ of ``rulec.runtime.verify.verify_box`` moves the start by at most that much, 3σ
 may then be explained while its deviation from the true path is up to accuracy + 2m (m for the
 start, m for the samples). Monitors that integrate by the controlled scheme (LANGUAGE.md §4
 item 4) judge a path by its distance less its error estimate ε ≤ BUDGET × accuracy, and their box
-search widens a piece's spread by 2ε: such a monitor may forgive up to 2 × BUDGET × accuracy
-more, which the bound adds. :func:`threshold` is that bound (``within``, for the modes
+search judges a piece's centre by its distance less its ε and widens the piece's spread by twice
+the largest ε of its grid points: such a monitor may forgive up to 3 × BUDGET × accuracy more,
+which the bound adds. :func:`threshold` is that bound (``within``, for the modes
 remembered), and a run is *detectable* when its explainable deviation exceeds it.
 """
 
@@ -136,9 +137,9 @@ def culprit_run(
 def threshold(accuracy: float, sigma: float, controlled: bool = False) -> float:
     """The accuracy and the noise σ of the run, and whether the monitors integrate by the
     controlled scheme → the deviation past which a monitor under that noise must flag:
-    accuracy + 2 × 3σ√2, plus 2 × BUDGET × accuracy under the controlled scheme (the module's
+    accuracy + 2 × 3σ√2, plus 3 × BUDGET × accuracy under the controlled scheme (the module's
     docstring says why)."""
-    forgiven = 2.0 * BUDGET * accuracy if controlled else 0.0
+    forgiven = 3.0 * BUDGET * accuracy if controlled else 0.0
     return accuracy + 2.0 * 3.0 * sigma * math.sqrt(2.0) + forgiven
 
 

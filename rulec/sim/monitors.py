@@ -17,7 +17,8 @@ This module is the *source* of the measurements; everything the monitors conclud
 :func:`step_together` integrates the world's motion and the monitors' predictions of the
 reference scheme in one RK4 batch (those of the controlled scheme apart): the Monitor says which
 candidate paths to predict and judges the paths it is given. Each path gives the same numbers as
-the direct computation (tests/test_sim_campaign.py). An optional
+the direct computation on the same kernel path (tests/test_sim_campaign.py; under
+``RULEC_KERNELS=auto`` a batch's size chooses the path, rulec.runtime.jit.use). An optional
 ``timings`` dict accumulates the wall time of each stage (:data:`STAGES`).
 """
 
@@ -397,10 +398,10 @@ def step_together(
     world: World, monitors: Monitors, k: int, comm: Callable[[Float], Links], rng: Rng
 ) -> tuple[Snapshot, PeriodVerdicts]:
     """Period k of a world and its monitors, the same numbers as ``world.step(k)`` then
-    ``monitors.step(snap, comm(snap.pose[:, :2]), rng)``. The world moves by the reference RK4;
-    predictions under the reference scheme share its batch (half the Python-level integration
-    steps), those of the controlled scheme (``Monitor.controlled``) are integrated apart, their
-    errors going to the verification.
+    ``monitors.step(snap, comm(snap.pose[:, :2]), rng)`` on the same kernel path. The world
+    moves by the reference RK4; predictions under the reference scheme share its batch (half the
+    Python-level integration steps), those of the controlled scheme (``Monitor.controlled``) are
+    integrated apart, their errors going to the verification.
 
     ``comm``: positions (N, 2) at t_k → the links. Stage timings (world, comm, motion and
     prediction, and the monitors' own) go to ``monitors.timings``.

@@ -44,7 +44,9 @@ class Behaviours:
     start: Array  # seconds
     periods: NDArray[np.int64]  # delay
     heading: Array  # bias, radians
-    _masks: dict[str, NDArray[np.bool_]] = field(default_factory=dict, repr=False, compare=False)
+    _masks: dict[str, NDArray[np.bool_]] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     def of_kind(self, kind: str) -> NDArray[np.bool_]:
         """The agents (N,) whose behaviour is ``kind`` (computed once per kind)."""
