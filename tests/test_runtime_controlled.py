@@ -103,13 +103,22 @@ def _interpreted(model: Model, mode: str, q: dict[str, float], values: dict[str,
 
 
 def _check_rows(
-    core: Any, mode: Any, Q: Any, P: Any, xy: tuple[int, int], want: Any, finite: bool = False
+    core: Any,
+    mode: Any,
+    Q: Any,
+    P: Any,
+    xy: tuple[int, int],
+    want: Any,
+    finite: bool = False,
+    resolved: Any = None,
 ) -> Any:
     """controlled_by_mode on the rows against the reference positions ``want`` (B, S + 1, 2):
     every row fell back (ε = 0, the reference kernel's bits) or is within its ε; → ε (B,). With
     ``finite``, only the rows whose reference path is finite are compared (a reference path may
     leave a law's domain, e.g. x ^ 0.5 below x = 0, at a stage that A and B never visit: there
-    the controlled path is finite and the reference NaN; not covered, LANGUAGE.md)."""
+    the controlled path is finite and the reference NaN; not covered, LANGUAGE.md). With
+    ``resolved`` (B,), only the rows whose reference path moves by at most their ε when its
+    step is doubled (a law the reference resolves) are compared."""
     pos, err, ends = controlled.controlled_by_mode(core, mode, Q, P, 20, xy)
     _, ref_pos, ref_ends = core.simulate_xy(mode, Q, P, xy, 20, 0)
     assert pos.shape == ref_pos.shape and err.shape == (len(mode),) and ends.shape == Q.shape
@@ -119,6 +128,8 @@ def _check_rows(
     with np.errstate(all="ignore"):  # the rows that fell back may hold inf and NaN
         miss = np.sqrt(((pos - want) ** 2).sum(axis=-1)).max(axis=-1)
     kept = ~back & np.isfinite(want).all(axis=(1, 2)) if finite else ~back
+    if resolved is not None:  # (B,): how far the reference moves at twice its step
+        kept &= resolved <= err
     bad = np.flatnonzero(kept & ~(miss <= err))
     assert bad.size == 0, (bad[:5], miss[bad[:5]], err[bad[:5]])
     return err
@@ -191,7 +202,17 @@ def test_random_rulesets_within_their_error(text: str, data: st.DataObject) -> N
         for m, q, a in zip(modes, states, agents, strict=True)
     ]
     ref = np.array([[[s["x"], s["y"]] for s in w] for w in want])
-    _check_rows(core, np.array(modes), Q, P, xy, ref, finite=True)
+    # Outside the premise: a law the reference's own step does not resolve (its path moves by more
+    # than the row's ε when that step is doubled: cos(x ^ 2) at x = 80, where A and B agreed by
+    # chance within ε/2 and missed by 0.12 against ε 0.11), LANGUAGE.md "Integration".
+    coarse = [
+        ev.simulate(model, model.mode_names[m], q, a, 10)
+        for m, q, a in zip(modes, states, agents, strict=True)
+    ]
+    half = np.array([[[s["x"], s["y"]] for s in w] for w in coarse])
+    with np.errstate(all="ignore"):
+        moved = np.sqrt(((ref[:, ::2] - half) ** 2).sum(axis=-1)).max(axis=-1)
+    _check_rows(core, np.array(modes), Q, P, xy, ref, finite=True, resolved=moved)
 
 
 STIFF = """ruleset stiff

@@ -2,7 +2,8 @@
 
 Each case runs in a process of its own (the setting is process-wide). The check is behavioural:
 after ``keep()``, allocating and freeing the same large arrays again page-faults (almost) never,
-where malloc's defaults map and unmap them, and every round faults hundreds of times at least.
+where malloc's defaults map and unmap them, and every round faults again (16 times at least, in
+2 MB pages).
 Mutants killed: ``keep`` returning True without calling ``mallopt`` (the later rounds fault);
 ``M_MMAP_MAX`` left as it is (a 64 MB block is still mapped afresh); the trim threshold left (the
 3 MB block given back at the heap's top)."""
@@ -55,8 +56,8 @@ def test_kept_memory_is_reused_without_page_faults() -> None:
     assert got["kept"] is True and got["again"] is True
     faults = got["faults"]
     assert isinstance(faults, list)
-    assert faults[0] > 100  # the first round touches fresh memory
-    assert max(faults[1:]) < 50, faults  # the later rounds reuse it
+    assert faults[0] > 10  # the first round touches fresh memory
+    assert max(faults[1:]) <= 2, faults  # the later rounds reuse it
 
 
 @linux
@@ -66,7 +67,8 @@ def test_defaults_map_large_blocks_afresh() -> None:
     assert got["kept"] is False and got["again"] is False
     faults = got["faults"]
     assert isinstance(faults, list)
-    assert min(faults) > 100, faults
+    # 4 kB or 2 MB pages (transparent huge pages): a fresh 64 MB mapping faults 16 times at least
+    assert min(faults) >= 16, faults
 
 
 def test_keep_is_idempotent_and_harmless() -> None:

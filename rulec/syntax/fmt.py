@@ -301,7 +301,22 @@ def format_text(text: str, file: str = "<string>") -> Formatted:
         why = "the result would not parse to the same ruleset with the same comments"
         message = f"cannot format this file ({why}); it is left as it is"
         return Formatted(None, (Diagnostic("format", "error", message, tree.span),))
+    if _errors_of(text, file) != _errors_of(result, file):
+        # The layout spells out what the analyser reads (`(10 deg) ^ x` for `10 deg ^ x`, which
+        # it reports as an error): formatting would silently mend the file.
+        why = "the result would not have the same errors"
+        message = f"cannot format this file ({why}); it is left as it is"
+        return Formatted(None, (Diagnostic("format", "error", message, tree.span),))
     return Formatted(result)
+
+
+def _errors_of(text: str, file: str) -> set[str]:
+    """The kinds of the front end's errors of a text (their messages quote the text as written,
+    which the layout may space differently)."""
+    from rulec.pipeline import front_end_text
+
+    fe = front_end_text(text, file)
+    return {d.code for d in fe.diagnostics if d.severity == "error"}
 
 
 def write_atomically(path: Path, text: str) -> None:
