@@ -819,38 +819,41 @@ def _window(a: Analysis) -> int:
 
 def _distance(a: Analysis) -> str:
     """`distance NAME` → NAME, one of ir.DISTANCES (default ir.DEFAULT_DISTANCE)."""
-    decl = a.singles.get("distance")
-    if not isinstance(decl, ast.Distance):
-        return ir.DEFAULT_DISTANCE
-    if decl.name.name not in ir.DISTANCES:
-        a.error(
-            "syntax",
-            f"unknown distance `{decl.name.name}`; expected "
-            + " or ".join(f"`{d}`" for d in ir.DISTANCES),
-            decl.name.span,
-            "`aligned` compares positions at the same sample times, `hausdorff` the sets of "
-            "samples (eq. 9 of the paper)",
-        )
-        return ir.DEFAULT_DISTANCE
-    return decl.name.name
+    hint = (
+        "`aligned` compares positions at the same sample times, `hausdorff` the sets of "
+        "samples (eq. 9 of the paper)"
+    )
+    return _named(a, "distance", ast.Distance, ir.DISTANCES, ir.DEFAULT_DISTANCE, hint)
 
 
 def _integration(a: Analysis) -> str:
     """`integration NAME` → NAME, one of ir.INTEGRATIONS (default ir.DEFAULT_INTEGRATION)."""
-    decl = a.singles.get("integration")
-    if not isinstance(decl, ast.Integration):
-        return ir.DEFAULT_INTEGRATION
-    if decl.name.name not in ir.INTEGRATIONS:
-        a.error(
-            "syntax",
-            f"unknown integration `{decl.name.name}`; expected "
-            + " or ".join(f"`{d}`" for d in ir.INTEGRATIONS),
-            decl.name.span,
-            "`controlled` predicts with fewer RK4 steps and an error estimate, `reference` "
-            "with the RK4 of the simulated world (LANGUAGE.md §4, item 4)",
-        )
-        return ir.DEFAULT_INTEGRATION
-    return decl.name.name
+    hint = (
+        "`controlled` predicts with fewer RK4 steps and an error estimate, `reference` "
+        "with the RK4 of the simulated world (LANGUAGE.md §4, item 4)"
+    )
+    return _named(a, "integration", ast.Integration, ir.INTEGRATIONS, ir.DEFAULT_INTEGRATION, hint)
+
+
+def _named(
+    a: Analysis,
+    key: str,
+    kind: type[ast.Distance] | type[ast.Integration],
+    names: tuple[str, ...],
+    default: str,
+    hint: str,
+) -> str:
+    """A declaration `KEY NAME` → NAME if it is one of ``names``, else a syntax error at the name
+    (with ``hint``) and ``default``; ``default`` where the ruleset does not declare it."""
+    decl = a.singles.get(key)
+    if not isinstance(decl, kind):
+        return default
+    name: str = decl.name.name
+    if name not in names:
+        expected = " or ".join(f"`{d}`" for d in names)
+        a.error("syntax", f"unknown {key} `{name}`; expected {expected}", decl.name.span, hint)
+        return default
+    return name
 
 
 def _build_pose(a: Analysis) -> ir.Pose:
