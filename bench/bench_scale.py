@@ -3,6 +3,7 @@
     python bench/bench_scale.py [--sizes 100,1000,10000] [--periods P] [--kernels numpy,compiled]
                                 [--ruleset R] [--window W] [--integration I] [--bounds]
                                 [--separate] [--profile N] [--warm-up K] [--heap keep|return]
+                                [--repeat R]
 
 A swarm (:func:`rulec.sim.campaign.swarm`) has one UAV per 500 m × 500 m cell, random types,
 headings and waypoints, noise σ = 0.5 m, communication range 1.5 km and one UAV in a hundred
@@ -15,10 +16,12 @@ does, the process keeps its freed memory for the next period (:func:`rulec.runti
 ``--heap return`` leaves malloc's defaults, to show what that saves.
 
 Each kernel path (``$RULEC_KERNELS``, :mod:`rulec.runtime.jit`: chosen once per process) and each
-size runs in a process of its own, so that the peak memory is that of one size. Printed per path
-and size: ms per period (wall, and the process's CPU time, less inflated on a shared machine),
-pairs and candidate modes per period, the peak resident memory, the breakdown by stage
-(``Monitors.timings``, wall); per path, the growth exponent of the time per period between
+size runs in a process of its own, so that the peak memory is that of one size; with ``--repeat R``
+every size runs R times, the sizes in turn, and the fastest run of each is kept (a shared machine's
+speed may drift by a quarter within minutes: rounds in turn let a drift reach every size alike).
+Printed per path and size: ms per period (wall, and the process's CPU time, less inflated on a
+shared machine), pairs and candidate modes per period, the peak resident memory, the breakdown by
+stage (``Monitors.timings``, wall); per path, the growth exponent of the time per period between
 successive sizes, log(t2/t1) / log(N2/N1); per size, whether the paths gave identical
 verdicts on the same swarm (every period's verdicts, candidates, sub-events after consensus and,
 with a window, the window's findings). No figure is asserted.
@@ -211,7 +214,6 @@ def one_size(args: argparse.Namespace) -> None:
     kept: list[Kept] = []
     totals = run_periods(scenario, world, monitors, warm, periods, args.separate, kept)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(report(n, periods, totals, peak), flush=True)
     out = Path(args.out)
     out.write_text(
         json.dumps(
@@ -222,6 +224,7 @@ def one_size(args: argparse.Namespace) -> None:
                 "cpu_ms": 1e3 * totals["#cpu"] / periods,
                 "peak_mb": peak,
                 "compiled": compiled,
+                "report": report(n, periods, totals, peak),
             }
         )
     )
@@ -242,8 +245,10 @@ def growth(figures: list[dict[str, Any]]) -> str:
 
 
 def run_path(path: str, sizes: list[int], args: argparse.Namespace, work: Path) -> list[Any]:
-    """Every size on one kernel path, each in a process of its own → their figures (None where
-    the process failed)."""
+    """Every size on one kernel path, each run in a process of its own, ``args.repeat`` rounds of
+    all the sizes in turn (so that a drift of the machine's speed reaches every size alike) → per
+    size the figures of its run of least CPU time (None where every run failed), whose block is
+    printed."""
     python_path = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
     env = {**os.environ, "RULEC_KERNELS": path, "PYTHONPATH": python_path}
     common = ["--seed", str(args.seed), "--ruleset", str(args.ruleset)]
@@ -252,18 +257,24 @@ def run_path(path: str, sizes: list[int], args: argparse.Namespace, work: Path) 
     common += ["--integration", args.integration] if args.integration is not None else []
     common += ["--bounds"] if args.bounds else []
     common += ["--separate"] if args.separate else []
-    got: list[Any] = []
+    best: dict[int, Any] = dict.fromkeys(sizes)
+    for r in range(max(1, args.repeat)):
+        for n in sizes:
+            out = work / f"{path}-{n}-{r}.json"
+            command = [sys.executable, __file__, "--one", str(n), "--out", str(out), *common]
+            done = subprocess.run(command, env=env, check=False, stderr=subprocess.PIPE, text=True)
+            if done.returncode != 0:
+                last = (done.stderr.strip().splitlines() or ["no message"])[-1]
+                print(f"N = {n:>6}: the {path} path failed: {last}", flush=True)
+                continue
+            got = {**json.loads(out.read_text()), "verdicts": str(out.with_suffix(".npz"))}
+            if best[n] is None or got["cpu_ms"] < best[n]["cpu_ms"]:
+                best[n] = got
+    runs = "" if args.repeat <= 1 else f" (the fastest of {args.repeat} runs)"
     for n in sizes:
-        out = work / f"{path}-{n}.json"
-        command = [sys.executable, __file__, "--one", str(n), "--out", str(out), *common]
-        done = subprocess.run(command, env=env, check=False, stderr=subprocess.PIPE, text=True)
-        if done.returncode != 0:
-            last = (done.stderr.strip().splitlines() or ["no message"])[-1]
-            print(f"N = {n:>6}: the {path} path failed: {last}", flush=True)
-            got.append(None)
-            continue
-        got.append(json.loads(out.read_text()))
-    return got
+        if best[n] is not None:
+            print(best[n]["report"] + runs, flush=True)
+    return [best[n] for n in sizes]
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -299,6 +310,13 @@ def main(argv: list[str] | None = None) -> None:
         default="keep",
         help="keep freed memory for the next period (as rulec simulate does) or malloc's defaults",
     )
+    p.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        metavar="R",
+        help="run every size R times, in turn, and keep each size's fastest run",
+    )
     p.add_argument("--one", type=int, default=0, help=argparse.SUPPRESS)  # the worker's size
     p.add_argument("--out", default="", help=argparse.SUPPRESS)  # the worker's figures
     args = p.parse_args(argv)
@@ -326,8 +344,8 @@ def main(argv: list[str] | None = None) -> None:
             for i, n in enumerate(sizes):
                 if figures[reference][i] is None or figures[path][i] is None:
                     continue
-                a = dict(np.load(Path(tmp) / f"{reference}-{n}.npz"))
-                b = dict(np.load(Path(tmp) / f"{path}-{n}.npz"))
+                a = dict(np.load(figures[reference][i]["verdicts"]))
+                b = dict(np.load(figures[path][i]["verdicts"]))
                 compiled = "compiled" if figures[path][i]["compiled"] else "numpy kernels"
                 print(f"{path} ({compiled}) vs {reference}, N = {n}: {compare(a, b)}")
 

@@ -1,10 +1,14 @@
-"""Shared fixtures: the shipped rulesets and a small valid ruleset to derive bad ones from."""
+"""Shared fixtures: the shipped rulesets, a small valid ruleset to derive bad ones from, and the
+numpy kernels for tests that compare runs bit for bit."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
+from rulec.runtime import jit
 
 ROOT = Path(__file__).resolve().parent.parent
 RULESETS = sorted((ROOT / "rulesets").glob("*.rules"))
@@ -32,3 +36,14 @@ rule Go -> Idle when not close
 @pytest.fixture
 def base_source() -> str:
     return BASE
+
+
+@pytest.fixture
+def numpy_kernels(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    """The numpy kernels for the test (and the processes it starts). Runs compared bit for bit
+    must take one path: the compiled kernels' numbers differ from numpy's in the last bits, and
+    under RULEC_KERNELS=auto a process that ran a large batch before takes the compiled path."""
+    monkeypatch.setenv("RULEC_KERNELS", "numpy")
+    jit.compiled.cache_clear()
+    yield
+    jit.compiled.cache_clear()

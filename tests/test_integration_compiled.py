@@ -1,15 +1,21 @@
-"""The compiled integration kernel (numba) against an oracle of the same C library, and against
+"""The compiled integration kernels (numba) against oracles of the same functions, and against
 the numpy kernel.
 
-The compiled ``_rows`` kernel of a generated monitor computes what the numpy kernel computes, in
-the same order, except that ``tan atan2 hypot`` and ``^`` are the C library's (numpy's vector
-loops round some results differently in the last bit; sin, cos, sqrt and fmod agree). So:
+A generated monitor has two compiled kernels. The row kernel ``_rows`` computes what the numpy
+kernel computes, in the same order, except that ``tan atan2 hypot`` and ``^`` are the C library's
+(numpy's vector loops round some results differently in the last bit; sin, cos, sqrt and fmod
+agree). The lanes kernel ``_lanes`` (what ``simulate`` runs compiled) computes what ``_rows``
+computes, except that ``sin cos atan2`` are rulec.runtime.vmath's, and a row where one of them, or
+``wrap``, left its domain is the row kernel's. So:
 
 - on every operation of the language at every pair of edge values, and on random rulesets (the
-  strategy of tests/test_differential.py) with states at the float edges, its samples equal those
-  of the reference interpreter whose ``tan atan2 hypot ^`` are the C library's (through ctypes),
-  bit for bit (mutants killed: a stage step h/2 where it is h, by the random rulesets; wrap's fold
-  above pi at another bound, min keeping the later of equal values (-0 and 0), by the edges);
+  strategy of tests/test_differential.py) with states at the float edges, the row kernel's samples
+  equal those of the reference interpreter whose ``tan atan2 hypot ^`` are the C library's (through
+  ctypes), and the lanes kernel's those of the interpreter whose ``sin cos atan2`` are also
+  vmath's, in plain Python, row by row the C library's where the row left vmath's domain; bit for
+  bit (mutants killed: a stage step h/2 where it is h, by the random rulesets; wrap's fold above pi
+  at another bound, min keeping the later of equal values (-0 and 0), by the edges; in the lanes
+  kernel, a domain test dropped, the select of max reversed, by the edges);
 - on the shipped rulesets its samples are the numpy kernel's within TOLERANCE (relative, per
   sample, one period), and the verdicts of core.verify and of a swarm are identical.
 """
@@ -37,7 +43,7 @@ from test_differential import EDGES, OPERATIONS, load_monitor, rulesets, same_bi
 import rulec
 from rulec.model import evaluate as ev
 from rulec.pipeline import front_end_text
-from rulec.runtime import jit
+from rulec.runtime import integrate, jit, vmath
 
 pytestmark = pytest.mark.skipif(
     importlib.util.find_spec("numba") is None, reason="numba is not installed"
@@ -97,6 +103,70 @@ def c_library(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(ev, "_pow", _c_power)
 
 
+Simulate = Callable[..., Any]
+"""A compiled kernel's samples: (core, modes (B,), Q0 (B, NS), P (B, NP), substeps) → (B, n + 1,
+NS)."""
+
+
+def _row_kernel(core: Any, mode: Any, Q0: Any, P: Any, n: int) -> Any:
+    kernel = integrate.compiled(core._rows)
+    return integrate.rk4_rows(kernel, core.N_MODES, mode, Q0, P, core.period(P) / n, n)[0]
+
+
+def _lanes_kernel(core: Any, mode: Any, Q0: Any, P: Any, n: int) -> Any:
+    return core.simulate(mode, Q0, P, n)
+
+
+KERNELS = {"rows": _row_kernel, "lanes": _lanes_kernel}
+
+
+@pytest.fixture(params=sorted(KERNELS))
+def compiled_kernel(
+    request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch, c_library: None
+) -> tuple[Simulate, Simulate]:
+    """A compiled kernel and its oracle: ``ev.simulate`` with the C library's functions, and for
+    the lanes kernel with vmath's ``sin cos atan2`` where no call of the row's left their domain
+    (nor ``wrap`` its two turns)."""
+    if request.param == "rows":
+        return _row_kernel, ev.simulate
+    libm = dict(ev.FUNCTIONS)
+    left = [False]
+
+    def vector(name: str, ok: Callable[..., bool]) -> Callable[..., float]:
+        fn = getattr(vmath, name)
+
+        def call(*args: float) -> float:
+            if not ok(*args):
+                left[0] = True
+                return libm[name](*args)
+            return float(fn(*args))
+
+        return call
+
+    def wrap(a: float) -> float:
+        z = math.pi - a
+        if not -2 * math.pi < z < 4 * math.pi:
+            left[0] = True
+        return libm["wrap"](a)
+
+    lanes = {
+        "sin": vector("sin", vmath.trig_ok),
+        "cos": vector("cos", vmath.trig_ok),
+        "atan2": vector("atan2", vmath.atan2_ok),
+        "wrap": wrap,
+    }
+
+    def oracle(*args: Any, **kwargs: Any) -> Any:
+        left[0] = False
+        with monkeypatch.context() as mp:
+            for name, fn in lanes.items():
+                mp.setitem(ev.FUNCTIONS, name, fn)
+            out = ev.simulate(*args, **kwargs)
+        return ev.simulate(*args, **kwargs) if left[0] else out
+
+    return _lanes_kernel, oracle
+
+
 @settings(
     max_examples=EXAMPLES,
     deadline=None,
@@ -108,8 +178,12 @@ def c_library(monkeypatch: pytest.MonkeyPatch) -> None:
 )
 @given(text=rulesets(), data=st.data())
 def test_compiled_equals_the_interpreter_of_the_c_library(
-    text: str, data: st.DataObject, kernels: Callable[[str], None], c_library: None
+    text: str,
+    data: st.DataObject,
+    kernels: Callable[[str], None],
+    compiled_kernel: tuple[Simulate, Simulate],
 ) -> None:
+    run, oracle = compiled_kernel
     fe = front_end_text(text, "diff.rules")
     if not fe.ok or fe.model is None:
         return  # refused rulesets: tests/test_differential.py
@@ -121,14 +195,14 @@ def test_compiled_equals_the_interpreter_of_the_c_library(
     modes = [data.draw(st.sampled_from(model.mode_names)) for _ in agents]
     Q = np.array([[q[x] for x in model.state_names] for q in states])
     k = np.array([model.mode_names.index(m) for m in modes])
-    got = core.simulate(k, Q, core.param_rows(agents), 3)
+    got = run(core, k, Q, core.param_rows(agents), 3)
     for i, (agent, q, mode) in enumerate(zip(agents, states, modes, strict=True)):
-        want = ev.simulate(model, mode, q, agent, 3)
+        want = oracle(model, mode, q, agent, 3)
         assert same_bits(got[i], [[row[x] for x in model.state_names] for row in want]), (i, mode)
 
 
 def test_every_operation_at_the_float_edges_compiled(
-    kernels: Callable[[str], None], c_library: None
+    kernels: Callable[[str], None], compiled_kernel: tuple[Simulate, Simulate]
 ) -> None:
     """One RK4 step of der o_k = u_k from o_k = -0 (x and y fixed: their der is -0): o_k(T) is a
     function of u_k's bits alone, the sign of a zero among them."""
@@ -155,10 +229,11 @@ def test_every_operation_at_the_float_edges_compiled(
     pairs = [(a, b) for a in EDGES for b in EDGES]
     Q = np.full((len(pairs), 2 + len(outs)), -0.0)
     Q[:, :2] = pairs
-    got = core.simulate(0, Q, core.param_row(), 1)[:, -1]
+    run, oracle = compiled_kernel
+    got = run(core, np.zeros(len(pairs), dtype=np.int64), Q, core.param_row(), 1)[:, -1]
     for row, (a, b) in enumerate(pairs):
         start = {"x": a, "y": b, **dict.fromkeys(outs, -0.0)}
-        want = ev.simulate(fe.model, "M", start, substeps=1)[-1]
+        want = oracle(fe.model, "M", start, substeps=1)[-1]
         for k, op in enumerate(OPERATIONS):
             assert same_bits(got[row, 2 + k], want[f"o{k}"]), (op, a, b, got[row, 2 + k])
 
@@ -239,7 +314,7 @@ assert "numba" not in sys.modules, "numba imported before the first integration"
 q = {s: 1.0 for s in m.core.STATES}
 print(repr(m.simulate(m.MODES[0], q)[-1].tolist()))
 from rulec.runtime import integrate
-stats = integrate.compiled(m.core._rows).stats
+stats = integrate.lanes(m.core._lanes).stats
 print(sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))
 print(m.core.__file__)
 """
@@ -268,7 +343,7 @@ def test_numba_caches_the_kernel_beside_the_cached_monitor_and_an_edit_recompile
     cache = tmp_path / "cache"
     first, hits, misses, where = _probe(rules, cache)
     assert (hits, misses) == (0, 1) and where.parent.parent == cache
-    assert list((where.parent / "__pycache__").glob("core._rows-*.nbc"))
+    assert list((where.parent / "__pycache__").glob("core._lanes-*.nbc"))
     again, hits, misses, _ = _probe(rules, cache)
     assert (again, hits, misses) == (first, 1, 0)  # from numba's cache, not compiled again
     text = rules.read_text(encoding="utf-8")
@@ -334,6 +409,6 @@ def test_a_kernel_cached_under_another_module_name_is_compiled_again(tmp_path: P
         return done.stdout
 
     first = run("rulec_monitor_first")
-    assert list((package / "__pycache__").glob("core._rows-*.nbi"))
+    assert list((package / "__pycache__").glob("core._lanes-*.nbi"))
     assert run("rulec_monitor_second") == first
     assert run("rulec_monitor_second") == first  # now cached under the new name

@@ -244,9 +244,11 @@ def test_shipped_scenarios_give_the_reference_outputs(
         assert _digest((tmp_path / name / "log.jsonl").read_bytes()) == log, name
 
 
+@pytest.mark.usefixtures("numpy_kernels")
 def test_with_the_hausdorff_distance_the_outputs_are_as_before(tmp_path: Path) -> None:
     """The shipped scenarios, their rulesets declaring `distance hausdorff` and `integration
-    reference`: the outputs of before the distance could be chosen, byte for byte."""
+    reference`: the outputs of before the distance could be chosen, byte for byte, on the numpy
+    kernels."""
     for ruleset in (PLANET, EXAMPLE1):
         hausdorff_copy(ruleset, tmp_path)
     (tmp_path / "scenarios").mkdir()

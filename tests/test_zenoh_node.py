@@ -173,10 +173,11 @@ def test_two_nodes_replaying_tracks_judge_as_rulec_replay(tmp_path: Path) -> Non
     assert sorted(want.values()).count("misbehaving") == 1
 
 
+@pytest.mark.usefixtures("numpy_kernels")
 def test_a_faulty_network_over_zenoh_gives_the_in_process_verdicts() -> None:
     """The lossy PLANET scenario (loss, delays, a partition, a crash) for its first 60 s: each
     node applies the plan to the copies it receives, and the run is the in-process one, its
-    fault records included."""
+    fault records included (on the numpy kernels, in this process and in the nodes')."""
     from dataclasses import replace
 
     from test_zenoh_simulate import assert_same_run

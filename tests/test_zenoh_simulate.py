@@ -1,6 +1,6 @@
 """``rulec simulate --transport zenoh``: one node process per robot, whose verdicts must be those
 of the in-process run, number for number (every verdict, distance, sub-event, consensus record and
-log line).
+log line), both on the numpy kernels (runs compared bit for bit take one kernel path).
 
 Node processes talk over Zenoh on tcp/127.0.0.1 only (peer mode, no multicast scouting); every
 process started here is waited for or stopped, every session closed.
@@ -21,6 +21,7 @@ from rulec.sim.result import RunResult  # noqa: E402
 from rulec.sim.run import simulate  # noqa: E402
 from rulec.sim.scenario import load_scenario  # noqa: E402
 
+pytestmark = pytest.mark.usefixtures("numpy_kernels")
 ROOT = Path(__file__).resolve().parents[1]
 TRACE_FIELDS = (
     "candidates", "distances", "consensus_decided", "predicted", "measured", "agreed", "known",

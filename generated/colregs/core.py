@@ -25,6 +25,7 @@ from rulec.runtime import jit as _jit
 from rulec.runtime import names as _names
 from rulec.runtime import numeric as _num
 from rulec.runtime import verify as _ver
+from rulec.runtime import vmath as _vm
 
 Array = np.ndarray
 
@@ -895,6 +896,204 @@ def _rows(
                 ends[b + j, s] = q[s, j]
 
 
+_LANE_BLOCK = 128  # rows of ``_lanes`` integrated together (measured: 64 to 1024 alike)
+_VMATH = "0f05d76d585b2bdc"  # the rulec.runtime.vmath that ``_lanes`` inlines
+
+
+def _lanes(
+    m: int,
+    rows: Array,
+    Q0: Array,
+    P: Array,
+    H: Array,
+    substeps: int,
+    out: Array,
+    xy: Array,
+    pos: Array,
+    ends: Array,
+    bad: Array,
+) -> None:
+    """The vectorised kernel (numba, nopython): the RK4 of ``_rows`` for the rows ``rows`` (R,)
+    of Q0 (B, N_STATES), P (B, N_PARAMS), H (B,), all of mode ``m``: the samples of the rows
+    below F in out (F, substeps + 1, N_STATES), the states ``xy`` of every sample in pos
+    (B or 0, substeps + 1, 2), the last states in ends (B, N_STATES). The rows go by blocks of
+    _LANE_BLOCK, one array row per state and per parameter, and each stage is one loop over the
+    block without a branch or a call, which LLVM vectorises (rulec.codegen.lanes). The values are
+    those of ``_rows`` but for ``sin``, ``cos`` and ``atan2`` (rulec.runtime.vmath, within
+    2 ulp of the C library's); a row where one of them, or ``wrap``, left its domain is marked in
+    bad (B,), its outputs unspecified (rulec.runtime.integrate.rk4_lanes integrates it again
+    with ``_rows``)."""
+    full = out.shape[0]
+    with_pos = pos.shape[0] > 0
+    ix, iy = xy[0], xy[1]
+    q = np.empty((N_STATES, _LANE_BLOCK))
+    a = np.empty((N_STATES, _LANE_BLOCK))
+    acc = np.empty((N_STATES, _LANE_BLOCK))
+    d = np.empty((N_STATES, _LANE_BLOCK))
+    p = np.empty((N_PARAMS, _LANE_BLOCK))
+    h, half, sixth = np.empty(_LANE_BLOCK), np.empty(_LANE_BLOCK), np.empty(_LANE_BLOCK)
+    ok = np.empty(_LANE_BLOCK, dtype=np.bool_)
+    for b in range(0, rows.shape[0], _LANE_BLOCK):
+        n = min(_LANE_BLOCK, rows.shape[0] - b)
+        for j in range(n):
+            r = rows[b + j]
+            for s in range(N_STATES):
+                q[s, j] = Q0[r, s]
+                if r < full:
+                    out[r, 0, s] = q[s, j]
+            for i in range(N_PARAMS):
+                p[i, j] = P[r, i]
+            h[j] = H[r]
+            half[j] = H[r] / 2
+            sixth[j] = H[r] / 6
+            ok[j] = True
+            if with_pos:
+                pos[r, 0, 0] = q[ix, j]
+                pos[r, 0, 1] = q[iy, j]
+        for k in range(substeps):
+            for s in range(N_STATES):
+                for j in range(n):
+                    a[s, j] = q[s, j]
+            for stage in range(4):
+                if m == 0:
+                    for j in range(n):
+                        a_2 = a[2, j]
+                        a_3 = a[3, j]
+                        ok_ = True
+                        # Free rulesets/colregs.rules:103
+                        # turn rulesets/colregs.rules:104
+                        u_0 = ((-p[2, j]) + p[2, j]) / 2.0
+                        # acc rulesets/colregs.rules:105
+                        u_1 = ((-p[5, j]) + p[5, j]) / 2.0
+                        # der x rulesets/colregs.rules:84
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_1 = _vm.cos(a_2)
+                        d_0 = a_3 * t_1
+                        # der y rulesets/colregs.rules:85
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_2 = _vm.sin(a_2)
+                        d_1 = a_3 * t_2
+                        # der psi rulesets/colregs.rules:86
+                        d_2 = u_0
+                        # der v rulesets/colregs.rules:87
+                        d_3 = u_1
+                        d[0, j] = d_0
+                        d[1, j] = d_1
+                        d[2, j] = d_2
+                        d[3, j] = d_3
+                        ok[j] = ok[j] & ok_
+                elif m == 1:
+                    for j in range(n):
+                        a_2 = a[2, j]
+                        a_3 = a[3, j]
+                        ok_ = True
+                        # Starboard rulesets/colregs.rules:107
+                        # turn rulesets/colregs.rules:108
+                        u_0 = ((-p[3, j]) + 0.0) / 2.0
+                        # acc rulesets/colregs.rules:109
+                        u_1 = ((-p[6, j]) + p[7, j]) / 2.0
+                        # der x rulesets/colregs.rules:84
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_3 = _vm.cos(a_2)
+                        d_0 = a_3 * t_3
+                        # der y rulesets/colregs.rules:85
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_4 = _vm.sin(a_2)
+                        d_1 = a_3 * t_4
+                        # der psi rulesets/colregs.rules:86
+                        d_2 = u_0
+                        # der v rulesets/colregs.rules:87
+                        d_3 = u_1
+                        d[0, j] = d_0
+                        d[1, j] = d_1
+                        d[2, j] = d_2
+                        d[3, j] = d_3
+                        ok[j] = ok[j] & ok_
+                elif m == 2:
+                    for j in range(n):
+                        a_2 = a[2, j]
+                        a_3 = a[3, j]
+                        ok_ = True
+                        # KeepClear rulesets/colregs.rules:111
+                        # turn rulesets/colregs.rules:112
+                        u_0 = ((-p[2, j]) + p[2, j]) / 2.0
+                        # acc rulesets/colregs.rules:113
+                        u_1 = ((-p[6, j]) + p[7, j]) / 2.0
+                        # der x rulesets/colregs.rules:84
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_5 = _vm.cos(a_2)
+                        d_0 = a_3 * t_5
+                        # der y rulesets/colregs.rules:85
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_6 = _vm.sin(a_2)
+                        d_1 = a_3 * t_6
+                        # der psi rulesets/colregs.rules:86
+                        d_2 = u_0
+                        # der v rulesets/colregs.rules:87
+                        d_3 = u_1
+                        d[0, j] = d_0
+                        d[1, j] = d_1
+                        d[2, j] = d_2
+                        d[3, j] = d_3
+                        ok[j] = ok[j] & ok_
+                elif m == 3:
+                    for j in range(n):
+                        a_2 = a[2, j]
+                        a_3 = a[3, j]
+                        ok_ = True
+                        # StandOn rulesets/colregs.rules:115
+                        # turn rulesets/colregs.rules:116
+                        u_0 = ((-p[4, j]) + p[4, j]) / 2.0
+                        # acc rulesets/colregs.rules:117
+                        u_1 = ((-p[7, j]) + p[7, j]) / 2.0
+                        # der x rulesets/colregs.rules:84
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_7 = _vm.cos(a_2)
+                        d_0 = a_3 * t_7
+                        # der y rulesets/colregs.rules:85
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_8 = _vm.sin(a_2)
+                        d_1 = a_3 * t_8
+                        # der psi rulesets/colregs.rules:86
+                        d_2 = u_0
+                        # der v rulesets/colregs.rules:87
+                        d_3 = u_1
+                        d[0, j] = d_0
+                        d[1, j] = d_1
+                        d[2, j] = d_2
+                        d[3, j] = d_3
+                        ok[j] = ok[j] & ok_
+                step = h if stage == 2 else half
+                for s in range(N_STATES):
+                    if stage == 0:
+                        for j in range(n):
+                            acc[s, j] = d[s, j]
+                            a[s, j] = q[s, j] + step[j] * d[s, j]
+                    elif stage == 3:
+                        for j in range(n):
+                            acc[s, j] = acc[s, j] + d[s, j]
+                    else:
+                        for j in range(n):
+                            acc[s, j] = acc[s, j] + 2 * d[s, j]
+                            a[s, j] = q[s, j] + step[j] * d[s, j]
+            for s in range(N_STATES):
+                for j in range(n):
+                    q[s, j] = q[s, j] + sixth[j] * acc[s, j]
+            for j in range(n):
+                r = rows[b + j]
+                if r < full:
+                    for s in range(N_STATES):
+                        out[r, k + 1, s] = q[s, j]
+                if with_pos:
+                    pos[r, k + 1, 0] = q[ix, j]
+                    pos[r, k + 1, 1] = q[iy, j]
+        for j in range(n):
+            r = rows[b + j]
+            for s in range(N_STATES):
+                ends[r, s] = q[s, j]
+            bad[r] = not ok[j]
+
+
 def simulate(
     mode: Array, Q0: Array, P: Array, substeps: int = SUBSTEPS, compiled: bool | None = None
 ) -> Array:
@@ -911,7 +1110,8 @@ def simulate(
     h = period(P) / substeps
     rows = max(np.size(mode), np.size(Q0) // max(N_STATES, 1))
     if compiled is not False and _jit.use(rows):
-        return _int.rk4_rows(_int.compiled(_rows), N_MODES, mode, Q0, P, h, substeps)[0]
+        kernels = (_int.lanes(_lanes), _int.compiled(_rows))
+        return _int.rk4_lanes(*kernels, N_MODES, mode, Q0, P, h, substeps)[0]
     return _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
 
 
@@ -925,8 +1125,8 @@ def simulate_xy(
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
     if _jit.use(max(np.size(mode), np.size(Q0) // max(N_STATES, 1))):
-        kernel = _int.compiled(_rows)
-        return _int.rk4_rows(kernel, N_MODES, mode, Q0, P, h, substeps, xy, full)
+        kernels = (_int.lanes(_lanes), _int.compiled(_rows))
+        return _int.rk4_lanes(*kernels, N_MODES, mode, Q0, P, h, substeps, xy, full)
     samples = _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
     first = np.ascontiguousarray(samples[:full])
     return first, _int.columns(samples, xy), np.ascontiguousarray(samples[:, -1])

@@ -26,6 +26,7 @@ from rulec.runtime import jit as _jit
 from rulec.runtime import names as _names
 from rulec.runtime import numeric as _num
 from rulec.runtime import verify as _ver
+from rulec.runtime import vmath as _vm
 
 Array = np.ndarray
 
@@ -879,6 +880,177 @@ def _rows(
                 ends[b + j, s] = q[s, j]
 
 
+_LANE_BLOCK = 128  # rows of ``_lanes`` integrated together (measured: 64 to 1024 alike)
+_VMATH = "0f05d76d585b2bdc"  # the rulec.runtime.vmath that ``_lanes`` inlines
+
+
+def _lanes(
+    m: int,
+    rows: Array,
+    Q0: Array,
+    P: Array,
+    H: Array,
+    substeps: int,
+    out: Array,
+    xy: Array,
+    pos: Array,
+    ends: Array,
+    bad: Array,
+) -> None:
+    """The vectorised kernel (numba, nopython): the RK4 of ``_rows`` for the rows ``rows`` (R,)
+    of Q0 (B, N_STATES), P (B, N_PARAMS), H (B,), all of mode ``m``: the samples of the rows
+    below F in out (F, substeps + 1, N_STATES), the states ``xy`` of every sample in pos
+    (B or 0, substeps + 1, 2), the last states in ends (B, N_STATES). The rows go by blocks of
+    _LANE_BLOCK, one array row per state and per parameter, and each stage is one loop over the
+    block without a branch or a call, which LLVM vectorises (rulec.codegen.lanes). The values are
+    those of ``_rows`` but for ``sin``, ``cos`` and ``atan2`` (rulec.runtime.vmath, within
+    2 ulp of the C library's); a row where one of them, or ``wrap``, left its domain is marked in
+    bad (B,), its outputs unspecified (rulec.runtime.integrate.rk4_lanes integrates it again
+    with ``_rows``)."""
+    full = out.shape[0]
+    with_pos = pos.shape[0] > 0
+    ix, iy = xy[0], xy[1]
+    q = np.empty((N_STATES, _LANE_BLOCK))
+    a = np.empty((N_STATES, _LANE_BLOCK))
+    acc = np.empty((N_STATES, _LANE_BLOCK))
+    d = np.empty((N_STATES, _LANE_BLOCK))
+    p = np.empty((N_PARAMS, _LANE_BLOCK))
+    h, half, sixth = np.empty(_LANE_BLOCK), np.empty(_LANE_BLOCK), np.empty(_LANE_BLOCK)
+    ok = np.empty(_LANE_BLOCK, dtype=np.bool_)
+    for b in range(0, rows.shape[0], _LANE_BLOCK):
+        n = min(_LANE_BLOCK, rows.shape[0] - b)
+        for j in range(n):
+            r = rows[b + j]
+            for s in range(N_STATES):
+                q[s, j] = Q0[r, s]
+                if r < full:
+                    out[r, 0, s] = q[s, j]
+            for i in range(N_PARAMS):
+                p[i, j] = P[r, i]
+            h[j] = H[r]
+            half[j] = H[r] / 2
+            sixth[j] = H[r] / 6
+            ok[j] = True
+            if with_pos:
+                pos[r, 0, 0] = q[ix, j]
+                pos[r, 0, 1] = q[iy, j]
+        for k in range(substeps):
+            for s in range(N_STATES):
+                for j in range(n):
+                    a[s, j] = q[s, j]
+            for stage in range(4):
+                if m == 0:
+                    for j in range(n):
+                        ok_ = True
+                        # Cruise rulesets/example1.rules:32
+                        # theta rulesets/example1.rules:33
+                        u_0 = 0.0
+                        # der x rulesets/example1.rules:14
+                        t_1 = p[7, j] + u_0
+                        ok_ = ok_ & (_vm.trig_ok(t_1))
+                        t_2 = _vm.cos(t_1)
+                        d_0 = p[0, j] * t_2
+                        # der y rulesets/example1.rules:15
+                        t_3 = p[7, j] + u_0
+                        ok_ = ok_ & (_vm.trig_ok(t_3))
+                        t_4 = _vm.sin(t_3)
+                        d_1 = p[0, j] * t_4
+                        d[0, j] = d_0
+                        d[1, j] = d_1
+                        ok[j] = ok[j] & ok_
+                elif m == 1:
+                    for j in range(n):
+                        a_0 = a[0, j]
+                        a_1 = a[1, j]
+                        ok_ = True
+                        # Left rulesets/example1.rules:35
+                        # let offset rulesets/example1.rules:17
+                        t_5 = p[7, j]
+                        ok_ = ok_ & (_vm.trig_ok(t_5))
+                        t_6 = _vm.cos(t_5)
+                        t_7 = p[7, j]
+                        ok_ = ok_ & (_vm.trig_ok(t_7))
+                        t_8 = _vm.sin(t_7)
+                        let_offset = ((a_1 - p[6, j]) * t_6) - ((a_0 - p[5, j]) * t_8)
+                        # theta rulesets/example1.rules:36
+                        t_9 = let_offset < p[4, j]
+                        t_10 = p[3, j]
+                        u_0 = t_10 if t_9 else 0.0
+                        # der x rulesets/example1.rules:14
+                        t_11 = p[7, j] + u_0
+                        ok_ = ok_ & (_vm.trig_ok(t_11))
+                        t_12 = _vm.cos(t_11)
+                        d_0 = p[0, j] * t_12
+                        # der y rulesets/example1.rules:15
+                        t_13 = p[7, j] + u_0
+                        ok_ = ok_ & (_vm.trig_ok(t_13))
+                        t_14 = _vm.sin(t_13)
+                        d_1 = p[0, j] * t_14
+                        d[0, j] = d_0
+                        d[1, j] = d_1
+                        ok[j] = ok[j] & ok_
+                elif m == 2:
+                    for j in range(n):
+                        a_0 = a[0, j]
+                        a_1 = a[1, j]
+                        ok_ = True
+                        # Right rulesets/example1.rules:38
+                        # let offset rulesets/example1.rules:17
+                        t_15 = p[7, j]
+                        ok_ = ok_ & (_vm.trig_ok(t_15))
+                        t_16 = _vm.cos(t_15)
+                        t_17 = p[7, j]
+                        ok_ = ok_ & (_vm.trig_ok(t_17))
+                        t_18 = _vm.sin(t_17)
+                        let_offset = ((a_1 - p[6, j]) * t_16) - ((a_0 - p[5, j]) * t_18)
+                        # theta rulesets/example1.rules:39
+                        t_19 = let_offset > 0.0
+                        t_20 = -p[3, j]
+                        u_0 = t_20 if t_19 else 0.0
+                        # der x rulesets/example1.rules:14
+                        t_21 = p[7, j] + u_0
+                        ok_ = ok_ & (_vm.trig_ok(t_21))
+                        t_22 = _vm.cos(t_21)
+                        d_0 = p[0, j] * t_22
+                        # der y rulesets/example1.rules:15
+                        t_23 = p[7, j] + u_0
+                        ok_ = ok_ & (_vm.trig_ok(t_23))
+                        t_24 = _vm.sin(t_23)
+                        d_1 = p[0, j] * t_24
+                        d[0, j] = d_0
+                        d[1, j] = d_1
+                        ok[j] = ok[j] & ok_
+                step = h if stage == 2 else half
+                for s in range(N_STATES):
+                    if stage == 0:
+                        for j in range(n):
+                            acc[s, j] = d[s, j]
+                            a[s, j] = q[s, j] + step[j] * d[s, j]
+                    elif stage == 3:
+                        for j in range(n):
+                            acc[s, j] = acc[s, j] + d[s, j]
+                    else:
+                        for j in range(n):
+                            acc[s, j] = acc[s, j] + 2 * d[s, j]
+                            a[s, j] = q[s, j] + step[j] * d[s, j]
+            for s in range(N_STATES):
+                for j in range(n):
+                    q[s, j] = q[s, j] + sixth[j] * acc[s, j]
+            for j in range(n):
+                r = rows[b + j]
+                if r < full:
+                    for s in range(N_STATES):
+                        out[r, k + 1, s] = q[s, j]
+                if with_pos:
+                    pos[r, k + 1, 0] = q[ix, j]
+                    pos[r, k + 1, 1] = q[iy, j]
+        for j in range(n):
+            r = rows[b + j]
+            for s in range(N_STATES):
+                ends[r, s] = q[s, j]
+            bad[r] = not ok[j]
+
+
 def simulate(
     mode: Array, Q0: Array, P: Array, substeps: int = SUBSTEPS, compiled: bool | None = None
 ) -> Array:
@@ -895,7 +1067,8 @@ def simulate(
     h = period(P) / substeps
     rows = max(np.size(mode), np.size(Q0) // max(N_STATES, 1))
     if compiled is not False and _jit.use(rows):
-        return _int.rk4_rows(_int.compiled(_rows), N_MODES, mode, Q0, P, h, substeps)[0]
+        kernels = (_int.lanes(_lanes), _int.compiled(_rows))
+        return _int.rk4_lanes(*kernels, N_MODES, mode, Q0, P, h, substeps)[0]
     return _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
 
 
@@ -909,8 +1082,8 @@ def simulate_xy(
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
     if _jit.use(max(np.size(mode), np.size(Q0) // max(N_STATES, 1))):
-        kernel = _int.compiled(_rows)
-        return _int.rk4_rows(kernel, N_MODES, mode, Q0, P, h, substeps, xy, full)
+        kernels = (_int.lanes(_lanes), _int.compiled(_rows))
+        return _int.rk4_lanes(*kernels, N_MODES, mode, Q0, P, h, substeps, xy, full)
     samples = _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
     first = np.ascontiguousarray(samples[:full])
     return first, _int.columns(samples, xy), np.ascontiguousarray(samples[:, -1])

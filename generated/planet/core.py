@@ -26,6 +26,7 @@ from rulec.runtime import jit as _jit
 from rulec.runtime import names as _names
 from rulec.runtime import numeric as _num
 from rulec.runtime import verify as _ver
+from rulec.runtime import vmath as _vm
 
 Array = np.ndarray
 
@@ -1176,6 +1177,267 @@ def _rows(
                 ends[b + j, s] = q[s, j]
 
 
+_LANE_BLOCK = 128  # rows of ``_lanes`` integrated together (measured: 64 to 1024 alike)
+_VMATH = "0f05d76d585b2bdc"  # the rulec.runtime.vmath that ``_lanes`` inlines
+
+
+def _lanes(
+    m: int,
+    rows: Array,
+    Q0: Array,
+    P: Array,
+    H: Array,
+    substeps: int,
+    out: Array,
+    xy: Array,
+    pos: Array,
+    ends: Array,
+    bad: Array,
+) -> None:
+    """The vectorised kernel (numba, nopython): the RK4 of ``_rows`` for the rows ``rows`` (R,)
+    of Q0 (B, N_STATES), P (B, N_PARAMS), H (B,), all of mode ``m``: the samples of the rows
+    below F in out (F, substeps + 1, N_STATES), the states ``xy`` of every sample in pos
+    (B or 0, substeps + 1, 2), the last states in ends (B, N_STATES). The rows go by blocks of
+    _LANE_BLOCK, one array row per state and per parameter, and each stage is one loop over the
+    block without a branch or a call, which LLVM vectorises (rulec.codegen.lanes). The values are
+    those of ``_rows`` but for ``sin``, ``cos`` and ``atan2`` (rulec.runtime.vmath, within
+    2 ulp of the C library's); a row where one of them, or ``wrap``, left its domain is marked in
+    bad (B,), its outputs unspecified (rulec.runtime.integrate.rk4_lanes integrates it again
+    with ``_rows``)."""
+    full = out.shape[0]
+    with_pos = pos.shape[0] > 0
+    ix, iy = xy[0], xy[1]
+    q = np.empty((N_STATES, _LANE_BLOCK))
+    a = np.empty((N_STATES, _LANE_BLOCK))
+    acc = np.empty((N_STATES, _LANE_BLOCK))
+    d = np.empty((N_STATES, _LANE_BLOCK))
+    p = np.empty((N_PARAMS, _LANE_BLOCK))
+    h, half, sixth = np.empty(_LANE_BLOCK), np.empty(_LANE_BLOCK), np.empty(_LANE_BLOCK)
+    ok = np.empty(_LANE_BLOCK, dtype=np.bool_)
+    for b in range(0, rows.shape[0], _LANE_BLOCK):
+        n = min(_LANE_BLOCK, rows.shape[0] - b)
+        for j in range(n):
+            r = rows[b + j]
+            for s in range(N_STATES):
+                q[s, j] = Q0[r, s]
+                if r < full:
+                    out[r, 0, s] = q[s, j]
+            for i in range(N_PARAMS):
+                p[i, j] = P[r, i]
+            h[j] = H[r]
+            half[j] = H[r] / 2
+            sixth[j] = H[r] / 6
+            ok[j] = True
+            if with_pos:
+                pos[r, 0, 0] = q[ix, j]
+                pos[r, 0, 1] = q[iy, j]
+        for k in range(substeps):
+            for s in range(N_STATES):
+                for j in range(n):
+                    a[s, j] = q[s, j]
+            for stage in range(4):
+                if m == 0:
+                    for j in range(n):
+                        a_0 = a[0, j]
+                        a_1 = a[1, j]
+                        a_2 = a[2, j]
+                        a_3 = a[3, j]
+                        ok_ = True
+                        # Goal rulesets/planet.rules:118
+                        # let brg_goal rulesets/planet.rules:102
+                        t_1 = p[11, j] - a_1
+                        t_2 = p[10, j] - a_0
+                        ok_ = ok_ & (_vm.atan2_ok(t_1, t_2))
+                        t_3 = _vm.atan2(t_1, t_2)
+                        let_brg_goal = t_3
+                        # let err_goal rulesets/planet.rules:103
+                        t_4 = let_brg_goal - a_2
+                        t_5 = np.pi - t_4
+                        ok_ = ok_ & ((-2 * np.pi < t_5) & (t_5 < 4 * np.pi))
+                        t_5 = t_5 - 2 * np.pi if t_5 >= 2 * np.pi else t_5
+                        t_6 = np.pi - t_5
+                        t_6 = t_6 - 2 * np.pi if t_6 > np.pi else t_6
+                        let_err_goal = t_6
+                        # omega rulesets/planet.rules:119
+                        t_7 = p[5, j] * let_err_goal
+                        t_8 = -p[3, j]
+                        t_9 = t_7
+                        t_9 = t_8 if t_8 > t_9 else t_9
+                        t_10 = p[3, j]
+                        t_11 = t_9
+                        t_11 = t_10 if t_10 < t_11 else t_11
+                        u_0 = t_11
+                        # a rulesets/planet.rules:120
+                        t_12 = p[6, j] * (p[0, j] - a_3)
+                        t_13 = -p[2, j]
+                        t_14 = t_12
+                        t_14 = t_13 if t_13 > t_14 else t_14
+                        t_15 = p[2, j]
+                        t_16 = t_14
+                        t_16 = t_15 if t_15 < t_16 else t_16
+                        u_1 = t_16
+                        # der x rulesets/planet.rules:96
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_17 = _vm.cos(a_2)
+                        d_0 = a_3 * t_17
+                        # der y rulesets/planet.rules:97
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_18 = _vm.sin(a_2)
+                        d_1 = a_3 * t_18
+                        # der psi rulesets/planet.rules:98
+                        d_2 = u_0
+                        # der v rulesets/planet.rules:99
+                        d_3 = u_1
+                        d[0, j] = d_0
+                        d[1, j] = d_1
+                        d[2, j] = d_2
+                        d[3, j] = d_3
+                        ok[j] = ok[j] & ok_
+                elif m == 1:
+                    for j in range(n):
+                        a_0 = a[0, j]
+                        a_1 = a[1, j]
+                        a_2 = a[2, j]
+                        a_3 = a[3, j]
+                        ok_ = True
+                        # Right rulesets/planet.rules:122
+                        # let brg_goal rulesets/planet.rules:102
+                        t_19 = p[11, j] - a_1
+                        t_20 = p[10, j] - a_0
+                        ok_ = ok_ & (_vm.atan2_ok(t_19, t_20))
+                        t_21 = _vm.atan2(t_19, t_20)
+                        let_brg_goal = t_21
+                        # let err_right rulesets/planet.rules:104
+                        t_22 = (let_brg_goal - p[7, j]) - a_2
+                        t_23 = np.pi - t_22
+                        ok_ = ok_ & ((-2 * np.pi < t_23) & (t_23 < 4 * np.pi))
+                        t_23 = t_23 - 2 * np.pi if t_23 >= 2 * np.pi else t_23
+                        t_24 = np.pi - t_23
+                        t_24 = t_24 - 2 * np.pi if t_24 > np.pi else t_24
+                        let_err_right = t_24
+                        # omega rulesets/planet.rules:123
+                        t_25 = p[5, j] * let_err_right
+                        t_26 = -p[3, j]
+                        t_27 = t_25
+                        t_27 = t_26 if t_26 > t_27 else t_27
+                        t_28 = p[3, j]
+                        t_29 = t_27
+                        t_29 = t_28 if t_28 < t_29 else t_29
+                        u_0 = t_29
+                        # a rulesets/planet.rules:124
+                        t_30 = p[6, j] * (p[0, j] - a_3)
+                        t_31 = -p[2, j]
+                        t_32 = t_30
+                        t_32 = t_31 if t_31 > t_32 else t_32
+                        t_33 = p[2, j]
+                        t_34 = t_32
+                        t_34 = t_33 if t_33 < t_34 else t_34
+                        u_1 = t_34
+                        # der x rulesets/planet.rules:96
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_35 = _vm.cos(a_2)
+                        d_0 = a_3 * t_35
+                        # der y rulesets/planet.rules:97
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_36 = _vm.sin(a_2)
+                        d_1 = a_3 * t_36
+                        # der psi rulesets/planet.rules:98
+                        d_2 = u_0
+                        # der v rulesets/planet.rules:99
+                        d_3 = u_1
+                        d[0, j] = d_0
+                        d[1, j] = d_1
+                        d[2, j] = d_2
+                        d[3, j] = d_3
+                        ok[j] = ok[j] & ok_
+                elif m == 2:
+                    for j in range(n):
+                        a_0 = a[0, j]
+                        a_1 = a[1, j]
+                        a_2 = a[2, j]
+                        a_3 = a[3, j]
+                        ok_ = True
+                        # Fast rulesets/planet.rules:126
+                        # let brg_goal rulesets/planet.rules:102
+                        t_37 = p[11, j] - a_1
+                        t_38 = p[10, j] - a_0
+                        ok_ = ok_ & (_vm.atan2_ok(t_37, t_38))
+                        t_39 = _vm.atan2(t_37, t_38)
+                        let_brg_goal = t_39
+                        # let err_goal rulesets/planet.rules:103
+                        t_40 = let_brg_goal - a_2
+                        t_41 = np.pi - t_40
+                        ok_ = ok_ & ((-2 * np.pi < t_41) & (t_41 < 4 * np.pi))
+                        t_41 = t_41 - 2 * np.pi if t_41 >= 2 * np.pi else t_41
+                        t_42 = np.pi - t_41
+                        t_42 = t_42 - 2 * np.pi if t_42 > np.pi else t_42
+                        let_err_goal = t_42
+                        # omega rulesets/planet.rules:127
+                        t_43 = p[5, j] * let_err_goal
+                        t_44 = -p[3, j]
+                        t_45 = t_43
+                        t_45 = t_44 if t_44 > t_45 else t_45
+                        t_46 = p[3, j]
+                        t_47 = t_45
+                        t_47 = t_46 if t_46 < t_47 else t_47
+                        u_0 = t_47
+                        # a rulesets/planet.rules:128
+                        t_48 = p[6, j] * (p[1, j] - a_3)
+                        t_49 = -p[2, j]
+                        t_50 = t_48
+                        t_50 = t_49 if t_49 > t_50 else t_50
+                        t_51 = p[2, j]
+                        t_52 = t_50
+                        t_52 = t_51 if t_51 < t_52 else t_52
+                        u_1 = t_52
+                        # der x rulesets/planet.rules:96
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_53 = _vm.cos(a_2)
+                        d_0 = a_3 * t_53
+                        # der y rulesets/planet.rules:97
+                        ok_ = ok_ & (_vm.trig_ok(a_2))
+                        t_54 = _vm.sin(a_2)
+                        d_1 = a_3 * t_54
+                        # der psi rulesets/planet.rules:98
+                        d_2 = u_0
+                        # der v rulesets/planet.rules:99
+                        d_3 = u_1
+                        d[0, j] = d_0
+                        d[1, j] = d_1
+                        d[2, j] = d_2
+                        d[3, j] = d_3
+                        ok[j] = ok[j] & ok_
+                step = h if stage == 2 else half
+                for s in range(N_STATES):
+                    if stage == 0:
+                        for j in range(n):
+                            acc[s, j] = d[s, j]
+                            a[s, j] = q[s, j] + step[j] * d[s, j]
+                    elif stage == 3:
+                        for j in range(n):
+                            acc[s, j] = acc[s, j] + d[s, j]
+                    else:
+                        for j in range(n):
+                            acc[s, j] = acc[s, j] + 2 * d[s, j]
+                            a[s, j] = q[s, j] + step[j] * d[s, j]
+            for s in range(N_STATES):
+                for j in range(n):
+                    q[s, j] = q[s, j] + sixth[j] * acc[s, j]
+            for j in range(n):
+                r = rows[b + j]
+                if r < full:
+                    for s in range(N_STATES):
+                        out[r, k + 1, s] = q[s, j]
+                if with_pos:
+                    pos[r, k + 1, 0] = q[ix, j]
+                    pos[r, k + 1, 1] = q[iy, j]
+        for j in range(n):
+            r = rows[b + j]
+            for s in range(N_STATES):
+                ends[r, s] = q[s, j]
+            bad[r] = not ok[j]
+
+
 def simulate(
     mode: Array, Q0: Array, P: Array, substeps: int = SUBSTEPS, compiled: bool | None = None
 ) -> Array:
@@ -1192,7 +1454,8 @@ def simulate(
     h = period(P) / substeps
     rows = max(np.size(mode), np.size(Q0) // max(N_STATES, 1))
     if compiled is not False and _jit.use(rows):
-        return _int.rk4_rows(_int.compiled(_rows), N_MODES, mode, Q0, P, h, substeps)[0]
+        kernels = (_int.lanes(_lanes), _int.compiled(_rows))
+        return _int.rk4_lanes(*kernels, N_MODES, mode, Q0, P, h, substeps)[0]
     return _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
 
 
@@ -1206,8 +1469,8 @@ def simulate_xy(
     P = np.asarray(P, dtype=float)
     h = period(P) / substeps
     if _jit.use(max(np.size(mode), np.size(Q0) // max(N_STATES, 1))):
-        kernel = _int.compiled(_rows)
-        return _int.rk4_rows(kernel, N_MODES, mode, Q0, P, h, substeps, xy, full)
+        kernels = (_int.lanes(_lanes), _int.compiled(_rows))
+        return _int.rk4_lanes(*kernels, N_MODES, mode, Q0, P, h, substeps, xy, full)
     samples = _int.rk4_modes(_FIELDS, mode, Q0, P, h, substeps)
     first = np.ascontiguousarray(samples[:full])
     return first, _int.columns(samples, xy), np.ascontiguousarray(samples[:, -1])

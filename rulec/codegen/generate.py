@@ -8,9 +8,12 @@ templates only place these blocks among the fixed code. Each block carries a
 
 from __future__ import annotations
 
+import hashlib
 import textwrap
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
 from typing import Any
 
 from rulec import __version__
@@ -24,6 +27,7 @@ from rulec.diagnostics import Span
 from rulec.model import ir
 from rulec.model.ir import Model
 from rulec.runtime import geometry as _geo
+from rulec.runtime import vmath
 
 I1, I2, I3 = "    ", "        ", "            "
 
@@ -652,11 +656,20 @@ def from_table(g: Gen) -> str:
 # --- all templates --------------------------------------------------------------------------------
 
 
+@cache
+def vmath_key() -> str:
+    """A hash of rulec.runtime.vmath, which the lanes kernel inlines: written into ``core.py``,
+    so that a change to it is a new package, whose kernel numba compiles afresh."""
+    text = Path(vmath.__file__).read_bytes()
+    return hashlib.sha256(text).hexdigest()[:16]
+
+
 def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
     """Model → the context of every template, by template name."""
     g = Gen(model, build_logic(model), source)
     plans = mode_plans(g)
     row_laws, branch_slots = kernels.row_laws(g)
+    lane_laws = kernels.lane_laws(g)
     head = header(g)
     core = {
         "header": head,
@@ -681,9 +694,12 @@ def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
         "fields": kernels.fields(g),
         "field_table": kernels.field_table(g),
         "row_laws": row_laws,
+        "lane_laws": lane_laws,
+        "vmath": vmath_key(),
+        "vmath_import": "from rulec.runtime import vmath as _vm\n" if "_vm." in lane_laws else "",
         "branch_slots": str(branch_slots),
         "branch_import": "from rulec.runtime import branches as _br\n" if branch_slots else "",
-        "row_imports": "import math\n" if "math." in row_laws else "",
+        "row_imports": "import math\n" if "math." in row_laws + lane_laws else "",
         "pose": pose(g),
         "visibility": visibility(g),
         "set_valued": intervals.set_valued(model),

@@ -8,6 +8,8 @@ Two printings of one closed loop ``f(q, G(q, mode))`` per mode:
   ``dynamics``, so the samples are the same bits.
 - ``row_laws``: the body of the scalar row kernel ``_rows`` (compiled by numba, see
   :mod:`~rulec.codegen.rows`): the row's mode picks its law, then the dynamics.
+- ``lane_laws``: the stage of the lanes kernel ``_lanes`` (see :mod:`~rulec.codegen.lanes`): the
+  block's mode picks a loop over its rows, each computing that mode's law and the dynamics.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import re
 from typing import TYPE_CHECKING
 
 from rulec import expr as ex
+from rulec.codegen.lanes import LaneEmitter
 from rulec.codegen.layout import Doc, comment_line, statement
 from rulec.codegen.names import local
 from rulec.codegen.printer import Scope, is_literal, let_doc, literal, needed, print_expr
@@ -27,6 +30,7 @@ if TYPE_CHECKING:
 
 I1, I2 = "    ", "        "
 ROW_INDENT = " " * 20  # inside ``for j in range(rows):`` of a stage of the row kernel
+LANE_INDENT = " " * 16  # inside ``for stage in range(4):`` of the lanes kernel
 
 
 def field_scope(g: Gen) -> Scope:
@@ -175,3 +179,42 @@ def _row_prologue(g: Gen, em: Emitter, exprs: list[ex.Expr]) -> None:
     for n in events:
         em.lines.append(f"{em.indent}# event {n} {g.src.marker(g.model.events[n].span)}")
         em.assign(local("event", n), g.model.events[n].expr)
+
+
+def lane_laws(g: Gen) -> str:
+    """The stage of the lanes kernel: for the block's mode ``m``, a loop over its ``n`` rows
+    ``j`` reading the states ``a_j`` from ``a``, the law ``u_j`` and the derivatives into ``d``
+    (the row kernel's operations, :mod:`~rulec.codegen.lanes`); a row where a function left its
+    domain has ``ok[j]`` cleared."""
+    m, scope = g.model, row_scope(g)  # parameters as p[i, j]: LaneEmitter
+    counter, slots = [0], [0]
+    out: list[str] = []
+    inner = LANE_INDENT + I2
+    read = re.compile(r"\ba_(\d+)\b")
+    for k, mode in enumerate(m.modes.values()):
+        lines: list[str] = []
+        em = LaneEmitter(scope, inner, lines, counter, slots)
+        law = [mode.decoder[n] for n in m.input_names]
+        lines.append(comment_line(inner, f"{mode.name} {g.src.marker(mode.span)}"))
+        _row_prologue(g, em, law)
+        for i, (n, e) in enumerate(zip(m.input_names, law, strict=True)):
+            lines.append(
+                comment_line(inner, f"{n} {g.src.marker(mode.assign_spans.get(n, mode.span))}")
+            )
+            em.assign(f"u_{i}", e)
+        _row_prologue(g, em, list(m.dynamics.values()))
+        for i, (s, e) in enumerate(m.dynamics.items()):
+            lines.append(comment_line(inner, f"der {s} {g.src.marker(e.span)}"))
+            em.assign(f"d_{i}", e)
+        code = [line.split("#")[0] for line in lines]
+        used = sorted({int(x) for line in code for x in read.findall(line)})
+        checked = any("ok_ = ok_" in line for line in code)
+        out.append(f"{LANE_INDENT}{'elif' if k else 'if'} m == {k}:")
+        out.append(f"{LANE_INDENT}{I1}for j in range(n):")
+        out += [f"{inner}a_{s} = a[{s}, j]" for s in used]
+        out += [f"{inner}ok_ = True"] if checked else []
+        out += lines
+        out += [f"{inner}d[{s}, j] = d_{s}" for s in range(len(m.dynamics))]
+        out += [f"{inner}ok[j] = ok[j] & ok_"] if checked else []
+        out += [f"{inner}pass"] if not used and not m.dynamics else []
+    return "\n".join(out)

@@ -13,12 +13,13 @@ import contextlib
 from collections.abc import Callable, Sequence
 from functools import cache
 from pathlib import Path
+from types import FunctionType
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rulec.runtime import jit
+from rulec.runtime import jit, vmath
 from rulec.runtime.branches import Branches
 
 __all__ = [
@@ -26,7 +27,9 @@ __all__ = [
     "Field",
     "columns",
     "compiled",
+    "lanes",
     "rk4",
+    "rk4_lanes",
     "rk4_modes",
     "rk4_rows",
     "rk4_rows_slopes",
@@ -142,6 +145,55 @@ def rk4_rows(
     return samples, positions, ends.reshape(*shape, Q.shape[1])
 
 
+def rk4_lanes(
+    kernel: Callable[..., None],
+    rows_kernel: Callable[..., None],
+    n_modes: int,
+    mode: ArrayLike,
+    q0: ArrayLike,
+    p: ArrayLike,
+    h: ArrayLike,
+    n: int,
+    xy: tuple[int, int] | None = None,
+    full: int | None = None,
+) -> tuple[Any, Any, Any]:
+    """:func:`rk4_rows` through a generated lanes kernel ``kernel(m, rows (R,), Q0, P, H, n,
+    out, xy (2,), pos, ends, bad (B,))`` (compiled: the rows of one mode together, a stage over
+    all of them in one vectorised loop): each mode's rows in turn, then the rows it marked bad
+    (a function of the law outside its domain, rulec.runtime.vmath) integrated again by
+    ``rows_kernel``, the row kernel. The same outputs as :func:`rk4_rows`, with the same values
+    but for those of ``sin``, ``cos`` and ``atan2`` (within 2 ulp of the C library's)."""
+    m, Q, P, H, shape = _rows(mode, q0, p, h, n, n_modes)
+    if full is not None and len(shape) != 1:
+        raise ValueError(f"rk4_lanes: full needs a batch of one axis, not {shape}")
+    F = m.size if full is None else min(full, m.size)
+    out = np.empty((F, n + 1, Q.shape[1]))
+    pos = np.empty((m.size if xy is not None else 0, n + 1, 2))
+    ends = np.empty((m.size, Q.shape[1]))
+    bad = np.zeros(m.size, dtype=np.bool_)
+    xy_a = np.array(xy or (0, 0), dtype=np.int64)
+    counts = np.bincount(m, minlength=n_modes)
+    order = np.argsort(m, kind="stable") if np.count_nonzero(counts) > 1 else np.arange(m.size)
+    start = 0
+    for k, count in enumerate(counts.tolist()):
+        if count:
+            kernel(k, order[start : start + count], Q, P, H, n, out, xy_a, pos, ends, bad)
+        start += count
+    again = np.flatnonzero(bad)
+    if again.size:
+        samples, positions, last = rk4_rows(
+            rows_kernel, n_modes, m[again], Q[again], P[again], H[again], n, xy
+        )
+        first = again < F
+        out[again[first]] = samples[first]
+        if positions is not None:
+            pos[again] = positions
+        ends[again] = last
+    samples = out if full is not None else out.reshape(*shape, n + 1, Q.shape[1])
+    positions = None if xy is None else pos.reshape(*shape, n + 1, 2)
+    return samples, positions, ends.reshape(*shape, Q.shape[1])
+
+
 def rk4_rows_slopes(
     kernel: Callable[..., None],
     n_modes: int,
@@ -192,12 +244,31 @@ def compiled(kernel: Callable[..., None]) -> Callable[..., None]:
     return _Guarded(kernel)
 
 
-class _Guarded:
-    """A compiled row kernel whose first call recovers from a stale numba cache."""
+@cache
+def lanes(kernel: Callable[..., None]) -> Callable[..., None]:
+    """A generated lanes kernel compiled by numba as :func:`compiled` does, its ``_vm`` (the
+    module rulec.runtime.vmath) bound to :func:`rulec.runtime.vmath.compiled`, whose functions
+    numba inlines into the kernel's loops. The generated module carries a hash of vmath, so its
+    cached machine code is never that of another vmath."""
+    return _Guarded(kernel, vector=True)
 
-    def __init__(self, kernel: Callable[..., None]) -> None:
-        self.kernel, self.fn = kernel, jit.njit(kernel, ieee=True)
+
+class _Guarded:
+    """A compiled kernel whose first call recovers from a stale numba cache."""
+
+    def __init__(self, kernel: Callable[..., None], vector: bool = False) -> None:
+        self.kernel, self.vector = kernel, vector
+        self.fn = self._compile()
         self.checked = False
+
+    def _compile(self) -> Callable[..., None]:
+        if not (self.vector and jit.compiled()):
+            return jit.njit(self.kernel, ieee=True)
+        k = self.kernel
+        names = {**k.__globals__, "_vm": vmath.compiled()}
+        fn = FunctionType(k.__code__, names, k.__name__, k.__defaults__, k.__closure__)
+        fn.__qualname__, fn.__doc__ = k.__qualname__, k.__doc__
+        return jit.njit(fn, ieee=True)
 
     def __call__(self, *args: Any) -> None:
         if self.checked:
@@ -207,7 +278,7 @@ class _Guarded:
             self.fn(*args)
         except ImportError:  # the cached kernel names a module that no longer exists
             _drop_cached(self.kernel)
-            self.fn = jit.njit(self.kernel, ieee=True)
+            self.fn = self._compile()
             self.fn(*args)
         self.checked = True
 

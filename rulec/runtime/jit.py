@@ -26,7 +26,16 @@ from collections.abc import Callable
 from functools import cache
 from typing import Any, TypeVar, cast
 
-__all__ = ["AUTO_ROWS", "CHOICES", "KernelsUnavailable", "choice", "compiled", "njit", "use"]
+__all__ = [
+    "AUTO_ROWS",
+    "CHOICES",
+    "KernelsUnavailable",
+    "choice",
+    "compiled",
+    "inlined",
+    "njit",
+    "use",
+]
 
 F = TypeVar("F", bound=Callable[..., Any])
 CHOICES = ("auto", "numpy", "compiled")
@@ -101,3 +110,12 @@ def njit(fn: F, *, ieee: bool = False) -> F:
         return cast(F, numba.njit(cache=True, **options)(fn))
     except RuntimeError:  # numba finds no place to cache it (code not from a file)
         return cast(F, numba.njit(cache=False, **options)(fn))
+
+
+def inlined(fn: F) -> F:
+    """``fn`` compiled by numba to be inlined where a kernel calls it (``inline="always"``: numba
+    copies its code into the caller, so that LLVM may vectorise the caller's loop), with IEEE
+    division; numba must import."""
+    import numba
+
+    return cast(F, numba.njit(inline="always", error_model="numpy")(fn))

@@ -365,6 +365,13 @@ class Candidates:
         out: Float = kn.P[kn.observations.target]  # type: ignore[index]
         return out
 
+    def params_of(self, rows: Int) -> Float:
+        """(R, NP) the parameter rows of the targets of the pairs ``rows`` (R,): target_params[rows]
+        in one gather."""
+        kn = self.knowledge
+        out: Float = kn.P[_int(kn.observations.target)[rows]]
+        return out
+
 
 @dataclass(frozen=True)
 class PeriodVerdicts:
@@ -768,7 +775,7 @@ class Monitor:
         """Candidates (rows, modes) (C,) → their predicted paths (C, S + 1, 2), the states at
         the period's end (C, NS) and the paths' errors (C,)."""
         obs = cand.observations
-        Pc = cand.target_params[rows]
+        Pc = cand.params_of(rows)
         return self._motion(modes, _float(obs.state)[rows], Pc, self._steps(obs))
 
     def controlled(self, steps: int) -> bool:
@@ -1147,7 +1154,7 @@ class Monitor:
                 half = 3.0 * _float(obs.sigma)[r]
                 lo[:, axes] -= half[:, None]
                 hi[:, axes] += half[:, None]
-            found = self.core.verify_sets(m, lo, hi, cand.target_params[r], measured[r])
+            found = self.core.verify_sets(m, lo, hi, cand.params_of(r), measured[r])
             distances[r, m] = found.distance
             resolved[r, m] = found.resolved
 

@@ -426,7 +426,7 @@ def step_together(
         rows, modes = cand.rows, cand.modes
         mode = np.concatenate([d.mode, modes])
         Q0 = np.concatenate([d.state, np.asarray(cand.observations.state)[rows]])
-        P = np.concatenate([world.P, cand.target_params[rows]])
+        P = np.concatenate([world.P, cand.params_of(rows)])
         samples, positions, ends = motion_by_mode(core, mode, Q0, P, steps, world.xy, n)
         samples = world.bias(d, samples)  # the world's rows only
         positions[:n] = positions_by_mode(core, d.mode, samples, world.P, world.xy)
