@@ -15,7 +15,9 @@ computes, except that ``sin cos atan2`` are rulec.runtime.vmath's, and a row whe
   vmath's, in plain Python, row by row the C library's where the row left vmath's domain; bit for
   bit (mutants killed: a stage step h/2 where it is h, by the random rulesets; wrap's fold above pi
   at another bound, min keeping the later of equal values (-0 and 0), by the edges; in the lanes
-  kernel, a domain test dropped, the select of max reversed, by the edges);
+  kernel, the domain test of sin or of wrap dropped, wrap's bound raised, the select of max
+  reversed, sqrt for ^ 0.5 without its -inf and -0 cases, 1 / (x + 0) for ^ -1, by the edges with
+  each operation the law of a mode of its own);
 - on the shipped rulesets its samples are the numpy kernel's within TOLERANCE (relative, per
   sample, one period), and the verdicts of core.verify and of a swarm are identical.
 """
@@ -236,6 +238,50 @@ def test_every_operation_at_the_float_edges_compiled(
         want = oracle(fe.model, "M", start, substeps=1)[-1]
         for k, op in enumerate(OPERATIONS):
             assert same_bits(got[row, 2 + k], want[f"o{k}"]), (op, a, b, got[row, 2 + k])
+
+
+LANE_EDGES = [*EDGES, 7.0, -10.0, 4e5, -9e5]
+"""EDGES, with angles beyond two turns for wrap, and sines' arguments either side of the lanes
+kernel's domain bound (rulec.runtime.vmath.TRIG_LIMIT)."""
+ALONE = [*OPERATIONS, "x ^ 2", "x ^ 0.5", "x ^ -1", "x ^ 3"]
+"""OPERATIONS, with the powers whose special exponent the lanes kernel chooses when compiled."""
+
+
+def test_each_operation_alone_at_the_float_edges_compiled(
+    kernels: Callable[[str], None], compiled_kernel: tuple[Simulate, Simulate]
+) -> None:
+    """As above, with each operation the law of a mode of its own, so that a row computes one
+    operation: the lanes kernel takes a row back to the row kernel for that operation's
+    arguments alone (a wrap of -10 where nothing else leaves vmath's domain, a max of -0 and 0
+    where no atan2 of two zeros is computed)."""
+    modes = [
+        f"mode M{k}{' initial' if k == 0 else ''} {{ u = {op} }}" for k, op in enumerate(ALONE)
+    ]
+    text = "\n".join(
+        [
+            "ruleset alone",
+            "period 1.0",
+            "accuracy 1.0",
+            "state x, y, o",
+            "input u",
+            "pose x, y heading 0",
+            "dynamics { der x = -0  der y = -0  der o = u }",
+            *modes,
+        ]
+    )
+    fe = front_end_text(text + "\n", "alone.rules")
+    assert fe.ok and fe.model is not None, [d.message for d in fe.diagnostics]
+    kernels("compiled")
+    core = load_monitor(text + "\n").core
+    pairs = [(a, b) for a in LANE_EDGES for b in LANE_EDGES]
+    mode = np.repeat(np.arange(len(ALONE)), len(pairs))
+    Q = np.full((mode.size, 3), -0.0)
+    Q[:, :2] = np.tile(np.array(pairs), (len(ALONE), 1))
+    run, oracle = compiled_kernel
+    got = run(core, mode, Q, core.param_row(), 1)[:, -1, 2]
+    for row, (k, (a, b)) in enumerate(zip(mode.tolist(), Q[:, :2].tolist(), strict=True)):
+        want = oracle(fe.model, f"M{k}", {"x": a, "y": b, "o": -0.0}, substeps=1)[-1]["o"]
+        assert same_bits(got[row], want), (ALONE[k], a, b, got[row], want)
 
 
 # --- against the numpy kernel ---------------------------------------------------------------
