@@ -175,3 +175,13 @@ def test_load_monitor_compiles_into_the_cache(
     assert rulec.load_monitor(copy) is m
     committed = rulec.load_monitor(EXAMPLE1)
     assert Path(committed.__file__).parent == ROOT / "generated" / EXAMPLE1.stem
+
+
+def test_imports_follow_the_code_not_the_comments(base_source: str, tmp_path: Path) -> None:
+    """A ruleset without sin, cos, atan2 or any function of ``math``, in a file whose name has
+    ``_vm.`` and ``math.`` in it (which the code's comments quote): neither import is written."""
+    path = tmp_path / "plain_vm.math.rules"
+    path.write_text(base_source, encoding="utf-8")
+    core = generate(load(path), "rulesets/plain_vm.math.rules")["core.py"]
+    assert "plain_vm.math.rules" in core
+    assert "import math" not in core and "vmath as _vm" not in core

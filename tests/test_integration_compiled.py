@@ -43,6 +43,8 @@ from hypothesis import strategies as st
 from test_differential import EDGES, OPERATIONS, load_monitor, rulesets, same_bits, state_value
 
 import rulec
+from rulec import expr as ex
+from rulec.codegen.printer import is_literal
 from rulec.model import evaluate as ev
 from rulec.pipeline import front_end_text
 from rulec.runtime import integrate, jit, vmath
@@ -128,16 +130,18 @@ def compiled_kernel(
 ) -> tuple[Simulate, Simulate]:
     """A compiled kernel and its oracle: ``ev.simulate`` with the C library's functions, and for
     the lanes kernel with vmath's ``sin cos atan2`` where no call of the row's left their domain
-    (nor ``wrap`` its two turns)."""
+    (nor ``wrap`` its range), in either arm of an ``if`` or side of ``and``/``or``."""
     if request.param == "rows":
         return _row_kernel, ev.simulate
     libm = dict(ev.FUNCTIONS)
-    left = [False]
+    left, running = [False], [False]  # a call left vmath's domain; a kernel's call is evaluated
 
     def vector(name: str, ok: Callable[..., bool]) -> Callable[..., float]:
         fn = getattr(vmath, name)
 
         def call(*args: float) -> float:
+            if not running[0]:
+                return libm[name](*args)
             if not ok(*args):
                 left[0] = True
                 return libm[name](*args)
@@ -147,7 +151,7 @@ def compiled_kernel(
 
     def wrap(a: float) -> float:
         z = math.pi - a
-        if not -2 * math.pi < z < 4 * math.pi:
+        if running[0] and not -2 * math.pi < z < 4 * math.pi:
             left[0] = True
         return libm["wrap"](a)
 
@@ -157,12 +161,33 @@ def compiled_kernel(
         "atan2": vector("atan2", vmath.atan2_ok),
         "wrap": wrap,
     }
+    lazy = ev.evaluate
+
+    def eager(e: Any, env: Any) -> Any:
+        """ev.evaluate, every arm of an ``if`` and both sides of ``and``/``or`` computed too: the
+        kernel computes them all, so a function of an arm not taken may leave its domain. What
+        the generator computes (parameters, the period, literal sub-expressions: no state in
+        the environment, or an expression of literals) takes the C library's functions, as it
+        did when the monitor was generated."""
+        parts: tuple[Any, ...] = ()
+        if isinstance(e, ex.Cond):
+            parts = (e.test, e.then, e.orelse)
+        elif isinstance(e, ex.And | ex.Or | ex.Implies):
+            parts = (e.left, e.right)
+        before, running[0] = running[0], bool(env.state) and not is_literal(e)
+        try:
+            for part in parts:
+                lazy(part, env)
+            return lazy(e, env)
+        finally:
+            running[0] = before
 
     def oracle(*args: Any, **kwargs: Any) -> Any:
         left[0] = False
         with monkeypatch.context() as mp:
             for name, fn in lanes.items():
                 mp.setitem(ev.FUNCTIONS, name, fn)
+            mp.setattr(ev, "evaluate", eager)
             out = ev.simulate(*args, **kwargs)
         return ev.simulate(*args, **kwargs) if left[0] else out
 
@@ -240,11 +265,13 @@ def test_every_operation_at_the_float_edges_compiled(
             assert same_bits(got[row, 2 + k], want[f"o{k}"]), (op, a, b, got[row, 2 + k])
 
 
-LANE_EDGES = [*EDGES, 7.0, -10.0, 4e5, -9e5]
-"""EDGES, with angles beyond two turns for wrap, and sines' arguments either side of the lanes
-kernel's domain bound (rulec.runtime.vmath.TRIG_LIMIT)."""
-ALONE = [*OPERATIONS, "x ^ 2", "x ^ 0.5", "x ^ -1", "x ^ 3"]
-"""OPERATIONS, with the powers whose special exponent the lanes kernel chooses when compiled."""
+LANE_EDGES = [*EDGES, 7.0, -10.0, 4e5, -9e5, -1.3175474520837605]
+"""EDGES, with angles outside wrap's range, sines' arguments either side of the lanes kernel's
+domain bound (rulec.runtime.vmath.TRIG_LIMIT), and an argument whose cos in vmath and in the C
+library differ in the last bit."""
+ALONE = [*OPERATIONS, "x ^ 2", "x ^ 0.5", "x ^ -1", "x ^ 3", "sin(x) if x < 10 else cos(y)"]
+"""OPERATIONS, with the powers whose special exponent the lanes kernel chooses when compiled, and
+an ``if`` whose arm not taken may leave vmath's domain (the row is then the row kernel's)."""
 
 
 def test_each_operation_alone_at_the_float_edges_compiled(
@@ -458,3 +485,41 @@ def test_a_kernel_cached_under_another_module_name_is_compiled_again(tmp_path: P
     assert list((package / "__pycache__").glob("core._lanes-*.nbi"))
     assert run("rulec_monitor_second") == first
     assert run("rulec_monitor_second") == first  # now cached under the new name
+
+
+def test_a_package_generated_for_another_vmath_is_never_taken_from_numbas_cache(
+    tmp_path: Path,
+) -> None:
+    """A package whose ``_VMATH`` is not this rulec's vmath (one written by an older rulec and
+    never regenerated): numba's cache knows the kernel's source only, not the vmath it inlined,
+    so the lanes kernel is compiled in the process and neither read from the cache nor written
+    to it; its samples are those of the package as generated now (the mutant that caches it
+    anyway leaves a cache entry)."""
+    package = tmp_path / "pkg"
+    shutil.copytree(
+        ROOT / "generated" / "example1", package, ignore=shutil.ignore_patterns("__pycache__")
+    )
+    core = package / "core.py"
+    text = core.read_text(encoding="utf-8")
+    assert f'_VMATH = "{vmath.key()}"' in text
+    core.write_text(text.replace(vmath.key(), "0" * 16), encoding="utf-8")
+    env = {**os.environ, "RULEC_KERNELS": "compiled"}
+    done = subprocess.run(
+        [sys.executable, "-W", "error", "-c", _RENAMED, str(package), "rulec_monitor_other"],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert not list((package / "__pycache__").glob("core._lanes-*.nb[ic]"))
+    fresh = tmp_path / "fresh"
+    shutil.copytree(
+        ROOT / "generated" / "example1", fresh, ignore=shutil.ignore_patterns("__pycache__")
+    )
+    again = subprocess.run(
+        [sys.executable, "-W", "error", "-c", _RENAMED, str(fresh), "rulec_monitor_fresh"],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    assert again.returncode == 0 and again.stdout == done.stdout

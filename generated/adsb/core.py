@@ -801,7 +801,7 @@ def _rows(
 
 
 _LANE_BLOCK = 128  # rows of ``_lanes`` integrated together (measured: 64 to 1024 alike)
-_VMATH = "0f05d76d585b2bdc"  # the rulec.runtime.vmath that ``_lanes`` inlines
+_VMATH = "ba59ac82d1da57f6"  # the rulec.runtime.vmath that ``_lanes`` inlines
 
 
 def _lanes(

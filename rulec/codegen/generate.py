@@ -8,12 +8,9 @@ templates only place these blocks among the fixed code. Each block carries a
 
 from __future__ import annotations
 
-import hashlib
 import textwrap
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from functools import cache
-from pathlib import Path
 from typing import Any
 
 from rulec import __version__
@@ -656,12 +653,9 @@ def from_table(g: Gen) -> str:
 # --- all templates --------------------------------------------------------------------------------
 
 
-@cache
-def vmath_key() -> str:
-    """A hash of rulec.runtime.vmath, which the lanes kernel inlines: written into ``core.py``,
-    so that a change to it is a new package, whose kernel numba compiles afresh."""
-    text = Path(vmath.__file__).read_bytes()
-    return hashlib.sha256(text).hexdigest()[:16]
+def _code(text: str) -> str:
+    """Generated statements without their comments (which name source files)."""
+    return "\n".join(line.split("#")[0] for line in text.splitlines())
 
 
 def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
@@ -670,6 +664,7 @@ def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
     plans = mode_plans(g)
     row_laws, branch_slots = kernels.row_laws(g)
     lane_laws = kernels.lane_laws(g)
+    kernel_code = _code(row_laws + "\n" + lane_laws)
     head = header(g)
     core = {
         "header": head,
@@ -695,11 +690,11 @@ def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
         "field_table": kernels.field_table(g),
         "row_laws": row_laws,
         "lane_laws": lane_laws,
-        "vmath": vmath_key(),
-        "vmath_import": "from rulec.runtime import vmath as _vm\n" if "_vm." in lane_laws else "",
+        "vmath": vmath.key(),
+        "vmath_import": "from rulec.runtime import vmath as _vm\n" if "_vm." in kernel_code else "",
         "branch_slots": str(branch_slots),
         "branch_import": "from rulec.runtime import branches as _br\n" if branch_slots else "",
-        "row_imports": "import math\n" if "math." in row_laws + lane_laws else "",
+        "row_imports": "import math\n" if "math." in kernel_code else "",
         "pose": pose(g),
         "visibility": visibility(g),
         "set_valued": intervals.set_valued(model),

@@ -9,14 +9,15 @@ three differences that keep the loop free of branches and calls:
 - ``min``/``max``/``clip`` and the fold of ``wrap`` are selects (``a if c else b``), and no branch
   code is noted (the lanes kernel serves the reference scheme, which needs none);
 - ``sin``, ``cos`` and ``atan2`` are :mod:`rulec.runtime.vmath`'s (``_vm``), ``wrap`` takes only
-  its exact subtraction of 2 pi (angles within two turns), and ``^`` to the literal 2, -1 or 0.5
+  its exact subtraction of 2 pi (angles in (-3 pi, 3 pi)), and ``^`` to the literal 2, -1 or 0.5
   is written out at compile time.
 
 Where an argument is outside such a function's domain (``_vm.trig_ok``, ``_vm.atan2_ok``, an
-angle beyond two turns for ``wrap``), the statement clears ``ok_``: the kernel then marks the row,
-and the row is integrated again by the row kernel. Calls without a vector version (``tan``,
-``hypot``, ``^`` to anything else) are the row kernel's: correct, but their mode's loop stays
-scalar.
+angle outside (-3 pi, 3 pi) for ``wrap``), the statement clears ``ok_``: the kernel then marks the
+row, and the row is integrated again by the row kernel. Every such call is computed, and tested,
+whether or not its value is used: in both arms of an ``if``, on both sides of ``and``/``or``.
+Calls without a vector version (``tan``, ``hypot``, ``^`` to anything else) are the row kernel's:
+correct, but their mode's loop stays scalar.
 """
 
 from __future__ import annotations

@@ -248,8 +248,9 @@ def compiled(kernel: Callable[..., None]) -> Callable[..., None]:
 def lanes(kernel: Callable[..., None]) -> Callable[..., None]:
     """A generated lanes kernel compiled by numba as :func:`compiled` does, its ``_vm`` (the
     module rulec.runtime.vmath) bound to :func:`rulec.runtime.vmath.compiled`, whose functions
-    numba inlines into the kernel's loops. The generated module carries a hash of vmath, so its
-    cached machine code is never that of another vmath."""
+    numba inlines into the kernel's loops. numba's cache knows the kernel's own source only: a
+    module generated for another vmath (its ``_VMATH``, a package written by an older rulec) has
+    its kernel compiled in each process, never taken from the cache or written to it."""
     return _Guarded(kernel, vector=True)
 
 
@@ -268,7 +269,7 @@ class _Guarded:
         names = {**k.__globals__, "_vm": vmath.compiled()}
         fn = FunctionType(k.__code__, names, k.__name__, k.__defaults__, k.__closure__)
         fn.__qualname__, fn.__doc__ = k.__qualname__, k.__doc__
-        return jit.njit(fn, ieee=True)
+        return jit.njit(fn, ieee=True, cache=k.__globals__.get("_VMATH") == vmath.key())
 
     def __call__(self, *args: Any) -> None:
         if self.checked:
@@ -314,14 +315,24 @@ def _rows(
     H = np.asarray(h, np.float64)
     shape = np.broadcast_shapes(mode_a.shape, Q.shape[:-1], P.shape[:-1], H.shape)
     size = int(np.prod(shape))
-    m = np.ascontiguousarray(np.broadcast_to(mode_a, shape).reshape(size), dtype=np.int64)
+    m = np.require(np.broadcast_to(mode_a, shape).reshape(size), np.int64, ["C", "W"])
     if m.size and (m.min() < 0 or m.max() >= n_modes):
         bad = sorted(set(m[(m < 0) | (m >= n_modes)].tolist()))
         raise ValueError(f"mode {bad[0]} is not a mode index (0 .. {n_modes - 1})")
     ns, n_params = Q.shape[-1], P.shape[-1]
-    Q = np.ascontiguousarray(np.broadcast_to(Q, (*shape, ns)).reshape(size, ns))
-    P = np.ascontiguousarray(np.broadcast_to(P, (*shape, n_params)).reshape(size, n_params))
-    return m, Q, P, np.ascontiguousarray(np.broadcast_to(H, shape).reshape(size)), shape
+    return m, _flat(Q, shape, ns), _flat(P, shape, n_params), _flat(H, shape), shape
+
+
+def _flat(a: Float, shape: tuple[int, ...], width: int | None = None) -> Float:
+    """``a`` broadcast to ``shape`` (and ``width`` columns), flattened to (size[, width]),
+    C-contiguous and writable: a view of ``a`` where it already is, else a copy (so that a
+    compiled kernel always sees one type of array, and is compiled once)."""
+    tail = () if width is None else (width,)
+    full = (*shape, *tail)
+    rows = (int(np.prod(shape)), *tail)
+    view = a.reshape(rows) if a.shape == full else np.broadcast_to(a, full).reshape(rows)
+    out: Float = np.require(view, np.float64, ["C", "W"])
+    return out
 
 
 Slopes = tuple[Float, tuple[int, int], Bool]

@@ -95,17 +95,20 @@ def use(rows: int) -> bool:
 _warm = False  # a batch of this process has taken the compiled path
 
 
-def njit(fn: F, *, ieee: bool = False) -> F:
+def njit(fn: F, *, ieee: bool = False, cache: bool = True) -> F:
     """``fn`` compiled by numba in nopython mode (no Python objects inside) where the compiled
     path is on, else ``fn`` itself. The machine code is cached on disk by numba where the
     function comes from a file it can write beside (else it is compiled in each process).
     ``ieee``: float division by zero gives inf or NaN as in numpy (numba's
-    ``error_model="numpy"``) instead of raising ZeroDivisionError."""
+    ``error_model="numpy"``) instead of raising ZeroDivisionError; ``cache=False``: compiled in
+    this process, neither read from numba's cache nor written to it."""
     if not compiled():
         return fn
     import numba
 
     options: dict[str, Any] = {"nogil": True, "error_model": "numpy" if ieee else "python"}
+    if not cache:
+        return cast(F, numba.njit(cache=False, **options)(fn))
     try:
         return cast(F, numba.njit(cache=True, **options)(fn))
     except RuntimeError:  # numba finds no place to cache it (code not from a file)

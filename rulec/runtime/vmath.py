@@ -25,17 +25,19 @@ for a kernel to inline.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from functools import cache
+from pathlib import Path
 from types import FunctionType, ModuleType
 
 import numpy as np
 
-__all__ = ["TRIG_LIMIT", "atan2", "atan2_ok", "compiled", "cos", "sin", "trig_ok"]
+__all__ = ["TRIG_LIMIT", "atan2", "atan2_ok", "compiled", "cos", "key", "sin", "trig_ok"]
 
 TRIG_LIMIT = 823549.0
-"""Below 2^19 pi/2: the multiple n of pi/2 nearest the argument is below 2^19, so n times each
-33-bit piece of pi/2 is exact (fdlibm's medium case)."""
+"""Just below 2^19 pi/2: the multiple n of pi/2 nearest the argument is at most 2^19, so n times
+each 33-bit piece of pi/2 is exact (fdlibm's medium case goes to 2^20 pi/2)."""
 
 _INVPIO2 = 6.36619772367581382433e-01  # 2 / pi
 _PIO2_1 = 1.57079632673412561417e00  # the first 33 bits of pi/2
@@ -182,3 +184,11 @@ def compiled() -> ModuleType:
         copy = FunctionType(fn.__code__, names, name, fn.__defaults__, fn.__closure__)
         names[name] = jit.inlined(copy)
     return module
+
+
+@cache
+def key() -> str:
+    """A hash of this module's source: generated monitors carry it (``core._VMATH``), and a
+    kernel compiled against another vmath is not taken from numba's cache
+    (:func:`rulec.runtime.integrate.lanes`)."""
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
