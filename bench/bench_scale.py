@@ -20,8 +20,9 @@ size runs in a process of its own, so that the peak memory is that of one size; 
 every size runs R times, the sizes in turn, and the fastest run of each is kept (a shared machine's
 speed may drift by a quarter within minutes: rounds in turn let a drift reach every size alike).
 Printed per path and size: ms per period (wall, and the process's CPU time, less inflated on a
-shared machine), pairs and candidate modes per period, the peak resident memory, the breakdown by
-stage (``Monitors.timings``, wall); per path, the growth exponent of the time per period between
+shared machine), pairs and candidate modes per period, the peak resident memory, the machine's
+memory copy rate around the timed periods, the breakdown by stage (``Monitors.timings``, wall);
+per path, the growth exponent of the time per period between
 successive sizes, log(t2/t1) / log(N2/N1); per size, whether the paths gave identical
 verdicts on the same swarm (every period's verdicts, candidates, sub-events after consensus and,
 with a window, the window's findings). No figure is asserted.
@@ -212,7 +213,9 @@ def one_size(args: argparse.Namespace) -> None:
     warm = max(1, args.warm_up)  # the first compiles the kernels
     run_periods(scenario, world, monitors, 0, warm, args.separate)
     kept: list[Kept] = []
+    before = bandwidth()
     totals = run_periods(scenario, world, monitors, warm, periods, args.separate, kept)
+    gbs = min(before, bandwidth())
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     out = Path(args.out)
     out.write_text(
@@ -224,11 +227,27 @@ def one_size(args: argparse.Namespace) -> None:
                 "cpu_ms": 1e3 * totals["#cpu"] / periods,
                 "peak_mb": peak,
                 "compiled": compiled,
-                "report": report(n, periods, totals, peak),
+                "report": report(n, periods, totals, peak)
+                + f"\n    (memory copy {gbs:.1f} GB/s, the lower of before and after the periods)",
             }
         )
     )
     np.savez(out.with_suffix(".npz"), allow_pickle=False, **verdict_arrays(kept))
+
+
+def bandwidth(mb: int = 64) -> float:
+    """The machine's memory copy rate now, GB/s (read and write, the best of three copies of
+    ``mb`` MB): a neighbour's memory traffic slows large swarms more than small ones, whose
+    working set stays in cache, so this says how far a run's growth exponent can be trusted."""
+    a = np.ones(mb * 2**20 // 8)
+    b = np.empty_like(a)
+    np.copyto(b, a)  # the pages touched once
+    best = math.inf
+    for _ in range(3):
+        t = time.perf_counter()
+        np.copyto(b, a)
+        best = min(best, time.perf_counter() - t)
+    return 2 * a.nbytes / best / 1e9
 
 
 def growth(figures: list[dict[str, Any]]) -> str:
