@@ -21,7 +21,7 @@ every size runs R times, the sizes in turn, and the fastest run of each is kept 
 speed may drift by a quarter within minutes: rounds in turn let a drift reach every size alike).
 Printed per path and size: ms per period (wall, and the process's CPU time, less inflated on a
 shared machine), pairs and candidate modes per period, the peak resident memory, the machine's
-memory copy rate around the timed periods, the breakdown by stage (``Monitors.timings``, wall);
+memory copy rate before and after the run, the breakdown by stage (``Monitors.timings``, wall);
 per path, the growth exponent of the time per period between
 successive sizes, log(t2/t1) / log(N2/N1); per size, whether the paths gave identical
 verdicts on the same swarm (every period's verdicts, candidates, sub-events after consensus and,
@@ -213,9 +213,7 @@ def one_size(args: argparse.Namespace) -> None:
     warm = max(1, args.warm_up)  # the first compiles the kernels
     run_periods(scenario, world, monitors, 0, warm, args.separate)
     kept: list[Kept] = []
-    before = bandwidth()
     totals = run_periods(scenario, world, monitors, warm, periods, args.separate, kept)
-    gbs = min(before, bandwidth())
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     out = Path(args.out)
     out.write_text(
@@ -227,8 +225,7 @@ def one_size(args: argparse.Namespace) -> None:
                 "cpu_ms": 1e3 * totals["#cpu"] / periods,
                 "peak_mb": peak,
                 "compiled": compiled,
-                "report": report(n, periods, totals, peak)
-                + f"\n    (memory copy {gbs:.1f} GB/s, the lower of before and after the periods)",
+                "report": report(n, periods, totals, peak),
             }
         )
     )
@@ -237,8 +234,9 @@ def one_size(args: argparse.Namespace) -> None:
 
 def bandwidth(mb: int = 64) -> float:
     """The machine's memory copy rate now, GB/s (read and write, the best of three copies of
-    ``mb`` MB): a neighbour's memory traffic slows large swarms more than small ones, whose
-    working set stays in cache, so this says how far a run's growth exponent can be trusted."""
+    ``mb`` MB), measured by the parent before and after each run: a neighbour's memory traffic
+    slows large swarms more than small ones, whose working set stays in cache, so this says how
+    far a run's growth exponent can be trusted."""
     a = np.ones(mb * 2**20 // 8)
     b = np.empty_like(a)
     np.copyto(b, a)  # the pages touched once
@@ -281,12 +279,15 @@ def run_path(path: str, sizes: list[int], args: argparse.Namespace, work: Path) 
         for n in sizes:
             out = work / f"{path}-{n}-{r}.json"
             command = [sys.executable, __file__, "--one", str(n), "--out", str(out), *common]
+            before = bandwidth()  # here, not in the run, whose peak memory it would raise
             done = subprocess.run(command, env=env, check=False, stderr=subprocess.PIPE, text=True)
+            gbs = min(before, bandwidth())
             if done.returncode != 0:
                 last = (done.stderr.strip().splitlines() or ["no message"])[-1]
                 print(f"N = {n:>6}: the {path} path failed: {last}", flush=True)
                 continue
             got = {**json.loads(out.read_text()), "verdicts": str(out.with_suffix(".npz"))}
+            got["report"] += f"\n    (memory copy {gbs:.1f} GB/s, the lower of before and after)"
             if best[n] is None or got["cpu_ms"] < best[n]["cpu_ms"]:
                 best[n] = got
     runs = "" if args.repeat <= 1 else f" (the fastest of {args.repeat} runs)"
