@@ -132,17 +132,43 @@ def rk4_rows(
     ``full`` (a batch of one axis), the samples of the first ``full`` rows only (full, n + 1,
     NS)."""
     m, Q, P, H, shape = _rows(mode, q0, p, h, n, n_modes)
-    if full is not None and len(shape) != 1:
-        raise ValueError(f"rk4_rows: full needs a batch of one axis, not {shape}")
-    out = np.empty((m.size if full is None else min(full, m.size), n + 1, Q.shape[1]))
-    pos = np.empty((m.size if xy is not None else 0, n + 1, 2))
-    ends = np.empty((m.size, Q.shape[1]))
-    xy_a = np.array(xy or (0, 0), dtype=np.int64)
+    out, pos, ends, xy_a = _outputs("rk4_rows", m.size, Q.shape[1], shape, n, xy, full)
     no_kinks = np.empty((0, 0), np.bool_)  # two axes: the kernel compiled without branch notes
     kernel(m, Q, P, H, n, out, xy_a, pos, ends, np.empty((0, n + 1, 2)), no_kinks)
-    samples = out if full is not None else out.reshape(*shape, n + 1, Q.shape[1])
-    positions = None if xy is None else pos.reshape(*shape, n + 1, 2)
-    return samples, positions, ends.reshape(*shape, Q.shape[1])
+    return _shaped(out, pos, ends, shape, xy, full)
+
+
+def _outputs(
+    name: str,
+    size: int,
+    ns: int,
+    shape: tuple[int, ...],
+    n: int,
+    xy: tuple[int, int] | None,
+    full: int | None,
+) -> tuple[Float, Float, Float, NDArray[np.int64]]:
+    """The arrays a row or lanes kernel writes for a batch of ``size`` rows of ``ns`` states:
+    the samples (F, n + 1, NS) of the first F rows (all without ``full``), the states ``xy``
+    of every sample (size or 0, n + 1, 2), the last states (size, NS), and ``xy`` as an array."""
+    if full is not None and len(shape) != 1:
+        raise ValueError(f"{name}: full needs a batch of one axis, not {shape}")
+    out = np.empty((size if full is None else min(full, size), n + 1, ns))
+    pos = np.empty((size if xy is not None else 0, n + 1, 2))
+    return out, pos, np.empty((size, ns)), np.array(xy or (0, 0), dtype=np.int64)
+
+
+def _shaped(
+    out: Float,
+    pos: Float,
+    ends: Float,
+    shape: tuple[int, ...],
+    xy: tuple[int, int] | None,
+    full: int | None,
+) -> tuple[Any, Any, Any]:
+    """A kernel's outputs in the batch's shape: samples, positions (None without ``xy``), ends."""
+    samples = out if full is not None else out.reshape(*shape, *out.shape[1:])
+    positions = None if xy is None else pos.reshape(*shape, *pos.shape[1:])
+    return samples, positions, ends.reshape(*shape, ends.shape[1])
 
 
 def rk4_lanes(
@@ -164,14 +190,8 @@ def rk4_lanes(
     ``rows_kernel``, the row kernel. The same outputs as :func:`rk4_rows`, with the same values
     but for those of ``sin``, ``cos`` and ``atan2`` (within 2 ulp of the C library's)."""
     m, Q, P, H, shape = _rows(mode, q0, p, h, n, n_modes)
-    if full is not None and len(shape) != 1:
-        raise ValueError(f"rk4_lanes: full needs a batch of one axis, not {shape}")
-    F = m.size if full is None else min(full, m.size)
-    out = np.empty((F, n + 1, Q.shape[1]))
-    pos = np.empty((m.size if xy is not None else 0, n + 1, 2))
-    ends = np.empty((m.size, Q.shape[1]))
+    out, pos, ends, xy_a = _outputs("rk4_lanes", m.size, Q.shape[1], shape, n, xy, full)
     bad = np.zeros(m.size, dtype=np.bool_)
-    xy_a = np.array(xy or (0, 0), dtype=np.int64)
     counts = np.bincount(m, minlength=n_modes)
     order = np.argsort(m, kind="stable") if np.count_nonzero(counts) > 1 else np.arange(m.size)
     start = 0
@@ -184,14 +204,12 @@ def rk4_lanes(
         samples, positions, last = rk4_rows(
             rows_kernel, n_modes, m[again], Q[again], P[again], H[again], n, xy
         )
-        first = again < F
+        first = again < out.shape[0]
         out[again[first]] = samples[first]
         if positions is not None:
             pos[again] = positions
         ends[again] = last
-    samples = out if full is not None else out.reshape(*shape, n + 1, Q.shape[1])
-    positions = None if xy is None else pos.reshape(*shape, n + 1, 2)
-    return samples, positions, ends.reshape(*shape, Q.shape[1])
+    return _shaped(out, pos, ends, shape, xy, full)
 
 
 def rk4_rows_slopes(
