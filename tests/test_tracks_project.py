@@ -38,10 +38,12 @@ def test_distances_within_100_km_match_geodesics(
     frame = Frame(*centre)
     p = points(*centre, az, dist)
     xy = frame.forward(p)
-    # from the centre: exact (azimuthal equidistant)
-    assert np.allclose(np.hypot(xy[:, 0], xy[:, 1]), dist, rtol=1e-9, atol=1e-4)
+    # from the centre: exact (azimuthal equidistant), but for PROJ's aeqd putting a point within
+    # 1e-10 rad of the centre in latitude and in longitude (up to 0.9 mm) on the centre itself
+    near = 1e-3
+    assert np.allclose(np.hypot(xy[:, 0], xy[:, 1]), dist, rtol=1e-9, atol=near)
     _, _, d = GEOD.inv(p[0, 0], p[0, 1], p[1, 0], p[1, 1])
-    assert math.hypot(*(xy[0] - xy[1])) == pytest.approx(d, rel=1e-4, abs=1e-4)
+    assert math.hypot(*(xy[0] - xy[1])) == pytest.approx(d, rel=1e-4, abs=near)
     assert np.allclose(frame.inverse(xy), p, atol=1e-9)
 
 
