@@ -653,18 +653,13 @@ def from_table(g: Gen) -> str:
 # --- all templates --------------------------------------------------------------------------------
 
 
-def _code(text: str) -> str:
-    """Generated statements without their comments (which name source files)."""
-    return "\n".join(line.split("#")[0] for line in text.splitlines())
-
-
 def contexts(model: Model, source: Source) -> dict[str, dict[str, Any]]:
     """Model → the context of every template, by template name."""
     g = Gen(model, build_logic(model), source)
     plans = mode_plans(g)
     row_laws, branch_slots = kernels.row_laws(g)
     lane_laws = kernels.lane_laws(g)
-    kernel_code = _code(row_laws + "\n" + lane_laws)
+    kernel_code = kernels.code(row_laws + "\n" + lane_laws)
     head = header(g)
     core = {
         "header": head,

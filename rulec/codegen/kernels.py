@@ -146,8 +146,7 @@ def row_laws(g: Gen) -> tuple[str, int]:
     for j, (s, e) in enumerate(m.dynamics.items()):
         lines.append(comment_line(ROW_INDENT, f"der {s} {g.src.marker(e.span)}"))
         em.assign(f"d_{j}", e)
-    read = re.compile(r"\ba_(\d+)\b")
-    used = sorted({int(x) for line in lines for x in read.findall(line.split("#")[0])})
+    used = states_read(lines)
     loads = [f"{ROW_INDENT}a_{s} = a[{s}, j]" for s in used]  # the states the laws read
     if slots[0]:  # Emitter.note compares the branch codes with the row's first evaluation's
         loads.append(f"{ROW_INDENT}first_eval = k == 0 and stage == 0")
@@ -190,7 +189,6 @@ def lane_laws(g: Gen) -> str:
     counter, slots = [0], [0]
     out: list[str] = []
     inner = LANE_INDENT + I2
-    read = re.compile(r"\ba_(\d+)\b")
     for k, mode in enumerate(m.modes.values()):
         lines: list[str] = []
         em = LaneEmitter(scope, inner, lines, counter, slots)
@@ -206,9 +204,8 @@ def lane_laws(g: Gen) -> str:
         for i, (s, e) in enumerate(m.dynamics.items()):
             lines.append(comment_line(inner, f"der {s} {g.src.marker(e.span)}"))
             em.assign(f"d_{i}", e)
-        code = [line.split("#")[0] for line in lines]
-        used = sorted({int(x) for line in code for x in read.findall(line)})
-        checked = any("ok_ = ok_" in line for line in code)
+        used = states_read(lines)
+        checked = "ok_ = ok_" in code("\n".join(lines))
         out.append(f"{LANE_INDENT}{'elif' if k else 'if'} m == {k}:")
         out.append(f"{LANE_INDENT}{I1}for j in range(n):")
         out += [f"{inner}a_{s} = a[{s}, j]" for s in used]
@@ -218,3 +215,13 @@ def lane_laws(g: Gen) -> str:
         out += [f"{inner}ok[j] = ok[j] & ok_"] if checked else []
         out += [f"{inner}pass"] if not used and not m.dynamics else []
     return "\n".join(out)
+
+
+def code(text: str) -> str:
+    """Generated statements without their comments (which name source files)."""
+    return "\n".join(line.split("#")[0] for line in text.splitlines())
+
+
+def states_read(lines: list[str]) -> list[int]:
+    """The states ``a_j`` that generated statements read, by index."""
+    return sorted({int(x) for x in re.findall(r"\ba_(\d+)\b", code("\n".join(lines)))})

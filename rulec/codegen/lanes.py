@@ -33,9 +33,6 @@ DOMAIN = {"sin": "_vm.trig_ok", "cos": "_vm.trig_ok", "atan2": "_vm.atan2_ok"}
 class LaneEmitter(Emitter):
     """An :class:`Emitter` of the lanes kernel."""
 
-    def at(self, indent: str) -> LaneEmitter:
-        return LaneEmitter(self.scope, indent, self.lines, self.counter, self.slots)
-
     def note(self, code: str) -> None:
         """No branch codes in the lanes kernel."""
 

@@ -65,10 +65,6 @@ class Emitter:
     counter: list[int] = field(default_factory=lambda: [0])  # shared by the emitters of a kernel
     slots: list[int] = field(default_factory=lambda: [0])  # branch codes, shared likewise
 
-    def at(self, indent: str) -> Emitter:
-        """An emitter of the same kernel (temporaries numbered on) at another indent."""
-        return Emitter(self.scope, indent, self.lines, self.counter, self.slots)
-
     def note(self, code: str) -> None:
         """The branch code ``code`` (a float) of a non-smooth operation, in the next slot: with
         ``kinks_on``, kept in ``first`` at the row's first evaluation, else compared with it (NaN
